@@ -1,0 +1,89 @@
+"""The whitelist expression parser: what it accepts, what it refuses, and its three views."""
+
+import math
+
+import numpy as np
+import pytest
+
+from app.expressions import ExpressionError, parse
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("-10*sin(0.2*t)", lambda t: -10 * np.sin(0.2 * t)),
+    ("t**2*exp(-t) + 3", lambda t: t**2 * np.exp(-t) + 3),
+    ("sqrt(abs(t - 1)) / (1 + tan(t/10))", lambda t: np.sqrt(np.abs(t - 1)) / (1 + np.tan(t / 10))),
+    ("log(1 + t) - cosh(t) + sinh(t) * tanh(t)",
+     lambda t: np.log(1 + t) - np.cosh(t) + np.sinh(t) * np.tanh(t)),
+    ("2*pi*e", lambda t: 2 * math.pi * math.e + 0 * t),
+])
+def test_numpy_values_match_the_formula(text, expected):
+    t = np.linspace(0.0, 3.0, 13)
+    assert np.allclose(parse(text, ("t",)).evaluate(t=t), expected(t), rtol=1e-14, atol=1e-14)
+
+
+def test_constant_broadcasts_to_the_shape_of_the_points():
+    values = parse("2.5", ("x", "t")).evaluate(x=np.zeros(4), t=np.zeros(4))
+    assert values.shape == (4,) and np.all(values == 2.5)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("sinx(t)", "did you mean 'sin'"),
+    ("t^2", "'**'"),
+    ("__import__('os').system('true')", "unknown function"),
+    ("__import__('os')", "unknown function '__import__'"),
+    ("x + 1", "unknown name 'x'"),
+    ("", "empty"),
+    ("sin(t, 1)", "exactly one argument"),
+    ("t.real", "not allowed"),
+    ("[t]", "not allowed"),
+    ("1 if t else 2", "not allowed"),
+    ("lambda: 1", "not allowed"),
+    ("True", "not allowed"),
+    ("(t", "does not parse"),
+    ("'text'", "not allowed"),
+])
+def test_refuses_everything_outside_the_whitelist(text, words):
+    with pytest.raises(ExpressionError) as info:
+        parse(text, ("t",))
+    assert words in str(info.value)
+
+
+def test_deep_nesting_is_an_error_not_a_crash():
+    with pytest.raises(ExpressionError):
+        parse("(" * 5000 + "t" + ")" * 5000, ("t",))
+
+
+@pytest.mark.parametrize("text", [
+    "-10*sin(0.2*t)", "3", "t", "t**3 - 2*t", "cos(2*t + 1)*t - sinh(t/2)",
+    "exp(-0.1*t)*sin(t)/2", "(1 + t)**2 * cos(t)", "-(sin(3*(t - 1)))",
+])
+def test_exponential_polynomials_are_recognised_exactly(text):
+    expression = parse(text, ("t",))
+    S, c, w0 = expression.exponential_polynomial("t")
+    # integrate w' = S w by the exact exponential of a diagonalisable-or-not matrix
+    from app.exact import expm
+
+    t = np.linspace(0.0, 4.0, 9)
+    values = np.array([c @ expm((S * s)[None])[0] @ w0 for s in t])
+    assert np.allclose(values, expression.evaluate(t=t), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("text", ["sqrt(t)", "sin(t**2)", "1/(1 + t)", "abs(t)", "log(t + 1)"])
+def test_other_forces_are_not_exponential_polynomials(text):
+    assert parse(text, ("t",)).exponential_polynomial("t") is None
+
+
+def test_ufl_view_integrates_to_the_same_number():
+    import ufl
+    from mpi4py import MPI
+
+    import dolfinx.fem
+    import dolfinx.mesh
+
+    mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 50, [0.0, 2.0])
+    t = ufl.SpatialCoordinate(mesh)[0]
+    integrand = parse("t**2*exp(-t) + sin(pi*t/4)", ("t",)).to_ufl(t=t)
+    form = dolfinx.fem.form(integrand * ufl.dx(metadata={"quadrature_degree": 12}))
+    value = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM)
+    exact = (2 - 10 * math.exp(-2)) + 4 / math.pi
+    assert value == pytest.approx(exact, rel=1e-10)
