@@ -1,0 +1,56 @@
+"""Node positions of a graded time axis: a few given element sizes, the rest equal.
+
+This covers the paper's "smaller first element discretization" (SFD): e.g. its figure 5
+cubic grid is 12 elements over 11*pi, the first pi/10, the second 9*pi/10, the others pi.
+Pure numpy, so that a scene can be checked before DOLFINx is imported.
+"""
+
+import math
+
+import numpy as np
+
+from app.errors import InputError
+
+
+def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_start=0.0):
+    """Vertex times t_0 < t_1 < ... < t_n of the time axis, as a float array of length n + 1.
+
+    ``dt_first``, ``dt_second`` and ``dt_last`` fix the sizes of those elements; the other
+    elements share what is left of ``t_end - t_start`` equally.
+    """
+    if not isinstance(elements, (int, np.integer)) or isinstance(elements, bool) or elements < 1:
+        raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
+    duration = float(t_end) - float(t_start)
+    if not math.isfinite(duration) or duration <= 0.0:
+        raise InputError("t_end", f"must be a finite time after the start {t_start}, got {t_end!r}")
+    given = {}
+    for key, size, position in (("dt_first", dt_first, 0), ("dt_second", dt_second, 1),
+                                ("dt_last", dt_last, elements - 1)):
+        if size is None:
+            continue
+        size = float(size)
+        if not math.isfinite(size) or size <= 0.0:
+            raise InputError(key, f"must be a positive element size, got {size!r}")
+        if position in given or position >= elements:
+            raise InputError(key, f"needs more elements: {elements} cannot hold dt_first, "
+                                  "dt_second and dt_last as separate elements")
+        given[position] = size
+    sizes = np.empty(elements)
+    free = [i for i in range(elements) if i not in given]
+    taken = sum(given.values())
+    if free:
+        rest = (duration - taken) / len(free)
+        if rest <= 1e-12 * duration:
+            names = " + ".join(k for k, v in (("dt_first", dt_first), ("dt_second", dt_second),
+                                             ("dt_last", dt_last)) if v is not None)
+            raise InputError("t_end", f"{names} = {taken:g} leaves no room for the other "
+                                      f"{len(free)} element(s) within {duration:g}")
+        sizes[free] = rest
+    elif abs(taken - duration) > 1e-12 * duration:
+        raise InputError("t_end", f"the {elements} given element sizes add up to {taken:g}, "
+                                  f"not to the duration {duration:g}")
+    for position, size in given.items():
+        sizes[position] = size
+    nodes = float(t_start) + np.concatenate([[0.0], np.cumsum(sizes)])
+    nodes[-1] = float(t_end)
+    return nodes
