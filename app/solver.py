@@ -1,0 +1,95 @@
+"""Direct (or user-chosen) PETSc solves that refuse to return a wrong answer silently."""
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from app.errors import SolveError
+
+# name -> (PETSc factor package or None for PETSc's own LU, works on several ranks)
+SOLVERS = {"mumps": ("mumps", True), "superlu_dist": ("superlu_dist", True),
+           "petsc": ("petsc", False)}
+
+
+class LinearSolver:
+    """KSP for one matrix, factored once and reused for every right-hand side.
+
+    ``solver`` names a direct solver from SOLVERS; ``options`` are extra PETSc options
+    (``{"ksp_type": "gmres", "pc_type": "ilu"}``) applied on top, so any PETSc solver can be
+    tried. Every answer is checked: converged, finite, and a componentwise backward error
+    ``max_i |b - A x|_i / (sum_j |A_ij| max|x| + |b_i|)`` below ``tolerance``.
+    """
+
+    _count = 0
+
+    def __init__(self, A, solver="mumps", options=None, tolerance=1e-8):
+        comm = A.getComm().tompi4py()
+        package, parallel = SOLVERS[solver]
+        if comm.size > 1 and not parallel:
+            raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
+                             "superlu_dist under mpirun")
+        LinearSolver._count += 1
+        prefix = f"pwr{LinearSolver._count}_"
+        self.A, self.tolerance = A, tolerance
+        self.ksp = PETSc.KSP().create(comm)
+        self.ksp.setOptionsPrefix(prefix)
+        self.ksp.setOperators(A)
+        self.ksp.setType("preonly")
+        pc = self.ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType(package)
+        petsc_options = PETSc.Options()
+        for key, value in (options or {}).items():
+            petsc_options[prefix + key] = value
+        self.ksp.setFromOptions()
+        for key in options or {}:
+            petsc_options.delValue(prefix + key)
+        self._row_abs = _row_abs_sums(A)
+        try:
+            self.ksp.setUp()
+        except PETSc.Error as err:
+            raise SolveError(f"factorization with {solver} failed (PETSc error {err.ierr}): "
+                             "the system is singular or the solver ran out of memory") from None
+
+    def solve(self, b, x):
+        """Solve A x = b into x, or raise SolveError."""
+        try:
+            self.ksp.solve(b, x)
+        except PETSc.Error as err:
+            raise SolveError(f"the linear solve failed (PETSc error {err.ierr})") from None
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items()
+                     if isinstance(v, int)}
+            raise SolveError(f"the linear solver stopped with {names.get(reason, reason)}"
+                             + (": the factorization failed, the system is singular"
+                                if names.get(reason) == "DIVERGED_PC_FAILED" else ""))
+        if not np.all(np.isfinite(x.array_r)):
+            raise SolveError("the solution has NaN or infinite entries")
+        error = self.backward_error(b, x)
+        if not error <= self.tolerance:
+            raise SolveError(f"the solution does not satisfy the system: backward error "
+                             f"{error:.2e} > {self.tolerance:.0e}")
+        return error
+
+    def backward_error(self, b, x):
+        """Componentwise backward error of x (row sums of |A| times max |x|)."""
+        r = b.duplicate()
+        self.A.mult(x, r)
+        r.aypx(-1.0, b)
+        scale = self._row_abs * x.norm(PETSc.NormType.NORM_INFINITY) + np.abs(b.array_r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(scale > 0, np.abs(r.array_r) / scale, np.abs(r.array_r))
+        r.destroy()
+        comm = self.A.getComm().tompi4py()
+        return comm.allreduce(ratio.max(initial=0.0), op=MPI.MAX)
+
+    def destroy(self):
+        self.ksp.destroy()
+
+
+def _row_abs_sums(A):
+    """Sum of |A_ij| over each locally owned row."""
+    indptr, _, values = A.getValuesCSR()
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    return np.bincount(rows, weights=np.abs(values), minlength=len(indptr) - 1)

@@ -1,0 +1,34 @@
+"""Wall time per phase of a run, echoed on rank 0 as each phase ends."""
+
+import sys
+import time
+from contextlib import contextmanager
+
+
+class Phases:
+    """Accumulates seconds per named phase; ``with phases("solve"): ...``."""
+
+    def __init__(self, comm=None, echo=False, stream=None):
+        self.seconds = {}
+        self.echo = echo and (comm is None or comm.rank == 0)
+        self.stream = stream or sys.stdout
+
+    @contextmanager
+    def __call__(self, name):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            self.seconds[name] = self.seconds.get(name, 0.0) + elapsed
+            if self.echo:
+                print(f"  {name:<12}{elapsed:8.3f} s", file=self.stream, flush=True)
+
+    def say(self, text):
+        """Print a progress line on rank 0 unless quiet."""
+        if self.echo:
+            print(text, file=self.stream, flush=True)
+
+    def rounded(self):
+        """The totals rounded for a JSON report."""
+        return {name: round(value, 6) for name, value in self.seconds.items()}

@@ -1,0 +1,40 @@
+"""Shared helpers: running the command-line programs (serial or under mpirun) as a user would."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PYTHON = sys.executable
+
+
+def mpirun_prefix(ranks):
+    """The mpirun words for ``ranks`` processes, as root or not."""
+    mpirun = shutil.which("mpirun")
+    if mpirun is None:
+        pytest.fail("mpirun is not installed (make setup installs it with python3-dolfinx)")
+    words = [mpirun, "-n", str(ranks)]
+    if os.geteuid() == 0:
+        words.append("--allow-run-as-root")
+    return words + ["--oversubscribe"]
+
+
+def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
+    """Run ``python -m module args`` (under mpirun when ranks is given); returns the result."""
+    command = [PYTHON, "-m", module, *map(str, args)]
+    if ranks is not None:
+        command = mpirun_prefix(ranks) + command
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
+                          env=env)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _quiet_dolfinx():
+    from app.compat import quiet_logging
+
+    quiet_logging()

@@ -1,0 +1,84 @@
+"""Check the coupling piece: each row of C = S B equals the initial-facet row it came from.
+
+Run serially or under mpirun; prints one JSON line on rank 0 with the largest mismatch.
+Usage: python tests/scripts/coupling_rows.py {time|spacetime} DEGREE
+"""
+
+import json
+import sys
+
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+import dolfinx.fem.petsc
+import dolfinx.mesh
+from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
+from app.coupling import FinalTimeCoupling
+from dolfinx import fem
+from meshes.tags import FINAL, INITIAL, tag_boundary_facets
+from meshes.time_mesh import create_time_mesh, grade_axis
+
+
+def dense(A):
+    """The whole matrix on every rank, from each rank's CSR rows."""
+    start, _ = A.getOwnershipRange()
+    indptr, cols, vals = A.getValuesCSR()
+    parts = A.getComm().tompi4py().allgather((start, indptr, cols, vals))
+    out = np.zeros(A.getSize())
+    for first, ip, cs, vs in parts:
+        for i in range(len(ip) - 1):
+            out[first + i, cs[ip[i]:ip[i + 1]]] = vs[ip[i]:ip[i + 1]]
+    return out
+
+
+def main(kind, degree):
+    quiet_logging()
+    comm = MPI.COMM_WORLD
+    if kind == "time":
+        mesh, tags = create_time_mesh(comm, np.array([0.0, 0.1, 0.7, 1.5, 2.0, 3.0]))
+        V = function_space(mesh, lagrange_element("interval", degree, shape=(2,)))
+        time_axis, T = 0, 3.0
+    else:
+        mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], [2.0, 1.0]], [6, 5],
+                                             dolfinx.mesh.CellType.quadrilateral)
+        grade_axis(mesh, 1, np.array([0.0, 0.05, 0.3, 0.6, 0.8, 1.0]))
+        tags = tag_boundary_facets(mesh, {INITIAL: lambda x: np.isclose(x[1], 0.0),
+                                          FINAL: lambda x: np.isclose(x[1], 1.0)})
+        V = function_space(mesh, lagrange_element("quadrilateral", degree))
+        time_axis, T = 1, 1.0
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=tags)
+    form = compile_forms({"b": ufl.inner(u.dx(time_axis), v) * ds(INITIAL)})["b"]
+    coupling = FinalTimeCoupling(V, tags, time_axis)
+    B = dolfinx.fem.petsc.assemble_matrix(form)
+    B.assemble()
+    C, B = dense(coupling.matrix(form)), dense(B)
+
+    # rows by coordinate, from the (gathered) DOF coordinates and global indices
+    bs = V.dofmap.index_map_bs
+    owned = V.dofmap.index_map.size_local
+    x = V.tabulate_dof_coordinates()[:owned]
+    g = V.dofmap.index_map.local_to_global(np.arange(owned, dtype=np.int32))
+    x, g = (np.concatenate(a) for a in zip(*comm.allgather((x, g))))
+    on_initial = np.isclose(x[:, time_axis], 0.0)
+    on_final = np.isclose(x[:, time_axis], T)
+    mismatch, moved = 0.0, 0
+    space = [i for i in range(3) if i != time_axis]
+    for i in np.nonzero(on_initial)[0]:
+        j = np.nonzero(on_final & np.all(np.isclose(x[:, space], x[i, space]), axis=1))[0]
+        assert len(j) == 1
+        for c in range(bs):
+            row_b, row_c = bs * g[i] + c, bs * g[j[0]] + c
+            mismatch = max(mismatch, np.abs(C[row_c] - B[row_b]).max())
+            moved += int(np.abs(B[row_b]).max() > 0)
+    final_rows = {bs * gg + c for gg in g[on_final] for c in range(bs)}
+    others = [r for r in range(C.shape[0]) if r not in final_rows]
+    if comm.rank == 0:
+        print(json.dumps({"mismatch": mismatch, "moved_nonzero_rows": moved,
+                          "other_rows_max": float(np.abs(C[others]).max(initial=0.0)),
+                          "B_norm": float(np.abs(B).max()), "ranks": comm.size}))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]))

@@ -1,0 +1,33 @@
+"""The non-local coupling piece: each moved row equals the initial-facet row it came from."""
+
+import json
+
+import pytest
+
+from tests.conftest import PYTHON, REPO, mpirun_prefix
+
+SCRIPT = REPO / "tests" / "scripts" / "coupling_rows.py"
+
+
+def coupling_report(kind, degree, ranks):
+    import os
+    import subprocess
+
+    command = [PYTHON, str(SCRIPT), kind, str(degree)]
+    if ranks > 1:
+        command = mpirun_prefix(ranks) + command
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300,
+                            env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("kind, degree", [("time", 1), ("time", 3), ("spacetime", 2),
+                                          ("spacetime", 3)])
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_moved_rows_equal_their_source_rows(kind, degree, ranks):
+    report = coupling_report(kind, degree, ranks)
+    assert report["ranks"] == ranks
+    assert report["B_norm"] > 0 and report["moved_nonzero_rows"] > 0
+    assert report["mismatch"] == 0.0
+    assert report["other_rows_max"] == 0.0
