@@ -82,17 +82,21 @@ def petsc_vec(function):
 
 def cell_dofs(V):
     """Dofmap as an array of shape (cells on this rank, dofs per cell), block indices."""
-    dofs = V.dofmap.list
-    return dofs.array.reshape(-1, V.dofmap.dof_layout.num_dofs) if _LEGACY else dofs
+    if _LEGACY:
+        return _as_table(V.dofmap.list)
+    return V.dofmap.list
 
 
 def geometry_nodes(mesh):
     """Geometry dofmap as an array of shape (cells on this rank, nodes per cell)."""
-    nodes = mesh.geometry.dofmap
-    if _LEGACY:
-        return nodes.array.reshape(mesh.topology.index_map(mesh.topology.dim).size_local
-                                   + mesh.topology.index_map(mesh.topology.dim).num_ghosts, -1)
-    return nodes
+    return _as_table(mesh.geometry.dofmap) if _LEGACY else mesh.geometry.dofmap
+
+
+def _as_table(adjacency):
+    """A DOLFINx 0.5 AdjacencyList with equal row lengths as a 2D array (also when empty)."""
+    offsets = adjacency.offsets
+    width = int(offsets[1] - offsets[0]) if len(offsets) > 1 else 1
+    return adjacency.array.reshape(len(offsets) - 1, width)
 
 
 def create_submesh(mesh, dim, entities):

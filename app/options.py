@@ -1,0 +1,272 @@
+"""One table of options per command: it builds the command line and checks scene files.
+
+Every command-line option ``--dt-first`` is the scene key ``dt_first`` and the other way
+round. Values are resolved as defaults <- scene file <- command line, each checked and
+converted by the option's kind, so a bad value is reported the same way from either source.
+Nothing here imports DOLFINx: ``--help`` and validation stay fast.
+"""
+
+import argparse
+import difflib
+import math
+import os
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.errors import InputError, SolveError
+from app.expressions import ExpressionError, parse
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+@dataclass(frozen=True)
+class Option:
+    """A command-line option and scene key.
+
+    kind: "float" (a number or a constant expression such as "pi/40"), "int", "choice",
+    "text", "expr" (an expression in ``variables``), "matrix"/"vector" (a number, or in a
+    scene a list), "exprs" (an expression or a list of them), "output" (a file to write),
+    "input" (a file to read), "flag", "pairs" (repeatable KEY=VALUE).
+    """
+
+    key: str
+    kind: str
+    help: str
+    default: object = None
+    choices: tuple = ()
+    variables: tuple = ()
+    minimum: float | None = None
+    exclusive_minimum: bool = True
+    metavar: str | None = None
+
+    @property
+    def flag(self):
+        return "--" + self.key.replace("_", "-")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors raised as InputError."""
+
+    def error(self, message):
+        raise InputError(None, message)
+
+
+def build_parser(prog, description, options):
+    parser = _Parser(prog=prog, description=description,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scene", metavar="NAME|FILE", default=None,
+                        help="scene file (TOML) or the name of a shipped scene in scenes/; "
+                             "options on the command line override it")
+    for option in options:
+        help_text = option.help
+        if option.default is not None and option.kind != "flag":
+            help_text += f" (default: {option.default})"
+        if option.kind == "flag":
+            parser.add_argument(option.flag, action="store_const", const=True, default=None,
+                                help=help_text)
+        elif option.kind == "pairs":
+            parser.add_argument(option.flag, action="append", default=None,
+                                metavar=option.metavar or "KEY=VALUE", help=help_text)
+        else:
+            choices = [str(c) for c in option.choices] or None
+            parser.add_argument(option.flag, default=None, choices=choices,
+                                metavar=option.metavar, help=help_text)
+    return parser
+
+
+def shipped_scenes():
+    """Names of the scene files shipped in scenes/."""
+    return sorted(p.stem for p in SCENES.glob("*.toml"))
+
+
+def load_scene(name):
+    """The key/value table of a scene given by name (scenes/NAME.toml) or by path."""
+    path = Path(name)
+    if not path.suffix and not path.exists():
+        path = SCENES / f"{name}.toml"
+    if not path.is_file():
+        close = difflib.get_close_matches(str(name), shipped_scenes(), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else \
+            f" (shipped scenes: {', '.join(shipped_scenes())})"
+        raise InputError("scene", f"no scene {name!r}{hint}")
+    try:
+        with open(path, "rb") as stream:
+            return tomllib.load(stream)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError("scene", f"{path} is not valid TOML: {err}") from None
+
+
+def resolve(options, argv, prog, description, problem):
+    """Parse argv, merge with the scene and defaults; returns a dict of checked values."""
+    parser = build_parser(prog, description, options)
+    given = vars(parser.parse_args(argv))
+    table = {option.key: option for option in options}
+    values = {option.key: None if option.default is None else
+              convert(option, option.default, from_scene=True) for option in options}
+    scene_name = given.pop("scene")
+    if scene_name is not None:
+        scene = load_scene(scene_name)
+        scene_problem = scene.pop("problem", problem)
+        scene.pop("description", None)
+        if scene_problem != problem:
+            raise InputError("problem", f"scene {scene_name!r} is a {scene_problem!r} scene, "
+                                        f"not {problem!r}")
+        for key, value in scene.items():
+            if key not in table:
+                close = difflib.get_close_matches(key, list(table), n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise InputError(key, f"unknown key in scene {scene_name!r}{hint}")
+            values[key] = convert(table[key], value, from_scene=True)
+    for key, value in given.items():
+        if value is not None:
+            values[key] = convert(table[key], value, from_scene=False)
+    values["scene"] = scene_name
+    return values
+
+
+def convert(option, value, from_scene):
+    """Check and convert one value for an option; raise InputError naming the key."""
+    key, kind = option.key, option.kind
+
+    def fail(message):
+        raise InputError(key, message)
+
+    if kind == "flag":
+        if not isinstance(value, bool):
+            fail(f"must be true or false, got {value!r}")
+        return value
+    if kind == "pairs":
+        items = value.items() if isinstance(value, dict) else None
+        if items is None:
+            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+                fail("must be a list of KEY=VALUE strings")
+            items = [v.split("=", 1) if "=" in v else fail(f"{v!r} is not KEY=VALUE")
+                     for v in value]
+        return {str(k).lstrip("-"): str(v) for k, v in items}
+    if kind == "choice":
+        text = str(value)
+        if text not in [str(c) for c in option.choices]:
+            fail(f"must be one of {', '.join(map(str, option.choices))}, got {value!r}")
+        return type(option.choices[0])(text)
+    if kind == "int":
+        if isinstance(value, bool) or (from_scene and not isinstance(value, int)):
+            fail(f"must be a whole number, got {value!r}")
+        try:
+            number = int(value)
+        except ValueError:
+            fail(f"must be a whole number, got {value!r}")
+        return _check_minimum(option, number)
+    if kind == "float":
+        return _check_minimum(option, _number(key, value))
+    if kind in ("text", "input"):
+        if not isinstance(value, str) or not value:
+            fail(f"must be a text, got {value!r}")
+        if kind == "input" and not Path(value).is_file():
+            fail(f"no file {value!r}")
+        return value
+    if kind == "output":
+        if not isinstance(value, str) or not value:
+            fail(f"must be a file name, got {value!r}")
+        folder = Path(value).resolve().parent
+        if not folder.is_dir():
+            fail(f"the folder {str(folder)!r} does not exist")
+        if not os.access(folder, os.W_OK):
+            fail(f"the folder {str(folder)!r} is not writable")
+        return value
+    if kind == "expr":
+        return _expression(key, value, option.variables)
+    if kind == "exprs":
+        if isinstance(value, list):
+            return [_expression(key, v, option.variables) for v in value]
+        return [_expression(key, value, option.variables)]
+    if kind == "vector":
+        if isinstance(value, list):
+            return [_number(key, v) for v in value]
+        return [_number(key, value)]
+    if kind == "matrix":
+        if isinstance(value, list):
+            if not all(isinstance(row, list) for row in value):
+                fail("must be a number or a list of rows (lists of numbers)")
+            return [[_number(key, v) for v in row] for row in value]
+        return [[_number(key, value)]]
+    raise AssertionError(f"unknown option kind {kind}")
+
+
+def _number(key, value):
+    """A finite float from a number or a constant expression ("pi/40")."""
+    if isinstance(value, bool):
+        raise InputError(key, f"must be a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        number = float(value)
+    elif isinstance(value, str):
+        try:
+            number = parse(value, ()).constant_value()
+        except ExpressionError as err:
+            raise InputError(key, f"must be a number: {err}") from None
+    else:
+        raise InputError(key, f"must be a number, got {value!r}")
+    if not math.isfinite(number):
+        raise InputError(key, f"must be a finite number, got {value!r}")
+    return number
+
+
+def _expression(key, value, variables):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = repr(float(value))
+    if not isinstance(value, str):
+        raise InputError(key, f"must be an expression, got {value!r}")
+    try:
+        return parse(value, variables)
+    except ExpressionError as err:
+        raise InputError(key, str(err)) from None
+
+
+def _check_minimum(option, number):
+    low = option.minimum
+    if low is None:
+        return number
+    if number < low or (option.exclusive_minimum and number == low):
+        relation = ">" if option.exclusive_minimum else ">="
+        raise InputError(option.key, f"must be {relation} {low:g}, got {number!r}")
+    return number
+
+
+def check_outputs(values, keys, overwrite):
+    """Refuse to replace existing output files unless overwrite is set."""
+    for key in keys:
+        path = values.get(key)
+        if path and Path(path).exists() and not overwrite:
+            raise InputError(key, f"{path!r} exists; pass --overwrite to replace it")
+
+
+def run_cli(prog, main, argv):
+    """Run ``main(argv)``; a user's mistake becomes one line on stderr and exit code 2.
+
+    Under mpirun an unexpected error on one rank aborts all of them, instead of leaving
+    the others waiting forever in a collective call.
+    """
+    try:
+        return main(argv)
+    except InputError as err:
+        _say_once(f"{prog}: error: {err.as_option()}")
+        return 2
+    except SolveError as err:
+        _say_once(f"{prog}: solve failed: {err}")
+        return 1
+    except Exception:
+        mpi = sys.modules.get("mpi4py.MPI")
+        if mpi is None or mpi.COMM_WORLD.size == 1:
+            raise
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.flush()
+        mpi.COMM_WORLD.Abort(1)
+
+
+def _say_once(text):
+    rank = int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")))
+    if rank == 0:
+        print(text, file=sys.stderr)

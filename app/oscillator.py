@@ -1,0 +1,262 @@
+"""PWR time finite elements for ``M u'' + C u' + K u = f(t)``: the paper's examples 1-4.
+
+    python -m app.oscillator --scene fig5-cubic --plot fig5c.png
+    python -m app.oscillator --m 1 --c 0.3 --k 1 --u0 0 --v0 1 --degree 2 \\
+        --t-end 42.2 --elements 22 --dt-first 0.2 --newmark-dt 1 --json out.json
+
+The whole time axis is one finite element mesh and one linear solve; the initial velocity
+enters as a penalty at the final time (paper eq. 7).
+"""
+
+import sys
+
+import numpy as np
+
+from app.errors import InputError
+from app.options import Option, check_outputs, resolve, run_cli
+
+PROG = "python -m app.oscillator"
+
+OPTIONS = [
+    Option("m", "matrix", "mass m (a scene or --system may give a matrix M)", 1.0),
+    Option("c", "matrix", "damping c (or matrix C)", 0.0),
+    Option("k", "matrix", "stiffness k (or matrix K)", 1.0),
+    Option("u0", "vector", "initial displacement", 1.0),
+    Option("v0", "vector", "initial velocity", 0.0),
+    Option("system", "input", "TOML file with the matrices m, c, k, the vectors u0, v0 and "
+                              "optionally force (a list of expressions, one per DOF)",
+           metavar="FILE"),
+    Option("force", "exprs", "force f(t): + - * / **, sin cos tan exp log sqrt abs, pi, t",
+           "0", variables=("t",), metavar="EXPR"),
+    Option("degree", "choice", "Lagrange degree of the time elements", 2, choices=(1, 2, 3)),
+    Option("t_end", "float", "final time (numbers or expressions such as 11*pi)", 10.0,
+           minimum=0.0),
+    Option("elements", "int", "number of time elements", 20, minimum=1,
+           exclusive_minimum=False),
+    Option("dt_first", "float", "size of the first element (SFD: smaller than the rest)",
+           minimum=0.0),
+    Option("dt_second", "float", "size of the second element", minimum=0.0),
+    Option("dt_last", "float", "size of the last element", minimum=0.0),
+    Option("eps", "float", "penalty parameter epsilon", 1e-4, minimum=0.0),
+    Option("penalty", "choice", "penalty weight W: identity (paper) or the mass matrix",
+           "identity", choices=("identity", "mass")),
+    Option("newmark_dt", "float", "also run the Newmark baseline with this step", minimum=0.0,
+           metavar="DT"),
+    Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,
+           exclusive_minimum=False),
+    Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
+           exclusive_minimum=False),
+    Option("solver", "choice", "direct solver", "mumps",
+           choices=("mumps", "superlu_dist", "petsc")),
+    Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
+    Option("csv", "output", "nodal solution: t,u,v[,exact] (systems: u0..,v0..,exact0..)",
+           metavar="FILE"),
+    Option("json", "output", "summary: dofs, errors, period ratio, timings", metavar="FILE"),
+    Option("plot", "output", "PNG of the solution against the exact one and Newmark",
+           metavar="FILE"),
+    Option("overwrite", "flag", "replace existing output files"),
+    Option("quiet", "flag", "print nothing but errors"),
+]
+OUTPUTS = ("csv", "json", "plot")
+SYSTEM_KEYS = ("m", "c", "k", "u0", "v0", "force")
+
+
+def build_problem(values):
+    """The Oscillator of the resolved options (a --system file replaces m, c, k, u0, v0, force)."""
+    from app.ode import Oscillator
+    from app.options import convert, load_scene
+
+    if values["system"] is not None:
+        table = {o.key: o for o in OPTIONS}
+        system = load_scene(values["system"])
+        for key, value in system.items():
+            if key not in SYSTEM_KEYS:
+                raise InputError("system", f"unknown key {key!r} in {values['system']} "
+                                           f"(allowed: {', '.join(SYSTEM_KEYS)})")
+            values[key] = convert(table[key], value, from_scene=True)
+    matrices = {key: np.array(values[key], dtype=float) for key in ("m", "c", "k")}
+    vectors = {key: np.array(values[key], dtype=float) for key in ("u0", "v0")}
+    n = max([len(x) for x in matrices.values()] + [len(x) for x in vectors.values()])
+    for key, X in matrices.items():
+        if X.shape == (1, 1) and n > 1:
+            matrices[key] = X[0, 0] * np.eye(n)  # a number stands for number * identity
+        elif X.shape != (n, n):
+            raise InputError(key, f"must be a number or a square {n} x {n} matrix, got shape "
+                                  f"{X.shape}")
+    for key, x in vectors.items():
+        if x.shape == (1,) and n > 1:
+            vectors[key] = np.full(n, x[0])
+        elif x.shape != (n,):
+            raise InputError(key, f"must have {n} entries, one per DOF, got {len(x)}")
+    M, C, K = matrices["m"], matrices["c"], matrices["k"]
+    if not np.allclose(M, M.T) or np.any(np.linalg.eigvalsh((M + M.T) / 2) <= 0):
+        raise InputError("m", "the mass must be positive (a symmetric positive definite matrix)")
+    u0, v0 = vectors["u0"], vectors["v0"]
+    forces = values["force"]
+    if len(forces) == 1 and n > 1 and forces[0].is_zero():
+        forces = forces * n
+    if len(forces) != n:
+        raise InputError("force", f"needs {n} expressions, one per DOF, got {len(forces)}")
+    return Oscillator(M, C, K, u0, v0, forces)
+
+
+def check(values):
+    """Everything that can be checked before a mesh is made; returns (problem, nodes)."""
+    from meshes.grading import time_nodes
+
+    problem = build_problem(values)
+    nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
+                       values["dt_second"], values["dt_last"])
+    if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
+        raise InputError("newmark_dt", "is longer than the whole time domain")
+    check_outputs(values, OUTPUTS, values["overwrite"])
+    return problem, nodes
+
+
+FINE = np.linspace(0.0, 1.0, 41)  # reference points per element for errors, periods, plots
+
+
+def run(values, problem, nodes, comm):
+    """Solve, measure against the exact solution, run the baseline; returns the results."""
+    from app.compat import DOLFINX_VERSION
+    from app.exact import free_vibration_period, linear_ode_solution
+    from app.ode import period_ratio, solve_pwr
+    from app.timing import Phases
+
+    timings = Phases(comm, echo=not values["quiet"])
+    degree, eps = values["degree"], values["eps"]
+    timings.say(f"PWR: {problem.n} DOF system, {len(nodes) - 1} elements of degree {degree}, "
+                f"eps = {eps:g}, {comm.size} rank(s)")
+    solution = solve_pwr(problem, nodes, degree, eps, values["penalty"], comm,
+                         values["solver"], values["petsc_option"], timings)
+    results = {"solution": solution, "timings": timings, "baseline": None}
+    with timings("postprocess"):
+        exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
+                                    problem.forces)
+        period = free_vibration_period(problem.M, problem.C, problem.K, problem.forces)
+        t_fine, u_fine, _ = solution.sample(FINE)
+        t_node, u_node, v_node = solution.nodes()
+        u_end, v_end = solution.end_state()
+        report = {
+            "problem": "oscillator", "scene": values["scene"], "dofs": solution.dofs,
+            "ranks": comm.size, "degree": degree, "eps": eps, "penalty": values["penalty"],
+            "elements": len(nodes) - 1, "t_end": float(nodes[-1]),
+            "u_end": _plain(u_end), "v_end": _plain(v_end),
+        }
+        if exact is not None:
+            t_vertex, u_vertex = solution.vertices()
+            report["max_error"] = float(np.abs(u_fine - exact(t_fine)[0]).max())
+            report["max_vertex_error"] = float(np.abs(u_vertex - exact(t_vertex)[0]).max())
+            report["max_node_error"] = float(np.abs(u_node - exact(t_node)[0]).max())
+            exact_end = exact(nodes[-1:])
+            report["u_end_exact"] = _plain(exact_end[0][0])
+            report["v_end_exact"] = _plain(exact_end[1][0])
+        if period is not None:
+            report["period_ratio"] = period_ratio(t_fine, u_fine[:, 0], period)
+        if values["newmark_dt"] is not None:
+            results["baseline"] = run_newmark(values, problem, nodes[-1], exact, period, report)
+    report["dolfinx"] = DOLFINX_VERSION
+    results.update(report=report, exact=exact, fine=(t_fine, u_fine),
+                   nodes=(t_node, u_node, v_node))
+    return results
+
+
+def run_newmark(values, problem, t_end, exact, period, report):
+    """The Newmark baseline on the same problem; adds its figures to the report."""
+    from app.newmark import hermite, newmark_ode
+    from app.ode import period_ratio
+
+    dt = values["newmark_dt"]
+    t, u, v = newmark_ode(problem, dt, t_end, values["newmark_beta"], values["newmark_gamma"])
+    inside = t <= t_end * (1 + 1e-9)
+    summary = {"dt": dt, "beta": values["newmark_beta"], "gamma": values["newmark_gamma"],
+               "steps": len(t) - 1, "t_last": float(t[-1]),
+               "u_last": _plain(u[-1]), "v_last": _plain(v[-1])}
+    if exact is not None:
+        summary["max_step_error"] = float(np.abs(u[inside] - exact(t[inside])[0]).max())
+    if period is not None:
+        t_fine = np.linspace(0.0, t[-1], 40 * len(t) + 1)
+        summary["period_ratio"] = period_ratio(t_fine, hermite(t, u, v, t_fine)[:, 0], period)
+    report["newmark"] = summary
+    return t, u, v
+
+
+def write_outputs(values, problem, results, comm):
+    """CSV, PNG and JSON, written by rank 0 only, each whole or not at all."""
+    import time
+
+    from app.output import write_csv, write_json
+
+    timings, report, exact = results["timings"], results["report"], results["exact"]
+    start = time.perf_counter()
+    with timings("output"):
+        if comm.rank == 0:
+            t, u, du = results["nodes"]
+            if values["csv"]:
+                n = problem.n
+                names = ["u", "v"] if n == 1 else [f"u{i}" for i in range(n)] + \
+                    [f"v{i}" for i in range(n)]
+                columns = [t[:, None], u, du]
+                if exact is not None:
+                    names += ["exact"] if n == 1 else [f"exact{i}" for i in range(n)]
+                    columns.append(exact(t)[0])
+                write_csv(values["csv"], ["t"] + names, np.hstack(columns).tolist())
+            if values["plot"]:
+                plot(values, results)
+            if values["json"]:
+                report["timings_s"] = timings.rounded()
+                report["timings_s"]["output"] = round(time.perf_counter() - start, 6)
+                write_json(values["json"], report)
+        comm.barrier()
+
+
+def plot(values, results):
+    """The paper-style time history: PWR, its nodes, exact and the Newmark baseline."""
+    from app.plots import plot_time_history
+
+    t_fine, u_fine = results["fine"]
+    exact = results["exact"]
+    exact_curve = (t_fine, exact(t_fine)[0]) if exact is not None else None
+    newmark = None
+    if results["baseline"] is not None:
+        trapezoidal = values["newmark_beta"] == 0.25 and values["newmark_gamma"] == 0.5
+        name = "trapezoidal rule" if trapezoidal else "Newmark"
+        newmark = (*results["baseline"], f"{name}, dt = {values['newmark_dt']:g}")
+    t, u, _ = results["nodes"]
+    title = (f"{values['scene'] or 'oscillator'}: {results['report']['elements']} elements of "
+             f"degree {values['degree']}, eps = {values['eps']:g}")
+    plot_time_history(values["plot"], title, (t_fine, u_fine), (t, u), exact_curve, newmark)
+
+
+def _plain(x):
+    """A 1-vector as a float, a longer one as a list (JSON-friendly)."""
+    x = np.ravel(x)
+    return float(x[0]) if x.size == 1 else [float(v) for v in x]
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    values = resolve(OPTIONS, argv, PROG, __doc__, "oscillator")
+    problem, nodes = check(values)
+    from mpi4py import MPI
+
+    from app.compat import quiet_logging
+
+    quiet_logging()
+    comm = MPI.COMM_WORLD
+    if comm.size > 1 and values["solver"] == "petsc":
+        raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
+                                   "or superlu_dist")
+    results = run(values, problem, nodes, comm)
+    write_outputs(values, problem, results, comm)
+    report, timings = results["report"], results["timings"]
+    if "max_error" in report:
+        timings.say(f"max error {report['max_error']:.3e}, at vertices "
+                    f"{report['max_vertex_error']:.3e}")
+    if report.get("period_ratio") is not None:
+        timings.say(f"period ratio {report['period_ratio']:.5f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(PROG, main, None))

@@ -1,0 +1,41 @@
+"""Files written whole or not at all: a temporary name in the same folder, then a rename.
+
+An interrupted or failed run never leaves a truncated CSV, JSON or PNG under the final
+name. Only rank 0 writes these small files; the others wait for it.
+"""
+
+import csv
+import json
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path next to ``path``; rename it onto ``path`` if the body succeeds."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part" + path.suffix,
+                               dir=path.resolve().parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_csv(path, header, rows):
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def write_json(path, data):
+    with atomic_path(path) as tmp, open(tmp, "w") as stream:
+        json.dump(data, stream, indent=2, sort_keys=False)
+        stream.write("\n")

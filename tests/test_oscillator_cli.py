@@ -1,0 +1,136 @@
+"""The oscillator command line as a user meets it: outputs, bad input, MPI."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from app.oscillator import PROG, main
+from app.options import run_cli, shipped_scenes
+from tests.conftest import run_module
+
+ODE_SCENES = [s for s in shipped_scenes() if s.startswith(("ex", "fig3", "fig4", "fig5", "fig6",
+                                                           "fig7"))]
+
+
+def read_csv(path):
+    with open(path) as stream:
+        rows = list(csv.reader(stream))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_csv_and_json_of_the_forced_case(tmp_path):
+    out_csv, out_json, out_png = tmp_path / "u.csv", tmp_path / "u.json", tmp_path / "u.png"
+    assert main(["--scene", "fig7", "--csv", out_csv, "--json", out_json, "--plot", out_png,
+                 "--quiet"]) == 0
+    header, data = read_csv(out_csv)
+    assert header == ["t", "u", "v", "exact"]
+    assert len(data) == 3 * 32 + 1 and np.all(np.diff(data[:, 0]) > 0)
+    t = data[:, 0]
+    A, W = -10.0, 0.2
+    exact = -2 * np.cos(t) + (0.2 - A * W / (1 - W**2)) * np.sin(t) + A / (1 - W**2) * np.sin(W * t)
+    assert np.allclose(data[:, 3], exact, atol=1e-10)
+    assert np.abs(data[:, 1] - exact).max() < 0.05 * np.abs(exact).max()
+    report = json.loads(out_json.read_text())
+    assert report["dofs"] == 97 and report["degree"] == 3 and report["eps"] == 1e-4
+    assert report["max_error"] >= report["max_vertex_error"] > 0
+    assert report["max_node_error"] == pytest.approx(np.abs(data[:, 1] - exact).max(), rel=1e-6)
+    assert report["u_end"] == pytest.approx(data[-1, 1])
+    assert report["newmark"]["max_step_error"] > 4 * report["max_error"]
+    assert set(report["timings_s"]) >= {"mesh", "compile", "assemble", "coupling", "solve"}
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_system_from_a_file(tmp_path):
+    system = tmp_path / "two.toml"
+    system.write_text('m = [[1.0, 0.0], [0.0, 2.0]]\nk = [[2.0, -1.0], [-1.0, 1.0]]\n'
+                      'u0 = [1.0, 0.0]\nv0 = [0.0, 0.0]\nforce = ["0", "sin(t)"]\n')
+    out_csv, out_json = tmp_path / "s.csv", tmp_path / "s.json"
+    assert main(["--system", system, "--degree", "3", "--t-end", "5", "--elements", "21",
+                 "--dt-first", "0.01", "--eps", "1e-10", "--csv", out_csv, "--json", out_json,
+                 "--quiet"]) == 0
+    header, data = read_csv(out_csv)
+    assert header == ["t", "u0", "u1", "v0", "v1", "exact0", "exact1"]
+    assert np.abs(data[:, 1:3] - data[:, 5:7]).max() < 1e-4
+    report = json.loads(out_json.read_text())
+    assert report["dofs"] == 2 * (3 * 21 + 1) and len(report["u_end"]) == 2
+    assert "period_ratio" not in report
+
+
+@pytest.mark.parametrize("scene", ODE_SCENES)
+def test_every_shipped_ode_scene_runs(scene, tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["--scene", scene, "--json", out, "--quiet"]) == 0
+    report = json.loads(out.read_text())
+    assert report["scene"] == scene and np.isfinite(report["max_error"])
+
+
+BAD = [
+    (["--degree", "4"], "degree"),
+    (["--eps", "0"], "eps"),
+    (["--eps", "-1e-3"], "eps"),
+    (["--dt-first", "-0.1"], "dt-first"),
+    (["--t-end", "1", "--elements", "3", "--dt-first", "0.6", "--dt-second", "0.5"], "t-end"),
+    (["--force", "sinx(t)"], "force"),
+    (["--force", "t^2"], "force"),
+    (["--force", "__import__('os')"], "force"),
+    (["--elements", "0"], "elements"),
+    (["--elements", "2.5"], "elements"),
+    (["--t-end", "abc"], "t-end"),
+    (["--m", "-1"], "m"),
+    (["--m", "0"], "m"),
+    (["--penalty", "weird"], "penalty"),
+    (["--newmark-dt", "0"], "newmark-dt"),
+    (["--scene", "fig5-cubc"], "scene"),
+    (["--system", "/nonexistent/system.toml"], "system"),
+    (["--frobnicate", "1"], "frobnicate"),
+    (["--csv", "/nonexistent/folder/out.csv"], "csv"),
+]
+
+
+@pytest.mark.parametrize("argv, key", BAD)
+def test_bad_input_is_one_line_exit_2_and_no_file(argv, key, tmp_path, capsys):
+    out = tmp_path / "out.json"
+    assert run_cli(PROG, main, argv + ["--json", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and key in err, err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_bad_system_matrices(tmp_path, capsys):
+    system = tmp_path / "bad.toml"
+    system.write_text("m = [[1.0, 0.0], [0.0, 1.0]]\nk = [[1.0, 2.0]]\nu0 = [1.0, 0.0]\n"
+                      "v0 = [0.0, 0.0]\n")
+    assert run_cli(PROG, main, ["--system", str(system), "--quiet"]) == 2
+    assert "--k:" in capsys.readouterr().err
+
+
+def test_existing_output_needs_overwrite(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    out.write_text("keep me")
+    assert run_cli(PROG, main, ["--scene", "ex1", "--json", str(out), "--quiet"]) == 2
+    assert "--overwrite" in capsys.readouterr().err and out.read_text() == "keep me"
+    assert main(["--scene", "ex1", "--json", str(out), "--quiet", "--overwrite"]) == 0
+    assert json.loads(out.read_text())["max_error"] < 1e-12
+
+
+def test_no_traceback_from_a_real_process(tmp_path):
+    result = run_module("app.oscillator", "--degree", "4", "--csv", tmp_path / "x.csv")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_answer(tmp_path):
+    outputs = {}
+    for ranks in (1, 2):
+        out_csv, out_json = tmp_path / f"{ranks}.csv", tmp_path / f"{ranks}.json"
+        result = run_module("app.oscillator", "--scene", "fig7", "--csv", out_csv,
+                            "--json", out_json, "--quiet", ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        outputs[ranks] = (read_csv(out_csv)[1], json.loads(out_json.read_text()))
+    (serial, report1), (parallel, report2) = outputs[1], outputs[2]
+    assert report2["ranks"] == 2 and serial.shape == parallel.shape
+    assert np.abs(serial - parallel).max() < 1e-10
+    assert report1["max_error"] == pytest.approx(report2["max_error"], rel=1e-9)
