@@ -90,7 +90,7 @@ def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WOR
         initial_dofs = fem.locate_dofs_topological(V, 0, facet_tags.find(INITIAL))
         u0 = value(problem.u0) if n > 1 else PETSc.ScalarType(problem.u0[0])
         bcs = [fem.dirichletbc(u0, initial_dofs, V)]
-    uh = pwr.solve(V, forms, bcs, facet_tags, 0, timings, solver, petsc_options)
+    uh, _ = pwr.solve(V, forms, bcs, 0, timings, solver, petsc_options)
     return TimeSolution(uh, degree)
 
 

@@ -6,17 +6,19 @@ the initial-facet penalty form ``a_initial`` and the Dirichlet conditions, it bu
 ``A U = F`` with the non-local coupling and solves it in one monolithic PETSc solve.
 """
 
-import dolfinx.fem.petsc
-import dolfinx.la
-from app.compat import petsc_vec
-from app.coupling import FinalTimeCoupling
-from app.solver import LinearSolver
-from dolfinx import fem
 from petsc4py import PETSc
 
+import dolfinx.fem.petsc
+import dolfinx.la
+from app.columns import TimeColumns
+from app.compat import petsc_vec
+from app.coupling import FinalTimeCoupling, time_shift
+from app.solver import LinearSolver
+from dolfinx import fem
 
-def assemble_system(V, forms, bcs, facet_tags, time_axis, timings):
-    """Matrix and right-hand side of the PWR system, the non-local coupling included."""
+
+def assemble_system(V, forms, bcs, time_axis, timings):
+    """Matrix, right-hand side and DOF columns of the PWR system, coupled and time-shifted."""
     with timings("assemble"):
         A = dolfinx.fem.petsc.assemble_matrix(forms["a"], bcs=bcs)
         A.assemble()
@@ -29,16 +31,23 @@ def assemble_system(V, forms, bcs, facet_tags, time_axis, timings):
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         dolfinx.fem.petsc.set_bc(b, bcs)
     with timings("coupling"):
-        coupling = FinalTimeCoupling(V, facet_tags, time_axis)
+        columns = TimeColumns(V, time_axis)
+        coupling = FinalTimeCoupling(columns)
         C = coupling.matrix(forms["a_initial"])
         coupling.add(A, b, C, bcs)
         C.destroy()
-    return A, b
+        P = time_shift(columns, bcs)
+        shifted = P.matMult(A)
+        b_shifted = shifted.createVecLeft()
+        P.mult(b, b_shifted)
+        for obj in (P, A, b):
+            obj.destroy()
+    return shifted, b_shifted, columns
 
 
-def solve(V, forms, bcs, facet_tags, time_axis, timings, solver="mumps", petsc_options=None):
-    """Solve the PWR system on the space V; returns the solution as a DOLFINx Function."""
-    A, b = assemble_system(V, forms, bcs, facet_tags, time_axis, timings)
+def solve(V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None):
+    """Solve the PWR system on V; returns the solution (a DOLFINx Function) and its columns."""
+    A, b, columns = assemble_system(V, forms, bcs, time_axis, timings)
     uh = fem.Function(V)
     with timings("solve"):
         linear_solver = LinearSolver(A, solver, petsc_options)
@@ -47,4 +56,4 @@ def solve(V, forms, bcs, facet_tags, time_axis, timings, solver="mumps", petsc_o
         linear_solver.destroy()
     A.destroy()
     b.destroy()
-    return uh
+    return uh, columns

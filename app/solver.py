@@ -17,12 +17,14 @@ class LinearSolver:
     ``solver`` names a direct solver from SOLVERS; ``options`` are extra PETSc options
     (``{"ksp_type": "gmres", "pc_type": "ilu"}``) applied on top, so any PETSc solver can be
     tried. Every answer is checked: converged, finite, and a componentwise backward error
-    ``max_i |b - A x|_i / (sum_j |A_ij| max|x| + |b_i|)`` below ``tolerance``.
+    ``max_i |b - A x|_i / (sum_j |A_ij| max|x| + |b_i|)`` below ``tolerance``. A small eps
+    and a tiny first element scale rows by 1e16 and more; where the factorization loses
+    digits to that, up to ``refinements`` steps of iterative refinement win them back.
     """
 
     _count = 0
 
-    def __init__(self, A, solver="mumps", options=None, tolerance=1e-8):
+    def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3):
         comm = A.getComm().tompi4py()
         package, parallel = SOLVERS[solver]
         if comm.size > 1 and not parallel:
@@ -30,7 +32,8 @@ class LinearSolver:
                              "superlu_dist under mpirun")
         LinearSolver._count += 1
         prefix = f"pwr{LinearSolver._count}_"
-        self.A, self.tolerance = A, tolerance
+        self.A, self.tolerance, self.refinements = A, tolerance, refinements
+        self.comm = comm
         self.ksp = PETSc.KSP().create(comm)
         self.ksp.setOptionsPrefix(prefix)
         self.ksp.setOperators(A)
@@ -42,17 +45,34 @@ class LinearSolver:
         for key, value in (options or {}).items():
             petsc_options[prefix + key] = value
         self.ksp.setFromOptions()
-        for key in options or {}:
-            petsc_options.delValue(prefix + key)
         self._row_abs = _row_abs_sums(A)
         try:
-            self.ksp.setUp()
+            self.ksp.setUp()  # the factorization, which reads the factor's options
         except PETSc.Error as err:
             raise SolveError(f"factorization with {solver} failed (PETSc error {err.ierr}): "
                              "the system is singular or the solver ran out of memory") from None
+        finally:
+            for key in options or {}:
+                petsc_options.delValue(prefix + key)
 
     def solve(self, b, x):
-        """Solve A x = b into x, or raise SolveError."""
+        """Solve A x = b into x, or raise SolveError; returns the backward error."""
+        residual, correction = b.duplicate(), x.duplicate()
+        self._solve(b, x)
+        error = self._backward_error(b, x, residual)
+        for _ in range(self.refinements):
+            if error <= self.tolerance:
+                break
+            self._solve(residual, correction)
+            x.axpy(1.0, correction)
+            error = self._backward_error(b, x, residual)
+        residual.destroy(), correction.destroy()
+        if not error <= self.tolerance:
+            raise SolveError(f"the solution does not satisfy the system: backward error "
+                             f"{error:.2e} > {self.tolerance:.0e}")
+        return error
+
+    def _solve(self, b, x):
         try:
             self.ksp.solve(b, x)
         except PETSc.Error as err:
@@ -64,25 +84,19 @@ class LinearSolver:
             raise SolveError(f"the linear solver stopped with {names.get(reason, reason)}"
                              + (": the factorization failed, the system is singular"
                                 if names.get(reason) == "DIVERGED_PC_FAILED" else ""))
-        if not np.all(np.isfinite(x.array_r)):
+        finite = self.comm.allreduce(bool(np.all(np.isfinite(x.array_r))), op=MPI.LAND)
+        if not finite:
             raise SolveError("the solution has NaN or infinite entries")
-        error = self.backward_error(b, x)
-        if not error <= self.tolerance:
-            raise SolveError(f"the solution does not satisfy the system: backward error "
-                             f"{error:.2e} > {self.tolerance:.0e}")
-        return error
 
-    def backward_error(self, b, x):
-        """Componentwise backward error of x (row sums of |A| times max |x|)."""
-        r = b.duplicate()
-        self.A.mult(x, r)
-        r.aypx(-1.0, b)
+    def _backward_error(self, b, x, residual):
+        """Componentwise backward error of x; leaves b - A x in ``residual``."""
+        self.A.mult(x, residual)
+        residual.aypx(-1.0, b)
+        r = np.abs(residual.array_r)
         scale = self._row_abs * x.norm(PETSc.NormType.NORM_INFINITY) + np.abs(b.array_r)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(scale > 0, np.abs(r.array_r) / scale, np.abs(r.array_r))
-        r.destroy()
-        comm = self.A.getComm().tompi4py()
-        return comm.allreduce(ratio.max(initial=0.0), op=MPI.MAX)
+            ratio = np.where(scale > 0, r / scale, r)
+        return self.comm.allreduce(ratio.max(initial=0.0), op=MPI.MAX)
 
     def destroy(self):
         self.ksp.destroy()

@@ -1,4 +1,4 @@
-"""The non-local coupling piece: each moved row equals the initial-facet row it came from."""
+"""The coupling piece (moved rows equal their source rows) and the time-shifted row order."""
 
 import json
 
@@ -31,3 +31,4 @@ def test_moved_rows_equal_their_source_rows(kind, degree, ranks):
     assert report["B_norm"] > 0 and report["moved_nonzero_rows"] > 0
     assert report["mismatch"] == 0.0
     assert report["other_rows_max"] == 0.0
+    assert report["shift_is_permutation"] and report["shift_wrong_rows"] == 0

@@ -14,7 +14,8 @@ from mpi4py import MPI
 import dolfinx.fem.petsc
 import dolfinx.mesh
 from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
-from app.coupling import FinalTimeCoupling
+from app.columns import TimeColumns
+from app.coupling import FinalTimeCoupling, time_shift
 from dolfinx import fem
 from meshes.tags import FINAL, INITIAL, tag_boundary_facets
 from meshes.time_mesh import create_time_mesh, grade_axis
@@ -50,7 +51,9 @@ def main(kind, degree):
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     ds = ufl.Measure("ds", domain=mesh, subdomain_data=tags)
     form = compile_forms({"b": ufl.inner(u.dx(time_axis), v) * ds(INITIAL)})["b"]
-    coupling = FinalTimeCoupling(V, tags, time_axis)
+    columns = TimeColumns(V, time_axis)
+    coupling = FinalTimeCoupling(columns)
+    P = dense(time_shift(columns, []))
     B = dolfinx.fem.petsc.assemble_matrix(form)
     B.assemble()
     C, B = dense(coupling.matrix(form)), dense(B)
@@ -72,10 +75,23 @@ def main(kind, degree):
             row_b, row_c = bs * g[i] + c, bs * g[j[0]] + c
             mismatch = max(mismatch, np.abs(C[row_c] - B[row_b]).max())
             moved += int(np.abs(B[row_b]).max() > 0)
+    levels = np.unique(np.round(x[:, time_axis], 12))
+    level = np.searchsorted(levels, np.round(x[:, time_axis], 12))
+    wrong_shift = 0
+    for i in range(len(g)):
+        target = {0: 0, len(levels) - 1: 1}.get(level[i], level[i] + 1)
+        j = np.nonzero((level == target) & np.all(np.isclose(x[:, space], x[i, space]),
+                                                   axis=1))[0]
+        for c in range(bs):
+            wrong_shift += int(P[bs * g[j[0]] + c, bs * g[i] + c] != 1.0)
     final_rows = {bs * gg + c for gg in g[on_final] for c in range(bs)}
     others = [r for r in range(C.shape[0]) if r not in final_rows]
     if comm.rank == 0:
         print(json.dumps({"mismatch": mismatch, "moved_nonzero_rows": moved,
+                          "shift_is_permutation": bool(np.all(P.sum(0) == 1)
+                                                       and np.all(P.sum(1) == 1)
+                                                       and set(np.unique(P)) == {0.0, 1.0}),
+                          "shift_wrong_rows": wrong_shift,
                           "other_rows_max": float(np.abs(C[others]).max(initial=0.0)),
                           "B_norm": float(np.abs(B).max()), "ranks": comm.size}))
 
