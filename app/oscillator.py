@@ -54,6 +54,7 @@ OPTIONS = [
     Option("json", "output", "summary: dofs, errors, period ratio, timings", metavar="FILE"),
     Option("plot", "output", "PNG of the solution against the exact one and Newmark",
            metavar="FILE"),
+    Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
 ]
@@ -102,11 +103,16 @@ def build_problem(values):
 
 def check(values):
     """Everything that can be checked before a mesh is made; returns (problem, nodes)."""
+    from app.stability import check_stability, ode_max_frequency
     from meshes.grading import time_nodes
 
     problem = build_problem(values)
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])
+    w_max = ode_max_frequency(problem.M, problem.K)
+    values["stability_ratio"] = check_stability(
+        w_max, nodes, values["degree"], (values["dt_first"], values["dt_second"],
+                                         values["dt_last"]), values["allow_unstable"])
     if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
         raise InputError("newmark_dt", "is longer than the whole time domain")
     check_outputs(values, OUTPUTS, values["overwrite"])
@@ -141,6 +147,7 @@ def run(values, problem, nodes, comm):
             "problem": "oscillator", "scene": values["scene"], "dofs": solution.dofs,
             "ranks": comm.size, "degree": degree, "eps": eps, "penalty": values["penalty"],
             "elements": len(nodes) - 1, "t_end": float(nodes[-1]),
+            "stability_ratio": values["stability_ratio"],
             "u_end": _plain(u_end), "v_end": _plain(v_end),
         }
         if exact is not None:

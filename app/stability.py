@@ -1,0 +1,104 @@
+"""Conditional stability of PWR time elements, checked before any assembly.
+
+For ``u'' + w^2 u = 0`` the PWR equations of the elements away from the ends form a
+symmetric recurrence of the vertex values (element interiors condensed). It stays bounded
+while its Bloch wave number is real, i.e. while ``(w h)^2`` lies in the first band of the
+element pencil (K_e, M_e); the band ends where the pencil of one element with opposite
+end values (phase pi) has its lowest eigenvalue. Past it the solution grows without bound:
+``w h`` = sqrt(12) (degree 1), sqrt(10) (2), 3.1425 (3). These values are computed here
+from the element itself, not typed in.
+
+A semi-discrete operator in x brings its largest frequency w_max. On a P_k mesh in x the
+element bound ``w_max <= max_e sqrt(lambda_max(K_e, M_e))`` is exact for free ends (and
+within a fraction of a percent below it for Dirichlet ends): w_max = c_k a / h_x with
+c_k = sqrt(12), sqrt(60), 13.04.
+"""
+
+import functools
+
+import numpy as np
+
+from app.errors import InputError
+
+
+@functools.cache
+def element_pencil(degree):
+    """Mass and stiffness matrices of one Lagrange element on [0, 1] (equispaced nodes)."""
+    import basix
+
+    element = basix.create_element(basix.ElementFamily.P, basix.CellType.interval, degree,
+                                   basix.LagrangeVariant.equispaced)
+    points, weights = basix.make_quadrature(basix.CellType.interval, 2 * degree)
+    table = element.tabulate(1, points)
+    phi, dphi = table[0, :, :, 0], table[1, :, :, 0]
+    return (phi.T * weights) @ phi, (dphi.T * weights) @ dphi
+
+
+def _pencil_eigenvalues(M, K):
+    L = np.linalg.cholesky(M)
+    Linv = np.linalg.inv(L)
+    return np.sort(np.linalg.eigvalsh(Linv @ K @ Linv.conj().T).real)
+
+
+@functools.cache
+def first_stop_band(degree):
+    """(start, end) of the first band of w h where PWR time elements grow without bound.
+
+    Both ends are eigenvalues of one element whose end value is tied to minus its start
+    value (Bloch phase pi); for degree 1 the band never ends. Past the end, degrees 2
+    and 3 are bounded again, but their solutions there are not accurate.
+    """
+    M, K = element_pencil(degree)
+    P = np.zeros((degree + 1, degree))
+    P[0, 0], P[1, 0] = 1.0, -1.0
+    P[2:, 1:] = np.eye(degree - 1)
+    edges = np.sqrt(_pencil_eigenvalues(P.T @ M @ P, P.T @ K @ P))
+    return float(edges[0]), float(edges[1]) if degree > 1 else float("inf")
+
+
+def critical_omega(degree):
+    """Largest stable w * h of PWR time elements of ``degree``: the first stop band's start."""
+    return first_stop_band(degree)[0]
+
+
+@functools.cache
+def spatial_frequency_factor(degree):
+    """c_k with w_max = c_k a / h_x for P_k elements in x (the element bound, sharp)."""
+    M, K = element_pencil(degree)
+    return float(np.sqrt(_pencil_eigenvalues(M, K)[-1]))
+
+
+def ode_max_frequency(M, K):
+    """Largest undamped natural frequency sqrt(lambda_max(K, M)) of an ODE system."""
+    M, K = np.atleast_2d(M), np.atleast_2d(K)
+    values = _pencil_eigenvalues((M + M.T) / 2, (K + K.T) / 2)
+    return float(np.sqrt(max(values[-1], 0.0)))
+
+
+def stability_ratio(w_max, t_nodes, degree):
+    """w_max * (largest time element) / critical w h of the degree; stable while <= 1."""
+    return float(w_max * np.diff(t_nodes).max() / critical_omega(degree))
+
+
+def check_stability(w_max, t_nodes, degree, given_sizes=(), allow_unstable=False, source=""):
+    """Refuse an unstable time axis with what would make it stable; returns the ratio.
+
+    ``given_sizes`` are the element sizes the user fixed (dt_first, ...), which stay as
+    they are when counting the smallest stable number of elements.
+    """
+    ratio = stability_ratio(w_max, t_nodes, degree)
+    if ratio <= 1.0 + 1e-9 or allow_unstable:
+        return ratio
+    h_stable = critical_omega(degree) / w_max
+    duration = t_nodes[-1] - t_nodes[0]
+    fixed = [s for s in given_sizes if s is not None]
+    if any(s > h_stable for s in fixed):
+        advice = "the fixed element sizes (dt_first, dt_second, dt_last) must shrink too"
+    else:
+        need = len(fixed) + int(np.ceil((duration - sum(fixed)) / h_stable * (1 - 1e-12)))
+        advice = f"use --elements {need} or more"
+    raise InputError("elements", (
+        f"unstable time axis: w_max * h_t = {ratio * critical_omega(degree):.4g} exceeds "
+        f"{critical_omega(degree):.4g}, the limit of degree {degree} (w_max = {w_max:.4g}"
+        f"{source}); time elements must be at most {h_stable:.4g}: {advice}, "
+        "or pass --allow-unstable"))
