@@ -94,3 +94,24 @@ def free_vibration_period(M, C, K, forces):
     if M.shape != (1, 1) or forced or C[0, 0] != 0.0 or K[0, 0] <= 0.0:
         return None
     return 2.0 * np.pi * np.sqrt(M[0, 0] / K[0, 0])
+
+
+def reflected_dalembert(u0, length, alpha, fixed_ends):
+    """u(x, t) of u_tt = a^2 u_xx on [0, L], u(x, 0) = u0(x), u_t(x, 0) = 0, by reflections.
+
+    d'Alembert's ``(U(x - a t) + U(x + a t)) / 2`` with U the 2L-periodic extension of u0,
+    even for free ends (u_x = 0) and odd for fixed ends (u = 0). ``u0`` is an
+    :class:`app.expressions.Expression` in x.
+    """
+
+    def extension(s):
+        s = np.mod(s, 2.0 * length)
+        mirrored = s > length
+        values = u0.evaluate(x=np.where(mirrored, 2.0 * length - s, s))
+        return np.where(mirrored, -values, values) if fixed_ends else values
+
+    def solution(x, t):
+        x, t = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(t, dtype=float))
+        return 0.5 * (extension(x - alpha * t) + extension(x + alpha * t))
+
+    return solution

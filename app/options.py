@@ -26,9 +26,10 @@ class Option:
     """A command-line option and scene key.
 
     kind: "float" (a number or a constant expression such as "pi/40"), "int", "choice",
-    "text", "expr" (an expression in ``variables``), "matrix"/"vector" (a number, or in a
-    scene a list), "exprs" (an expression or a list of them), "output" (a file to write),
-    "input" (a file to read), "flag", "pairs" (repeatable KEY=VALUE).
+    "text", "expr" (an expression in ``variables``), "bc" ("free" or an expression),
+    "exact" ("reflections" or an expression), "matrix"/"vector" (a number, or in a scene a
+    list), "exprs" (an expression or a list of them), "output" (a file to write), "input"
+    (a file to read), "flag", "pairs" (repeatable KEY=VALUE).
     """
 
     key: str
@@ -101,7 +102,7 @@ def load_scene(name):
 def resolve(options, argv, prog, description, problem):
     """Parse argv, merge with the scene and defaults; returns a dict of checked values."""
     parser = build_parser(prog, description, options)
-    given = vars(parser.parse_args(argv))
+    given = vars(parser.parse_args(_glue_negative_values(argv, options)))
     table = {option.key: option for option in options}
     values = {option.key: None if option.default is None else
               convert(option, option.default, from_scene=True) for option in options}
@@ -124,6 +125,24 @@ def resolve(options, argv, prog, description, problem):
             values[key] = convert(table[key], value, from_scene=False)
     values["scene"] = scene_name
     return values
+
+
+def _glue_negative_values(argv, options):
+    """``--force -3*sin(t)`` as ``--force=-3*sin(t)``: argparse would take -3*... for a flag."""
+    takes_value = {o.flag for o in options if o.kind != "flag"} | {"--scene"}
+    flags = takes_value | {o.flag for o in options} | {"-h", "--help"}
+    glued, i = [], 0
+    while i < len(argv):
+        word = argv[i]
+        following = argv[i + 1] if i + 1 < len(argv) else None
+        if word in takes_value and following is not None and following.startswith("-") \
+                and following.split("=")[0] not in flags:
+            glued.append(f"{word}={following}")
+            i += 2
+        else:
+            glued.append(word)
+            i += 1
+    return glued
 
 
 def convert(option, value, from_scene):
@@ -177,6 +196,11 @@ def convert(option, value, from_scene):
         return value
     if kind == "expr":
         return _expression(key, value, option.variables)
+    if kind == "bc":
+        return "free" if value == "free" else _expression(key, value, option.variables)
+    if kind == "exact":
+        return "reflections" if value == "reflections" else \
+            _expression(key, value, option.variables)
     if kind == "exprs":
         if isinstance(value, list):
             return [_expression(key, v, option.variables) for v in value]

@@ -39,3 +39,27 @@ def write_json(path, data):
     with atomic_path(path) as tmp, open(tmp, "w") as stream:
         json.dump(data, stream, indent=2, sort_keys=False)
         stream.write("\n")
+
+
+@contextmanager
+def atomic_files(paths, comm):
+    """Write files that belong together (an XDMF and its HDF5) whole or not at all.
+
+    All ranks write into a fresh folder next to the targets (its name broadcast from rank
+    0); rank 0 then moves the files into place in the order given, the XDMF last, so a
+    readable-looking XDMF never points to an unfinished HDF5 file.
+    """
+    import shutil
+
+    parent = Path(paths[0]).resolve().parent
+    folder = tempfile.mkdtemp(prefix=".pwr-", dir=parent) if comm.rank == 0 else None
+    folder = Path(comm.bcast(folder, root=0))
+    try:
+        yield folder
+        comm.barrier()
+        if comm.rank == 0:
+            for path in paths:
+                os.replace(folder / Path(path).name, path)
+    finally:
+        if comm.rank == 0:
+            shutil.rmtree(folder, ignore_errors=True)

@@ -45,3 +45,28 @@ def plot_time_history(path, title, pwr, nodes, exact=None, baseline=None, compon
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1])
     plt.close(fig)
+
+
+def plot_spacetime(path, title, x, t, field, final, final_exact=None):
+    """u over the (x, t) plane, x across and t up (the paper's figure 8), and u(x, T)."""
+    plt = _pyplot()
+    fig, (ax, side) = plt.subplots(1, 2, figsize=(10, 5.2), constrained_layout=True,
+                                   gridspec_kw={"width_ratios": [1.6, 1]})
+    limit = max(abs(field.min()), abs(field.max()), 1e-300)
+    mesh = ax.pcolormesh(x, t, field, shading="gouraud", cmap="RdBu_r", vmin=-limit,
+                         vmax=limit)
+    fig.colorbar(mesh, ax=ax, shrink=0.85, pad=0.02)
+    ax.set_xlabel("x")
+    ax.set_ylabel("t")
+    ax.set_title(title, fontsize=9)
+    if final_exact is not None:
+        side.plot(x, final_exact, color="0.2", ls="--", lw=1.0, label="exact")
+    side.plot(x, final, color="tab:blue", lw=1.3, marker="o", ms=2.5, label="PWR")
+    side.set_xlabel("x")
+    side.set_ylabel(f"u(x, T = {t[-1]:g})")
+    side.set_title("final profile", fontsize=9)
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

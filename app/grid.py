@@ -1,0 +1,65 @@
+"""The nodal values of a Q_k solution on the (x, t) mesh, addressed as a tensor grid.
+
+With equispaced nodes every DOF of Q_k on a prismatic mesh sits on the grid of spatial
+positions (each x cell split in k) times time levels (each time element split in k), the
+(column, level) grid of :class:`app.columns.TimeColumns`. The values live in a distributed
+vector in grid order; refined Q1 output, the u(x) time series, the final-time profile and
+the plots all fetch what they need from it, without assuming a single node and without
+interpolating between meshes.
+"""
+
+import numpy as np
+
+from app.columns import _nearest
+
+
+class NodalGrid:
+    """Grid view of a scalar DOLFINx Function on an (x, t) mesh."""
+
+    def __init__(self, uh, columns):
+        self.columns = columns
+        self.comm = columns.comm
+        self.x_levels, self.t_levels = columns.positions, columns.levels
+        self.shape = columns.shape[:2]
+        owned = len(columns.owned_dofs)
+        self.vec = columns.to_grid(uh.x.array[:owned])
+
+    def indices_of(self, coords):
+        """Grid index of each point (rows of x, t coordinates) of another mesh."""
+        tol = 1e-6 * min(np.diff(self.x_levels).min(), np.diff(self.t_levels).min())
+        i = _nearest(coords[:, 0], self.x_levels, tol, "spatial")
+        j = _nearest(coords[:, 1], self.t_levels, tol, "time")
+        return j * self.shape[1] + i
+
+    def fetch(self, indices):
+        """Values at the given grid indices (collective; each rank asks for its own)."""
+        return self.columns.fetch(self.vec, indices)
+
+    def rows(self, rows, on_root=True):
+        """The field at whole t-levels, as an array (len(rows), len(x_levels)).
+
+        With ``on_root`` only rank 0 receives it (the others get an empty array).
+        """
+        rows = np.asarray(rows)
+        want = (rows[:, None] * self.shape[1] + np.arange(self.shape[1])).ravel()
+        if on_root and self.comm.rank != 0:
+            want = want[:0]
+        return self.fetch(want).reshape(-1, self.shape[1])
+
+    def final_rate(self, degree):
+        """u_t at the final time along x (rank 0): derivative of the last element in t.
+
+        Along a line of nodal x the Q_k solution is the 1D Lagrange polynomial through its
+        k + 1 values in the last time element, so this is the exact discrete u_t(x, T).
+        """
+        from app.compat import reference_element
+
+        element = reference_element("interval", degree)
+        slope = element.tabulate(1, np.array([[1.0]]))[1, 0, :, 0]
+        # basix orders interval nodes: vertex 0, vertex 1, then the interior ones
+        order = [0] + list(range(2, degree + 1)) + [1]
+        values = self.rows(np.arange(self.shape[0] - degree - 1, self.shape[0]))
+        if self.comm.rank != 0:
+            return values[:0, 0]
+        h = self.t_levels[-1] - self.t_levels[-degree - 1]
+        return np.asarray(slope)[order] @ values / h

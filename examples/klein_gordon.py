@@ -1,0 +1,53 @@
+"""Your own UFL form, everything else for free: the Klein-Gordon equation u_tt = a^2 u_xx - b u.
+
+The built-in penalized wave form (forms/wave.py) gets one more term, ``b u v dx dt``. The
+mesh, the non-local coupling, the boundary conditions, the stability guard, the monolithic
+solve and every output of ``python -m app.wave`` come unchanged; this script only adds
+``--b`` to its options::
+
+    python examples/klein_gordon.py --b 2 --u0 "cos(pi*x/20)" \\
+        --exact "cos(pi*x/20)*cos(sqrt((pi/20)**2 + 2)*t)" --json out/kg.json
+
+With free ends, u = cos(pi x / L) cos(w t) and w^2 = a^2 (pi/L)^2 + b solve it exactly.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from app import wave  # noqa: E402
+from app.options import run_cli  # noqa: E402
+
+
+def main(argv):
+    extra = argparse.ArgumentParser(add_help=False)
+    extra.add_argument("--b", type=float, default=1.0)
+    known, rest = extra.parse_known_args(argv)
+    b = known.b
+
+    def klein_gordon(problem):
+        """The default forms plus the reaction term b u v."""
+        import ufl
+
+        from dolfinx import fem
+
+        forms = problem.default_forms()
+        u, v = ufl.TrialFunction(problem.V), ufl.TestFunction(problem.V)
+        forms["a"] += fem.Constant(problem.mesh, b) * u * v * ufl.dx
+        return forms
+
+    def w_max(values):
+        """The reaction term lifts every frequency: w^2 = (c_k a / h_x)^2 + b."""
+        from app.stability import spatial_frequency_factor
+
+        wave_bound = spatial_frequency_factor(values["degree"]) * values["alpha"] \
+            * values["nx"] / values["length"]
+        return (wave_bound**2 + max(b, 0.0)) ** 0.5
+
+    return wave.main(rest, forms=klein_gordon, w_max=w_max)
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli("examples/klein_gordon.py", main, sys.argv[1:]))

@@ -1,0 +1,249 @@
+"""The wave equation on the (x, t) mesh: convergence, MPI, stability guard, outputs, custom forms."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from app.options import run_cli
+from app.stability import critical_omega, first_stop_band, spatial_frequency_factor
+from app.wave import PROG, main
+from tests.conftest import PYTHON, REPO, run_module
+
+PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections"]
+# u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
+MANUFACTURED = ["--u0", "sin(x)", "--v0", "0.5*x", "--force", "-3*sin(x)*cos(2*t)",
+                "--left", "0", "--right", "sin(20)*cos(2*t) + 10*t",
+                "--exact", "sin(x)*cos(2*t) + 0.5*x*t"]
+
+
+def stable_axis(degree, nx, t_end, length=20.0, safety=0.8):
+    """Time-axis options at 80 % of the stability limit, first element h^2/T (SFD)."""
+    h_t = safety * critical_omega(degree) / spatial_frequency_factor(degree) * length / nx
+    n = int(np.ceil(t_end / h_t))
+    return ["--nx", nx, "--length", length, "--t-end", t_end, "--elements", n + 1,
+            "--dt-first", (t_end / n) ** 2 / t_end]
+
+
+def report_of(args, tmp_path, name="r.json"):
+    out = tmp_path / name
+    assert main([*map(str, args), "--json", str(out), "--quiet", "--overwrite"]) == 0
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("case", ["pulse", "manufactured"])
+@pytest.mark.parametrize("degree, meshes", [(1, (40, 80)), (2, (20, 40)), (3, (20, 40))])
+def test_converges_at_order_k_plus_1(case, degree, meshes, tmp_path):
+    data = PULSE if case == "pulse" else MANUFACTURED
+    reports = [report_of([*data, "--degree", degree, "--eps", 1e-12,
+                          *stable_axis(degree, nx, 8.0)], tmp_path) for nx in meshes]
+    final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
+    l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
+    assert l2 >= degree + 1 - 0.3, (l2, reports)
+    assert final >= degree + 1 - 0.3, (final, reports)
+
+
+def read_csv(path):
+    with open(path) as stream:
+        rows = list(csv.reader(stream))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_final_csv_has_every_final_dof_and_the_exact_rate(tmp_path):
+    out = tmp_path / "final.csv"
+    args = [*MANUFACTURED, "--degree", 3, "--eps", 1e-12, *stable_axis(3, 20, 4.0)]
+    assert main([*map(str, args), "--final-csv", str(out), "--quiet"]) == 0
+    header, data = read_csv(out)
+    assert header == ["x", "u", "v"] and len(data) == 3 * 20 + 1
+    x = data[:, 0]
+    assert np.all(np.diff(x) > 0) and x[0] == 0.0 and x[-1] == pytest.approx(20.0)
+    assert np.abs(data[:, 1] - (np.sin(x) * np.cos(8) + 2 * x)).max() < 5e-4
+    assert np.abs(data[:, 2] - (-2 * np.sin(x) * np.sin(8) + 0.5 * x)).max() < 5e-3
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_two_ranks_give_the_serial_final_state(degree, tmp_path):
+    finals = []
+    for ranks in (1, 2):
+        out = tmp_path / f"{ranks}.csv"
+        result = run_module("app.wave", *MANUFACTURED, "--degree", degree,
+                            *stable_axis(degree, 16, 3.0), "--final-csv", out, "--quiet",
+                            ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        finals.append(read_csv(out)[1])
+    assert finals[0].shape == finals[1].shape
+    assert np.abs(finals[0] - finals[1]).max() < 1e-10
+
+
+def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
+    import app.pwr
+
+    def no_assembly(*args, **kwargs):
+        raise AssertionError("assembled an unstable system")
+
+    monkeypatch.setattr(app.pwr, "assemble_system", no_assembly)
+    out = tmp_path / "r.json"
+    code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
+                                "--json", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    h_stable = critical_omega(2) / (spatial_frequency_factor(2) * 1.0 / 1.0)
+    assert "unstable" in err and f"at most {h_stable:.4g}" in err and "--allow-unstable" in err
+    assert not out.exists()
+
+
+def test_allow_unstable_runs_and_the_error_is_large(tmp_path):
+    report = report_of(["--degree", 2, "--nx", 20, "--elements", 20, *PULSE,
+                        "--allow-unstable"], tmp_path)
+    assert report["stability_ratio"] > 6
+    assert report["max_error_final"] > 1e3
+
+
+def test_paper_example_5_sits_on_the_edge_and_stays_bounded(tmp_path, capsys):
+    edge = report_of(["--u0", "exp(-(x - 10)**2/8)", "--exact", "reflections"], tmp_path)
+    assert edge["stability_ratio"] == pytest.approx(1.0, abs=1e-12)
+    assert edge["max_error_final"] < 1e-3
+    beyond = ["--t-end", 52.5, "--elements", 50, "--dt-first", 1.05,
+              "--u0", "exp(-(x - 10)**2/8)", "--exact", "reflections"]
+    assert run_cli(PROG, main, [*map(str, beyond), "--quiet"]) == 2
+    assert "unstable" in capsys.readouterr().err
+    blown = report_of([*beyond, "--allow-unstable"], tmp_path)
+    assert blown["stability_ratio"] == pytest.approx(1.05, rel=1e-9)
+    assert blown["max_error_final"] > 1.0
+
+
+def test_guard_constants_are_the_measured_limits():
+    assert [critical_omega(k) for k in (1, 2, 3)] == pytest.approx([3.4641, 3.1623, 3.1425],
+                                                                   abs=1e-4)
+    assert [spatial_frequency_factor(k) for k in (1, 2, 3)] == pytest.approx(
+        [3.46, 7.75, 13.0], abs=0.05)
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_element_bound_is_the_true_largest_frequency_of_free_ends(degree):
+    """Dense generalized eigenvalues of an assembled 1D P_k free-free mesh."""
+    from app.stability import element_pencil
+
+    M_e, K_e = element_pencil(degree)
+    n, h = 7, 0.5
+    size = n * degree + 1
+    M, K = np.zeros((size, size)), np.zeros((size, size))
+    for c in range(n):
+        dofs = [c * degree, c * degree + degree] + [c * degree + i for i in range(1, degree)]
+        M[np.ix_(dofs, dofs)] += h * M_e
+        K[np.ix_(dofs, dofs)] += K_e / h
+    w_max = np.sqrt(np.linalg.eigvals(np.linalg.solve(M, K)).real.max())
+    assert w_max == pytest.approx(spatial_frequency_factor(degree) / h, rel=1e-10)
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_ode_blow_up_boundary_is_the_guards_critical_value(degree):
+    """Single DOF, many elements: bounded just below w h = critical, growing just above."""
+    from app.ode import Oscillator, solve_pwr
+    from meshes.grading import time_nodes
+
+    def amplitude(omega_h, elements):
+        problem = Oscillator(1.0, 0.0, omega_h**2, 1.0, 0.0)
+        nodes = time_nodes(elements + 1e-3, elements + 1, dt_first=1e-3)
+        return np.abs(solve_pwr(problem, nodes, degree, 1e-12).nodes()[1]).max()
+
+    low, high = first_stop_band(degree)
+    assert low == pytest.approx(critical_omega(degree))
+    below = 0.99 * low
+    assert amplitude(below, 400) < min(10.0, 1.05 * amplitude(below, 100))
+    inside = min(1.01 * low, (low + high) / 2)
+    assert amplitude(inside, 400) > 10 and amplitude(inside, 400) > 5 * amplitude(inside, 100)
+
+
+def read_xdmf_field(path):
+    """Points, quads and the last u of a DOLFINx XDMF file, read by meshio."""
+    import meshio
+
+    with meshio.xdmf.TimeSeriesReader(path) as reader:
+        points, cells = reader.read_points_cells()
+        _, data, _ = reader.read_data(reader.num_steps - 1)
+    return points, cells, data["u"].ravel()
+
+
+def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
+    import h5py
+
+    xdmf, final = tmp_path / "ex5.xdmf", tmp_path / "final.csv"
+    assert main(["--xdmf", str(xdmf), "--final-csv", str(final), "--quiet"]) == 0
+    final_u = read_csv(final)[1][:, 1]
+    points, cells, u = read_xdmf_field(xdmf)
+    assert len(points) == 21 * 52 and [(c.type, len(c.data)) for c in cells] == [("quad", 1020)]
+    assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
+    top = np.isclose(points[:, 1], 50.01)
+    assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14)
+    with h5py.File(tmp_path / "ex5-series.h5") as h5:
+        x = h5["Mesh/mesh/geometry"][:, 0]
+        steps = {float(name.replace("_", ".")): name for name in h5["Function/u"]}
+        assert len(x) == 21 and len(steps) == 52 and max(steps) == pytest.approx(50.01)
+        last = h5["Function/u"][steps[max(steps)]][:].ravel()
+    assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_q3_output_keeps_every_node(tmp_path):
+    xdmf = tmp_path / "q3.xdmf"
+    axis = stable_axis(3, 12, 0.5)
+    assert main([*map(str, [*MANUFACTURED, "--degree", 3, *axis, "--xdmf", xdmf]),
+                 "--quiet"]) == 0
+    points, cells, u = read_xdmf_field(xdmf)
+    assert len(points) == (3 * 12 + 1) * (3 * axis[7] + 1)
+    assert len(cells[0].data) == 9 * 12 * axis[7]
+    x, t = points[:, 0], points[:, 1]
+    assert np.abs(u - (np.sin(x) * np.cos(2 * t) + 0.5 * x * t)).max() < 1e-2
+
+
+def test_klein_gordon_example_solves_the_modified_equation(tmp_path):
+    modes = ["--u0", "cos(pi*x/20)", "--degree", 2, "--nx", 20, "--elements", 110,
+             "--t-end", 11, "--dt-first", 0.001, "--eps", 1e-12]
+    kg_exact = "cos(pi*x/20)*cos(sqrt((pi/20)**2 + 2)*t)"
+    wave_exact = "cos(pi*x/20)*cos(pi*t/20)"
+    outputs = {}
+    for name, command, exact in (("kg", [PYTHON, REPO / "examples" / "klein_gordon.py",
+                                         "--b", 2], kg_exact),
+                                 ("wave", [PYTHON, "-m", "app.wave"], wave_exact)):
+        import subprocess
+
+        out, final = tmp_path / f"{name}.json", tmp_path / f"{name}.csv"
+        result = subprocess.run([*map(str, command), *map(str, modes), "--exact", exact,
+                                 "--json", str(out), "--final-csv", str(final), "--quiet"],
+                                cwd=REPO, capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        outputs[name] = (json.loads(out.read_text()), read_csv(final)[1])
+    assert outputs["kg"][0]["max_error_final"] < 1e-4
+    assert outputs["wave"][0]["max_error_final"] < 1e-4
+    x = outputs["kg"][1][:, 0]
+    predicted = np.cos(np.pi * x / 20) * (np.cos(np.sqrt((np.pi / 20) ** 2 + 2) * 11)
+                                         - np.cos(np.pi * 11 / 20))
+    difference = outputs["kg"][1][:, 1] - outputs["wave"][1][:, 1]
+    assert np.abs(predicted).max() > 0.5
+    assert np.abs(difference - predicted).max() < 2e-4
+
+
+BAD = [
+    (["--left", "1"], "left"),
+    (["--u0", "sin(t)"], "u0"),
+    (["--force", "x*y"], "force"),
+    (["--exact", "reflections", "--force", "1"], "exact"),
+    (["--xdmf", "out.vtk"], "xdmf"),
+    (["--plot", "picture.jpg"], "plot"),
+    (["--nx", "0"], "nx"),
+    (["--alpha", "-1"], "alpha"),
+    (["--damping", "-0.1"], "damping"),
+    (["--right", "free2"], "right"),
+]
+
+
+@pytest.mark.parametrize("argv, key", BAD)
+def test_bad_wave_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert run_cli(PROG, main, argv + ["--json", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and key in err, err
+    assert not list(tmp_path.iterdir())
