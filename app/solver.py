@@ -6,9 +6,23 @@ from petsc4py import PETSc
 
 from app.errors import SolveError
 
-# name -> (PETSc factor package or None for PETSc's own LU, works on several ranks)
-SOLVERS = {"mumps": ("mumps", True), "superlu_dist": ("superlu_dist", True),
-           "petsc": ("petsc", False)}
+
+
+class Direct:
+    """A direct solver: its PETSc factor package, whether it runs on several ranks, whether
+    it pivots during the factorization (MUMPS does; SuperLU_dist pivots statically, PETSc's
+    own LU not at all), and the options it starts from."""
+
+    def __init__(self, package, parallel, pivots, options=None):
+        self.package, self.parallel, self.pivots = package, parallel, pivots
+        self.options = options or {}
+
+
+# MUMPS on PWR systems delays many pivots: start with twice its default extra workspace.
+SOLVERS = {"mumps": Direct("mumps", True, True, {"mat_mumps_icntl_14": "100"}),
+           "superlu_dist": Direct("superlu_dist", True, False),
+           "petsc": Direct("petsc", False, False)}
+_WORKSPACE_ERRORS = (-8, -9)  # MUMPS INFOG(1): integer or real workspace too small
 
 
 class LinearSolver:
@@ -20,40 +34,66 @@ class LinearSolver:
     ``max_i |b - A x|_i / (sum_j |A_ij| max|x| + |b_i|)`` below ``tolerance``. A small eps
     and a tiny first element scale rows by 1e16 and more; where the factorization loses
     digits to that, up to ``refinements`` steps of iterative refinement win them back.
+    Should MUMPS run out of workspace, the factorization is retried with more.
     """
 
     _count = 0
 
     def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3):
         comm = A.getComm().tompi4py()
-        package, parallel = SOLVERS[solver]
-        if comm.size > 1 and not parallel:
+        direct = SOLVERS[solver]
+        if comm.size > 1 and not direct.parallel:
             raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
                              "superlu_dist under mpirun")
-        LinearSolver._count += 1
-        prefix = f"pwr{LinearSolver._count}_"
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
         self.comm = comm
-        self.ksp = PETSc.KSP().create(comm)
-        self.ksp.setOptionsPrefix(prefix)
-        self.ksp.setOperators(A)
-        self.ksp.setType("preonly")
-        pc = self.ksp.getPC()
+        self._row_abs = _row_abs_sums(A)
+        settings = {**direct.options, **(options or {})}
+        for _ in range(4):
+            self.ksp = self._factor(direct.package, settings)
+            failure = self._mumps_failure() if direct.package == "mumps" else 0
+            if failure not in _WORKSPACE_ERRORS or "mat_mumps_icntl_14" in (options or {}):
+                break
+            self.ksp.destroy()
+            settings["mat_mumps_icntl_14"] = str(2 * int(settings["mat_mumps_icntl_14"]))
+        if failure == -10:
+            raise SolveError("the matrix is singular (MUMPS error -10)")
+        if failure < 0:
+            hint = {-13: ": out of memory", -8: ": raise mat_mumps_icntl_14",
+                    -9: ": raise mat_mumps_icntl_14"}.get(failure, "")
+            raise SolveError(f"the factorization failed (MUMPS error {failure}{hint})")
+
+    def _factor(self, package, settings):
+        """A KSP whose PC is the LU factorization of A with the given options."""
+        LinearSolver._count += 1
+        prefix = f"pwr{LinearSolver._count}_"
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(self.A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
         pc.setType("lu")
         pc.setFactorSolverType(package)
         petsc_options = PETSc.Options()
-        for key, value in (options or {}).items():
+        for key, value in settings.items():
             petsc_options[prefix + key] = value
-        self.ksp.setFromOptions()
-        self._row_abs = _row_abs_sums(A)
         try:
-            self.ksp.setUp()  # the factorization, which reads the factor's options
+            ksp.setFromOptions()
+            ksp.setUp()  # the factorization, which reads the factor's options
         except PETSc.Error as err:
-            raise SolveError(f"factorization with {solver} failed (PETSc error {err.ierr}): "
+            raise SolveError(f"factorization with {package} failed (PETSc error {err.ierr}): "
                              "the system is singular or the solver ran out of memory") from None
         finally:
-            for key in options or {}:
+            for key in settings:
                 petsc_options.delValue(prefix + key)
+        return ksp
+
+    def _mumps_failure(self):
+        """MUMPS's INFOG(1) after the factorization (0 when it went well)."""
+        pc = self.ksp.getPC()
+        if pc.getType() != "lu" or pc.getFactorSolverType() != "mumps":
+            return 0
+        return int(pc.getFactorMatrix().getMumpsInfog(1))
 
     def solve(self, b, x):
         """Solve A x = b into x, or raise SolveError; returns the backward error."""
