@@ -37,7 +37,7 @@ OPTIONS = [
            minimum=0.0),
     Option("dt_second", "float", "size of the second element", minimum=0.0),
     Option("dt_last", "float", "size of the last element", minimum=0.0),
-    Option("eps", "float", "penalty parameter epsilon", 1e-4, minimum=0.0),
+    Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
     Option("penalty", "choice", "penalty weight W: identity (paper) or the mass matrix",
            "identity", choices=("identity", "mass")),
     Option("newmark_dt", "float", "also run the Newmark baseline with this step", minimum=0.0,

@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 
 from app.oscillator import PROG, main
-from app.options import run_cli, shipped_scenes
+from app.options import load_scene, run_cli, shipped_scenes
 from tests.conftest import run_module
 
-ODE_SCENES = [s for s in shipped_scenes() if s.startswith(("ex", "fig3", "fig4", "fig5", "fig6",
-                                                           "fig7"))]
+ODE_SCENES = [s for s in shipped_scenes() if load_scene(s).get("problem") == "oscillator"]
 
 
 def read_csv(path):

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
+from app.options import load_scene, run_cli, shipped_scenes
 from app.stability import critical_omega, first_stop_band, spatial_frequency_factor
 from app.wave import PROG, main
 from tests.conftest import PYTHON, REPO, run_module
@@ -185,6 +185,14 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
         last = h5["Function/u"][steps[max(steps)]][:].ravel()
     assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("scene", [s for s in shipped_scenes()
+                                   if load_scene(s).get("problem") == "wave"])
+def test_every_shipped_wave_scene_runs(scene, tmp_path):
+    report = report_of(["--scene", scene], tmp_path)
+    assert report["scene"] == scene and np.isfinite(report["max_error_final"])
+    assert report["max_error_final"] < 0.05
 
 
 def test_q3_output_keeps_every_node(tmp_path):
