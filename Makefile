@@ -5,14 +5,18 @@ PACKAGES := python3-dolfinx python3-pytest python3-matplotlib python3-h5py pytho
             openmpi-bin
 PYTEST := $(PYTHON) -m pytest
 OUT := out
+# The other supported Debian release, tested in a chroot: 12 (bookworm) <-> 13 (trixie).
+CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
+OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
-.PHONY: help setup run test test-all clean
+.PHONY: help setup run test test-all test-other test-debian12 test-debian13 clean
 
 help:
-	@echo "make run       set up, then run the default scene (outputs in $(OUT)/)"
-	@echo "make test      set up, then run the test suite (serial and mpirun -n 2)"
-	@echo "make test-all  the test suite with the slow cases"
-	@echo "make setup     install the Debian packages (quiet when they are there)"
+	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
+	@echo "make test           set up, then run the test suite (serial and mpirun -n 2)"
+	@echo "make test-all       the test suite with the slow cases"
+	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
+	@echo "make setup          install the Debian packages (quiet when they are there)"
 
 # Idempotent: asks dpkg which packages are missing and installs only those.
 setup:
@@ -29,14 +33,23 @@ setup:
 
 run: setup
 	@mkdir -p $(OUT)
-	$(PYTHON) -m app.oscillator --scene fig5-cubic --overwrite \
-	    --csv $(OUT)/fig5-cubic.csv --json $(OUT)/fig5-cubic.json --plot $(OUT)/fig5-cubic.png
+	$(PYTHON) -m app.wave --scene ex5 --overwrite --xdmf $(OUT)/ex5.xdmf \
+	    --final-csv $(OUT)/ex5-final.csv --json $(OUT)/ex5.json --plot $(OUT)/ex5.png
 
 test: setup
 	$(PYTEST) -m "not slow"
 
 test-all: setup
 	$(PYTEST)
+
+test-other:
+	tools/debian-chroot.sh $(OTHER) make test
+
+test-debian12:
+	tools/debian-chroot.sh bookworm make test
+
+test-debian13:
+	tools/debian-chroot.sh trixie make test
 
 clean:
 	rm -rf $(OUT) .pytest_cache

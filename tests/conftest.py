@@ -33,6 +33,14 @@ def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
                           env=env)
 
 
+def pytest_report_header(config):
+    import dolfinx
+
+    release = Path("/etc/debian_version")
+    debian = release.read_text().strip() if release.exists() else "not Debian"
+    return f"DOLFINx {dolfinx.__version__} (Debian {debian}), Python {sys.version.split()[0]}"
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _quiet_dolfinx():
     from app.compat import quiet_logging
