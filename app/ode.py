@@ -56,7 +56,7 @@ def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WOR
     from petsc4py import PETSc
 
     from app import pwr
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.compat import function_space, lagrange_element
     from dolfinx import fem
     from forms.ode import pwr_ode_forms
     from meshes.tags import INITIAL
@@ -85,7 +85,8 @@ def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WOR
             components = [0.0 if g is None else g.to_ufl(t=t) for g in problem.forces]
             f = ufl.as_vector(components) if n > 1 else components[0]
         eps_c = fem.Constant(mesh, float(eps))
-        forms = compile_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C, f=f))
+        forms = pwr.compile_pwr_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C,
+                                                     f=f))
     with timings("assemble"):
         initial_dofs = fem.locate_dofs_topological(V, 0, facet_tags.find(INITIAL))
         u0 = value(problem.u0) if n > 1 else PETSc.ScalarType(problem.u0[0])

@@ -1,70 +1,118 @@
-"""Assemble and solve one penalized weighted residual system, whatever the forms are.
+"""One penalized weighted residual system, assembled once and solved for any data.
 
-Used by the ODE solver (time axis), the wave solver ((x, t) mesh) and by user-written UFL
-forms alike: given the compiled local bilinear form ``a``, the linear form ``L`` (or None),
-the initial-facet penalty form ``a_initial`` and the Dirichlet conditions, it builds
-``A U = F`` with the non-local coupling and solves it in one monolithic PETSc solve.
+Used by the ODE solver (time axis), the wave solver ((x, t) mesh), the slabs and
+user-written UFL forms alike. From the compiled forms (forms/ode.py, forms/wave.py: ``a``,
+``a_final``, ``a_initial``, ``L``, ``L_final``) it builds the paper's ``[A_n + A_p] U = F``:
+the matrix with the non-local coupling, Dirichlet rows and columns eliminated, factored
+once. A right-hand side is then a load vector (anything assembled from ``L`` and
+``L_final``, or a mat-vec) plus the Dirichlet values, lifted by a stored matrix of the
+Dirichlet columns: a new slab costs mat-vecs and one forward/back solve, no assembly.
 """
 
+import numpy as np
 from petsc4py import PETSc
 
 import dolfinx.fem.petsc
 import dolfinx.la
 from app.columns import TimeColumns
-from app.compat import petsc_vec
+from app.compat import compile_forms, petsc_vec
 from app.coupling import FinalTimeCoupling, time_shift
 from app.solver import SOLVERS, LinearSolver
 from dolfinx import fem
 
 
-def assemble_system(V, forms, bcs, time_axis, timings, shift=True):
-    """Matrix, right-hand side and DOF columns of the PWR system, with the coupling.
+def compile_pwr_forms(forms, extra=()):
+    """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys."""
+    wanted = {"a_system": forms["a"] + forms["a_final"], "a_initial": forms["a_initial"],
+              "L": forms.get("L"), "L_final": forms.get("L_final")}
+    wanted.update({key: forms[key] for key in extra})
+    return compile_forms(wanted)
 
-    With ``shift`` the rows are put in time-shifted order (app.coupling.time_shift), which
-    solvers that do not pivot during the factorization need.
+
+class PWRSystem:
+    """The factored PWR matrix of one space V, with what its right-hand sides need.
+
+    ``bcs`` fixes which DOFs are Dirichlet (their values may change between solves).
+    MUMPS factors the natural row order fastest (it pivots; measured 35 % faster than the
+    time-shifted order at 4e5 DOFs); the other solvers get the time-shifted order
+    (app.coupling.time_shift).
     """
-    with timings("assemble"):
-        A = dolfinx.fem.petsc.assemble_matrix(forms["a"], bcs=bcs)
-        A.assemble()
-        if forms.get("L") is not None:
-            b = dolfinx.fem.petsc.assemble_vector(forms["L"])
-        else:
-            b = dolfinx.la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)
-            b.set(0.0)
-        dolfinx.fem.petsc.apply_lifting(b, [forms["a"]], bcs=[bcs])
+
+    def __init__(self, V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None):
+        self.V = V
+        with timings("assemble"):
+            A = dolfinx.fem.petsc.assemble_matrix(forms["a_system"])
+            A.assemble()
+        with timings("coupling"):
+            self.columns = columns = TimeColumns(V, time_axis)
+            C = FinalTimeCoupling(columns).matrix(forms["a_initial"])
+            A.axpy(1.0, C, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            C.destroy()
+            local = np.unique(np.concatenate([bc.dof_indices()[0][:bc.dof_indices()[1]]
+                                              for bc in bcs] or [np.zeros(0, np.int32)]))
+            self._bc_local = local.astype(np.int32)
+            bc_global = columns.owned_dofs[local].astype(PETSc.IntType)
+            rows = PETSc.IS().createGeneral(columns.owned_dofs.astype(PETSc.IntType),
+                                            comm=columns.comm)
+            cols = PETSc.IS().createGeneral(bc_global, comm=columns.comm)
+            self._lift = A.createSubMatrix(rows, cols)  # the Dirichlet columns, kept
+            A.zeroRowsColumns(bc_global, diag=1.0)
+            self._shift = None
+            if not SOLVERS[solver].pivots:
+                self._shift = time_shift(columns, bcs)
+                shifted = self._shift.matMult(A)
+                A.destroy()
+                A = shifted
+        with timings("solve"):
+            self.solver = LinearSolver(A, solver, petsc_options)
+        self.A = A
+
+    def load(self, *compiled_forms):
+        """The assembled sum of linear forms (None entries skipped), as a PETSc vector."""
+        V = self.V
+        b = dolfinx.la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)
+        b.set(0.0)
+        for form in compiled_forms:
+            if form is not None:
+                dolfinx.fem.petsc.assemble_vector(b, form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        dolfinx.fem.petsc.set_bc(b, bcs)
-    with timings("coupling"):
-        columns = TimeColumns(V, time_axis)
-        coupling = FinalTimeCoupling(columns)
-        C = coupling.matrix(forms["a_initial"])
-        coupling.add(A, b, C, bcs)
-        C.destroy()
-        if shift:
-            P = time_shift(columns, bcs)
-            shifted = P.matMult(A)
-            b_shifted = shifted.createVecLeft()
-            P.mult(b, b_shifted)
-            for obj in (P, A, b):
-                obj.destroy()
-            A, b = shifted, b_shifted
-    return A, b, columns
+        return b
+
+    def rhs(self, load, bcs):
+        """Right-hand side for a load vector and the current values of the Dirichlet data."""
+        g = self._lift.createVecRight()
+        values = load.duplicate()
+        values.set(0.0)
+        dolfinx.fem.petsc.set_bc(values, bcs)
+        g.array[:] = values.array_r[self._bc_local]
+        b = self.A.createVecLeft()
+        self._lift.mult(g, b)
+        b.aypx(-1.0, load)
+        b.array[self._bc_local] = values.array_r[self._bc_local]
+        if self._shift is not None:
+            shifted = b.duplicate()
+            self._shift.mult(b, shifted)
+            b.destroy()
+            b = shifted
+        g.destroy(), values.destroy()
+        return b
+
+    def solve(self, b, uh):
+        """Solve into the Function uh (its ghosts updated)."""
+        self.solver.solve(b, petsc_vec(uh))
+        uh.x.scatter_forward()
+        return uh
 
 
 def solve(V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None):
-    """Solve the PWR system on V; returns the solution (a DOLFINx Function) and its columns.
+    """Assemble and solve the whole-domain PWR system; returns (solution, system).
 
-    MUMPS factors the natural row order fastest (it pivots, measured 35 % faster than the
-    shifted order at 4e5 DOFs); the other solvers get the time-shifted order.
+    ``forms`` are the compiled forms of :func:`compile_pwr_forms`.
     """
-    A, b, columns = assemble_system(V, forms, bcs, time_axis, timings,
-                                    shift=not SOLVERS[solver].pivots)
-    uh = fem.Function(V)
+    system = PWRSystem(V, forms, bcs, time_axis, timings, solver, petsc_options)
+    with timings("assemble"):
+        b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
     with timings("solve"):
-        linear_solver = LinearSolver(A, solver, petsc_options)
-        linear_solver.solve(b, petsc_vec(uh))
-        uh.x.scatter_forward()
-        linear_solver.destroy()
-    A.destroy()
+        uh = system.solve(b, fem.Function(V))
     b.destroy()
-    return uh, columns
+    return uh, system

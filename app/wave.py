@@ -127,7 +127,8 @@ class WaveProblem:
     """Everything a weak form needs on the (x, t) mesh: space, tags, symbols, coefficients.
 
     A custom form is a function of a WaveProblem returning the dict of UFL forms ``a``,
-    ``L`` and ``a_initial`` (see :meth:`default_forms` and examples/klein_gordon.py).
+    ``a_final``, ``a_initial``, ``L`` and ``L_final`` (see :meth:`default_forms` and
+    examples/klein_gordon.py).
     """
 
     def __init__(self, values, mesh, facet_tags, V):
@@ -174,7 +175,7 @@ class WaveProblem:
 def solve(values, t_nodes, comm, timings, forms=None):
     """Mesh, forms, bcs and the one monolithic solve; returns (problem, solution, columns)."""
     from app import pwr
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.compat import function_space, lagrange_element
     from meshes.spacetime import create_spacetime_mesh
 
     with timings("mesh"):
@@ -183,11 +184,11 @@ def solve(values, t_nodes, comm, timings, forms=None):
         problem = WaveProblem(values, mesh, facet_tags, V)
         bcs = problem.boundary_conditions()
     with timings("compile"):
-        compiled = compile_forms((forms or WaveProblem.default_forms)(problem))
-    uh, columns = pwr.solve(V, compiled, bcs, 1, timings, values["solver"],
-                            values["petsc_option"])
+        compiled = pwr.compile_pwr_forms((forms or WaveProblem.default_forms)(problem))
+    uh, system = pwr.solve(V, compiled, bcs, 1, timings, values["solver"],
+                           values["petsc_option"])
     uh.name = "u"
-    return problem, uh, columns
+    return problem, uh, system.columns
 
 
 def exact_solution(values):

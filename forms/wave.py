@@ -8,8 +8,10 @@ On the (x, t) mesh (x = coordinate 0, t = coordinate 1), for all v with v = 0 at
 
 This is paper eq. 7 with the semi-discrete M, C, K of x and the penalty weight W = M_x, the
 L2 product on the end facet. Free x-ends are natural (zero flux); Dirichlet ends and
-u(x, 0) = u0 are boundary conditions. The non-local term is returned as ``a_initial``, the
-same integrand on t = 0, whose rows :class:`app.coupling.FinalTimeCoupling` moves to t = T.
+u(x, 0) = u0 are boundary conditions. The terms come apart as in forms/ode.py: ``a`` (the
+integral over Q), ``a_final`` (int v u_t at t = T), ``a_initial`` (the non-local term, as
+the same integrand on t = 0, whose rows :class:`app.coupling.FinalTimeCoupling` moves to
+t = T), ``L`` (the source) and ``L_final`` (the v0 part of the penalty).
 """
 
 import ufl
@@ -18,7 +20,7 @@ from meshes.tags import FINAL, INITIAL
 
 
 def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None):
-    """UFL forms ``a``, ``L`` (None when zero) and ``a_initial``.
+    """UFL forms ``a``, ``a_final``, ``a_initial``, ``L`` and ``L_final`` (None when zero).
 
     ``alpha`` is the wave speed (a UFL scalar: a Constant, or any expression of x);
     ``v0`` the initial velocity and ``f`` the source as UFL expressions, ``damping`` c;
@@ -33,16 +35,13 @@ def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None):
     def d_x(w):
         return w.dx(0)
 
-    a = (-d_t(v) * d_t(u) + alpha**2 * d_x(v) * d_x(u)) * ufl.dx + v * d_t(u) * ds(FINAL)
+    a = (-d_t(v) * d_t(u) + alpha**2 * d_x(v) * d_x(u)) * ufl.dx
     if damping is not None:
         a += damping * v * d_t(u) * ufl.dx
-
-    L = None
-    if f is not None:
-        L = v * f * ufl.dx
-    if v0 is not None:
-        penalty_load = (1 / eps) * v * v0 * ds(FINAL)
-        L = penalty_load if L is None else L + penalty_load
-
-    a_initial = (1 / eps) * v * d_t(u) * ds(INITIAL)
-    return {"a": a, "L": L, "a_initial": a_initial}
+    return {
+        "a": a,
+        "a_final": v * d_t(u) * ds(FINAL),
+        "a_initial": (1 / eps) * v * d_t(u) * ds(INITIAL),
+        "L": None if f is None else v * f * ufl.dx,
+        "L_final": None if v0 is None else (1 / eps) * v * v0 * ds(FINAL),
+    }

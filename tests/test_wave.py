@@ -83,7 +83,7 @@ def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch)
     def no_assembly(*args, **kwargs):
         raise AssertionError("assembled an unstable system")
 
-    monkeypatch.setattr(app.pwr, "assemble_system", no_assembly)
+    monkeypatch.setattr(app.pwr, "PWRSystem", no_assembly)
     out = tmp_path / "r.json"
     code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
                                 "--json", str(out)])
