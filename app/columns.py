@@ -104,6 +104,20 @@ class TimeColumns:
         g = self.owned_grid
         return g // (self.bs * self.shape[1]), (g // self.bs) % self.shape[1], g % self.bs
 
+    def profile(self, owned_values, level):
+        """Values at one time level over all positions, shape (positions, bs), on every rank."""
+        vec = self.to_grid(owned_values)
+        positions = np.arange(self.shape[1])[:, None]
+        values = self.fetch(vec, self.grid_index(level, positions, np.arange(self.bs)))
+        vec.destroy()
+        return values.reshape(self.shape[1], self.bs)
+
+    def at_level(self, level):
+        """(local indices, positions, components) of this rank's owned DOFs at a level."""
+        levels, positions, components = self.owned_grid_parts()
+        local = np.nonzero(levels == level)[0]
+        return local, positions[local], components[local]
+
     def selection(self, rows, cols):
         """The AIJ matrix with a one at each (rows[i], cols[i]); any rank may name any row."""
         S = PETSc.Mat().createAIJ(((len(self.owned_dofs), self.size),

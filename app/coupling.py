@@ -28,7 +28,8 @@ class FinalTimeCoupling:
         level, position, component = columns.owned_grid_parts()
         final = level == columns.shape[0] - 1
         initial = columns.dofs(columns.grid_index(0, position[final], component[final]))
-        self.S = columns.selection(columns.owned_dofs[final], initial)
+        self.final_rows = columns.owned_dofs[final].astype(PETSc.IntType)
+        self.S = columns.selection(self.final_rows, initial)
 
     def matrix(self, initial_form):
         """``C = S B``: the compiled initial-facet bilinear form with its rows moved."""

@@ -111,8 +111,9 @@ def check(values):
                        values["dt_second"], values["dt_last"])
     w_max = ode_max_frequency(problem.M, problem.K)
     values["stability_ratio"] = check_stability(
-        w_max, nodes, values["degree"], (values["dt_first"], values["dt_second"],
-                                         values["dt_last"]), values["allow_unstable"])
+        w_max, nodes, values["degree"],
+        {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
+        values["allow_unstable"])
     if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
         raise InputError("newmark_dt", "is longer than the whole time domain")
     check_outputs(values, OUTPUTS, values["overwrite"])

@@ -36,16 +36,28 @@ class PWRSystem:
     MUMPS factors the natural row order fastest (it pivots; measured 35 % faster than the
     time-shifted order at 4e5 DOFs); the other solvers get the time-shifted order
     (app.coupling.time_shift).
+
+    With ``continuation`` the system continues a solution from an earlier slab instead of
+    starting from (u0, v0): the final-time rows, which the penalty would take, hold the
+    equations of the initial-time test functions instead (the Galerkin equations of the
+    whole domain at that vertex), whose missing half is the earlier slab's reaction; see
+    :meth:`continued`.
     """
 
-    def __init__(self, V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None):
+    def __init__(self, V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None,
+                 continuation=False):
         self.V = V
         with timings("assemble"):
-            A = dolfinx.fem.petsc.assemble_matrix(forms["a_system"])
+            A = dolfinx.fem.petsc.assemble_matrix(forms["a" if continuation else "a_system"])
             A.assemble()
         with timings("coupling"):
             self.columns = columns = TimeColumns(V, time_axis)
-            C = FinalTimeCoupling(columns).matrix(forms["a_initial"])
+            self._coupling = coupling = FinalTimeCoupling(columns)
+            if continuation:
+                C = coupling.S.matMult(A)  # the initial-level equations, at the final level
+                A.zeroRows(coupling.final_rows, diag=0.0)
+            else:
+                C = coupling.matrix(forms["a_initial"])
             A.axpy(1.0, C, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
             C.destroy()
             local = np.unique(np.concatenate([bc.dof_indices()[0][:bc.dof_indices()[1]]
@@ -77,6 +89,17 @@ class PWRSystem:
                 dolfinx.fem.petsc.assemble_vector(b, form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         return b
+
+    def continued(self, load, reaction):
+        """A continuation load: ``load`` with its final rows replaced by its initial rows plus
+        the earlier slab's reaction (a profile over the positions)."""
+        moved = load.duplicate()
+        self._coupling.S.mult(load, moved)
+        local, positions, components = self.columns.at_level(self.columns.shape[0] - 1)
+        moved.array[local] += reaction[positions, components]
+        load.array[local] = moved.array_r[local]
+        moved.destroy()
+        return load
 
     def rhs(self, load, bcs):
         """Right-hand side for a load vector and the current values of the Dirichlet data."""

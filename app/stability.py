@@ -80,24 +80,28 @@ def stability_ratio(w_max, t_nodes, degree):
     return float(w_max * np.diff(t_nodes).max() / critical_omega(degree))
 
 
-def check_stability(w_max, t_nodes, degree, given_sizes=(), allow_unstable=False, source=""):
+def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=False,
+                    source=""):
     """Refuse an unstable time axis with what would make it stable; returns the ratio.
 
-    ``given_sizes`` are the element sizes the user fixed (dt_first, ...), which stay as
-    they are when counting the smallest stable number of elements.
+    ``given_sizes`` maps the keys of the element sizes the user fixed (dt_first, ...) to
+    their values; they stay as they are when counting the smallest stable number of
+    elements, and the refusal names one of them when it is too large itself.
     """
     ratio = stability_ratio(w_max, t_nodes, degree)
     if ratio <= 1.0 + 1e-9 or allow_unstable:
         return ratio
     h_stable = critical_omega(degree) / w_max
     duration = t_nodes[-1] - t_nodes[0]
-    fixed = [s for s in given_sizes if s is not None]
-    if any(s > h_stable for s in fixed):
-        advice = "the fixed element sizes (dt_first, dt_second, dt_last) must shrink too"
+    fixed = {key: size for key, size in (given_sizes or {}).items() if size is not None}
+    too_large = [key for key, size in fixed.items() if size > h_stable]
+    if too_large:
+        key, advice = too_large[0], f"--{too_large[0].replace('_', '-')} must shrink"
     else:
-        need = len(fixed) + int(np.ceil((duration - sum(fixed)) / h_stable * (1 - 1e-12)))
-        advice = f"use --elements {need} or more"
-    raise InputError("elements", (
+        need = len(fixed) + int(np.ceil((duration - sum(fixed.values())) / h_stable
+                                        * (1 - 1e-12)))
+        key, advice = "elements", f"use --elements {need} or more"
+    raise InputError(key, (
         f"unstable time axis: w_max * h_t = {ratio * critical_omega(degree):.4g} exceeds "
         f"{critical_omega(degree):.4g}, the limit of degree {degree} (w_max = {w_max:.4g}"
         f"{source}); time elements must be at most {h_stable:.4g}: {advice}, "

@@ -54,35 +54,63 @@ OPTIONS = [
     Option("solver", "choice", "direct solver", "mumps",
            choices=("mumps", "superlu_dist", "petsc")),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
+    Option("slabs", "int", "solve in this many slabs along t, one after another",
+           minimum=1, exclusive_minimum=False),
+    Option("slab_length", "float", "solve in slabs of about this duration", minimum=0.0),
+    Option("slab_dt_first", "float", "first element of every slab (regrades each slab)",
+           minimum=0.0),
+    Option("slab_dt_last", "float", "last element of every slab (regrades each slab)",
+           minimum=0.0),
+    Option("handoff", "choice", "how a slab takes over from the one before: weak (the "
+                                "whole-domain equations), residual (consistent velocity) or "
+                                "derivative (u_t, the paper's)", "weak",
+           choices=("weak", "residual", "derivative")),
+    Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
 ]
 
 
+def slab_mode(values):
+    return values["slabs"] is not None or values["slab_length"] is not None
+
+
 def output_files(values):
-    """Every file the run would write, by option key."""
+    """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
     files = {key: [values[key]] for key in ("final_csv", "json", "plot") if values[key]}
     if values["xdmf"]:
         stem = values["xdmf"][:-len(".xdmf")]
-        files["xdmf"] = [stem + ".h5", values["xdmf"], stem + "-series.h5",
-                         stem + "-series.xdmf"]
+        series = [stem + "-series.h5", stem + "-series.xdmf"]
+        # in slabs only the u(x) series: the whole field is never in memory at once
+        files["xdmf"] = series if slab_mode(values) else [stem + ".h5", values["xdmf"], *series]
     return files
 
 
 def check(values, comm_size=1, w_max=None):
     """Check a resolved scene whole before any mesh is made.
 
-    Returns the time nodes and the stability figures (w_max, stability_ratio).
+    Returns the time nodes, the stability figures (w_max, stability_ratio) and, in slab
+    mode, the node array of every slab (else None).
 
     ``w_max`` (a function of the values) replaces the spatial frequency bound of the
     built-in form for custom forms that change it.
     """
     from app.stability import check_stability, spatial_frequency_factor
-    from meshes.grading import time_nodes
+    from meshes.grading import slab_nodes, time_nodes
 
     t_nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                          values["dt_second"], values["dt_last"])
+    slab_axes = None
+    if values["slabs"] is not None and values["slab_length"] is not None:
+        raise InputError("slab_length", "give --slabs or --slab-length, not both")
+    if slab_mode(values):
+        slab_axes = slab_nodes(t_nodes, values["slabs"], values["slab_length"],
+                               values["slab_dt_first"], values["slab_dt_last"])
+        t_nodes = np.concatenate([axis[:-1] for axis in slab_axes] + [slab_axes[-1][-1:]])
+    elif values["slab_dt_first"] is not None or values["slab_dt_last"] is not None:
+        key = "slab_dt_first" if values["slab_dt_first"] is not None else "slab_dt_last"
+        raise InputError(key, "needs --slabs or --slab-length")
     length, degree = values["length"], values["degree"]
     u0 = values["u0"]
     for key, x in (("left", 0.0), ("right", length)):
@@ -116,11 +144,13 @@ def check(values, comm_size=1, w_max=None):
     h_x = length / values["nx"]
     bound = spatial_frequency_factor(degree) * values["alpha"] / h_x if w_max is None \
         else w_max(values)
-    ratio = check_stability(bound, t_nodes, degree,
-                            (values["dt_first"], values["dt_second"], values["dt_last"]),
+    sizes = ("slab_dt_first", "slab_dt_last") if slab_axes is not None and (
+        values["slab_dt_first"] or values["slab_dt_last"]) else ("dt_first", "dt_second",
+                                                                   "dt_last")
+    ratio = check_stability(bound, t_nodes, degree, {key: values[key] for key in sizes},
                             values["allow_unstable"], source=f", P{degree} in x with "
                                                              f"h_x = {h_x:g}")
-    return t_nodes, {"w_max": bound, "stability_ratio": ratio}
+    return t_nodes, {"w_max": bound, "stability_ratio": ratio}, slab_axes
 
 
 class WaveProblem:
@@ -137,7 +167,10 @@ class WaveProblem:
         from dolfinx import fem
 
         self.values, self.mesh, self.facet_tags, self.V = values, mesh, facet_tags, V
-        self.x, self.t = ufl.SpatialCoordinate(mesh)[0], ufl.SpatialCoordinate(mesh)[1]
+        # the mesh may stand for a later slab of the same shape: t = mesh time + tau
+        self.tau = fem.Constant(mesh, 0.0)
+        self.x = ufl.SpatialCoordinate(mesh)[0]
+        self.t = ufl.SpatialCoordinate(mesh)[1] + self.tau
         self.alpha = fem.Constant(mesh, float(values["alpha"]))
         self.eps = fem.Constant(mesh, float(values["eps"]))
         self.damping = fem.Constant(mesh, float(values["damping"])) \
@@ -145,6 +178,7 @@ class WaveProblem:
         self.v0 = None if values["v0"].is_zero() else values["v0"].to_ufl(x=self.x)
         self.f = None if values["force"].is_zero() else \
             values["force"].to_ufl(x=self.x, t=self.t)
+        self.bc_data = {}
 
     def default_forms(self):
         """The built-in penalized wave form of forms/wave.py."""
@@ -154,22 +188,43 @@ class WaveProblem:
                           damping=self.damping)
 
     def boundary_conditions(self):
-        """u0 on t = 0 and the Dirichlet x-ends, as DOLFINx DirichletBCs."""
+        """u0 on t = 0 and the Dirichlet x-ends, as DOLFINx DirichletBCs.
+
+        Their value Functions stay in ``bc_data`` ("initial", "left", "right"), so that a
+        slab can set new initial values (:meth:`set_initial`) and move the end data in time
+        (:meth:`update_ends`) without new boundary conditions.
+        """
         from dolfinx import fem
         from meshes.tags import INITIAL, LEFT, RIGHT
 
         fdim = self.mesh.topology.dim - 1
-        data = [(INITIAL, lambda X: self.values["u0"].evaluate(x=X[0]))]
-        for key, tag in (("left", LEFT), ("right", RIGHT)):
-            if self.values[key] != "free":
-                data.append((tag, lambda X, e=self.values[key]: e.evaluate(t=X[1])))
         bcs = []
-        for tag, function in data:
+        for key, tag in (("initial", INITIAL), ("left", LEFT), ("right", RIGHT)):
+            if key != "initial" and self.values[key] == "free":
+                continue
             g = fem.Function(self.V)
-            g.interpolate(lambda X, function=function: function(X) + 0.0 * X[0])
+            self.bc_data[key] = g
             bcs.append(fem.dirichletbc(g, fem.locate_dofs_topological(
                 self.V, fdim, self.facet_tags.find(tag))))
+        self.bc_data["initial"].interpolate(lambda X: self.values["u0"].evaluate(x=X[0]))
+        self.update_ends()
         return bcs
+
+    def update_ends(self):
+        """Interpolate the Dirichlet end data at the current time offset tau."""
+        tau = float(self.tau.value)
+        for key in ("left", "right"):
+            if key in self.bc_data:
+                data = self.values[key]
+                self.bc_data[key].interpolate(
+                    lambda X, data=data: data.evaluate(t=X[1] + tau) + 0.0 * X[0])
+
+    def set_initial(self, columns, profile):
+        """Initial displacement from a profile over the spatial positions (a slab hand-off)."""
+        local, positions, _ = columns.at_level(0)
+        g = self.bc_data["initial"]
+        g.x.array[local] = profile[positions, 0]
+        g.x.scatter_forward()
 
 
 def solve(values, t_nodes, comm, timings, forms=None):
@@ -204,25 +259,44 @@ def exact_solution(values):
     return lambda x, t: exact.evaluate(x=x, t=t)
 
 
-def l2_error(problem, uh, exact):
-    """Space-time L2 norm of u_h - u over Q (the exact solution as UFL, or interpolated)."""
-    import ufl
-    from mpi4py import MPI
+class L2Error:
+    """Space-time L2 norm of u_h - u over Q, its form compiled once per mesh.
 
-    from app.compat import function_space, lagrange_element
-    from dolfinx import fem
+    The exact solution enters as UFL where it is an expression, else interpolated two
+    degrees higher. A slab mesh standing for several slabs evaluates it at t + tau.
+    """
 
-    values = problem.values
-    if values["exact"] != "reflections":
-        reference = values["exact"].to_ufl(x=problem.x, t=problem.t)
-    else:  # not an expression: interpolate it two degrees higher
-        high = function_space(problem.mesh, lagrange_element("quadrilateral",
-                                                             values["degree"] + 2))
-        reference = fem.Function(high)
-        reference.interpolate(lambda X: exact(X[0], X[1]))
-    degree = 2 * values["degree"] + 4
-    form = fem.form((uh - reference) ** 2 * ufl.dx(metadata={"quadrature_degree": degree}))
-    return float(np.sqrt(problem.mesh.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)))
+    def __init__(self, problem, exact):
+        import ufl
+
+        from app.compat import function_space, lagrange_element
+        from dolfinx import fem
+
+        values = problem.values
+        self.problem, self.exact = problem, exact
+        self.u = fem.Function(problem.V)
+        self.reference = None
+        if values["exact"] != "reflections":
+            reference = values["exact"].to_ufl(x=problem.x, t=problem.t)
+        else:
+            high = function_space(problem.mesh, lagrange_element("quadrilateral",
+                                                                 values["degree"] + 2))
+            reference = self.reference = fem.Function(high)
+        degree = 2 * values["degree"] + 4
+        self.form = fem.form((self.u - reference) ** 2
+                             * ufl.dx(metadata={"quadrature_degree": degree}))
+
+    def __call__(self, uh):
+        from mpi4py import MPI
+
+        from dolfinx import fem
+
+        self.u.x.array[:] = uh.x.array
+        if self.reference is not None:
+            tau = float(self.problem.tau.value)
+            self.reference.interpolate(lambda X: self.exact(X[0], X[1] + tau))
+        local = fem.assemble_scalar(self.form)
+        return float(np.sqrt(self.problem.mesh.comm.allreduce(local, op=MPI.SUM)))
 
 
 def run(values, t_nodes, stability, comm, forms=None):
@@ -261,11 +335,11 @@ def run(values, t_nodes, stability, comm, forms=None):
                 errors = (float(error.max()), float(error[::k].max()))
             errors = comm.bcast(errors)
             report["max_error_final"], report["max_error_final_vertices"] = errors
-            report["l2_error"] = l2_error(problem, uh, exact)
+            report["l2_error"] = L2Error(problem, exact)(uh)
         report["dolfinx"] = DOLFINX_VERSION
     return {"report": report, "timings": timings, "problem": problem, "solution": uh,
             "grid": grid, "x_levels": x_levels, "u_final": u_final, "v_final": v_final,
-            "exact": exact}
+            "exact": exact, "plot_field": plot_field(grid) if values["plot"] else None}
 
 
 def write_outputs(values, results, comm):
@@ -277,92 +351,135 @@ def write_outputs(values, results, comm):
     timings, report = results["timings"], results["report"]
     start = time.perf_counter()
     with timings("output"):
-        if values["xdmf"]:
-            write_xdmf(values, results, comm)
+        if values["xdmf"] and "grid" in results:
+            write_xdmf(values, results["grid"], comm)
         if comm.rank == 0:
             x = results["x_levels"]
             if values["final_csv"]:
                 rows = np.column_stack([x, results["u_final"][0], results["v_final"]])
                 write_csv(values["final_csv"], ["x", "u", "v"], rows.tolist())
-        if values["plot"]:
-            plot(values, results, comm)
-        if comm.rank == 0 and values["json"]:
-            report["timings_s"] = timings.rounded()
-            report["timings_s"]["output"] = round(time.perf_counter() - start, 6)
-            write_json(values["json"], report)
+            if values["plot"]:
+                plot(values, results)
+            if values["json"]:
+                report["timings_s"] = timings.rounded()
+                report["timings_s"]["output"] = round(time.perf_counter() - start, 6)
+                write_json(values["json"], report)
         comm.barrier()
     report.setdefault("timings_s", timings.rounded())
 
 
-def write_xdmf(values, results, comm):
+class SeriesWriter:
+    """u(x) at every time level as one XDMF time series on a 1D mesh, grid by grid.
+
+    The 1D mesh has a vertex at every spatial node of Q_k, so no value is interpolated.
+    """
+
+    def __init__(self, path, values, comm):
+        import dolfinx.mesh
+        from app.columns import _nearest
+        from app.compat import function_space, lagrange_element
+        from dolfinx import fem
+        from dolfinx.io import XDMFFile
+
+        cells = values["nx"] * values["degree"]
+        line = dolfinx.mesh.create_interval(comm, cells, [0.0, values["length"]])
+        V = function_space(line, lagrange_element("interval", 1))
+        self.owned = V.dofmap.index_map.size_local
+        levels = np.linspace(0.0, values["length"], cells + 1)
+        self.positions = _nearest(V.tabulate_dof_coordinates()[:self.owned, 0], levels,
+                                  1e-6 * levels[1], "spatial")
+        self.u = fem.Function(V)
+        self.u.name = "u"
+        self.file = XDMFFile(comm, str(path), "w")
+        self.file.write_mesh(line)
+
+    def write(self, grid, first_level=0):
+        """Write the grid's time levels from ``first_level`` on (collective)."""
+        levels = np.arange(first_level, grid.shape[0])
+        values = grid.fetch((levels[:, None] * grid.shape[1] + self.positions[None, :])
+                            .ravel()).reshape(len(levels), self.owned)
+        for row, level in zip(values, levels):
+            self.u.x.array[:self.owned] = row
+            self.u.x.scatter_forward()
+            self.file.write_function(self.u, float(grid.t_levels[level]))
+
+    def close(self):
+        self.file.close()
+
+
+def write_xdmf(values, grid, comm):
     """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series."""
     from pathlib import Path
 
-    import dolfinx.mesh
     from app.compat import function_space, lagrange_element
-    from app.columns import _nearest
     from app.output import atomic_files
-    from dolfinx import fem
     from dolfinx.io import XDMFFile
     from meshes.spacetime import create_spacetime_mesh
 
-    grid, k = results["grid"], values["degree"]
     files = output_files(values)["xdmf"]
-    mesh, _ = create_spacetime_mesh(comm, values["length"], values["nx"] * k, grid.t_levels)
-    u1 = nodal_function(function_space(mesh, lagrange_element("quadrilateral", 1)), grid,
-                        lambda coords: grid.indices_of(coords))
-    line = dolfinx.mesh.create_interval(comm, values["nx"] * k, [0.0, values["length"]])
-    V_line = function_space(line, lagrange_element("interval", 1))
-    owned = V_line.dofmap.index_map.size_local
-    columns = _nearest(V_line.tabulate_dof_coordinates()[:owned, 0], grid.x_levels,
-                       1e-6 * np.diff(grid.x_levels).min(), "spatial")
-    series = grid.fetch((np.arange(grid.shape[0])[:, None] * grid.shape[1]
-                         + columns[None, :]).ravel()).reshape(grid.shape[0], owned)
-    u_line = fem.Function(V_line)
-    u_line.name = "u"
+    mesh, _ = create_spacetime_mesh(comm, values["length"], values["nx"] * values["degree"],
+                                    grid.t_levels)
+    u1 = nodal_function(function_space(mesh, lagrange_element("quadrilateral", 1)), grid)
     with atomic_files(files, comm) as folder:
         with XDMFFile(comm, str(folder / Path(files[1]).name), "w") as out:
             out.write_mesh(mesh)
             out.write_function(u1)
-        with XDMFFile(comm, str(folder / Path(files[3]).name), "w") as out:
-            out.write_mesh(line)
-            for j, t in enumerate(grid.t_levels):
-                u_line.x.array[:owned] = series[j]
-                u_line.x.scatter_forward()
-                out.write_function(u_line, float(t))
+        series = SeriesWriter(folder / Path(files[3]).name, values, comm)
+        series.write(grid)
+        series.close()
 
 
-def nodal_function(V, grid, indices_of):
-    """A P1/Q1 function on another mesh whose vertices are grid points, filled from the grid."""
+def nodal_function(V, grid):
+    """A Q1 function on a mesh whose vertices are grid points, filled from the grid."""
     from dolfinx import fem
 
     owned = V.dofmap.index_map.size_local
     u = fem.Function(V)
     u.name = "u"
-    u.x.array[:owned] = grid.fetch(indices_of(V.tabulate_dof_coordinates()[:owned]))
+    u.x.array[:owned] = grid.fetch(grid.indices_of(V.tabulate_dof_coordinates()[:owned]))
     u.x.scatter_forward()
     return u
 
 
-def plot(values, results, comm):
-    """Colour map of u over (x, t) as the paper's figure 8, and the final profile (rank 0)."""
-    grid = results["grid"]
-    step = max(1, grid.shape[0] // 600)
-    rows = np.arange(0, grid.shape[0], step)
+def plot_field(grid):
+    """At most 600 time levels of the field, on rank 0: (t, values)."""
+    rows = np.arange(0, grid.shape[0], max(1, grid.shape[0] // 600))
     field = grid.rows(rows)
-    if comm.rank != 0:
-        return
+    return (grid.t_levels[rows], field) if grid.comm.rank == 0 else None
+
+
+def plot(values, results):
+    """Colour map of u over (x, t) as the paper's figure 8, and the final profile (rank 0)."""
     from app.plots import plot_spacetime
 
-    exact = results["exact"]
-    x = results["x_levels"]
-    t_end = grid.t_levels[-1]
-    profile_exact = exact(x, t_end) if exact is not None else None
+    exact, x = results["exact"], results["x_levels"]
+    t, field = results["plot_field"]
+    report = results["report"]
+    profile_exact = exact(x, t[-1]) if exact is not None else None
+    slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
     title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {values['nx']} x "
-             f"{values['elements']} elements, stability ratio "
-             f"{results['report']['stability_ratio']:.2f}")
-    plot_spacetime(values["plot"], title, x, grid.t_levels[rows], field,
-                   results["u_final"][0], profile_exact)
+             f"{report['elements']} elements{slabs}, stability ratio "
+             f"{report['stability_ratio']:.2f}")
+    plot_spacetime(values["plot"], title, x, t, field, results["u_final"][0], profile_exact)
+
+
+def run_slabs(values, slab_axes, stability, comm, forms=None):
+    """The slab solve, its u(x) series written slab by slab (app/slabs.py)."""
+    from pathlib import Path
+
+    from app import slabs
+    from app.output import atomic_files
+
+    if not values["xdmf"]:
+        return slabs.run(values, slab_axes, stability, comm, forms)
+    files = output_files(values)["xdmf"]
+    with atomic_files(files, comm) as folder:
+        series = SeriesWriter(folder / Path(files[1]).name, values, comm)
+        results = slabs.run(values, slab_axes, stability, comm, forms,
+                            on_slab=lambda index, shape, uh, grid:
+                            series.write(grid, first_level=0 if index == 0 else 1))
+        series.close()
+    return results
 
 
 def main(argv=None, forms=None, w_max=None):
@@ -372,11 +489,14 @@ def main(argv=None, forms=None, w_max=None):
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
-    t_nodes, stability = check(values, comm.size, w_max)
+    t_nodes, stability, slab_axes = check(values, comm.size, w_max)
     from app.compat import quiet_logging
 
     quiet_logging()
-    results = run(values, t_nodes, stability, comm, forms)
+    if slab_axes is None:
+        results = run(values, t_nodes, stability, comm, forms)
+    else:
+        results = run_slabs(values, slab_axes, stability, comm, forms)
     write_outputs(values, results, comm)
     report, timings = results["report"], results["timings"]
     if "max_error_final" in report:

@@ -54,3 +54,33 @@ def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_s
     nodes = float(t_start) + np.concatenate([[0.0], np.cumsum(sizes)])
     nodes[-1] = float(t_end)
     return nodes
+
+
+def slab_nodes(nodes, slabs=None, slab_length=None, dt_first=None, dt_last=None):
+    """Cut a time axis into slabs of whole elements; returns one node array per slab.
+
+    ``slabs`` makes that many slabs of (nearly) equal numbers of elements; ``slab_length``
+    cuts at the vertices nearest to its multiples. ``dt_first`` and ``dt_last`` then regrade
+    every slab inside: a small first element (SFD) and a small last element, as the paper
+    recommends, the rest of the slab equal.
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    elements = len(nodes) - 1
+    if slabs is not None:
+        if slabs > elements:
+            raise InputError("slabs", f"{slabs} slabs need at least as many time elements, "
+                                      f"not {elements}")
+        cuts = np.unique(np.rint(np.linspace(0, elements, slabs + 1)).astype(int))
+    else:
+        targets = np.arange(nodes[0] + slab_length, nodes[-1], slab_length)
+        cuts = np.unique(np.concatenate([[0], np.abs(nodes[:, None] - targets).argmin(0),
+                                         [elements]]))
+    parts = [nodes[a:b + 1] for a, b in zip(cuts[:-1], cuts[1:])]
+    if dt_first is None and dt_last is None:
+        return parts
+    key = "slab_dt_first" if dt_first is not None else "slab_dt_last"
+    try:
+        return [time_nodes(p[-1], len(p) - 1, dt_first=dt_first, dt_last=dt_last,
+                           t_start=p[0]) for p in parts]
+    except InputError as err:
+        raise InputError(key, f"does not fit every slab: {err.message}") from None

@@ -187,8 +187,15 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
-@pytest.mark.parametrize("scene", [s for s in shipped_scenes()
-                                   if load_scene(s).get("problem") == "wave"])
+def scene_dofs(scene):
+    table = load_scene(scene)
+    k = table.get("degree", 1)
+    return (table.get("nx", 20) * k + 1) * (table.get("elements", 51) * k + 1)
+
+
+@pytest.mark.parametrize("scene", [
+    s if scene_dofs(s) < 2e5 else pytest.param(s, marks=pytest.mark.slow)
+    for s in shipped_scenes() if load_scene(s).get("problem") == "wave"])
 def test_every_shipped_wave_scene_runs(scene, tmp_path):
     report = report_of(["--scene", scene], tmp_path)
     assert report["scene"] == scene and np.isfinite(report["max_error_final"])
