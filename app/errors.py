@@ -8,15 +8,19 @@ class InputError(ValueError):
     line can show ``--dt-first`` and a scene file ``dt_first``.
     """
 
-    def __init__(self, key, message):
+    def __init__(self, key, message, scene=None):
         super().__init__(message)
         self.key = key
         self.message = message
+        self.scene = scene
 
     def as_option(self):
-        """The message as the command line shows it: ``--dt-first: must be positive``."""
+        """The message as the user wrote the value: ``--dt-first: must be positive``, or
+        ``dt_first (scene fig7): must be positive`` for a value from a scene file."""
         if not self.key:
             return self.message
+        if self.scene:
+            return f"{self.key} (scene {self.scene}): {self.message}"
         return f"--{self.key.replace('_', '-')}: {self.message}"
 
 

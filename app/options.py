@@ -112,14 +112,17 @@ def resolve(options, argv, prog, description, problem):
         scene_problem = scene.pop("problem", problem)
         scene.pop("description", None)
         if scene_problem != problem:
-            raise InputError("problem", f"scene {scene_name!r} is a {scene_problem!r} scene, "
-                                        f"not {problem!r}")
+            raise InputError("problem", f"this is a {scene_problem!r} scene, the command "
+                                        f"solves {problem!r} ones", scene=scene_name)
         for key, value in scene.items():
             if key not in table:
                 close = difflib.get_close_matches(key, list(table), n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise InputError(key, f"unknown key in scene {scene_name!r}{hint}")
-            values[key] = convert(table[key], value, from_scene=True)
+                raise InputError(key, f"unknown key{hint}", scene=scene_name)
+            try:
+                values[key] = convert(table[key], value, from_scene=True)
+            except InputError as err:
+                raise InputError(key, err.message, scene=scene_name) from None
     for key, value in given.items():
         if value is not None:
             values[key] = convert(table[key], value, from_scene=False)
@@ -159,8 +162,8 @@ def convert(option, value, from_scene):
     if kind == "pairs":
         items = value.items() if isinstance(value, dict) else None
         if items is None:
-            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
-                fail("must be a list of KEY=VALUE strings")
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                fail("must be a list of KEY=VALUE strings (or a table)")
             items = [v.split("=", 1) if "=" in v else fail(f"{v!r} is not KEY=VALUE")
                      for v in value]
         return {str(k).lstrip("-"): str(v) for k, v in items}
@@ -199,8 +202,9 @@ def convert(option, value, from_scene):
     if kind == "bc":
         return "free" if value == "free" else _expression(key, value, option.variables)
     if kind == "exact":
-        return "reflections" if value == "reflections" else \
-            _expression(key, value, option.variables)
+        if value in ("reflections", "none"):
+            return None if value == "none" else value
+        return _expression(key, value, option.variables)
     if kind == "exprs":
         if isinstance(value, list):
             return [_expression(key, v, option.variables) for v in value]

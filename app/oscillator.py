@@ -75,6 +75,9 @@ def build_problem(values):
                 raise InputError("system", f"unknown key {key!r} in {values['system']} "
                                            f"(allowed: {', '.join(SYSTEM_KEYS)})")
             values[key] = convert(table[key], value, from_scene=True)
+    for key in ("m", "c", "k"):
+        if len({len(row) for row in values[key]}) > 1:
+            raise InputError(key, "the rows of the matrix have different lengths")
     matrices = {key: np.array(values[key], dtype=float) for key in ("m", "c", "k")}
     vectors = {key: np.array(values[key], dtype=float) for key in ("u0", "v0")}
     n = max([len(x) for x in matrices.values()] + [len(x) for x in vectors.values()])
@@ -101,7 +104,7 @@ def build_problem(values):
     return Oscillator(M, C, K, u0, v0, forces)
 
 
-def check(values):
+def check(values, comm_size=1):
     """Everything that can be checked before a mesh is made; returns (problem, nodes)."""
     from app.stability import check_stability, ode_max_frequency
     from meshes.grading import time_nodes
@@ -116,6 +119,12 @@ def check(values):
         values["allow_unstable"])
     if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
         raise InputError("newmark_dt", "is longer than the whole time domain")
+    if comm_size > 1 and values["solver"] == "petsc":
+        raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
+                                   "or superlu_dist")
+    if comm_size > values["elements"]:
+        raise InputError("elements", f"{comm_size} ranks for {values['elements']} time "
+                                     "elements: some ranks would have no element")
     check_outputs(values, OUTPUTS, values["overwrite"])
     return problem, nodes
 
@@ -242,21 +251,24 @@ def _plain(x):
     return float(x[0]) if x.size == 1 else [float(v) for v in x]
 
 
-def main(argv=None):
-    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
-    values = resolve(OPTIONS, argv, PROG, __doc__, "oscillator")
-    problem, nodes = check(values)
+def execute(argv):
+    """Resolve, check and solve, writing nothing; returns (values, problem, results)."""
     from mpi4py import MPI
 
-    from app.compat import quiet_logging
+    values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "oscillator")
+    comm = MPI.COMM_WORLD
+    problem, nodes = check(values, comm.size)
+    from app.compat import quiet_logging  # DOLFINx is imported from here on
 
     quiet_logging()
-    comm = MPI.COMM_WORLD
-    if comm.size > 1 and values["solver"] == "petsc":
-        raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
-                                   "or superlu_dist")
-    results = run(values, problem, nodes, comm)
-    write_outputs(values, problem, results, comm)
+    return values, problem, run(values, problem, nodes, comm)
+
+
+def main(argv=None):
+    from mpi4py import MPI
+
+    values, problem, results = execute(sys.argv[1:] if argv is None else argv)
+    write_outputs(values, problem, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     if "max_error" in report:
         timings.say(f"max error {report['max_error']:.3e}, at vertices "

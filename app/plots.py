@@ -70,3 +70,31 @@ def plot_spacetime(path, title, x, t, field, final, final_exact=None):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def plot_panels(path, title, panels):
+    """Stacked time histories; each panel a list of (label, t, u, style) curves.
+
+    A curve labelled "... nodes" takes the colour of the curve before it and stays out of
+    the legend.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.9 * len(panels) + 0.6),
+                             constrained_layout=True, squeeze=False)
+    for ax, curves in zip(axes[:, 0], panels):
+        colour = None
+        for label, t, u, style in curves:
+            nodes = label.endswith(" nodes")
+            style = {"lw": 1.3, **style}
+            if nodes:
+                style.update(color=colour, mfc="white")
+            line, = ax.plot(t, u, label=None if nodes else label, **style)
+            colour = line.get_color()
+        ax.set_xlabel("t")
+        ax.set_ylabel("u")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

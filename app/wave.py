@@ -40,8 +40,8 @@ OPTIONS = [
     Option("right", "bc", "end x = L: free, or the displacement as an expression in t",
            "free", variables=T, metavar="free|EXPR"),
     Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
-    Option("exact", "exact", "exact solution u(x, t) for the errors, or 'reflections' "
-                             "(d'Alembert with reflections at free or zero ends)",
+    Option("exact", "exact", "exact solution u(x, t) for the errors, 'reflections' "
+                             "(d'Alembert with reflections at free or zero ends), or none",
            variables=XT, metavar="EXPR"),
     Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) "
                              "over time as FILE-series.xdmf + .h5, for ParaView",
@@ -482,22 +482,27 @@ def run_slabs(values, slab_axes, stability, comm, forms=None):
     return results
 
 
-def main(argv=None, forms=None, w_max=None):
-    """The command line; ``forms`` and ``w_max`` let a script solve its own UFL variant."""
-    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
-    values = resolve(OPTIONS, argv, PROG, __doc__, "wave")
+def execute(argv, forms=None, w_max=None):
+    """Resolve, check and solve, writing nothing but the slab series; (values, results)."""
     from mpi4py import MPI
 
+    values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
     comm = MPI.COMM_WORLD
     t_nodes, stability, slab_axes = check(values, comm.size, w_max)
-    from app.compat import quiet_logging
+    from app.compat import quiet_logging  # DOLFINx is imported from here on
 
     quiet_logging()
     if slab_axes is None:
-        results = run(values, t_nodes, stability, comm, forms)
-    else:
-        results = run_slabs(values, slab_axes, stability, comm, forms)
-    write_outputs(values, results, comm)
+        return values, run(values, t_nodes, stability, comm, forms)
+    return values, run_slabs(values, slab_axes, stability, comm, forms)
+
+
+def main(argv=None, forms=None, w_max=None):
+    """The command line; ``forms`` and ``w_max`` let a script solve its own UFL variant."""
+    from mpi4py import MPI
+
+    values, results = execute(sys.argv[1:] if argv is None else argv, forms, w_max)
+    write_outputs(values, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     if "max_error_final" in report:
         timings.say(f"error at t = T {report['max_error_final']:.3e}, "

@@ -1,0 +1,241 @@
+"""Scenes and the promises around them: checked whole before work, nothing built or
+written that the scene does not ask for, no half-written file, quiet compilers."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from app import oscillator, wave
+from app.options import load_scene, run_cli, shipped_scenes
+from tests.conftest import PYTHON, REPO, run_module
+
+
+@pytest.mark.parametrize("scene", shipped_scenes())
+def test_every_shipped_scene_validates(scene):
+    """All of them, the heavy ones too: resolved and checked, nothing solved."""
+    from app.options import resolve
+
+    table = load_scene(scene)
+    command = oscillator if table["problem"] == "oscillator" else wave
+    values = resolve(command.OPTIONS, ["--scene", scene], command.PROG, "", table["problem"])
+    assert command.check(values) is not None
+    assert values["scene"] == scene and table.get("description")
+
+
+OSCILLATOR_BAD = [
+    ("degre = 2", "did you mean 'degree'"),
+    ("degree = 4", "degree"),
+    ('degree = "two"', "degree"),
+    ("eps = 0.0", "eps"),
+    ("eps = -1e-3", "eps"),
+    ('t_end = "abc"', "t_end"),
+    ("elements = 2.5", "elements"),
+    ("t_end = 10.0\nelements = 20\ndt_first = 20.0", "t-end"),
+    ('force = "sinus(t)"', "did you mean 'sin'"),
+    ('force = "x + t"', "unknown name 'x'"),
+    ("m = [[1.0, 2.0], [3.0]]", "different lengths"),
+    ("m = -1.0", "m"),
+    ("m = [[1.0, 0.0], [0.0, 1.0]]\nu0 = [1.0, 2.0, 3.0]", "square 3 x 3"),
+    ('csv = "/nonexistent/x.csv"', "does not exist"),
+    ('problem = "wave"', "solves 'oscillator'"),
+    ("degree = = 2", "not valid TOML"),
+    ("newmark_dt = 100.0", "newmark"),
+    ('penalty = "weird"', "penalty"),
+    ("k = 1e6\ndegree = 3", "unstable"),
+    ("elements = 1\nt_end = 1.0\ndt_first = 0.5\ndt_second = 0.5", "dt-second"),
+    ("overwrite = 1", "overwrite"),
+    ("petsc_option = 3", "petsc_option"),
+]
+WAVE_BAD = [
+    ("lenght = 20.0", "did you mean 'length'"),
+    ('left = "1"', "left"),
+    ('u0 = "sin(t)"', "unknown name 't'"),
+    ('exact = "reflections"\nforce = "1"', "exact"),
+    ("nx = 0", "nx"),
+    ('xdmf = "out.vtk"', "xdmf"),
+    ("slabs = 2\nslab_length = 1.0", "slab-length"),
+    ("degree = 2\nnx = 20\nelements = 20", "unstable"),
+    ('alpha = "fast"', "alpha"),
+    ('handoff = "magic"', "handoff"),
+    ('plot = "x.jpg"', "plot"),
+    ("slab_dt_first = 0.1", "slab-dt-first"),
+    ("damping = -1.0", "damping"),
+    ('right = "free2"', "free2"),
+    ("slabs = 1000", "slabs"),
+    ("u0 = [1, 2]", "u0"),
+]
+
+
+@pytest.mark.parametrize("problem, text, words",
+                         [("oscillator", t, w) for t, w in OSCILLATOR_BAD]
+                         + [("wave", t, w) for t, w in WAVE_BAD])
+def test_bad_scene_is_one_line_exit_2_and_no_file(problem, text, words, tmp_path, capsys):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(f'problem = "{problem}"\n{text}\n' if "problem" not in text
+                     else text + "\n")
+    outputs = tmp_path / "outputs"
+    outputs.mkdir()
+    command = oscillator if problem == "oscillator" else wave
+    code = run_cli(command.PROG, command.main,
+                   ["--scene", str(scene), "--json", str(outputs / "r.json"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and words in err, err
+    assert not list(outputs.iterdir())
+
+
+def test_the_table_has_at_least_25_distinct_cases():
+    cases = OSCILLATOR_BAD + WAVE_BAD
+    assert len(set(cases)) == len(cases) >= 25
+
+
+def test_command_line_overrides_the_scene(tmp_path):
+    out = tmp_path / "r.json"
+    assert oscillator.main(["--scene", "fig5-cubic", "--eps", "1e-6", "--json", out,
+                            "--quiet"]) == 0
+    report = json.loads(out.read_text())
+    assert report["eps"] == 1e-6 and report["degree"] == 3 and report["scene"] == "fig5-cubic"
+
+
+def run_python(code, timeout=300):
+    return subprocess.run([PYTHON, "-c", code], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout, env=dict(os.environ, PYTHONPATH=str(REPO)))
+
+
+HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "matplotlib")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["--nx", "0"], ["--scene", "ex5", "--nx", "0"],
+                                  ["--degree", "2", "--elements", "20"]])
+def test_help_and_validation_import_no_dolfinx(argv):
+    code = (f"import sys\nfrom app.wave import main\nfrom app.options import run_cli\n"
+            f"try:\n    run_cli('w', main, {argv!r})\nexcept SystemExit:\n    pass\n"
+            f"print([m for m in {HEAVY!r} if m in sys.modules])")
+    result = run_python(code)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_matplotlib_only_when_plotting(tmp_path):
+    code = ("import sys\nfrom app.oscillator import main\n"
+            f"main(['--scene', 'fig6', '--json', {str(tmp_path / 'r.json')!r}, '--quiet'])\n"
+            "print('matplotlib' in sys.modules, 'app.newmark' in sys.modules)")
+    result = run_python(code)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["False", "True"]  # fig6 asks for the baseline
+
+
+def captured_forms(monkeypatch, command, argv):
+    """The UFL forms handed to the compiler during a run."""
+    import app.pwr
+
+    seen = {}
+    original = app.pwr.compile_forms
+
+    def spy(forms, *args, **kwargs):
+        seen.update(forms)
+        return original(forms, *args, **kwargs)
+
+    monkeypatch.setattr(app.pwr, "compile_forms", spy)
+    assert command.main(argv) == 0
+    return seen
+
+
+def constants_of(form):
+    from ufl.algorithms.analysis import extract_constants
+
+    return extract_constants(form)
+
+
+def test_no_damping_or_force_forms_unless_asked(monkeypatch, tmp_path):
+    plain = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--quiet"])
+    assert plain["L"] is None and plain["L_final"] is None
+    assert len(constants_of(plain["a_system"])) == 1  # alpha only
+    rich = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--damping", "0.1",
+                                              "--force", "exp(-t)", "--v0", "0.1",
+                                              "--exact", "none", "--quiet"])
+    assert rich["L"] is not None and rich["L_final"] is not None
+    assert len(constants_of(rich["a_system"])) == 2  # alpha and the damping
+    ode = captured_forms(monkeypatch, oscillator, ["--scene", "fig5-cubic", "--quiet"])
+    assert ode["L"] is None and ode["L_final"] is None
+    assert len(constants_of(ode["a_system"])) == 2  # M and K, no C
+    damped = captured_forms(monkeypatch, oscillator, ["--scene", "fig6", "--quiet"])
+    assert len(constants_of(damped["a_system"])) == 3 and damped["L_final"] is not None
+
+
+def jit_cache_files():
+    cache = Path.home() / ".cache" / "fenics"
+    return {p for p in cache.rglob("*") if p.is_file()} if cache.exists() else set()
+
+
+def test_a_second_run_compiles_nothing(tmp_path):
+    """The forms of a repeated run come from the JIT cache (stable form signatures)."""
+    args = ["--degree", "3", "--nx", "8", "--t-end", "0.4", "--elements", "4",
+            "--force", "exp(-t)*sin(x)", "--damping", "0.25", "--quiet"]
+    first = run_module("app.wave", *args)
+    assert first.returncode == 0, first.stderr
+    before = jit_cache_files()
+    second = run_module("app.wave", *args)
+    assert second.returncode == 0, second.stderr
+    assert jit_cache_files() == before
+
+
+def test_compiling_prints_no_info_lines(tmp_path):
+    """A force nobody compiled before: FFCx and the C compiler run, and stay quiet."""
+    fresh = f"{time.time_ns() % 10**9}e-9"
+    result = run_module("app.oscillator", "--force", f"sin({fresh}*t + 1)", "--t-end", "1",
+                        "--elements", "2", "--csv", tmp_path / "u.csv")
+    assert result.returncode == 0, result.stderr
+    assert "INFO" not in result.stdout + result.stderr
+    assert "mesh" in result.stdout and "solve" in result.stdout  # the phases are shown
+    quiet = run_module("app.oscillator", "--force", f"sin({fresh}*t + 1)", "--t-end", "1",
+                       "--elements", "2", "--quiet")
+    assert quiet.stdout == "" and quiet.stderr == ""
+
+
+def test_a_killed_run_leaves_no_file_under_the_final_name(tmp_path):
+    xdmf = tmp_path / "big.xdmf"
+    command = [PYTHON, "-m", "app.wave", "--nx", "200", "--length", "200", "--t-end", "600",
+               "--elements", "3000", "--xdmf", str(xdmf), "--json", str(tmp_path / "r.json"),
+               "--quiet"]
+    process = subprocess.Popen(command, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if any(p.name.startswith(".pwr-") and any(p.iterdir()) for p in tmp_path.iterdir()):
+            break
+        time.sleep(0.005)
+    assert process.poll() is None, "the run ended before it was caught writing"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    finals = [tmp_path / n for n in ("big.xdmf", "big.h5", "big-series.xdmf",
+                                     "big-series.h5", "r.json")]
+    assert not any(p.exists() for p in finals)
+
+
+@pytest.mark.mpi
+def test_more_ranks_than_elements_is_refused():
+    result = run_module("app.oscillator", "--scene", "ex1", "--quiet", ranks=2)
+    assert result.returncode != 0
+    assert "2 ranks for 1 time elements" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_figures_are_drawn_from_the_scenes(tmp_path):
+    from app.figures import main
+
+    assert main(["fig5", "fig8", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "fig5.png").read_bytes()[:4] == b"\x89PNG"
+    import csv
+
+    with open(tmp_path / "fig5.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0] == ["panel", "curve", "t", "u"]
+    curves = {row[1] for row in rows[1:]}
+    assert {"exact", "PWR cubic", "trapezoidal rule, dt = 1.047"} <= curves
+    assert (tmp_path / "fig8.csv").read_text().startswith("x,u,v")
