@@ -6,10 +6,10 @@ Everything else in the project calls these helpers instead of the release-specif
 import logging
 
 import basix
-import numpy as np
 
 import dolfinx
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
+import dolfinx.io
 from dolfinx import fem
 
 DOLFINX_VERSION = dolfinx.__version__
@@ -99,7 +99,11 @@ def _as_table(adjacency):
     return adjacency.array.reshape(len(offsets) - 1, width)
 
 
-def create_submesh(mesh, dim, entities):
-    """Submesh of the given entities, with the parent index of each submesh cell."""
-    submesh, cell_map, _, _ = dolfinx.mesh.create_submesh(mesh, dim, entities)
-    return submesh, np.asarray(cell_map, dtype=np.int32)
+HAS_VTX = hasattr(dolfinx.io, "VTXWriter")  # ADIOS2 output: DOLFINx 0.7+ (Debian 13)
+
+
+def write_vtx(path, function):
+    """The function at its own degree (Q_k nodes and all) as an ADIOS2 .bp folder."""
+    with dolfinx.io.VTXWriter(function.function_space.mesh.comm, str(path), [function],
+                              engine="BP4") as writer:
+        writer.write(0.0)

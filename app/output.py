@@ -59,6 +59,8 @@ def atomic_files(paths, comm):
         comm.barrier()
         if comm.rank == 0:
             for path in paths:
+                if Path(path).is_dir():  # an ADIOS2 .bp folder being replaced
+                    shutil.rmtree(path)
                 os.replace(folder / Path(path).name, path)
     finally:
         if comm.rank == 0:

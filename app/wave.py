@@ -9,6 +9,7 @@ blow up is refused before anything is assembled.
 """
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -46,6 +47,8 @@ OPTIONS = [
     Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) "
                              "over time as FILE-series.xdmf + .h5, for ParaView",
            metavar="FILE.xdmf"),
+    Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
+                            "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
     Option("final_csv", "output", "x,u,v at t = T, every DOF on the final facet",
            metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
@@ -78,7 +81,7 @@ def slab_mode(values):
 
 def output_files(values):
     """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
-    files = {key: [values[key]] for key in ("final_csv", "json", "plot") if values[key]}
+    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx") if values[key]}
     if values["xdmf"]:
         stem = values["xdmf"][:-len(".xdmf")]
         series = [stem + "-series.h5", stem + "-series.xdmf"]
@@ -132,6 +135,8 @@ def check(values, comm_size=1, w_max=None):
         raise InputError("xdmf", "the file name must end in .xdmf")
     if values["plot"] and not values["plot"].endswith(".png"):
         raise InputError("plot", "the file name must end in .png")
+    if values["vtx"] and (not values["vtx"].endswith(".bp") or slab_mode(values)):
+        raise InputError("vtx", "the folder name must end in .bp, and slabs write no VTX")
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
@@ -353,6 +358,12 @@ def write_outputs(values, results, comm):
     with timings("output"):
         if values["xdmf"] and "grid" in results:
             write_xdmf(values, results["grid"], comm)
+        if values["vtx"]:
+            from app.compat import write_vtx
+            from app.output import atomic_files
+
+            with atomic_files([values["vtx"]], comm) as folder:
+                write_vtx(folder / Path(values["vtx"]).name, results["solution"])
         if comm.rank == 0:
             x = results["x_levels"]
             if values["final_csv"]:
@@ -489,9 +500,12 @@ def execute(argv, forms=None, w_max=None):
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
     comm = MPI.COMM_WORLD
     t_nodes, stability, slab_axes = check(values, comm.size, w_max)
-    from app.compat import quiet_logging  # DOLFINx is imported from here on
+    from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
 
     quiet_logging()
+    if values["vtx"] and not HAS_VTX:
+        raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
+                                "needs 0.7 or newer, as on Debian 13): use --xdmf")
     if slab_axes is None:
         return values, run(values, t_nodes, stability, comm, forms)
     return values, run_slabs(values, slab_axes, stability, comm, forms)

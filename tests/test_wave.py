@@ -262,3 +262,32 @@ def test_bad_wave_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and key in err, err
     assert not list(tmp_path.iterdir())
+
+
+def test_vtx_output_where_dolfinx_has_it(tmp_path, capsys):
+    """DOLFINx 0.9 writes the Q_k field as ADIOS2; 0.5.2 says plainly that it cannot."""
+    from app.compat import DOLFINX_VERSION, HAS_VTX
+
+    bp = tmp_path / "u.bp"
+    args = [*MANUFACTURED, "--degree", 3, *stable_axis(3, 12, 0.5), "--vtx", bp, "--quiet"]
+    code = run_cli(PROG, main, list(map(str, args)))
+    if HAS_VTX:
+        assert code == 0 and (bp / "md.idx").stat().st_size > 0
+        assert sum(p.stat().st_size for p in bp.iterdir()) > 8 * 19 * 10
+    else:
+        err = capsys.readouterr().err
+        assert code == 2 and f"DOLFINx {DOLFINX_VERSION} has no VTXWriter" in err
+        assert not bp.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_only_the_compatibility_module_knows_the_dolfinx_release():
+    import re
+
+    pattern = re.compile(r"__version__|_LEGACY|version_info|hasattr\((dolfinx|basix|ufl|PETSc)")
+    offenders = [str(path.relative_to(REPO)) for folder in ("app", "forms", "meshes", "examples",
+                                                            "tests", "bench")
+                 for path in (REPO / folder).rglob("*.py")
+                 if path.name != "compat.py" and pattern.search(path.read_text())
+                 and path != REPO / "tests" / "test_wave.py"]
+    assert offenders == []
