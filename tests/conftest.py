@@ -34,11 +34,11 @@ def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
 
 
 def pytest_report_header(config):
-    import dolfinx
+    from app.compat import DOLFINX_VERSION
 
     release = Path("/etc/debian_version")
     debian = release.read_text().strip() if release.exists() else "not Debian"
-    return f"DOLFINx {dolfinx.__version__} (Debian {debian}), Python {sys.version.split()[0]}"
+    return f"DOLFINx {DOLFINX_VERSION} (Debian {debian}), Python {sys.version.split()[0]}"
 
 
 @pytest.fixture(scope="session", autouse=True)
