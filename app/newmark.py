@@ -1,66 +1,122 @@
 """Newmark-beta time stepping, the baseline the paper compares against.
 
 Average acceleration (trapezoidal rule) by default: beta = 1/4, gamma = 1/2. Written on
-PETSc matrices and vectors so the same stepper serves a small ODE system and a
-semi-discrete wave equation. The effective matrix ``M + gamma dt C + beta dt^2 K`` is
-factored once; a step is three mat-vecs and one forward/back solve.
+PETSc matrices and vectors so the same stepper serves a small ODE system and the
+semi-discrete wave equation (``python -m app.wave --method newmark``), as a FEniCSx user
+would write it: the matrices assembled once, the effective matrix
+``K + M / (beta dt^2) + gamma C / (beta dt)`` factored once per step size, a step a few
+mat-vecs and one forward/back solve. In displacement form, so that Dirichlet DOFs are
+plain rows with the prescribed displacement.
 """
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.solver import LinearSolver
 
 
 class Newmark:
-    """State (u, v, a) of ``M u'' + C u' + K u = f(t)``, advanced by :meth:`step`."""
+    """State (u, v, a) of ``M u'' + C u' + K u = f(t)``, advanced by :meth:`step`.
 
-    def __init__(self, M, K, dt, C=None, beta=0.25, gamma=0.5, solver="petsc"):
-        if not dt > 0:
-            raise ValueError("the Newmark step must be positive")
+    ``fixed`` are the global indices of this rank's Dirichlet DOFs, whose displacement each
+    step prescribes. ``solver`` is a direct solver of app.solver (PETSc's LU suits small
+    serial systems: measured ~3-7 us a solve against ~100 us for MUMPS).
+    """
+
+    def __init__(self, M, K, C=None, beta=0.25, gamma=0.5, solver="petsc", fixed=None):
         self.M, self.K, self.C = M, K, C
-        self.dt, self.beta, self.gamma = dt, beta, gamma
-        effective = M.copy()
-        effective.axpy(beta * dt * dt, K, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-        if C is not None:
-            effective.axpy(gamma * dt, C, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-        self._effective = LinearSolver(effective, solver)
-        self._mass = LinearSolver(M, solver)
+        self.beta, self.gamma, self.solver = beta, gamma, solver
+        self.fixed = np.zeros(0, dtype=PETSc.IntType) if fixed is None \
+            else np.asarray(fixed, dtype=PETSc.IntType)
+        first = M.getOwnershipRange()[0]
+        self._fixed_local = (self.fixed - first).astype(np.int32)
+        self._effective = {}  # step size -> (solver, lifting matrix of the fixed columns)
         self.u, self.v, self.a = M.createVecRight(), M.createVecRight(), M.createVecRight()
         self._rhs, self._work = M.createVecLeft(), M.createVecRight()
+        self._u_pred, self._v_pred = M.createVecRight(), M.createVecRight()
+        self._g = self._lifted = None
         self.t = 0.0
+
+    def _factored(self, dt):
+        """The factored effective matrix of a step size (built the first time it is met)."""
+        key = float(f"{dt:.12e}")
+        if key not in self._effective:
+            beta, gamma = self.beta, self.gamma
+            E = self.K.copy()
+            E.axpy(1.0 / (beta * dt * dt), self.M,
+                   structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            if self.C is not None:
+                E.axpy(gamma / (beta * dt), self.C,
+                       structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            lift = None
+            if self._any_fixed():
+                rows = PETSc.IS().createStride(E.getLocalSize()[0], E.getOwnershipRange()[0],
+                                               1, comm=E.getComm())
+                lift = E.createSubMatrix(rows, PETSc.IS().createGeneral(self.fixed,
+                                                                       comm=E.getComm()))
+                E.zeroRowsColumns(self.fixed, diag=1.0)
+            self._effective[key] = (LinearSolver(E, self.solver, checked=False), lift)
+            if lift is not None and self._g is None:
+                self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
+        return self._effective[key]
+
+    def _any_fixed(self):
+        """Whether any rank has Dirichlet DOFs (collective)."""
+        comm = self.M.getComm().tompi4py()
+        return comm.allreduce(len(self.fixed)) > 0
 
     def start(self, t0, u0, v0, f0=None):
         """Set the initial state; the initial acceleration solves M a0 = f0 - C v0 - K u0."""
         self.t = t0
         self.u.array[:], self.v.array[:] = u0, v0
-        self._residual_force(f0, self.u, self.v)
-        self._mass.solve(self._rhs, self.a)
-
-    def step(self, f_next=None):
-        """Advance one step to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec) or None."""
-        dt, beta, gamma = self.dt, self.beta, self.gamma
-        u_pred = self.u.copy()
-        u_pred.axpy(dt, self.v)
-        u_pred.axpy((0.5 - beta) * dt * dt, self.a)
-        v_pred = self.v.copy()
-        v_pred.axpy((1.0 - gamma) * dt, self.a)
-        self._residual_force(f_next, u_pred, v_pred)
-        self._effective.solve(self._rhs, self.a)
-        u_pred.axpy(beta * dt * dt, self.a)
-        v_pred.axpy(gamma * dt, self.a)
-        self.u, self.v = u_pred, v_pred
-        self.t += dt
-
-    def _residual_force(self, f, u, v):
-        """rhs = f - C v - K u."""
-        self.K.mult(u, self._rhs)
+        self.K.mult(self.u, self._rhs)
         self._rhs.scale(-1.0)
         if self.C is not None:
-            self.C.mult(v, self._work)
+            self.C.mult(self.v, self._work)
             self._rhs.axpy(-1.0, self._work)
-        if f is not None:
-            self._rhs.axpy(1.0, f)
+        if f0 is not None:
+            self._rhs.axpy(1.0, f0)
+        mass = LinearSolver(self.M, self.solver)
+        mass.solve(self._rhs, self.a)
+        mass.destroy()
+
+    def step(self, dt, f_next=None, fixed_values=None):
+        """Advance to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec or None) and
+        ``fixed_values`` the displacements of the fixed DOFs at t + dt."""
+        beta, gamma = self.beta, self.gamma
+        solver, lift = self._factored(dt)
+        u_pred, v_pred, rhs = self._u_pred, self._v_pred, self._rhs
+        u_pred.waxpy(dt, self.v, self.u)                 # u + dt v + (1/2 - beta) dt^2 a
+        u_pred.axpy((0.5 - beta) * dt * dt, self.a)
+        v_pred.waxpy((1.0 - gamma) * dt, self.a, self.v)  # v + (1 - gamma) dt a
+        # rhs = f + M u_pred / (beta dt^2) + C (gamma / (beta dt) u_pred - v_pred)
+        self.M.mult(u_pred, rhs)
+        rhs.scale(1.0 / (beta * dt * dt))
+        if self.C is not None:
+            self._work.waxpy(-gamma / (beta * dt), u_pred, v_pred)
+            self._work.scale(-1.0)
+            self.C.multAdd(self._work, rhs, rhs)
+        if f_next is not None:
+            rhs.axpy(1.0, f_next)
+        if lift is not None:
+            self._g.array[:] = fixed_values
+            lift.mult(self._g, self._lifted)
+            rhs.axpy(-1.0, self._lifted)
+            rhs.array[self._fixed_local] = fixed_values
+        solver.solve(rhs, self.u)
+        # a = (u - u_pred) / (beta dt^2), v = v_pred + gamma dt a
+        self.a.waxpy(-1.0, u_pred, self.u)
+        self.a.scale(1.0 / (beta * dt * dt))
+        v_pred.axpy(gamma * dt, self.a)
+        self.v, self._v_pred = v_pred, self.v
+        self.t += dt
+
+    def finite(self):
+        """Whether the state is finite on every rank (collective)."""
+        comm = self.M.getComm().tompi4py()
+        return comm.allreduce(bool(np.all(np.isfinite(self.u.array_r))
+                                   and np.all(np.isfinite(self.v.array_r))), op=MPI.LAND)
 
 
 def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
@@ -69,8 +125,6 @@ def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n). Runs on
     every rank alike (the system is small), so no gathering is needed.
     """
-    from mpi4py import MPI
-
     def matrix(dense):
         A = PETSc.Mat().createDense(dense.shape, array=np.array(dense, dtype=float),
                                     comm=MPI.COMM_SELF)
@@ -79,7 +133,7 @@ def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
 
     M, K = matrix(problem.M), matrix(problem.K)
     C = matrix(problem.C) if problem.damped else None
-    stepper = Newmark(M, K, dt, C=C, beta=beta, gamma=gamma)
+    stepper = Newmark(M, K, C=C, beta=beta, gamma=gamma)
     steps = int(np.ceil(t_end / dt - 1e-9))
     force = M.createVecLeft() if problem.forced else None
 
@@ -91,7 +145,7 @@ def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
     stepper.start(0.0, problem.u0, problem.v0, force_at(0.0))
     times, us, vs = [0.0], [stepper.u.array.copy()], [stepper.v.array.copy()]
     for i in range(1, steps + 1):
-        stepper.step(force_at(i * dt))
+        stepper.step(dt, force_at(i * dt))
         times.append(i * dt)
         us.append(stepper.u.array.copy())
         vs.append(stepper.v.array.copy())
@@ -106,3 +160,146 @@ def hermite(t_steps, u_steps, v_steps, t):
     h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
     h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
     return h00 * u_steps[i] + h10 * h * v_steps[i] + h01 * u_steps[i + 1] + h11 * h * v_steps[i + 1]
+
+
+def newmark_wave(values, t_nodes, comm):
+    """The wave equation by P_k in x and Newmark in t: ``python -m app.wave --method newmark``.
+
+    The same data as the PWR run (u0, v0, force, damping, ends) on the same P_k nodes in x,
+    stepping through the vertices of the same time axis. Returns the results dict of
+    :func:`app.wave.run` (report, final profile and rate, exact solution).
+    """
+    import ufl
+
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    from app.compat import DOLFINX_VERSION, function_space, lagrange_element
+    from app.timing import Phases
+    from app.wave import exact_solution
+    from dolfinx import fem
+
+    timings = Phases(comm, echo=not values["quiet"])
+    k, steps = values["degree"], len(t_nodes) - 1
+    timings.say(f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "
+                f"{values['newmark_gamma']:g}): P{k} on {values['nx']} elements, {steps} steps, "
+                f"{comm.size} rank(s)")
+    with timings("mesh"):
+        mesh = dolfinx.mesh.create_interval(comm, values["nx"], [0.0, values["length"]])
+        V = function_space(mesh, lagrange_element("interval", k))
+        x = ufl.SpatialCoordinate(mesh)[0]
+        time = fem.Constant(mesh, float(t_nodes[0]))
+        u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+        ends = {key: dolfinx.fem.locate_dofs_geometrical(
+            V, lambda X, p=p: np.isclose(X[0], p)) for key, p in
+            (("left", 0.0), ("right", values["length"])) if values[key] != "free"}
+        owned = V.dofmap.index_map.size_local
+        first = V.dofmap.index_map.local_range[0]
+        ends = {key: dofs[dofs < owned] for key, dofs in ends.items()}
+    with timings("compile"):
+        forms = {"m": u * v * ufl.dx,
+                 "k": values["alpha"] ** 2 * u.dx(0) * v.dx(0) * ufl.dx}
+        if values["damping"]:
+            forms["c"] = values["damping"] * u * v * ufl.dx
+        if not values["force"].is_zero():
+            forms["f"] = values["force"].to_ufl(x=x, t=time) * v * ufl.dx
+        forms = {key: fem.form(form) for key, form in forms.items()}
+    with timings("assemble"):
+        matrices = {}
+        for key in ("m", "k", "c"):
+            if key in forms:
+                matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
+                matrices[key].assemble()
+        force = None
+        if "f" in forms:
+            force = dolfinx.fem.petsc.create_vector(forms["f"])
+
+        def force_at(t):
+            if force is None:
+                return None
+            time.value = t
+            with force.localForm() as local:
+                local.set(0.0)
+            dolfinx.fem.petsc.assemble_vector(force, forms["f"])
+            force.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            return force
+
+        fixed_local = np.concatenate([d for d in ends.values()] + [np.zeros(0, np.int32)])
+        stepper = Newmark(matrices["m"], matrices["k"], matrices.get("c"),
+                          values["newmark_beta"], values["newmark_gamma"],
+                          solver=values["solver"] or ("mumps" if comm.size > 1 else "petsc"),
+                          fixed=first + fixed_local)
+        coordinates = V.tabulate_dof_coordinates()[:owned, 0]
+
+        def fixed_values(t):
+            return np.concatenate([values[key].evaluate(t=t) + 0.0 * coordinates[dofs]
+                                   for key, dofs in ends.items()] + [np.zeros(0)])
+
+        u0 = values["u0"].evaluate(x=coordinates)
+        v0 = values["v0"].evaluate(x=coordinates)
+        stepper.start(t_nodes[0], u0, v0, force_at(t_nodes[0]))
+    exact = exact_solution(values)
+    l2 = L2InSpace(V, exact, values) if exact is not None else None
+    squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
+    for n in range(steps):
+        dt = t_nodes[n + 1] - t_nodes[n]
+        with timings("solve"):
+            stepper.step(dt, force_at(t_nodes[n + 1]), fixed_values(t_nodes[n + 1]))
+        if l2 is not None:
+            with timings("postprocess"):
+                squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
+    if not stepper.finite():
+        from app.errors import SolveError
+
+        raise SolveError("the Newmark solution has NaN or infinite entries")
+    with timings("postprocess"):
+        parts = comm.gather((coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
+        x_levels = u_final = v_final = None
+        report = {"problem": "wave", "method": "newmark", "scene": values["scene"],
+                  "dofs": V.dofmap.index_map.size_global, "steps": steps, "ranks": comm.size,
+                  "degree": k, "nx": values["nx"], "length": values["length"],
+                  "t_end": float(t_nodes[-1]), "alpha": values["alpha"],
+                  "beta": values["newmark_beta"], "gamma": values["newmark_gamma"]}
+        errors = None
+        if comm.rank == 0:
+            xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
+            order = np.argsort(xs)
+            x_levels, u_final, v_final = xs[order], us[order][None, :], vs[order]
+            if exact is not None:
+                error = np.abs(u_final[0] - exact(x_levels, t_nodes[-1]))
+                errors = (float(error.max()), float(error[::k].max()))
+        if exact is not None:
+            report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
+            dt = np.diff(t_nodes)
+            values_sq = np.array(squares)
+            report["l2_error"] = float(np.sqrt(np.sum(dt * (values_sq[:-1] + values_sq[1:]) / 2)))
+        report["dolfinx"] = DOLFINX_VERSION
+    return {"report": report, "timings": timings, "x_levels": x_levels, "u_final": u_final,
+            "v_final": v_final, "exact": exact, "plot_field": None}
+
+
+class L2InSpace:
+    """||u_h(t) - u(t)||_L2 in x of a Newmark state, its form compiled once."""
+
+    def __init__(self, V, exact, values):
+        import ufl
+
+        from app.compat import function_space, lagrange_element
+        from dolfinx import fem
+
+        self.V, self.exact = V, exact
+        self.u = fem.Function(V)
+        high = function_space(V.mesh, lagrange_element("interval", values["degree"] + 2))
+        self.reference = fem.Function(high)
+        degree = 2 * values["degree"] + 4
+        self.form = fem.form((self.u - self.reference) ** 2
+                             * ufl.dx(metadata={"quadrature_degree": degree}))
+
+    def __call__(self, state, t):
+        from dolfinx import fem
+
+        owned = self.V.dofmap.index_map.size_local
+        self.u.x.array[:owned] = state.array_r
+        self.u.x.scatter_forward()
+        self.reference.interpolate(lambda X: self.exact(X[0], t + 0.0 * X[0]))
+        comm = self.V.mesh.comm
+        return float(np.sqrt(comm.allreduce(fem.assemble_scalar(self.form), op=MPI.SUM)))

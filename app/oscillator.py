@@ -270,6 +270,7 @@ def main(argv=None):
     values, problem, results = execute(sys.argv[1:] if argv is None else argv)
     write_outputs(values, problem, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
+    timings.summary()
     if "max_error" in report:
         timings.say(f"max error {report['max_error']:.3e}, at vertices "
                     f"{report['max_vertex_error']:.3e}")

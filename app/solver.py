@@ -39,14 +39,15 @@ class LinearSolver:
 
     _count = 0
 
-    def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3):
+    def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3,
+                 checked=True):
         comm = A.getComm().tompi4py()
         direct = SOLVERS[solver]
         if comm.size > 1 and not direct.parallel:
             raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
                              "superlu_dist under mpirun")
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
-        self.comm = comm
+        self.comm, self.checked = comm, checked
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
         for _ in range(4):
@@ -96,7 +97,14 @@ class LinearSolver:
         return int(pc.getFactorMatrix().getMumpsInfog(1))
 
     def solve(self, b, x):
-        """Solve A x = b into x, or raise SolveError; returns the backward error."""
+        """Solve A x = b into x, or raise SolveError; returns the backward error.
+
+        An unchecked solver (``checked=False``, for the many small solves of time stepping,
+        whose caller checks the end result) only solves.
+        """
+        if not self.checked:
+            self.ksp.solve(b, x)
+            return None
         residual, correction = b.duplicate(), x.duplicate()
         self._solve(b, x)
         error = self._backward_error(b, x, residual)

@@ -6,7 +6,11 @@ from contextlib import contextmanager
 
 
 class Phases:
-    """Accumulates seconds per named phase; ``with phases("solve"): ...``."""
+    """Accumulates seconds per named phase; ``with phases("solve"): ...``.
+
+    A phase is echoed the first time it ends (so a long run shows where it is); repeats,
+    as in time steps and slabs, only add to its total (:meth:`summary`).
+    """
 
     def __init__(self, comm=None, echo=False, stream=None):
         self.seconds = {}
@@ -20,14 +24,20 @@ class Phases:
             yield
         finally:
             elapsed = time.perf_counter() - start
+            first = name not in self.seconds
             self.seconds[name] = self.seconds.get(name, 0.0) + elapsed
-            if self.echo:
+            if self.echo and first:
                 print(f"  {name:<12}{elapsed:8.3f} s", file=self.stream, flush=True)
 
     def say(self, text):
         """Print a progress line on rank 0 unless quiet."""
         if self.echo:
             print(text, file=self.stream, flush=True)
+
+    def summary(self):
+        """One line with the total of every phase (rank 0, unless quiet)."""
+        self.say("total: " + ", ".join(f"{name} {value:.3f} s"
+                                        for name, value in self.seconds.items()))
 
     def rounded(self):
         """The totals rounded for a JSON report."""

@@ -54,8 +54,8 @@ OPTIONS = [
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
     Option("plot", "output", "PNG: the (x, t) field and the final profile", metavar="FILE"),
-    Option("solver", "choice", "direct solver", "mumps",
-           choices=("mumps", "superlu_dist", "petsc")),
+    Option("solver", "choice", "direct solver (default: mumps; for --method newmark in "
+                               "serial: petsc)", choices=("mumps", "superlu_dist", "petsc")),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
     Option("slabs", "int", "solve in this many slabs along t, one after another",
            minimum=1, exclusive_minimum=False),
@@ -69,6 +69,13 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
+    Option("method", "choice", "pwr, or newmark: the baseline, P_k in x and Newmark steps "
+                               "through the vertices of the time axis", "pwr",
+           choices=("pwr", "newmark")),
+    Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,
+           exclusive_minimum=False),
+    Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
+           exclusive_minimum=False),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
@@ -137,15 +144,23 @@ def check(values, comm_size=1, w_max=None):
         raise InputError("plot", "the file name must end in .png")
     if values["vtx"] and (not values["vtx"].endswith(".bp") or slab_mode(values)):
         raise InputError("vtx", "the folder name must end in .bp, and slabs write no VTX")
+    if values["method"] == "newmark":
+        for key in ("xdmf", "vtx", "plot", "slabs", "slab_length"):
+            if values[key] is not None:
+                raise InputError(key, "is for the PWR method; --method newmark writes "
+                                      "--final-csv and --json")
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
-    if comm_size > values["nx"] * values["elements"]:
-        raise InputError("nx", f"{comm_size} ranks for {values['nx'] * values['elements']} "
-                               "cells: some ranks would have no cell")
+    cells = values["nx"] * (1 if values["method"] == "newmark" else values["elements"])
+    if comm_size > cells:
+        raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
+                               "no cell")
     for key, paths in output_files(values).items():
         for path in paths:
             check_outputs({key: path}, [key], values["overwrite"])
+    if values["method"] == "newmark":  # unconditionally stable for beta >= 1/4
+        return t_nodes, {}, None
     h_x = length / values["nx"]
     bound = spatial_frequency_factor(degree) * values["alpha"] / h_x if w_max is None \
         else w_max(values)
@@ -506,6 +521,11 @@ def execute(argv, forms=None, w_max=None):
     if values["vtx"] and not HAS_VTX:
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
+    if values["method"] == "newmark":
+        from app.newmark import newmark_wave
+
+        return values, newmark_wave(values, t_nodes, comm)
+    values["solver"] = values["solver"] or "mumps"
     if slab_axes is None:
         return values, run(values, t_nodes, stability, comm, forms)
     return values, run_slabs(values, slab_axes, stability, comm, forms)
@@ -518,6 +538,7 @@ def main(argv=None, forms=None, w_max=None):
     values, results = execute(sys.argv[1:] if argv is None else argv, forms, w_max)
     write_outputs(values, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
+    timings.summary()
     if "max_error_final" in report:
         timings.say(f"error at t = T {report['max_error_final']:.3e}, "
                     f"space-time L2 {report['l2_error']:.3e}")

@@ -291,3 +291,34 @@ def test_only_the_compatibility_module_knows_the_dolfinx_release():
                  if path.name != "compat.py" and pattern.search(path.read_text())
                  and path != REPO / "tests" / "test_wave.py"]
     assert offenders == []
+
+
+def test_newmark_baseline_is_second_order_in_time(tmp_path):
+    """P3 in x (fine), the trapezoidal rule through uniform steps: rate 2 at T."""
+    errors = []
+    for steps in (40, 80, 160):
+        report = report_of([*MANUFACTURED, "--method", "newmark", "--degree", 3, "--nx", 40,
+                            "--t-end", 4, "--elements", steps, "--dt-first", 4 / steps],
+                           tmp_path)
+        assert report["method"] == "newmark" and report["steps"] == steps
+        errors.append(report["max_error_final"])
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.15)
+    assert np.log2(errors[1] / errors[2]) == pytest.approx(2.0, abs=0.15)
+
+
+@pytest.mark.mpi
+def test_newmark_on_two_ranks_equals_serial(tmp_path):
+    finals = []
+    for ranks in (1, 2):
+        out = tmp_path / f"{ranks}.csv"
+        result = run_module("app.wave", *MANUFACTURED, "--method", "newmark", "--degree", 2,
+                            "--nx", 30, "--t-end", 2, "--elements", 50, "--final-csv", out,
+                            "--quiet", ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        finals.append(read_csv(out)[1])
+    assert np.abs(finals[0] - finals[1]).max() < 1e-10
+
+
+def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):
+    code = run_cli(PROG, main, ["--method", "newmark", "--xdmf", str(tmp_path / "u.xdmf")])
+    assert code == 2 and "--xdmf" in capsys.readouterr().err
