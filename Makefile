@@ -9,13 +9,17 @@ OUT := out
 CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
-.PHONY: help setup run test test-all test-other test-debian12 test-debian13 clean
+.PHONY: help setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
+        figures clean
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
 	@echo "make test           set up, then run the test suite (serial and mpirun -n 2)"
 	@echo "make test-all       the test suite with the slow cases"
 	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
+	@echo "make bench          all benchmarks into bench/results/ (about an hour)"
+	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
+	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
 
 # Idempotent: asks dpkg which packages are missing and installs only those.
@@ -50,6 +54,15 @@ test-debian12:
 
 test-debian13:
 	tools/debian-chroot.sh trixie make test
+
+bench: setup
+	PWR_BENCH_QUICK=0 $(PYTHON) -m bench
+
+bench-quick: setup
+	PWR_BENCH_QUICK=1 $(PYTHON) -m bench
+
+figures: setup
+	$(PYTHON) -m app.figures
 
 clean:
 	rm -rf $(OUT) .pytest_cache

@@ -71,6 +71,7 @@ class TimeColumns:
                                           np.repeat(self.position, self.bs),
                                           np.tile(np.arange(self.bs), owned))
         self._dofs = self.to_grid(self.owned_dofs.astype(float))
+        self._profiles = {}
 
     def grid_index(self, level, position, component=0):
         """Global grid index of (level, position, component); arrays broadcast."""
@@ -104,13 +105,18 @@ class TimeColumns:
         g = self.owned_grid
         return g // (self.bs * self.shape[1]), (g // self.bs) % self.shape[1], g % self.bs
 
-    def profile(self, owned_values, level):
-        """Values at one time level over all positions, shape (positions, bs), on every rank."""
-        vec = self.to_grid(owned_values)
-        positions = np.arange(self.shape[1])[:, None]
-        values = self.fetch(vec, self.grid_index(level, positions, np.arange(self.bs)))
-        vec.destroy()
-        return values.reshape(self.shape[1], self.bs)
+    def profile(self, vec, level):
+        """Entries of a DOF-ordered vector at one time level over all positions, shape
+        (positions, bs), on every rank (collective; one cached scatter per level)."""
+        if level not in self._profiles:
+            positions = np.arange(self.shape[1])[:, None]
+            dofs = self.dofs(self.grid_index(level, positions, np.arange(self.bs)))
+            out = PETSc.Vec().createSeq(len(dofs), comm=PETSc.COMM_SELF)
+            source = PETSc.IS().createGeneral(dofs.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+            self._profiles[level] = (PETSc.Scatter().create(vec, source, out, None), out)
+        scatter, out = self._profiles[level]
+        scatter.scatter(vec, out, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        return out.getArray().reshape(self.shape[1], self.bs).copy()
 
     def at_level(self, level):
         """(local indices, positions, components) of this rank's owned DOFs at a level."""

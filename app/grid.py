@@ -48,24 +48,25 @@ class NodalGrid:
 
     def final_rate(self, degree):
         """u_t at the final time over x (on rank 0; empty elsewhere)."""
-        rate = final_rate(self.columns, self.vec, degree, self.t_levels)
+        rate = element_rate(self.columns, self.vec, degree, self.t_levels)
         return rate if self.comm.rank == 0 else rate[:0]
 
 
-def final_rate(columns, grid_vec, degree, t_levels):
-    """u_t at the final time at every spatial position (all ranks) from a grid vector.
+def element_rate(columns, grid_vec, degree, t_levels, first=False):
+    """u_t at the final (or, ``first``, the initial) time at every position, on all ranks.
 
     Along a line of nodal x the Q_k solution is the 1D Lagrange polynomial through its
-    k + 1 values in the last time element, so this is the exact discrete u_t(x, T).
+    k + 1 values in the last (first) time element, so this is the exact discrete u_t there.
     """
     from app.compat import reference_element
 
     element = reference_element("interval", degree)
-    slope = element.tabulate(1, np.array([[1.0]]))[1, 0, :, 0]
+    slope = element.tabulate(1, np.array([[0.0 if first else 1.0]]))[1, 0, :, 0]
     # basix orders interval nodes: vertex 0, vertex 1, then the interior ones
     order = [0] + list(range(2, degree + 1)) + [1]
-    levels = np.arange(columns.shape[0] - degree - 1, columns.shape[0])
+    levels = np.arange(degree + 1) if first else \
+        np.arange(columns.shape[0] - degree - 1, columns.shape[0])
     positions = np.arange(columns.shape[1])
     values = columns.fetch(grid_vec, columns.grid_index(levels[:, None], positions[None, :]))
-    h = t_levels[-1] - t_levels[-degree - 1]
+    h = t_levels[degree] - t_levels[0] if first else t_levels[-1] - t_levels[-degree - 1]
     return np.asarray(slope)[order] @ values.reshape(len(levels), -1) / h

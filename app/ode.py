@@ -52,6 +52,21 @@ class Oscillator:
 def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WORLD,
               solver="mumps", petsc_options=None, timings=None):
     """Solve the whole time domain at once; returns a :class:`TimeSolution`."""
+    from dolfinx import fem
+
+    timings = timings or Phases()
+    system, forms, bcs = pwr_system(problem, nodes, degree, eps, penalty, comm, solver,
+                                    petsc_options, timings)
+    with timings("assemble"):
+        b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
+    with timings("solve"):
+        uh = system.solve(b, fem.Function(system.V))
+    return TimeSolution(uh, degree)
+
+
+def pwr_system(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WORLD,
+               solver="mumps", petsc_options=None, timings=None):
+    """The factored PWR system of an ODE problem: (system, compiled forms, bcs)."""
     import ufl
     from petsc4py import PETSc
 
@@ -91,8 +106,8 @@ def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WOR
         initial_dofs = fem.locate_dofs_topological(V, 0, facet_tags.find(INITIAL))
         u0 = value(problem.u0) if n > 1 else PETSc.ScalarType(problem.u0[0])
         bcs = [fem.dirichletbc(u0, initial_dofs, V)]
-    uh, _ = pwr.solve(V, forms, bcs, 0, timings, solver, petsc_options)
-    return TimeSolution(uh, degree)
+    system = pwr.PWRSystem(V, forms, bcs, 0, timings, solver, petsc_options)
+    return system, forms, bcs
 
 
 class TimeSolution:

@@ -54,7 +54,8 @@ OPTIONS = [
     Option("json", "output", "summary: dofs, errors, period ratio, timings", metavar="FILE"),
     Option("plot", "output", "PNG of the solution against the exact one and Newmark",
            metavar="FILE"),
-    Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
+    Option("allow_unstable", "flag", "solve even where the time axis is unstable or does not "
+                                     "resolve the force"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
 ]
@@ -106,7 +107,7 @@ def build_problem(values):
 
 def check(values, comm_size=1):
     """Everything that can be checked before a mesh is made; returns (problem, nodes)."""
-    from app.stability import check_stability, ode_max_frequency
+    from app.stability import check_force_resolution, check_stability, ode_max_frequency
     from meshes.grading import time_nodes
 
     problem = build_problem(values)
@@ -117,6 +118,7 @@ def check(values, comm_size=1):
         w_max, nodes, values["degree"],
         {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
         values["allow_unstable"])
+    check_force_resolution(problem.forces, nodes, values["degree"], values["allow_unstable"])
     if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
         raise InputError("newmark_dt", "is longer than the whole time domain")
     if comm_size > 1 and values["solver"] == "petsc":
@@ -159,6 +161,8 @@ def run(values, problem, nodes, comm):
             "elements": len(nodes) - 1, "t_end": float(nodes[-1]),
             "stability_ratio": values["stability_ratio"],
             "u_end": _plain(u_end), "v_end": _plain(v_end),
+            "v0_error": float(np.abs(solution.sample(np.array([0.0]))[2][0]
+                                     - problem.v0).max()),
         }
         if exact is not None:
             t_vertex, u_vertex = solution.vertices()
@@ -245,6 +249,13 @@ def plot(values, results):
     plot_time_history(values["plot"], title, (t_fine, u_fine), (t, u), exact_curve, newmark)
 
 
+def warn_initial_velocity(error, eps, scale, timings):
+    """A warning when the penalty left the initial velocity visibly off (eps too large)."""
+    if error > 1e-3 * scale:
+        timings.warn(f"warning: the initial velocity is off by {error:.3g} (eps = {eps:g}); "
+                     "a smaller --eps imposes it better")
+
+
 def _plain(x):
     """A 1-vector as a float, a longer one as a list (JSON-friendly)."""
     x = np.ravel(x)
@@ -271,6 +282,8 @@ def main(argv=None):
     write_outputs(values, problem, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     timings.summary()
+    warn_initial_velocity(report["v0_error"], report["eps"],
+                          np.abs(report["v_end"]).max(initial=1.0), timings)
     if "max_error" in report:
         timings.say(f"max error {report['max_error']:.3e}, at vertices "
                     f"{report['max_vertex_error']:.3e}")

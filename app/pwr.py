@@ -78,12 +78,18 @@ class PWRSystem:
         with timings("solve"):
             self.solver = LinearSolver(A, solver, petsc_options)
         self.A = A
+        # work vectors, reused by every right-hand side of this system
+        self._load = dolfinx.la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)
+        self._values, self._b = A.createVecLeft(), A.createVecLeft()
+        self._moved, self._shifted = A.createVecLeft(), A.createVecLeft()
+        self._g = self._lift.createVecRight()
+        self._final = self.columns.at_level(self.columns.shape[0] - 1)
 
     def load(self, *compiled_forms):
-        """The assembled sum of linear forms (None entries skipped), as a PETSc vector."""
-        V = self.V
-        b = dolfinx.la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)
-        b.set(0.0)
+        """The assembled sum of linear forms (None entries skipped), in a reused vector."""
+        b = self._load
+        with b.localForm() as local:
+            local.set(0.0)
         for form in compiled_forms:
             if form is not None:
                 dolfinx.fem.petsc.assemble_vector(b, form)
@@ -93,32 +99,24 @@ class PWRSystem:
     def continued(self, load, reaction):
         """A continuation load: ``load`` with its final rows replaced by its initial rows plus
         the earlier slab's reaction (a profile over the positions)."""
-        moved = load.duplicate()
-        self._coupling.S.mult(load, moved)
-        local, positions, components = self.columns.at_level(self.columns.shape[0] - 1)
-        moved.array[local] += reaction[positions, components]
-        load.array[local] = moved.array_r[local]
-        moved.destroy()
+        self._coupling.S.mult(load, self._moved)
+        local, positions, components = self._final
+        load.array[local] = self._moved.array_r[local] + reaction[positions, components]
         return load
 
     def rhs(self, load, bcs):
-        """Right-hand side for a load vector and the current values of the Dirichlet data."""
-        g = self._lift.createVecRight()
-        values = load.duplicate()
+        """Right-hand side (a reused vector) for a load and the current Dirichlet values."""
+        values, b = self._values, self._b
         values.set(0.0)
         dolfinx.fem.petsc.set_bc(values, bcs)
-        g.array[:] = values.array_r[self._bc_local]
-        b = self.A.createVecLeft()
-        self._lift.mult(g, b)
+        self._g.array[:] = values.array_r[self._bc_local]
+        self._lift.mult(self._g, b)
         b.aypx(-1.0, load)
         b.array[self._bc_local] = values.array_r[self._bc_local]
-        if self._shift is not None:
-            shifted = b.duplicate()
-            self._shift.mult(b, shifted)
-            b.destroy()
-            b = shifted
-        g.destroy(), values.destroy()
-        return b
+        if self._shift is None:
+            return b
+        self._shift.mult(b, self._shifted)
+        return self._shifted
 
     def solve(self, b, uh):
         """Solve into the Function uh (its ghosts updated)."""
@@ -137,5 +135,4 @@ def solve(V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None)
         b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
     with timings("solve"):
         uh = system.solve(b, fem.Function(V))
-    b.destroy()
     return uh, system

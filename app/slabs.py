@@ -79,6 +79,7 @@ class SlabShape:
         self.system = pwr.PWRSystem(V, self.forms, self.bcs, 1, timings, values["solver"],
                                     values["petsc_option"], continuation=continuation)
         self.columns = self.system.columns
+        self._reaction = None
         self.l2_error = None
         if exact is not None:
             from app.wave import L2Error
@@ -110,7 +111,9 @@ class SlabShape:
         problem, system = self.problem, self.system
         problem.tau.value = t_start - self.nodes[0]
         problem.update_ends()
-        force = system.load(self.forms["L"]) if self.forms["L"] is not None else None
+        force = None
+        if self.forms["L"] is not None:
+            force = system.load(self.forms["L"]).copy()
         if initial is None:
             problem.bc_data["initial"].interpolate(
                 lambda X: self.values["u0"].evaluate(x=X[0]))
@@ -125,22 +128,22 @@ class SlabShape:
         elif initial is not None:
             local, positions, _ = self.columns.at_level(self.columns.shape[0] - 1)
             load.array[local] += penalty_load[positions, 0]
-        b = system.rhs(load, self.bcs)
-        uh = system.solve(b, fem.Function(problem.V))
-        b.destroy(), load.destroy()
+        uh = system.solve(system.rhs(load, self.bcs), fem.Function(problem.V))
         return uh, force
 
-    def handoff(self, uh, force, grid_vec):
+    def handoff(self, uh, force):
         """The next slab's initial displacement and penalty load, over the positions."""
         from dolfinx import fem
 
+        from app.compat import petsc_vec
+
         columns, last = self.columns, self.columns.shape[0] - 1
         owned = len(columns.owned_dofs)
-        displacement = columns.profile(uh.x.array[:owned], last)
-        vec = self.handoff_matrix.createVecLeft()
+        displacement = columns.profile(petsc_vec(uh), last)
+        if self._reaction is None:
+            self._reaction = self.handoff_matrix.createVecLeft()
+        vec = self._reaction
         if self.values["handoff"] != "derivative":
-            from app.compat import petsc_vec
-
             self.handoff_matrix.mult(petsc_vec(uh), vec)  # a(u_h, v)
             vec.scale(-1.0)
             if force is not None:
@@ -148,21 +151,19 @@ class SlabShape:
             if self.values["handoff"] == "residual":
                 vec.scale(1.0 / self.values["eps"])
         else:
-            from app.grid import final_rate
+            from app.grid import element_rate
             from meshes.spacetime import refined_levels
 
-            rate = final_rate(columns, grid_vec, self.values["degree"],
-                              refined_levels(self.nodes, self.values["degree"]))
+            grid_vec = columns.to_grid(uh.x.array[:owned])
+            rate = element_rate(columns, grid_vec, self.values["degree"],
+                                refined_levels(self.nodes, self.values["degree"]))
+            grid_vec.destroy()
             w = fem.Function(self.problem.V)
             local, positions, _ = columns.at_level(last)
             w.x.array[local] = rate[positions]
             w.x.scatter_forward()
-            from app.compat import petsc_vec
-
             self.handoff_matrix.mult(petsc_vec(w), vec)
-        load = columns.profile(vec.array_r, last)
-        vec.destroy()
-        return displacement, load
+        return displacement, columns.profile(vec, last)
 
 
 def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
@@ -198,20 +199,23 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
             shapes.append(shape)
         with timings("solve"):
             uh, force = shape.solve(nodes[0], initial, penalty_load)
+            initial, penalty_load = shape.handoff(uh, force)
+        last = index == count - 1
         with timings("postprocess"):
-            grid = NodalGrid(uh, shape.columns)
-            grid.t_levels = refined_levels(nodes, k)
-            initial, penalty_load = shape.handoff(uh, force, grid.vec)
             if exact is not None:
                 l2_squares.append(shape.l2_error(uh) ** 2)
-            levels = np.arange(0 if index == 0 else 1, grid.shape[0])
-            keep = levels[(levels + level_offset) % plot_step == 0]
-            level_offset += grid.shape[0] - 1
-            plot_rows.append(grid.rows(keep))
-            plot_t.append(grid.t_levels[keep])
+            if values["plot"] or on_slab is not None or last:
+                grid = NodalGrid(uh, shape.columns)
+                grid.t_levels = refined_levels(nodes, k)
+            if values["plot"]:
+                levels = np.arange(0 if index == 0 else 1, grid.shape[0])
+                keep = levels[(levels + level_offset) % plot_step == 0]
+                level_offset += grid.shape[0] - 1
+                plot_rows.append(grid.rows(keep))
+                plot_t.append(grid.t_levels[keep])
             if on_slab is not None:
                 on_slab(index, shape, uh, grid)
-            if index == count - 1:
+            if last:
                 u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)
         if force is not None:
             force.destroy()
@@ -245,7 +249,7 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
         report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
         report["l2_error"] = float(np.sqrt(sum(l2_squares)))
     report["dolfinx"] = DOLFINX_VERSION
-    plot_field = (np.concatenate(plot_t), np.concatenate(plot_rows)) if comm.rank == 0 \
-        else None
+    plot_field = (np.concatenate(plot_t), np.concatenate(plot_rows)) \
+        if comm.rank == 0 and values["plot"] else None
     return {"report": report, "timings": timings, "x_levels": x_levels,
             "u_final": u_final, "v_final": v_final, "exact": exact, "plot_field": plot_field}

@@ -106,3 +106,26 @@ def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=Fal
         f"{critical_omega(degree):.4g}, the limit of degree {degree} (w_max = {w_max:.4g}"
         f"{source}); time elements must be at most {h_stable:.4g}: {advice}, "
         "or pass --allow-unstable"))
+
+
+def force_frequency(forces):
+    """The largest angular frequency in the forces (exponential polynomials in t), or None
+    when no force is known to oscillate."""
+    frequencies = []
+    for force in forces:
+        generator = None if force is None else force.exponential_polynomial("t")
+        if generator is not None:
+            frequencies.append(np.abs(np.linalg.eigvals(generator[0]).imag).max(initial=0.0))
+    return max(frequencies, default=None)
+
+
+def check_force_resolution(forces, t_nodes, degree, allow=False):
+    """Refuse a force that oscillates faster than the time elements can represent."""
+    omega = force_frequency(forces)
+    h = np.diff(t_nodes).max()
+    if omega is None or allow or omega * h <= critical_omega(degree):
+        return
+    raise InputError("force", f"oscillates at {omega:.4g} rad per unit time, faster than "
+                              f"time elements of {h:.4g} resolve ({critical_omega(degree) / h:.4g}"
+                              f" at most): use elements of at most "
+                              f"{critical_omega(degree) / omega:.4g}, or pass --allow-unstable")

@@ -34,6 +34,11 @@ class Phases:
         if self.echo:
             print(text, file=self.stream, flush=True)
 
+    def warn(self, text):
+        """A warning on stderr (rank 0, unless quiet)."""
+        if self.echo:
+            print(text, file=sys.stderr, flush=True)
+
     def summary(self):
         """One line with the total of every phase (rank 0, unless quiet)."""
         self.say("total: " + ", ".join(f"{name} {value:.3f} s"

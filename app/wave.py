@@ -356,10 +356,29 @@ def run(values, t_nodes, stability, comm, forms=None):
             errors = comm.bcast(errors)
             report["max_error_final"], report["max_error_final_vertices"] = errors
             report["l2_error"] = L2Error(problem, exact)(uh)
+        report["v0_error"] = initial_velocity_error(values, grid)
+        report["peak_rss_mb"] = peak_rss_mb(comm)
         report["dolfinx"] = DOLFINX_VERSION
     return {"report": report, "timings": timings, "problem": problem, "solution": uh,
             "grid": grid, "x_levels": x_levels, "u_final": u_final, "v_final": v_final,
             "exact": exact, "plot_field": plot_field(grid) if values["plot"] else None}
+
+
+def peak_rss_mb(comm):
+    """Peak resident memory of each rank, in MB."""
+    import resource
+
+    return [round(kb / 1024, 1) for kb in
+            comm.allgather(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)]
+
+
+def initial_velocity_error(values, grid):
+    """max_x |u_h,t(x, t0) - v0(x)|: how well the penalty imposed the initial velocity."""
+    from app.grid import element_rate
+
+    rate = element_rate(grid.columns, grid.vec, values["degree"], grid.t_levels, first=True)
+    x = np.linspace(0.0, values["length"], len(rate))
+    return float(np.abs(rate - values["v0"].evaluate(x=x)).max())
 
 
 def write_outputs(values, results, comm):
@@ -539,6 +558,11 @@ def main(argv=None, forms=None, w_max=None):
     write_outputs(values, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     timings.summary()
+    if "v0_error" in report:
+        from app.oscillator import warn_initial_velocity
+
+        warn_initial_velocity(report["v0_error"], report["eps"],
+                              np.abs(results["v_final"]).max(initial=1.0), timings)
     if "max_error_final" in report:
         timings.say(f"error at t = T {report['max_error_final']:.3e}, "
                     f"space-time L2 {report['l2_error']:.3e}")

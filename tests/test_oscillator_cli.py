@@ -85,6 +85,7 @@ BAD = [
     (["--system", "/nonexistent/system.toml"], "system"),
     (["--frobnicate", "1"], "frobnicate"),
     (["--csv", "/nonexistent/folder/out.csv"], "csv"),
+    (["--force", "sin(50*t)", "--t-end", "3", "--elements", "10"], "force"),
 ]
 
 
@@ -133,3 +134,21 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
     assert report2["ranks"] == 2 and serial.shape == parallel.shape
     assert np.abs(serial - parallel).max() < 1e-10
     assert report1["max_error"] == pytest.approx(report2["max_error"], rel=1e-9)
+
+
+def test_a_large_eps_is_reported_and_warned_about(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["--scene", "fig5-cubic", "--json", out]) == 0
+    assert json.loads(out.read_text())["v0_error"] < 1e-6
+    assert "warning" not in capsys.readouterr().err
+    assert main(["--scene", "fig5-cubic", "--eps", "1", "--json", out, "--overwrite"]) == 0
+    report = json.loads(out.read_text())
+    assert report["v0_error"] > 1e-2
+    assert "warning: the initial velocity is off" in capsys.readouterr().err
+
+
+def test_an_unresolved_force_can_be_forced_through(tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["--force", "sin(50*t)", "--t-end", "3", "--elements", "10", "--degree", "3",
+                 "--allow-unstable", "--json", out, "--quiet"]) == 0
+    assert json.loads(out.read_text())["max_error"] > 1e-3

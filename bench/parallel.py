@@ -1,0 +1,110 @@
+"""The whole-domain solve on 1 and 2 ranks: solvers, MUMPS orderings, speed-up, memory.
+
+Each configuration runs under mpirun (after one run that warms the JIT cache) three times;
+the figures are medians of the phases the run reports (mesh, compile, assemble, coupling,
+solve) and the peak resident memory of each rank. Writes bench/results/parallel.csv and
+parallel.png.
+"""
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from bench.common import QUICK, figure, write_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+PHASES = ("mesh", "compile", "assemble", "coupling", "solve")
+
+
+def case(nx):
+    """Q2 Gaussian pulse at 90 % of the stability limit: (args, label)."""
+    from app.stability import critical_omega, spatial_frequency_factor
+
+    h_t = 0.9 * critical_omega(2) / spatial_frequency_factor(2) * 20 / nx
+    elements = int(20.0 / h_t) + 1
+    return ["--degree", "2", "--nx", str(nx), "--t-end", "20", "--elements", str(elements),
+            "--dt-first", "0.001", "--u0", "exp(-(x - 10)**2/2)"]
+
+
+def run(args, ranks, runs=3):
+    """Median phases and peak memory of ``runs`` runs under mpirun (one more to warm up)."""
+    reports = []
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "r.json"
+        command = [sys.executable, "-m", "app.wave", *args, "--json", str(out), "--quiet",
+                   "--overwrite"]
+        if ranks > 1:
+            command = ["mpirun", "-n", str(ranks), "--oversubscribe"] + (
+                ["--allow-run-as-root"] if os.geteuid() == 0 else []) + command
+        for i in range(runs + 1):
+            subprocess.run(command, cwd=ROOT, check=True)
+            if i:
+                reports.append(json.loads(out.read_text()))
+    phases = {name: statistics.median(r["timings_s"].get(name, 0.0) for r in reports)
+              for name in PHASES}
+    return reports[-1], phases
+
+
+def main():
+    sizes = (100,) if QUICK else (100, 180, 400)
+    configurations = [("mumps", "auto", [])]
+    if not QUICK:
+        configurations += [("mumps", "metis", ["mat_mumps_icntl_7=5"]),
+                           ("mumps", "scotch", ["mat_mumps_icntl_7=3"]),
+                           ("mumps", "amd", ["mat_mumps_icntl_7=0"]),
+                           ("mumps", "pord", ["mat_mumps_icntl_7=4"]),
+                           ("mumps", "parallel ptscotch",
+                            ["mat_mumps_icntl_28=2", "mat_mumps_icntl_29=1"]),
+                           ("superlu_dist", "default", [])]
+    rows = []
+    for nx in sizes:
+        for solver, ordering, options in configurations:
+            if nx > 180 and (solver != "mumps" or ordering != "auto"):
+                continue  # the big case with the default only
+            args = case(nx) + ["--solver", solver] + [f"--petsc-option={o}" for o in options]
+            for ranks in (1, 2):
+                report, phases = run(args, ranks)
+                rows.append({"nx": nx, "dofs": report["dofs"], "solver": solver,
+                             "ordering": ordering, "ranks": ranks,
+                             **{f"{name}_s": round(value, 4) for name, value in phases.items()},
+                             "total_s": round(sum(phases.values()), 4),
+                             "peak_rss_mb_per_rank": report["peak_rss_mb"], "runs": 3})
+                print(rows[-1])
+    for row in rows:
+        serial = next(r for r in rows if r["nx"] == row["nx"] and r["solver"] == row["solver"]
+                      and r["ordering"] == row["ordering"] and r["ranks"] == 1)
+        row["speedup"] = round(serial["total_s"] / row["total_s"], 3)
+        row["solve_speedup"] = round(serial["solve_s"] / row["solve_s"], 3)
+    write_rows("parallel", rows)
+
+    def paint(axes):
+        ax = axes[0, 0]
+        for ranks, colour in ((1, "tab:blue"), (2, "tab:orange")):
+            pts = sorted((r["dofs"], r["total_s"]) for r in rows
+                         if r["ranks"] == ranks and r["ordering"] == "auto")
+            ax.loglog(*zip(*pts), "o-", color=colour, label=f"MUMPS, {ranks} rank(s), total")
+            pts = sorted((r["dofs"], r["solve_s"]) for r in rows
+                         if r["ranks"] == ranks and r["ordering"] == "auto")
+            ax.loglog(*zip(*pts), "s--", color=colour, label=f"MUMPS, {ranks} rank(s), solve")
+        ax.set_xlabel("DOFs (Q2)")
+        ax.set_ylabel("seconds (median of 3)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+        ax = axes[0, 1]
+        labels = [f"{r['solver']} {r['ordering']}\n{r['ranks']} rank(s)" for r in rows
+                  if r["nx"] == sizes[min(1, len(sizes) - 1)]]
+        values = [r["total_s"] for r in rows if r["nx"] == sizes[min(1, len(sizes) - 1)]]
+        ax.barh(labels, values, color="tab:blue")
+        ax.set_xlabel("seconds, total")
+        ax.tick_params(axis="y", labelsize=6)
+
+    figure("parallel", "Whole-domain solve: 1 and 2 ranks, solvers and orderings", paint,
+           shape=(1, 2), size=(13, 5.5))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""Slabs: one factorization reused, cost against the baseline, flat memory, the hand-offs.
+
+Writes bench/results/slabs_reuse.csv/.png (first slab, later slabs, rebuilding every slab,
+and Newmark through the same number of time levels), slabs_memory.csv (peak RSS after the
+second and the last slab), handoff.csv/.png (error at T of every hand-off against the
+whole-domain solve, k = 1, 2, 3, several slab sizes, two meshes) and slabs_long.csv (the
+long-pulse scene, too large for one system, in slabs).
+"""
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import QUICK, figure, median_run, quiet, work_seconds, write_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections", "--length", "20"]
+MANUFACTURED = ["--u0", "sin(x)", "--v0", "0.5*x", "--force", "-3*sin(x)*cos(2*t)",
+                "--left", "0", "--right", "sin(20)*cos(2*t) + 10*t",
+                "--exact", "sin(x)*cos(2*t) + 0.5*x*t", "--length", "20"]
+
+
+def execute(args):
+    from app import wave
+
+    values, results = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
+    report = results["report"]
+    report["timings_s"] = results["timings"].rounded()
+    return report
+
+
+def reuse():
+    """About 1e5 DOFs a slab (Q2, 401 x 250 nodes): the first slab against the others."""
+    nx, per_slab, slabs = (100, 60, 4) if QUICK else (200, 125, 8)
+    t_end = 0.032 * per_slab * slabs * 200 / nx
+    base = ["--u0", "exp(-(x - 10)**2/2)", "--length", "20", "--degree", 2, "--nx", nx,
+            "--t-end", t_end, "--elements", per_slab * slabs, "--slabs", slabs]
+    rows = []
+    for mode, extra in (("reuse", []), ("rebuild", ["--slab-rebuild"])):
+        firsts, others = [], []
+        execute([*base, *extra])  # warm the JIT cache
+        for _ in range(3):
+            report = execute([*base, *extra])
+            firsts.append(report["slab_first_s"])
+            others.append(report["slab_median_s"])
+        rows.append({"mode": mode, "slab_dofs": report["slab_dofs"], "slabs": slabs,
+                     "time_levels_per_slab": 2 * per_slab,
+                     "first_slab_s": statistics.median(firsts),
+                     "later_slab_s": statistics.median(others), "runs": 3})
+    levels = 2 * per_slab
+    newmark = ["--method", "newmark", "--u0", "exp(-(x - 10)**2/2)", "--length", "20",
+               "--degree", 2, "--nx", nx, "--t-end", t_end / slabs, "--elements", levels,
+               "--dt-first", t_end / slabs / levels]
+    seconds, report, runs = median_run(lambda: (work_seconds(execute(newmark)), None))
+    rows.append({"mode": "newmark, same time levels", "slab_dofs": (2 * nx + 1),
+                 "slabs": 1, "time_levels_per_slab": levels, "first_slab_s": seconds,
+                 "later_slab_s": seconds, "runs": runs})
+    reuse_row = rows[0]
+    for row in rows:
+        row["first_over_later"] = round(reuse_row["first_slab_s"] / reuse_row["later_slab_s"],
+                                        2)
+        row["later_over_newmark"] = round(reuse_row["later_slab_s"] / seconds, 2)
+        print(row)
+    write_rows("slabs_reuse", rows)
+
+    def paint(axes):
+        ax = axes[0, 0]
+        labels = ["first slab", "later slab (reused)", "later slab (rebuilt)",
+                  f"Newmark, {levels} steps"]
+        heights = [rows[0]["first_slab_s"], rows[0]["later_slab_s"], rows[1]["later_slab_s"],
+                   seconds]
+        ax.bar(labels, heights, color=["tab:blue", "tab:green", "tab:orange", "tab:red"])
+        for i, value in enumerate(heights):
+            ax.text(i, value, f"{value * 1e3:.1f} ms", ha="center", va="bottom", fontsize=8)
+        ax.set_ylabel("seconds (median of 3)")
+
+    figure("slabs_reuse", f"One slab of {rows[0]['slab_dofs']} DOFs (Q2): reuse of its "
+           "factorization", paint, size=(8, 4.5))
+
+
+def memory():
+    """Peak RSS after the second and after the last of many slabs (a fresh process)."""
+    slabs = 10 if QUICK else 40
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "m.json"
+        command = [sys.executable, "-m", "app.wave", "--degree", "2", "--nx", "200",
+                   "--u0", "exp(-(x - 10)**2/2)", "--t-end", str(0.032 * 125 * slabs),
+                   "--elements", str(125 * slabs), "--slabs", str(slabs), "--json", str(out),
+                   "--quiet"]
+        subprocess.run(command, cwd=ROOT, check=True)
+        report = json.loads(out.read_text())
+    row = {"slabs": slabs, "slab_dofs": report["slab_dofs"],
+           "peak_rss_mb_slab2": report["peak_rss_mb_slab2"],
+           "peak_rss_mb_end": report["peak_rss_mb_end"],
+           "growth_percent": round(100 * (report["peak_rss_mb_end"]
+                                          / report["peak_rss_mb_slab2"] - 1), 2)}
+    print(row)
+    write_rows("slabs_memory", [row])
+
+
+def handoffs():
+    """Error at T of every hand-off against the whole domain, for slab sizes and meshes."""
+    from app.stability import critical_omega, spatial_frequency_factor
+
+    rows = []
+    meshes = {1: (40, 80), 2: (20, 40), 3: (20, 40)}
+    t_end = 8.0
+    for scenario, data in (("pulse", PULSE), ("manufactured", MANUFACTURED)):
+        for k, grids in meshes.items():
+            for nx in grids:
+                h_t = 0.8 * critical_omega(k) / spatial_frequency_factor(k) * 20 / nx
+                n = int(np.ceil(t_end / h_t))
+                axis = ["--degree", k, "--nx", nx, "--t-end", t_end, "--elements", n]
+                whole = execute([*data, *axis])["max_error_final"]
+                for per_slab in (1, 4, 16):
+                    for handoff, extra in (("weak", []), ("residual", []), ("derivative", []),
+                                           ("derivative, small last element",
+                                            ["--slab-dt-last", h_t / 100])):
+                        if per_slab == 1 and extra:
+                            continue
+                        report = execute([*data, *axis, "--slabs", max(1, n // per_slab),
+                                          "--handoff", handoff.split(",")[0], *extra])
+                        rows.append({"scenario": scenario, "degree": k, "nx": nx,
+                                     "elements": n, "elements_per_slab": per_slab,
+                                     "handoff": handoff, "whole_error": whole,
+                                     "error_final": report["max_error_final"],
+                                     "over_whole": report["max_error_final"] / whole})
+                        print(rows[-1])
+    write_rows("handoff", rows)
+
+    def paint(axes):
+        for col, scenario in enumerate(("pulse", "manufactured")):
+            ax = axes[0, col]
+            for handoff, marker in (("weak", "o"), ("residual", "s"), ("derivative", "^"),
+                                    ("derivative, small last element", "v")):
+                for k, colour in zip((1, 2, 3), ("tab:blue", "tab:orange", "tab:green")):
+                    pts = [(r["elements_per_slab"], r["over_whole"]) for r in rows
+                           if r["scenario"] == scenario and r["handoff"] == handoff
+                           and r["degree"] == k and r["nx"] == meshes[k][-1]]
+                    if pts:
+                        ax.loglog(*zip(*sorted(pts)), marker=marker, color=colour,
+                                  label=f"{handoff}, k={k}", ms=4)
+            ax.set_xlabel("time elements a slab")
+            ax.set_ylabel("error at T / whole-domain error")
+            ax.set_title(scenario, fontsize=9)
+            ax.grid(alpha=0.3, which="both")
+        axes[0, 1].legend(fontsize=6, ncol=2)
+
+    figure("handoff", "Slab hand-offs against the whole-domain solve (finer mesh of each k)",
+           paint, shape=(1, 2), size=(13, 5))
+
+
+def long_scene():
+    """The long-pulse scene in slabs, as a user runs it (a fresh process)."""
+    scene = "long-pulse"
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "l.json"
+        extra = ["--t-end", "100", "--elements", "1112", "--slabs", "10"] if QUICK else []
+        subprocess.run([sys.executable, "-m", "app.wave", "--scene", scene, *extra, "--json",
+                        str(out), "--quiet"], cwd=ROOT, check=True)
+        report = json.loads(out.read_text())
+    row = {"scene": scene, "dofs": report["dofs"], "slabs": report["slabs"],
+           "slab_dofs": report["slab_dofs"], "slab_first_s": report["slab_first_s"],
+           "slab_median_s": report["slab_median_s"],
+           "total_s": round(sum(report["timings_s"].values()), 2),
+           "peak_rss_mb": report["peak_rss_mb_end"],
+           "whole_domain_estimate_gb": round(report["dofs"] * 3.1e3 / 1e9, 1),
+           "max_error_final": report["max_error_final"]}
+    print(row)
+    write_rows("slabs_long", [row])
+
+
+def main():
+    quiet()
+    reuse()
+    memory()
+    handoffs()
+    long_scene()
+
+
+if __name__ == "__main__":
+    main()
