@@ -139,7 +139,7 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
 def test_a_large_eps_is_reported_and_warned_about(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["--scene", "fig5-cubic", "--json", out]) == 0
-    assert json.loads(out.read_text())["v0_error"] < 1e-6
+    assert json.loads(out.read_text())["v0_error"] < 1e-4  # eps = 1e-4 in the scene
     assert "warning" not in capsys.readouterr().err
     assert main(["--scene", "fig5-cubic", "--eps", "1", "--json", out, "--overwrite"]) == 0
     report = json.loads(out.read_text())
