@@ -61,6 +61,7 @@ def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WOR
         b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
     with timings("solve"):
         uh = system.solve(b, fem.Function(system.V))
+    system.destroy()
     return TimeSolution(uh, degree)
 
 

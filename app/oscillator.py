@@ -206,7 +206,7 @@ def write_outputs(values, problem, results, comm):
     """CSV, PNG and JSON, written by rank 0 only, each whole or not at all."""
     import time
 
-    from app.output import write_csv, write_json
+    from app.output import write_csv, write_report
 
     timings, report, exact = results["timings"], results["report"], results["exact"]
     start = time.perf_counter()
@@ -225,9 +225,7 @@ def write_outputs(values, problem, results, comm):
             if values["plot"]:
                 plot(values, results)
             if values["json"]:
-                report["timings_s"] = timings.rounded()
-                report["timings_s"]["output"] = round(time.perf_counter() - start, 6)
-                write_json(values["json"], report)
+                write_report(values["json"], report, timings, start)
         comm.barrier()
 
 
@@ -264,21 +262,23 @@ def _plain(x):
 
 def execute(argv):
     """Resolve, check and solve, writing nothing; returns (values, problem, results)."""
-    from mpi4py import MPI
-
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "oscillator")
+    from mpi4py import MPI  # after --help: starting MPI takes a third of a second
+
     comm = MPI.COMM_WORLD
     problem, nodes = check(values, comm.size)
     from app.compat import quiet_logging  # DOLFINx is imported from here on
+    from app.pwr import release_petsc_garbage
 
     quiet_logging()
+    release_petsc_garbage(comm)  # what earlier runs in this process left
     return values, problem, run(values, problem, nodes, comm)
 
 
 def main(argv=None):
+    values, problem, results = execute(sys.argv[1:] if argv is None else argv)
     from mpi4py import MPI
 
-    values, problem, results = execute(sys.argv[1:] if argv is None else argv)
     write_outputs(values, problem, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     timings.summary()

@@ -35,6 +35,15 @@ def write_csv(path, header, rows):
         writer.writerows(rows)
 
 
+def write_report(path, report, timings, output_start):
+    """The JSON summary, its timings including the output phase written so far."""
+    import time
+
+    report["timings_s"] = timings.rounded()
+    report["timings_s"]["output"] = round(time.perf_counter() - output_start, 6)
+    write_json(path, report)
+
+
 def write_json(path, data):
     with atomic_path(path) as tmp, open(tmp, "w") as stream:
         json.dump(data, stream, indent=2, sort_keys=False)

@@ -21,6 +21,17 @@ from app.solver import SOLVERS, LinearSolver
 from dolfinx import fem
 
 
+def release_petsc_garbage(comm):
+    """Destroy the PETSc objects Python has let go of (collective).
+
+    petsc4py defers destroying objects on a parallel communicator to this call, so that a
+    garbage collection on one rank cannot deadlock the others; without it every run in a
+    process (figures, benchmarks, slabs) would keep its factorizations (measured: 57 MB a
+    run of 4e4 DOFs).
+    """
+    PETSc.garbage_cleanup(comm)
+
+
 def compile_pwr_forms(forms, extra=()):
     """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys."""
     wanted = {"a_system": forms["a"] + forms["a_final"], "a_initial": forms["a_initial"],
@@ -117,6 +128,14 @@ class PWRSystem:
             return b
         self._shift.mult(b, self._shifted)
         return self._shifted
+
+    def destroy(self):
+        """Free the factorization and the matrices now rather than at some collection."""
+        self.solver.destroy()
+        for obj in (self.A, self._lift, self._shift, self._load, self._values, self._b,
+                    self._moved, self._shifted, self._g):
+            if obj is not None:
+                obj.destroy()
 
     def solve(self, b, uh):
         """Solve into the Function uh (its ghosts updated)."""

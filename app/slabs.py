@@ -28,7 +28,6 @@ Hand-off of the velocity (``--handoff``):
              (helped by a small last element, ``--slab-dt-last``).
 """
 
-import resource
 import time
 
 import numpy as np
@@ -96,8 +95,9 @@ class SlabShape:
             return False
         relative = np.asarray(nodes) - nodes[0]
         mine = self.nodes - self.nodes[0]
+        # round-off of the node times grows with t: compare against the element sizes
         return len(relative) == len(mine) and np.allclose(relative, mine, rtol=0,
-                                                          atol=1e-12 * mine[-1])
+                                                          atol=1e-8 * np.diff(mine).min())
 
     def solve(self, t_start, initial=None, penalty_load=None):
         """Solve the slab starting at t_start; without ``initial`` it is the first slab.
@@ -175,7 +175,8 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
 
     from app.compat import DOLFINX_VERSION
     from app.grid import NodalGrid
-    from app.timing import Phases
+    from app.pwr import release_petsc_garbage
+    from app.timing import Phases, peak_rss_mb
     from app.wave import exact_solution
     from meshes.spacetime import refined_levels
 
@@ -219,13 +220,16 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
                 u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)
         if force is not None:
             force.destroy()
+        release_petsc_garbage(comm)  # the slab's temporaries
         seconds.append(time.perf_counter() - start)
         if index in (1, count - 1):
-            rss[index] = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-                                        op=MPI.MAX)
+            rss[index] = comm.allreduce(peak_rss_mb(), op=MPI.MAX)
         left = np.median(seconds[1:] or seconds) * (count - index - 1)
         timings.say(f"slab {index + 1}/{count}: t = {nodes[-1]:.6g}, {seconds[-1]:.3f} s, "
                     f"about {left:.1f} s left")
+    for shape in shapes:
+        shape.system.destroy()
+        shape.handoff_matrix.destroy()
     t_end = slab_axes[-1][-1]
     x_levels = np.linspace(0.0, values["length"], values["nx"] * k + 1)
     report = {
@@ -238,8 +242,8 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
         "slabs": count, "handoff": values["handoff"], "slab_shapes": len(shapes),
         "slab_first_s": round(seconds[0], 6),
         "slab_median_s": round(float(np.median(seconds[1:])), 6) if count > 1 else None,
-        "peak_rss_mb_slab2": round(rss.get(1, rss[count - 1]) / 1024, 1),
-        "peak_rss_mb_end": round(rss[count - 1] / 1024, 1),
+        "peak_rss_mb_slab2": round(rss.get(1, rss[count - 1]), 1),
+        "peak_rss_mb_end": round(rss[count - 1], 1),
     }
     if exact is not None:
         errors = None

@@ -94,7 +94,10 @@ class LinearSolver:
         pc = self.ksp.getPC()
         if pc.getType() != "lu" or pc.getFactorSolverType() != "mumps":
             return 0
-        return int(pc.getFactorMatrix().getMumpsInfog(1))
+        factor = pc.getFactorMatrix()
+        info = int(factor.getMumpsInfog(1))
+        factor.destroy()  # this reference only; the PC keeps the factor
+        return info
 
     def solve(self, b, x):
         """Solve A x = b into x, or raise SolveError; returns the backward error.

@@ -47,3 +47,18 @@ class Phases:
     def rounded(self):
         """The totals rounded for a JSON report."""
         return {name: round(value, 6) for name, value in self.seconds.items()}
+
+
+def peak_rss_mb():
+    """Peak resident memory of this process in MB (VmHWM, which a new program starts anew;
+    getrusage's ru_maxrss would inherit the peak of the process that started this one)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

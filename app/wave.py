@@ -263,6 +263,7 @@ def solve(values, t_nodes, comm, timings, forms=None):
     uh, system = pwr.solve(V, compiled, bcs, 1, timings, values["solver"],
                            values["petsc_option"])
     uh.name = "u"
+    system.destroy()
     return problem, uh, system.columns
 
 
@@ -366,10 +367,9 @@ def run(values, t_nodes, stability, comm, forms=None):
 
 def peak_rss_mb(comm):
     """Peak resident memory of each rank, in MB."""
-    import resource
+    from app.timing import peak_rss_mb as mine
 
-    return [round(kb / 1024, 1) for kb in
-            comm.allgather(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)]
+    return [round(mb, 1) for mb in comm.allgather(mine())]
 
 
 def initial_velocity_error(values, grid):
@@ -385,7 +385,7 @@ def write_outputs(values, results, comm):
     """XDMF (all ranks), then CSV, PNG and JSON (rank 0), each whole or not at all."""
     import time
 
-    from app.output import write_csv, write_json
+    from app.output import write_csv, write_report
 
     timings, report = results["timings"], results["report"]
     start = time.perf_counter()
@@ -406,9 +406,7 @@ def write_outputs(values, results, comm):
             if values["plot"]:
                 plot(values, results)
             if values["json"]:
-                report["timings_s"] = timings.rounded()
-                report["timings_s"]["output"] = round(time.perf_counter() - start, 6)
-                write_json(values["json"], report)
+                write_report(values["json"], report, timings, start)
         comm.barrier()
     report.setdefault("timings_s", timings.rounded())
 
@@ -529,14 +527,17 @@ def run_slabs(values, slab_axes, stability, comm, forms=None):
 
 def execute(argv, forms=None, w_max=None):
     """Resolve, check and solve, writing nothing but the slab series; (values, results)."""
-    from mpi4py import MPI
-
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
+    from mpi4py import MPI  # after --help: starting MPI takes a third of a second
+
     comm = MPI.COMM_WORLD
     t_nodes, stability, slab_axes = check(values, comm.size, w_max)
     from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
 
     quiet_logging()
+    from app.pwr import release_petsc_garbage
+
+    release_petsc_garbage(comm)  # what earlier runs in this process left
     if values["vtx"] and not HAS_VTX:
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
@@ -552,9 +553,9 @@ def execute(argv, forms=None, w_max=None):
 
 def main(argv=None, forms=None, w_max=None):
     """The command line; ``forms`` and ``w_max`` let a script solve its own UFL variant."""
+    values, results = execute(sys.argv[1:] if argv is None else argv, forms, w_max)
     from mpi4py import MPI
 
-    values, results = execute(sys.argv[1:] if argv is None else argv, forms, w_max)
     write_outputs(values, results, MPI.COMM_WORLD)
     report, timings = results["report"], results["timings"]
     timings.summary()

@@ -1,16 +1,19 @@
 """Run the benchmarks: ``python -m bench [NAME ...]`` (all by default).
 
-PWR_BENCH_QUICK=1 (``make bench-quick``) runs reduced sizes in a few minutes.
+Each benchmark runs in a fresh interpreter, so that one does not inherit the memory
+another one grew. PWR_BENCH_QUICK=1 (``make bench-quick``) runs reduced sizes.
 """
 
-import importlib
+import subprocess
 import sys
+from pathlib import Path
 
-NAMES = ("startup", "work_precision", "slabs", "stability", "parallel")
+NAMES = ("startup", "stability", "slabs", "parallel", "work_precision")
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or NAMES:
         if name not in NAMES:
             sys.exit(f"unknown benchmark {name!r} (known: {', '.join(NAMES)})")
         print(f"== bench/{name}.py", file=sys.stderr, flush=True)
-        importlib.import_module(f"bench.{name}").main()
+        subprocess.run([sys.executable, "-c", f"from bench.{name} import main; main()"],
+                       cwd=Path(__file__).resolve().parent.parent, check=True)

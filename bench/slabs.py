@@ -118,12 +118,15 @@ def handoffs():
                 axis = ["--degree", k, "--nx", nx, "--t-end", t_end, "--elements", n]
                 whole = execute([*data, *axis])["max_error_final"]
                 for per_slab in (1, 4, 16):
+                    slabs = max(1, n // per_slab)
                     for handoff, extra in (("weak", []), ("residual", []), ("derivative", []),
                                            ("derivative, small last element",
                                             ["--slab-dt-last", h_t / 100])):
                         if per_slab == 1 and extra:
                             continue
-                        report = execute([*data, *axis, "--slabs", max(1, n // per_slab),
+                        # a small last element is one element more a slab, the others as before
+                        grid = axis if not extra else [*axis[:-1], n + slabs]
+                        report = execute([*data, *grid, "--slabs", slabs,
                                           "--handoff", handoff.split(",")[0], *extra])
                         rows.append({"scenario": scenario, "degree": k, "nx": nx,
                                      "elements": n, "elements_per_slab": per_slab,
@@ -175,12 +178,10 @@ def long_scene():
     write_rows("slabs_long", [row])
 
 
-def main():
+def main(parts=("reuse", "memory", "handoffs", "long_scene")):
     quiet()
-    reuse()
-    memory()
-    handoffs()
-    long_scene()
+    for part in parts:
+        globals()[part]()
 
 
 if __name__ == "__main__":

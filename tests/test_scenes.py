@@ -110,12 +110,14 @@ def run_python(code, timeout=300):
 HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "matplotlib")
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["--nx", "0"], ["--scene", "ex5", "--nx", "0"],
-                                  ["--degree", "2", "--elements", "20"]])
-def test_help_and_validation_import_no_dolfinx(argv):
+@pytest.mark.parametrize("argv, heavy", [
+    (["--help"], HEAVY + ("mpi4py.MPI",)), (["--nx", "0"], HEAVY + ("mpi4py.MPI",)),
+    (["--scene", "ex5", "--nx", "0"], HEAVY), (["--degree", "2", "--elements", "20"], HEAVY)])
+def test_help_and_validation_import_no_dolfinx(argv, heavy):
+    """Not even MPI for --help and option errors (starting it takes a third of a second)."""
     code = (f"import sys\nfrom app.wave import main\nfrom app.options import run_cli\n"
             f"try:\n    run_cli('w', main, {argv!r})\nexcept SystemExit:\n    pass\n"
-            f"print([m for m in {HEAVY!r} if m in sys.modules])")
+            f"print([m for m in {heavy!r} if m in sys.modules])")
     result = run_python(code)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "[]"
