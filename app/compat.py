@@ -6,7 +6,6 @@ Everything else in the project calls these helpers instead of the release-specif
 import logging
 
 import basix
-
 import dolfinx
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
 import dolfinx.io

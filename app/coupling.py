@@ -15,10 +15,9 @@ reorders the rows accordingly; the diagonal blocks become M_x/h + (h/6) a^2 K_x-
 definite below the stability limit, and every direct solver factors the system as it is.
 """
 
+import dolfinx.fem.petsc
 import numpy as np
 from petsc4py import PETSc
-
-import dolfinx.fem.petsc
 
 
 class FinalTimeCoupling:

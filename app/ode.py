@@ -69,11 +69,11 @@ def pwr_system(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WO
                solver="mumps", petsc_options=None, timings=None):
     """The factored PWR system of an ODE problem: (system, compiled forms, bcs)."""
     import ufl
+    from dolfinx import fem
     from petsc4py import PETSc
 
     from app import pwr
     from app.compat import function_space, lagrange_element
-    from dolfinx import fem
     from forms.ode import pwr_ode_forms
     from meshes.tags import INITIAL
     from meshes.time_mesh import create_time_mesh

@@ -9,16 +9,16 @@ once. A right-hand side is then a load vector (anything assembled from ``L`` and
 Dirichlet columns: a new slab costs mat-vecs and one forward/back solve, no assembly.
 """
 
-import numpy as np
-from petsc4py import PETSc
-
 import dolfinx.fem.petsc
 import dolfinx.la
+import numpy as np
+from dolfinx import fem
+from petsc4py import PETSc
+
 from app.columns import TimeColumns
 from app.compat import compile_forms, petsc_vec
 from app.coupling import FinalTimeCoupling, time_shift
 from app.solver import SOLVERS, LinearSolver
-from dolfinx import fem
 
 
 def release_petsc_garbage(comm):

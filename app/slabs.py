@@ -43,10 +43,10 @@ class SlabShape:
     """
 
     def __init__(self, values, nodes, comm, timings, forms, continuation=False, exact=None):
+        import dolfinx.fem.petsc
         import ufl
         from ufl.algorithms.analysis import extract_constants
 
-        import dolfinx.fem.petsc
         from app import pwr
         from app.compat import compile_forms, function_space, lagrange_element
         from app.wave import WaveProblem

@@ -7,7 +7,6 @@ from petsc4py import PETSc
 from app.errors import SolveError
 
 
-
 class Direct:
     """A direct solver: its PETSc factor package, whether it runs on several ranks, whether
     it pivots during the factorization (MUMPS does; SuperLU_dist pivots statically, PETSc's

@@ -183,7 +183,6 @@ class WaveProblem:
 
     def __init__(self, values, mesh, facet_tags, V):
         import ufl
-
         from dolfinx import fem
 
         self.values, self.mesh, self.facet_tags, self.V = values, mesh, facet_tags, V
@@ -215,6 +214,7 @@ class WaveProblem:
         (:meth:`update_ends`) without new boundary conditions.
         """
         from dolfinx import fem
+
         from meshes.tags import INITIAL, LEFT, RIGHT
 
         fdim = self.mesh.topology.dim - 1
@@ -289,9 +289,9 @@ class L2Error:
 
     def __init__(self, problem, exact):
         import ufl
+        from dolfinx import fem
 
         from app.compat import function_space, lagrange_element
-        from dolfinx import fem
 
         values = problem.values
         self.problem, self.exact = problem, exact
@@ -308,9 +308,8 @@ class L2Error:
                              * ufl.dx(metadata={"quadrature_degree": degree}))
 
     def __call__(self, uh):
-        from mpi4py import MPI
-
         from dolfinx import fem
+        from mpi4py import MPI
 
         self.u.x.array[:] = uh.x.array
         if self.reference is not None:
@@ -419,10 +418,11 @@ class SeriesWriter:
 
     def __init__(self, path, values, comm):
         import dolfinx.mesh
-        from app.columns import _nearest
-        from app.compat import function_space, lagrange_element
         from dolfinx import fem
         from dolfinx.io import XDMFFile
+
+        from app.columns import _nearest
+        from app.compat import function_space, lagrange_element
 
         cells = values["nx"] * values["degree"]
         line = dolfinx.mesh.create_interval(comm, cells, [0.0, values["length"]])
@@ -454,9 +454,10 @@ def write_xdmf(values, grid, comm):
     """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series."""
     from pathlib import Path
 
+    from dolfinx.io import XDMFFile
+
     from app.compat import function_space, lagrange_element
     from app.output import atomic_files
-    from dolfinx.io import XDMFFile
     from meshes.spacetime import create_spacetime_mesh
 
     files = output_files(values)["xdmf"]

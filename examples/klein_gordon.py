@@ -30,7 +30,6 @@ def main(argv):
     def klein_gordon(problem):
         """The default forms plus the reaction term b u v."""
         import ufl
-
         from dolfinx import fem
 
         forms = problem.default_forms()

@@ -74,11 +74,10 @@ def test_other_forces_are_not_exponential_polynomials(text):
 
 
 def test_ufl_view_integrates_to_the_same_number():
-    import ufl
-    from mpi4py import MPI
-
     import dolfinx.fem
     import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 50, [0.0, 2.0])
     t = ufl.SpatialCoordinate(mesh)[0]

@@ -14,8 +14,8 @@ pi = np.pi
 
 def scene_run(name, **changes):
     """Solve a shipped scene of the paper (its parameters as written in scenes/NAME.toml)."""
-    from app.oscillator import OPTIONS, build_problem, check
     from app.options import convert
+    from app.oscillator import OPTIONS, check
 
     table = {o.key: o for o in OPTIONS}
     values = {o.key: None if o.default is None else convert(o, o.default, True) for o in OPTIONS}

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from app.oscillator import PROG, main
 from app.options import load_scene, run_cli, shipped_scenes
+from app.oscillator import PROG, main
 from tests.conftest import run_module
 
 ODE_SCENES = [s for s in shipped_scenes() if load_scene(s).get("problem") == "oscillator"]

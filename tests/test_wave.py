@@ -1,4 +1,4 @@
-"""The wave equation on the (x, t) mesh: convergence, MPI, stability guard, outputs, custom forms."""
+"""The wave equation on the (x, t) mesh: convergence, MPI, the guard, outputs, custom forms."""
 
 import csv
 import json

@@ -7,16 +7,15 @@ Usage: python tests/scripts/coupling_rows.py {time|spacetime} DEGREE
 import json
 import sys
 
+import dolfinx.fem.petsc
+import dolfinx.mesh
 import numpy as np
 import ufl
 from mpi4py import MPI
 
-import dolfinx.fem.petsc
-import dolfinx.mesh
-from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
 from app.columns import TimeColumns
+from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
 from app.coupling import FinalTimeCoupling, time_shift
-from dolfinx import fem
 from meshes.tags import FINAL, INITIAL, tag_boundary_facets
 from meshes.time_mesh import create_time_mesh, grade_axis
 
