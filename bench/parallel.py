@@ -31,7 +31,10 @@ def case(nx):
 
 
 def run(args, ranks, runs=3):
-    """Median phases and peak memory of ``runs`` runs under mpirun (one more to warm up)."""
+    """Median phases and peak memory of ``runs`` runs under mpirun (one more to warm up).
+
+    Returns (report, phases), or (None, the error line) when the run is refused or fails.
+    """
     reports = []
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "r.json"
@@ -41,7 +44,10 @@ def run(args, ranks, runs=3):
             command = ["mpirun", "-n", str(ranks), "--oversubscribe"] + (
                 ["--allow-run-as-root"] if os.geteuid() == 0 else []) + command
         for i in range(runs + 1):
-            subprocess.run(command, cwd=ROOT, check=True)
+            result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+            if result.returncode:
+                lines = [line for line in result.stderr.splitlines() if "app.wave" in line]
+                return None, (lines or result.stderr.splitlines() or ["failed"])[0]
             if i:
                 reports.append(json.loads(out.read_text()))
     phases = {name: statistics.median(r["timings_s"].get(name, 0.0) for r in reports)
@@ -68,18 +74,27 @@ def main():
             args = case(nx) + ["--solver", solver] + [f"--petsc-option={o}" for o in options]
             for ranks in (1, 2):
                 report, phases = run(args, ranks)
+                if report is None:
+                    rows.append({"nx": nx, "solver": solver, "ordering": ordering,
+                                 "ranks": ranks, "outcome": phases})
+                    print(rows[-1])
+                    continue
                 rows.append({"nx": nx, "dofs": report["dofs"], "solver": solver,
-                             "ordering": ordering, "ranks": ranks,
+                             "ordering": ordering, "ranks": ranks, "outcome": "solved",
                              **{f"{name}_s": round(value, 4) for name, value in phases.items()},
                              "total_s": round(sum(phases.values()), 4),
                              "peak_rss_mb_per_rank": report["peak_rss_mb"], "runs": 3})
                 print(rows[-1])
-    for row in rows:
-        serial = next(r for r in rows if r["nx"] == row["nx"] and r["solver"] == row["solver"]
-                      and r["ordering"] == row["ordering"] and r["ranks"] == 1)
-        row["speedup"] = round(serial["total_s"] / row["total_s"], 3)
-        row["solve_speedup"] = round(serial["solve_s"] / row["solve_s"], 3)
+    solved = [row for row in rows if row["outcome"] == "solved"]
+    for row in solved:
+        serial = next((r for r in solved if r["nx"] == row["nx"] and r["ordering"] ==
+                       row["ordering"] and r["solver"] == row["solver"] and r["ranks"] == 1),
+                      None)
+        if serial is not None:
+            row["speedup"] = round(serial["total_s"] / row["total_s"], 3)
+            row["solve_speedup"] = round(serial["solve_s"] / row["solve_s"], 3)
     write_rows("parallel", rows)
+    rows = solved
 
     def paint(axes):
         ax = axes[0, 0]
