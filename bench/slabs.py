@@ -172,7 +172,8 @@ def long_scene():
            "slab_median_s": report["slab_median_s"],
            "total_s": round(sum(report["timings_s"].values()), 2),
            "peak_rss_mb": report["peak_rss_mb_end"],
-           "whole_domain_estimate_gb": round(report["dofs"] * 3.1e3 / 1e9, 1),
+           # 2.0 kB a DOF: the peak memory of the whole-domain solve at 1.7e6 DOFs (parallel.csv)
+           "whole_domain_estimate_gb": round(report["dofs"] * 2.0e3 / 1e9, 1),
            "max_error_final": report["max_error_final"]}
     print(row)
     write_rows("slabs_long", [row])

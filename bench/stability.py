@@ -75,9 +75,9 @@ def growth():
 
 
 def eps_sweep():
+    from app.errors import SolveError
     from app.exact import linear_ode_solution
     from app.ode import Oscillator, solve_pwr
-    from app.errors import SolveError
     from meshes.grading import time_nodes
 
     problem = Oscillator(1.0, 0.0, 1.0, 1.0, 0.0)
@@ -137,7 +137,7 @@ def condition_number(problem, nodes, eps):
 
 def long_runs():
     """1000 periods of u'' + u = 0: PWR against the trapezoidal rule, same time levels."""
-    from app.newmark import newmark_ode
+    from app.newmark import hermite, newmark_ode
     from app.ode import Oscillator, solve_pwr
     from meshes.grading import time_nodes
 
@@ -150,26 +150,29 @@ def long_runs():
         h = t_end / n
         solution = solve_pwr(problem, time_nodes(t_end, n + 1, dt_first=h * h / 2 / np.pi),
                              degree, 1e-12)
-        t, u, _ = solution.nodes()
-        rows.append(drift_row(f"PWR degree {degree}", t, u[:, 0], len(t)))
-        steps = len(t) - 1
-        tt, uu, _ = newmark_ode(problem, t_end / steps, t_end)
-        rows.append(drift_row(f"trapezoidal, {steps} steps", tt, uu[:, 0], len(tt)))
+        t, u, _ = solution.sample(np.linspace(0, 1, 21))
+        levels = degree * n + 1
+        rows.append(drift_row(f"PWR degree {degree}", t, u[:, 0], levels, periods))
+        tt, uu, vv = newmark_ode(problem, t_end / (levels - 1), t_end)
+        fine = np.linspace(0.0, tt[-1], 20 * len(tt) + 1)
+        rows.append(drift_row(f"trapezoidal rule, {levels - 1} steps", fine,
+                              hermite(tt, uu, vv, fine)[:, 0], levels, periods))
     for row in rows:
         print(row)
     write_rows("stability_long", rows)
 
 
-def drift_row(label, t, u, levels):
-    """Amplitude over the last period and phase error of the last zero crossing."""
+def drift_row(label, t, u, levels, periods):
+    """Amplitude error over the last period, and the phase drift accumulated by the mean
+    period error (unwrapped, unlike the phase of the last crossing)."""
+    from app.ode import period_ratio
+
+    ratio = period_ratio(t, u, 2 * np.pi)
     last = t > t[-1] - 2 * np.pi
-    amplitude = float(np.abs(u[last]).max())
-    crossing = np.nonzero((u[:-1] > 0) & (u[1:] <= 0))[0][-1]
-    zero = t[crossing] - u[crossing] * (t[crossing + 1] - t[crossing]) / (u[crossing + 1]
-                                                                          - u[crossing])
-    exact_zero = np.pi / 2 + np.pi * np.round((zero - np.pi / 2) / np.pi)
-    return {"method": label, "time_levels": levels, "periods": round(t[-1] / 2 / np.pi),
-            "amplitude_error": amplitude - 1.0, "phase_error_rad": float(zero - exact_zero)}
+    return {"method": label, "time_levels": levels, "periods": periods,
+            "amplitude_error": float(np.abs(u[last]).max() - 1.0),
+            "period_ratio": ratio,
+            "phase_drift_rad": float(2 * np.pi * periods * (ratio - 1.0))}
 
 
 def cases():
@@ -186,8 +189,8 @@ def cases():
          ["--scene", "fig5-cubic", "--dt-first", "pi*1e-6", "--dt-second", "pi"]),
         ("very uneven elements (one of 3 pi among pi)", oscillator,
          ["--scene", "fig5-cubic", "--dt-second", "3*pi"]),
-        ("uneven elements within the limit (pi/100, 3, pi)", oscillator,
-         ["--scene", "fig5-cubic", "--dt-first", "pi/100", "--dt-second", "3"]),
+        ("uneven elements within the limit (pi/100, 2.5, then 3.09)", oscillator,
+         ["--scene", "fig5-cubic", "--dt-first", "pi/100", "--dt-second", "2.5"]),
         ("high-frequency force sin(50 t), h = 0.3", oscillator,
          ["--force", "sin(50*t)", "--t-end", "3", "--elements", "10", "--degree", "3"]),
         ("high-frequency force, resolved (h = 0.02)", oscillator,
@@ -211,9 +214,8 @@ def cases():
             import io
 
             err = io.StringIO()
-            with contextlib.redirect_stderr(err):
-                code = run_cli(command.PROG, command.main, [*argv, "--json", str(out),
-                                                            "--quiet"])
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                code = run_cli(command.PROG, command.main, [*argv, "--json", str(out)])
             report = json.loads(out.read_text()) if out.exists() else {}
         error = report.get("max_error", report.get("max_error_final"))
         rows.append({"case": label, "exit_code": code,

@@ -103,7 +103,8 @@ def forced_rows():
     rows = []
 
     def l2(t, error):
-        return float(np.sqrt(np.trapz(error**2, t)))
+        squares = error**2
+        return float(np.sqrt(np.sum(0.5 * (squares[1:] + squares[:-1]) * np.diff(t))))
 
     def pwr(degree, n):
         phases = Phases()
@@ -115,7 +116,7 @@ def forced_rows():
     counts = {1: (64, 128, 256, 512), 2: (16, 32, 64, 128), 3: (16, 32, 64, 128)}
     for degree, ns in counts.items():
         for n in ns[:2] if QUICK else ns:
-            seconds, solution, runs = median_run(lambda: pwr(degree, n))
+            seconds, solution, runs = median_run(lambda d=degree, m=n: pwr(d, m))
             t, u, _ = solution.sample(np.linspace(0, 1, 21))
             error = u[:, 0] - exact(t)[0][:, 0]
             rows.append({"scenario": "forced", "method": "pwr", "variant": "whole",
@@ -130,7 +131,7 @@ def forced_rows():
         return time.perf_counter() - start, result
 
     for steps in (200, 800, 3200) if QUICK else (200, 800, 3200, 12800, 51200):
-        seconds, (t, u, v), runs = median_run(lambda: newmark(steps))
+        seconds, (t, u, v), runs = median_run(lambda s=steps: newmark(s))
         fine = np.linspace(0, t_end, 20 * steps + 1)
         error = hermite(t, u, v, fine)[:, 0] - exact(fine)[0][:, 0]
         rows.append({"scenario": "forced", "method": "newmark", "variant": "trapezoidal",
