@@ -103,7 +103,7 @@ def test_forms_that_depend_on_t_are_rebuilt_per_slab(tmp_path):
         return forms
 
     out = tmp_path / "r.json"
-    args = [*MANUFACTURED, "--degree", 1, *stable_axis(1, 12, 2.0, safety=0.6), "--slabs", 4,
+    args = [*MANUFACTURED, "--degree", 1, *stable_axis(1, 12, 2.0, safety=0.5), "--slabs", 4,
             "--json", out, "--quiet"]
     assert main(list(map(str, args)), forms=pulsing_speed) == 0
     assert json.loads(out.read_text())["slab_shapes"] == 4
@@ -134,7 +134,8 @@ def test_two_ranks_give_the_serial_slab_solution(tmp_path):
                             "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    assert np.abs(finals[0] - finals[1]).max() < 1e-10
+    # to round-off: the two partitions eliminate in different orders
+    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
 
 
 @pytest.mark.parametrize("argv, key", [

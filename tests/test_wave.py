@@ -74,7 +74,8 @@ def test_two_ranks_give_the_serial_final_state(degree, tmp_path):
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     assert finals[0].shape == finals[1].shape
-    assert np.abs(finals[0] - finals[1]).max() < 1e-10
+    # to round-off: the two partitions eliminate in different orders
+    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
 
 
 def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
@@ -316,7 +317,8 @@ def test_newmark_on_two_ranks_equals_serial(tmp_path):
                             "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    assert np.abs(finals[0] - finals[1]).max() < 1e-10
+    # to round-off: the two partitions eliminate in different orders
+    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
 
 
 def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):
