@@ -11,6 +11,7 @@ import os
 import platform
 import statistics
 import sys
+import sysconfig
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -30,6 +31,20 @@ def machine():
     except OSError:
         memory = float("nan")
     return f"{model}, {os.cpu_count()} cores, {memory:.0f} GiB"
+
+
+def blas(library_path=None):
+    """The BLAS the runs load: the folder of libblas.so.3 (``blas`` is the reference one).
+
+    ``library_path`` is an LD_LIBRARY_PATH that overrides Debian's alternative.
+    """
+    arch = sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu"
+    chosen = Path(f"/etc/alternatives/libblas.so.3-{arch}").resolve()
+    for folder in filter(None, (library_path or "").split(":")):
+        if (Path(folder) / "libblas.so.3").exists():
+            chosen = Path(folder) / "libblas.so.3"
+            break
+    return chosen.parent.name
 
 
 def dolfinx_version():
@@ -58,9 +73,11 @@ def work_seconds(report, phases=("mesh", "compile", "assemble", "coupling", "sol
 
 
 def write_rows(name, rows):
-    """bench/results/NAME.csv from a list of dicts, with machine and DOLFINx columns."""
+    """bench/results/NAME.csv from a list of dicts, with machine, DOLFINx and BLAS columns."""
     RESULTS.mkdir(exist_ok=True)
     extra = {"machine": machine(), "dolfinx": dolfinx_version()}
+    if not any("blas" in row for row in rows):
+        extra["blas"] = blas(os.environ.get("LD_LIBRARY_PATH"))
     rows = [{**row, **extra} for row in rows]
     header = list(dict.fromkeys(key for row in rows for key in row))
     path = RESULTS / f"{name}.csv"
