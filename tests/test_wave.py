@@ -78,6 +78,25 @@ def test_two_ranks_give_the_serial_final_state(degree, tmp_path):
     assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
 
 
+@pytest.mark.mpi
+def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
+    """SuperLU_dist (static pivoting, time-shifted rows) solves what MUMPS solves."""
+    finals = {}
+    for solver, ranks in (("mumps", 1), ("superlu_dist", 1), ("superlu_dist", 2)):
+        out = tmp_path / f"{solver}-{ranks}.csv"
+        result = run_module("app.wave", *MANUFACTURED, "--degree", 2,
+                            *stable_axis(2, 40, 3.0), "--solver", solver, "--final-csv", out,
+                            "--quiet", ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        finals[solver, ranks] = read_csv(out)[1]
+    reference = finals["mumps", 1]
+    x = reference[:, 0]
+    exact = np.sin(x) * np.cos(6.0) + 1.5 * x  # u(x, 3)
+    assert np.abs(reference[:, 1] - exact).max() < 1e-3  # Q2, h_x = 0.5: 1.8e-4
+    for key in (("superlu_dist", 1), ("superlu_dist", 2)):
+        assert np.abs(finals[key] - reference).max() < 1e-9 * np.abs(reference).max(), key
+
+
 def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
     import app.pwr
 
