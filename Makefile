@@ -12,7 +12,7 @@ OUT := out
 CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
-.PHONY: help setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
+.PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
         figures clean
 
 help:
@@ -24,6 +24,10 @@ help:
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
+
+# The Debian packages, one line (tools/debian-chroot.sh builds its chroot with them).
+packages:
+	@echo $(PACKAGES)
 
 # Idempotent: asks dpkg which packages are missing and installs only those.
 setup:

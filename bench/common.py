@@ -15,6 +15,8 @@ import sysconfig
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+# Debian's shared libraries (the BLAS alternatives live in subfolders)
+LIBRARIES = Path("/usr/lib") / (sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu")
 QUICK = os.environ.get("PWR_BENCH_QUICK") == "1"
 RUNS = 3
 
@@ -38,8 +40,7 @@ def blas(library_path=None):
 
     ``library_path`` is an LD_LIBRARY_PATH that overrides Debian's alternative.
     """
-    arch = sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu"
-    chosen = Path(f"/etc/alternatives/libblas.so.3-{arch}").resolve()
+    chosen = Path(f"/etc/alternatives/libblas.so.3-{LIBRARIES.name}").resolve()
     for folder in filter(None, (library_path or "").split(":")):
         if (Path(folder) / "libblas.so.3").exists():
             chosen = Path(folder) / "libblas.so.3"

@@ -12,14 +12,12 @@ import os
 import statistics
 import subprocess
 import sys
-import sysconfig
 import tempfile
 from pathlib import Path
 
-from bench.common import QUICK, blas, figure, write_rows
+from bench.common import LIBRARIES, QUICK, blas, figure, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
-LIBRARIES = Path("/usr/lib") / (sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu")
 REFERENCE_BLAS = f"{LIBRARIES / 'blas'}:{LIBRARIES / 'lapack'}"
 PHASES = ("mesh", "compile", "assemble", "coupling", "solve")
 
@@ -121,7 +119,8 @@ def main():
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
         ax = axes[0, 1]
-        labels = [f"{r['solver']} {r['ordering']} {r['blas']}\n{r['ranks']} rank(s)" for r in rows
+        labels = [f"{r['solver']} {r['ordering']} {r['blas']}\n{r['ranks']} rank(s)"
+                  for r in rows
                   if r["nx"] == sizes[min(1, len(sizes) - 1)]]
         values = [r["total_s"] for r in rows if r["nx"] == sizes[min(1, len(sizes) - 1)]]
         ax.barh(labels, values, color="tab:blue")

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -31,6 +32,13 @@ def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
     env = dict(os.environ, PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
     return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
                           env=env)
+
+
+def assert_same_to_round_off(a, b, relative=1e-11):
+    """Two runs of one computation (e.g. on 1 and 2 ranks, which eliminate in different
+    orders) agree to round-off relative to the size of the result."""
+    assert a.shape == b.shape
+    assert np.abs(a - b).max() < relative * np.abs(a).max()
 
 
 def pytest_report_header(config):

@@ -7,7 +7,7 @@ import pytest
 
 from app.options import run_cli
 from app.wave import PROG, main
-from tests.conftest import run_module
+from tests.conftest import assert_same_to_round_off, run_module
 from tests.test_wave import MANUFACTURED, PULSE, read_csv, report_of, stable_axis
 
 
@@ -134,8 +134,7 @@ def test_two_ranks_give_the_serial_slab_solution(tmp_path):
                             "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    # to round-off: the two partitions eliminate in different orders
-    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
+    assert_same_to_round_off(finals[0], finals[1])
 
 
 @pytest.mark.parametrize("argv, key", [

@@ -9,7 +9,7 @@ import pytest
 from app.options import load_scene, run_cli, shipped_scenes
 from app.stability import critical_omega, first_stop_band, spatial_frequency_factor
 from app.wave import PROG, main
-from tests.conftest import PYTHON, REPO, run_module
+from tests.conftest import PYTHON, REPO, assert_same_to_round_off, run_module
 
 PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections"]
 # u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
@@ -73,9 +73,7 @@ def test_two_ranks_give_the_serial_final_state(degree, tmp_path):
                             ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    assert finals[0].shape == finals[1].shape
-    # to round-off: the two partitions eliminate in different orders
-    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
+    assert_same_to_round_off(finals[0], finals[1])
 
 
 @pytest.mark.mpi
@@ -94,7 +92,7 @@ def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
     exact = np.sin(x) * np.cos(6.0) + 1.5 * x  # u(x, 3)
     assert np.abs(reference[:, 1] - exact).max() < 1e-3  # Q2, h_x = 0.5: 1.8e-4
     for key in (("superlu_dist", 1), ("superlu_dist", 2)):
-        assert np.abs(finals[key] - reference).max() < 1e-9 * np.abs(reference).max(), key
+        assert_same_to_round_off(reference, finals[key], relative=1e-9)
 
 
 def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
@@ -336,8 +334,7 @@ def test_newmark_on_two_ranks_equals_serial(tmp_path):
                             "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    # to round-off: the two partitions eliminate in different orders
-    assert np.abs(finals[0] - finals[1]).max() < 1e-11 * np.abs(finals[0]).max()
+    assert_same_to_round_off(finals[0], finals[1])
 
 
 def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):

@@ -14,7 +14,7 @@ command=${*:-make test}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cache=${PWR_CHROOT_CACHE:-/var/cache/pwr-fem}
 root=$cache/$suite
-packages="python3-dolfinx,python3-pytest,python3-matplotlib,python3-h5py,python3-meshio,openmpi-bin,libopenblas0-pthread,make"
+packages="$(make -s -C "$repo" packages | tr -s ' ' ','),make"  # the Makefile's, and make
 stamp="$suite $packages"
 
 if [ "$(id -u)" != 0 ]; then
