@@ -1,9 +1,9 @@
 # PWR time finite elements on DOLFINx. Everything runs with Debian's interpreter, the one
 # that sees python3-dolfinx (a pyenv or venv python3 first on PATH does not).
 PYTHON ?= /usr/bin/python3
-# libopenblas0-pthread: Debian's default BLAS is the reference one; OpenBLAS halves the
-# factorization of a whole-domain solve (bench/parallel.py measures both). Not the serial
-# variant: SuperLU_dist calls BLAS from OpenMP threads, which that build does not survive.
+# libopenblas0-pthread: Debian's default BLAS is the reference one; OpenBLAS makes the
+# factorization of a whole-domain solve 2-3x faster (bench/parallel.py measures both). Not
+# the serial variant: SuperLU_dist calls BLAS from OpenMP threads, which it does not survive.
 PACKAGES := python3-dolfinx python3-pytest python3-matplotlib python3-h5py python3-meshio \
             openmpi-bin libopenblas0-pthread
 PYTEST := $(PYTHON) -m pytest
