@@ -1,25 +1,40 @@
-"""The one place that knows the DOLFINx release: 0.5.2 (Debian 12) and 0.9.0 (Debian 13).
+"""The one place that knows DOLFINx releases apart: 0.5.2 (Debian 12) and 0.9.0 (Debian 13).
 
-Everything else in the project calls these helpers instead of the release-specific API.
+Everything else in the project calls these helpers instead of the release-specific API. Each
+shim asks for the feature it needs (a module, a function, a keyword), not for a version
+number, so a release between or after the two tested ones takes whichever path it has.
 """
 
+import inspect
 import logging
 
 import basix
 import dolfinx
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
 import dolfinx.io
+import dolfinx.la
 from dolfinx import fem
 
-DOLFINX_VERSION = dolfinx.__version__
-_LEGACY = tuple(int(p) for p in DOLFINX_VERSION.split(".")[:2]) < (0, 7)
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms", "create_petsc_vector",
+           "function_space", "geometry_nodes", "lagrange_element", "petsc_vec",
+           "quiet_logging", "reference_element", "write_vtx"]
 
-if _LEGACY:
-    import basix.ufl_wrapper as _basix_ufl
-else:
+DOLFINX_VERSION = dolfinx.__version__
+
+try:  # basix 0.7 and newer
     import basix.ufl as _basix_ufl
 
+    _ELEMENT_FUNCTION = hasattr(_basix_ufl, "element")
+except ImportError:  # basix 0.5
+    import basix.ufl_wrapper as _basix_ufl
+
+    _ELEMENT_FUNCTION = False
+
 _EQUISPACED = basix.LagrangeVariant.equispaced
+# fem.form's keyword for the JIT settings: jit_params (0.5) or jit_options (0.6 and newer)
+_JIT_KEYWORD = "jit_options" if "jit_options" in inspect.signature(fem.form).parameters \
+    else "jit_params"
+HAS_VTX = hasattr(dolfinx.io, "VTXWriter")  # ADIOS2 output: DOLFINx 0.7+ (Debian 13)
 
 
 def quiet_logging():
@@ -35,15 +50,15 @@ def quiet_logging():
 def lagrange_element(cell, degree, shape=()):
     """Continuous Lagrange element with equispaced nodes (the paper's nodes, Fig. 1).
 
-    ``cell`` is "interval" or "quadrilateral"; ``shape`` is () for a scalar, (n,) for an
-    n-vector. Equispaced nodes make nodal values the values at the paper's time points; the
-    default variant of basix is GLL-warped for degree 3.
+    ``cell`` is "interval", "quadrilateral" or "hexahedron"; ``shape`` is () for a scalar,
+    (n,) for an n-vector. Equispaced nodes make nodal values the values at the paper's time
+    points; the default variant of basix is GLL-warped for degree 3.
     """
-    if _LEGACY:
-        element = _basix_ufl.create_element("Lagrange", cell, degree, _EQUISPACED)
-        return _basix_ufl.VectorElement(element, size=shape[0]) if shape else element
-    return _basix_ufl.element("Lagrange", cell, degree, lagrange_variant=_EQUISPACED,
-                              shape=tuple(shape) or None)
+    if _ELEMENT_FUNCTION:
+        return _basix_ufl.element("Lagrange", cell, degree, lagrange_variant=_EQUISPACED,
+                                  shape=tuple(shape) or None)
+    element = _basix_ufl.create_element("Lagrange", cell, degree, _EQUISPACED)
+    return _basix_ufl.VectorElement(element, size=shape[0]) if shape else element
 
 
 def reference_element(cell, degree):
@@ -54,9 +69,9 @@ def reference_element(cell, degree):
 
 def function_space(mesh, element):
     """A DOLFINx function space on ``mesh`` for a UFL element."""
-    if _LEGACY:
-        return fem.FunctionSpace(mesh, element)
-    return fem.functionspace(mesh, element)
+    if hasattr(fem, "functionspace"):  # 0.7 and newer
+        return fem.functionspace(mesh, element)
+    return fem.FunctionSpace(mesh, element)
 
 
 def compile_forms(forms, jit_options=None):
@@ -69,36 +84,46 @@ def compile_forms(forms, jit_options=None):
     for form in forms.values():
         if form is not None:
             form.signature()
-    options = {"jit_params" if _LEGACY else "jit_options": jit_options or {}}
+    options = {_JIT_KEYWORD: jit_options or {}}
     return {name: None if form is None else fem.form(form, **options)
             for name, form in forms.items()}
 
 
 def petsc_vec(function):
     """The PETSc vector that shares memory with a DOLFINx Function."""
-    return function.vector if _LEGACY else function.x.petsc_vec
+    if hasattr(function.x, "petsc_vec"):  # 0.8 and newer
+        return function.x.petsc_vec
+    return function.vector
+
+
+def create_petsc_vector(V):
+    """A ghosted PETSc vector laid out like the DOFs of V."""
+    index_map, block_size = V.dofmap.index_map, V.dofmap.index_map_bs
+    if hasattr(dolfinx.la, "create_petsc_vector"):  # up to 0.9
+        return dolfinx.la.create_petsc_vector(index_map, block_size)
+    from dolfinx.la import petsc as la_petsc  # 0.10 and newer
+
+    return la_petsc.create_vector(index_map, block_size)
 
 
 def cell_dofs(V):
     """Dofmap as an array of shape (cells on this rank, dofs per cell), block indices."""
-    if _LEGACY:
-        return _as_table(V.dofmap.list)
-    return V.dofmap.list
+    return _as_table(V.dofmap.list)
 
 
 def geometry_nodes(mesh):
     """Geometry dofmap as an array of shape (cells on this rank, nodes per cell)."""
-    return _as_table(mesh.geometry.dofmap) if _LEGACY else mesh.geometry.dofmap
+    return _as_table(mesh.geometry.dofmap)
 
 
 def _as_table(adjacency):
-    """A DOLFINx 0.5 AdjacencyList with equal row lengths as a 2D array (also when empty)."""
+    """A 2D array from a dofmap: an array already (0.7+), or an AdjacencyList with equal
+    row lengths (0.5; also when empty)."""
+    if not hasattr(adjacency, "offsets"):
+        return adjacency
     offsets = adjacency.offsets
     width = int(offsets[1] - offsets[0]) if len(offsets) > 1 else 1
     return adjacency.array.reshape(len(offsets) - 1, width)
-
-
-HAS_VTX = hasattr(dolfinx.io, "VTXWriter")  # ADIOS2 output: DOLFINx 0.7+ (Debian 13)
 
 
 def write_vtx(path, function):

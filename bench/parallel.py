@@ -15,6 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from app.launch import mpirun_prefix
 from bench.common import LIBRARIES, QUICK, blas, figure, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,9 +25,9 @@ PHASES = ("mesh", "compile", "assemble", "coupling", "solve")
 
 def case(nx):
     """Q2 Gaussian pulse at 90 % of the stability limit: (args, label)."""
-    from app.stability import critical_omega, spatial_frequency_factor
+    from app.stability import largest_stable_step, wave_frequency_bound
 
-    h_t = 0.9 * critical_omega(2) / spatial_frequency_factor(2) * 20 / nx
+    h_t = 0.9 * largest_stable_step(wave_frequency_bound(2, 1.0, 20 / nx), 2)
     elements = int(20.0 / h_t) + 1
     return ["--degree", "2", "--nx", str(nx), "--t-end", "20", "--elements", str(elements),
             "--dt-first", "0.001", "--u0", "exp(-(x - 10)**2/2)"]
@@ -45,8 +46,7 @@ def run(args, ranks, runs=3, library_path=None):
         command = [sys.executable, "-m", "app.wave", *args, "--json", str(out), "--quiet",
                    "--overwrite"]
         if ranks > 1:
-            command = ["mpirun", "-n", str(ranks), "--oversubscribe"] + (
-                ["--allow-run-as-root"] if os.geteuid() == 0 else []) + command
+            command = mpirun_prefix(ranks) + command
         env = dict(os.environ, **({"LD_LIBRARY_PATH": library_path} if library_path else {}))
         for i in range(runs + 1):
             result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)

@@ -1,7 +1,6 @@
 """Shared helpers: running the command-line programs (serial or under mpirun) as a user would."""
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,14 +13,13 @@ PYTHON = sys.executable
 
 
 def mpirun_prefix(ranks):
-    """The mpirun words for ``ranks`` processes, as root or not."""
-    mpirun = shutil.which("mpirun")
-    if mpirun is None:
-        pytest.fail("mpirun is not installed (make setup installs it with python3-dolfinx)")
-    words = [mpirun, "-n", str(ranks)]
-    if os.geteuid() == 0:
-        words.append("--allow-run-as-root")
-    return words + ["--oversubscribe"]
+    """The mpirun words for ``ranks`` processes (app.launch), a failure when it is missing."""
+    from app.launch import mpirun_prefix as words
+
+    try:
+        return words(ranks)
+    except FileNotFoundError as err:
+        pytest.fail(str(err))
 
 
 def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
