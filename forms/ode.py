@@ -6,29 +6,31 @@ For all du with du(t0) = 0::
         + (1/eps) du(tf).W (u'(t0) - v0) = 0
 
 The forms come apart as the paper's eq. 10 sorts the terms: ``a`` (the integral),
-``a_final`` (du(tf).M u'(tf)), ``a_initial`` (the penalty's trial part), ``L`` (the force)
-and ``L_final`` (the penalty's v0 part). The penalty is non-local: its trial part lives at
-t0, its test part at tf. ``a_initial`` writes it as (1/eps) du.W u' at t0, whose rows
-:class:`app.coupling.FinalTimeCoupling` moves to tf.
+``a_final`` (du(tf).M u'(tf)), ``a_penalty`` (the penalty's trial part), ``L`` (the force)
+and ``L_penalty`` (the penalty's data part, v0). The penalty is non-local: its trial part
+lives at t0, its test part at tf. ``a_penalty`` writes it as (1/eps) du.W u' at t0, whose
+rows :class:`app.penalty.FinalTimePenalty` moves to tf.
 """
 
 import ufl
 
+from meshes.spacetime import time_coordinate
 from meshes.tags import FINAL, INITIAL
 
 
 def pwr_ode_forms(V, facet_tags, M, K, W, eps, v0=None, C=None, f=None):
-    """UFL forms ``a``, ``a_final``, ``a_initial``, ``L`` and ``L_final`` of the PWR method.
+    """UFL forms ``a``, ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` of the PWR method.
 
     M, C, K, W are n x n UFL matrices (C None without damping), v0 and f n-vectors (None
-    when zero); eps the penalty parameter. Zero terms are left out (L and L_final are then
-    None), so an undamped, unforced run never builds or compiles them.
+    when zero); eps the penalty parameter. Zero terms are left out (L and L_penalty are
+    then None), so an undamped, unforced run never builds or compiles them.
     """
     u, du = ufl.TrialFunction(V), ufl.TestFunction(V)
     ds = ufl.Measure("ds", domain=V.mesh, subdomain_data=facet_tags)
+    time = time_coordinate(V.mesh)
 
     def rate(w):
-        return w.dx(0)
+        return w.dx(time)
 
     a = (-ufl.inner(M * rate(u), rate(du)) + ufl.inner(K * u, du)) * ufl.dx
     if C is not None:
@@ -36,7 +38,7 @@ def pwr_ode_forms(V, facet_tags, M, K, W, eps, v0=None, C=None, f=None):
     return {
         "a": a,
         "a_final": ufl.inner(M * rate(u), du) * ds(FINAL),
-        "a_initial": (1 / eps) * ufl.inner(W * rate(u), du) * ds(INITIAL),
+        "a_penalty": (1 / eps) * ufl.inner(W * rate(u), du) * ds(INITIAL),
         "L": None if f is None else ufl.inner(f, du) * ufl.dx,
-        "L_final": None if v0 is None else (1 / eps) * ufl.inner(W * v0, du) * ds(FINAL),
+        "L_penalty": None if v0 is None else (1 / eps) * ufl.inner(W * v0, du) * ds(FINAL),
     }

@@ -2,14 +2,57 @@
 
 This covers the paper's "smaller first element discretization" (SFD): e.g. its figure 5
 cubic grid is 12 elements over 11*pi, the first pi/10, the second 9*pi/10, the others pi.
-Pure numpy, so that a scene can be checked before DOLFINx is imported.
+A run's time axis is a :class:`TimeAxis`: made once from the options, before any mesh,
+and handed to everything that needs the times (meshes, the DOF grid, outputs). Pure numpy,
+so that a scene can be checked before DOLFINx is imported.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from app.errors import InputError
+
+__all__ = ["TimeAxis", "refined_levels", "slab_nodes", "time_nodes"]
+
+
+@dataclass(frozen=True)
+class TimeAxis:
+    """The vertex times of a run, and the slabs it is solved in (None: one solve).
+
+    With slabs, ``nodes`` is their concatenation (each inner vertex once), so that the
+    stability guard and the outputs see the axis that is really solved.
+    """
+
+    nodes: np.ndarray
+    slabs: tuple | None = None
+
+    @classmethod
+    def in_slabs(cls, slabs):
+        """The axis made of successive slabs (node arrays that share their end vertices)."""
+        slabs = tuple(np.asarray(s, dtype=float) for s in slabs)
+        return cls(np.concatenate([s[:-1] for s in slabs] + [slabs[-1][-1:]]), slabs)
+
+    @property
+    def elements(self) -> int:
+        return len(self.nodes) - 1
+
+    @property
+    def t_end(self) -> float:
+        return float(self.nodes[-1])
+
+    def levels(self, degree: int) -> np.ndarray:
+        """The times of the equispaced Lagrange nodes of ``degree``: the time levels."""
+        return refined_levels(self.nodes, degree)
+
+
+def refined_levels(nodes, degree):
+    """The positions of the equispaced Lagrange nodes of ``degree`` on a 1D grid of ``nodes``."""
+    nodes = np.asarray(nodes, dtype=float)
+    steps = np.linspace(0.0, 1.0, degree + 1)[:-1]
+    inner = (nodes[:-1, None] * (1.0 - steps) + nodes[1:, None] * steps).ravel()
+    return np.append(inner, nodes[-1])
 
 
 def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_start=0.0):

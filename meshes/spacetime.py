@@ -1,43 +1,66 @@
-"""The (x, t) space-time mesh: [0, L] x [t0, T] in quadrilaterals, prismatic along t.
+"""Space-time meshes: a spatial box times a graded time axis, prismatic along t.
 
-x is coordinate 0 and t coordinate 1. The spacing is uniform in x; the time axis is graded
-exactly like the ODE time axis (:func:`meshes.grading.time_nodes`), so every row of cells
-is one time element and the mesh is a tensor product of a 1D space mesh and a time axis.
+Time is always the last coordinate: (x, t) for one space dimension, (x, y, t) for two, and
+the time axis alone is an interval mesh whose only coordinate is t. The spacing is uniform
+in each spatial direction; the time axis is graded exactly like the ODE time axis
+(:func:`meshes.grading.time_nodes`), so every layer of cells is one time element and the
+mesh is a tensor product of a spatial mesh and a time axis. DOLFINx's own builders make
+it (quadrilaterals in (x, t), hexahedra in (x, y, t)); the time coordinate is then moved
+onto the graded nodes.
 """
 
 import numpy as np
 
-from meshes.tags import FINAL, INITIAL, LEFT, RIGHT, tag_boundary_facets
+from meshes.tags import BOTTOM, FINAL, INITIAL, LEFT, RIGHT, TOP, tag_boundary_facets
 from meshes.time_mesh import grade_axis
 
+__all__ = ["create_spacetime_mesh", "spatial_levels", "time_coordinate"]
 
-def create_spacetime_mesh(comm, length, nx, t_nodes):
-    """Quadrilateral mesh of [0, length] x [t_nodes[0], t_nodes[-1]], nx cells across.
+_SIDES = ((LEFT, RIGHT), (BOTTOM, TOP))  # the two sides of each spatial direction
 
-    Returns (mesh, facet tags): INITIAL at t = t0, FINAL at t = T, LEFT at x = 0, RIGHT
-    at x = length. DOLFINx partitions it over the ranks of ``comm``.
+
+def time_coordinate(mesh) -> int:
+    """Index of the time coordinate of a space-time mesh (or of a time axis): the last."""
+    return mesh.geometry.dim - 1
+
+
+def create_spacetime_mesh(comm, extent, cells, t_nodes):
+    """Prismatic mesh of [0, extent[0]] (x [0, extent[1]]) x [t_nodes[0], t_nodes[-1]].
+
+    ``extent`` and ``cells`` give the size and the number of cells of each spatial
+    direction (one or two). Returns (mesh, facet tags): INITIAL at t = t0, FINAL at t = T,
+    LEFT/RIGHT at x = 0 and x = L, and in 2D BOTTOM/TOP at y = 0 and y = H. DOLFINx
+    partitions it over the ranks of ``comm``.
     """
     import dolfinx.mesh
 
+    extent, cells = [float(e) for e in extent], [int(n) for n in cells]
     t_nodes = np.asarray(t_nodes, dtype=float)
     t0, t1 = t_nodes[0], t_nodes[-1]
-    mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, t0], [length, t1]],
-                                         [nx, len(t_nodes) - 1],
-                                         dolfinx.mesh.CellType.quadrilateral)
-    grade_axis(mesh, axis=1, nodes=t_nodes)
-    tol_t, tol_x = 1e-10 * (t1 - t0), 1e-10 * length
-    tags = tag_boundary_facets(mesh, {
-        INITIAL: lambda x: np.abs(x[1] - t0) < tol_t,
-        FINAL: lambda x: np.abs(x[1] - t1) < tol_t,
-        LEFT: lambda x: np.abs(x[0]) < tol_x,
-        RIGHT: lambda x: np.abs(x[0] - length) < tol_x,
-    })
-    return mesh, tags
+    corners = [[0.0] * len(extent) + [t0], extent + [t1]]
+    divisions = cells + [len(t_nodes) - 1]
+    if len(extent) == 1:
+        mesh = dolfinx.mesh.create_rectangle(comm, corners, divisions,
+                                             dolfinx.mesh.CellType.quadrilateral)
+    elif len(extent) == 2:
+        mesh = dolfinx.mesh.create_box(comm, corners, divisions,
+                                       dolfinx.mesh.CellType.hexahedron)
+    else:
+        raise ValueError(f"one or two space dimensions, not {len(extent)}")
+    time = len(extent)
+    grade_axis(mesh, axis=time, nodes=t_nodes)
+    tol_t = 1e-10 * (t1 - t0)
+    markers = {INITIAL: lambda x: np.abs(x[time] - t0) < tol_t,
+               FINAL: lambda x: np.abs(x[time] - t1) < tol_t}
+    for axis, (low, high) in zip(range(len(extent)), _SIDES):
+        tol = 1e-10 * extent[axis]
+        markers[low] = lambda x, a=axis, tol=tol: np.abs(x[a]) < tol
+        markers[high] = lambda x, a=axis, tol=tol: np.abs(x[a] - extent[a]) < tol
+    return mesh, tag_boundary_facets(mesh, markers)
 
 
-def refined_levels(nodes, degree):
-    """The positions of the equispaced Lagrange nodes of ``degree`` on a 1D grid of ``nodes``."""
-    nodes = np.asarray(nodes, dtype=float)
-    steps = np.linspace(0.0, 1.0, degree + 1)[:-1]
-    inner = (nodes[:-1, None] * (1.0 - steps) + nodes[1:, None] * steps).ravel()
-    return np.append(inner, nodes[-1])
+def spatial_levels(extent, cells, degree):
+    """The node coordinates of equispaced Q_k along each spatial direction (exact, not
+    read back from the mesh, whose coordinates carry round-off)."""
+    return [np.linspace(0.0, float(length), int(n) * degree + 1)
+            for length, n in zip(extent, cells)]

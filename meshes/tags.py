@@ -1,8 +1,14 @@
-"""Facet markers shared by the time axis and the (x, t) mesh, and the helper that sets them."""
+"""Facet markers shared by the time axis and the space-time meshes, and the helper that sets them.
+
+INITIAL and FINAL are the facets t = t0 and t = T. The spatial sides of a space-time mesh
+are named as the command line names them: x = 0 (left), x = L (right), and in two space
+dimensions y = 0 (bottom), y = H (top).
+"""
 
 import numpy as np
 
-INITIAL, FINAL, LEFT, RIGHT = 1, 2, 3, 4
+INITIAL, FINAL, LEFT, RIGHT, BOTTOM, TOP = 1, 2, 3, 4, 5, 6
+SIDES = {"left": LEFT, "right": RIGHT, "bottom": BOTTOM, "top": TOP}
 
 
 def tag_boundary_facets(mesh, markers):
