@@ -1,70 +1,99 @@
-"""DOFs of a prismatic mesh addressed as (column, level): a spatial position and a time.
+"""DOFs of a prismatic mesh addressed as (position, level): a spatial node and a time.
 
-On a time axis (one column) or an (x, t) mesh built as a tensor product along t, every DOF
-sits at one of a few spatial positions and one of a few time levels. Numbering them
-``grid = (level * positions + position) * bs + component`` gives one global index per DOF
-that every rank can compute from coordinates alone, and a distributed PETSc vector in that
-order can answer "which DOF, or which value, is at (column, level)?" with one collective
-scatter. The coupling, the time-shifted row order, the output grid and the slab hand-off
-all stand on this one mechanism.
+On a time axis (one position) or a space-time mesh built as a tensor product along t,
+every DOF sits at one of a few spatial positions and one of a few time levels. Numbering
+them ``grid = (level * positions + position) * bs + component`` gives one global index per
+DOF that every rank can compute, and a distributed PETSc vector in that order can answer
+"which DOF, or which value, is at (position, level)?" with one collective scatter. The
+penalty, the time-shifted row order, the output grid and the slab hand-off all stand on
+this one mechanism.
+
+The time levels come from the time axis the mesh was built on, and in a box the spatial
+positions from its node lines in each direction (x fastest, then y): a DOF is placed by
+the nearest level of each, never by comparing DOF coordinates with one another. Without
+known node lines (a spatial mesh read from a file) the positions are the distinct
+spatial points of the DOFs.
 """
 
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from meshes.spacetime import time_coordinate
 
-def _unique(values, tol):
-    """Sorted distinct values, merging those closer than tol."""
-    values = np.sort(values)
-    if not len(values):
-        return values
-    keep = np.concatenate([[True], np.diff(values) > tol])
-    return values[keep]
+__all__ = ["TimeColumns", "nearest_level"]
 
 
-def _nearest(values, levels, tol, what):
-    position = np.clip(np.searchsorted(levels, values), 1, max(len(levels) - 1, 1))
+def nearest_level(values, levels, what):
+    """Index of the nearest of the sorted ``levels`` for each value.
+
+    A value further than a quarter of the smallest spacing from every level is not on the
+    grid, and the mesh is not prismatic: an error names ``what``.
+    """
+    values, levels = np.asarray(values, dtype=float), np.asarray(levels, dtype=float)
     if len(levels) == 1:
         index = np.zeros(len(values), dtype=np.int64)
+        tol = 1e-9 * max(abs(levels[0]), 1.0)
     else:
+        position = np.clip(np.searchsorted(levels, values), 1, len(levels) - 1)
         left, right = levels[position - 1], levels[position]
         index = np.where(np.abs(values - left) <= np.abs(values - right), position - 1,
                          position)
+        tol = 0.25 * np.diff(levels).min()
     if len(values) and np.abs(levels[index] - values).max() > tol:
         raise RuntimeError(f"DOFs off the {what} levels: the mesh is not prismatic in time")
     return index.astype(np.int64)
 
 
-class TimeColumns:
-    """The (column, level) grid of the DOFs of V, with time as coordinate ``time_axis``."""
+def _distinct_points(points, comm):
+    """The distinct rows of every rank's points, sorted by their last coordinate first."""
+    every = np.concatenate(comm.allgather(points))
+    extent = np.ptp(every, axis=0).max(initial=0.0) if len(every) else 0.0
+    keys = np.round(every / max(1e-9 * extent, 1e-300)).astype(np.int64)
+    _, first = np.unique(keys[:, ::-1], axis=0, return_index=True)
+    return every[first]
 
-    def __init__(self, V, time_axis):
+
+class TimeColumns:
+    """The (position, level) grid of the DOFs of V.
+
+    Args:
+        V: a function space on a prismatic space-time mesh (or a time axis).
+        levels: the times of the time levels, sorted (:meth:`TimeAxis.levels`).
+        node_lines: for a box, the node coordinates along each spatial direction
+            (:func:`meshes.spacetime.spatial_levels`); None to take the distinct spatial
+            points of the DOFs.
+    """
+
+    def __init__(self, V, levels, node_lines=None):
         mesh = V.mesh
         self.comm = mesh.comm
         self.bs = V.dofmap.index_map_bs
         index_map = V.dofmap.index_map
         owned = index_map.size_local
         coords = V.tabulate_dof_coordinates()[:owned]
-        gdim = mesh.geometry.dim
-        space = [i for i in range(gdim) if i != time_axis]
-        if len(space) > 1:
-            raise NotImplementedError("only one space dimension is supported")
-        extent = self.comm.allreduce(np.ptp(coords[:, :gdim], axis=0).max(initial=0.0)
-                                     if owned else 0.0, op=MPI.MAX)
-        tol = 1e-9 * max(extent, 1e-300)
-        t = coords[:, time_axis]
-        x = coords[:, space[0]] if space else np.zeros(owned)
-        self.levels = _unique(np.concatenate(self.comm.allgather(_unique(t, tol))), tol)
-        self.positions = _unique(np.concatenate(self.comm.allgather(_unique(x, tol))), tol)
+        time = time_coordinate(mesh)
+        self.levels = np.asarray(levels, dtype=float)
+        self.level = nearest_level(coords[:, time], self.levels, "time")
+        space = coords[:, :time]
+        if time == 0:  # a time axis: one position
+            self.points, self.position = np.zeros((1, 0)), np.zeros(owned, dtype=np.int64)
+        elif node_lines is not None:
+            index = [nearest_level(space[:, i], line, "spatial")
+                     for i, line in enumerate(node_lines)]
+            counts = [len(line) for line in node_lines]
+            self.position = np.ravel_multi_index(index[::-1], counts[::-1]).astype(np.int64)
+            grids = np.meshgrid(*node_lines[::-1], indexing="ij")
+            self.points = np.stack([g.ravel() for g in grids[::-1]], axis=-1)
+        else:
+            self.points = _distinct_points(space, self.comm)
+            self.position = self._match(space)
         blocks = self.comm.allreduce(owned, op=MPI.SUM)
-        if blocks != len(self.levels) * len(self.positions):
+        if blocks != len(self.levels) * len(self.points):
             raise RuntimeError("the DOFs do not form a (position x time level) grid: the mesh "
                                "is not prismatic in time")
-        self.level = _nearest(t, self.levels, tol, "time")
-        self.position = _nearest(x, self.positions, tol, "spatial")
         self.size = blocks * self.bs
-        self.shape = (len(self.levels), len(self.positions), self.bs)
+        self.shape = (len(self.levels), len(self.points), self.bs)
         first = index_map.local_range[0] * self.bs
         self.owned_dofs = first + np.arange(owned * self.bs, dtype=np.int64)
         self.owned_grid = self.grid_index(np.repeat(self.level, self.bs),
@@ -72,6 +101,15 @@ class TimeColumns:
                                           np.tile(np.arange(self.bs), owned))
         self._dofs = self.to_grid(self.owned_dofs.astype(float))
         self._profiles = {}
+
+    def _match(self, space):
+        """Position of each spatial point among ``self.points`` (which hold them all)."""
+        extent = np.ptp(self.points, axis=0).max(initial=0.0) if len(self.points) else 0.0
+        scale = max(1e-9 * extent, 1e-300)
+        keys = {tuple(k): i for i, k in
+                enumerate(np.round(self.points / scale).astype(np.int64).tolist())}
+        return np.array([keys[tuple(k)] for k in
+                         np.round(space / scale).astype(np.int64).tolist()], dtype=np.int64)
 
     def grid_index(self, level, position, component=0):
         """Global grid index of (level, position, component); arrays broadcast."""

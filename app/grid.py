@@ -1,34 +1,41 @@
-"""The nodal values of a Q_k solution on the (x, t) mesh, addressed as a tensor grid.
+"""The nodal values of a Q_k solution on a space-time mesh, addressed as a tensor grid.
 
 With equispaced nodes every DOF of Q_k on a prismatic mesh sits on the grid of spatial
-positions (each x cell split in k) times time levels (each time element split in k), the
-(column, level) grid of :class:`app.columns.TimeColumns`. The values live in a distributed
-vector in grid order; refined Q1 output, the u(x) time series, the final-time profile and
-the plots all fetch what they need from it, without assuming a single node and without
-interpolating between meshes.
+positions times time levels (each time element split in k), the (position, level) grid of
+:class:`app.columns.TimeColumns`. The values live in a distributed vector in grid order;
+refined Q1 output, the u(x) time series, the final-time profile and the plots all fetch
+what they need from it, without assuming a single node and without interpolating between
+meshes.
 """
 
 import numpy as np
 
-from app.columns import _nearest
+from app.columns import TimeColumns, nearest_level
+
+__all__ = ["NodalGrid", "element_rate"]
 
 
 class NodalGrid:
-    """Grid view of a scalar DOLFINx Function on an (x, t) mesh."""
+    """Grid view of a scalar DOLFINx Function on a space-time mesh.
 
-    def __init__(self, uh, columns):
+    ``time_offset`` is added to the mesh's times: a slab mesh stands for later slabs of
+    its shape (their times are the mesh's plus the slab's offset).
+    """
+
+    def __init__(self, uh, columns: TimeColumns, time_offset: float = 0.0):
         self.columns = columns
         self.comm = columns.comm
-        self.x_levels, self.t_levels = columns.positions, columns.levels
+        self.points = columns.points
+        self.t_levels = columns.levels + time_offset
         self.shape = columns.shape[:2]
         owned = len(columns.owned_dofs)
         self.vec = columns.to_grid(uh.x.array[:owned])
 
     def indices_of(self, coords):
-        """Grid index of each point (rows of x, t coordinates) of another mesh."""
-        tol = 1e-6 * min(np.diff(self.x_levels).min(), np.diff(self.t_levels).min())
-        i = _nearest(coords[:, 0], self.x_levels, tol, "spatial")
-        j = _nearest(coords[:, 1], self.t_levels, tol, "time")
+        """Grid index of each point (rows of x, t coordinates) of a mesh whose vertices are
+        grid points (one space dimension)."""
+        i = nearest_level(coords[:, 0], self.points[:, 0], "spatial")
+        j = nearest_level(coords[:, 1], self.t_levels, "time")
         return j * self.shape[1] + i
 
     def fetch(self, indices):
@@ -36,7 +43,7 @@ class NodalGrid:
         return self.columns.fetch(self.vec, indices)
 
     def rows(self, rows, on_root=True):
-        """The field at whole t-levels, as an array (len(rows), len(x_levels)).
+        """The field at whole t-levels, as an array (len(rows), positions).
 
         With ``on_root`` only rank 0 receives it (the others get an empty array).
         """
@@ -47,16 +54,17 @@ class NodalGrid:
         return self.fetch(want).reshape(-1, self.shape[1])
 
     def final_rate(self, degree):
-        """u_t at the final time over x (on rank 0; empty elsewhere)."""
-        rate = element_rate(self.columns, self.vec, degree, self.t_levels)
+        """u_t at the final time over the positions (on rank 0; empty elsewhere)."""
+        rate = element_rate(self.columns, self.vec, degree)
         return rate if self.comm.rank == 0 else rate[:0]
 
 
-def element_rate(columns, grid_vec, degree, t_levels, first=False):
+def element_rate(columns: TimeColumns, grid_vec, degree: int, first: bool = False):
     """u_t at the final (or, ``first``, the initial) time at every position, on all ranks.
 
-    Along a line of nodal x the Q_k solution is the 1D Lagrange polynomial through its
-    k + 1 values in the last (first) time element, so this is the exact discrete u_t there.
+    Along a line of nodal positions the Q_k solution is the 1D Lagrange polynomial through
+    its k + 1 values in the last (first) time element, so this is the exact discrete u_t
+    there.
     """
     from app.compat import reference_element
 
@@ -68,5 +76,6 @@ def element_rate(columns, grid_vec, degree, t_levels, first=False):
         np.arange(columns.shape[0] - degree - 1, columns.shape[0])
     positions = np.arange(columns.shape[1])
     values = columns.fetch(grid_vec, columns.grid_index(levels[:, None], positions[None, :]))
-    h = t_levels[degree] - t_levels[0] if first else t_levels[-1] - t_levels[-degree - 1]
+    t = columns.levels
+    h = t[degree] - t[0] if first else t[-1] - t[-degree - 1]
     return np.asarray(slope)[order] @ values.reshape(len(levels), -1) / h

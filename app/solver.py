@@ -6,6 +6,8 @@ from petsc4py import PETSc
 
 from app.errors import SolveError
 
+__all__ = ["SOLVERS", "Direct", "LinearSolver", "choose_solver"]
+
 
 class Direct:
     """A direct solver: its PETSc factor package, whether it runs on several ranks, whether
@@ -17,11 +19,20 @@ class Direct:
         self.options = options or {}
 
 
-# MUMPS on PWR systems delays many pivots: start with twice its default extra workspace.
+# MUMPS on PWR systems delays many pivots: ICNTL(14) = 100 gives it 100 % more workspace than
+# its analysis estimates (MUMPS's own default is 20 %); a retry doubles that percentage.
 SOLVERS = {"mumps": Direct("mumps", True, True, {"mat_mumps_icntl_14": "100"}),
            "superlu_dist": Direct("superlu_dist", True, False),
            "petsc": Direct("petsc", False, False)}
 _WORKSPACE_ERRORS = (-8, -9)  # MUMPS INFOG(1): integer or real workspace too small
+
+
+def choose_solver(name: str | None, ranks: int, stepping: bool = False) -> str:
+    """The solver a run uses: the one asked for, else MUMPS, or for the many small solves of
+    time stepping on one rank PETSc's own LU (~3-7 us a solve against ~100 us for MUMPS)."""
+    if name is not None:
+        return name
+    return "petsc" if stepping and ranks == 1 else "mumps"
 
 
 class LinearSolver:
@@ -108,12 +119,12 @@ class LinearSolver:
             self.ksp.solve(b, x)
             return None
         residual, correction = b.duplicate(), x.duplicate()
-        self._solve(b, x)
+        self._substitute(b, x)
         error = self._backward_error(b, x, residual)
         for _ in range(self.refinements):
             if error <= self.tolerance:
                 break
-            self._solve(residual, correction)
+            self._substitute(residual, correction)
             x.axpy(1.0, correction)
             error = self._backward_error(b, x, residual)
         residual.destroy(), correction.destroy()
@@ -122,7 +133,8 @@ class LinearSolver:
                              f"{error:.2e} > {self.tolerance:.0e}")
         return error
 
-    def _solve(self, b, x):
+    def _substitute(self, b, x):
+        """One forward/back substitution with the factor, checked for failure and NaN."""
         try:
             self.ksp.solve(b, x)
         except PETSc.Error as err:

@@ -23,6 +23,7 @@ def coupling_report(kind, degree, ranks):
 
 
 @pytest.mark.parametrize("kind, degree", [("time", 1), ("time", 3), ("spacetime", 2),
+                                          ("box", 1), ("box", 2),
                                           ("spacetime", 3)])
 @pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
 def test_moved_rows_equal_their_source_rows(kind, degree, ranks):

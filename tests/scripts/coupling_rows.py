@@ -1,7 +1,11 @@
-"""Check the coupling piece: each row of C = S B equals the initial-facet row it came from.
+"""Check the penalty's operator: each row of C = S B equals the initial-facet row it came from.
 
 Run serially or under mpirun; prints one JSON line on rank 0 with the largest mismatch.
-Usage: python tests/scripts/coupling_rows.py {time|spacetime} DEGREE
+Usage: python tests/scripts/coupling_rows.py {time|spacetime|box} DEGREE
+
+time: a 2-DOF system on a time axis; spacetime: an (x, t) quadrilateral mesh, its spatial
+positions found from the DOFs; box: an (x, y, t) hexahedral mesh, its positions from the
+node lines it was built with.
 """
 
 import json
@@ -15,7 +19,9 @@ from mpi4py import MPI
 
 from app.columns import TimeColumns
 from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
-from app.coupling import FinalTimeCoupling, time_shift
+from app.penalty import FinalTimePenalty, time_shift
+from meshes.grading import refined_levels
+from meshes.spacetime import create_spacetime_mesh, spatial_levels
 from meshes.tags import FINAL, INITIAL, tag_boundary_facets
 from meshes.time_mesh import create_time_mesh, grade_axis
 
@@ -36,26 +42,36 @@ def main(kind, degree):
     quiet_logging()
     comm = MPI.COMM_WORLD
     if kind == "time":
-        mesh, tags = create_time_mesh(comm, np.array([0.0, 0.1, 0.7, 1.5, 2.0, 3.0]))
+        nodes = np.array([0.0, 0.1, 0.7, 1.5, 2.0, 3.0])
+        mesh, tags = create_time_mesh(comm, nodes)
         V = function_space(mesh, lagrange_element("interval", degree, shape=(2,)))
         time_axis, T = 0, 3.0
+        node_lines = None
+    elif kind == "box":
+        nodes = np.array([0.0, 0.05, 0.3, 0.6, 1.0])
+        mesh, tags = create_spacetime_mesh(comm, [2.0, 1.5], [3, 2], nodes)
+        V = function_space(mesh, lagrange_element("hexahedron", degree))
+        time_axis, T = 2, 1.0
+        node_lines = spatial_levels([2.0, 1.5], [3, 2], degree)
     else:
         mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], [2.0, 1.0]], [6, 5],
                                              dolfinx.mesh.CellType.quadrilateral)
-        grade_axis(mesh, 1, np.array([0.0, 0.05, 0.3, 0.6, 0.8, 1.0]))
+        nodes = np.array([0.0, 0.05, 0.3, 0.6, 0.8, 1.0])
+        grade_axis(mesh, 1, nodes)
         tags = tag_boundary_facets(mesh, {INITIAL: lambda x: np.isclose(x[1], 0.0),
                                           FINAL: lambda x: np.isclose(x[1], 1.0)})
         V = function_space(mesh, lagrange_element("quadrilateral", degree))
         time_axis, T = 1, 1.0
+        node_lines = None
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     ds = ufl.Measure("ds", domain=mesh, subdomain_data=tags)
     form = compile_forms({"b": ufl.inner(u.dx(time_axis), v) * ds(INITIAL)})["b"]
-    columns = TimeColumns(V, time_axis)
-    coupling = FinalTimeCoupling(columns)
+    columns = TimeColumns(V, refined_levels(nodes, degree), node_lines)
+    penalty = FinalTimePenalty(columns)
     P = dense(time_shift(columns, []))
     B = dolfinx.fem.petsc.assemble_matrix(form)
     B.assemble()
-    C, B = dense(coupling.matrix(form)), dense(B)
+    C, B = dense(penalty.operator(form)), dense(B)
 
     # rows by coordinate, from the (gathered) DOF coordinates and global indices
     bs = V.dofmap.index_map_bs

@@ -1,24 +1,27 @@
 """One penalized weighted residual system, assembled once and solved for any data.
 
-Used by the ODE solver (time axis), the wave solver ((x, t) mesh), the slabs and
+Used by the ODE problem (time axis), the wave problem (space-time mesh), the slabs and
 user-written UFL forms alike. From the compiled forms (forms/ode.py, forms/wave.py: ``a``,
-``a_final``, ``a_initial``, ``L``, ``L_final``) it builds the paper's ``[A_n + A_p] U = F``:
-the matrix with the non-local coupling, Dirichlet rows and columns eliminated, factored
-once. A right-hand side is then a load vector (anything assembled from ``L`` and
-``L_final``, or a mat-vec) plus the Dirichlet values, lifted by a stored matrix of the
-Dirichlet columns: a new slab costs mat-vecs and one forward/back solve, no assembly.
+``a_final``, ``a_penalty``, ``L``, ``L_penalty``) it builds the paper's
+``[A_n + A_p] U = F``: the matrix with the penalty's operator, Dirichlet rows and columns
+eliminated, factored once. A right-hand side is then a load vector (anything assembled
+from ``L`` and ``L_penalty``, or a mat-vec) plus the Dirichlet values, lifted by a stored
+matrix of the Dirichlet columns: a new slab costs mat-vecs and one forward/back solve, no
+assembly. :func:`solve_pwr` is the one entry point for a single solve.
 """
 
 import dolfinx.fem.petsc
-import dolfinx.la
 import numpy as np
 from dolfinx import fem
 from petsc4py import PETSc
 
 from app.columns import TimeColumns
-from app.compat import compile_forms, petsc_vec
-from app.coupling import FinalTimeCoupling, time_shift
+from app.compat import compile_forms, create_petsc_vector, petsc_vec
+from app.penalty import FinalTimePenalty, time_shift
 from app.solver import SOLVERS, LinearSolver
+from app.timing import Phases
+
+__all__ = ["PWRSystem", "compile_pwr_forms", "release_petsc_garbage", "solve_pwr"]
 
 
 def release_petsc_garbage(comm):
@@ -34,8 +37,8 @@ def release_petsc_garbage(comm):
 
 def compile_pwr_forms(forms, extra=()):
     """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys."""
-    wanted = {"a_system": forms["a"] + forms["a_final"], "a_initial": forms["a_initial"],
-              "L": forms.get("L"), "L_final": forms.get("L_final")}
+    wanted = {"a_system": forms["a"] + forms["a_final"], "a_penalty": forms["a_penalty"],
+              "L": forms.get("L"), "L_penalty": forms.get("L_penalty")}
     wanted.update({key: forms[key] for key in extra})
     return compile_forms(wanted)
 
@@ -55,20 +58,20 @@ class PWRSystem:
     :meth:`continued`.
     """
 
-    def __init__(self, V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None,
-                 continuation=False):
-        self.V = V
+    def __init__(self, V, forms: dict, bcs: list, columns: TimeColumns, timings: Phases,
+                 solver: str = "mumps", petsc_options: dict | None = None,
+                 continuation: bool = False):
+        self.V, self.columns = V, columns
         with timings("assemble"):
             A = dolfinx.fem.petsc.assemble_matrix(forms["a" if continuation else "a_system"])
             A.assemble()
         with timings("coupling"):
-            self.columns = columns = TimeColumns(V, time_axis)
-            self._coupling = coupling = FinalTimeCoupling(columns)
+            self._penalty = penalty = FinalTimePenalty(columns)
             if continuation:
-                C = coupling.S.matMult(A)  # the initial-level equations, at the final level
-                A.zeroRows(coupling.final_rows, diag=0.0)
+                C = penalty.S.matMult(A)  # the initial-level equations, at the final level
+                A.zeroRows(penalty.final_rows, diag=0.0)
             else:
-                C = coupling.matrix(forms["a_initial"])
+                C = penalty.operator(forms["a_penalty"])
             A.axpy(1.0, C, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
             C.destroy()
             local = np.unique(np.concatenate([bc.dof_indices()[0][:bc.dof_indices()[1]]
@@ -90,7 +93,7 @@ class PWRSystem:
             self.solver = LinearSolver(A, solver, petsc_options)
         self.A = A
         # work vectors, reused by every right-hand side of this system
-        self._load = dolfinx.la.create_petsc_vector(V.dofmap.index_map, V.dofmap.index_map_bs)
+        self._load = create_petsc_vector(V)
         self._values, self._b = A.createVecLeft(), A.createVecLeft()
         self._moved, self._shifted = A.createVecLeft(), A.createVecLeft()
         self._g = self._lift.createVecRight()
@@ -110,7 +113,7 @@ class PWRSystem:
     def continued(self, load, reaction):
         """A continuation load: ``load`` with its final rows replaced by its initial rows plus
         the earlier slab's reaction (a profile over the positions)."""
-        self._coupling.S.mult(load, self._moved)
+        self._penalty.S.mult(load, self._moved)
         local, positions, components = self._final
         load.array[local] = self._moved.array_r[local] + reaction[positions, components]
         return load
@@ -137,21 +140,24 @@ class PWRSystem:
             if obj is not None:
                 obj.destroy()
 
-    def solve(self, b, uh):
-        """Solve into the Function uh (its ghosts updated)."""
+    def solve_into(self, b, uh):
+        """Solve with the kept factor into the Function uh (its ghosts updated)."""
         self.solver.solve(b, petsc_vec(uh))
         uh.x.scatter_forward()
         return uh
 
 
-def solve(V, forms, bcs, time_axis, timings, solver="mumps", petsc_options=None):
-    """Assemble and solve the whole-domain PWR system; returns (solution, system).
+def solve_pwr(V, forms: dict, bcs: list, columns: TimeColumns, timings: Phases,
+              solver: str = "mumps", petsc_options: dict | None = None) -> fem.Function:
+    """Assemble, factor and solve one PWR system with its own data (u0, v0, f, ends).
 
-    ``forms`` are the compiled forms of :func:`compile_pwr_forms`.
+    ``forms`` are the compiled forms of :func:`compile_pwr_forms`. The system is freed
+    before returning: a caller that wants more right-hand sides keeps a :class:`PWRSystem`.
     """
-    system = PWRSystem(V, forms, bcs, time_axis, timings, solver, petsc_options)
+    system = PWRSystem(V, forms, bcs, columns, timings, solver, petsc_options)
     with timings("assemble"):
-        b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
+        b = system.rhs(system.load(forms["L"], forms["L_penalty"]), bcs)
     with timings("solve"):
-        uh = system.solve(b, fem.Function(V))
-    return uh, system
+        uh = system.solve_into(b, fem.Function(V))
+    system.destroy()
+    return uh

@@ -1,11 +1,13 @@
-"""The non-local penalty term of the PWR method, and the row order that makes it solvable.
+"""The penalty of the PWR method (a non-local term), and the row order that makes it solvable.
 
 The penalty ``(1/eps) du(t_f) . W u'(t_0)`` couples test DOFs at the final time with trial
 DOFs next to the initial time. DOLFINx cannot integrate over two facets at once, so the
-term is assembled as a form on the initial facet, ``(1/eps) du . W u'`` at ``t_0``, whose rows
-are then moved to the final-time DOF of the same column (spatial position and component):
-``C = S B`` with the selection matrix ``S[final(i), i] = 1``. On a prismatic mesh this is
-exactly the paper's term (DESIGN.md section 1).
+term is assembled from its trial part ``a_penalty``, the form ``(1/eps) du . W u'`` on the
+initial facet, whose rows are then moved to the final-time DOF of the same position and
+component: ``C = S B`` with the selection matrix ``S[final(i), i] = 1``. On a prismatic mesh
+this is exactly the paper's term: the test function at t_f of a position is the one at t_0
+moved along its column. The sum ``A + C`` needs a new sparsity pattern
+(``DIFFERENT_NONZERO_PATTERN``; ``SUBSET_NONZERO_PATTERN`` fails on the new entries).
 
 The assembled PWR system marches in time: the equation of a test function at level m
 settles the unknowns of level m + 1, and the penalty rows at t_f settle level 1. In the
@@ -19,44 +21,28 @@ import dolfinx.fem.petsc
 import numpy as np
 from petsc4py import PETSc
 
+from app.columns import TimeColumns
 
-class FinalTimeCoupling:
-    """Moves the rows of an initial-facet bilinear form to the final-time DOFs."""
+__all__ = ["FinalTimePenalty", "dirichlet_mask", "time_shift"]
 
-    def __init__(self, columns):
+
+class FinalTimePenalty:
+    """The operator of the penalty: rows of an initial-facet form moved to the final time."""
+
+    def __init__(self, columns: TimeColumns):
         level, position, component = columns.owned_grid_parts()
         final = level == columns.shape[0] - 1
         initial = columns.dofs(columns.grid_index(0, position[final], component[final]))
         self.final_rows = columns.owned_dofs[final].astype(PETSc.IntType)
         self.S = columns.selection(self.final_rows, initial)
 
-    def matrix(self, initial_form):
-        """``C = S B``: the compiled initial-facet bilinear form with its rows moved."""
-        B = dolfinx.fem.petsc.assemble_matrix(initial_form)
+    def operator(self, trial_form) -> PETSc.Mat:
+        """``C = S B``: the compiled penalty trial form ``a_penalty`` with its rows moved."""
+        B = dolfinx.fem.petsc.assemble_matrix(trial_form)
         B.assemble()
         C = self.S.matMult(B)
         B.destroy()
         return C
-
-    @staticmethod
-    def add(A, b, C, bcs):
-        """``A += C`` with Dirichlet conditions applied to C as DOLFINx applied them to A.
-
-        A was assembled with ``bcs`` (their rows and columns zeroed, unit diagonal) and b
-        lifted. C's columns at Dirichlet DOFs carry known values: they move to the right-hand
-        side (``b -= C g``) and are zeroed, as are C's rows at Dirichlet DOFs. The sum has a
-        new sparsity pattern (DESIGN.md section 1: SUBSET_NONZERO_PATTERN fails).
-        """
-        keep = dirichlet_mask(C.createVecRight(), bcs)
-        values = C.createVecRight()
-        values.set(0.0)
-        dolfinx.fem.petsc.set_bc(values, bcs)
-        lifted = C.createVecLeft()
-        C.mult(values, lifted)
-        lifted.pointwiseMult(lifted, keep)
-        b.axpy(-1.0, lifted)
-        C.diagonalScale(keep, keep)
-        A.axpy(1.0, C, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
 
 
 def dirichlet_mask(vec, bcs):
