@@ -19,18 +19,16 @@ import numpy as np
 from bench.common import QUICK, figure, median_run, quiet, work_seconds, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
-PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections", "--length", "20"]
-MANUFACTURED = ["--u0", "sin(x)", "--v0", "0.5*x", "--force", "-3*sin(x)*cos(2*t)",
-                "--left", "0", "--right", "sin(20)*cos(2*t) + 10*t",
-                "--exact", "sin(x)*cos(2*t) + 0.5*x*t", "--length", "20"]
+PULSE = ["--scene", "pulse"]  # scenes/pulse.toml, as in the tests
+MANUFACTURED = ["--scene", "manufactured"]  # scenes/manufactured.toml
 
 
 def execute(args):
     from app import wave
 
-    values, results = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
-    report = results["report"]
-    report["timings_s"] = results["timings"].rounded()
+    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
+    report = result.report
+    report["timings_s"] = result.timings.rounded()
     return report
 
 
@@ -105,7 +103,7 @@ def memory():
 
 def handoffs():
     """Error at T of every hand-off against the whole domain, for slab sizes and meshes."""
-    from app.stability import critical_omega, spatial_frequency_factor
+    from app.stability import largest_stable_step, wave_frequency_bound
 
     rows = []
     meshes = {1: (40, 80), 2: (20, 40), 3: (20, 40)}
@@ -113,7 +111,7 @@ def handoffs():
     for scenario, data in (("pulse", PULSE), ("manufactured", MANUFACTURED)):
         for k, grids in meshes.items():
             for nx in grids:
-                h_t = 0.8 * critical_omega(k) / spatial_frequency_factor(k) * 20 / nx
+                h_t = 0.8 * largest_stable_step(wave_frequency_bound(k, 1.0, 20 / nx), k)
                 n = int(np.ceil(t_end / h_t))
                 axis = ["--degree", k, "--nx", nx, "--t-end", t_end, "--elements", n]
                 whole = execute([*data, *axis])["max_error_final"]

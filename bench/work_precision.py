@@ -17,10 +17,8 @@ import numpy as np
 
 from bench.common import QUICK, figure, median_run, quiet, work_seconds, write_rows
 
-PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections", "--length", "20"]
-MANUFACTURED = ["--u0", "sin(x)", "--v0", "0.5*x", "--force", "-3*sin(x)*cos(2*t)",
-                "--left", "0", "--right", "sin(20)*cos(2*t) + 10*t",
-                "--exact", "sin(x)*cos(2*t) + 0.5*x*t", "--length", "20"]
+PULSE = ["--scene", "pulse"]  # scenes/pulse.toml, as in the tests
+MANUFACTURED = ["--scene", "manufactured"]  # scenes/manufactured.toml
 T_END = {"pulse": 16.0, "manufactured": 4.0}
 
 
@@ -28,19 +26,19 @@ def wave_report(args):
     """(work seconds, report) of one in-process app.wave run."""
     from app import wave
 
-    values, results = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
-    report = results["report"]
-    report["timings_s"] = results["timings"].rounded()
+    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
+    report = result.report
+    report["timings_s"] = result.timings.rounded()
     return work_seconds(report), report
 
 
 def pwr_axis(degree, nx, t_end, courant=None, length=20.0):
     """Time elements at 80 % of the stability limit (or at a Courant number), SFD h^2/T."""
-    from app.stability import critical_omega, spatial_frequency_factor
+    from app.stability import largest_stable_step, wave_frequency_bound
 
     h_x = length / nx
     h_t = courant * h_x if courant else \
-        0.8 * critical_omega(degree) / spatial_frequency_factor(degree) * h_x
+        0.8 * largest_stable_step(wave_frequency_bound(degree, 1.0, h_x), degree)
     n = int(np.ceil(t_end / h_t - 1e-9))
     return n, ["--nx", nx, "--degree", degree, "--t-end", t_end, "--elements", n + 1,
                "--dt-first", (t_end / n) ** 2 / t_end]
@@ -72,7 +70,7 @@ def wave_rows(scenario):
             for per_slab in (10, 1):
                 record("pwr-slabs", f"weak, {per_slab} element(s) a slab", k, k,
                        [*axis, "--slabs", max(1, (n + 1) // per_slab)], nx)
-            # Newmark balanced: its O(dt^2) against the O(h^(k+1)) of x, three multipliers
+            # Newmark balanced: its O(dt^2) against the O(h^(k+1)) of x, four or six multipliers
             for c in (1.0, 0.3, 0.1, 0.03) if QUICK else (1.0, 0.3, 0.1, 0.03, 0.01, 0.003):
                 steps = min(200000, int(np.ceil(t_end / (c * (20.0 / nx) ** ((k + 1) / 2)))))
                 record("newmark", f"dt = {c:g} h^{(k + 1) / 2:g}", k, 1,
@@ -92,7 +90,7 @@ def forced_rows():
     from app.exact import linear_ode_solution
     from app.expressions import parse
     from app.newmark import hermite, newmark_ode
-    from app.ode import Oscillator, solve_pwr
+    from app.ode import Oscillator, solve_oscillator
     from app.timing import Phases
     from meshes.grading import time_nodes
 
@@ -109,7 +107,7 @@ def forced_rows():
     def pwr(degree, n):
         phases = Phases()
         h = t_end / n
-        solution = solve_pwr(problem, time_nodes(t_end, n + 1, dt_first=h * h / t_end),
+        solution = solve_oscillator(problem, time_nodes(t_end, n + 1, dt_first=h * h / t_end),
                              degree, 1e-12, timings=phases)
         return sum(phases.seconds.values()), solution
 

@@ -5,7 +5,7 @@ import pytest
 
 from app.expressions import parse
 from app.newmark import hermite, newmark_ode
-from app.ode import Oscillator, period_ratio, solve_pwr
+from app.ode import Oscillator, period_ratio, solve_oscillator
 from app.options import load_scene
 from meshes.grading import time_nodes
 
@@ -23,7 +23,7 @@ def scene_run(name, **changes):
     scene.pop("problem"), scene.pop("description")
     for key, value in {**scene, **changes}.items():
         values[key] = convert(table[key], value, True)
-    problem, nodes = check(values)
+    problem, nodes, _ = check(values)
     return problem, nodes, values
 
 
@@ -31,7 +31,7 @@ def scene_run(name, **changes):
 def test_free_fall_one_quadratic_element_is_exact(eps):
     g, u0, v0, tf = 9.81, 10.0, 5.0, 2.0
     problem = Oscillator(1.0, 0.0, 0.0, u0, v0, [parse("-9.81", ("t",))])
-    solution = solve_pwr(problem, time_nodes(tf, 1), 2, eps)
+    solution = solve_oscillator(problem, time_nodes(tf, 1), 2, eps)
     t, u, du = solution.nodes()
     expected = [u0, -g * tf**2 / 8 + v0 * tf / 2 + u0, -g * tf**2 / 2 + v0 * tf + u0]  # eq. 16
     assert np.allclose(t, [0.0, tf / 2, tf])
@@ -45,7 +45,7 @@ def test_free_fall_one_quadratic_element_is_exact(eps):
     ("fig5-linear", 1.0419), ("fig5-quadratic", 1.0105), ("fig5-cubic", 1.00017)])
 def test_fig5_period_ratios(scene, expected):
     problem, nodes, values = scene_run(scene)
-    solution = solve_pwr(problem, nodes, values["degree"], values["eps"])
+    solution = solve_oscillator(problem, nodes, values["degree"], values["eps"])
     t, u, _ = solution.sample(np.linspace(0, 1, 41))
     assert period_ratio(t, u[:, 0], 2 * pi) == pytest.approx(expected, rel=1e-3)
 
@@ -66,7 +66,7 @@ def free_vibration_errors(degree, elements, t_end=10.0):
     """
     h = t_end / elements
     problem = Oscillator(1.0, 0.0, 1.0, 1.0, 0.5)
-    solution = solve_pwr(problem, time_nodes(t_end, elements + 1, dt_first=h * h / t_end),
+    solution = solve_oscillator(problem, time_nodes(t_end, elements + 1, dt_first=h * h / t_end),
                          degree, 1e-13)
 
     def exact(s):
@@ -106,7 +106,7 @@ def test_trapezoidal_rule_is_second_order():
 def max_error_against_exact(problem, nodes, degree, eps=1e-4):
     from app.exact import linear_ode_solution
 
-    solution = solve_pwr(problem, nodes, degree, eps)
+    solution = solve_oscillator(problem, nodes, degree, eps)
     exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
                                 problem.forces)
     t, u, _ = solution.sample(np.linspace(0, 1, 21))
@@ -152,16 +152,16 @@ def test_two_dof_system_converges_with_either_penalty_weight():
 def test_penalty_solution_converges_linearly_as_eps_goes_to_zero():
     """Fig. 4: u_eps tends to the eps -> 0 solution, the gap shrinking like eps."""
     problem, nodes, values = scene_run("fig4-eps1")
-    limit = solve_pwr(problem, nodes, 2, 1e-12)
+    limit = solve_oscillator(problem, nodes, 2, 1e-12)
     t, u_limit, du_limit = limit.sample(np.array([0.0, 0.5, 1.0]))
     assert du_limit[0, 0] == pytest.approx(problem.v0[0], abs=1e-9)
-    gaps = [np.abs(solve_pwr(problem, nodes, 2, eps).sample(np.array([0.0, 0.5, 1.0]))[1]
+    gaps = [np.abs(solve_oscillator(problem, nodes, 2, eps).sample(np.array([0.0, 0.5, 1.0]))[1]
                    - u_limit).max() for eps in (1e-2, 1e-3, 1e-4, 1e-5)]
     assert rates(gaps) / np.log2(10) == pytest.approx([1.0, 1.0, 1.0], abs=0.05)
 
 
 def test_eps_1e14_is_harmless_with_a_direct_solver():
     problem, nodes, values = scene_run("fig5-cubic")
-    a = solve_pwr(problem, nodes, 3, 1e-8).nodes()[1]
-    b = solve_pwr(problem, nodes, 3, 1e-14).nodes()[1]
+    a = solve_oscillator(problem, nodes, 3, 1e-8).nodes()[1]
+    b = solve_oscillator(problem, nodes, 3, 1e-14).nodes()[1]
     assert np.abs(a - b).max() < 1e-6

@@ -7,20 +7,25 @@ import numpy as np
 import pytest
 
 from app.options import load_scene, run_cli, shipped_scenes
-from app.stability import critical_omega, first_stop_band, spatial_frequency_factor
+from app.stability import (
+    critical_omega,
+    first_stop_band,
+    largest_stable_step,
+    spatial_frequency_factor,
+    wave_frequency_bound,
+)
 from app.wave import PROG, main
 from tests.conftest import PYTHON, REPO, assert_same_to_round_off, run_module
 
-PULSE = ["--u0", "exp(-(x - 10)**2/2)", "--exact", "reflections"]
-# u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
-MANUFACTURED = ["--u0", "sin(x)", "--v0", "0.5*x", "--force", "-3*sin(x)*cos(2*t)",
-                "--left", "0", "--right", "sin(20)*cos(2*t) + 10*t",
-                "--exact", "sin(x)*cos(2*t) + 0.5*x*t"]
+# the shipped scenarios (scenes/pulse.toml, scenes/manufactured.toml), which the benchmarks
+# use too; u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
+PULSE = ["--scene", "pulse"]
+MANUFACTURED = ["--scene", "manufactured"]
 
 
 def stable_axis(degree, nx, t_end, length=20.0, safety=0.8):
     """Time-axis options at 80 % of the stability limit, first element h^2/T (SFD)."""
-    h_t = safety * critical_omega(degree) / spatial_frequency_factor(degree) * length / nx
+    h_t = safety * largest_stable_step(wave_frequency_bound(degree, 1.0, length / nx), degree)
     n = int(np.ceil(t_end / h_t))
     return ["--nx", nx, "--length", length, "--t-end", t_end, "--elements", n + 1,
             "--dt-first", (t_end / n) ** 2 / t_end]
@@ -96,18 +101,18 @@ def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
 
 
 def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
-    import app.pwr
+    import app.system
 
     def no_assembly(*args, **kwargs):
         raise AssertionError("assembled an unstable system")
 
-    monkeypatch.setattr(app.pwr, "PWRSystem", no_assembly)
+    monkeypatch.setattr(app.system, "PWRSystem", no_assembly)
     out = tmp_path / "r.json"
     code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
                                 "--json", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
-    h_stable = critical_omega(2) / (spatial_frequency_factor(2) * 1.0 / 1.0)
+    h_stable = largest_stable_step(wave_frequency_bound(2, 1.0, 1.0), 2)
     assert "unstable" in err and f"at most {h_stable:.4g}" in err and "--allow-unstable" in err
     assert not out.exists()
 
@@ -159,13 +164,13 @@ def test_element_bound_is_the_true_largest_frequency_of_free_ends(degree):
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_ode_blow_up_boundary_is_the_guards_critical_value(degree):
     """Single DOF, many elements: bounded just below w h = critical, growing just above."""
-    from app.ode import Oscillator, solve_pwr
+    from app.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     def amplitude(omega_h, elements):
         problem = Oscillator(1.0, 0.0, omega_h**2, 1.0, 0.0)
         nodes = time_nodes(elements + 1e-3, elements + 1, dt_first=1e-3)
-        return np.abs(solve_pwr(problem, nodes, degree, 1e-12).nodes()[1]).max()
+        return np.abs(solve_oscillator(problem, nodes, degree, 1e-12).nodes()[1]).max()
 
     low, high = first_stop_band(degree)
     assert low == pytest.approx(critical_omega(degree))
