@@ -115,3 +115,18 @@ def reflected_dalembert(u0, length, alpha, fixed_ends):
         return 0.5 * (extension(x - alpha * t) + extension(x + alpha * t))
 
     return solution
+
+
+def wave_exact_solution(values):
+    """The exact u(x, t) of a wave run as a numpy function of (x, t), or None.
+
+    ``values["exact"]`` is None, "reflections" (:func:`reflected_dalembert`) or an
+    :class:`app.expressions.Expression` in x and t.
+    """
+    exact = values["exact"]
+    if exact is None:
+        return None
+    if exact == "reflections":
+        return reflected_dalembert(values["u0"], values["length"], values["alpha"],
+                                   fixed_ends=values["left"] != "free")
+    return lambda x, t: exact.evaluate(x=x, t=t)

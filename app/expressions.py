@@ -90,10 +90,6 @@ class Expression:
     def __repr__(self):
         return f"Expression({self.text!r})"
 
-    def depends_on(self, name):
-        """True when the variable ``name`` appears in the expression."""
-        return name in _names(self._node)
-
     def constant_value(self):
         """The value if the expression uses no variable, else None."""
         if _names(self._node):

@@ -15,7 +15,11 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.solver import LinearSolver
+from app.errors import SolveError
+from app.results import WaveResult, add_final_errors, report_header
+from app.solver import LinearSolver, choose_solver
+
+__all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
 
 
 class Newmark:
@@ -164,56 +168,90 @@ def hermite(t_steps, u_steps, v_steps, t):
     return h00 * u_steps[i] + h10 * h * v_steps[i] + h01 * u_steps[i + 1] + h11 * h * v_steps[i + 1]
 
 
-def newmark_wave(values, t_nodes, comm):
+def run_newmark_wave(values, axis, comm) -> WaveResult:
     """The wave equation by P_k in x and Newmark in t: ``python -m app.wave --method newmark``.
 
     The same data as the PWR run (u0, v0, force, damping, ends) on the same P_k nodes in x,
-    stepping through the vertices of the same time axis. Returns the results dict of
-    :func:`app.wave.run` (report, final profile and rate, exact solution).
+    stepping through the vertices of the same time axis. Returns the run's WaveResult.
     """
-    import dolfinx.fem.petsc
-    import dolfinx.mesh
-    import ufl
-    from dolfinx import fem
-
-    from app.compat import DOLFINX_VERSION, function_space, lagrange_element
+    from app.compat import DOLFINX_VERSION
+    from app.exact import wave_exact_solution
     from app.timing import Phases
-    from app.wave import exact_solution
 
     timings = Phases(comm, echo=not values["quiet"])
-    k, steps = values["degree"], len(t_nodes) - 1
+    t_nodes = axis.nodes
+    k, steps = values["degree"], axis.elements
     timings.say(f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "
                 f"{values['newmark_gamma']:g}): P{k} on {values['nx']} elements, {steps} steps, "
                 f"{comm.size} rank(s)")
+    stepper, V, coordinates, force_at, fixed_values = _semidiscrete_wave(values, comm, t_nodes,
+                                                                         timings)
+    exact = wave_exact_solution(values)
+    l2 = None
+    if exact is not None:
+        from app.wave_problem import L2Error
+
+        measure = L2Error(V, k)
+
+        def l2(state, t):
+            return measure(state.array_r, lambda X: exact(X[0], t + 0.0 * X[0]))
+    squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
+    for n in range(steps):
+        dt = t_nodes[n + 1] - t_nodes[n]
+        with timings("solve"):
+            stepper.step(dt, force_at(t_nodes[n + 1]), fixed_values(t_nodes[n + 1]))
+        if l2 is not None:
+            with timings("postprocess"):
+                squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
+    if not stepper.finite():
+        raise SolveError("the Newmark solution has NaN or infinite entries")
+    with timings("postprocess"):
+        parts = comm.gather((coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
+        x_levels = u_final = v_final = None
+        report = report_header(values, comm, "newmark", V.dofmap.index_map.size_global, steps,
+                               axis.t_end)
+        report.update(steps=steps, beta=values["newmark_beta"], gamma=values["newmark_gamma"])
+        if comm.rank == 0:
+            xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
+            order = np.argsort(xs)
+            x_levels, u_final, v_final = xs[order], us[order][None, :], vs[order]
+        if exact is not None:
+            dt = np.diff(t_nodes)
+            values_sq = np.array(squares)
+            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
+                             np.sqrt(np.sum(dt * (values_sq[:-1] + values_sq[1:]) / 2)))
+        report["dolfinx"] = DOLFINX_VERSION
+    return WaveResult(report, timings, x_levels, u_final, v_final, exact)
+
+
+def _semidiscrete_wave(values, comm, t_nodes, timings):
+    """The P_k semi-discretization in x, assembled, and a Newmark stepper started on it.
+
+    Returns (stepper, V, owned DOF coordinates, force_at(t), fixed_values(t)).
+    """
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    from dolfinx import fem
+
+    from app.compat import compile_forms, create_petsc_vector, function_space, lagrange_element
+
+    k = values["degree"]
     with timings("mesh"):
         mesh = dolfinx.mesh.create_interval(comm, values["nx"], [0.0, values["length"]])
         V = function_space(mesh, lagrange_element("interval", k))
-        x = ufl.SpatialCoordinate(mesh)[0]
         time = fem.Constant(mesh, float(t_nodes[0]))
-        u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-        ends = {key: dolfinx.fem.locate_dofs_geometrical(
-            V, lambda X, p=p: np.isclose(X[0], p)) for key, p in
-            (("left", 0.0), ("right", values["length"])) if values[key] != "free"}
+        ends = _fixed_ends(V, values)
         owned = V.dofmap.index_map.size_local
         first = V.dofmap.index_map.local_range[0]
-        ends = {key: dofs[dofs < owned] for key, dofs in ends.items()}
     with timings("compile"):
-        forms = {"m": u * v * ufl.dx,
-                 "k": values["alpha"] ** 2 * u.dx(0) * v.dx(0) * ufl.dx}
-        if values["damping"]:
-            forms["c"] = values["damping"] * u * v * ufl.dx
-        if not values["force"].is_zero():
-            forms["f"] = values["force"].to_ufl(x=x, t=time) * v * ufl.dx
-        forms = {key: fem.form(form) for key, form in forms.items()}
+        forms = compile_forms(_semidiscrete_forms(values, V, time))
     with timings("assemble"):
         matrices = {}
         for key in ("m", "k", "c"):
             if key in forms:
                 matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
                 matrices[key].assemble()
-        force = None
-        if "f" in forms:
-            force = dolfinx.fem.petsc.create_vector(forms["f"])
+        force = create_petsc_vector(V) if "f" in forms else None
 
         def force_at(t):
             if force is None:
@@ -228,7 +266,7 @@ def newmark_wave(values, t_nodes, comm):
         fixed_local = np.concatenate([d for d in ends.values()] + [np.zeros(0, np.int32)])
         stepper = Newmark(matrices["m"], matrices["k"], matrices.get("c"),
                           values["newmark_beta"], values["newmark_gamma"],
-                          solver=values["solver"] or ("mumps" if comm.size > 1 else "petsc"),
+                          solver=choose_solver(values["solver"], comm.size, stepping=True),
                           fixed=first + fixed_local)
         coordinates = V.tabulate_dof_coordinates()[:owned, 0]
 
@@ -239,69 +277,29 @@ def newmark_wave(values, t_nodes, comm):
         u0 = values["u0"].evaluate(x=coordinates)
         v0 = values["v0"].evaluate(x=coordinates)
         stepper.start(t_nodes[0], u0, v0, force_at(t_nodes[0]))
-    exact = exact_solution(values)
-    l2 = L2InSpace(V, exact, values) if exact is not None else None
-    squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
-    for n in range(steps):
-        dt = t_nodes[n + 1] - t_nodes[n]
-        with timings("solve"):
-            stepper.step(dt, force_at(t_nodes[n + 1]), fixed_values(t_nodes[n + 1]))
-        if l2 is not None:
-            with timings("postprocess"):
-                squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
-    if not stepper.finite():
-        from app.errors import SolveError
-
-        raise SolveError("the Newmark solution has NaN or infinite entries")
-    with timings("postprocess"):
-        parts = comm.gather((coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
-        x_levels = u_final = v_final = None
-        report = {"problem": "wave", "method": "newmark", "scene": values["scene"],
-                  "dofs": V.dofmap.index_map.size_global, "steps": steps, "ranks": comm.size,
-                  "degree": k, "nx": values["nx"], "length": values["length"],
-                  "t_end": float(t_nodes[-1]), "alpha": values["alpha"],
-                  "beta": values["newmark_beta"], "gamma": values["newmark_gamma"]}
-        errors = None
-        if comm.rank == 0:
-            xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
-            order = np.argsort(xs)
-            x_levels, u_final, v_final = xs[order], us[order][None, :], vs[order]
-            if exact is not None:
-                error = np.abs(u_final[0] - exact(x_levels, t_nodes[-1]))
-                errors = (float(error.max()), float(error[::k].max()))
-        if exact is not None:
-            report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
-            dt = np.diff(t_nodes)
-            values_sq = np.array(squares)
-            report["l2_error"] = float(np.sqrt(np.sum(dt * (values_sq[:-1] + values_sq[1:]) / 2)))
-        report["dolfinx"] = DOLFINX_VERSION
-    return {"report": report, "timings": timings, "x_levels": x_levels, "u_final": u_final,
-            "v_final": v_final, "exact": exact, "plot_field": None}
+    return stepper, V, coordinates, force_at, fixed_values
 
 
-class L2InSpace:
-    """||u_h(t) - u(t)||_L2 in x of a Newmark state, its form compiled once."""
+def _fixed_ends(V, values):
+    """This rank's owned DOFs of each Dirichlet x-end, by its option key."""
+    import dolfinx.fem
 
-    def __init__(self, V, exact, values):
-        import ufl
-        from dolfinx import fem
+    owned = V.dofmap.index_map.size_local
+    ends = {key: dolfinx.fem.locate_dofs_geometrical(V, lambda X, p=p: np.isclose(X[0], p))
+            for key, p in (("left", 0.0), ("right", values["length"])) if values[key] != "free"}
+    return {key: dofs[dofs < owned] for key, dofs in ends.items()}
 
-        from app.compat import function_space, lagrange_element
 
-        self.V, self.exact = V, exact
-        self.u = fem.Function(V)
-        high = function_space(V.mesh, lagrange_element("interval", values["degree"] + 2))
-        self.reference = fem.Function(high)
-        degree = 2 * values["degree"] + 4
-        self.form = fem.form((self.u - self.reference) ** 2
-                             * ufl.dx(metadata={"quadrature_degree": degree}))
+def _semidiscrete_forms(values, V, time):
+    """Mass, stiffness, damping and load forms of the P_k space in x (the last two only when
+    asked); ``time`` is the Constant the load is evaluated at."""
+    import ufl
 
-    def __call__(self, state, t):
-        from dolfinx import fem
-
-        owned = self.V.dofmap.index_map.size_local
-        self.u.x.array[:owned] = state.array_r
-        self.u.x.scatter_forward()
-        self.reference.interpolate(lambda X: self.exact(X[0], t + 0.0 * X[0]))
-        comm = self.V.mesh.comm
-        return float(np.sqrt(comm.allreduce(fem.assemble_scalar(self.form), op=MPI.SUM)))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    forms = {"m": u * v * ufl.dx, "k": values["alpha"] ** 2 * u.dx(0) * v.dx(0) * ufl.dx}
+    if values["damping"]:
+        forms["c"] = values["damping"] * u * v * ufl.dx
+    if not values["force"].is_zero():
+        x = ufl.SpatialCoordinate(V.mesh)[0]
+        forms["f"] = values["force"].to_ufl(x=x, t=time) * v * ufl.dx
+    return forms

@@ -49,32 +49,34 @@ class Oscillator:
                          for f in self.forces], axis=-1)
 
 
-def solve_pwr(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WORLD,
-              solver="mumps", petsc_options=None, timings=None):
+def solve_oscillator(problem: Oscillator, nodes, degree: int, eps: float,
+                     penalty: str = "identity", comm=MPI.COMM_WORLD, solver: str = "mumps",
+                     petsc_options: dict | None = None, timings: Phases | None = None):
     """Solve the whole time domain at once; returns a :class:`TimeSolution`."""
-    from dolfinx import fem
+    from app.system import solve_pwr
 
     timings = timings or Phases()
-    system, forms, bcs = pwr_system(problem, nodes, degree, eps, penalty, comm, solver,
-                                    petsc_options, timings)
-    with timings("assemble"):
-        b = system.rhs(system.load(forms["L"], forms["L_final"]), bcs)
-    with timings("solve"):
-        uh = system.solve(b, fem.Function(system.V))
-    system.destroy()
-    return TimeSolution(uh, degree)
+    V, forms, bcs, columns = pwr_setup(problem, nodes, degree, eps, penalty, comm, timings)
+    return TimeSolution(solve_pwr(V, forms, bcs, columns, timings, solver, petsc_options),
+                        degree)
 
 
-def pwr_system(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WORLD,
-               solver="mumps", petsc_options=None, timings=None):
-    """The factored PWR system of an ODE problem: (system, compiled forms, bcs)."""
+def pwr_setup(problem: Oscillator, nodes, degree: int, eps: float, penalty: str = "identity",
+              comm=MPI.COMM_WORLD, timings: Phases | None = None):
+    """Time mesh, space, compiled PWR forms, the u0 condition and the DOF grid of an ODE.
+
+    Returns (V, compiled forms, bcs, columns), what :func:`app.system.solve_pwr` and
+    :class:`app.system.PWRSystem` take.
+    """
     import ufl
     from dolfinx import fem
     from petsc4py import PETSc
 
-    from app import pwr
+    from app.columns import TimeColumns
     from app.compat import function_space, lagrange_element
+    from app.system import compile_pwr_forms
     from forms.ode import pwr_ode_forms
+    from meshes.grading import refined_levels
     from meshes.tags import INITIAL
     from meshes.time_mesh import create_time_mesh
 
@@ -101,14 +103,14 @@ def pwr_system(problem, nodes, degree, eps, penalty="identity", comm=MPI.COMM_WO
             components = [0.0 if g is None else g.to_ufl(t=t) for g in problem.forces]
             f = ufl.as_vector(components) if n > 1 else components[0]
         eps_c = fem.Constant(mesh, float(eps))
-        forms = pwr.compile_pwr_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C,
-                                                     f=f))
+        forms = compile_pwr_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C, f=f))
     with timings("assemble"):
         initial_dofs = fem.locate_dofs_topological(V, 0, facet_tags.find(INITIAL))
         u0 = value(problem.u0) if n > 1 else PETSc.ScalarType(problem.u0[0])
         bcs = [fem.dirichletbc(u0, initial_dofs, V)]
-    system = pwr.PWRSystem(V, forms, bcs, 0, timings, solver, petsc_options)
-    return system, forms, bcs
+    with timings("coupling"):
+        columns = TimeColumns(V, refined_levels(nodes, degree))
+    return V, forms, bcs, columns
 
 
 class TimeSolution:

@@ -149,7 +149,11 @@ def _glue_negative_values(argv, options):
 
 
 def convert(option, value, from_scene):
-    """Check and convert one value for an option; raise InputError naming the key."""
+    """Check and convert one value for an option; raise InputError naming the key.
+
+    Long because it has one branch per option kind, kept together so that the checks of
+    every kind read side by side.
+    """
     key, kind = option.key, option.kind
 
     def fail(message):

@@ -68,6 +68,7 @@ def build_problem(values):
     from app.ode import Oscillator
     from app.options import convert, load_scene
 
+    data = {key: values[key] for key in SYSTEM_KEYS}
     if values["system"] is not None:
         table = {o.key: o for o in OPTIONS}
         system = load_scene(values["system"])
@@ -75,12 +76,12 @@ def build_problem(values):
             if key not in SYSTEM_KEYS:
                 raise InputError("system", f"unknown key {key!r} in {values['system']} "
                                            f"(allowed: {', '.join(SYSTEM_KEYS)})")
-            values[key] = convert(table[key], value, from_scene=True)
+            data[key] = convert(table[key], value, from_scene=True)
     for key in ("m", "c", "k"):
-        if len({len(row) for row in values[key]}) > 1:
+        if len({len(row) for row in data[key]}) > 1:
             raise InputError(key, "the rows of the matrix have different lengths")
-    matrices = {key: np.array(values[key], dtype=float) for key in ("m", "c", "k")}
-    vectors = {key: np.array(values[key], dtype=float) for key in ("u0", "v0")}
+    matrices = {key: np.array(data[key], dtype=float) for key in ("m", "c", "k")}
+    vectors = {key: np.array(data[key], dtype=float) for key in ("u0", "v0")}
     n = max([len(x) for x in matrices.values()] + [len(x) for x in vectors.values()])
     for key, X in matrices.items():
         if X.shape == (1, 1) and n > 1:
@@ -97,7 +98,7 @@ def build_problem(values):
     if not np.allclose(M, M.T) or np.any(np.linalg.eigvalsh((M + M.T) / 2) <= 0):
         raise InputError("m", "the mass must be positive (a symmetric positive definite matrix)")
     u0, v0 = vectors["u0"], vectors["v0"]
-    forces = values["force"]
+    forces = data["force"]
     if len(forces) == 1 and n > 1 and forces[0].is_zero():
         forces = forces * n
     if len(forces) != n:
@@ -106,7 +107,10 @@ def build_problem(values):
 
 
 def check(values, comm_size=1):
-    """Everything that can be checked before a mesh is made; returns (problem, nodes)."""
+    """Everything that can be checked before a mesh is made.
+
+    Returns (problem, time nodes, stability ratio).
+    """
     from app.stability import check_force_resolution, check_stability, ode_max_frequency
     from meshes.grading import time_nodes
 
@@ -114,7 +118,7 @@ def check(values, comm_size=1):
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])
     w_max = ode_max_frequency(problem.M, problem.K)
-    values["stability_ratio"] = check_stability(
+    ratio = check_stability(
         w_max, nodes, values["degree"],
         {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
         values["allow_unstable"])
@@ -128,25 +132,25 @@ def check(values, comm_size=1):
         raise InputError("elements", f"{comm_size} ranks for {values['elements']} time "
                                      "elements: some ranks would have no element")
     check_outputs(values, OUTPUTS, values["overwrite"])
-    return problem, nodes
+    return problem, nodes, ratio
 
 
 FINE = np.linspace(0.0, 1.0, 41)  # reference points per element for errors, periods, plots
 
 
-def run(values, problem, nodes, comm):
+def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     """Solve, measure against the exact solution, run the baseline; returns the results."""
     from app.compat import DOLFINX_VERSION
     from app.exact import free_vibration_period, linear_ode_solution
-    from app.ode import period_ratio, solve_pwr
+    from app.ode import period_ratio, solve_oscillator
     from app.timing import Phases
 
     timings = Phases(comm, echo=not values["quiet"])
     degree, eps = values["degree"], values["eps"]
     timings.say(f"PWR: {problem.n} DOF system, {len(nodes) - 1} elements of degree {degree}, "
                 f"eps = {eps:g}, {comm.size} rank(s)")
-    solution = solve_pwr(problem, nodes, degree, eps, values["penalty"], comm,
-                         values["solver"], values["petsc_option"], timings)
+    solution = solve_oscillator(problem, nodes, degree, eps, values["penalty"], comm,
+                                values["solver"], values["petsc_option"], timings)
     results = {"solution": solution, "timings": timings, "baseline": None}
     with timings("postprocess"):
         exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
@@ -159,7 +163,7 @@ def run(values, problem, nodes, comm):
             "problem": "oscillator", "scene": values["scene"], "dofs": solution.dofs,
             "ranks": comm.size, "degree": degree, "eps": eps, "penalty": values["penalty"],
             "elements": len(nodes) - 1, "t_end": float(nodes[-1]),
-            "stability_ratio": values["stability_ratio"],
+            "stability_ratio": stability_ratio,
             "u_end": _plain(u_end), "v_end": _plain(v_end),
             "v0_error": float(np.abs(solution.sample(np.array([0.0]))[2][0]
                                      - problem.v0).max()),
@@ -238,20 +242,20 @@ def plot(values, results):
     exact_curve = (t_fine, exact(t_fine)[0]) if exact is not None else None
     newmark = None
     if results["baseline"] is not None:
+        from app.newmark import hermite
+
         trapezoidal = values["newmark_beta"] == 0.25 and values["newmark_gamma"] == 0.5
         name = "trapezoidal rule" if trapezoidal else "Newmark"
-        newmark = (*results["baseline"], f"{name}, dt = {values['newmark_dt']:g}")
+        t_steps, u_steps, v_steps = results["baseline"]
+        curve = np.linspace(0.0, t_fine[-1], 20 * len(t_steps) + 1)
+        inside = t_steps <= t_fine[-1] * (1 + 1e-12)
+        newmark = ((curve, hermite(t_steps, u_steps, v_steps, curve)),
+                   (t_steps[inside], u_steps[inside]),
+                   f"{name}, dt = {values['newmark_dt']:g}")
     t, u, _ = results["nodes"]
     title = (f"{values['scene'] or 'oscillator'}: {results['report']['elements']} elements of "
              f"degree {values['degree']}, eps = {values['eps']:g}")
     plot_time_history(values["plot"], title, (t_fine, u_fine), (t, u), exact_curve, newmark)
-
-
-def warn_initial_velocity(error, eps, scale, timings):
-    """A warning when the penalty left the initial velocity visibly off (eps too large)."""
-    if error > 1e-3 * scale:
-        timings.warn(f"warning: the initial velocity is off by {error:.3g} (eps = {eps:g}); "
-                     "a smaller --eps imposes it better")
 
 
 def _plain(x):
@@ -266,13 +270,13 @@ def execute(argv):
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     comm = MPI.COMM_WORLD
-    problem, nodes = check(values, comm.size)
+    problem, nodes, ratio = check(values, comm.size)
     from app.compat import quiet_logging  # DOLFINx is imported from here on
-    from app.pwr import release_petsc_garbage
+    from app.system import release_petsc_garbage
 
     quiet_logging()
     release_petsc_garbage(comm)  # what earlier runs in this process left
-    return values, problem, run(values, problem, nodes, comm)
+    return values, problem, solve_and_measure(values, problem, nodes, ratio, comm)
 
 
 def main(argv=None):
@@ -280,10 +284,12 @@ def main(argv=None):
     from mpi4py import MPI
 
     write_outputs(values, problem, results, MPI.COMM_WORLD)
+    from app.timing import warn_initial_velocity
+
     report, timings = results["report"], results["timings"]
     timings.summary()
-    warn_initial_velocity(report["v0_error"], report["eps"],
-                          np.abs(report["v_end"]).max(initial=1.0), timings)
+    warn_initial_velocity(timings, report["v0_error"], report["eps"],
+                          np.abs(report["v_end"]).max(initial=1.0))
     if "max_error" in report:
         timings.say(f"max error {report['max_error']:.3e}, at vertices "
                     f"{report['max_vertex_error']:.3e}")

@@ -16,25 +16,17 @@ def plot_time_history(path, title, pwr, nodes, exact=None, baseline=None, compon
     """Displacement against time: PWR solution, its nodes, the exact solution and Newmark.
 
     ``pwr`` and ``exact`` are (t, u) pairs sampled finely, ``nodes`` the PWR time nodes
-    (t, u), ``baseline`` the Newmark steps (t, u, v, label), drawn as the cubic through its
-    steps up to the final time. As the paper's figures 3-7.
+    (t, u), ``baseline`` the Newmark curve: ((t, u) finely, (t, u) at its steps, label). As
+    the paper's figures 3-7.
     """
-    import numpy as np
-
-    from app.newmark import hermite
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
     if exact is not None:
         ax.plot(exact[0], exact[1][:, component], color="0.2", lw=1.0, ls="--", label="exact")
     if baseline is not None:
-        t, u, v, label = baseline
-        t_end = pwr[0][-1]
-        inside = t <= t_end * (1 + 1e-12)
-        curve = np.linspace(0.0, t_end, 20 * len(t) + 1)
-        ax.plot(curve, hermite(t, u, v, curve)[:, component], color="tab:red", lw=0.9,
-                label=label)
-        ax.plot(t[inside], u[inside, component], "x", color="tab:red", ms=4)
+        (t, u), (t_steps, u_steps), label = baseline
+        ax.plot(t, u[:, component], color="tab:red", lw=0.9, label=label)
+        ax.plot(t_steps, u_steps[:, component], "x", color="tab:red", ms=4)
     ax.plot(pwr[0], pwr[1][:, component], color="tab:blue", lw=1.4, label="PWR (present)")
     ax.plot(nodes[0], nodes[1][:, component], "o", color="tab:blue", ms=3, mfc="white")
     ax.set_xlabel("t")

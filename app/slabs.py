@@ -32,6 +32,10 @@ import time
 
 import numpy as np
 
+from app.results import WaveResult, add_final_errors, report_header
+
+__all__ = ["HANDOFFS", "SlabShape", "run_slabs"]
+
 HANDOFFS = ("weak", "residual", "derivative")
 
 
@@ -39,7 +43,7 @@ class SlabShape:
     """The mesh, forms and factored system of every slab of one shape.
 
     With ``continuation`` (later slabs of the weak hand-off) the system continues an earlier
-    slab (:class:`app.pwr.PWRSystem`); otherwise it is the penalized system of the paper.
+    slab (:class:`app.system.PWRSystem`); otherwise it is the penalized system of the paper.
     """
 
     def __init__(self, values, nodes, comm, timings, forms, continuation=False, exact=None):
@@ -47,43 +51,36 @@ class SlabShape:
         import ufl
         from ufl.algorithms.analysis import extract_constants
 
-        from app import pwr
-        from app.compat import compile_forms, function_space, lagrange_element
-        from app.wave import WaveProblem
-        from meshes.spacetime import create_spacetime_mesh
+        from app.compat import compile_forms
+        from app.solver import choose_solver
+        from app.system import PWRSystem, compile_pwr_forms
+        from app.wave_problem import build_spacetime, spacetime_l2_error
         from meshes.tags import FINAL
 
         self.values, self.nodes = values, np.asarray(nodes)
         self.continuation = continuation
         handoff = values["handoff"]
         with timings("mesh"):
-            mesh, facet_tags = create_spacetime_mesh(comm, values["length"], values["nx"],
-                                                     nodes)
-            V = function_space(mesh, lagrange_element("quadrilateral", values["degree"]))
-            self.problem = WaveProblem(values, mesh, facet_tags, V)
-            self.bcs = self.problem.boundary_conditions()
+            self.problem, self.bcs, self.columns, ufl_forms = build_spacetime(
+                values, comm, nodes, forms)
+        problem, V = self.problem, self.problem.V
         with timings("compile"):
-            ufl_forms = (forms or WaveProblem.default_forms)(self.problem)
             # a matrix that depends on t cannot stand for later slabs: rebuild those
             self.time_dependent = any(
-                self.problem.tau in extract_constants(ufl_forms[key])
-                for key in ("a", "a_final", "a_initial"))
-            self.forms = pwr.compile_pwr_forms(
+                problem.tau in extract_constants(ufl_forms[key])
+                for key in ("a", "a_final", "a_penalty"))
+            self.forms = compile_pwr_forms(
                 ufl_forms, extra=("a",) if handoff != "derivative" else ())
             if handoff == "derivative":
                 u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-                ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)
+                ds = ufl.Measure("ds", domain=problem.mesh, subdomain_data=problem.facet_tags)
                 self.forms.update(compile_forms(
-                    {"penalty_mass": (1 / self.problem.eps) * v * u * ds(FINAL)}))
-        self.system = pwr.PWRSystem(V, self.forms, self.bcs, 1, timings, values["solver"],
-                                    values["petsc_option"], continuation=continuation)
-        self.columns = self.system.columns
+                    {"penalty_mass": (1 / problem.eps) * v * u * ds(FINAL)}))
+        self.system = PWRSystem(V, self.forms, self.bcs, self.columns, timings,
+                                choose_solver(values["solver"], comm.size),
+                                values["petsc_option"], continuation=continuation)
         self._reaction = None
-        self.l2_error = None
-        if exact is not None:
-            from app.wave import L2Error
-
-            self.l2_error = L2Error(self.problem, exact)
+        self.l2_error = spacetime_l2_error(problem, exact) if exact is not None else None
         with timings("assemble"):
             key = "a" if handoff != "derivative" else "penalty_mass"
             self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(self.forms[key])
@@ -99,7 +96,7 @@ class SlabShape:
         return len(relative) == len(mine) and np.allclose(relative, mine, rtol=0,
                                                           atol=1e-8 * np.diff(mine).min())
 
-    def solve(self, t_start, initial=None, penalty_load=None):
+    def solve_slab(self, t_start, initial=None, penalty_load=None):
         """Solve the slab starting at t_start; without ``initial`` it is the first slab.
 
         ``initial`` is u(x, t_start) over the positions, ``penalty_load`` the earlier slab's
@@ -115,9 +112,8 @@ class SlabShape:
         if self.forms["L"] is not None:
             force = system.load(self.forms["L"]).copy()
         if initial is None:
-            problem.bc_data["initial"].interpolate(
-                lambda X: self.values["u0"].evaluate(x=X[0]))
-            load = system.load(self.forms["L_final"])
+            problem.set_initial_data()
+            load = system.load(self.forms["L_penalty"])
         else:
             problem.set_initial(self.columns, initial)
             load = system.load()
@@ -128,7 +124,7 @@ class SlabShape:
         elif initial is not None:
             local, positions, _ = self.columns.at_level(self.columns.shape[0] - 1)
             load.array[local] += penalty_load[positions, 0]
-        uh = system.solve(system.rhs(load, self.bcs), fem.Function(problem.V))
+        uh = system.solve_into(system.rhs(load, self.bcs), fem.Function(problem.V))
         return uh, force
 
     def handoff(self, uh, force):
@@ -152,11 +148,9 @@ class SlabShape:
                 vec.scale(1.0 / self.values["eps"])
         else:
             from app.grid import element_rate
-            from meshes.spacetime import refined_levels
 
             grid_vec = columns.to_grid(uh.x.array[:owned])
-            rate = element_rate(columns, grid_vec, self.values["degree"],
-                                refined_levels(self.nodes, self.values["degree"]))
+            rate = element_rate(columns, grid_vec, self.values["degree"])
             grid_vec.destroy()
             w = fem.Function(self.problem.V)
             local, positions, _ = columns.at_level(last)
@@ -165,59 +159,52 @@ class SlabShape:
             self.handoff_matrix.mult(petsc_vec(w), vec)
         return displacement, columns.profile(vec, last)
 
+    def destroy(self):
+        self.system.destroy()
+        self.handoff_matrix.destroy()
 
-def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
-    """Solve every slab in turn; returns the results dict the wave outputs take.
 
-    ``on_slab(index, shape, uh, grid)`` is called after each slab (for incremental output).
+def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveResult:
+    """Solve every slab of ``axis.slabs`` in turn; returns the run's WaveResult.
+
+    ``on_slab(index, grid)`` is called after each slab with its nodal grid (for output
+    written slab by slab).
     """
     from mpi4py import MPI
 
-    from app.compat import DOLFINX_VERSION
+    from app.exact import wave_exact_solution
     from app.grid import NodalGrid
-    from app.pwr import release_petsc_garbage
+    from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
-    from app.wave import exact_solution
-    from meshes.spacetime import refined_levels
 
     timings = Phases(comm, echo=not values["quiet"])
-    k, count = values["degree"], len(slab_axes)
-    timings.say(f"PWR wave in {count} slabs: Q{k}, {values['nx']} x "
-                f"{sum(len(a) - 1 for a in slab_axes)} elements, eps = {values['eps']:g}, "
-                f"{comm.size} rank(s), stability ratio {stability['stability_ratio']:.3f}")
-    exact = exact_solution(values)
-    shapes, seconds, l2_squares, rss = [], [], [], {}
-    initial = penalty_load = None
-    plot_step = max(1, (sum(len(a) - 1 for a in slab_axes) * k) // 600)
-    plot_t, plot_rows, level_offset = [], [], 0
-    for index, nodes in enumerate(slab_axes):
+    k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
+    timings.say(f"PWR wave in {count} slabs: Q{k}, {values['nx']} x {axis.elements} elements, "
+                f"eps = {values['eps']:g}, {comm.size} rank(s), stability ratio "
+                f"{stability['stability_ratio']:.3f}")
+    exact = wave_exact_solution(values)
+    shapes, seconds, l2_squares, rss, initial, penalty_load = [], [], [], {}, None, None
+    plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None
+    for index, nodes in enumerate(slabs):
         start = time.perf_counter()
         continuation = index > 0 and values["handoff"] == "weak"
-        shape = next((s for s in shapes if s.fits(nodes, continuation)
-                      and not values["slab_rebuild"]), None)
+        shape = None if values["slab_rebuild"] else next(
+            (s for s in shapes if s.fits(nodes, continuation)), None)
         if shape is None:
-            shape = SlabShape(values, nodes, comm, timings, forms, continuation, exact)
-            shapes.append(shape)
+            shapes.append(SlabShape(values, nodes, comm, timings, forms, continuation, exact))
+            shape = shapes[-1]
         with timings("solve"):
-            uh, force = shape.solve(nodes[0], initial, penalty_load)
+            uh, force = shape.solve_slab(nodes[0], initial, penalty_load)
             initial, penalty_load = shape.handoff(uh, force)
-        last = index == count - 1
         with timings("postprocess"):
             if exact is not None:
                 l2_squares.append(shape.l2_error(uh) ** 2)
-            if values["plot"] or on_slab is not None or last:
-                grid = NodalGrid(uh, shape.columns)
-                grid.t_levels = refined_levels(nodes, k)
-            if values["plot"]:
-                levels = np.arange(0 if index == 0 else 1, grid.shape[0])
-                keep = levels[(levels + level_offset) % plot_step == 0]
-                level_offset += grid.shape[0] - 1
-                plot_rows.append(grid.rows(keep))
-                plot_t.append(grid.t_levels[keep])
+            if values["plot"] or on_slab is not None or index == count - 1:
+                grid = NodalGrid(uh, shape.columns, time_offset=nodes[0] - shape.nodes[0])
+            if plot is not None:
+                plot.add(grid, first=index == 0)
             if on_slab is not None:
-                on_slab(index, shape, uh, grid)
-            if last:
-                u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)
+                on_slab(index, grid)
         if force is not None:
             force.destroy()
         release_petsc_garbage(comm)  # the slab's temporaries
@@ -227,33 +214,51 @@ def run(values, slab_axes, stability, comm, forms=None, on_slab=None):
         left = np.median(seconds[1:] or seconds) * (count - index - 1)
         timings.say(f"slab {index + 1}/{count}: t = {nodes[-1]:.6g}, {seconds[-1]:.3f} s, "
                     f"about {left:.1f} s left")
+    u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)  # the last slab's
     for shape in shapes:
-        shape.system.destroy()
-        shape.handoff_matrix.destroy()
-    t_end = slab_axes[-1][-1]
-    x_levels = np.linspace(0.0, values["length"], values["nx"] * k + 1)
-    report = {
-        "problem": "wave", "scene": values["scene"],
-        "dofs": int((values["nx"] * k + 1) * (sum(len(a) - 1 for a in slab_axes) * k + 1)),
-        "slab_dofs": int(max(s.columns.size for s in shapes)),
-        "ranks": comm.size, "degree": k, "eps": values["eps"], "nx": values["nx"],
-        "elements": int(sum(len(a) - 1 for a in slab_axes)), "length": values["length"],
-        "t_end": float(t_end), "alpha": values["alpha"], **stability,
-        "slabs": count, "handoff": values["handoff"], "slab_shapes": len(shapes),
-        "slab_first_s": round(seconds[0], 6),
-        "slab_median_s": round(float(np.median(seconds[1:])), 6) if count > 1 else None,
-        "peak_rss_mb_slab2": round(rss.get(1, rss[count - 1]), 1),
-        "peak_rss_mb_end": round(rss[count - 1], 1),
-    }
+        shape.destroy()
+    x_levels = shapes[0].columns.points[:, 0]
+    report = _slab_report(values, comm, axis, stability, shapes, seconds, rss)
     if exact is not None:
-        errors = None
-        if comm.rank == 0:
-            error = np.abs(u_final[0] - exact(x_levels, t_end))
-            errors = (float(error.max()), float(error[::k].max()))
-        report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
-        report["l2_error"] = float(np.sqrt(sum(l2_squares)))
-    report["dolfinx"] = DOLFINX_VERSION
-    plot_field = (np.concatenate(plot_t), np.concatenate(plot_rows)) \
-        if comm.rank == 0 and values["plot"] else None
-    return {"report": report, "timings": timings, "x_levels": x_levels,
-            "u_final": u_final, "v_final": v_final, "exact": exact, "plot_field": plot_field}
+        add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
+                         np.sqrt(sum(l2_squares)))
+    plot_field = plot.field() if plot is not None and comm.rank == 0 else None
+    return WaveResult(report, timings, x_levels, u_final, v_final, exact, plot_field)
+
+
+def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
+    """The report of a slab run: the common header, sizes, and the time and memory of the
+    first and the later slabs."""
+    k, count = values["degree"], len(axis.slabs)
+    dofs = (values["nx"] * k + 1) * (axis.elements * k + 1)
+    from app.compat import DOLFINX_VERSION
+
+    report = report_header(values, comm, "pwr", dofs, axis.elements, axis.t_end)
+    report.update(eps=values["eps"], **stability, dolfinx=DOLFINX_VERSION,
+                  slab_dofs=int(max(s.columns.size for s in shapes)), slabs=count,
+                  handoff=values["handoff"], slab_shapes=len(shapes),
+                  slab_first_s=round(seconds[0], 6),
+                  slab_median_s=round(float(np.median(seconds[1:])), 6) if count > 1 else None,
+                  peak_rss_mb_slab2=round(rss.get(1, rss[count - 1]), 1),
+                  peak_rss_mb_end=round(rss[count - 1], 1))
+    return report
+
+
+class _PlotSamples:
+    """At most about 600 of the run's time levels, gathered slab by slab on rank 0."""
+
+    def __init__(self, levels):
+        self.step = max(1, (levels - 1) // 600)
+        self.times, self.rows, self.offset = [], [], 0
+
+    def add(self, grid, first):
+        """The kept levels of one slab (a later slab's first level is the last one's end)."""
+        levels = np.arange(0 if first else 1, grid.shape[0])
+        keep = levels[(levels + self.offset) % self.step == 0]
+        self.offset += grid.shape[0] - 1
+        self.rows.append(grid.rows(keep))
+        self.times.append(grid.t_levels[keep])
+
+    def field(self):
+        """(t, field) of every kept level."""
+        return np.concatenate(self.times), np.concatenate(self.rows)

@@ -68,6 +68,19 @@ def spatial_frequency_factor(degree):
     return float(np.sqrt(_pencil_eigenvalues(M, K)[-1]))
 
 
+def wave_frequency_bound(degree: int, alpha: float, h_x: float) -> float:
+    """w_max of the wave operator a^2 u_xx on P_k elements of size h_x: c_k a / h_x."""
+    return spatial_frequency_factor(degree) * alpha / h_x
+
+
+def largest_stable_step(w_max: float, degree: int) -> float:
+    """The longest time element of ``degree`` that is stable for frequencies up to w_max.
+
+    The one formula behind the guard, the tests and the benchmarks.
+    """
+    return critical_omega(degree) / w_max
+
+
 def ode_max_frequency(M, K):
     """Largest undamped natural frequency sqrt(lambda_max(K, M)) of an ODE system."""
     M, K = np.atleast_2d(M), np.atleast_2d(K)
@@ -91,7 +104,7 @@ def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=Fal
     ratio = stability_ratio(w_max, t_nodes, degree)
     if ratio <= 1.0 + 1e-9 or allow_unstable:
         return ratio
-    h_stable = critical_omega(degree) / w_max
+    h_stable = largest_stable_step(w_max, degree)
     duration = t_nodes[-1] - t_nodes[0]
     fixed = {key: size for key, size in (given_sizes or {}).items() if size is not None}
     too_large = [key for key, size in fixed.items() if size > h_stable]

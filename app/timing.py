@@ -1,4 +1,4 @@
-"""Wall time per phase of a run, echoed on rank 0 as each phase ends."""
+"""Wall time per phase of a run, echoed on rank 0 as each phase ends; the run's warnings."""
 
 import sys
 import time
@@ -62,3 +62,10 @@ def peak_rss_mb():
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def warn_initial_velocity(phases: Phases, error: float, eps: float, scale: float):
+    """A warning when the penalty left the initial velocity visibly off (eps too large)."""
+    if error > 1e-3 * scale:
+        phases.warn(f"warning: the initial velocity is off by {error:.3g} (eps = {eps:g}); "
+                    "a smaller --eps imposes it better")

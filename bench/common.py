@@ -90,11 +90,6 @@ def write_rows(name, rows):
     return path
 
 
-def read_rows(name):
-    with open(RESULTS / f"{name}.csv") as stream:
-        return list(csv.DictReader(stream))
-
-
 def figure(name, title, draw, shape=(1, 1), size=(9, 5)):
     """bench/results/NAME.png: ``draw(axes)`` fills it; the footer names the machine."""
     import matplotlib

@@ -19,12 +19,12 @@ from bench.common import QUICK, figure, quiet, write_rows
 
 def amplitude_growth(degree, omega_h, elements):
     """Mean growth factor per element of u'' + w^2 u = 0 with w h = omega_h (h = 1)."""
-    from app.ode import Oscillator, solve_pwr
+    from app.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     problem = Oscillator(1.0, 0.0, omega_h**2, 1.0, 0.0)
     nodes = time_nodes(elements + 1e-3, elements + 1, dt_first=1e-3)
-    t, u, _ = solve_pwr(problem, nodes, degree, 1e-12).nodes()
+    t, u, _ = solve_oscillator(problem, nodes, degree, 1e-12).nodes()
     window = max(4, elements // 5)
     early = np.abs(u[(t > 1) & (t <= 1 + window)]).max()
     late = np.abs(u[t > t[-1] - window]).max()
@@ -77,7 +77,7 @@ def growth():
 def eps_sweep():
     from app.errors import SolveError
     from app.exact import linear_ode_solution
-    from app.ode import Oscillator, solve_pwr
+    from app.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     problem = Oscillator(1.0, 0.0, 1.0, 1.0, 0.0)
@@ -86,12 +86,12 @@ def eps_sweep():
     rows = []
     for eps in 10.0 ** -np.arange(1, 15):
         row = {"eps": eps}
-        solution = solve_pwr(problem, nodes, 3, eps)
+        solution = solve_oscillator(problem, nodes, 3, eps)
         t, u, _ = solution.sample(np.linspace(0, 1, 21))
         row["error_direct"] = float(np.abs(u[:, 0] - exact(t)[0][:, 0]).max())
         row["condition"] = condition_number(problem, nodes, eps)
         try:
-            iterative = solve_pwr(problem, nodes, 3, eps, petsc_options={
+            iterative = solve_oscillator(problem, nodes, 3, eps, petsc_options={
                 "ksp_type": "gmres", "pc_type": "ilu", "ksp_rtol": "1e-12",
                 "ksp_max_it": "500"})
             t, u, _ = iterative.sample(np.linspace(0, 1, 21))
@@ -129,16 +129,21 @@ def condition_number(problem, nodes, eps):
     """2-norm condition number of the assembled PWR matrix (small: dense)."""
     from mpi4py import MPI
 
-    from app.ode import pwr_system
+    from app.ode import pwr_setup
+    from app.system import PWRSystem
+    from app.timing import Phases
 
-    system, _, _ = pwr_system(problem, nodes, 3, eps, comm=MPI.COMM_SELF)
-    return float(np.linalg.cond(system.A.convert("dense").getDenseArray()))
+    V, forms, bcs, columns = pwr_setup(problem, nodes, 3, eps, comm=MPI.COMM_SELF)
+    system = PWRSystem(V, forms, bcs, columns, Phases())
+    condition = float(np.linalg.cond(system.A.convert("dense").getDenseArray()))
+    system.destroy()
+    return condition
 
 
 def long_runs():
     """1000 periods of u'' + u = 0: PWR against the trapezoidal rule, same time levels."""
     from app.newmark import hermite, newmark_ode
-    from app.ode import Oscillator, solve_pwr
+    from app.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     periods = 100 if QUICK else 1000
@@ -148,7 +153,7 @@ def long_runs():
     for degree, per_period in ((2, 8), (3, 6), (3, 12)):
         n = periods * per_period
         h = t_end / n
-        solution = solve_pwr(problem, time_nodes(t_end, n + 1, dt_first=h * h / 2 / np.pi),
+        solution = solve_oscillator(problem, time_nodes(t_end, n + 1, dt_first=h * h / 2 / np.pi),
                              degree, 1e-12)
         t, u, _ = solution.sample(np.linspace(0, 1, 21))
         levels = degree * n + 1

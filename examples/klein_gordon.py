@@ -1,9 +1,9 @@
 """Your own UFL form, everything else for free: the Klein-Gordon equation u_tt = a^2 u_xx - b u.
 
 The built-in penalized wave form (forms/wave.py) gets one more term, ``b u v dx dt``. The
-mesh, the non-local coupling, the boundary conditions, the stability guard, the monolithic
-solve and every output of ``python -m app.wave`` come unchanged; this script only adds
-``--b`` to its options::
+mesh, the penalty's non-local operator, the boundary conditions, the stability guard, the
+monolithic solve and every output of ``python -m app.wave`` come unchanged; this script
+only adds ``--b`` to its options::
 
     python examples/klein_gordon.py --b 2 --u0 "cos(pi*x/20)" \\
         --exact "cos(pi*x/20)*cos(sqrt((pi/20)**2 + 2)*t)" --json out/kg.json

@@ -23,7 +23,11 @@ def test_every_shipped_scene_validates(scene):
     table = load_scene(scene)
     command = oscillator if table["problem"] == "oscillator" else wave
     values = resolve(command.OPTIONS, ["--scene", scene], command.PROG, "", table["problem"])
-    assert command.check(values) is not None
+    if command is wave:
+        ratio = wave.check(values, wave.build_time_axis(values))["stability_ratio"]
+    else:
+        ratio = oscillator.check(values)[2]
+    assert 0 <= ratio <= 1 + 1e-9  # no shipped scene needs --allow-unstable
     assert values["scene"] == scene and table.get("description")
 
 
@@ -133,16 +137,16 @@ def test_matplotlib_only_when_plotting(tmp_path):
 
 def captured_forms(monkeypatch, command, argv):
     """The UFL forms handed to the compiler during a run."""
-    import app.pwr
+    import app.system
 
     seen = {}
-    original = app.pwr.compile_forms
+    original = app.system.compile_forms
 
     def spy(forms, *args, **kwargs):
         seen.update(forms)
         return original(forms, *args, **kwargs)
 
-    monkeypatch.setattr(app.pwr, "compile_forms", spy)
+    monkeypatch.setattr(app.system, "compile_forms", spy)
     assert command.main(argv) == 0
     return seen
 
@@ -155,18 +159,18 @@ def constants_of(form):
 
 def test_no_damping_or_force_forms_unless_asked(monkeypatch, tmp_path):
     plain = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--quiet"])
-    assert plain["L"] is None and plain["L_final"] is None
+    assert plain["L"] is None and plain["L_penalty"] is None
     assert len(constants_of(plain["a_system"])) == 1  # alpha only
     rich = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--damping", "0.1",
                                               "--force", "exp(-t)", "--v0", "0.1",
                                               "--exact", "none", "--quiet"])
-    assert rich["L"] is not None and rich["L_final"] is not None
+    assert rich["L"] is not None and rich["L_penalty"] is not None
     assert len(constants_of(rich["a_system"])) == 2  # alpha and the damping
     ode = captured_forms(monkeypatch, oscillator, ["--scene", "fig5-cubic", "--quiet"])
-    assert ode["L"] is None and ode["L_final"] is None
+    assert ode["L"] is None and ode["L_penalty"] is None
     assert len(constants_of(ode["a_system"])) == 2  # M and K, no C
     damped = captured_forms(monkeypatch, oscillator, ["--scene", "fig6", "--quiet"])
-    assert len(constants_of(damped["a_system"])) == 3 and damped["L_final"] is not None
+    assert len(constants_of(damped["a_system"])) == 3 and damped["L_penalty"] is not None
 
 
 def jit_cache_files():

@@ -1,0 +1,56 @@
+"""What a wave run hands to its outputs, whichever method made it: one result type.
+
+The whole-domain solve, the slabs and the time-stepping baselines all return a
+:class:`WaveResult`. Its report starts with the same header (:func:`report_header`) and, with
+an exact solution, carries the same final-error block (:func:`add_final_errors`), so the
+JSON of every method has the same keys where they mean the same thing.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.timing import Phases
+
+__all__ = ["WaveResult", "add_final_errors", "report_header"]
+
+
+@dataclass
+class WaveResult:
+    """A finished wave run: the report and what the outputs draw and write.
+
+    ``x_levels``, ``u_final`` (one row) and ``v_final`` live on rank 0 (None or empty
+    elsewhere); ``grid`` and ``solution`` exist for a whole-domain solve only (the field
+    output), ``plot_field`` (t, field) when a plot was asked for.
+    """
+
+    report: dict
+    timings: Phases
+    x_levels: np.ndarray | None
+    u_final: np.ndarray | None
+    v_final: np.ndarray | None
+    exact: object = None
+    plot_field: tuple | None = None
+    grid: object = None
+    solution: object = None
+
+
+def report_header(values: dict, comm, method: str, dofs: int, elements: int,
+                  t_end: float) -> dict:
+    """The keys every wave report starts with."""
+    return {"problem": "wave", "method": method, "scene": values["scene"], "dofs": int(dofs),
+            "ranks": comm.size, "degree": values["degree"], "nx": values["nx"],
+            "length": values["length"], "elements": int(elements), "t_end": float(t_end),
+            "alpha": values["alpha"]}
+
+
+def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
+                     degree: int, l2_error: float) -> None:
+    """The error block: max |u_h - u| at T over every node and over the vertices, and the
+    space-time L2 error. ``u_final`` is on rank 0 (collective)."""
+    errors = None
+    if comm.rank == 0:
+        error = np.abs(u_final[0] - exact(x_levels, t_end))
+        errors = (float(error.max()), float(error[::degree].max()))
+    report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
+    report["l2_error"] = float(l2_error)

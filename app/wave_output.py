@@ -1,0 +1,160 @@
+"""What a wave run writes: XDMF/VTX fields, the u(x) series, the final CSV, the plot, the JSON.
+
+Every file is written whole or not at all (app/output.py); XDMF and HDF5 collectively by
+all ranks, the small files by rank 0. The outputs take a :class:`app.results.WaveResult`,
+whichever method made it.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from app.results import WaveResult
+
+__all__ = ["SeriesWriter", "output_files", "run_slabs_writing_series", "write_outputs"]
+
+
+def output_files(values):
+    """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
+    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx") if values[key]}
+    if values["xdmf"]:
+        stem = values["xdmf"][:-len(".xdmf")]
+        series = [stem + "-series.h5", stem + "-series.xdmf"]
+        # in slabs only the u(x) series: the whole field is never in memory at once
+        in_slabs = values["slabs"] is not None or values["slab_length"] is not None
+        files["xdmf"] = series if in_slabs else [stem + ".h5", values["xdmf"], *series]
+    return files
+
+
+def write_outputs(values, result: WaveResult, comm):
+    """XDMF and VTX (all ranks), then CSV, PNG and JSON (rank 0), each whole or not at all."""
+    import time
+
+    from app.output import write_csv, write_report
+
+    timings, report = result.timings, result.report
+    start = time.perf_counter()
+    with timings("output"):
+        if values["xdmf"] and result.grid is not None:
+            write_xdmf(values, result.grid, comm)
+        if values["vtx"]:
+            from app.compat import write_vtx
+            from app.output import atomic_files
+
+            with atomic_files([values["vtx"]], comm) as folder:
+                write_vtx(folder / Path(values["vtx"]).name, result.solution)
+        if comm.rank == 0:
+            if values["final_csv"]:
+                rows = np.column_stack([result.x_levels, result.u_final[0], result.v_final])
+                write_csv(values["final_csv"], ["x", "u", "v"], rows.tolist())
+            if values["plot"]:
+                plot(values, result)
+            if values["json"]:
+                write_report(values["json"], report, timings, start)
+        comm.barrier()
+    report.setdefault("timings_s", timings.rounded())
+
+
+class SeriesWriter:
+    """u(x) at every time level as one XDMF time series on a 1D mesh, grid by grid.
+
+    The 1D mesh has a vertex at every spatial node of Q_k, so no value is interpolated.
+    """
+
+    def __init__(self, path, values, comm):
+        import dolfinx.mesh
+        from dolfinx import fem
+        from dolfinx.io import XDMFFile
+
+        from app.columns import nearest_level
+        from app.compat import function_space, lagrange_element
+
+        cells = values["nx"] * values["degree"]
+        line = dolfinx.mesh.create_interval(comm, cells, [0.0, values["length"]])
+        V = function_space(line, lagrange_element("interval", 1))
+        self.owned = V.dofmap.index_map.size_local
+        levels = np.linspace(0.0, values["length"], cells + 1)
+        self.positions = nearest_level(V.tabulate_dof_coordinates()[:self.owned, 0], levels,
+                                       "spatial")
+        self.u = fem.Function(V)
+        self.u.name = "u"
+        self.file = XDMFFile(comm, str(path), "w")
+        self.file.write_mesh(line)
+
+    def write(self, grid, first_level=0):
+        """Write the grid's time levels from ``first_level`` on (collective)."""
+        levels = np.arange(first_level, grid.shape[0])
+        rows = grid.fetch((levels[:, None] * grid.shape[1] + self.positions[None, :])
+                          .ravel()).reshape(len(levels), self.owned)
+        for row, level in zip(rows, levels):
+            self.u.x.array[:self.owned] = row
+            self.u.x.scatter_forward()
+            self.file.write_function(self.u, float(grid.t_levels[level]))
+
+    def close(self):
+        self.file.close()
+
+
+def write_xdmf(values, grid, comm):
+    """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series."""
+    from dolfinx.io import XDMFFile
+
+    from app.compat import function_space, lagrange_element
+    from app.output import atomic_files
+    from meshes.spacetime import create_spacetime_mesh
+
+    files = output_files(values)["xdmf"]
+    mesh, _ = create_spacetime_mesh(comm, [values["length"]],
+                                    [values["nx"] * values["degree"]], grid.t_levels)
+    u1 = nodal_function(function_space(mesh, lagrange_element("quadrilateral", 1)), grid)
+    with atomic_files(files, comm) as folder:
+        with XDMFFile(comm, str(folder / Path(files[1]).name), "w") as out:
+            out.write_mesh(mesh)
+            out.write_function(u1)
+        series = SeriesWriter(folder / Path(files[3]).name, values, comm)
+        series.write(grid)
+        series.close()
+
+
+def nodal_function(V, grid):
+    """A Q1 function on a mesh whose vertices are grid points, filled from the grid."""
+    from dolfinx import fem
+
+    owned = V.dofmap.index_map.size_local
+    u = fem.Function(V)
+    u.name = "u"
+    u.x.array[:owned] = grid.fetch(grid.indices_of(V.tabulate_dof_coordinates()[:owned]))
+    u.x.scatter_forward()
+    return u
+
+
+def plot(values, result: WaveResult):
+    """Colour map of u over (x, t) as the paper's figure 8, and the final profile (rank 0)."""
+    from app.plots import plot_spacetime
+
+    exact, x = result.exact, result.x_levels
+    t, field = result.plot_field
+    report = result.report
+    profile_exact = exact(x, t[-1]) if exact is not None else None
+    slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
+    title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {values['nx']} x "
+             f"{report['elements']} elements{slabs}, stability ratio "
+             f"{report['stability_ratio']:.2f}")
+    plot_spacetime(values["plot"], title, x, t, field, result.u_final[0], profile_exact)
+
+
+def run_slabs_writing_series(values, axis, stability, comm, forms=None) -> WaveResult:
+    """The slab solve (app/slabs.py), its u(x) series written slab by slab."""
+    from app.output import atomic_files
+    from app.slabs import run_slabs
+
+    if not values["xdmf"]:
+        return run_slabs(values, axis, stability, comm, forms)
+    files = output_files(values)["xdmf"]
+    with atomic_files(files, comm) as folder:
+        series = SeriesWriter(folder / Path(files[1]).name, values, comm)
+        result = run_slabs(values, axis, stability, comm, forms,
+                           on_slab=lambda index, grid:
+                           series.write(grid, first_level=0 if index == 0 else 1))
+        series.close()
+    return result

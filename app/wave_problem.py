@@ -1,0 +1,263 @@
+"""The wave problem on a space-time mesh: its data, the whole-domain solve, its error measures.
+
+``u_tt + c u_t = a^2 lap(u) + f`` on Omega x [0, T], Omega = [0, L]: one prismatic Q_k mesh,
+one PWR weak form (forms/wave.py, or a user's own) with the initial velocity as a penalty
+at t = T, one monolithic PETSc solve (:func:`run_whole_domain`). The slabs (app/slabs.py)
+and the baselines (app/newmark.py) use the same problem and the same error measures.
+"""
+
+import numpy as np
+
+from app.results import WaveResult, add_final_errors, report_header
+from app.timing import Phases
+
+__all__ = ["L2Error", "WaveProblem", "build_spacetime", "run_whole_domain",
+           "solve_whole_domain", "spatial_arguments"]
+
+SPACE_NAMES = ("x", "y")  # the names of the spatial coordinates in expressions
+
+
+def spatial_extent(values):
+    """(size, cells) of each spatial direction of the run."""
+    return (values["length"],), (values["nx"],)
+
+
+def spatial_arguments(X, dimension):
+    """Interpolation points X (rows x, y, t, ...) as the keyword arguments of an expression
+    in space: {"x": X[0]} in one space dimension."""
+    return {name: X[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
+
+
+class WaveProblem:
+    """Everything a weak form needs on the space-time mesh: space, tags, symbols, data.
+
+    A custom form is a function of a WaveProblem returning the dict of UFL forms ``a``,
+    ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` (see :meth:`default_forms` and
+    examples/klein_gordon.py). ``x`` is the first spatial coordinate, ``space`` all of them,
+    ``t`` the time.
+    """
+
+    def __init__(self, values, mesh, facet_tags, V):
+        import ufl
+        from dolfinx import fem
+
+        from meshes.spacetime import time_coordinate
+
+        self.values, self.mesh, self.facet_tags, self.V = values, mesh, facet_tags, V
+        self.dimension = time_coordinate(mesh)
+        coordinates = ufl.SpatialCoordinate(mesh)
+        # the mesh may stand for a later slab of the same shape: t = mesh time + tau
+        self.tau = fem.Constant(mesh, 0.0)
+        self.space = [coordinates[i] for i in range(self.dimension)]
+        self.x = self.space[0]
+        self.t = coordinates[self.dimension] + self.tau
+        self.alpha = fem.Constant(mesh, float(values["alpha"]))
+        self.eps = fem.Constant(mesh, float(values["eps"]))
+        self.damping = fem.Constant(mesh, float(values["damping"])) \
+            if values["damping"] else None
+        symbols = dict(zip(SPACE_NAMES, self.space))
+        self.v0 = None if values["v0"].is_zero() else values["v0"].to_ufl(**symbols)
+        self.f = None if values["force"].is_zero() else \
+            values["force"].to_ufl(**symbols, t=self.t)
+        self.bc_data = {}
+
+    def default_forms(self):
+        """The built-in penalized wave form of forms/wave.py."""
+        from forms.wave import wave_forms
+
+        return wave_forms(self.V, self.facet_tags, self.alpha, self.eps, v0=self.v0, f=self.f,
+                          damping=self.damping)
+
+    def boundary_conditions(self):
+        """u0 on t = 0 and the Dirichlet sides, as DOLFINx DirichletBCs.
+
+        Their value Functions stay in ``bc_data`` ("initial" and the side names), so that a
+        slab can set new initial values (:meth:`set_initial`) and move the side data in time
+        (:meth:`update_ends`) without new boundary conditions.
+        """
+        from dolfinx import fem
+
+        from meshes.tags import INITIAL, SIDES
+
+        fdim = self.mesh.topology.dim - 1
+        sides = [(side, tag) for side, tag in SIDES.items()
+                 if self.values.get(side, "free") != "free"]
+        bcs = []
+        for key, tag in [("initial", INITIAL), *sides]:
+            g = fem.Function(self.V)
+            self.bc_data[key] = g
+            bcs.append(fem.dirichletbc(g, fem.locate_dofs_topological(
+                self.V, fdim, self.facet_tags.find(tag))))
+        self.set_initial_data()
+        self.update_ends()
+        return bcs
+
+    def set_initial_data(self):
+        """The initial displacement u0 of the options on t = 0."""
+        u0, d = self.values["u0"], self.dimension
+        self.bc_data["initial"].interpolate(lambda X: u0.evaluate(**spatial_arguments(X, d)))
+
+    def update_ends(self):
+        """Interpolate the Dirichlet side data at the current time offset tau."""
+        tau, time = float(self.tau.value), self.dimension
+        for key, g in self.bc_data.items():
+            if key != "initial":
+                data = self.values[key]
+                g.interpolate(lambda X, data=data: data.evaluate(t=X[time] + tau) + 0.0 * X[0])
+
+    def set_initial(self, columns, profile):
+        """Initial displacement from a profile over the spatial positions (a slab hand-off)."""
+        local, positions, _ = columns.at_level(0)
+        g = self.bc_data["initial"]
+        g.x.array[local] = profile[positions, 0]
+        g.x.scatter_forward()
+
+
+def build_spacetime(values, comm, t_nodes, forms=None):
+    """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
+
+    Returns (problem, bcs, columns, UFL forms); ``forms`` is a custom form function of the
+    problem (None: the built-in one).
+    """
+    from app.columns import TimeColumns
+    from app.compat import function_space, lagrange_element
+    from meshes.grading import refined_levels
+    from meshes.spacetime import create_spacetime_mesh, spatial_levels
+
+    extent, cells = spatial_extent(values)
+    degree = values["degree"]
+    mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes)
+    cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
+    V = function_space(mesh, lagrange_element(cell, degree))
+    problem = WaveProblem(values, mesh, facet_tags, V)
+    bcs = problem.boundary_conditions()
+    columns = TimeColumns(V, refined_levels(t_nodes, degree),
+                          spatial_levels(extent, cells, degree))
+    return problem, bcs, columns, (forms or WaveProblem.default_forms)(problem)
+
+
+def solve_whole_domain(values, t_nodes, comm, timings, forms=None):
+    """Mesh, forms, bcs and the one monolithic solve; returns (problem, solution, columns)."""
+    from app.solver import choose_solver
+    from app.system import compile_pwr_forms, solve_pwr
+
+    with timings("mesh"):
+        problem, bcs, columns, ufl_forms = build_spacetime(values, comm, t_nodes, forms)
+    with timings("compile"):
+        compiled = compile_pwr_forms(ufl_forms)
+    uh = solve_pwr(problem.V, compiled, bcs, columns, timings,
+                   choose_solver(values["solver"], comm.size), values["petsc_option"])
+    uh.name = "u"
+    return problem, uh, columns
+
+
+class L2Error:
+    """L2 norm of u_h - u over the mesh of V, its form compiled once.
+
+    ``reference`` is the exact solution as a UFL expression of the mesh's coordinates, or
+    None: then each call interpolates the exact solution two degrees higher, from a function
+    of the interpolation points (a numpy exact solution, at the time the caller knows).
+    """
+
+    def __init__(self, V, degree, reference=None):
+        import ufl
+        from dolfinx import fem
+
+        from app.compat import compile_forms, function_space, lagrange_element
+
+        self.V = V
+        self.u = fem.Function(V)
+        self.interpolated = None
+        if reference is None:
+            cell = V.mesh.topology.cell_type.name
+            high = function_space(V.mesh, lagrange_element(cell, degree + 2))
+            reference = self.interpolated = fem.Function(high)
+        integrand = (self.u - reference) ** 2
+        self.form = compile_forms({"l2": integrand * ufl.dx(
+            metadata={"quadrature_degree": 2 * degree + 4})})["l2"]
+
+    def __call__(self, owned_values, exact_at=None):
+        """||u_h - u|| for u_h given by its owned DOF values; ``exact_at(X)`` gives the exact
+        values at interpolation points X when there is no UFL reference (collective)."""
+        from dolfinx import fem
+        from mpi4py import MPI
+
+        owned = self.V.dofmap.index_map.size_local
+        self.u.x.array[:owned] = owned_values
+        self.u.x.scatter_forward()
+        if self.interpolated is not None:
+            self.interpolated.interpolate(exact_at)
+        local = fem.assemble_scalar(self.form)
+        return float(np.sqrt(self.V.mesh.comm.allreduce(local, op=MPI.SUM)))
+
+
+def spacetime_l2_error(problem, exact):
+    """The space-time L2 error of u_h on a problem's mesh, as a function of u_h.
+
+    An exact expression enters as UFL; a numpy exact solution (reflections) is interpolated,
+    at t + tau on a slab mesh that stands for a later slab.
+    """
+    values, V, time = problem.values, problem.V, problem.dimension
+    owned = V.dofmap.index_map.size_local
+    if values["exact"] != "reflections":
+        symbols = dict(zip(SPACE_NAMES, problem.space))
+        measure = L2Error(V, values["degree"], values["exact"].to_ufl(**symbols, t=problem.t))
+        return lambda uh: measure(uh.x.array[:owned])
+    measure = L2Error(V, values["degree"])
+    return lambda uh: measure(uh.x.array[:owned], lambda X: exact(
+        X[0], X[time] + float(problem.tau.value)))
+
+
+def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
+    """Solve on the whole domain at once and measure; returns the run's WaveResult."""
+    from app.compat import DOLFINX_VERSION
+    from app.exact import wave_exact_solution
+    from app.grid import NodalGrid
+
+    timings = Phases(comm, echo=not values["quiet"])
+    k, t_nodes = values["degree"], axis.nodes
+    timings.say(f"PWR wave: Q{k} on {values['nx']} x {axis.elements} elements, "
+                f"eps = {values['eps']:g}, {comm.size} rank(s), "
+                f"stability ratio {stability['stability_ratio']:.3f}")
+    problem, uh, columns = solve_whole_domain(values, t_nodes, comm, timings, forms)
+    with timings("postprocess"):
+        grid = NodalGrid(uh, columns)
+        x_levels = columns.points[:, 0]
+        u_final = grid.rows([grid.shape[0] - 1])
+        report = report_header(values, comm, "pwr", uh.function_space.dofmap.index_map
+                               .size_global, axis.elements, axis.t_end)
+        report.update(eps=values["eps"], **stability)
+        exact = wave_exact_solution(values)
+        if exact is not None:
+            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
+                             spacetime_l2_error(problem, exact)(uh))
+        report["v0_error"] = initial_velocity_error(values, grid)
+        report["peak_rss_mb"] = peak_rss_mb(comm)
+        report["dolfinx"] = DOLFINX_VERSION
+        result = WaveResult(report, timings, x_levels, u_final, grid.final_rate(k), exact,
+                            plot_field(grid) if values["plot"] else None, grid, uh)
+    return result
+
+
+def peak_rss_mb(comm):
+    """Peak resident memory of each rank, in MB."""
+    from app.timing import peak_rss_mb as mine
+
+    return [round(mb, 1) for mb in comm.allgather(mine())]
+
+
+def initial_velocity_error(values, grid):
+    """max_x |u_h,t(x, t0) - v0(x)|: how well the penalty imposed the initial velocity."""
+    from app.grid import element_rate
+
+    rate = element_rate(grid.columns, grid.vec, values["degree"], first=True)
+    d = grid.points.shape[1]
+    points = {name: grid.points[:, i] for i, name in enumerate(SPACE_NAMES[:d])}
+    return float(np.abs(rate - values["v0"].evaluate(**points)).max())
+
+
+def plot_field(grid):
+    """At most 600 time levels of the field, on rank 0: (t, values)."""
+    rows = np.arange(0, grid.shape[0], max(1, grid.shape[0] // 600))
+    field = grid.rows(rows)
+    return (grid.t_levels[rows], field) if grid.comm.rank == 0 else None
