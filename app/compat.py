@@ -13,9 +13,11 @@ import dolfinx
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
 import dolfinx.io
 import dolfinx.la
+import dolfinx.mesh
 from dolfinx import fem
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms", "create_petsc_vector",
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms", "create_mesh",
+           "create_petsc_vector",
            "function_space", "geometry_nodes", "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -59,6 +61,21 @@ def lagrange_element(cell, degree, shape=()):
                                   shape=tuple(shape) or None)
     element = _basix_ufl.create_element("Lagrange", cell, degree, _EQUISPACED)
     return _basix_ufl.VectorElement(element, size=shape[0]) if shape else element
+
+
+def create_mesh(comm, cells, points, cell):
+    """A DOLFINx mesh of straight cells ("quadrilateral", "hexahedron", ...) from vertex
+    coordinates and cells in DOLFINx's vertex order; one rank may hold them all."""
+    import numpy as np
+    import ufl
+
+    gdim = points.shape[1]
+    if _ELEMENT_FUNCTION:
+        domain = ufl.Mesh(_basix_ufl.element("Lagrange", cell, 1, shape=(gdim,)))
+    else:
+        domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell(cell), 1))
+    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, dtype=np.int64),
+                                    np.asarray(points, dtype=float), domain)
 
 
 def reference_element(cell, degree):

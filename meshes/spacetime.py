@@ -4,9 +4,10 @@ Time is always the last coordinate: (x, t) for one space dimension, (x, y, t) fo
 the time axis alone is an interval mesh whose only coordinate is t. The spacing is uniform
 in each spatial direction; the time axis is graded exactly like the ODE time axis
 (:func:`meshes.grading.time_nodes`), so every layer of cells is one time element and the
-mesh is a tensor product of a spatial mesh and a time axis. DOLFINx's own builders make
-it (quadrilaterals in (x, t), hexahedra in (x, y, t)); the time coordinate is then moved
-onto the graded nodes.
+mesh is a tensor product of a spatial mesh and a time axis. For an interval or a
+rectangle DOLFINx's own builders make it (quadrilaterals in (x, t), hexahedra in
+(x, y, t)) and the time coordinate is then moved onto the graded nodes; any other spatial
+mesh (one read from a file) is extruded along the time axis (:func:`extrude`).
 """
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from meshes.tags import BOTTOM, FINAL, INITIAL, LEFT, RIGHT, TOP, tag_boundary_facets
 from meshes.time_mesh import grade_axis
 
-__all__ = ["create_spacetime_mesh", "spatial_levels", "time_coordinate"]
+__all__ = ["create_spacetime_mesh", "extrude", "spatial_levels", "time_coordinate"]
 
 _SIDES = ((LEFT, RIGHT), (BOTTOM, TOP))  # the two sides of each spatial direction
 
@@ -56,6 +57,36 @@ def create_spacetime_mesh(comm, extent, cells, t_nodes):
         tol = 1e-10 * extent[axis]
         markers[low] = lambda x, a=axis, tol=tol: np.abs(x[a]) < tol
         markers[high] = lambda x, a=axis, tol=tol: np.abs(x[a] - extent[a]) < tol
+    return mesh, tag_boundary_facets(mesh, markers)
+
+
+def extrude(comm, points, cells, t_nodes, side_markers=None):
+    """The prismatic space-time mesh of a spatial mesh and a time axis.
+
+    ``points`` (vertices x spatial dimension) and ``cells`` (intervals or quadrilaterals, in
+    DOLFINx's vertex order: an array of 2 or 4 columns) describe the spatial mesh; one rank
+    may hold all of it and the others none (empty arrays of that width), as a mesh reader
+    gives it. Every time element makes one layer of
+    quadrilaterals (from intervals) or hexahedra (from quadrilaterals): the cell's vertices
+    at the element's start, then the same vertices at its end, which is DOLFINx's
+    tensor-product order. Returns (mesh, facet tags): INITIAL, FINAL, and each tag of
+    ``side_markers`` (tag -> function of the coordinates) on the boundary facets it marks.
+    """
+    from app.compat import create_mesh
+
+    points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)
+    t_nodes = np.asarray(t_nodes, dtype=float)
+    count, dimension = points.shape
+    layers = np.arange(len(t_nodes) - 1)[:, None, None] * count
+    prisms = np.concatenate([cells[None] + layers, cells[None] + layers + count], axis=2)
+    coordinates = np.column_stack([np.tile(points, (len(t_nodes), 1)),
+                                   np.repeat(t_nodes, count)])
+    cell = {2: "quadrilateral", 4: "hexahedron"}[cells.shape[1]]
+    mesh = create_mesh(comm, prisms.reshape(-1, 2 * cells.shape[1]), coordinates, cell)
+    t0, t1 = t_nodes[0], t_nodes[-1]
+    tol_t = 1e-10 * (t1 - t0)
+    markers = {INITIAL: lambda x: np.abs(x[dimension] - t0) < tol_t,
+               FINAL: lambda x: np.abs(x[dimension] - t1) < tol_t, **(side_markers or {})}
     return mesh, tag_boundary_facets(mesh, markers)
 
 

@@ -1,4 +1,5 @@
-"""The coupling piece (moved rows equal their source rows) and the time-shifted row order."""
+"""The penalty's operator (moved rows equal their source rows) and the time-shifted row order,
+on a time axis, (x, t) meshes, an (x, y, t) box and a quadrilateral mesh extruded in t."""
 
 import json
 
@@ -23,7 +24,7 @@ def coupling_report(kind, degree, ranks):
 
 
 @pytest.mark.parametrize("kind, degree", [("time", 1), ("time", 3), ("spacetime", 2),
-                                          ("box", 1), ("box", 2),
+                                          ("box", 1), ("box", 2), ("extruded", 2),
                                           ("spacetime", 3)])
 @pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
 def test_moved_rows_equal_their_source_rows(kind, degree, ranks):

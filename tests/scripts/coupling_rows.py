@@ -5,7 +5,9 @@ Usage: python tests/scripts/coupling_rows.py {time|spacetime|box} DEGREE
 
 time: a 2-DOF system on a time axis; spacetime: an (x, t) quadrilateral mesh, its spatial
 positions found from the DOFs; box: an (x, y, t) hexahedral mesh, its positions from the
-node lines it was built with.
+node lines it was built with; extruded: a distorted quadrilateral mesh of the plane (as a
+mesh file would give it) extruded along t into hexahedra, its positions found from the
+DOFs.
 """
 
 import json
@@ -21,7 +23,7 @@ from app.columns import TimeColumns
 from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
 from app.penalty import FinalTimePenalty, time_shift
 from meshes.grading import refined_levels
-from meshes.spacetime import create_spacetime_mesh, spatial_levels
+from meshes.spacetime import create_spacetime_mesh, extrude, spatial_levels
 from meshes.tags import FINAL, INITIAL, tag_boundary_facets
 from meshes.time_mesh import create_time_mesh, grade_axis
 
@@ -38,6 +40,19 @@ def dense(A):
     return out
 
 
+def create_spacetime_mesh_from_quads(comm, nodes):
+    """A 3 x 2 quadrilateral mesh of the plane with its inner vertices moved, extruded."""
+    points, cells = np.zeros((0, 2)), np.zeros((0, 4), dtype=np.int64)
+    if comm.rank == 0:
+        x, y = np.meshgrid(np.linspace(0.0, 2.0, 4), np.linspace(0.0, 1.5, 3))
+        x[1, 1:3] += [0.15, -0.1]
+        y[1, 1:3] += [0.1, -0.2]
+        points = np.column_stack([x.ravel(), y.ravel()])
+        cells = np.array([[j * 4 + i, j * 4 + i + 1, (j + 1) * 4 + i, (j + 1) * 4 + i + 1]
+                          for j in range(2) for i in range(3)])
+    return extrude(comm, points, cells, nodes)
+
+
 def main(kind, degree):
     quiet_logging()
     comm = MPI.COMM_WORLD
@@ -46,6 +61,12 @@ def main(kind, degree):
         mesh, tags = create_time_mesh(comm, nodes)
         V = function_space(mesh, lagrange_element("interval", degree, shape=(2,)))
         time_axis, T = 0, 3.0
+        node_lines = None
+    elif kind == "extruded":
+        nodes = np.array([0.0, 0.05, 0.3, 0.6, 1.0])
+        mesh, tags = create_spacetime_mesh_from_quads(comm, nodes)
+        V = function_space(mesh, lagrange_element("hexahedron", degree))
+        time_axis, T = 2, 1.0
         node_lines = None
     elif kind == "box":
         nodes = np.array([0.0, 0.05, 0.3, 0.6, 1.0])
