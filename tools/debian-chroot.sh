@@ -34,8 +34,13 @@ if [ ! -f "$root/.pwr-stamp" ] || [ "$(cat "$root/.pwr-stamp")" != "$stamp" ]; t
     echo "$stamp" > "$root/.pwr-stamp"
 fi
 
+# one run at a time in the chroot (its mounts are shared), each in a folder of its own
+exec 9>"$cache/.lock-$suite"
+flock 9
+work=$root/root/pwr-fem.$$
 mounted=()
 cleanup() {
+    rm -rf "$work"
     for ((i = ${#mounted[@]} - 1; i >= 0; i--)); do umount -l "${mounted[$i]}" 2>/dev/null || true; done
 }
 trap cleanup EXIT
@@ -46,8 +51,6 @@ for fs in proc sys dev; do
     fi
 done
 
-work=$root/root/pwr-fem
-rm -rf "$work"
 mkdir -p "$work"
 if git -C "$repo" rev-parse --is-inside-work-tree >/dev/null 2>&1; then
     (cd "$repo" && git ls-files --cached --others --exclude-standard -z \
@@ -60,4 +63,4 @@ version=$(chroot "$root" /usr/bin/python3 -c "import dolfinx; print(dolfinx.__ve
 echo "== Debian $suite chroot: DOLFINx $version; running: $command"
 chroot "$root" /usr/bin/env -i PATH=/usr/sbin:/usr/bin:/sbin:/bin HOME=/root LANG=C.UTF-8 \
     OMPI_MCA_btl_tcp_if_include=lo OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 \
-    /bin/bash -c "cd /root/pwr-fem && $command"
+    /bin/bash -c "cd /root/$(basename "$work") && $command"
