@@ -46,7 +46,14 @@ def parse(text, variables):
 def _check(node, text, variables):
     """Turn an ast node into a small tuple tree, refusing anything not whitelisted."""
     if isinstance(node, ast.Constant) and type(node.value) in (int, float):
-        return ("num", float(node.value))
+        try:
+            value = float(node.value)
+        except OverflowError:
+            value = math.inf
+        if not math.isfinite(value):
+            raise ExpressionError(f"a number in {text[:40]!r}... is too large for double "
+                                  "precision")
+        return ("num", value)
     if isinstance(node, ast.Name):
         if node.id in variables:
             return ("var", node.id)
@@ -170,7 +177,16 @@ def _ufl(node, symbols):
         op = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv,
               "**": operator.pow}[node[1]]
         return op(_ufl(node[2], symbols), _ufl(node[3], symbols))
-    return getattr(ufl, node[1])(_ufl(node[2], symbols))
+    return _UFL_FUNCTIONS[node[1]](ufl)(_ufl(node[2], symbols))
+
+
+# the UFL function of each whitelisted name (ufl.log is UFL's logging module, not the
+# logarithm; UFL 2022.2 has no ufl.abs, but abs() of an expression is UFL's Abs)
+_UFL_FUNCTIONS = {"sin": lambda u: u.sin, "cos": lambda u: u.cos, "tan": lambda u: u.tan,
+                  "exp": lambda u: u.exp, "log": lambda u: u.ln, "sqrt": lambda u: u.sqrt,
+                  "abs": lambda u: abs, "sinh": lambda u: u.sinh, "cosh": lambda u: u.cosh,
+                  "tanh": lambda u: u.tanh}
+assert set(_UFL_FUNCTIONS) == set(FUNCTIONS)
 
 
 # -- exponential polynomials: f(s) = c . exp(S s) w0 -------------------------------------------

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from app.expressions import ExpressionError, parse
+from app.expressions import FUNCTIONS, ExpressionError, parse
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -86,3 +86,31 @@ def test_ufl_view_integrates_to_the_same_number():
     value = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM)
     exact = (2 - 10 * math.exp(-2)) + 4 / math.pi
     assert value == pytest.approx(exact, rel=1e-10)
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+def test_every_whitelisted_function_compiles_and_evaluates_in_ufl(name):
+    """Each function as UFL, compiled by FFCx and integrated, against numpy's value."""
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import compile_forms
+
+    mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 40, [0.1, 0.9])
+    t = ufl.SpatialCoordinate(mesh)[0]
+    expression = parse(f"{name}(t - 0.3)" if name == "abs" else f"{name}(t)", ("t",))
+    form = compile_forms({"f": expression.to_ufl(t=t) * ufl.dx(
+        metadata={"quadrature_degree": 20})})["f"]
+    value = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM)
+    points, weights = np.polynomial.legendre.leggauss(400)
+    s = 0.1 + 0.4 * (points + 1)
+    reference = 0.4 * weights @ expression.evaluate(t=s)
+    assert value == pytest.approx(reference, rel=1e-6 if name == "abs" else 1e-12)
+
+
+def test_numbers_too_large_for_a_double_are_refused():
+    with pytest.raises(ExpressionError, match="too large"):
+        parse("1" + "0" * 400 + "*t", ("t",))
+    with pytest.raises(ExpressionError, match="too large"):
+        parse("1e400", ("t",))
