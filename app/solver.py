@@ -1,10 +1,16 @@
 """Direct (or user-chosen) PETSc solves that refuse to return a wrong answer silently."""
 
+import os
+import re
+import sys
+import tempfile
+from contextlib import contextmanager
+
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.errors import SolveError
+from app.errors import InputError, SolveError
 
 __all__ = ["SOLVERS", "Direct", "LinearSolver", "choose_solver"]
 
@@ -25,6 +31,7 @@ SOLVERS = {"mumps": Direct("mumps", True, True, {"mat_mumps_icntl_14": "100"}),
            "superlu_dist": Direct("superlu_dist", True, False),
            "petsc": Direct("petsc", False, False)}
 _WORKSPACE_ERRORS = (-8, -9)  # MUMPS INFOG(1): integer or real workspace too small
+_ARGUMENT_ERRORS = range(60, 70)  # PETSc's PETSC_ERR_ARG_*: a bad argument, not a bad matrix
 
 
 def choose_solver(name: str | None, ranks: int, stepping: bool = False) -> str:
@@ -61,7 +68,7 @@ class LinearSolver:
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
         for _ in range(4):
-            self.ksp = self._factor(direct.package, settings)
+            self.ksp = self._factor(direct.package, settings, set(options or {}))
             failure = self._mumps_failure() if direct.package == "mumps" else 0
             if failure not in _WORKSPACE_ERRORS or "mat_mumps_icntl_14" in (options or {}):
                 break
@@ -74,8 +81,12 @@ class LinearSolver:
                     -9: ": raise mat_mumps_icntl_14"}.get(failure, "")
             raise SolveError(f"the factorization failed (MUMPS error {failure}{hint})")
 
-    def _factor(self, package, settings):
-        """A KSP whose PC is the LU factorization of A with the given options."""
+    def _factor(self, package, settings, given=frozenset()):
+        """A KSP whose PC is the LU factorization of A with the given options.
+
+        The user's options (``given``) are checked: a value PETSc cannot read, or a name no
+        object of this solver reads, is the user's mistake (InputError naming it).
+        """
         LinearSolver._count += 1
         prefix = f"pwr{LinearSolver._count}_"
         ksp = PETSc.KSP().create(self.comm)
@@ -89,14 +100,30 @@ class LinearSolver:
         for key, value in settings.items():
             petsc_options[prefix + key] = value
         try:
-            ksp.setFromOptions()
-            ksp.setUp()  # the factorization, which reads the factor's options
-        except PETSc.Error as err:
-            raise SolveError(f"factorization with {package} failed (PETSc error {err.ierr}): "
-                             "the system is singular or the solver ran out of memory") from None
+            with _names_read(prefix, self.comm, watch=bool(given)) as read:
+                try:
+                    ksp.setFromOptions()
+                except PETSc.Error as err:
+                    raise InputError("petsc_option", f"PETSc cannot use {_pairs(given, settings)}"
+                                                     f" (PETSc error {err.ierr})") from None
+                try:
+                    ksp.setUp()  # the factorization, which reads the factor's options
+                except PETSc.Error as err:
+                    if given and err.ierr in _ARGUMENT_ERRORS:  # a value PETSc cannot read
+                        raise InputError("petsc_option", f"PETSc cannot use "
+                                                         f"{_pairs(given, settings)} (PETSc "
+                                                         f"error {err.ierr})") from None
+                    raise SolveError(f"factorization with {package} failed (PETSc error "
+                                     f"{err.ierr}): the system is singular or the solver ran "
+                                     "out of memory") from None
         finally:
             for key in settings:
                 petsc_options.delValue(prefix + key)
+        unused = sorted(given - read) if given else []
+        if unused:
+            ksp.destroy()
+            raise InputError("petsc_option", f"no PETSc object of this solver reads "
+                                             f"{', '.join(unused)}")
         return ksp
 
     def _mumps_failure(self):
@@ -162,6 +189,41 @@ class LinearSolver:
 
     def destroy(self):
         self.ksp.destroy()
+
+
+def _pairs(keys, settings):
+    return ", ".join(f"{key}={settings[key]}" for key in sorted(keys)) or "the options"
+
+
+@contextmanager
+def _names_read(prefix, comm, watch):
+    """The option names (without ``prefix``) that PETSc reads in the body, on every rank.
+
+    PETSc's -help lists each option as an object reads it; its text is caught from the
+    standard output of the process (rank 0 prints it) and parsed. Without ``watch`` nothing
+    is caught and the set stays empty.
+    """
+    names = set()
+    if not watch:
+        yield names
+        return
+    options = PETSc.Options()
+    options["help"] = ""
+    sys.stdout.flush()
+    saved, caught = os.dup(1), tempfile.TemporaryFile()
+    os.dup2(caught.fileno(), 1)
+    try:
+        yield names
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        options.delValue("help")
+        caught.seek(0)
+        text = caught.read().decode(errors="replace")
+        caught.close()
+        found = set(re.findall(rf"-{re.escape(prefix)}([A-Za-z0-9_]+)", text))
+        names.update(comm.bcast(found, root=0))
 
 
 def _row_abs_sums(A):
