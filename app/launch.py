@@ -3,7 +3,7 @@
 import os
 import shutil
 
-__all__ = ["mpirun_prefix"]
+__all__ = ["mpirun_prefix", "ranks_on_this_machine"]
 
 
 def mpirun_prefix(ranks: int) -> list[str]:
@@ -19,3 +19,13 @@ def mpirun_prefix(ranks: int) -> list[str]:
     if os.geteuid() == 0:
         words.append("--allow-run-as-root")
     return words
+
+
+def ranks_on_this_machine(comm) -> int:
+    """How many ranks of ``comm`` share this machine's memory (collective)."""
+    from mpi4py import MPI
+
+    local = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    size = local.size
+    local.Free()
+    return size

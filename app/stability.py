@@ -142,3 +142,32 @@ def check_force_resolution(forces, t_nodes, degree, allow=False):
                               f"time elements of {h:.4g} resolve ({critical_omega(degree) / h:.4g}"
                               f" at most): use elements of at most "
                               f"{critical_omega(degree) / omega:.4g}, or pass --allow-unstable")
+
+
+def check_newmark(beta, gamma, w_max, dt, fixed_ends=False, allow_unstable=False,
+                  step_key="newmark_dt"):
+    """Refuse Newmark parameters and steps that blow up; returns w_max dt / limit (or 0).
+
+    For u'' + w^2 u = 0 Newmark is unconditionally stable for 2 beta >= gamma >= 1/2, stable
+    for gamma >= 1/2 > 2 beta / gamma only while w dt <= (gamma/2 - beta)^(-1/2), and
+    unstable at every step for gamma < 1/2. With beta = 0 a prescribed displacement cannot
+    be reached through the acceleration (it divides by beta dt^2).
+    """
+    if gamma < 0.5:
+        raise InputError("newmark_gamma", f"{gamma:g} < 1/2 grows at every step size: use "
+                                          "gamma >= 1/2 (0.5 with beta = 0.25 is the "
+                                          "trapezoidal rule)")
+    if beta == 0.0 and fixed_ends:
+        raise InputError("newmark_beta", "0 cannot prescribe the displacement of a Dirichlet "
+                                         "end (it divides by beta dt^2): use beta > 0")
+    if 2.0 * beta >= gamma:
+        return 0.0
+    limit = (gamma / 2.0 - beta) ** -0.5
+    ratio = w_max * dt / limit
+    if ratio > 1.0 + 1e-9 and not allow_unstable:
+        raise InputError(step_key, f"unstable Newmark steps: w_max dt = {w_max * dt:.4g} "
+                                   f"exceeds {limit:.4g}, the limit of beta = {beta:g}, gamma "
+                                   f"= {gamma:g} (w_max = {w_max:.4g}); steps must be at most "
+                                   f"{limit / w_max:.4g}, or use 2 beta >= gamma (stable for "
+                                   "any step), or pass --allow-unstable")
+    return ratio

@@ -16,6 +16,8 @@ from app.errors import InputError
 
 __all__ = ["TimeAxis", "refined_levels", "slab_nodes", "time_nodes"]
 
+MIN_ELEMENT = 1e-12  # the smallest time element, relative to the time domain
+
 
 @dataclass(frozen=True)
 class TimeAxis:
@@ -94,6 +96,13 @@ def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_s
                                   f"not to the duration {duration:g}")
     for position, size in given.items():
         sizes[position] = size
+    if sizes.min() < MIN_ELEMENT * duration:
+        small = next((k for k, v in (("dt_first", dt_first), ("dt_second", dt_second),
+                                     ("dt_last", dt_last)) if v is not None
+                      and float(v) < MIN_ELEMENT * duration), "elements")
+        raise InputError(small, f"a time element of {sizes.min():.3g} is below {MIN_ELEMENT:g} "
+                                f"of the time domain ({duration:g}): double precision cannot "
+                                "tell its nodes apart")
     nodes = float(t_start) + np.concatenate([[0.0], np.cumsum(sizes)])
     nodes[-1] = float(t_end)
     return nodes
@@ -115,6 +124,10 @@ def slab_nodes(nodes, slabs=None, slab_length=None, dt_first=None, dt_last=None)
                                       f"not {elements}")
         cuts = np.unique(np.rint(np.linspace(0, elements, slabs + 1)).astype(int))
     else:
+        if (nodes[-1] - nodes[0]) / slab_length > elements:
+            raise InputError("slab_length", f"{slab_length:g} asks for more slabs than the "
+                                            f"{elements} time elements: use --slabs "
+                                            f"{elements} for one element a slab")
         targets = np.arange(nodes[0] + slab_length, nodes[-1], slab_length)
         cuts = np.unique(np.concatenate([[0], np.abs(nodes[:, None] - targets).argmin(0),
                                          [elements]]))

@@ -1,0 +1,170 @@
+"""Checks of a run before any work: data that is finite where it is used, and a size that fits.
+
+Data (initial values, forces, side data, exact solutions) are evaluated at the points where
+the program will interpolate or integrate them: the exact node coordinates of the mesh that
+will be built (not the mesh's own coordinates, which carry round-off) and Gauss points of
+every cell. A value that is not finite is refused, naming the option, instead of surfacing
+as a C compiler error, a NaN solution or an ``Infinity`` in the JSON.
+
+The size guard estimates a run's peak memory and its time from the options alone, before a
+single array of the run is allocated, and refuses what cannot fit this machine, with the
+estimate and the way out. ``--allow-large`` overrides it.
+"""
+
+import numpy as np
+
+from app.errors import InputError
+
+__all__ = ["check_finite", "check_ode_data", "check_size", "check_wave_data", "gauss_points",
+           "ode_budget", "wave_budget"]
+
+# measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
+# the ~200 MB of the program itself; a slab run keeps two factored shapes
+BYTES_PER_DOF = 2400.0
+BASE_BYTES = 200e6
+AXIS_BYTES_PER_LEVEL = 64.0  # the time axis, its levels and the per-level outputs
+SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitution
+SECONDS_PER_SLAB = 1e-3      # a later slab's fixed cost
+SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
+TIME_LIMIT = 3600.0
+CHUNK = 1 << 20              # points evaluated at once
+
+
+def gauss_points(nodes, count):
+    """``count`` Gauss-Legendre points in every interval of the sorted ``nodes``."""
+    nodes = np.asarray(nodes, dtype=float)
+    points = (np.polynomial.legendre.leggauss(count)[0] + 1.0) / 2.0
+    return (nodes[:-1, None] + np.diff(nodes)[:, None] * points[None, :]).ravel()
+
+
+def check_finite(key, expression, label=None, **points):
+    """Refuse ``expression`` (an app.expressions.Expression, or a numpy function when
+    ``expression`` is callable, named by ``label``) where it is not finite at the points.
+
+    ``points`` maps each variable to a 1D array; the check runs over their tensor grid, in
+    chunks, so that no large array is made.
+    """
+    names = list(points)
+    grids = [np.asarray(points[name], dtype=float) for name in names]
+    outer = grids[-1] if grids else np.zeros(1)
+    inner = np.stack([g.ravel() for g in np.meshgrid(*grids[:-1], indexing="ij")], -1) \
+        if len(grids) > 1 else np.zeros((1, 0))
+    step = max(1, CHUNK // max(len(inner), 1))
+    for start in range(0, len(outer), step):
+        last = np.repeat(outer[start:start + step], len(inner))
+        columns = [np.tile(inner[:, i], len(last) // len(inner)) for i in range(inner.shape[1])]
+        arguments = dict(zip(names, columns + [last])) if grids else {}
+        with np.errstate(all="ignore"):
+            values = expression(**arguments) if callable(expression) else \
+                expression.evaluate(**arguments)
+        bad = ~np.isfinite(values)
+        if np.any(bad):
+            where = np.argmax(bad)
+            at = ", ".join(f"{n} = {float(a[where]):.6g}" for n, a in arguments.items())
+            text = label or getattr(expression, "text", "")
+            text = text if len(text) <= 60 else text[:57] + "..."
+            raise InputError(key, f"{text!r} is {float(np.ravel(values)[where])} at "
+                                  f"{at or 'every point'}: data must be finite where it is "
+                                  "used")
+
+
+def check_wave_data(values, axis):
+    """Every expression of a wave run, finite at its nodes and quadrature points."""
+    from app.exact import wave_exact_solution
+    from meshes.spacetime import spatial_levels
+
+    k = values["degree"]
+    x_nodes = spatial_levels([values["length"]], [values["nx"]], k)[0]
+    x_cells = np.linspace(0.0, values["length"], values["nx"] + 1)
+    t_nodes, t_levels = axis.nodes, axis.levels(k)
+    for key in ("u0", "v0"):
+        check_finite(key, values[key], x=x_nodes)
+    if not values["force"].is_zero():
+        x_all = np.concatenate([x_nodes, gauss_points(x_cells, k + 4)])
+        check_finite("force", values["force"], x=x_all,
+                     t=np.concatenate([t_levels, gauss_points(t_nodes, k + 4)]))
+    for key in ("left", "right"):
+        if values[key] != "free":
+            check_finite(key, values[key], t=t_levels)
+    exact = wave_exact_solution(values)
+    if exact is not None:
+        label = getattr(values["exact"], "text", "the solution by reflections of u0")
+        check_finite("exact", exact, label, x=x_nodes, t=np.array([t_nodes[-1]]))
+        if values["method"] == "pwr":
+            check_finite("exact", exact, label, x=gauss_points(x_cells, k + 3),
+                         t=gauss_points(t_nodes, k + 3))
+
+
+def check_ode_data(problem, nodes, degree):
+    """The forces of an ODE run, finite at its time nodes and quadrature points."""
+    from meshes.grading import refined_levels
+
+    t = np.concatenate([refined_levels(nodes, degree), gauss_points(nodes, degree + 4)])
+    for force in problem.forces:
+        if force is not None:
+            check_finite("force", force, t=t)
+
+
+def available_bytes():
+    """Memory this machine can still give (MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as info:
+            for line in info:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def wave_budget(values):
+    """(peak bytes, seconds, what to change, the option to name) of a wave run, from the
+    options alone."""
+    k = values["degree"]
+    positions, elements = values["nx"] * k + 1, values["elements"]
+    levels = elements * k + 1
+    axis_bytes = AXIS_BYTES_PER_LEVEL * levels
+    if values["method"] != "pwr":
+        return (BASE_BYTES + axis_bytes + BYTES_PER_DOF * positions * 4,
+                elements * (SECONDS_PER_STEP + 1e-7 * positions), "fewer --elements",
+                "elements")
+    slabs = values["slabs"]
+    if values["slab_length"] is not None:
+        slabs = min(elements, int(np.ceil(values["t_end"] / values["slab_length"])))
+    if not slabs:
+        dofs = positions * levels
+        return (BASE_BYTES + axis_bytes + BYTES_PER_DOF * dofs, SECONDS_PER_DOF * dofs,
+                "solve in slabs (--slabs N) or use fewer elements", "elements")
+    slab_dofs = positions * (int(np.ceil(elements / slabs)) * k + 1)
+    return (BASE_BYTES + axis_bytes + 2 * BYTES_PER_DOF * slab_dofs,
+            slabs * (SECONDS_PER_SLAB + SECONDS_PER_DOF * slab_dofs / 10) + SECONDS_PER_DOF
+            * slab_dofs, "more slabs (--slabs N) or fewer elements", "elements")
+
+
+def ode_budget(values, n):
+    """(peak bytes, seconds, what to change, the option to name) of an ODE run of n DOFs
+    (the Newmark baseline keeps every step: 3 n numbers a step)."""
+    dofs = n * (values["elements"] * values["degree"] + 1)
+    peak = BASE_BYTES + (BYTES_PER_DOF + AXIS_BYTES_PER_LEVEL) * dofs
+    if values["newmark_dt"] is not None:
+        steps = values["t_end"] / values["newmark_dt"]
+        if steps * SECONDS_PER_STEP > SECONDS_PER_DOF * dofs:
+            return (max(peak, BASE_BYTES + 3 * 8.0 * n * steps), steps * SECONDS_PER_STEP,
+                    "a larger --newmark-dt", "newmark_dt")
+    return peak, SECONDS_PER_DOF * dofs, "fewer --elements", "elements"
+
+
+def check_size(budget, ranks_here, ranks, allow):
+    """Refuse a run whose memory (on this machine's ranks) or time would not fit."""
+    peak, seconds, advice, key = budget
+    need = BASE_BYTES * ranks_here + (peak - BASE_BYTES) * ranks_here / ranks
+    have = available_bytes()
+    if allow:
+        return
+    if have is not None and need > 0.9 * have:
+        raise InputError(key, f"needs about {need / 1e9:.3g} GB of memory, this machine has "
+                              f"{have / 1e9:.3g} GB available: {advice}, or pass "
+                              "--allow-large")
+    if seconds / ranks > TIME_LIMIT:
+        raise InputError(key, f"would take about {seconds / ranks / 3600:.3g} hours: {advice}, "
+                              "or pass --allow-large")
