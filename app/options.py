@@ -82,21 +82,39 @@ def shipped_scenes():
     return sorted(p.stem for p in SCENES.glob("*.toml"))
 
 
-def load_scene(name):
-    """The key/value table of a scene given by name (scenes/NAME.toml) or by path."""
+def scene_file(name):
+    """The file of a scene given by name (scenes/NAME.toml) or by path."""
     path = Path(name)
-    if not path.suffix and not path.exists():
-        path = SCENES / f"{name}.toml"
+    return SCENES / f"{name}.toml" if not path.suffix and not path.exists() else path
+
+
+MAX_SCENE_BYTES = 1 << 20  # a scene is a page of text; a larger file is a mistake
+
+
+def load_scene(name, key="scene"):
+    """The key/value table of a scene given by name (scenes/NAME.toml) or by path.
+
+    ``key`` names the option that gave the file in error messages (--scene, --system).
+    """
+    path = scene_file(name)
     if not path.is_file():
         close = difflib.get_close_matches(str(name), shipped_scenes(), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else \
             f" (shipped scenes: {', '.join(shipped_scenes())})"
-        raise InputError("scene", f"no scene {name!r}{hint}")
+        raise InputError(key, f"no {'scene' if key == 'scene' else 'file'} {name!r}"
+                              + (hint if key == "scene" else ""))
     try:
+        if path.stat().st_size > MAX_SCENE_BYTES:
+            raise InputError(key, f"{path} is larger than {MAX_SCENE_BYTES >> 20} MiB: not a "
+                                  "scene")
         with open(path, "rb") as stream:
             return tomllib.load(stream)
     except tomllib.TOMLDecodeError as err:
-        raise InputError("scene", f"{path} is not valid TOML: {err}") from None
+        raise InputError(key, f"{path} is not valid TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise InputError(key, f"{path} is not UTF-8 text (byte {err.start})") from None
+    except OSError as err:
+        raise InputError(key, f"{path} cannot be read: {err.strerror}") from None
 
 
 def resolve(options, argv, prog, description, problem):
@@ -263,14 +281,6 @@ def _check_minimum(option, number):
         relation = ">" if option.exclusive_minimum else ">="
         raise InputError(option.key, f"must be {relation} {low:g}, got {number!r}")
     return number
-
-
-def check_outputs(values, keys, overwrite):
-    """Refuse to replace existing output files unless overwrite is set."""
-    for key in keys:
-        path = values.get(key)
-        if path and Path(path).exists() and not overwrite:
-            raise InputError(key, f"{path!r} exists; pass --overwrite to replace it")
 
 
 def run_cli(prog, main, argv):

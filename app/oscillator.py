@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from app.errors import InputError
-from app.options import Option, check_outputs, resolve, run_cli
+from app.options import Option, resolve, run_cli
 
 PROG = "python -m app.oscillator"
 
@@ -56,6 +56,8 @@ OPTIONS = [
            metavar="FILE"),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable or does not "
                                      "resolve the force"),
+    Option("allow_large", "flag", "run even where the memory or time estimate exceeds this "
+                                  "machine"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
 ]
@@ -71,7 +73,7 @@ def build_problem(values):
     data = {key: values[key] for key in SYSTEM_KEYS}
     if values["system"] is not None:
         table = {o.key: o for o in OPTIONS}
-        system = load_scene(values["system"])
+        system = load_scene(values["system"], key="system")
         for key, value in system.items():
             if key not in SYSTEM_KEYS:
                 raise InputError("system", f"unknown key {key!r} in {values['system']} "
@@ -106,15 +108,24 @@ def build_problem(values):
     return Oscillator(M, C, K, u0, v0, forces)
 
 
-def check(values, comm_size=1):
+def check(values, comm_size=1, ranks_here=1):
     """Everything that can be checked before a mesh is made.
 
     Returns (problem, time nodes, stability ratio).
     """
-    from app.stability import check_force_resolution, check_stability, ode_max_frequency
+    from app.guards import check_ode_data, check_size, ode_budget
+    from app.options import scene_file
+    from app.output import check_output_paths
+    from app.stability import (
+        check_force_resolution,
+        check_newmark,
+        check_stability,
+        ode_max_frequency,
+    )
     from meshes.grading import time_nodes
 
     problem = build_problem(values)
+    check_size(ode_budget(values, problem.n), ranks_here, comm_size, values["allow_large"])
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])
     w_max = ode_max_frequency(problem.M, problem.K)
@@ -123,15 +134,21 @@ def check(values, comm_size=1):
         {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
         values["allow_unstable"])
     check_force_resolution(problem.forces, nodes, values["degree"], values["allow_unstable"])
-    if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
-        raise InputError("newmark_dt", "is longer than the whole time domain")
+    if values["newmark_dt"] is not None:
+        if values["newmark_dt"] > values["t_end"]:
+            raise InputError("newmark_dt", "is longer than the whole time domain")
+        check_newmark(values["newmark_beta"], values["newmark_gamma"], w_max,
+                      values["newmark_dt"], allow_unstable=values["allow_unstable"])
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
     if comm_size > values["elements"]:
         raise InputError("elements", f"{comm_size} ranks for {values['elements']} time "
                                      "elements: some ranks would have no element")
-    check_outputs(values, OUTPUTS, values["overwrite"])
+    check_output_paths({key: [values[key]] for key in OUTPUTS if values[key]},
+                       {"scene": str(scene_file(values["scene"])) if values.get("scene") else None,
+                        "system": values["system"]}, values["overwrite"])
+    check_ode_data(problem, nodes, values["degree"])
     return problem, nodes, ratio
 
 
@@ -193,6 +210,10 @@ def run_newmark(values, problem, t_end, exact, period, report):
 
     dt = values["newmark_dt"]
     t, u, v = newmark_ode(problem, dt, t_end, values["newmark_beta"], values["newmark_gamma"])
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+        from app.errors import SolveError
+
+        raise SolveError("the Newmark solution has NaN or infinite entries")
     inside = t <= t_end * (1 + 1e-9)
     summary = {"dt": dt, "beta": values["newmark_beta"], "gamma": values["newmark_gamma"],
                "steps": len(t) - 1, "t_last": float(t[-1]),
@@ -207,7 +228,8 @@ def run_newmark(values, problem, t_end, exact, period, report):
 
 
 def write_outputs(values, problem, results, comm):
-    """CSV, PNG and JSON, written by rank 0 only, each whole or not at all."""
+    """CSV, PNG and JSON, written by rank 0 into the staging folder, then put in place
+    together (:class:`app.output.RunFiles`)."""
     import time
 
     from app.output import write_csv, write_report
@@ -215,6 +237,7 @@ def write_outputs(values, problem, results, comm):
     timings, report, exact = results["timings"], results["report"], results["exact"]
     start = time.perf_counter()
     with timings("output"):
+        files = results["files"]
         if comm.rank == 0:
             t, u, du = results["nodes"]
             if values["csv"]:
@@ -225,15 +248,15 @@ def write_outputs(values, problem, results, comm):
                 if exact is not None:
                     names += ["exact"] if n == 1 else [f"exact{i}" for i in range(n)]
                     columns.append(exact(t)[0])
-                write_csv(values["csv"], ["t"] + names, np.hstack(columns).tolist())
+                write_csv(files.stage(values["csv"]), ["t"] + names, np.hstack(columns).tolist())
             if values["plot"]:
-                plot(values, results)
+                plot(values, results, files.stage(values["plot"]))
             if values["json"]:
-                write_report(values["json"], report, timings, start)
-        comm.barrier()
+                write_report(files.stage(values["json"]), report, timings, start)
+        files.commit()
 
 
-def plot(values, results):
+def plot(values, results, path):
     """The paper-style time history: PWR, its nodes, exact and the Newmark baseline."""
     from app.plots import plot_time_history
 
@@ -255,7 +278,7 @@ def plot(values, results):
     t, u, _ = results["nodes"]
     title = (f"{values['scene'] or 'oscillator'}: {results['report']['elements']} elements of "
              f"degree {values['degree']}, eps = {values['eps']:g}")
-    plot_time_history(values["plot"], title, (t_fine, u_fine), (t, u), exact_curve, newmark)
+    plot_time_history(path, title, (t_fine, u_fine), (t, u), exact_curve, newmark)
 
 
 def _plain(x):
@@ -270,20 +293,35 @@ def execute(argv):
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     comm = MPI.COMM_WORLD
-    problem, nodes, ratio = check(values, comm.size)
+    from app.launch import ranks_on_this_machine
+
+    problem, nodes, ratio = check(values, comm.size, ranks_on_this_machine(comm))
     from app.compat import quiet_logging  # DOLFINx is imported from here on
+    from app.output import RunFiles
     from app.system import release_petsc_garbage
 
     quiet_logging()
     release_petsc_garbage(comm)  # what earlier runs in this process left
-    return values, problem, solve_and_measure(values, problem, nodes, ratio, comm)
+    files = RunFiles({key: [values[key]] for key in OUTPUTS if values[key]}, comm,
+                     values["overwrite"])
+    try:
+        results = solve_and_measure(values, problem, nodes, ratio, comm)
+    except BaseException:
+        files.discard()
+        raise
+    results["files"] = files
+    return values, problem, results
 
 
 def main(argv=None):
     values, problem, results = execute(sys.argv[1:] if argv is None else argv)
     from mpi4py import MPI
 
-    write_outputs(values, problem, results, MPI.COMM_WORLD)
+    try:
+        write_outputs(values, problem, results, MPI.COMM_WORLD)
+    except BaseException:
+        results["files"].discard()
+        raise
     from app.timing import warn_initial_velocity
 
     report, timings = results["report"], results["timings"]

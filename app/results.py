@@ -33,6 +33,7 @@ class WaveResult:
     plot_field: tuple | None = None
     grid: object = None
     solution: object = None
+    files: object = None  # the run's staged outputs (app.output.RunFiles), set by the CLI
 
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,

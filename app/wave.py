@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from app.errors import InputError
-from app.options import Option, check_outputs, resolve, run_cli
+from app.options import Option, resolve, run_cli
 
 PROG = "python -m app.wave"
 # the variables an expression may use
@@ -78,6 +78,8 @@ OPTIONS = [
     Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
            exclusive_minimum=False),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
+    Option("allow_large", "flag", "run even where the memory or time estimate exceeds this "
+                                  "machine"),
     Option("overwrite", "flag", "replace existing output files"),
     Option("quiet", "flag", "print nothing but errors"),
 ]
@@ -112,7 +114,8 @@ def check(values, axis, comm_size=1, w_max=None):
     ``w_max`` (a function of the values) replaces the spatial frequency bound of the
     built-in form for custom forms that change it.
     """
-    from app.stability import check_stability, wave_frequency_bound
+    from app.output import check_output_paths
+    from app.stability import check_newmark, check_stability, wave_frequency_bound
     from app.wave_output import output_files
 
     length, degree = values["length"], values["degree"]
@@ -140,14 +143,16 @@ def check(values, axis, comm_size=1, w_max=None):
     if comm_size > cells:
         raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
                                "no cell")
-    for key, paths in output_files(values).items():
-        for path in paths:
-            check_outputs({key: path}, [key], values["overwrite"])
-    if values["method"] == "newmark":  # the trapezoidal default is stable for any step
-        return {}
+    check_output_paths(output_files(values), run_inputs(values), values["overwrite"])
     h_x = length / values["nx"]
     bound = wave_frequency_bound(degree, values["alpha"], h_x) if w_max is None \
         else w_max(values)
+    if values["method"] == "newmark":
+        fixed = values["left"] != "free" or values["right"] != "free"
+        check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
+                      float(np.diff(axis.nodes).max()), fixed, values["allow_unstable"],
+                      step_key="elements")
+        return {}
     sizes = ("slab_dt_first", "slab_dt_last") if axis.slabs is not None and (
         values["slab_dt_first"] or values["slab_dt_last"]) else ("dt_first", "dt_second",
                                                                    "dt_last")
@@ -155,6 +160,13 @@ def check(values, axis, comm_size=1, w_max=None):
                             values["allow_unstable"], source=f", P{degree} in x with "
                                                              f"h_x = {h_x:g}")
     return {"w_max": bound, "stability_ratio": ratio}
+
+
+def run_inputs(values):
+    """The files a run reads, by option key (no output may replace them)."""
+    from app.options import scene_file
+
+    return {"scene": str(scene_file(values["scene"])) if values["scene"] else None}
 
 
 def check_output_names(values):
@@ -177,9 +189,15 @@ def execute(argv, forms=None, w_max=None):
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
+    from app.guards import check_size, check_wave_data, wave_budget
+    from app.launch import ranks_on_this_machine
+
     comm = MPI.COMM_WORLD
+    check_size(wave_budget(values), ranks_on_this_machine(comm), comm.size,
+               values["allow_large"])
     axis = build_time_axis(values)
     stability = check(values, axis, comm.size, w_max)
+    check_wave_data(values, axis)
     from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
 
     quiet_logging()
@@ -189,17 +207,32 @@ def execute(argv, forms=None, w_max=None):
     if values["vtx"] and not HAS_VTX:
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
+    from app.output import RunFiles
+    from app.wave_output import output_files
+
+    files = RunFiles(output_files(values), comm, values["overwrite"])
+    try:
+        result = solve(values, axis, stability, comm, forms, files)
+    except BaseException:
+        files.discard()
+        raise
+    result.files = files
+    return values, result
+
+
+def solve(values, axis, stability, comm, forms, files):
+    """The run of the chosen method: whole domain, slabs (writing their series) or Newmark."""
     if values["method"] == "newmark":
         from app.newmark import run_newmark_wave
 
-        return values, run_newmark_wave(values, axis, comm)
+        return run_newmark_wave(values, axis, comm)
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 
-        return values, run_whole_domain(values, axis, stability, comm, forms)
+        return run_whole_domain(values, axis, stability, comm, forms)
     from app.wave_output import run_slabs_writing_series
 
-    return values, run_slabs_writing_series(values, axis, stability, comm, forms)
+    return run_slabs_writing_series(values, axis, stability, comm, forms, files)
 
 
 def main(argv=None, forms=None, w_max=None):
@@ -210,7 +243,11 @@ def main(argv=None, forms=None, w_max=None):
     from app.timing import warn_initial_velocity
     from app.wave_output import write_outputs
 
-    write_outputs(values, result, MPI.COMM_WORLD)
+    try:
+        write_outputs(values, result, MPI.COMM_WORLD)
+    except BaseException:
+        result.files.discard()
+        raise
     report, timings = result.report, result.timings
     timings.summary()
     if "v0_error" in report:

@@ -5,7 +5,6 @@ all ranks, the small files by rank 0. The outputs take a :class:`app.results.Wav
 whichever method made it.
 """
 
-from pathlib import Path
 
 import numpy as np
 
@@ -27,31 +26,30 @@ def output_files(values):
 
 
 def write_outputs(values, result: WaveResult, comm):
-    """XDMF and VTX (all ranks), then CSV, PNG and JSON (rank 0), each whole or not at all."""
+    """XDMF and VTX (all ranks), then CSV, PNG and JSON (rank 0), into the run's staging
+    folders, then all of them in place together (:meth:`app.output.RunFiles.commit`)."""
     import time
 
     from app.output import write_csv, write_report
 
-    timings, report = result.timings, result.report
+    timings, report, files = result.timings, result.report, result.files
     start = time.perf_counter()
     with timings("output"):
         if values["xdmf"] and result.grid is not None:
-            write_xdmf(values, result.grid, comm)
+            write_xdmf(values, result.grid, comm, files)
         if values["vtx"]:
             from app.compat import write_vtx
-            from app.output import atomic_files
 
-            with atomic_files([values["vtx"]], comm) as folder:
-                write_vtx(folder / Path(values["vtx"]).name, result.solution)
+            write_vtx(files.stage(values["vtx"]), result.solution)
         if comm.rank == 0:
             if values["final_csv"]:
                 rows = np.column_stack([result.x_levels, result.u_final[0], result.v_final])
-                write_csv(values["final_csv"], ["x", "u", "v"], rows.tolist())
+                write_csv(files.stage(values["final_csv"]), ["x", "u", "v"], rows.tolist())
             if values["plot"]:
-                plot(values, result)
+                plot(values, result, files.stage(values["plot"]))
             if values["json"]:
-                write_report(values["json"], report, timings, start)
-        comm.barrier()
+                write_report(files.stage(values["json"]), report, timings, start)
+        files.commit()
     report.setdefault("timings_s", timings.rounded())
 
 
@@ -95,25 +93,24 @@ class SeriesWriter:
         self.file.close()
 
 
-def write_xdmf(values, grid, comm):
-    """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series."""
+def write_xdmf(values, grid, comm, files):
+    """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series,
+    into the run's staging folder (the HDF5 files beside their XDMF)."""
     from dolfinx.io import XDMFFile
 
     from app.compat import function_space, lagrange_element
-    from app.output import atomic_files
     from meshes.spacetime import create_spacetime_mesh
 
-    files = output_files(values)["xdmf"]
+    names = output_files(values)["xdmf"]
     mesh, _ = create_spacetime_mesh(comm, [values["length"]],
                                     [values["nx"] * values["degree"]], grid.t_levels)
     u1 = nodal_function(function_space(mesh, lagrange_element("quadrilateral", 1)), grid)
-    with atomic_files(files, comm) as folder:
-        with XDMFFile(comm, str(folder / Path(files[1]).name), "w") as out:
-            out.write_mesh(mesh)
-            out.write_function(u1)
-        series = SeriesWriter(folder / Path(files[3]).name, values, comm)
-        series.write(grid)
-        series.close()
+    with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
+        out.write_mesh(mesh)
+        out.write_function(u1)
+    series = SeriesWriter(files.stage(names[3]), values, comm)
+    series.write(grid)
+    series.close()
 
 
 def nodal_function(V, grid):
@@ -128,7 +125,7 @@ def nodal_function(V, grid):
     return u
 
 
-def plot(values, result: WaveResult):
+def plot(values, result: WaveResult, path):
     """Colour map of u over (x, t) as the paper's figure 8, and the final profile (rank 0)."""
     from app.plots import plot_spacetime
 
@@ -140,21 +137,19 @@ def plot(values, result: WaveResult):
     title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {values['nx']} x "
              f"{report['elements']} elements{slabs}, stability ratio "
              f"{report['stability_ratio']:.2f}")
-    plot_spacetime(values["plot"], title, x, t, field, result.u_final[0], profile_exact)
+    plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
 
 
-def run_slabs_writing_series(values, axis, stability, comm, forms=None) -> WaveResult:
-    """The slab solve (app/slabs.py), its u(x) series written slab by slab."""
-    from app.output import atomic_files
+def run_slabs_writing_series(values, axis, stability, comm, forms, files) -> WaveResult:
+    """The slab solve (app/slabs.py), its u(x) series written slab by slab (staged)."""
     from app.slabs import run_slabs
 
     if not values["xdmf"]:
         return run_slabs(values, axis, stability, comm, forms)
-    files = output_files(values)["xdmf"]
-    with atomic_files(files, comm) as folder:
-        series = SeriesWriter(folder / Path(files[1]).name, values, comm)
-        result = run_slabs(values, axis, stability, comm, forms,
-                           on_slab=lambda index, grid:
-                           series.write(grid, first_level=0 if index == 0 else 1))
+    series = SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm)
+    try:
+        return run_slabs(values, axis, stability, comm, forms,
+                         on_slab=lambda index, grid:
+                         series.write(grid, first_level=0 if index == 0 else 1))
+    finally:
         series.close()
-    return result
