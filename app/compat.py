@@ -101,9 +101,29 @@ def compile_forms(forms, jit_options=None):
     for form in forms.values():
         if form is not None:
             form.signature()
-    options = {_JIT_KEYWORD: jit_options or {}}
-    return {name: None if form is None else fem.form(form, **options)
+    return {name: None if form is None else _compile(form, jit_options or {})
             for name, form in forms.items()}
+
+
+def _compile(form, jit_options):
+    """fem.form, and once more in a private cache folder when the shared JIT cache holds an
+    unfinished entry (a run killed while compiling leaves one: DOLFINx then waits for it and
+    raises TimeoutError)."""
+    try:
+        return fem.form(form, **{_JIT_KEYWORD: jit_options})
+    except TimeoutError:
+        import shutil
+        import sys
+        import tempfile
+
+        private = tempfile.mkdtemp(prefix="pwr-jit-")
+        print("warning: the JIT cache holds an unfinished entry (a run killed while "
+              "compiling?); compiling in a private folder instead. Removing the FEniCS JIT "
+              "cache (~/.cache/fenics) cleans it.", file=sys.stderr, flush=True)
+        try:
+            return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
+        finally:
+            shutil.rmtree(private, ignore_errors=True)  # the library stays loaded
 
 
 def petsc_vec(function):

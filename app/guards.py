@@ -15,8 +15,8 @@ import numpy as np
 
 from app.errors import InputError
 
-__all__ = ["check_finite", "check_ode_data", "check_size", "check_wave_data", "gauss_points",
-           "ode_budget", "wave_budget"]
+__all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
+           "gauss_points", "ode_budget", "wave_budget"]
 
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
@@ -27,6 +27,7 @@ SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitut
 SECONDS_PER_SLAB = 1e-3      # a later slab's fixed cost
 SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
 TIME_LIMIT = 3600.0
+MAX_ODE_DOFS = 20            # FFCx unrolls the n x n matrices: 20 DOFs compile in ~20 s
 CHUNK = 1 << 20              # points evaluated at once
 
 
@@ -168,3 +169,11 @@ def check_size(budget, ranks_here, ranks, allow):
     if seconds / ranks > TIME_LIMIT:
         raise InputError(key, f"would take about {seconds / ranks / 3600:.3g} hours: {advice}, "
                               "or pass --allow-large")
+
+
+def check_ode_dofs(n, allow, key):
+    """Refuse an ODE system whose forms would compile for minutes or hours."""
+    if n > MAX_ODE_DOFS and not allow:
+        raise InputError(key, f"{n} DOFs: the PWR forms of more than {MAX_ODE_DOFS} coupled "
+                              "DOFs compile for minutes (FFCx writes out the n x n "
+                              "matrices), or pass --allow-large")

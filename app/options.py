@@ -19,6 +19,7 @@ from app.errors import InputError, SolveError
 from app.expressions import ExpressionError, parse
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
+LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
 
 
 @dataclass(frozen=True)
@@ -259,6 +260,9 @@ def _number(key, value):
         raise InputError(key, f"must be a number, got {value!r}")
     if not math.isfinite(number):
         raise InputError(key, f"must be a finite number, got {value!r}")
+    if abs(number) > LARGEST:
+        raise InputError(key, f"{number:g} is beyond {LARGEST:g}: its products with the other "
+                              "terms of the system would overflow")
     return number
 
 

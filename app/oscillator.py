@@ -37,7 +37,8 @@ OPTIONS = [
            minimum=0.0),
     Option("dt_second", "float", "size of the second element", minimum=0.0),
     Option("dt_last", "float", "size of the last element", minimum=0.0),
-    Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
+    Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
+           1e-8, minimum=1e-100, exclusive_minimum=False),
     Option("penalty", "choice", "penalty weight W: identity (paper) or the mass matrix",
            "identity", choices=("identity", "mass")),
     Option("newmark_dt", "float", "also run the Newmark baseline with this step", minimum=0.0,
@@ -113,7 +114,7 @@ def check(values, comm_size=1, ranks_here=1):
 
     Returns (problem, time nodes, stability ratio).
     """
-    from app.guards import check_ode_data, check_size, ode_budget
+    from app.guards import check_ode_data, check_ode_dofs, check_size, ode_budget
     from app.options import scene_file
     from app.output import check_output_paths
     from app.stability import (
@@ -125,6 +126,7 @@ def check(values, comm_size=1, ranks_here=1):
     from meshes.grading import time_nodes
 
     problem = build_problem(values)
+    check_ode_dofs(problem.n, values["allow_large"], "system" if values["system"] else "m")
     check_size(ode_budget(values, problem.n), ranks_here, comm_size, values["allow_large"])
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])

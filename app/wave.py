@@ -41,7 +41,8 @@ OPTIONS = [
            "free", variables=TIME, metavar="free|EXPR"),
     Option("right", "bc", "end x = L: free, or the displacement as an expression in t",
            "free", variables=TIME, metavar="free|EXPR"),
-    Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
+    Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
+           1e-8, minimum=1e-100, exclusive_minimum=False),
     Option("exact", "exact", "exact solution u(x, t) for the errors, 'reflections' "
                              "(d'Alembert with reflections at free or zero ends), or none",
            variables=SPACE_TIME, metavar="EXPR"),

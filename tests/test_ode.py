@@ -44,18 +44,23 @@ def test_free_fall_one_quadratic_element_is_exact(eps):
 @pytest.mark.parametrize("scene, expected", [
     ("fig5-linear", 1.0419), ("fig5-quadratic", 1.0105), ("fig5-cubic", 1.00017)])
 def test_fig5_period_ratios(scene, expected):
+    """Against an independent implementation (DESIGN.md), to its last digit: the window is
+    well below the elongation itself (0.042, 0.011 and 0.00017)."""
     problem, nodes, values = scene_run(scene)
     solution = solve_oscillator(problem, nodes, values["degree"], values["eps"])
     t, u, _ = solution.sample(np.linspace(0, 1, 41))
-    assert period_ratio(t, u[:, 0], 2 * pi) == pytest.approx(expected, rel=1e-3)
+    window = 1e-5 if values["degree"] == 3 else 1e-4
+    assert period_ratio(t, u[:, 0], 2 * pi) == pytest.approx(expected, abs=window)
 
 
 def test_fig5_trapezoidal_period_ratio():
     problem, nodes, values = scene_run("fig5-cubic")
     t, u, v = newmark_ode(problem, values["newmark_dt"], nodes[-1])
     fine = np.linspace(0, t[-1], 20001)
-    assert period_ratio(fine, hermite(t, u, v, fine)[:, 0], 2 * pi) == pytest.approx(1.0856,
-                                                                                       rel=1e-3)
+    # theory: the trapezoidal rule turns w dt into 2 atan(w dt / 2) per step
+    theory = (pi / 3) / (2 * np.arctan(pi / 6))
+    assert period_ratio(fine, hermite(t, u, v, fine)[:, 0], 2 * pi) == pytest.approx(theory,
+                                                                                       abs=1e-4)
 
 
 def free_vibration_errors(degree, elements, t_end=10.0):
@@ -135,7 +140,9 @@ def test_damped_and_forced_cases_converge(scene):
         fine = np.concatenate([np.linspace(a, b, refine + 1)[:-1]
                                for a, b in zip(nodes[:-1], nodes[1:])] + [nodes[-1:]])
         errors.append(max_error_against_exact(problem, fine, values["degree"], eps=1e-12)[0])
-    assert np.all(rates(errors) > values["degree"] - 0.5)
+    # the max over all points converges at the interior nodes' order k + 1 (asymptotically:
+    # the last refinement; measured 3.1 and 5.0)
+    assert rates(errors)[-1] > values["degree"] + 1 - 0.2
 
 
 def test_two_dof_system_converges_with_either_penalty_weight():

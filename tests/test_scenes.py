@@ -174,7 +174,8 @@ def test_no_damping_or_force_forms_unless_asked(monkeypatch, tmp_path):
 
 
 def jit_cache_files():
-    cache = Path.home() / ".cache" / "fenics"
+    """The files of DOLFINx's JIT cache: $XDG_CACHE_HOME/fenics (default ~/.cache/fenics)."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fenics"
     return {p for p in cache.rglob("*") if p.is_file()} if cache.exists() else set()
 
 

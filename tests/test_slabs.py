@@ -103,10 +103,17 @@ def test_forms_that_depend_on_t_are_rebuilt_per_slab(tmp_path):
         return forms
 
     out = tmp_path / "r.json"
-    args = [*MANUFACTURED, "--degree", 1, *stable_axis(1, 12, 2.0, safety=0.5), "--slabs", 4,
-            "--json", out, "--quiet"]
+    base = [*MANUFACTURED, "--degree", 1, "--eps", 1e-12, *stable_axis(1, 12, 2.0, safety=0.5),
+            "--quiet"]
+    args = [*base, "--slabs", 4, "--json", out, "--final-csv", tmp_path / "slabs.csv"]
     assert main(list(map(str, args)), forms=pulsing_speed) == 0
     assert json.loads(out.read_text())["slab_shapes"] == 4
+    # and the answer is the whole domain's with the same form (a reused first-slab matrix
+    # would miss the change of the speed in time)
+    whole = tmp_path / "whole.csv"
+    assert main(list(map(str, [*base, "--final-csv", whole])), forms=pulsing_speed) == 0
+    slabbed, single = read_csv(tmp_path / "slabs.csv")[1], read_csv(whole)[1]
+    assert np.abs(slabbed - single).max() < 1e-10 * np.abs(single).max()
 
 
 def test_xdmf_series_covers_every_level_of_every_slab(tmp_path):

@@ -216,13 +216,19 @@ def scene_dofs(scene):
     return (table.get("nx", 20) * k + 1) * (table.get("elements", 51) * k + 1)
 
 
+# the error at T of each wave scene (measured: 1.24e-3, 2.90e-2, 1.85e-3, 2.23e-3, 2.58e-3)
+SCENE_ERROR = {"ex5": 1.3e-3, "fig10": 3.0e-2, "pulse": 2.0e-3, "manufactured": 2.4e-3,
+               "long-pulse": 2.7e-3}
+
+
 @pytest.mark.parametrize("scene", [
     s if scene_dofs(s) < 2e5 else pytest.param(s, marks=pytest.mark.slow)
     for s in shipped_scenes() if load_scene(s).get("problem") == "wave"])
 def test_every_shipped_wave_scene_runs(scene, tmp_path):
+    """Each scene's error at T against its exact solution, just under its own bound."""
     report = report_of(["--scene", scene], tmp_path)
-    assert report["scene"] == scene and np.isfinite(report["max_error_final"])
-    assert report["max_error_final"] < 0.05
+    assert report["scene"] == scene
+    assert report["max_error_final"] < SCENE_ERROR[scene]
 
 
 def test_q3_output_keeps_every_node(tmp_path):

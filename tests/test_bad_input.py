@@ -1,0 +1,159 @@
+"""Bad input as a careless or hostile user gives it: one line naming the option, exit 2.
+
+Every row runs a program on input that must be refused before any work: the exit code is
+2, standard error is one line that names the option, there is no traceback, no file is
+left in the folder (no staging folder either), and the refusal comes in under 10 s.
+"""
+
+import os
+import time
+
+import pytest
+
+from app import oscillator, wave
+from app.options import run_cli
+from tests.conftest import run_module
+
+BIG = "1" + "0" * 400
+
+
+def folder(d):
+    (d / "dir.json").mkdir()
+    return d / "dir.json"
+
+
+def fifo(d):
+    os.mkfifo(d / "fifo.json")
+    return d / "fifo.json"
+
+
+def text_file(d, name, content):
+    path = d / name
+    path.write_bytes(content)
+    return path
+
+
+def system(d, n):
+    eye = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    return text_file(d, "system.toml", f"m = {eye}\nk = {eye}\nu0 = {[1.0] * n}\n".encode())
+
+
+WAVE = [  # (argv as a function of the folder, the option the message names)
+    (lambda d: ["--u0", f"{BIG}*x"], "u0"),
+    (lambda d: ["--u0", "1e400"], "u0"),
+    (lambda d: ["--force", "1/0"], "force"),
+    (lambda d: ["--force", "exp(700*t)"], "force"),
+    (lambda d: ["--u0", "1/x"], "u0"),
+    (lambda d: ["--u0", "log(x)"], "u0"),
+    (lambda d: ["--v0", "1/(x - 10)"], "v0"),
+    (lambda d: ["--exact", "1/(x - 3)"], "exact"),
+    (lambda d: ["--u0", "x", "--left", "log(1 - t)"], "left"),
+    (lambda d: ["--dt-first", "1e-300"], "dt-first"),
+    (lambda d: ["--elements", "1000000000000"], "elements"),
+    (lambda d: ["--slab-length", "1e-8"], "slab-length"),
+    (lambda d: ["--degree", "3", "--nx", "2000", "--elements", "21000", "--dt-first", "0.001"],
+     "elements"),
+    (lambda d: ["--method", "newmark", "--elements", "10000000000"], "elements"),
+    (lambda d: ["--method", "newmark", "--newmark-gamma", "0.3"], "newmark-gamma"),
+    (lambda d: ["--method", "newmark", "--newmark-beta", "0", "--left", "0", "--u0", "sin(x)"],
+     "newmark-beta"),
+    (lambda d: ["--method", "newmark", "--newmark-beta", "0"], "elements"),
+    (lambda d: ["--eps", "1e-320"], "eps"),
+    (lambda d: ["--damping", "1e308"], "damping"),
+    (lambda d: ["--length", "1e101"], "length"),
+    (lambda d: ["--alpha", "1e200"], "alpha"),
+    (lambda d: ["--petsc-option", "bogus_option=1"], "petsc-option"),
+    (lambda d: ["--petsc-option", "mat_mumps_icntl_14=abc"], "petsc-option"),
+    (lambda d: ["--json", folder(d)], "json"),
+    (lambda d: ["--json", folder(d), "--overwrite"], "json"),
+    (lambda d: ["--json", f"{d}/sub/"], "json"),
+    (lambda d: ["--json", "/proc/pwr.json"], "json"),
+    (lambda d: ["--json", d / ("a" * 250 + ".json")], "json"),
+    (lambda d: ["--json", fifo(d), "--overwrite"], "json"),
+    (lambda d: ["--json", d / "a.json", "--final-csv", d / "a.json"], "json"),
+    (lambda d: ["--xdmf", d / "r.xdmf", "--final-csv", d / "r.h5"], "xdmf"),
+    (lambda d: ["--xdmf", d / "r.xdmf", "--json", d / "r-series.xdmf"], "xdmf"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b"nx = 10\n"), "--json", d / "s.toml",
+                "--overwrite"], "json"),
+    (lambda d: ["--vtx", folder(d).rename(d / "v.bp"), "--overwrite"], "vtx"),
+    (lambda d: ["--plot", d / "p.jpg"], "plot"),
+    (lambda d: ["--xdmf", d / "f.h5"], "xdmf"),
+    (lambda d: ["--slabs", "100"], "slabs"),
+    (lambda d: ["--exact", "reflections", "--force", "1"], "exact"),
+    (lambda d: ["--left", "5"], "left"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b"nx = 10\x00\n")], "scene"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b'u0 = "\xff\xfe"\n')], "scene"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b"# " + b"x" * (1 << 21) + b"\n")], "scene"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b'u0 = "1/x"\n')], "u0"),
+    (lambda d: ["--stages", "2"], "stages"),
+]
+
+OSCILLATOR = [
+    (lambda d: ["--force", "1/0"], "force"),
+    (lambda d: ["--force", "exp(800*t)"], "force"),
+    (lambda d: ["--force", "1/(t - 5)", "--t-end", "10", "--elements", "10"], "force"),
+    (lambda d: ["--u0", "1e400"], "u0"),
+    (lambda d: ["--newmark-dt", "1e-9"], "newmark-dt"),
+    (lambda d: ["--elements", "100000000"], "elements"),
+    (lambda d: ["--newmark-dt", "0.5", "--newmark-gamma", "0.4"], "newmark-gamma"),
+    (lambda d: ["--newmark-dt", "2.5", "--newmark-beta", "0"], "newmark-dt"),
+    (lambda d: ["--dt-first", "1e-300"], "dt-first"),
+    (lambda d: ["--eps", "1e-320"], "eps"),
+    (lambda d: ["--m", "1e101"], "m"),
+    (lambda d: ["--c", "1e308"], "c"),
+    (lambda d: ["--petsc-option", "ksp_typo=gmres"], "petsc-option"),
+    (lambda d: ["--system", text_file(d, "y.toml", b"m = 1\x00\n")], "system"),
+    (lambda d: ["--system", text_file(d, "y.toml", b'force = ["\xff"]\n')], "system"),
+    (lambda d: ["--system", system(d, 40)], "system"),
+    (lambda d: ["--system", system(d, 2), "--json", d / "system.toml", "--overwrite"], "json"),
+    (lambda d: ["--csv", d / "a.csv", "--json", d / "a.csv"], "json"),
+    (lambda d: ["--csv", folder(d)], "csv"),
+    (lambda d: ["--json", "/proc/pwr.json"], "json"),
+    (lambda d: ["--plot", fifo(d), "--overwrite"], "plot"),
+]
+
+
+def refused(program, argv, key, tmp_path, capsys):
+    before = set(tmp_path.iterdir())
+    start = time.perf_counter()
+    code = run_cli(program.PROG, program.main, [str(a) for a in argv])
+    elapsed = time.perf_counter() - start
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert f"--{key}" in err, err
+    assert set(tmp_path.iterdir()) == before  # nothing written, no staging folder left
+    assert elapsed < 10
+
+
+@pytest.mark.parametrize("row", range(len(WAVE)))
+def test_the_wave_program_refuses(row, tmp_path, capsys):
+    make, key = WAVE[row]
+    argv = make(tmp_path)
+    refused(wave, argv, key, tmp_path, capsys)
+
+
+@pytest.mark.parametrize("row", range(len(OSCILLATOR)))
+def test_the_oscillator_refuses(row, tmp_path, capsys):
+    make, key = OSCILLATOR[row]
+    argv = make(tmp_path)
+    refused(oscillator, argv, key, tmp_path, capsys)
+
+
+def test_the_table_is_large():
+    assert len(WAVE) + len(OSCILLATOR) >= 60
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("module, argv, key", [
+    ("app.wave", ["--json", "/proc/pwr.json"], "json"),
+    ("app.oscillator", ["--force", "1/0", "--elements", "4"], "force"),
+    ("app.wave", ["--petsc-option", "bogus_option=1"], "petsc-option"),
+])
+def test_refused_under_mpirun_too(module, argv, key, tmp_path):
+    result = run_module(module, *argv, ranks=2, cwd=tmp_path, timeout=60)
+    assert result.returncode == 2, result.stderr
+    # one line of ours (once, not once a rank); the rest is mpirun's own report of the exit
+    ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
+    assert len(ours) == 1 and f"--{key}" in ours[0] and "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -1,0 +1,110 @@
+"""A run's outputs appear together or not at all, whatever phase a kill hits.
+
+The commit point is the XDMF, moved last: an XDMF under its final name has its HDF5 (of the
+same run) beside it, and the JSON and every data file were put in place before it.
+"""
+
+import os
+import subprocess
+
+import pytest
+
+from tests.conftest import PYTHON, REPO
+
+RUN = ["--scene", "ex5", "--quiet", "--overwrite"]
+NAMES = ("ex5.h5", "ex5-series.h5", "ex5.csv", "ex5.json", "ex5.xdmf", "ex5-series.xdmf")
+
+
+def outputs(folder):
+    return ["--xdmf", folder / "ex5.xdmf", "--json", folder / "ex5.json",
+            "--final-csv", folder / "ex5.csv"]
+
+
+def killed_at_move(folder, move, extra=()):
+    """Run the default scene in a process that kills itself (SIGKILL) before its n-th move
+    of a file into place; returns the exit code."""
+    code = ("import os, signal, sys\n"
+            "import app.output as output\n"
+            "real, count = output._move, [0]\n"
+            "def move(source, target):\n"
+            "    count[0] += 1\n"
+            f"    if count[0] == {move}:\n"
+            "        os.kill(os.getpid(), signal.SIGKILL)\n"
+            "    real(source, target)\n"
+            "output._move = move\n"
+            "from app.wave import main\n"
+            f"main({[str(a) for a in [*RUN, *outputs(folder), *extra]]!r})\n")
+    return subprocess.run([PYTHON, "-c", code], cwd=REPO, capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(REPO)), timeout=300).returncode
+
+
+def contents(path):
+    """What a file holds: an HDF5 file's datasets (its bytes carry timestamps), else bytes."""
+    if path.suffix != ".h5":
+        return path.read_bytes()
+    import h5py
+
+    found = {}
+    with h5py.File(path) as h5:
+        h5.visititems(lambda name, item: found.__setitem__(name, item[()].tobytes())
+                      if isinstance(item, h5py.Dataset) else None)
+    return found
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("reference")
+    assert killed_at_move(folder, 0) == 0
+    return {name: contents(folder / name) for name in NAMES}
+
+
+@pytest.mark.parametrize("move", range(1, len(NAMES) + 1))
+def test_a_kill_during_the_moves_never_shows_an_xdmf_without_its_run(move, reference,
+                                                                      tmp_path):
+    assert killed_at_move(tmp_path, move) != 0
+    present = {p.name for p in tmp_path.iterdir() if not p.name.startswith(".")}
+    assert len(present) == move - 1  # the moves before the kill, no more
+    for name in present - {"ex5.json"}:  # complete: the reference's bytes (JSON has timings)
+        assert contents(tmp_path / name) == reference[name], name
+    for xdmf, data in (("ex5.xdmf", "ex5.h5"), ("ex5-series.xdmf", "ex5-series.h5")):
+        if xdmf in present:
+            assert {data, "ex5.json", "ex5.csv"} <= present
+    if "ex5.json" in present:
+        assert {"ex5.h5", "ex5-series.h5", "ex5.csv"} <= present
+
+
+def test_an_old_xdmf_never_points_at_new_data(tmp_path):
+    """With --overwrite the old XDMFs go first: killed at the first move, the old HDF5 may
+    stay, but no XDMF describes it wrongly."""
+    assert killed_at_move(tmp_path, 0, ["--nx", "10"]) == 0
+    assert killed_at_move(tmp_path, 1) != 0
+    assert not (tmp_path / "ex5.xdmf").exists() and not (tmp_path / "ex5-series.xdmf").exists()
+
+
+def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
+    dead = tmp_path / ".pwr-999999999-abcd"  # no process has this pid
+    dead.mkdir()
+    (dead / "ex5.h5").write_bytes(b"partial")
+    alive = tmp_path / f".pwr-{os.getpid()}-efgh"  # a run still going: left alone
+    alive.mkdir()
+    assert killed_at_move(tmp_path, 0) == 0
+    assert not dead.exists() and alive.is_dir()
+    assert {p.name for p in tmp_path.iterdir()} == set(NAMES) | {alive.name}
+
+
+def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
+    """DOLFINx waits for a half-written cache entry and raises TimeoutError: the forms are
+    compiled again in a private folder, with a warning."""
+    import app.compat
+    from app import oscillator
+
+    real = app.compat.fem.form
+
+    def poisoned(form, **options):
+        if "cache_dir" not in next(iter(options.values())):
+            raise TimeoutError("JIT compilation timed out")
+        return real(form, **options)
+
+    monkeypatch.setattr(app.compat.fem, "form", poisoned)
+    assert oscillator.main(["--scene", "ex1"]) == 0
+    assert "unfinished entry" in capsys.readouterr().err
