@@ -1,5 +1,6 @@
 """Direct (or user-chosen) PETSc solves that refuse to return a wrong answer silently."""
 
+import io
 import os
 import re
 import sys
@@ -116,6 +117,10 @@ class LinearSolver:
                     raise SolveError(f"factorization with {package} failed (PETSc error "
                                      f"{err.ierr}): the system is singular or the solver ran "
                                      "out of memory") from None
+                if given:  # options read at solve time too (reports after a solve)
+                    zero, x = self.A.createVecLeft(), self.A.createVecRight()
+                    ksp.solve(zero, x)
+                    zero.destroy(), x.destroy()
         finally:
             for key in settings:
                 petsc_options.delValue(prefix + key)
@@ -200,8 +205,9 @@ def _names_read(prefix, comm, watch):
     """The option names (without ``prefix``) that PETSc reads in the body, on every rank.
 
     PETSc's -help lists each option as an object reads it; its text is caught from the
-    standard output of the process (rank 0 prints it) and parsed. Without ``watch`` nothing
-    is caught and the set stays empty.
+    standard output of the process (rank 0 prints it; through Python's sys.stdout where
+    petsc4py routes PETSc's printing, or straight to file descriptor 1) and parsed.
+    Without ``watch`` nothing is caught and the set stays empty.
     """
     names = set()
     if not watch:
@@ -210,17 +216,18 @@ def _names_read(prefix, comm, watch):
     options = PETSc.Options()
     options["help"] = ""
     sys.stdout.flush()
-    saved, caught = os.dup(1), tempfile.TemporaryFile()
+    saved, caught, python = os.dup(1), tempfile.TemporaryFile(), io.StringIO()
     os.dup2(caught.fileno(), 1)
+    sys.stdout, stdout = python, sys.stdout
     try:
         yield names
     finally:
-        sys.stdout.flush()
+        sys.stdout = stdout
         os.dup2(saved, 1)
         os.close(saved)
         options.delValue("help")
         caught.seek(0)
-        text = caught.read().decode(errors="replace")
+        text = caught.read().decode(errors="replace") + python.getvalue()
         caught.close()
         found = set(re.findall(rf"-{re.escape(prefix)}([A-Za-z0-9_]+)", text))
         names.update(comm.bcast(found, root=0))

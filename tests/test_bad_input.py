@@ -157,3 +157,14 @@ def test_refused_under_mpirun_too(module, argv, key, tmp_path):
     ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
     assert len(ours) == 1 and f"--{key}" in ours[0] and "Traceback" not in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("option", ["mat_mumps_icntl_7=0", "ksp_converged_reason=",
+                                    "pc_factor_mat_ordering_type=rcm"])
+def test_options_that_petsc_reads_are_taken(option, tmp_path, capsys):
+    """Names read at set-up (a MUMPS control) and at solve time (a report after the solve)."""
+    out = tmp_path / "r.json"
+    code = run_cli(wave.PROG, wave.main, ["--petsc-option", option, "--json", str(out),
+                                          "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    assert out.exists()
