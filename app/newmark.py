@@ -15,8 +15,8 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.errors import SolveError
-from app.results import WaveResult, add_final_errors, report_header
+from app.results import WaveResult
+from app.semidiscrete import eliminate_fixed, march_ode, ode_system, run_stepped_wave
 from app.solver import LinearSolver, choose_solver
 
 __all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
@@ -54,22 +54,11 @@ class Newmark:
             if self.C is not None:
                 E.axpy(self.gamma * dt, self.C,
                        structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-            lift = None
-            if self._any_fixed():
-                rows = PETSc.IS().createStride(E.getLocalSize()[0], E.getOwnershipRange()[0],
-                                               1, comm=E.getComm())
-                lift = E.createSubMatrix(rows, PETSc.IS().createGeneral(self.fixed,
-                                                                       comm=E.getComm()))
-                E.zeroRowsColumns(self.fixed, diag=1.0)
+            lift = eliminate_fixed(E, self.fixed)
             self._effective[key] = (LinearSolver(E, self.solver, checked=False), lift)
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
         return self._effective[key]
-
-    def _any_fixed(self):
-        """Whether any rank has Dirichlet DOFs (collective)."""
-        comm = self.M.getComm().tompi4py()
-        return comm.allreduce(len(self.fixed)) > 0
 
     def start(self, t0, u0, v0, f0=None):
         """Set the initial state; the initial acceleration solves M a0 = f0 - C v0 - K u0."""
@@ -131,31 +120,10 @@ def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n). Runs on
     every rank alike (the system is small), so no gathering is needed.
     """
-    def matrix(dense):
-        A = PETSc.Mat().createDense(dense.shape, array=np.array(dense, dtype=float),
-                                    comm=MPI.COMM_SELF)
-        A.assemble()
-        return A
-
-    M, K = matrix(problem.M), matrix(problem.K)
-    C = matrix(problem.C) if problem.damped else None
-    stepper = Newmark(M, K, C=C, beta=beta, gamma=gamma)
-    steps = int(np.ceil(t_end / dt - 1e-9))
-    force = M.createVecLeft() if problem.forced else None
-
-    def force_at(t):
-        if force is not None:
-            force.array[:] = problem.force_values(t)[0]
-        return force
-
-    stepper.start(0.0, problem.u0, problem.v0, force_at(0.0))
-    times, us, vs = [0.0], [stepper.u.array.copy()], [stepper.v.array.copy()]
-    for i in range(1, steps + 1):
-        stepper.step(dt, force_at(i * dt))
-        times.append(i * dt)
-        us.append(stepper.u.array.copy())
-        vs.append(stepper.v.array.copy())
-    return np.array(times), np.array(us), np.array(vs)
+    system = ode_system(problem)
+    stepper = Newmark(system.M, system.K, C=system.C, beta=beta, gamma=gamma)
+    stepper.start(0.0, system.u0, system.v0, system.force_at(0.0))
+    return march_ode(stepper, lambda i: stepper.step(dt, system.force_at(i * dt)), dt, t_end)
 
 
 def hermite(t_steps, u_steps, v_steps, t):
@@ -174,132 +142,21 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
     The same data as the PWR run (u0, v0, force, damping, ends) on the same P_k nodes in x,
     stepping through the vertices of the same time axis. Returns the run's WaveResult.
     """
-    from app.compat import DOLFINX_VERSION
-    from app.exact import wave_exact_solution
-    from app.timing import Phases
-
-    timings = Phases(comm, echo=not values["quiet"])
     t_nodes = axis.nodes
-    k, steps = values["degree"], axis.elements
-    timings.say(f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "
-                f"{values['newmark_gamma']:g}): P{k} on {values['nx']} elements, {steps} steps, "
-                f"{comm.size} rank(s)")
-    stepper, V, coordinates, force_at, fixed_values = _semidiscrete_wave(values, comm, t_nodes,
-                                                                         timings)
-    exact = wave_exact_solution(values)
-    l2 = None
-    if exact is not None:
-        from app.wave_problem import L2Error
 
-        measure = L2Error(V, k)
-
-        def l2(state, t):
-            return measure(state.array_r, lambda X: exact(X[0], t + 0.0 * X[0]))
-    squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
-    for n in range(steps):
-        dt = t_nodes[n + 1] - t_nodes[n]
-        with timings("solve"):
-            stepper.step(dt, force_at(t_nodes[n + 1]), fixed_values(t_nodes[n + 1]))
-        if l2 is not None:
-            with timings("postprocess"):
-                squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
-    if not stepper.finite():
-        raise SolveError("the Newmark solution has NaN or infinite entries")
-    with timings("postprocess"):
-        parts = comm.gather((coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
-        x_levels = u_final = v_final = None
-        report = report_header(values, comm, "newmark", V.dofmap.index_map.size_global, steps,
-                               axis.t_end)
-        report.update(steps=steps, beta=values["newmark_beta"], gamma=values["newmark_gamma"])
-        if comm.rank == 0:
-            xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
-            order = np.argsort(xs)
-            x_levels, u_final, v_final = xs[order], us[order][None, :], vs[order]
-        if exact is not None:
-            dt = np.diff(t_nodes)
-            values_sq = np.array(squares)
-            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
-                             np.sqrt(np.sum(dt * (values_sq[:-1] + values_sq[1:]) / 2)))
-        report["dolfinx"] = DOLFINX_VERSION
-    return WaveResult(report, timings, x_levels, u_final, v_final, exact)
-
-
-def _semidiscrete_wave(values, comm, t_nodes, timings):
-    """The P_k semi-discretization in x, assembled, and a Newmark stepper started on it.
-
-    Returns (stepper, V, owned DOF coordinates, force_at(t), fixed_values(t)).
-    """
-    import dolfinx.fem.petsc
-    import dolfinx.mesh
-    from dolfinx import fem
-
-    from app.compat import compile_forms, create_petsc_vector, function_space, lagrange_element
-
-    k = values["degree"]
-    with timings("mesh"):
-        mesh = dolfinx.mesh.create_interval(comm, values["nx"], [0.0, values["length"]])
-        V = function_space(mesh, lagrange_element("interval", k))
-        time = fem.Constant(mesh, float(t_nodes[0]))
-        ends = _fixed_ends(V, values)
-        owned = V.dofmap.index_map.size_local
-        first = V.dofmap.index_map.local_range[0]
-    with timings("compile"):
-        forms = compile_forms(_semidiscrete_forms(values, V, time))
-    with timings("assemble"):
-        matrices = {}
-        for key in ("m", "k", "c"):
-            if key in forms:
-                matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
-                matrices[key].assemble()
-        force = create_petsc_vector(V) if "f" in forms else None
-
-        def force_at(t):
-            if force is None:
-                return None
-            time.value = t
-            with force.localForm() as local:
-                local.set(0.0)
-            dolfinx.fem.petsc.assemble_vector(force, forms["f"])
-            force.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            return force
-
-        fixed_local = np.concatenate([d for d in ends.values()] + [np.zeros(0, np.int32)])
-        stepper = Newmark(matrices["m"], matrices["k"], matrices.get("c"),
-                          values["newmark_beta"], values["newmark_gamma"],
+    def make_stepper(system):
+        stepper = Newmark(system.M, system.K, system.C, values["newmark_beta"],
+                          values["newmark_gamma"],
                           solver=choose_solver(values["solver"], comm.size, stepping=True),
-                          fixed=first + fixed_local)
-        coordinates = V.tabulate_dof_coordinates()[:owned, 0]
+                          fixed=system.fixed)
+        stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))
 
-        def fixed_values(t):
-            return np.concatenate([values[key].evaluate(t=t) + 0.0 * coordinates[dofs]
-                                   for key, dofs in ends.items()] + [np.zeros(0)])
+        def advance(n):
+            stepper.step(t_nodes[n + 1] - t_nodes[n], system.force_at(t_nodes[n + 1]),
+                         system.fixed_values(t_nodes[n + 1]))
+        return stepper, advance
 
-        u0 = values["u0"].evaluate(x=coordinates)
-        v0 = values["v0"].evaluate(x=coordinates)
-        stepper.start(t_nodes[0], u0, v0, force_at(t_nodes[0]))
-    return stepper, V, coordinates, force_at, fixed_values
-
-
-def _fixed_ends(V, values):
-    """This rank's owned DOFs of each Dirichlet x-end, by its option key."""
-    import dolfinx.fem
-
-    owned = V.dofmap.index_map.size_local
-    ends = {key: dolfinx.fem.locate_dofs_geometrical(V, lambda X, p=p: np.isclose(X[0], p))
-            for key, p in (("left", 0.0), ("right", values["length"])) if values[key] != "free"}
-    return {key: dofs[dofs < owned] for key, dofs in ends.items()}
-
-
-def _semidiscrete_forms(values, V, time):
-    """Mass, stiffness, damping and load forms of the P_k space in x (the last two only when
-    asked); ``time`` is the Constant the load is evaluated at."""
-    import ufl
-
-    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    forms = {"m": u * v * ufl.dx, "k": values["alpha"] ** 2 * u.dx(0) * v.dx(0) * ufl.dx}
-    if values["damping"]:
-        forms["c"] = values["damping"] * u * v * ufl.dx
-    if not values["force"].is_zero():
-        x = ufl.SpatialCoordinate(V.mesh)[0]
-        forms["f"] = values["force"].to_ufl(x=x, t=time) * v * ufl.dx
-    return forms
+    title = (f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "
+             f"{values['newmark_gamma']:g})")
+    return run_stepped_wave(values, axis, comm, "newmark", title, make_stepper,
+                            {"beta": values["newmark_beta"], "gamma": values["newmark_gamma"]})
