@@ -2,7 +2,7 @@
 
     python -m app.oscillator --scene fig5-cubic --plot fig5c.png
     python -m app.oscillator --m 1 --c 0.3 --k 1 --u0 0 --v0 1 --degree 2 \\
-        --t-end 42.2 --elements 22 --dt-first 0.2 --newmark-dt 1 --json out.json
+        --t-end 42.2 --elements 22 --dt-first 0.2 --newmark-dt 1 --gauss-dt 1 --json out.json
 
 The whole time axis is one finite element mesh and one linear solve; the initial velocity
 enters as a penalty at the final time (paper eq. 7).
@@ -46,6 +46,10 @@ OPTIONS = [
            exclusive_minimum=False),
     Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
            exclusive_minimum=False),
+    Option("gauss_dt", "float", "also run the Gauss-Legendre baseline with this step",
+           minimum=0.0, metavar="DT"),
+    Option("gauss_stages", "choice", "stages s of the Gauss-Legendre baseline (order 2s; "
+                                     "default: the degree)", choices=(1, 2, 3)),
     Option("solver", "choice", "direct solver", "mumps",
            choices=("mumps", "superlu_dist", "petsc")),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
@@ -123,8 +127,11 @@ def check(values, comm_size=1):
         {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
         values["allow_unstable"])
     check_force_resolution(problem.forces, nodes, values["degree"], values["allow_unstable"])
-    if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
-        raise InputError("newmark_dt", "is longer than the whole time domain")
+    for key in ("newmark_dt", "gauss_dt"):
+        if values[key] is not None and values[key] > values["t_end"]:
+            raise InputError(key, "is longer than the whole time domain")
+    if values["gauss_stages"] is not None and values["gauss_dt"] is None:
+        raise InputError("gauss_stages", "needs --gauss-dt")
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
@@ -179,30 +186,45 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
         if period is not None:
             report["period_ratio"] = period_ratio(t_fine, u_fine[:, 0], period)
         if values["newmark_dt"] is not None:
-            results["baseline"] = run_newmark(values, problem, nodes[-1], exact, period, report)
+            results["baseline"] = run_baseline(values, "newmark", problem, nodes[-1], exact,
+                                               period, report)
+        if values["gauss_dt"] is not None:
+            results["gauss"] = run_baseline(values, "gauss", problem, nodes[-1], exact, period,
+                                            report)
     report["dolfinx"] = DOLFINX_VERSION
     results.update(report=report, exact=exact, fine=(t_fine, u_fine),
                    nodes=(t_node, u_node, v_node))
     return results
 
 
-def run_newmark(values, problem, t_end, exact, period, report):
-    """The Newmark baseline on the same problem; adds its figures to the report."""
-    from app.newmark import hermite, newmark_ode
+def run_baseline(values, method, problem, t_end, exact, period, report):
+    """A time-stepping baseline (newmark or gauss) on the same problem; adds its block of
+    figures to the report under its name and returns its (t, u, v) at the steps."""
+    from app.newmark import hermite
     from app.ode import period_ratio
 
-    dt = values["newmark_dt"]
-    t, u, v = newmark_ode(problem, dt, t_end, values["newmark_beta"], values["newmark_gamma"])
+    if method == "newmark":
+        from app.newmark import newmark_ode
+
+        dt = values["newmark_dt"]
+        t, u, v = newmark_ode(problem, dt, t_end, values["newmark_beta"],
+                              values["newmark_gamma"])
+        summary = {"dt": dt, "beta": values["newmark_beta"], "gamma": values["newmark_gamma"]}
+    else:
+        from app.gauss import gauss_ode
+
+        dt, stages = values["gauss_dt"], values["gauss_stages"] or values["degree"]
+        t, u, v = gauss_ode(problem, dt, t_end, stages)
+        summary = {"dt": dt, "stages": stages}
     inside = t <= t_end * (1 + 1e-9)
-    summary = {"dt": dt, "beta": values["newmark_beta"], "gamma": values["newmark_gamma"],
-               "steps": len(t) - 1, "t_last": float(t[-1]),
-               "u_last": _plain(u[-1]), "v_last": _plain(v[-1])}
+    summary.update({"steps": len(t) - 1, "t_last": float(t[-1]), "u_last": _plain(u[-1]),
+                    "v_last": _plain(v[-1])})
     if exact is not None:
         summary["max_step_error"] = float(np.abs(u[inside] - exact(t[inside])[0]).max())
     if period is not None:
         t_fine = np.linspace(0.0, t[-1], 40 * len(t) + 1)
         summary["period_ratio"] = period_ratio(t_fine, hermite(t, u, v, t_fine)[:, 0], period)
-    report["newmark"] = summary
+    report[method] = summary
     return t, u, v
 
 

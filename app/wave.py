@@ -4,9 +4,9 @@
     mpirun -n 2 python -m app.wave --degree 2 --nx 40 --elements 250 --xdmf out/u.xdmf
 
 The options, their check (whole, before any mesh is made), and the run: the whole domain at
-once (app/wave_problem.py), in slabs (app/slabs.py) or by the Newmark baseline
-(app/newmark.py), then the outputs (app/wave_output.py). A time axis that would blow up is
-refused before anything is assembled.
+once (app/wave_problem.py), in slabs (app/slabs.py) or by a time-stepping baseline
+(app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time axis that
+would blow up is refused before anything is assembled.
 """
 
 import sys
@@ -17,6 +17,7 @@ from app.errors import InputError
 from app.options import Option, check_outputs, resolve, run_cli
 
 PROG = "python -m app.wave"
+STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
 # the variables an expression may use
 SPACE, SPACE_TIME, TIME = ("x",), ("x", "t"), ("t",)
 
@@ -55,8 +56,9 @@ OPTIONS = [
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
     Option("plot", "output", "PNG: the (x, t) field and the final profile", metavar="FILE"),
-    Option("solver", "choice", "direct solver (default: mumps; for --method newmark in "
-                               "serial: petsc)", choices=("mumps", "superlu_dist", "petsc")),
+    Option("solver", "choice", "direct solver (default: mumps; for --method newmark or "
+                               "gauss in serial: petsc)",
+           choices=("mumps", "superlu_dist", "petsc")),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
     Option("slabs", "int", "solve in this many slabs along t, one after another",
            minimum=1, exclusive_minimum=False),
@@ -70,9 +72,11 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
-    Option("method", "choice", "pwr, or newmark: the baseline, P_k in x and Newmark steps "
-                               "through the vertices of the time axis", "pwr",
-           choices=("pwr", "newmark")),
+    Option("method", "choice", "pwr, or a baseline, P_k in x and time steps through the "
+                               "vertices of the time axis: newmark, or gauss (Gauss-Legendre)",
+           "pwr", choices=("pwr", "newmark", "gauss")),
+    Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
+           choices=(1, 2, 3)),
     Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,
            exclusive_minimum=False),
     Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
@@ -136,14 +140,17 @@ def check(values, axis, comm_size=1, w_max=None):
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
-    cells = values["nx"] * (1 if values["method"] == "newmark" else axis.elements)
+    if values["stages"] is not None and values["method"] != "gauss":
+        raise InputError("stages", "is for --method gauss")
+    stepping = values["method"] in STEPPERS
+    cells = values["nx"] * (1 if stepping else axis.elements)
     if comm_size > cells:
         raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
                                "no cell")
     for key, paths in output_files(values).items():
         for path in paths:
             check_outputs({key: path}, [key], values["overwrite"])
-    if values["method"] == "newmark":  # the trapezoidal default is stable for any step
+    if stepping:  # the trapezoidal default and Gauss-Legendre are stable for any step
         return {}
     h_x = length / values["nx"]
     bound = wave_frequency_bound(degree, values["alpha"], h_x) if w_max is None \
@@ -165,11 +172,11 @@ def check_output_names(values):
         raise InputError("plot", "the file name must end in .png")
     if values["vtx"] and (not values["vtx"].endswith(".bp") or slab_mode(values)):
         raise InputError("vtx", "the folder name must end in .bp, and slabs write no VTX")
-    if values["method"] == "newmark":
+    if values["method"] in STEPPERS:
         for key in ("xdmf", "vtx", "plot", "slabs", "slab_length"):
             if values[key] is not None:
-                raise InputError(key, "is for the PWR method; --method newmark writes "
-                                      "--final-csv and --json")
+                raise InputError(key, f"is for the PWR method; --method {values['method']} "
+                                      "writes --final-csv and --json")
 
 
 def execute(argv, forms=None, w_max=None):
@@ -193,6 +200,10 @@ def execute(argv, forms=None, w_max=None):
         from app.newmark import run_newmark_wave
 
         return values, run_newmark_wave(values, axis, comm)
+    if values["method"] == "gauss":
+        from app.gauss import run_gauss_wave
+
+        return values, run_gauss_wave(values, axis, comm)
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 

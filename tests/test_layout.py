@@ -21,7 +21,7 @@ LAYERS = [
     ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid"}),
     ("problems", {"app.stability", "app.exact", "app.results", "app.ode", "app.wave_problem",
                   "app.slabs", "app.newmark",
-                  "app.semidiscrete"}),
+                  "app.semidiscrete", "app.gauss"}),
     ("command lines and outputs", {"app.wave", "app.wave_output", "app.oscillator",
                                    "app.output", "app.plots", "app.figures"}),
 ]

@@ -41,6 +41,24 @@ def test_csv_and_json_of_the_forced_case(tmp_path):
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_gauss_block_in_the_json(tmp_path):
+    """The forced case of fig7 (exact solution known): Gauss-Legendre with s = 3 at the
+    trapezoidal rule's step, far more accurate; the stages default to the degree."""
+    reports = []
+    for extra in (["--gauss-stages", "1"], []):
+        out = tmp_path / f"g{len(extra)}.json"
+        assert main(["--scene", "fig7", "--gauss-dt", "0.5", *extra, "--json", out,
+                     "--quiet"]) == 0
+        reports.append(json.loads(out.read_text()))
+    one, three = reports[0]["gauss"], reports[1]["gauss"]
+    assert one["stages"] == 1 and three["stages"] == reports[1]["degree"] == 3
+    assert one["dt"] == 0.5 and one["steps"] == reports[1]["newmark"]["steps"]
+    assert set(three) >= {"t_last", "u_last", "v_last", "max_step_error"}
+    # the midpoint rule and the trapezoidal rule agree in error size, s = 3 is order 6
+    assert three["max_step_error"] < 1e-3 * reports[1]["newmark"]["max_step_error"]
+    assert 0.2 < one["max_step_error"] / reports[1]["newmark"]["max_step_error"] < 5
+
+
 def test_system_from_a_file(tmp_path):
     system = tmp_path / "two.toml"
     system.write_text('m = [[1.0, 0.0], [0.0, 2.0]]\nk = [[2.0, -1.0], [-1.0, 1.0]]\n'
@@ -81,6 +99,10 @@ BAD = [
     (["--m", "0"], "m"),
     (["--penalty", "weird"], "penalty"),
     (["--newmark-dt", "0"], "newmark-dt"),
+    (["--gauss-dt", "0"], "gauss-dt"),
+    (["--gauss-dt", "11"], "--gauss-dt: is longer"),
+    (["--gauss-stages", "2"], "--gauss-stages: needs --gauss-dt"),
+    (["--gauss-dt", "1", "--gauss-stages", "4"], "--gauss-stages"),
     (["--scene", "fig5-cubc"], "scene"),
     (["--system", "/nonexistent/system.toml"], "system"),
     (["--frobnicate", "1"], "frobnicate"),

@@ -275,6 +275,10 @@ BAD = [
     (["--alpha", "-1"], "alpha"),
     (["--damping", "-0.1"], "damping"),
     (["--right", "free2"], "right"),
+    (["--method", "gauss", "--stages", "4"], "--stages"),
+    (["--stages", "2"], "--stages: is for --method gauss"),
+    (["--method", "newmark", "--stages", "2"], "--stages: is for --method gauss"),
+    (["--method", "gauss", "--plot", "u.png"], "--plot: is for the PWR method"),
 ]
 
 

@@ -1,0 +1,206 @@
+"""Gauss-Legendre collocation in time, the baseline of order 2s a user would pick.
+
+s-stage Gauss-Legendre (s = 1, 2, 3; A-stable, symplectic, order 2s at the steps) on the
+first-order form ``u' = v, M v' = f - C v - K u`` of ``M u'' + C u' + K u = f(t)``, on the
+same PETSc matrices as the Newmark baseline (app/newmark.py), serial or MPI-parallel.
+
+With the Butcher matrix A, nodes c and weights b, the stage velocities V and stage
+accelerations follow from the stage displacements U = 1 (x) u_n + Z, ``V = (A^-1 (x) I) Z / h``;
+eliminating them leaves one system of sN unknowns, the stage increments Z:
+
+    (I (x) M + h A (x) C + h^2 A^2 (x) K) Z = h c (x) M v_n - h^2 A c (x) K u_n + h^2 (A^2 (x) I) F
+
+with F the force at the stage times t_n + c_i h. Then, with d = A^-T b,
+``u_{n+1} = u_n + sum_i d_i Z_i`` and ``v_{n+1} = (-1)^s v_n + sum_i (A^-T d)_i Z_i / h``
+(1 - d.1 = R(inf) = (-1)^s): no mass solve, and no loss of digits at small steps (the
+increments, not the displacements, are solved for). The unknowns are DOF-major with the
+stages interleaved, row ``p s + i`` for DOF p and stage i: each rank owns the contiguous rows
+of its own DOFs, and the matrix has the sparsity of M with s x s blocks. It is factored once
+per distinct step size. A Dirichlet DOF gets its stage displacements g(t_n + c_i h) and
+u_{n+1} = g(t_{n+1}).
+"""
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from app.results import WaveResult
+from app.semidiscrete import (
+    SemiDiscrete,
+    eliminate_fixed,
+    march_ode,
+    ode_system,
+    run_stepped_wave,
+)
+from app.solver import LinearSolver, choose_solver
+
+__all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
+
+STAGES = (1, 2, 3)
+
+
+def butcher_tableau(stages: int):
+    """(A, b, c) of s-stage Gauss-Legendre collocation: c the Gauss points on [0, 1], b their
+    weights, ``A_ij = int_0^c_i l_j`` with l_j the Lagrange polynomials on c."""
+    points, weights = np.polynomial.legendre.leggauss(stages)
+    c, b = (points + 1.0) / 2.0, weights / 2.0
+    powers = np.arange(stages)
+    vandermonde = c[:, None] ** powers[None, :]
+    integrals = c[:, None] ** (powers[None, :] + 1) / (powers[None, :] + 1)
+    return integrals @ np.linalg.inv(vandermonde), b, c
+
+
+def _block_coo(A: PETSc.Mat, block: np.ndarray):
+    """The owned rows of ``A (x) block`` (DOF-major, stages interleaved) as (row, column,
+    value): local rows, global columns."""
+    s = block.shape[0]
+    indptr, columns, values = A.getValuesCSR()
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    stage = np.arange(s)
+    shape = (len(rows), s, s)
+    return (np.broadcast_to(rows[:, None, None] * s + stage[None, :, None], shape).ravel(),
+            np.broadcast_to(columns[:, None, None] * s + stage[None, None, :], shape).ravel(),
+            (values[:, None, None] * block[None, :, :]).ravel())
+
+
+def stage_matrix(terms) -> PETSc.Mat:
+    """The sum of ``A (x) block`` over the (A, block) pairs, as one PETSc AIJ matrix."""
+    A = terms[0][0]
+    parts = [_block_coo(matrix, block) for matrix, block in terms]
+    rows, columns, values = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    order = np.lexsort((columns, rows))
+    rows, columns, values = rows[order], columns[order], values[order]
+    start = np.ones(len(rows), dtype=bool)
+    start[1:] = (rows[1:] != rows[:-1]) | (columns[1:] != columns[:-1])
+    first = np.flatnonzero(start)
+    values = np.add.reduceat(values, first) if len(first) else values
+    rows, columns = rows[first], columns[first]
+    s = terms[0][1].shape[0]
+    local, size = A.getLocalSize()[0] * s, A.getSize()[0] * s
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local))])
+    B = PETSc.Mat().createAIJ(((local, size), (local, size)), comm=A.getComm(),
+                              csr=(indptr.astype(PETSc.IntType),
+                                   columns.astype(PETSc.IntType), values))
+    B.assemble()
+    return B
+
+
+class GaussLegendre:
+    """State (u, v) of ``M u'' + C u' + K u = f(t)``, advanced by s-stage Gauss-Legendre
+    collocation (:meth:`step`). The system's ``force_at`` and ``fixed_values`` are read at
+    the stage times; ``solver`` is a direct solver of app.solver."""
+
+    def __init__(self, system: SemiDiscrete, stages: int = 2, solver: str = "petsc"):
+        if stages not in STAGES:
+            raise ValueError(f"{stages} stages: Gauss-Legendre here has 1, 2 or 3")
+        self.system, self.s, self.solver = system, stages, solver
+        self.A, self.b, self.c = butcher_tableau(stages)
+        inverse = np.linalg.inv(self.A)
+        self.d = inverse.T @ self.b                    # u_{n+1} = u_n + sum d_i Z_i
+        self.e = inverse.T @ self.d                    # v_{n+1} = r v_n + sum e_i Z_i / h
+        self.r = 1.0 - self.d.sum()                    # R(inf) = (-1)^s
+        self.A2, self.Ac = self.A @ self.A, self.A @ self.c
+        M = system.M
+        self.fixed = np.asarray(system.fixed, dtype=PETSc.IntType)
+        self._fixed_local = (self.fixed - M.getOwnershipRange()[0]).astype(np.int32)
+        self._stage_fixed = (self.fixed[:, None] * stages + np.arange(stages)).ravel() \
+            .astype(PETSc.IntType)
+        self._stage_fixed_local = (self._fixed_local[:, None] * stages
+                                   + np.arange(stages)).ravel()
+        self._factors = {}  # step size -> (solver, lifting matrix of the fixed columns)
+        self.u, self.v = M.createVecRight(), M.createVecRight()
+        self._Mv, self._Ku = M.createVecLeft(), M.createVecLeft()
+        self._rhs = self._z = self._g = self._lifted = None
+        self.t = 0.0
+
+    def _factored(self, h):
+        """The factored stage matrix of a step size (built the first time it is met)."""
+        key = float(f"{h:.12e}")
+        if key not in self._factors:
+            system, s = self.system, self.s
+            terms = [(system.M, np.eye(s)), (system.K, h * h * self.A2)]
+            if system.C is not None:
+                terms.append((system.C, h * self.A))
+            B = stage_matrix(terms)
+            lift = eliminate_fixed(B, self._stage_fixed)
+            self._factors[key] = (LinearSolver(B, self.solver, checked=False), lift)
+            if self._rhs is None:
+                self._rhs, self._z = B.createVecLeft(), B.createVecRight()
+            if lift is not None and self._g is None:
+                self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
+        return self._factors[key]
+
+    def start(self, t0, u0, v0):
+        """Set the initial state (u0, v0) at t0."""
+        self.t = t0
+        self.u.array[:], self.v.array[:] = u0, v0
+
+    def step(self, t, h, checked=False):
+        """Advance from t to t + h; ``checked`` checks this step's solve (residual)."""
+        system, s = self.system, self.s
+        solver, lift = self._factored(h)
+        system.M.mult(self.v, self._Mv)
+        system.K.mult(self.u, self._Ku)
+        rhs = self._rhs.array.reshape(-1, s)
+        rhs[:] = np.outer(self._Mv.array_r, h * self.c) - np.outer(self._Ku.array_r,
+                                                                   h * h * self.Ac)
+        times = t + self.c * h
+        for j in range(s):
+            force = system.force_at(times[j])
+            if force is not None:
+                rhs += np.outer(force.array_r, h * h * self.A2[:, j])
+        if lift is not None:
+            u_fixed = self.u.array_r[self._fixed_local]
+            stage = np.stack([system.fixed_values(time) - u_fixed for time in times], axis=-1)
+            self._g.array[:] = stage.ravel()
+            lift.mult(self._g, self._lifted)
+            self._rhs.axpy(-1.0, self._lifted)
+            self._rhs.array[self._stage_fixed_local] = stage.ravel()
+        solver.checked = checked
+        solver.solve(self._rhs, self._z)
+        z = self._z.array_r.reshape(-1, s)
+        self.u.array[:] += z @ self.d
+        self.v.array[:] = self.r * self.v.array_r + (z @ self.e) / h
+        if lift is not None:
+            self.u.array[self._fixed_local] = system.fixed_values(t + h)  # exactly
+        self.t = t + h
+
+    def energy(self) -> float:
+        """``v.M v / 2 + u.K u / 2``, conserved by the undamped free system (collective)."""
+        self.system.M.mult(self.v, self._Mv)
+        self.system.K.mult(self.u, self._Ku)
+        return 0.5 * (self.v.dot(self._Mv) + self.u.dot(self._Ku))
+
+    def finite(self):
+        """Whether the state is finite on every rank (collective)."""
+        comm = self.system.M.getComm().tompi4py()
+        return comm.allreduce(bool(np.all(np.isfinite(self.u.array_r))
+                                   and np.all(np.isfinite(self.v.array_r))), op=MPI.LAND)
+
+
+def gauss_ode(problem, dt: float, t_end: float, stages: int = 2):
+    """Integrate an :class:`app.ode.Oscillator` on [0, t_end] in steps of dt (the last may
+    overshoot); returns (t, u, v) as app.newmark.newmark_ode does, on every rank alike."""
+    stepper = GaussLegendre(ode_system(problem), stages)
+    stepper.start(0.0, problem.u0, problem.v0)
+    return march_ode(stepper, lambda i: stepper.step((i - 1) * dt, dt), dt, t_end)
+
+
+def run_gauss_wave(values, axis, comm) -> WaveResult:
+    """The wave equation by P_k in x and Gauss-Legendre in t: ``--method gauss``, stepping
+    through the vertices of the time axis; s = ``--stages``, by default the degree."""
+    t_nodes = axis.nodes
+    stages = values["stages"] or values["degree"]
+    steps = len(t_nodes) - 1
+
+    def make_stepper(system):
+        stepper = GaussLegendre(system, stages,
+                                choose_solver(values["solver"], comm.size, stepping=True))
+        stepper.start(t_nodes[0], system.u0, system.v0)
+
+        def advance(n):  # the last step's solve is checked: a wrong factor cannot pass
+            stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], checked=n == steps - 1)
+        return stepper, advance
+
+    return run_stepped_wave(values, axis, comm, "gauss", f"Gauss-Legendre wave ({stages} "
+                            f"stages)", make_stepper, {"stages": stages})
