@@ -20,6 +20,8 @@ per distinct step size. A Dirichlet DOF gets its stage displacements g(t_n + c_i
 u_{n+1} = g(t_{n+1}).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -50,24 +52,30 @@ def butcher_tableau(stages: int):
     return integrals @ np.linalg.inv(vandermonde), b, c
 
 
-def _block_coo(A: PETSc.Mat, block: np.ndarray):
+def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
     """The owned rows of ``A (x) block`` (DOF-major, stages interleaved) as (row, column,
-    value): local rows, global columns."""
-    s = block.shape[0]
-    indptr, columns, values = A.getValuesCSR()
+    value): local rows, global columns. ``A`` None is the identity of ``layout``'s rows."""
+    p, q = block.shape
+    if A is None:
+        first, last = layout.getOwnershipRange()
+        indptr, columns = np.arange(last - first + 1), np.arange(first, last)
+        values = np.ones(last - first)
+    else:
+        indptr, columns, values = A.getValuesCSR()
     rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-    stage = np.arange(s)
-    shape = (len(rows), s, s)
-    return (np.broadcast_to(rows[:, None, None] * s + stage[None, :, None], shape).ravel(),
-            np.broadcast_to(columns[:, None, None] * s + stage[None, None, :], shape).ravel(),
+    shape = (len(rows), p, q)
+    return (np.broadcast_to(rows[:, None, None] * p + np.arange(p)[None, :, None],
+                            shape).ravel(),
+            np.broadcast_to(columns[:, None, None] * q + np.arange(q)[None, None, :],
+                            shape).ravel(),
             (values[:, None, None] * block[None, :, :]).ravel())
 
 
-def stage_matrix(terms) -> PETSc.Mat:
-    """The sum of ``A (x) block`` over the (A, block) pairs, as one PETSc AIJ matrix."""
-    A = terms[0][0]
-    parts = [_block_coo(matrix, block) for matrix, block in terms]
-    rows, columns, values = (np.concatenate([p[i] for p in parts]) for i in range(3))
+def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
+    """The sum of ``A (x) block`` over the (A, block) pairs (blocks of one shape p x q, A of
+    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix."""
+    parts = [_block_coo(matrix, block, layout) for matrix, block in terms]
+    rows, columns, values = (np.concatenate([part[i] for part in parts]) for i in range(3))
     order = np.lexsort((columns, rows))
     rows, columns, values = rows[order], columns[order], values[order]
     start = np.ones(len(rows), dtype=bool)
@@ -75,14 +83,30 @@ def stage_matrix(terms) -> PETSc.Mat:
     first = np.flatnonzero(start)
     values = np.add.reduceat(values, first) if len(first) else values
     rows, columns = rows[first], columns[first]
-    s = terms[0][1].shape[0]
-    local, size = A.getLocalSize()[0] * s, A.getSize()[0] * s
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local))])
-    B = PETSc.Mat().createAIJ(((local, size), (local, size)), comm=A.getComm(),
+    p, q = terms[0][1].shape
+    (local, size), (local_columns, columns_size) = layout.getSizes()
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local * p))])
+    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
+                              comm=layout.getComm(),
                               csr=(indptr.astype(PETSc.IntType),
                                    columns.astype(PETSc.IntType), values))
     B.assemble()
     return B
+
+
+@dataclass
+class _StepOperators:
+    """What a step of one size needs: the factored stage matrix, the lifting matrix of the
+    fixed columns, the right-hand side's matrices of u, v and each stage's force, and the
+    update matrices of u and v from the stage increments."""
+
+    solver: LinearSolver
+    lift: PETSc.Mat | None
+    of_u: PETSc.Mat
+    of_v: PETSc.Mat
+    of_force: list
+    to_u: PETSc.Mat
+    to_v: PETSc.Mat
 
 
 class GaussLegendre:
@@ -107,23 +131,30 @@ class GaussLegendre:
             .astype(PETSc.IntType)
         self._stage_fixed_local = (self._fixed_local[:, None] * stages
                                    + np.arange(stages)).ravel()
-        self._factors = {}  # step size -> (solver, lifting matrix of the fixed columns)
+        self._factors = {}  # step size -> _StepOperators
         self.u, self.v = M.createVecRight(), M.createVecRight()
-        self._Mv, self._Ku = M.createVecLeft(), M.createVecLeft()
+        self._Mv, self._Ku = M.createVecLeft(), M.createVecLeft()  # for the energy
         self._rhs = self._z = self._g = self._lifted = None
         self.t = 0.0
 
     def _factored(self, h):
-        """The factored stage matrix of a step size (built the first time it is met)."""
+        """The operators of a step size (built and factored the first time it is met)."""
         key = float(f"{h:.12e}")
         if key not in self._factors:
-            system, s = self.system, self.s
-            terms = [(system.M, np.eye(s)), (system.K, h * h * self.A2)]
+            system, s, M = self.system, self.s, self.system.M
+            terms = [(M, np.eye(s)), (system.K, h * h * self.A2)]
             if system.C is not None:
                 terms.append((system.C, h * self.A))
-            B = stage_matrix(terms)
+            B = kron_matrix(terms, M)
             lift = eliminate_fixed(B, self._stage_fixed)
-            self._factors[key] = (LinearSolver(B, self.solver, checked=False), lift)
+            forces = [kron_matrix([(None, h * h * self.A2[:, j:j + 1])], M) for j in range(s)]
+            self._factors[key] = _StepOperators(
+                LinearSolver(B, self.solver, checked=False), lift,
+                kron_matrix([(system.K, -h * h * self.Ac[:, None])], M),
+                kron_matrix([(M, h * self.c[:, None])], M),
+                forces if system.force_at(self.t) is not None else [],
+                kron_matrix([(None, self.d[None, :])], M),
+                kron_matrix([(None, self.e[None, :] / h)], M))
             if self._rhs is None:
                 self._rhs, self._z = B.createVecLeft(), B.createVecRight()
             if lift is not None and self._g is None:
@@ -136,32 +167,31 @@ class GaussLegendre:
         self.u.array[:], self.v.array[:] = u0, v0
 
     def step(self, t, h, checked=False):
-        """Advance from t to t + h; ``checked`` checks this step's solve (residual)."""
-        system, s = self.system, self.s
-        solver, lift = self._factored(h)
-        system.M.mult(self.v, self._Mv)
-        system.K.mult(self.u, self._Ku)
-        rhs = self._rhs.array.reshape(-1, s)
-        rhs[:] = np.outer(self._Mv.array_r, h * self.c) - np.outer(self._Ku.array_r,
-                                                                   h * h * self.Ac)
-        times = t + self.c * h
-        for j in range(s):
-            force = system.force_at(times[j])
-            if force is not None:
-                rhs += np.outer(force.array_r, h * h * self.A2[:, j])
-        if lift is not None:
+        """Advance from t to t + h; ``checked`` checks this step's solve (residual).
+
+        A step is mat-vecs and one forward/back substitution: rhs = R_v v + R_u u + sum_j
+        R_j f(t + c_j h), then the stage increments Z, then u += D Z and v = r v + E Z.
+        """
+        step = self._factored(h)
+        system, rhs, z = self.system, self._rhs, self._z
+        step.of_v.mult(self.v, rhs)
+        step.of_u.multAdd(self.u, rhs, rhs)
+        for j, of_force in enumerate(step.of_force):
+            of_force.multAdd(system.force_at(t + self.c[j] * h), rhs, rhs)
+        if step.lift is not None:
             u_fixed = self.u.array_r[self._fixed_local]
-            stage = np.stack([system.fixed_values(time) - u_fixed for time in times], axis=-1)
-            self._g.array[:] = stage.ravel()
-            lift.mult(self._g, self._lifted)
-            self._rhs.axpy(-1.0, self._lifted)
-            self._rhs.array[self._stage_fixed_local] = stage.ravel()
-        solver.checked = checked
-        solver.solve(self._rhs, self._z)
-        z = self._z.array_r.reshape(-1, s)
-        self.u.array[:] += z @ self.d
-        self.v.array[:] = self.r * self.v.array_r + (z @ self.e) / h
-        if lift is not None:
+            stage = np.stack([system.fixed_values(t + c * h) - u_fixed for c in self.c],
+                             axis=-1).ravel()
+            self._g.array[:] = stage
+            step.lift.mult(self._g, self._lifted)
+            rhs.axpy(-1.0, self._lifted)
+            rhs.array[self._stage_fixed_local] = stage
+        step.solver.checked = checked
+        step.solver.solve(rhs, z)
+        step.to_u.multAdd(z, self.u, self.u)
+        self.v.scale(self.r)
+        step.to_v.multAdd(z, self.v, self.v)
+        if step.lift is not None:
             self.u.array[self._fixed_local] = system.fixed_values(t + h)  # exactly
         self.t = t + h
 
