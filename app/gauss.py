@@ -41,15 +41,42 @@ __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
 STAGES = (1, 2, 3)
 
 
+def _lagrange(nodes, j):
+    """Coefficients (highest power first) of the j-th Lagrange polynomial on the nodes."""
+    coefficients = np.ones(1, dtype=nodes.dtype)
+    for m, node in enumerate(nodes):
+        if m != j:
+            coefficients = np.convolve(coefficients, np.array([1, -node], dtype=nodes.dtype)) \
+                / (nodes[j] - node)
+    return coefficients
+
+
+def collocation(stages: int):
+    """(A, b, c, D) of s-stage Gauss-Legendre collocation, D = A^-1, in 80-bit precision.
+
+    c are the Gauss points on [0, 1] in closed form, b their weights, ``A_ij = int_0^c_i l_j``
+    with l_j the Lagrange polynomials on c, and ``D_ij = L_j'(c_i)`` with L_j those on
+    (0, c): the derivative at the stages of the polynomial through (0, 0) and (c_j, Z_j),
+    the inverse of A. Extended precision keeps the identities the steps rely on
+    (1 - b.D 1 = (-1)^s, b_i A_ij + b_j A_ji = b_i b_j) to the last bit of a double.
+    """
+    L = np.longdouble
+    r3, r15 = np.sqrt(L(3)), np.sqrt(L(15))
+    offsets, weights = {1: ([L(0)], [L(1)]),
+                        2: ([-r3 / 6, r3 / 6], [L(1) / 2, L(1) / 2]),
+                        3: ([-r15 / 10, L(0), r15 / 10], [L(5) / 18, L(4) / 9, L(5) / 18])}[stages]
+    c, b = L(1) / 2 + np.array(offsets, dtype=L), np.array(weights, dtype=L)
+    A = np.array([[np.polyval(np.polyint(_lagrange(c, j)), c[i]) for j in range(stages)]
+                  for i in range(stages)])
+    with_zero = np.concatenate([np.zeros(1, dtype=L), c])
+    D = np.array([[np.polyval(np.polyder(_lagrange(with_zero, j + 1)), c[i])
+                   for j in range(stages)] for i in range(stages)])
+    return A, b, c, D
+
+
 def butcher_tableau(stages: int):
-    """(A, b, c) of s-stage Gauss-Legendre collocation: c the Gauss points on [0, 1], b their
-    weights, ``A_ij = int_0^c_i l_j`` with l_j the Lagrange polynomials on c."""
-    points, weights = np.polynomial.legendre.leggauss(stages)
-    c, b = (points + 1.0) / 2.0, weights / 2.0
-    powers = np.arange(stages)
-    vandermonde = c[:, None] ** powers[None, :]
-    integrals = c[:, None] ** (powers[None, :] + 1) / (powers[None, :] + 1)
-    return integrals @ np.linalg.inv(vandermonde), b, c
+    """(A, b, c) of s-stage Gauss-Legendre collocation, as doubles (:func:`collocation`)."""
+    return tuple(x.astype(float) for x in collocation(stages)[:3])
 
 
 def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
@@ -118,12 +145,12 @@ class GaussLegendre:
         if stages not in STAGES:
             raise ValueError(f"{stages} stages: Gauss-Legendre here has 1, 2 or 3")
         self.system, self.s, self.solver = system, stages, solver
-        self.A, self.b, self.c = butcher_tableau(stages)
-        inverse = np.linalg.inv(self.A)
-        self.d = inverse.T @ self.b                    # u_{n+1} = u_n + sum d_i Z_i
-        self.e = inverse.T @ self.d                    # v_{n+1} = r v_n + sum e_i Z_i / h
-        self.r = 1.0 - self.d.sum()                    # R(inf) = (-1)^s
-        self.A2, self.Ac = self.A @ self.A, self.A @ self.c
+        A, b, c, D = collocation(stages)
+        d = D.T @ b                                    # u_{n+1} = u_n + sum d_i Z_i
+        e = D.T @ d                                    # v_{n+1} = r v_n + sum e_i Z_i / h
+        self.r = float(1 - d.sum())                    # R(inf) = (-1)^s
+        self.A, self.c, self.d, self.e = (x.astype(float) for x in (A, c, d, e))
+        self.A2, self.Ac = (A @ A).astype(float), (A @ c).astype(float)
         M = system.M
         self.fixed = np.asarray(system.fixed, dtype=PETSc.IntType)
         self._fixed_local = (self.fixed - M.getOwnershipRange()[0]).astype(np.int32)

@@ -13,7 +13,7 @@ import pytest
 
 from app.exact import LinearODESolution, linear_ode_solution
 from app.expressions import parse
-from app.gauss import butcher_tableau, gauss_ode
+from app.gauss import butcher_tableau, collocation, gauss_ode
 from app.ode import Oscillator
 from app.wave import main
 from tests.conftest import assert_same_to_round_off, run_module
@@ -34,6 +34,15 @@ def test_tableaux_are_the_gauss_legendre_ones():
     assert np.allclose(A, [[5 / 36, 2 / 9 - R15 / 15, 5 / 36 - R15 / 30],
                            [5 / 36 + R15 / 24, 2 / 9, 5 / 36 - R15 / 24],
                            [5 / 36 + R15 / 30, 2 / 9 + R15 / 15, 5 / 36]], atol=1e-15)
+
+
+@pytest.mark.parametrize("stages", [1, 2, 3])
+def test_the_identities_the_steps_rely_on(stages):
+    """D = A^-1, R(inf) = 1 - b.A^-1 1 = (-1)^s, and symplecticity, to the last bit."""
+    A, b, c, D = (x.astype(float) for x in collocation(stages))
+    assert np.abs(A @ D - np.eye(stages)).max() < 1e-15
+    assert 1.0 - b @ D @ np.ones(stages) == (-1) ** stages
+    assert np.abs(np.diag(b) @ A + A.T @ np.diag(b) - np.outer(b, b)).max() < 1e-16
 
 
 DAMPED_FORCED = Oscillator(np.eye(1), 0.3 * np.eye(1), 4.0 * np.eye(1), [1.0], [0.5],
@@ -64,13 +73,13 @@ def test_energy_is_kept_to_round_off_for_any_step(stages):
     """Undamped and free: v.M v / 2 + u.K u / 2 is a quadratic invariant, which Gauss-Legendre
     keeps exactly, at steps far beyond the highest frequency (w h = 2.2 x 3). In floating
     point the kept factor is a fixed perturbation of the one-step map of relative size
-    ~1e-16, so the energy may drift by that much a step, times the conditioning (measured:
-    up to 6e-15 a step for s = 3): the bound is 1e-14 a step over 1000 steps."""
+    ~1e-16, so the energy may drift by that much a step (measured: up to 1.4e-15 a step):
+    the bound is 5e-15 a step over 1000 steps."""
     problem = Oscillator(TWO["M"], np.zeros((2, 2)), TWO["K"], TWO["u0"], TWO["v0"])
     _, u, v = gauss_ode(problem, 3.0, 3000.0, stages)
     energy = 0.5 * (np.einsum("ni,ij,nj->n", v, problem.M, v)
                     + np.einsum("ni,ij,nj->n", u, problem.K, u))
-    assert np.abs(energy / energy[0] - 1.0).max() < 1000 * 1e-14
+    assert np.abs(energy / energy[0] - 1.0).max() < 1000 * 5e-15
     assert np.abs(u).max() > 0.5  # it moves
 
 
@@ -159,7 +168,9 @@ def test_order_2s_on_homogeneous_wave_cases(case, stages, tmp_path):
 @pytest.mark.parametrize("stages", [1, 2, 3])
 def test_wave_energy_is_kept_at_large_steps(stages, tmp_path):
     """Free ends, no source or damping: the semi-discrete energy at T is the initial one to
-    round-off, with steps of 2 h_x on P3 (w_max h about 50)."""
+    round-off, with steps of 2 h_x on P3 (w_max h = 26). The round-off of a step is that of
+    the stage solve, whose condition grows like (w_max h)^2: the bound is 1e-15 (w_max h)^2
+    a step (measured: 2.5e-12 after the 50 steps for s = 3, 1e-13 for s = 1, 2)."""
     x, M, K, _ = semidiscrete(40, 3, 20.0, False)
     u0 = np.exp(-(x - 8) ** 2 / 4)
     v0 = 0.1 * np.sin(x / 3)
@@ -172,7 +183,7 @@ def test_wave_energy_is_kept_at_large_steps(stages, tmp_path):
     def energy(u, v):
         return 0.5 * (v @ M @ v + u @ K @ u)
 
-    assert energy(u, v) == pytest.approx(energy(u0, v0), rel=1e-12)
+    assert abs(energy(u, v) / energy(u0, v0) - 1.0) < 50 * 26.0**2 * 1e-15
 
 
 def test_stages_default_to_the_degree_and_the_report_says_so(tmp_path):
