@@ -35,6 +35,9 @@ CASES = {
                          "derivative", "--slab-dt-last", "0.01"],
     "newmark": ["-m", "app.wave", *MANUFACTURED, "--method", "newmark", "--degree", "2",
                 "--nx", "20", "--t-end", "2", "--elements", "40"],
+    "gauss": ["-m", "app.wave", *MANUFACTURED, "--method", "gauss", "--stages", "3",
+              "--degree", "2", "--nx", "20", "--t-end", "2", "--elements", "40",
+              "--damping", "0.3"],
     "klein-gordon": ["examples/klein_gordon.py", "--b", "2", "--u0", "cos(pi*x/20)",
                      "--degree", "2", "--elements", "30", "--t-end", "3", "--exact",
                      "cos(pi*x/20)*cos(sqrt((pi/20)**2 + 2)*t)"],
@@ -42,6 +45,7 @@ CASES = {
     "fig5-cubic": ["-m", "app.oscillator", "--scene", "fig5-cubic"],
     "fig6": ["-m", "app.oscillator", "--scene", "fig6"],
     "fig7": ["-m", "app.oscillator", "--scene", "fig7"],
+    "fig7-gauss": ["-m", "app.oscillator", "--scene", "fig7", "--gauss-dt", "0.5"],
 }
 IGNORED = {"timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end", "dolfinx",
            "slab_first_s", "slab_median_s"}
