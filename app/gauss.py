@@ -160,7 +160,6 @@ class GaussLegendre:
                                    + np.arange(stages)).ravel()
         self._factors = {}  # step size -> _StepOperators
         self.u, self.v = M.createVecRight(), M.createVecRight()
-        self._Mv, self._Ku = M.createVecLeft(), M.createVecLeft()  # for the energy
         self._rhs = self._z = self._g = self._lifted = None
         self.t = 0.0
 
@@ -174,12 +173,13 @@ class GaussLegendre:
                 terms.append((system.C, h * self.A))
             B = kron_matrix(terms, M)
             lift = eliminate_fixed(B, self._stage_fixed)
-            forces = [kron_matrix([(None, h * h * self.A2[:, j:j + 1])], M) for j in range(s)]
+            forces = [kron_matrix([(None, h * h * self.A2[:, j:j + 1])], M)
+                      for j in range(s)] if system.forced else []
             self._factors[key] = _StepOperators(
                 LinearSolver(B, self.solver, checked=False), lift,
                 kron_matrix([(system.K, -h * h * self.Ac[:, None])], M),
                 kron_matrix([(M, h * self.c[:, None])], M),
-                forces if system.force_at(self.t) is not None else [],
+                forces,
                 kron_matrix([(None, self.d[None, :])], M),
                 kron_matrix([(None, self.e[None, :] / h)], M))
             if self._rhs is None:
@@ -221,12 +221,6 @@ class GaussLegendre:
         if step.lift is not None:
             self.u.array[self._fixed_local] = system.fixed_values(t + h)  # exactly
         self.t = t + h
-
-    def energy(self) -> float:
-        """``v.M v / 2 + u.K u / 2``, conserved by the undamped free system (collective)."""
-        self.system.M.mult(self.v, self._Mv)
-        self.system.K.mult(self.u, self._Ku)
-        return 0.5 * (self.v.dot(self._Mv) + self.u.dot(self._Ku))
 
     def finite(self):
         """Whether the state is finite on every rank (collective)."""

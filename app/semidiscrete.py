@@ -27,7 +27,8 @@ class SemiDiscrete:
 
     ``fixed`` are the global indices of this rank's Dirichlet DOFs, ``fixed_values(t)``
     their displacements at t; ``force_at(t)`` is f(t) as a PETSc Vec (one Vec, overwritten
-    by each call) or None. ``V`` and ``coordinates`` (of the owned DOFs) exist for the wave.
+    by each call), or None when ``forced`` is false. ``V`` and ``coordinates`` (of the owned
+    DOFs) exist for the wave.
     """
 
     M: PETSc.Mat
@@ -38,6 +39,7 @@ class SemiDiscrete:
     force_at: Callable
     fixed: np.ndarray
     fixed_values: Callable
+    forced: bool = False
     V: object = None
     coordinates: np.ndarray | None = None
 
@@ -73,7 +75,7 @@ def ode_system(problem) -> SemiDiscrete:
 
     return SemiDiscrete(M, K, matrix(problem.C) if problem.damped else None, problem.u0,
                         problem.v0, force_at, np.zeros(0, dtype=PETSc.IntType),
-                        lambda t: np.zeros(0))
+                        lambda t: np.zeros(0), problem.forced)
 
 
 def march_ode(stepper, advance: Callable, dt: float, t_end: float):
@@ -194,8 +196,8 @@ def semidiscrete_wave(values, comm, t0: float, timings) -> SemiDiscrete:
         u0 = values["u0"].evaluate(x=coordinates) + 0.0 * coordinates
         v0 = values["v0"].evaluate(x=coordinates) + 0.0 * coordinates
     return SemiDiscrete(matrices["m"], matrices["k"], matrices.get("c"), u0, v0, force_at,
-                        (first + fixed_local).astype(PETSc.IntType), fixed_values, V,
-                        coordinates)
+                        (first + fixed_local).astype(PETSc.IntType), fixed_values,
+                        force is not None, V, coordinates)
 
 
 def _fixed_ends(V, values):
