@@ -82,8 +82,10 @@ def check_wave_data(values, axis):
         check_finite(key, values[key], x=x_nodes)
     if not values["force"].is_zero():
         x_all = np.concatenate([x_nodes, gauss_points(x_cells, k + 4)])
-        check_finite("force", values["force"], x=x_all,
-                     t=np.concatenate([t_levels, gauss_points(t_nodes, k + 4)]))
+        t_all = [t_levels, gauss_points(t_nodes, k + 4)]
+        if values["method"] == "gauss":  # its stage times
+            t_all.append(gauss_points(t_nodes, values["stages"] or k))
+        check_finite("force", values["force"], x=x_all, t=np.concatenate(t_all))
     for key in ("left", "right"):
         if values[key] != "free":
             check_finite(key, values[key], t=t_levels)
@@ -147,11 +149,13 @@ def ode_budget(values, n):
     (the Newmark baseline keeps every step: 3 n numbers a step)."""
     dofs = n * (values["elements"] * values["degree"] + 1)
     peak = BASE_BYTES + (BYTES_PER_DOF + AXIS_BYTES_PER_LEVEL) * dofs
-    if values["newmark_dt"] is not None:
-        steps = values["t_end"] / values["newmark_dt"]
+    for key in ("newmark_dt", "gauss_dt"):
+        if values.get(key) is None:
+            continue
+        steps = values["t_end"] / values[key]
         if steps * SECONDS_PER_STEP > SECONDS_PER_DOF * dofs:
             return (max(peak, BASE_BYTES + 3 * 8.0 * n * steps), steps * SECONDS_PER_STEP,
-                    "a larger --newmark-dt", "newmark_dt")
+                    f"a larger --{key.replace('_', '-')}", key)
     return peak, SECONDS_PER_DOF * dofs, "fewer --elements", "elements"
 
 

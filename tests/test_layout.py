@@ -20,8 +20,8 @@ LAYERS = [
     ("meshes and forms", {"meshes.*", "forms.*"}),
     ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid"}),
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
-                  "app.wave_problem",
-                  "app.slabs", "app.newmark"}),
+                  "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
+                  "app.gauss"}),
     ("command lines and outputs", {"app.wave", "app.wave_output", "app.oscillator",
                                    "app.output", "app.plots", "app.figures"}),
 ]
