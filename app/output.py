@@ -83,8 +83,9 @@ class RunFiles:
                         remove_leftovers(parent)
                         folders[parent] = tempfile.mkdtemp(prefix=f"{STAGING}{os.getpid()}-",
                                                            dir=parent)
-                    probe = Path(folders[parent]) / (Path(path).name + ".part")
-                    probe.touch()  # the longest name the run will use there
+                    probe = Path(folders[parent]) / Path(path).name
+                    with atomic_path(probe):
+                        pass  # the longest name the run will use there: its temporary one
                     probe.unlink()
             except OSError as err:
                 error = (self.keys.get(path), f"{path!r} cannot be written: {err.strerror}")
