@@ -51,18 +51,23 @@ class Oscillator:
 
 def solve_oscillator(problem: Oscillator, nodes, degree: int, eps: float,
                      penalty: str = "identity", comm=MPI.COMM_WORLD, solver: str = "mumps",
-                     petsc_options: dict | None = None, timings: Phases | None = None):
-    """Solve the whole time domain at once; returns a :class:`TimeSolution`."""
+                     petsc_options: dict | None = None, timings: Phases | None = None,
+                     stabilization: str = "none"):
+    """Solve the whole time domain at once; returns a :class:`TimeSolution`.
+
+    ``stabilization`` "projection" takes the K term projected in time (forms/ode.py).
+    """
     from app.system import solve_pwr
 
     timings = timings or Phases()
-    V, forms, bcs, columns = pwr_setup(problem, nodes, degree, eps, penalty, comm, timings)
+    V, forms, bcs, columns = pwr_setup(problem, nodes, degree, eps, penalty, comm, timings,
+                                       stabilization)
     return TimeSolution(solve_pwr(V, forms, bcs, columns, timings, solver, petsc_options),
                         degree)
 
 
 def pwr_setup(problem: Oscillator, nodes, degree: int, eps: float, penalty: str = "identity",
-              comm=MPI.COMM_WORLD, timings: Phases | None = None):
+              comm=MPI.COMM_WORLD, timings: Phases | None = None, stabilization: str = "none"):
     """Time mesh, space, compiled PWR forms, the u0 condition and the DOF grid of an ODE.
 
     Returns (V, compiled forms, bcs, columns), what :func:`app.system.solve_pwr` and
@@ -103,7 +108,9 @@ def pwr_setup(problem: Oscillator, nodes, degree: int, eps: float, penalty: str 
             components = [0.0 if g is None else g.to_ufl(t=t) for g in problem.forces]
             f = ufl.as_vector(components) if n > 1 else components[0]
         eps_c = fem.Constant(mesh, float(eps))
-        forms = compile_pwr_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C, f=f))
+        projection = degree if stabilization == "projection" else None
+        forms = compile_pwr_forms(pwr_ode_forms(V, facet_tags, M, K, W, eps_c, v0=v0, C=C, f=f,
+                                                projection=projection))
     with timings("assemble"):
         initial_dofs = fem.locate_dofs_topological(V, 0, facet_tags.find(INITIAL))
         u0 = value(problem.u0) if n > 1 else PETSc.ScalarType(problem.u0[0])

@@ -33,11 +33,15 @@ OPTIONS = [
            minimum=0.0),
     Option("elements", "int", "number of time elements", 20, minimum=1,
            exclusive_minimum=False),
-    Option("dt_first", "float", "size of the first element (SFD: smaller than the rest)",
-           minimum=0.0),
+    Option("dt_first", "float", "size of the first element (SFD: smaller than the rest; "
+                                "default: equal elements, with --stabilization projection "
+                                "h^2/T, h the other elements' size)", minimum=0.0),
     Option("dt_second", "float", "size of the second element", minimum=0.0),
     Option("dt_last", "float", "size of the last element", minimum=0.0),
     Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
+    Option("stabilization", "choice", "none (the paper's method), or projection: the K term "
+                                      "projected in t, stable for any time element", "none",
+           choices=("none", "projection")),
     Option("penalty", "choice", "penalty weight W: identity (paper) or the mass matrix",
            "identity", choices=("identity", "mass")),
     Option("newmark_dt", "float", "also run the Newmark baseline with this step", minimum=0.0,
@@ -109,19 +113,25 @@ def build_problem(values):
 def check(values, comm_size=1):
     """Everything that can be checked before a mesh is made.
 
-    Returns (problem, time nodes, stability ratio).
+    Returns (problem, time nodes, stability ratio: None with --stabilization projection).
+    A stabilized run given no first element gets h^2/T, written back to ``values``.
     """
     from app.stability import check_force_resolution, check_stability, ode_max_frequency
-    from meshes.grading import time_nodes
+    from meshes.grading import small_first_element, time_nodes
 
     problem = build_problem(values)
+    stabilized = values["stabilization"] == "projection"
+    if stabilized and values["dt_first"] is None:  # README, *Stabilization*
+        values["dt_first"] = small_first_element(values["t_end"], values["elements"],
+                                                 values["dt_second"], values["dt_last"])
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])
-    w_max = ode_max_frequency(problem.M, problem.K)
-    ratio = check_stability(
-        w_max, nodes, values["degree"],
-        {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
-        values["allow_unstable"])
+    ratio = None  # the projection is stable for any time element
+    if not stabilized:
+        ratio = check_stability(
+            ode_max_frequency(problem.M, problem.K), nodes, values["degree"],
+            {key: values[key] for key in ("dt_first", "dt_second", "dt_last")},
+            values["allow_unstable"])
     check_force_resolution(problem.forces, nodes, values["degree"], values["allow_unstable"])
     if values["newmark_dt"] is not None and values["newmark_dt"] > values["t_end"]:
         raise InputError("newmark_dt", "is longer than the whole time domain")
@@ -147,10 +157,12 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
 
     timings = Phases(comm, echo=not values["quiet"])
     degree, eps = values["degree"], values["eps"]
-    timings.say(f"PWR: {problem.n} DOF system, {len(nodes) - 1} elements of degree {degree}, "
-                f"eps = {eps:g}, {comm.size} rank(s)")
+    stabilized = ", projection-stabilized" if values["stabilization"] == "projection" else ""
+    timings.say(f"PWR: {problem.n} DOF system, {len(nodes) - 1} elements of degree {degree}"
+                f"{stabilized}, eps = {eps:g}, {comm.size} rank(s)")
     solution = solve_oscillator(problem, nodes, degree, eps, values["penalty"], comm,
-                                values["solver"], values["petsc_option"], timings)
+                                values["solver"], values["petsc_option"], timings,
+                                values["stabilization"])
     results = {"solution": solution, "timings": timings, "baseline": None}
     with timings("postprocess"):
         exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
@@ -163,6 +175,7 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
             "problem": "oscillator", "scene": values["scene"], "dofs": solution.dofs,
             "ranks": comm.size, "degree": degree, "eps": eps, "penalty": values["penalty"],
             "elements": len(nodes) - 1, "t_end": float(nodes[-1]),
+            "stabilization": values["stabilization"], "dt_first": float(nodes[1] - nodes[0]),
             "stability_ratio": stability_ratio,
             "u_end": _plain(u_end), "v_end": _plain(v_end),
             "v0_error": float(np.abs(solution.sample(np.array([0.0]))[2][0]

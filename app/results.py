@@ -12,7 +12,7 @@ import numpy as np
 
 from app.timing import Phases
 
-__all__ = ["WaveResult", "add_final_errors", "report_header"]
+__all__ = ["WaveResult", "add_final_errors", "report_header", "stability_note"]
 
 
 @dataclass
@@ -54,3 +54,12 @@ def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
         errors = (float(error.max()), float(error[::degree].max()))
     report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
     report["l2_error"] = float(l2_error)
+
+
+def stability_note(figures: dict) -> str:
+    """"stability ratio 0.800", or "projection-stabilized" for a run with no time limit."""
+    ratio = figures.get("stability_ratio")
+    note = "projection-stabilized" if figures.get("stabilization") == "projection" else ""
+    if ratio is not None:
+        note += (", " if note else "") + f"stability ratio {ratio:.3f}"
+    return note

@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from app.results import WaveResult, add_final_errors, report_header
+from app.results import WaveResult, add_final_errors, report_header, stability_note
 
 __all__ = ["HANDOFFS", "SlabShape", "run_slabs"]
 
@@ -180,8 +180,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
     timings.say(f"PWR wave in {count} slabs: Q{k}, {values['nx']} x {axis.elements} elements, "
-                f"eps = {values['eps']:g}, {comm.size} rank(s), stability ratio "
-                f"{stability['stability_ratio']:.3f}")
+                f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
     exact = wave_exact_solution(values)
     shapes, seconds, l2_squares, rss, initial, penalty_load = [], [], [], {}, None, None
     plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None

@@ -12,6 +12,10 @@ A semi-discrete operator in x brings its largest frequency w_max. On a P_k mesh 
 element bound ``w_max <= max_e sqrt(lambda_max(K_e, M_e))`` is exact for free ends (and
 within a fraction of a percent below it for Dirichlet ends): w_max = c_k a / h_x with
 c_k = sqrt(12), sqrt(60), 13.04.
+
+The projection stabilization (forms/projection.py) removes the limit: its vertex recurrence
+is that of Gauss-Legendre, bounded for any w h. The programs then skip the guard, except
+for a custom form's own w_max (terms it adds unprojected); the force-resolution check stays.
 """
 
 import functools
@@ -94,12 +98,14 @@ def stability_ratio(w_max, t_nodes, degree):
 
 
 def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=False,
-                    source=""):
+                    source="", stabilization="none"):
     """Refuse an unstable time axis with what would make it stable; returns the ratio.
 
     ``given_sizes`` maps the keys of the element sizes the user fixed (dt_first, ...) to
     their values; they stay as they are when counting the smallest stable number of
-    elements, and the refusal names one of them when it is too large itself.
+    elements, and the refusal names one of them when it is too large itself. A plain run
+    (``stabilization`` "none") is also told of --stabilization projection, which has no
+    limit; a stabilized run that still has one (a custom form's w_max) is not.
     """
     ratio = stability_ratio(w_max, t_nodes, degree)
     if ratio <= 1.0 + 1e-9 or allow_unstable:
@@ -114,6 +120,8 @@ def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=Fal
         need = len(fixed) + int(np.ceil((duration - sum(fixed.values())) / h_stable
                                         * (1 - 1e-12)))
         key, advice = "elements", f"use --elements {need} or more"
+    if stabilization == "none":
+        advice += ", or --stabilization projection (stable for any time element)"
     raise InputError(key, (
         f"unstable time axis: w_max * h_t = {ratio * critical_omega(degree):.4g} exceeds "
         f"{critical_omega(degree):.4g}, the limit of degree {degree} (w_max = {w_max:.4g}"

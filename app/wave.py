@@ -19,6 +19,8 @@ from app.options import Option, check_outputs, resolve, run_cli
 PROG = "python -m app.wave"
 # the variables an expression may use
 SPACE, SPACE_TIME, TIME = ("x",), ("x", "t"), ("t",)
+STABILIZATIONS = ("none", "projection")
+DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
 
 OPTIONS = [
     Option("length", "float", "length L of the x-interval [0, L]", 20.0, minimum=0.0),
@@ -29,7 +31,9 @@ OPTIONS = [
     Option("t_end", "float", "final time T", 50.01, minimum=0.0),
     Option("elements", "int", "number of time elements", 51, minimum=1,
            exclusive_minimum=False),
-    Option("dt_first", "float", "size of the first time element (SFD)", 0.01, minimum=0.0),
+    Option("dt_first", "float", "size of the first time element (SFD; default: 0.01, with "
+                                "--stabilization projection h^2/T, h the other elements' size)",
+           minimum=0.0),
     Option("dt_second", "float", "size of the second time element", minimum=0.0),
     Option("dt_last", "float", "size of the last time element", minimum=0.0),
     Option("u0", "expr", "initial displacement u0(x)", "exp(-(x - 7)**2/8)", variables=SPACE,
@@ -42,6 +46,9 @@ OPTIONS = [
     Option("right", "bc", "end x = L: free, or the displacement as an expression in t",
            "free", variables=TIME, metavar="free|EXPR"),
     Option("eps", "float", "penalty parameter epsilon", 1e-8, minimum=0.0),
+    Option("stabilization", "choice", "none (the paper's method), or projection: the stiffness "
+                                      "term projected in t, stable for any time element",
+           "none", choices=STABILIZATIONS),
     Option("exact", "exact", "exact solution u(x, t) for the errors, 'reflections' "
                              "(d'Alembert with reflections at free or zero ends), or none",
            variables=SPACE_TIME, metavar="EXPR"),
@@ -88,10 +95,29 @@ def slab_mode(values):
     return values["slabs"] is not None or values["slab_length"] is not None
 
 
+def first_element(values):
+    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (README, *Stabilization*).
+
+    Without a small first element the stabilized method imposes the initial velocity badly.
+    """
+    from meshes.grading import small_first_element
+
+    if values["dt_first"] is not None:
+        return values["dt_first"]
+    if values["stabilization"] == "projection":
+        return small_first_element(values["t_end"], values["elements"], values["dt_second"],
+                                   values["dt_last"])
+    return DT_FIRST
+
+
 def build_time_axis(values):
-    """The run's time axis (and its slabs) from the options: made once, handed down."""
+    """The run's time axis (and its slabs) from the options: made once, handed down.
+
+    The first element's size, given or by default, is written back to ``values``.
+    """
     from meshes.grading import TimeAxis, slab_nodes, time_nodes
 
+    values["dt_first"] = first_element(values)
     nodes = time_nodes(values["t_end"], values["elements"], values["dt_first"],
                        values["dt_second"], values["dt_last"])
     if values["slabs"] is not None and values["slab_length"] is not None:
@@ -107,10 +133,11 @@ def build_time_axis(values):
 
 def check(values, axis, comm_size=1, w_max=None):
     """Check a resolved scene whole before any mesh is made; returns the stability figures
-    (w_max, stability_ratio; empty for the baseline).
+    (stabilization, dt_first, w_max, stability_ratio; empty for the baseline).
 
     ``w_max`` (a function of the values) replaces the spatial frequency bound of the
-    built-in form for custom forms that change it.
+    built-in form for custom forms that change it; it keeps its limit under
+    ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
     """
     from app.stability import check_stability, wave_frequency_bound
     from app.wave_output import output_files
@@ -143,18 +170,26 @@ def check(values, axis, comm_size=1, w_max=None):
     for key, paths in output_files(values).items():
         for path in paths:
             check_outputs({key: path}, [key], values["overwrite"])
+    if values["method"] != "pwr" and values["stabilization"] != "none":
+        raise InputError("stabilization", f"is for the PWR method, not --method "
+                                          f"{values['method']}")
     if values["method"] == "newmark":  # the trapezoidal default is stable for any step
         return {}
     h_x = length / values["nx"]
     bound = wave_frequency_bound(degree, values["alpha"], h_x) if w_max is None \
         else w_max(values)
+    stabilization = values["stabilization"]
+    figures = {"stabilization": stabilization, "dt_first": float(axis.nodes[1] - axis.nodes[0]),
+               "w_max": bound, "stability_ratio": None}
+    if stabilization == "projection" and w_max is None:
+        return figures  # stable for any time element
     sizes = ("slab_dt_first", "slab_dt_last") if axis.slabs is not None and (
         values["slab_dt_first"] or values["slab_dt_last"]) else ("dt_first", "dt_second",
                                                                    "dt_last")
-    ratio = check_stability(bound, axis.nodes, degree, {key: values[key] for key in sizes},
-                            values["allow_unstable"], source=f", P{degree} in x with "
-                                                             f"h_x = {h_x:g}")
-    return {"w_max": bound, "stability_ratio": ratio}
+    figures["stability_ratio"] = check_stability(
+        bound, axis.nodes, degree, {key: values[key] for key in sizes}, values["allow_unstable"],
+        source=f", P{degree} in x with h_x = {h_x:g}", stabilization=stabilization)
+    return figures
 
 
 def check_output_names(values):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.results import WaveResult
+from app.results import WaveResult, stability_note
 
 __all__ = ["SeriesWriter", "output_files", "run_slabs_writing_series", "write_outputs"]
 
@@ -138,8 +138,7 @@ def plot(values, result: WaveResult):
     profile_exact = exact(x, t[-1]) if exact is not None else None
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
     title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {values['nx']} x "
-             f"{report['elements']} elements{slabs}, stability ratio "
-             f"{report['stability_ratio']:.2f}")
+             f"{report['elements']} elements{slabs}, {stability_note(report)}")
     plot_spacetime(values["plot"], title, x, t, field, result.u_final[0], profile_exact)
 
 

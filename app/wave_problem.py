@@ -8,7 +8,7 @@ and the baselines (app/newmark.py) use the same problem and the same error measu
 
 import numpy as np
 
-from app.results import WaveResult, add_final_errors, report_header
+from app.results import WaveResult, add_final_errors, report_header, stability_note
 from app.timing import Phases
 
 __all__ = ["L2Error", "WaveProblem", "build_spacetime", "run_whole_domain",
@@ -62,11 +62,13 @@ class WaveProblem:
         self.bc_data = {}
 
     def default_forms(self):
-        """The built-in penalized wave form of forms/wave.py."""
+        """The built-in penalized wave form of forms/wave.py (stabilized as the options say)."""
         from forms.wave import wave_forms
 
+        projection = self.values["degree"] \
+            if self.values.get("stabilization") == "projection" else None
         return wave_forms(self.V, self.facet_tags, self.alpha, self.eps, v0=self.v0, f=self.f,
-                          damping=self.damping)
+                          damping=self.damping, projection=projection)
 
     def boundary_conditions(self):
         """u0 on t = 0 and the Dirichlet sides, as DOLFINx DirichletBCs.
@@ -217,8 +219,7 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
     timings = Phases(comm, echo=not values["quiet"])
     k, t_nodes = values["degree"], axis.nodes
     timings.say(f"PWR wave: Q{k} on {values['nx']} x {axis.elements} elements, "
-                f"eps = {values['eps']:g}, {comm.size} rank(s), "
-                f"stability ratio {stability['stability_ratio']:.3f}")
+                f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
     problem, uh, columns = solve_whole_domain(values, t_nodes, comm, timings, forms)
     with timings("postprocess"):
         grid = NodalGrid(uh, columns)

@@ -10,29 +10,38 @@ The forms come apart as the paper's eq. 10 sorts the terms: ``a`` (the integral)
 and ``L_penalty`` (the penalty's data part, v0). The penalty is non-local: its trial part
 lives at t0, its test part at tf. ``a_penalty`` writes it as (1/eps) du.W u' at t0, whose
 rows :class:`app.penalty.FinalTimePenalty` moves to tf.
+
+Stabilized (``projection=k``): the K term is ``(K P u, P du)``, P the L2 projection onto
+degree k - 1 on each element, i.e. ``du.K u - beta_k h^(2k) d^k du.K d^k u``
+(forms/projection.py).
 """
 
 import ufl
 
-from meshes.spacetime import time_coordinate
+from forms.projection import projection_beta, time_derivative, time_extent
 from meshes.tags import FINAL, INITIAL
 
 
-def pwr_ode_forms(V, facet_tags, M, K, W, eps, v0=None, C=None, f=None):
+def pwr_ode_forms(V, facet_tags, M, K, W, eps, v0=None, C=None, f=None, projection=None):
     """UFL forms ``a``, ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` of the PWR method.
 
     M, C, K, W are n x n UFL matrices (C None without damping), v0 and f n-vectors (None
     when zero); eps the penalty parameter. Zero terms are left out (L and L_penalty are
-    then None), so an undamped, unforced run never builds or compiles them.
+    then None), so an undamped, unforced run never builds or compiles them. ``projection``
+    is the degree k of the stabilized K term, None for the paper's form.
     """
+    mesh = V.mesh
     u, du = ufl.TrialFunction(V), ufl.TestFunction(V)
-    ds = ufl.Measure("ds", domain=V.mesh, subdomain_data=facet_tags)
-    time = time_coordinate(V.mesh)
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)
 
-    def rate(w):
-        return w.dx(time)
+    def rate(w, order=1):
+        return time_derivative(w, mesh, order)
 
     a = (-ufl.inner(M * rate(u), rate(du)) + ufl.inner(K * u, du)) * ufl.dx
+    if projection is not None:
+        k = projection
+        a -= projection_beta(k) * time_extent(mesh) ** (2 * k) * ufl.inner(
+            K * rate(u, k), rate(du, k)) * ufl.dx
     if C is not None:
         a += ufl.inner(C * rate(u), du) * ufl.dx
     return {

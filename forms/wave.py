@@ -15,32 +15,44 @@ integral over Q), ``a_final`` (int v u_t at t = T), ``a_penalty`` (the penalty's
 as the same integrand on t = 0, whose rows :class:`app.penalty.FinalTimePenalty` moves to
 t = T), ``L`` (the source) and ``L_penalty`` (the penalty's data part, v0). The same
 UFL serves one and two space dimensions.
+
+Stabilized (``projection=k``, Zank's unconditionally stable variant): the stiffness term is
+``a^2 (P grad_x u, P grad_x v)``, P the L2 projection onto degree k - 1 in t per time
+element, written as the plain term minus ``beta_k h_t^(2k) a^2 (d_t^k grad_x u,
+d_t^k grad_x v)`` (forms/projection.py); every other term stays as it is.
 """
 
 import ufl
 
+from forms.projection import projection_beta, time_derivative, time_extent
 from meshes.spacetime import time_coordinate
 from meshes.tags import FINAL, INITIAL
 
 
-def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None):
+def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None, projection=None):
     """UFL forms ``a``, ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` (None when zero).
 
     ``alpha`` is the wave speed (a UFL scalar: a Constant, or any expression of x);
     ``v0`` the initial velocity and ``f`` the source as UFL expressions, ``damping`` c;
-    each None when zero, so that its terms are neither built nor compiled.
+    each None when zero, so that its terms are neither built nor compiled. ``projection``
+    is the time degree k of the stabilized stiffness term, None for the paper's form.
     """
+    mesh = V.mesh
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    ds = ufl.Measure("ds", domain=V.mesh, subdomain_data=facet_tags)
-    time = time_coordinate(V.mesh)
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)
+    time = time_coordinate(mesh)
 
-    def d_t(w):
-        return w.dx(time)
+    def d_t(w, order=1):
+        return time_derivative(w, mesh, order)
 
     def grad_x(w):
         return ufl.as_vector([w.dx(i) for i in range(time)])
 
     a = (-d_t(v) * d_t(u) + alpha**2 * ufl.inner(grad_x(u), grad_x(v))) * ufl.dx
+    if projection is not None:
+        k = projection
+        a -= projection_beta(k) * time_extent(mesh) ** (2 * k) * alpha**2 * ufl.inner(
+            d_t(grad_x(u), k), d_t(grad_x(v), k)) * ufl.dx
     if damping is not None:
         a += damping * v * d_t(u) * ufl.dx
     return {

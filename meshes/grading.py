@@ -14,7 +14,7 @@ import numpy as np
 
 from app.errors import InputError
 
-__all__ = ["TimeAxis", "refined_levels", "slab_nodes", "time_nodes"]
+__all__ = ["TimeAxis", "refined_levels", "slab_nodes", "small_first_element", "time_nodes"]
 
 
 @dataclass(frozen=True)
@@ -97,6 +97,21 @@ def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_s
     nodes = float(t_start) + np.concatenate([[0.0], np.cumsum(sizes)])
     nodes[-1] = float(t_end)
     return nodes
+
+
+def small_first_element(t_end, elements, dt_second=None, dt_last=None, t_start=0.0):
+    """The SFD first element h^2 / T, h the size the other elements get; None for one element.
+
+    What a stabilized run takes when it is given no first element: the first element's
+    error in the initial velocity then falls faster than the rest (order 2k at the vertices).
+    """
+    given = [size for size in (dt_second, dt_last) if size is not None]
+    others = elements - 1 - len(given)
+    duration = float(t_end) - float(t_start)
+    if others < 1:
+        return None
+    h = (duration - sum(given)) / others
+    return h * h / duration if h > 0.0 else None
 
 
 def slab_nodes(nodes, slabs=None, slab_length=None, dt_first=None, dt_last=None):
