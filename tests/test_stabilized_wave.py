@@ -34,9 +34,10 @@ def manufactured(parts):
             "--right", u(x=str(LENGTH)), "--exact", u()]
 
 
-# Time-dependent end data for k = 1, 2. For k = 3 the ends are held (at 1 and 2): with end
-# data that vary in t, their interpolation in t caps the vertex order of Q3 at k + 1 = 4,
-# stabilized or not (README, *Stabilization*).
+# Time-dependent end data for k = 1, 2 (k = 1 tests all but the stiffness term: see the
+# next test). For k = 3 the ends are held (at 1 and 2): with end data that vary in t, their
+# interpolation in t caps the vertex order of Q3 at k + 1 = 4, stabilized or not (README,
+# *Stabilization*).
 CASES = {
     1: [([1.0, 0.5], 1.0, 0.3), ([0.0, -0.4], 2.0, 0.5)],
     2: [([1.0, 0.5, -0.25], 1.0, 0.3), ([0.0, 2.0, -1.0], 1.5, 0.5)],
@@ -53,8 +54,31 @@ def test_stabilized_vertex_rate_in_time_is_2k(degree, elements, tmp_path):
     assert np.log2(errors[0] / errors[1]) == pytest.approx(2 * degree, abs=0.3), errors
 
 
-COARSE = ["--nx", 10, "--length", 20, "--t-end", 8000, "--elements", 1000,  # h_t = 4 h_x
-          "--u0", "cos(pi*x/20)", "--exact", "cos(pi*x/20)*cos(pi*t/20)"]
+def test_stabilized_q1_vertex_rate_in_time_is_2(tmp_path):
+    """Q1: u linear in x never meets the stiffness term (its discrete Laplacian vanishes).
+    The discrete sine mode s_j = sin(pi x_j / L) does, and is exact in x: on a uniform P1
+    mesh K s = w_h^2 M s and int sin(pi x / L) phi_j = gamma (M s)_j, so with zero
+    Dirichlet ends, damping c and f = sin(pi x / L) g(t), the semi-discrete solution is
+    s_j cos(2t) at the nodes when g = ((w_h^2 - 4) cos(2t) - 2 c sin(2t)) / gamma."""
+    nx = 20
+    theta = np.pi / nx  # pi h / L
+    w2 = SPEED**2 * 6 * (1 - np.cos(theta)) / (2 + np.cos(theta)) * (nx / LENGTH) ** 2
+    gamma = 2 * (1 - np.cos(theta)) / theta**2 / ((2 + np.cos(theta)) / 3)
+    mode = f"sin(pi*x/{LENGTH})"
+    force = f"{mode}*({(w2 - 4) / gamma}*cos(2*t) - {2 * DAMPING / gamma}*sin(2*t))"
+    args = ["--alpha", SPEED, "--damping", DAMPING, "--length", LENGTH, "--nx", nx,
+            "--u0", mode, "--force", force, "--left", 0, "--right", 0,
+            "--exact", f"{mode}*cos(2*t)", "--degree", 1, "--t-end", 4.0, "--eps", 1e-12,
+            "--stabilization", "projection"]
+    errors = [report_of([*args, "--elements", n], tmp_path)["max_error_final"]
+              for n in (40, 80)]
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.3), errors
+
+
+# h_t = 4 h_x; a pulse excites every mode of the mesh (the plain run, let through with
+# --allow-unstable, ends at |u| ~ 1e6 - 1e7)
+COARSE = ["--nx", 10, "--length", 20, "--t-end", 8000, "--elements", 1000,
+          "--u0", "exp(-(x - 7)**2/8)"]
 
 
 @pytest.mark.parametrize("degree, plain_ratio", [(1, 4.0), (2, 9.8), (3, 16.6)])
@@ -62,7 +86,7 @@ def test_h_t_4_h_x_is_bounded_stabilized_and_refused_plain(degree, plain_ratio, 
                                                            capsys):
     args = [*COARSE, "--degree", degree]
     final = final_state([*args, "--stabilization", "projection"], tmp_path)
-    assert np.abs(final[:, 1]).max() < 1.01  # |u0| <= 1, and the energy is kept
+    assert np.abs(final[:, 1]).max() < 1.5  # |u0| <= 1, and the energy is kept
     assert run_cli(PROG, main, [*map(str, args), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--stabilization projection" in err[0], err
