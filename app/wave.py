@@ -139,11 +139,9 @@ def check(values, axis, comm_size=1, w_max=None):
     built-in form for custom forms that change it; it keeps its limit under
     ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
     """
-    from app.stability import check_stability, wave_frequency_bound
     from app.wave_output import output_files
 
-    length, degree = values["length"], values["degree"]
-    u0 = values["u0"]
+    length, u0 = values["length"], values["u0"]
     for key, x in (("left", 0.0), ("right", length)):
         bc = values[key]
         if bc != "free":
@@ -175,7 +173,14 @@ def check(values, axis, comm_size=1, w_max=None):
                                           f"{values['method']}")
     if values["method"] == "newmark":  # the trapezoidal default is stable for any step
         return {}
-    h_x = length / values["nx"]
+    return stability_figures(values, axis, w_max)
+
+
+def stability_figures(values, axis, w_max=None):
+    """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
+    from app.stability import check_stability, wave_frequency_bound
+
+    degree, h_x = values["degree"], values["length"] / values["nx"]
     bound = wave_frequency_bound(degree, values["alpha"], h_x) if w_max is None \
         else w_max(values)
     stabilization = values["stabilization"]

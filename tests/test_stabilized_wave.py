@@ -132,3 +132,19 @@ def test_a_custom_w_max_keeps_its_limit(capsys):
 def test_newmark_has_no_stabilization(capsys):
     assert run_cli(PROG, main, ["--method", "newmark", "--stabilization", "projection"]) == 2
     assert "--stabilization: is for the PWR method" in capsys.readouterr().err
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_stabilized_state(tmp_path):
+    from tests.conftest import assert_same_to_round_off, run_module
+    from tests.test_wave import read_csv
+
+    finals = []
+    for ranks in (1, 2):
+        out = tmp_path / f"{ranks}.csv"
+        result = run_module("app.wave", *MANUFACTURED, "--degree", 2, "--nx", 16,
+                            "--t-end", 3.0, "--elements", 6, "--stabilization", "projection",
+                            "--final-csv", out, "--quiet", ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        finals.append(read_csv(out)[1])
+    assert_same_to_round_off(finals[0], finals[1])
