@@ -60,7 +60,10 @@ def dense(form):
 
     A = dolfinx.fem.petsc.assemble_matrix(form)
     A.assemble()
-    return A.convert("dense").getDenseArray()
+    indptr, indices, values = A.getValuesCSR()  # (PETSc 3.22's dense conversion is not safe)
+    out = np.zeros(A.getSize())
+    out[np.repeat(np.arange(len(indptr) - 1), np.diff(indptr)), indices] = values
+    return out
 
 
 @pytest.mark.parametrize("degree", [1, 2, 3])
