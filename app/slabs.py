@@ -37,6 +37,7 @@ from app.results import WaveResult, add_final_errors, report_header
 __all__ = ["HANDOFFS", "SlabShape", "run_slabs"]
 
 HANDOFFS = ("weak", "residual", "derivative")
+LEVEL_MAP = True  # reused one-element slabs on a level map where they can (False: never)
 
 
 class SlabShape:
@@ -85,6 +86,12 @@ class SlabShape:
             key = "a" if handoff != "derivative" else "penalty_mass"
             self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(self.forms[key])
             self.handoff_matrix.assemble()
+        # later slabs of one element, no source, free ends, one rank: a level map
+        self.levels, self.solved, self._uh = None, 0, None
+        self._mappable = (LEVEL_MAP and continuation and handoff == "weak" and comm.size == 1
+                          and not self.time_dependent and self.forms["L"] is None
+                          and len(self.nodes) == 2 and self.columns.bs == 1
+                          and set(problem.bc_data) == {"initial"})
 
     def fits(self, nodes, continuation):
         """True for a slab of this shape (the same relative nodes, forms constant in t)."""
@@ -127,6 +134,39 @@ class SlabShape:
         uh = system.solve_into(system.rhs(load, self.bcs), fem.Function(problem.V))
         return uh, force
 
+    def advance(self, t_start, handoff, count=1, want=True):
+        """Solve ``count`` slabs of this shape from the earlier slab's ``handoff``.
+
+        Returns (u_h of the last one, None unless ``want``; the hand-off to the next). A
+        hand-off is (initial, penalty_load) over the positions, None before the first slab,
+        or the :class:`app.level_map.LevelMap` whose state holds it. After its first slab,
+        a mappable shape solves on its level map (``count`` slabs at once).
+        """
+        from app.level_map import LevelMap
+
+        if isinstance(handoff, LevelMap) and handoff is not self.levels:
+            handoff = handoff.state()
+        if self.levels is not None:
+            levels = self.levels
+            if handoff is not levels:
+                levels.start(*handoff)
+            levels.advance(count - 1)
+            initial = levels.displacement() if want else None
+            levels.advance(1)
+            return (levels.solution_into(self._uh, initial) if want else None), levels
+        assert count == 1, "the general path solves one slab at a time"
+        uh, force = self.solve_slab(t_start, *(handoff or (None, None)))
+        handoff = self.handoff(uh, force)
+        if force is not None:
+            force.destroy()
+        self.solved += 1
+        if self._mappable:
+            from dolfinx import fem
+
+            self.levels, self._uh = LevelMap(self.handoff_matrix, self.columns), \
+                fem.Function(self.problem.V)
+        return uh, handoff
+
     def handoff(self, uh, force):
         """The next slab's initial displacement and penalty load, over the positions."""
         from dolfinx import fem
@@ -160,6 +200,9 @@ class SlabShape:
         return displacement, columns.profile(vec, last)
 
     def destroy(self):
+        if self.levels is not None:
+            self.levels.check()  # the last slab of the map, checked
+            self.levels.destroy()
         self.system.destroy()
         self.handoff_matrix.destroy()
 
@@ -168,7 +211,8 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     """Solve every slab of ``axis.slabs`` in turn; returns the run's WaveResult.
 
     ``on_slab(index, grid)`` is called after each slab with its nodal grid (for output
-    written slab by slab).
+    written slab by slab). Where nothing is wanted of a slab but its hand-off, a run of
+    slabs on one level map is solved at once, each timed as the run's mean.
     """
     from mpi4py import MPI
 
@@ -183,47 +227,92 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
                 f"eps = {values['eps']:g}, {comm.size} rank(s), stability ratio "
                 f"{stability['stability_ratio']:.3f}")
     exact = wave_exact_solution(values)
-    shapes, seconds, l2_squares, rss, initial, penalty_load = [], [], [], {}, None, None
+    shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
     plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None
-    for index, nodes in enumerate(slabs):
-        start = time.perf_counter()
-        continuation = index > 0 and values["handoff"] == "weak"
-        shape = None if values["slab_rebuild"] else next(
-            (s for s in shapes if s.fits(nodes, continuation)), None)
-        if shape is None:
-            shapes.append(SlabShape(values, nodes, comm, timings, forms, continuation, exact))
-            shape = shapes[-1]
+    every = exact is not None or plot is not None or on_slab is not None
+    same, index = _same_as_previous(slabs), 0
+    while index < count:
+        start, nodes = time.perf_counter(), slabs[index]
+        shape = _shape_for(shapes, shape, index, nodes, same[index], values, comm, timings,
+                           forms, exact)
+        batch = 1 if every or shape.levels is None else _run_length(same, index, count - 1)
+        general = shape.levels is None
         with timings("solve"):
-            uh, force = shape.solve_slab(nodes[0], initial, penalty_load)
-            initial, penalty_load = shape.handoff(uh, force)
+            uh, handoff = shape.advance(nodes[0], handoff, batch,
+                                        want=every or index + batch == count)
         with timings("postprocess"):
             if exact is not None:
                 l2_squares.append(shape.l2_error(uh) ** 2)
-            if values["plot"] or on_slab is not None or index == count - 1:
+            if every or index + batch == count:
                 grid = NodalGrid(uh, shape.columns, time_offset=nodes[0] - shape.nodes[0])
-            if plot is not None:
-                plot.add(grid, first=index == 0)
-            if on_slab is not None:
-                on_slab(index, grid)
-        if force is not None:
-            force.destroy()
-        release_petsc_garbage(comm)  # the slab's temporaries
-        seconds.append(time.perf_counter() - start)
-        if index in (1, count - 1):
-            rss[index] = comm.allreduce(peak_rss_mb(), op=MPI.MAX)
-        left = np.median(seconds[1:] or seconds) * (count - index - 1)
-        timings.say(f"slab {index + 1}/{count}: t = {nodes[-1]:.6g}, {seconds[-1]:.3f} s, "
-                    f"about {left:.1f} s left")
+                plot is not None and plot.add(grid, first=index == 0)
+                on_slab is not None and on_slab(index, grid)
+        if general:
+            release_petsc_garbage(comm)  # the temporaries of a general slab
+        seconds.extend([(time.perf_counter() - start) / batch] * batch)
+        index += batch
+        if index - 1 in (1, count - 1):
+            rss[index - 1] = comm.allreduce(peak_rss_mb(), op=MPI.MAX)
+        _progress(timings, seconds, index, count, slabs[index - 1][-1])
     u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)  # the last slab's
+    report = _slab_report(values, comm, axis, stability, shapes, seconds, rss)
     for shape in shapes:
         shape.destroy()
     x_levels = shapes[0].columns.points[:, 0]
-    report = _slab_report(values, comm, axis, stability, shapes, seconds, rss)
     if exact is not None:
         add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
                          np.sqrt(sum(l2_squares)))
     plot_field = plot.field() if plot is not None and comm.rank == 0 else None
     return WaveResult(report, timings, x_levels, u_final, v_final, exact, plot_field)
+
+
+def _progress(timings, seconds, done, count, t):
+    """The progress line after ``done`` slabs (only when it is printed)."""
+    if timings.echo:
+        left = np.median(seconds[1:] or seconds) * (count - done)
+        timings.say(f"slab {done}/{count}: t = {t:.6g}, {seconds[-1]:.3f} s, "
+                    f"about {left:.1f} s left")
+
+
+def _shape_for(shapes, last, index, nodes, same, values, comm, timings, forms, exact):
+    """The shape of slab ``index``: the last one's when the slab is the same as the one
+    before, else a fitting one of ``shapes``, else a new one (appended)."""
+    continuation = index > 0 and values["handoff"] == "weak"
+    if values["slab_rebuild"]:
+        shape = None
+    elif same and last is not None and last.continuation == continuation \
+            and not last.time_dependent:
+        return last
+    else:
+        shape = next((s for s in shapes if s.fits(nodes, continuation)), None)
+    if shape is None:
+        shapes.append(SlabShape(values, nodes, comm, timings, forms, continuation, exact))
+        shape = shapes[-1]
+    return shape
+
+
+def _same_as_previous(slabs):
+    """For each slab, whether its relative node times are those of the slab before."""
+    same = np.zeros(len(slabs), dtype=bool)
+    lengths = np.array([len(s) for s in slabs])
+    for length in np.unique(lengths):
+        members = np.nonzero(lengths == length)[0]
+        relative = np.array([slabs[i] for i in members])
+        relative -= relative[:, :1]
+        tol = 1e-8 * np.diff(relative, axis=1).min(axis=1)
+        close = np.abs(relative[1:] - relative[:-1]).max(axis=1) <= np.minimum(tol[1:],
+                                                                              tol[:-1])
+        same[members[1:]] = close & (np.diff(members) == 1)
+    return same
+
+
+def _run_length(same, index, stop):
+    """How many slabs from ``index`` (before ``stop``) one level map may solve at once: the
+    slab itself and those that follow it, each the same as the one before."""
+    end = index + 1
+    while end < stop and same[end]:
+        end += 1
+    return end - index
 
 
 def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
@@ -237,6 +326,7 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
     report.update(eps=values["eps"], **stability, dolfinx=DOLFINX_VERSION,
                   slab_dofs=int(max(s.columns.size for s in shapes)), slabs=count,
                   handoff=values["handoff"], slab_shapes=len(shapes),
+                  slabs_on_level_map=sum(s.levels.steps for s in shapes if s.levels),
                   slab_first_s=round(seconds[0], 6),
                   slab_median_s=round(float(np.median(seconds[1:])), 6) if count > 1 else None,
                   peak_rss_mb_slab2=round(rss.get(1, rss[count - 1]), 1),

@@ -57,7 +57,7 @@ class LinearSolver:
             raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
                              "superlu_dist under mpirun")
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
-        self.comm, self.checked = comm, checked
+        self.comm, self.checked, self._residual = comm, checked, None
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
         for _ in range(4):
@@ -150,6 +150,12 @@ class LinearSolver:
         if not finite:
             raise SolveError("the solution has NaN or infinite entries")
 
+    def backward_error(self, b, x) -> float:
+        """Componentwise backward error of x for A x = b (collective; a reused work vector)."""
+        if self._residual is None:
+            self._residual = b.duplicate()
+        return self._backward_error(b, x, self._residual)
+
     def _backward_error(self, b, x, residual):
         """Componentwise backward error of x; leaves b - A x in ``residual``."""
         self.A.mult(x, residual)
@@ -162,6 +168,8 @@ class LinearSolver:
 
     def destroy(self):
         self.ksp.destroy()
+        if self._residual is not None:
+            self._residual.destroy()
 
 
 def _row_abs_sums(A):
