@@ -40,12 +40,16 @@ class Newmark:
         self._effective = {}  # step size -> (solver, lifting matrix of the fixed columns)
         self.u, self.v, self.a = M.createVecRight(), M.createVecRight(), M.createVecRight()
         self._rhs, self._work = M.createVecLeft(), M.createVecRight()
-        self._u_pred, self._v_pred = M.createVecRight(), M.createVecRight()
-        self._g = self._lifted = None
+        self._a_next, self._minus_K = M.createVecRight(), K.copy()
+        self._minus_K.scale(-1.0)
+        self._g = self._lifted = self._last_dt = self._last = None
         self.t = 0.0
 
     def _factored(self, dt):
-        """The factored effective matrix of a step size (built the first time it is met)."""
+        """(KSP solve, lifting matrix of the fixed columns) of a step size (factored the
+        first time it is met; the last one is kept at hand)."""
+        if dt == self._last_dt:
+            return self._last
         key = float(f"{dt:.12e}")
         if key not in self._effective:
             E = self.M.copy()
@@ -64,7 +68,9 @@ class Newmark:
             self._effective[key] = (LinearSolver(E, self.solver, checked=False), lift)
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
-        return self._effective[key]
+        solver, lift = self._effective[key]
+        self._last_dt, self._last = dt, (solver.ksp.solve, lift)
+        return self._last
 
     def _any_fixed(self):
         """Whether any rank has Dirichlet DOFs (collective)."""
@@ -88,34 +94,39 @@ class Newmark:
 
     def step(self, dt, f_next=None, fixed_values=None):
         """Advance to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec or None) and
-        ``fixed_values`` the displacements of the fixed DOFs at t + dt."""
+        ``fixed_values`` the displacements of the fixed DOFs at t + dt.
+
+        Undamped and free, a step is one MatMult, one solve and three vector updates, in
+        place: u becomes the predictor, then the corrected value.
+        """
         beta, gamma = self.beta, self.gamma
-        solver, lift = self._factored(dt)
-        u_pred, v_pred, rhs = self._u_pred, self._v_pred, self._rhs
-        u_pred.waxpy(dt, self.v, self.u)                 # u + dt v + (1/2 - beta) dt^2 a
-        u_pred.axpy((0.5 - beta) * dt * dt, self.a)
-        v_pred.waxpy((1.0 - gamma) * dt, self.a, self.v)  # v + (1 - gamma) dt a
-        # (M + gamma dt C + beta dt^2 K) a = f - K u_pred - C v_pred
-        self.K.mult(u_pred, rhs)
-        rhs.scale(-1.0)
+        solve, lift = self._factored(dt)
+        u, v, a, a_new, rhs = self.u, self.v, self.a, self._a_next, self._rhs
+        u.maxpy((dt, (0.5 - beta) * dt * dt), (v, a))  # u + dt v + (1/2 - beta) dt^2 a
+        # (M + gamma dt C + beta dt^2 K) a_new = f - K u_pred - C v_pred
+        self._minus_K.mult(u, rhs)
         if self.C is not None:
-            self.C.mult(v_pred, self._work)
+            v.axpy((1.0 - gamma) * dt, a)  # v + (1 - gamma) dt a
+            self.C.mult(v, self._work)
             rhs.axpy(-1.0, self._work)
         if f_next is not None:
             rhs.axpy(1.0, f_next)
         if lift is not None:
-            fixed_a = (np.asarray(fixed_values) - u_pred.array_r[self._fixed_local]) \
+            fixed_a = (np.asarray(fixed_values) - u.array_r[self._fixed_local]) \
                 / (beta * dt * dt)
             self._g.array[:] = fixed_a
             lift.mult(self._g, self._lifted)
             rhs.axpy(-1.0, self._lifted)
             rhs.array[self._fixed_local] = fixed_a
-        solver.solve(rhs, self.a)
-        self.u.waxpy(beta * dt * dt, self.a, u_pred)
+        solve(rhs, a_new)
+        u.axpy(beta * dt * dt, a_new)
         if lift is not None:
-            self.u.array[self._fixed_local] = fixed_values  # exactly, not up to round-off
-        v_pred.axpy(gamma * dt, self.a)
-        self.v, self._v_pred = v_pred, self.v
+            u.array[self._fixed_local] = fixed_values  # exactly, not up to round-off
+        if self.C is None:
+            v.maxpy(((1.0 - gamma) * dt, gamma * dt), (a, a_new))
+        else:
+            v.axpy(gamma * dt, a_new)
+        self.a, self._a_next = a_new, a
         self.t += dt
 
     def finite(self):
@@ -196,11 +207,13 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
         def l2(state, t):
             return measure(state.array_r, lambda X: exact(X[0], t + 0.0 * X[0]))
     squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
-    for n in range(steps):
-        dt = t_nodes[n + 1] - t_nodes[n]
+    if l2 is None:
         with timings("solve"):
-            stepper.step(dt, force_at(t_nodes[n + 1]), fixed_values(t_nodes[n + 1]))
-        if l2 is not None:
+            _march(stepper, t_nodes, force_at, fixed_values)
+    else:
+        for n in range(steps):
+            with timings("solve"):
+                _march(stepper, t_nodes[n:n + 2], force_at, fixed_values)
             with timings("postprocess"):
                 squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
     if not stepper.finite():
@@ -224,10 +237,24 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
     return WaveResult(report, timings, x_levels, u_final, v_final, exact)
 
 
+def _march(stepper, t_nodes, force_at, fixed_values):
+    """Step through the times ``t_nodes`` (from the first); ``force_at`` and ``fixed_values``
+    are None where there is no source or no Dirichlet end."""
+    step = stepper.step
+    steps = np.diff(t_nodes).tolist()
+    if force_at is None and fixed_values is None:
+        for dt in steps:
+            step(dt)
+        return
+    for dt, t in zip(steps, t_nodes[1:].tolist()):
+        step(dt, force_at and force_at(t), fixed_values and fixed_values(t))
+
+
 def _semidiscrete_wave(values, comm, t_nodes, timings):
     """The P_k semi-discretization in x, assembled, and a Newmark stepper started on it.
 
-    Returns (stepper, V, owned DOF coordinates, force_at(t), fixed_values(t)).
+    Returns (stepper, V, owned DOF coordinates, force_at(t), fixed_values(t)), the last two
+    None without a source or Dirichlet ends.
     """
     import dolfinx.fem.petsc
     import dolfinx.mesh
@@ -254,8 +281,6 @@ def _semidiscrete_wave(values, comm, t_nodes, timings):
         force = create_petsc_vector(V) if "f" in forms else None
 
         def force_at(t):
-            if force is None:
-                return None
             time.value = t
             with force.localForm() as local:
                 local.set(0.0)
@@ -276,8 +301,9 @@ def _semidiscrete_wave(values, comm, t_nodes, timings):
 
         u0 = values["u0"].evaluate(x=coordinates)
         v0 = values["v0"].evaluate(x=coordinates)
-        stepper.start(t_nodes[0], u0, v0, force_at(t_nodes[0]))
-    return stepper, V, coordinates, force_at, fixed_values
+        stepper.start(t_nodes[0], u0, v0, force_at(t_nodes[0]) if force else None)
+    return (stepper, V, coordinates, force_at if force else None,
+            fixed_values if ends else None)
 
 
 def _fixed_ends(V, values):
