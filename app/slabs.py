@@ -153,7 +153,11 @@ class SlabShape:
             levels.advance(count - 1)
             initial = levels.displacement() if want else None
             levels.advance(1)
-            return (levels.solution_into(self._uh, initial) if want else None), levels
+            if not want:
+                return None, levels
+            assert count == 1, "a solution is given of a single slab"
+            self.problem.tau.value = t_start - self.nodes[0]  # for its error measures
+            return levels.solution_into(self._uh, initial), levels
         assert count == 1, "the general path solves one slab at a time"
         uh, force = self.solve_slab(t_start, *(handoff or (None, None)))
         handoff = self.handoff(uh, force)
