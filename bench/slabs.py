@@ -177,7 +177,155 @@ def long_scene():
     write_rows("slabs_long", [row])
 
 
-def main(parts=("reuse", "memory", "handoffs", "long_scene")):
+LEVEL_MESHES = ((3, 40), (3, 160), (2, 160))  # (degree, nx): the meshes of issue 13
+
+
+def levels(meshes=LEVEL_MESHES, steps=200 if QUICK else 400, rounds=5):
+    """Per time level: a later one-element slab (level map) against a Newmark step on the same
+    P_k mesh, and both against minimal petsc4py loops of their algebra (the floor).
+
+    Slab: its slab_median_s / k; Newmark: its solve phase / steps (its factorization
+    included); floors: one MatMult + one KSPSolve a slab (the product's own matrices B, G of
+    app/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four are
+    interleaved, ``rounds`` times, and the medians taken: ratios are of the same run.
+    """
+    from app.stability import largest_stable_step, wave_frequency_bound
+
+    rows = []
+    for k, nx in meshes:
+        h = 0.8 * largest_stable_step(wave_frequency_bound(k, 1.0, 20 / nx), k)
+        axis = ["--u0", "exp(-(x - 10)**2)", "--length", 20, "--degree", k, "--nx", nx,
+                "--t-end", h * steps, "--elements", steps, "--dt-first", h]
+        pwr, newmark = [*axis, "--slabs", steps], [*axis, "--method", "newmark"]
+        floors = _minimal_loops(k, nx, h, steps)
+        runs = {"slab": lambda pwr=pwr, k=k: execute(pwr)["slab_median_s"] / k,
+                "newmark": lambda newmark=newmark: execute(newmark)["timings_s"]["solve"]
+                / steps,
+                "minimal_slab": lambda slab=floors[0], k=k: slab() / k,
+                "minimal_newmark": floors[1]}
+        samples = {name: [] for name in runs}
+        for run in runs.values():
+            run()  # warm
+        for _ in range(rounds):
+            for name, run in runs.items():
+                samples[name].append(run())
+        us = {name: 1e6 * statistics.median(values) for name, values in samples.items()}
+        row = {"degree": k, "nx": nx, "positions": k * nx + 1, "steps": steps,
+               "rounds": rounds, **{f"{name}_us": round(value, 3) for name, value in us.items()},
+               "slab_over_newmark": round(us["slab"] / us["newmark"], 3),
+               "slab_over_minimal": round(us["slab"] / us["minimal_slab"], 3),
+               "newmark_over_minimal": round(us["newmark"] / us["minimal_newmark"], 3)}
+        print(row)
+        rows.append(row)
+    write_rows("slabs_levels", rows)
+    _paint_levels(rows)
+
+
+def _minimal_loops(k, nx, h, steps):
+    """Timed minimal loops: (one-element slabs, Newmark steps), each a function giving the
+    seconds per slab / step of ``steps`` of them."""
+    import time
+
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from app import wave
+    from app.level_map import LevelMap
+    from app.slabs import SlabShape
+    from app.timing import Phases
+
+    values = wave.resolve(wave.OPTIONS, [str(a) for a in ["--degree", k, "--nx", nx,
+                                                            "--quiet"]], wave.PROG,
+                          wave.__doc__, "wave")
+    shape = SlabShape(values, [0.0, h], MPI.COMM_SELF, Phases(), None, continuation=True)
+    level_map = LevelMap(shape.handoff_matrix, shape.columns)
+    B, G = level_map.B.copy(), level_map.G.copy()
+    level_map.destroy(), shape.destroy()
+    M, K = _mass_and_stiffness(k, nx)
+    E = M.copy()
+    E.axpy(0.25 * h * h, K)
+    K.scale(-1.0)
+
+    def solver(A, options):
+        ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("petsc")
+        if options:
+            ksp.getPC().setFactorOrdering("natural")
+        ksp.setUp()
+        return ksp
+
+    slab_ksp, step_ksp = solver(B, True), solver(E, False)
+    x, b = B.createVecRight(), B.createVecLeft()
+    x.setRandom()
+
+    def slab():
+        start = time.perf_counter()
+        for _ in range(steps):
+            G.mult(x, b)
+            slab_ksp.solve(b, x)
+        return (time.perf_counter() - start) / steps
+
+    u, v, a, a_new, rhs = (M.createVecRight() for _ in range(5))
+    u.setRandom()
+
+    def step():
+        nonlocal a, a_new
+        c, q = 0.25 * h * h, 0.5 * h
+        start = time.perf_counter()
+        for _ in range(steps):
+            u.maxpy((h, c), (v, a))
+            K.mult(u, rhs)
+            step_ksp.solve(rhs, a_new)
+            u.axpy(c, a_new)
+            v.maxpy((q, q), (a, a_new))
+            a, a_new = a_new, a
+        return (time.perf_counter() - start) / steps
+
+    return slab, step
+
+
+def _mass_and_stiffness(k, nx):
+    """The P_k mass and stiffness matrices of [0, 20] in nx elements."""
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import compile_forms, function_space, lagrange_element
+
+    mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, nx, [0.0, 20.0])
+    V = function_space(mesh, lagrange_element("interval", k))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    forms = compile_forms({"m": u * v * ufl.dx, "k": u.dx(0) * v.dx(0) * ufl.dx})
+    matrices = [dolfinx.fem.petsc.assemble_matrix(forms[key]) for key in ("m", "k")]
+    for matrix in matrices:
+        matrix.assemble()
+    return matrices
+
+
+def _paint_levels(rows):
+    def paint(axes):
+        ax = axes[0, 0]
+        names = ("slab", "newmark", "minimal_slab", "minimal_newmark")
+        labels = ("PWR slab, a level", "Newmark, a step", "minimal slab loop, a level",
+                  "minimal Newmark loop, a step")
+        width = 0.2
+        for i, (name, label) in enumerate(zip(names, labels)):
+            heights = [row[f"{name}_us"] for row in rows]
+            ax.bar(np.arange(len(rows)) + (i - 1.5) * width, heights, width, label=label)
+        ax.set_xticks(np.arange(len(rows)))
+        ax.set_xticklabels([f"P{r['degree']}, nx = {r['nx']}" for r in rows])
+        ax.set_ylabel("microseconds (median)")
+        ax.legend(fontsize=8)
+
+    figure("slabs_levels", "A time level: one-element PWR slab (level map) against Newmark "
+           "and the minimal loops, one rank", paint, size=(8, 4.5))
+
+
+def main(parts=("reuse", "levels", "memory", "handoffs", "long_scene")):
     quiet()
     for part in parts:
         globals()[part]()
