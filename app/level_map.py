@@ -70,7 +70,7 @@ class LevelMap:
         self.G = _aij(slots * n, G_rows, G_cols, np.concatenate([-data[edge], np.ones(n)]))
         self.solver = LinearSolver(B, "petsc", {"pc_factor_mat_ordering_type": "natural"},
                                    tolerance=tolerance, checked=False)
-        self.B = B
+        self.B, self._solve = B, self.solver.bare()
         self.x, self.b = B.createVecRight(), B.createVecLeft()
         self.steps = self._checked = 0
         # the owned DOFs' places in (state, U_0): level 0 from U_0, level l in slot l - 1
@@ -91,7 +91,7 @@ class LevelMap:
 
     def advance(self, count: int = 1):
         """Solve ``count`` slabs one after another (checked every ``check_every`` steps)."""
-        mult, solve, x, b = self.G.mult, self.solver.ksp.solve, self.x, self.b
+        mult, solve, x, b = self.G.mult, self._solve, self.x, self.b
         while count > 0:
             todo = 1 if not self.steps else \
                 min(count, self.check_every - self.steps % self.check_every)

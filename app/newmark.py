@@ -42,14 +42,16 @@ class Newmark:
         self._rhs, self._work = M.createVecLeft(), M.createVecRight()
         self._a_next, self._minus_K = M.createVecRight(), K.copy()
         self._minus_K.scale(-1.0)
-        self._g = self._lifted = self._last_dt = self._last = None
+        self._g = self._lifted = None
+        self._by_dt = {}  # step size -> (bare solve, lift) of its factor
         self.t = 0.0
 
     def _factored(self, dt):
-        """(KSP solve, lifting matrix of the fixed columns) of a step size (factored the
-        first time it is met; the last one is kept at hand)."""
-        if dt == self._last_dt:
-            return self._last
+        """(bare solve, lifting matrix of the fixed columns) of a step size (factored the
+        first time a step of its 12 digits is met)."""
+        found = self._by_dt.get(dt)  # a uniform axis's steps differ in a few ulps
+        if found is not None:
+            return found
         key = float(f"{dt:.12e}")
         if key not in self._effective:
             E = self.M.copy()
@@ -69,8 +71,8 @@ class Newmark:
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
         solver, lift = self._effective[key]
-        self._last_dt, self._last = dt, (solver.ksp.solve, lift)
-        return self._last
+        self._by_dt[dt] = found = (solver.bare(), lift)
+        return found
 
     def _any_fixed(self):
         """Whether any rank has Dirichlet DOFs (collective)."""

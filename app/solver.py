@@ -57,7 +57,7 @@ class LinearSolver:
             raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
                              "superlu_dist under mpirun")
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
-        self.comm, self.checked, self._residual = comm, checked, None
+        self.comm, self.checked, self._residual, self._factored = comm, checked, None, None
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
         for _ in range(4):
@@ -149,6 +149,16 @@ class LinearSolver:
         finite = self.comm.allreduce(bool(np.all(np.isfinite(x.array_r))), op=MPI.LAND)
         if not finite:
             raise SolveError("the solution has NaN or infinite entries")
+
+    def bare(self):
+        """The bare solve ``(b, x) -> x = A^-1 b`` for unchecked inner loops, whose caller
+        checks the answers: the factor's own substitution (MatSolve) for a direct solve,
+        which skips KSPSolve's bookkeeping (measured 1-2 us a call), else KSPSolve."""
+        pc = self.ksp.getPC()
+        if self.ksp.getType() == "preonly" and pc.getType() == "lu":
+            self._factored = pc.getFactorMatrix()
+            return self._factored.solve
+        return self.ksp.solve
 
     def backward_error(self, b, x) -> float:
         """Componentwise backward error of x for A x = b (collective; a reused work vector)."""

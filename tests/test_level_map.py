@@ -66,10 +66,7 @@ def test_a_wrong_level_map_answer_is_refused(monkeypatch):
 
     def spoiled(self, *args, **kwargs):
         made(self, *args, **kwargs)
-        wrong = self.B.copy()
-        wrong.scale(1.0 + 1e-4)  # a factor of a slightly different matrix
-        self.solver.ksp.setOperators(wrong)
-        self.solver.ksp.setUp()
+        self.B.scale(1.0 + 1e-4)  # the kept factor is now of a slightly different matrix
 
     monkeypatch.setattr(LevelMap, "__init__", spoiled)
     with pytest.raises(SolveError, match="backward error"):
