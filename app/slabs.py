@@ -331,8 +331,8 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
                   slab_dofs=int(max(s.columns.size for s in shapes)), slabs=count,
                   handoff=values["handoff"], slab_shapes=len(shapes),
                   slabs_on_level_map=sum(s.levels.steps for s in shapes if s.levels),
-                  slab_first_s=round(seconds[0], 6),
-                  slab_median_s=round(float(np.median(seconds[1:])), 6) if count > 1 else None,
+                  slab_first_s=round(seconds[0], 9),
+                  slab_median_s=round(float(np.median(seconds[1:])), 9) if count > 1 else None,
                   peak_rss_mb_slab2=round(rss.get(1, rss[count - 1]), 1),
                   peak_rss_mb_end=round(rss[count - 1], 1))
     return report
