@@ -234,7 +234,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
     plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None
     every = exact is not None or plot is not None or on_slab is not None
-    same, index = _same_as_previous(slabs), 0
+    same, index = _same_as_previous(axis), 0
     while index < count:
         start, nodes = time.perf_counter(), slabs[index]
         shape = _shape_for(shapes, shape, index, nodes, same[index], values, comm, timings,
@@ -295,13 +295,15 @@ def _shape_for(shapes, last, index, nodes, same, values, comm, timings, forms, e
     return shape
 
 
-def _same_as_previous(slabs):
-    """For each slab, whether its relative node times are those of the slab before."""
-    same = np.zeros(len(slabs), dtype=bool)
-    lengths = np.array([len(s) for s in slabs])
+def _same_as_previous(axis):
+    """For each slab of the axis, whether its relative node times are those of the slab
+    before (vectorized: slabs share their end vertices, so each is a slice of axis.nodes)."""
+    lengths = np.array([len(s) for s in axis.slabs])
+    starts = np.concatenate([[0], np.cumsum(lengths[:-1] - 1)])
+    same = np.zeros(len(lengths), dtype=bool)
     for length in np.unique(lengths):
         members = np.nonzero(lengths == length)[0]
-        relative = np.array([slabs[i] for i in members])
+        relative = axis.nodes[starts[members, None] + np.arange(length)]
         relative -= relative[:, :1]
         tol = 1e-8 * np.diff(relative, axis=1).min(axis=1)
         close = np.abs(relative[1:] - relative[:-1]).max(axis=1) <= np.minimum(tol[1:],
