@@ -7,7 +7,9 @@ Slabs of the same shape (the same x mesh and the same time grading, shifted in t
 one mesh, one set of compiled forms and one factored system: the mesh stands for every
 slab of its shape through a time offset ``tau`` in the forms, so a further slab costs a
 right-hand side (mat-vecs; the source is assembled only where there is one) and one
-forward/back solve.
+forward/back solve. A reused one-element slab of the weak hand-off without sources or
+Dirichlet ends (serial) is cheaper still: one MatMult and one banded substitution of its
+level map (app/level_map.py).
 
 Why each shape gets a mesh of its own instead of a ``create_submesh`` band of one global
 mesh: DOLFINx partitions a long (x, t) strip across t, so a band lies on one or two ranks

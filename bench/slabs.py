@@ -1,8 +1,9 @@
 """Slabs: one factorization reused, cost against the baseline, flat memory, the hand-offs.
 
 Writes bench/results/slabs_reuse.csv/.png (first slab, later slabs, rebuilding every slab,
-and Newmark through the same number of time levels), slabs_memory.csv (peak RSS after the
-second and the last slab), handoff.csv/.png (error at T of every hand-off against the
+and Newmark through the same number of time levels), slabs_levels.csv/.png (a one-element
+slab's time level against a Newmark step and the minimal loops), slabs_memory.csv (peak
+RSS after the second and the last slab), handoff.csv/.png (error at T of every hand-off against the
 whole-domain solve, k = 1, 2, 3, several slab sizes, two meshes) and slabs_long.csv (the
 long-pulse scene, too large for one system, in slabs).
 """
@@ -180,14 +181,15 @@ def long_scene():
 LEVEL_MESHES = ((3, 40), (3, 160), (2, 160))  # (degree, nx): the meshes of issue 13
 
 
-def levels(meshes=LEVEL_MESHES, steps=200 if QUICK else 400, rounds=5):
+def levels(meshes=LEVEL_MESHES, steps=400 if QUICK else 2000, rounds=3 if QUICK else 11):
     """Per time level: a later one-element slab (level map) against a Newmark step on the same
     P_k mesh, and both against minimal petsc4py loops of their algebra (the floor).
 
     Slab: its slab_median_s / k; Newmark: its solve phase / steps (its factorization
     included); floors: one MatMult + one KSPSolve a slab (the product's own matrices B, G of
     app/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four are
-    interleaved, ``rounds`` times, and the medians taken: ratios are of the same run.
+    interleaved, ``rounds`` times; the medians and the best of the rounds are written (on a
+    busy machine the best is the uncontended figure), ratios of the same run.
     """
     from app.stability import largest_stable_step, wave_frequency_bound
 
@@ -209,12 +211,15 @@ def levels(meshes=LEVEL_MESHES, steps=200 if QUICK else 400, rounds=5):
         for _ in range(rounds):
             for name, run in runs.items():
                 samples[name].append(run())
-        us = {name: 1e6 * statistics.median(values) for name, values in samples.items()}
         row = {"degree": k, "nx": nx, "positions": k * nx + 1, "steps": steps,
-               "rounds": rounds, **{f"{name}_us": round(value, 3) for name, value in us.items()},
-               "slab_over_newmark": round(us["slab"] / us["newmark"], 3),
-               "slab_over_minimal": round(us["slab"] / us["minimal_slab"], 3),
-               "newmark_over_minimal": round(us["newmark"] / us["minimal_newmark"], 3)}
+               "rounds": rounds}
+        for statistic, suffix in ((statistics.median, ""), (min, "_best")):
+            us = {name: 1e6 * statistic(values) for name, values in samples.items()}
+            row.update({f"{name}{suffix}_us": round(value, 3) for name, value in us.items()})
+            row.update({f"slab_over_newmark{suffix}": round(us["slab"] / us["newmark"], 3),
+                        f"slab_over_minimal{suffix}": round(us["slab"] / us["minimal_slab"], 3),
+                        f"newmark_over_minimal{suffix}":
+                        round(us["newmark"] / us["minimal_newmark"], 3)})
         print(row)
         rows.append(row)
     write_rows("slabs_levels", rows)
@@ -315,10 +320,13 @@ def _paint_levels(rows):
         width = 0.2
         for i, (name, label) in enumerate(zip(names, labels)):
             heights = [row[f"{name}_us"] for row in rows]
-            ax.bar(np.arange(len(rows)) + (i - 1.5) * width, heights, width, label=label)
+            where = np.arange(len(rows)) + (i - 1.5) * width
+            ax.bar(where, heights, width, label=label)
+            ax.plot(where, [row[f"{name}_best_us"] for row in rows], "k_", ms=14,
+                    label="best of the rounds" if i == 0 else None)
         ax.set_xticks(np.arange(len(rows)))
         ax.set_xticklabels([f"P{r['degree']}, nx = {r['nx']}" for r in rows])
-        ax.set_ylabel("microseconds (median)")
+        ax.set_ylabel("microseconds (bars: median; dashes: best)")
         ax.legend(fontsize=8)
 
     figure("slabs_levels", "A time level: one-element PWR slab (level map) against Newmark "
