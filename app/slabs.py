@@ -88,9 +88,11 @@ class SlabShape:
             key = "a" if handoff != "derivative" else "penalty_mass"
             self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(self.forms[key])
             self.handoff_matrix.assemble()
-        # later slabs of one element, no source, free ends, one rank: a level map
+        # later slabs of one element, no source, free ends, one rank, no solver options of
+        # the user's (a level map has its own banded LU): a level map
         self.levels, self.solved, self._uh = None, 0, None
         self._mappable = (LEVEL_MAP and continuation and handoff == "weak" and comm.size == 1
+                          and not values["petsc_option"]
                           and not self.time_dependent and self.forms["L"] is None
                           and len(self.nodes) == 2 and self.columns.bs == 1
                           and set(problem.bc_data) == {"initial"})

@@ -48,7 +48,8 @@ def test_level_map_gives_the_general_answer(degree, extra, monkeypatch):
     (PULSE, ("--left", "0", "--exact", "none"), False),
     (PULSE, ("--right", "0.01*t", "--exact", "none"), False),
     (MANUFACTURED, (), False),
-], ids=["free", "source", "fixed-left", "moving-right", "manufactured"])
+    (PULSE, ("--petsc-option", "mat_mumps_icntl_14=200", "--exact", "none"), False),
+], ids=["free", "source", "fixed-left", "moving-right", "manufactured", "petsc-options"])
 def test_level_map_only_where_it_serves(data, extra, mapped, monkeypatch):
     """Sources and Dirichlet ends take the general path, and their answers stay right."""
     args = one_element_slabs(data, 2, nx=8, t_end=2.0, extra=extra)
