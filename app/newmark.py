@@ -40,12 +40,18 @@ class Newmark:
         self._effective = {}  # step size -> (solver, lifting matrix of the fixed columns)
         self.u, self.v, self.a = M.createVecRight(), M.createVecRight(), M.createVecRight()
         self._rhs, self._work = M.createVecLeft(), M.createVecRight()
-        self._u_pred, self._v_pred = M.createVecRight(), M.createVecRight()
+        self._a_next, self._minus_K = M.createVecRight(), K.copy()
+        self._minus_K.scale(-1.0)
         self._g = self._lifted = None
+        self._by_dt = {}  # step size -> (bare solve, lift) of its factor
         self.t = 0.0
 
     def _factored(self, dt):
-        """The factored effective matrix of a step size (built the first time it is met)."""
+        """(bare solve, lifting matrix of the fixed columns) of a step size (factored the
+        first time a step of its 12 digits is met)."""
+        found = self._by_dt.get(dt)  # a uniform axis's steps differ in a few ulps
+        if found is not None:
+            return found
         key = float(f"{dt:.12e}")
         if key not in self._effective:
             E = self.M.copy()
@@ -58,7 +64,9 @@ class Newmark:
             self._effective[key] = (LinearSolver(E, self.solver, checked=False), lift)
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
-        return self._effective[key]
+        solver, lift = self._effective[key]
+        self._by_dt[dt] = found = (solver.bare(), lift)
+        return found
 
     def start(self, t0, u0, v0, f0=None):
         """Set the initial state; the initial acceleration solves M a0 = f0 - C v0 - K u0."""
@@ -77,34 +85,39 @@ class Newmark:
 
     def step(self, dt, f_next=None, fixed_values=None):
         """Advance to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec or None) and
-        ``fixed_values`` the displacements of the fixed DOFs at t + dt."""
+        ``fixed_values`` the displacements of the fixed DOFs at t + dt.
+
+        Undamped and free, a step is one MatMult, one solve and three vector updates, in
+        place: u becomes the predictor, then the corrected value.
+        """
         beta, gamma = self.beta, self.gamma
-        solver, lift = self._factored(dt)
-        u_pred, v_pred, rhs = self._u_pred, self._v_pred, self._rhs
-        u_pred.waxpy(dt, self.v, self.u)                 # u + dt v + (1/2 - beta) dt^2 a
-        u_pred.axpy((0.5 - beta) * dt * dt, self.a)
-        v_pred.waxpy((1.0 - gamma) * dt, self.a, self.v)  # v + (1 - gamma) dt a
-        # (M + gamma dt C + beta dt^2 K) a = f - K u_pred - C v_pred
-        self.K.mult(u_pred, rhs)
-        rhs.scale(-1.0)
+        solve, lift = self._factored(dt)
+        u, v, a, a_new, rhs = self.u, self.v, self.a, self._a_next, self._rhs
+        u.maxpy((dt, (0.5 - beta) * dt * dt), (v, a))  # u + dt v + (1/2 - beta) dt^2 a
+        # (M + gamma dt C + beta dt^2 K) a_new = f - K u_pred - C v_pred
+        self._minus_K.mult(u, rhs)
         if self.C is not None:
-            self.C.mult(v_pred, self._work)
+            v.axpy((1.0 - gamma) * dt, a)  # v + (1 - gamma) dt a
+            self.C.mult(v, self._work)
             rhs.axpy(-1.0, self._work)
         if f_next is not None:
             rhs.axpy(1.0, f_next)
         if lift is not None:
-            fixed_a = (np.asarray(fixed_values) - u_pred.array_r[self._fixed_local]) \
+            fixed_a = (np.asarray(fixed_values) - u.array_r[self._fixed_local]) \
                 / (beta * dt * dt)
             self._g.array[:] = fixed_a
             lift.mult(self._g, self._lifted)
             rhs.axpy(-1.0, self._lifted)
             rhs.array[self._fixed_local] = fixed_a
-        solver.solve(rhs, self.a)
-        self.u.waxpy(beta * dt * dt, self.a, u_pred)
+        solve(rhs, a_new)
+        u.axpy(beta * dt * dt, a_new)
         if lift is not None:
-            self.u.array[self._fixed_local] = fixed_values  # exactly, not up to round-off
-        v_pred.axpy(gamma * dt, self.a)
-        self.v, self._v_pred = v_pred, self.v
+            u.array[self._fixed_local] = fixed_values  # exactly, not up to round-off
+        if self.C is None:
+            v.maxpy(((1.0 - gamma) * dt, gamma * dt), (a, a_new))
+        else:
+            v.axpy(gamma * dt, a_new)
+        self.a, self._a_next = a_new, a
         self.t += dt
 
     def finite(self):
@@ -150,10 +163,14 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
                           solver=choose_solver(values["solver"], comm.size, stepping=True),
                           fixed=system.fixed)
         stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))
+        # a step asks for a force and fixed values only where there are some
+        force_at = system.force_at if system.forced else None
+        fixed_values = system.fixed_values if stepper._any_fixed() else None
+        sizes, times = np.diff(t_nodes).tolist(), t_nodes[1:].tolist()
 
         def advance(n):
-            stepper.step(t_nodes[n + 1] - t_nodes[n], system.force_at(t_nodes[n + 1]),
-                         system.fixed_values(t_nodes[n + 1]))
+            t = times[n]
+            stepper.step(sizes[n], force_at and force_at(t), fixed_values and fixed_values(t))
         return stepper, advance
 
     title = (f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "

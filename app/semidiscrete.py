@@ -122,12 +122,15 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
         def l2(state, t):
             return measure(state.array_r, lambda X: exact(X[0], t + 0.0 * X[0]))
     squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
-    for n in range(steps):
+    if l2 is None:  # the steps timed as one phase: a timer per step costs a step's time
+        with timings("solve"):
+            for n in range(steps):
+                advance(n)
+    for n in range(steps if l2 is not None else 0):
         with timings("solve"):
             advance(n)
-        if l2 is not None:
-            with timings("postprocess"):
-                squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
+        with timings("postprocess"):
+            squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
     if not stepper.finite():
         raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
     with timings("postprocess"):
