@@ -165,7 +165,7 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
         stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))
         # a step asks for a force and fixed values only where there are some
         force_at = system.force_at if system.forced else None
-        fixed_values = system.fixed_values if stepper._any_fixed() else None
+        fixed_values = system.fixed_values if comm.allreduce(len(system.fixed)) else None
         sizes, times = np.diff(t_nodes).tolist(), t_nodes[1:].tolist()
 
         def advance(n):
