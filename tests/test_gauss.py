@@ -209,3 +209,35 @@ def test_two_ranks_give_the_serial_answer(stages, tmp_path):
         with open(out) as stream:
             finals.append(np.array(list(csv.reader(stream))[1:], dtype=float))
     assert_same_to_round_off(finals[0], finals[1])
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+@pytest.mark.parametrize("h", [0.7, 2.0, 5.0])
+def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
+    """Stabilized PWR(k) and s = k Gauss-Legendre, on u'' + u = 0 through the same vertices
+    (PWR after its first element of 0.01): the same phase per element, cos(theta) of the
+    three-term recurrence u_{n+1} + u_{n-1} = 2 cos(theta) u_n, and the same conserved
+    amplitude, u_n^2 - 2 cos(theta) u_n u_{n-1} + u_{n-1}^2 (its invariant)."""
+    from app.expressions import parse
+    from app.gauss import gauss_ode
+    from app.ode import Oscillator, solve_oscillator
+    from meshes.grading import time_nodes
+
+    problem = Oscillator([[1.0]], [[0.0]], [[1.0]], [1.0], [0.0], [parse("0", ("t",))])
+    nodes = time_nodes(0.01 + 40 * h, 41, dt_first=0.01)
+    t, u = solve_oscillator(problem, nodes, degree, 1e-12,
+                            stabilization="projection").vertices()
+    pwr = np.unique(np.round(t, 9), return_index=True)[1]
+    pwr = u[pwr, 0][1:]  # from the end of the first element on: steps of h
+    gl = gauss_ode(problem, h, 40 * h, degree)[1][:, 0]
+
+    def recurrence(u):
+        """cos(theta) by least squares over every triple, and the invariant it keeps."""
+        cos = (u[1:-1] @ (u[2:] + u[:-2])) / (2.0 * u[1:-1] @ u[1:-1])
+        return cos, u[1:] ** 2 - 2.0 * cos * u[1:] * u[:-1] + u[:-1] ** 2
+
+    cos_pwr, invariant_pwr = recurrence(pwr)
+    cos_gl, invariant_gl = recurrence(gl)
+    assert cos_pwr == pytest.approx(cos_gl, abs=1e-12)
+    for invariant in (invariant_pwr, invariant_gl):
+        assert np.ptp(invariant) < 1e-9 * np.abs(invariant).max()
