@@ -24,7 +24,7 @@ from meshes.spacetime import time_coordinate
 __all__ = ["TimeColumns", "nearest_level"]
 
 
-def nearest_level(values, levels, what):
+def nearest_level(values, levels, what: str) -> np.ndarray:
     """Index of the nearest of the sorted ``levels`` for each value.
 
     A value further than a quarter of the smallest spacing from every level is not on the
@@ -111,18 +111,18 @@ class TimeColumns:
         return np.array([keys[tuple(k)] for k in
                          np.round(space / scale).astype(np.int64).tolist()], dtype=np.int64)
 
-    def grid_index(self, level, position, component=0):
+    def grid_index(self, level, position, component=0) -> np.ndarray:
         """Global grid index of (level, position, component); arrays broadcast."""
         return (np.asarray(level) * self.shape[1] + position) * self.bs + component
 
-    def to_grid(self, owned_values):
+    def to_grid(self, owned_values: np.ndarray) -> PETSc.Vec:
         """A distributed vector in grid order from values at this rank's owned DOFs."""
         vec = PETSc.Vec().createMPI(self.size, comm=self.comm)
         vec.setValues(self.owned_grid.astype(PETSc.IntType), owned_values)
         vec.assemble()
         return vec
 
-    def fetch(self, vec, grid_indices):
+    def fetch(self, vec: PETSc.Vec, grid_indices) -> np.ndarray:
         """Entries of a grid-ordered vector at any grid indices (collective)."""
         indices = np.asarray(grid_indices, dtype=PETSc.IntType).ravel()
         out = PETSc.Vec().createSeq(len(indices), comm=PETSc.COMM_SELF)
@@ -134,16 +134,16 @@ class TimeColumns:
             obj.destroy()
         return values
 
-    def dofs(self, grid_indices):
+    def dofs(self, grid_indices) -> np.ndarray:
         """Global DOF numbers at the given grid indices (collective)."""
         return np.rint(self.fetch(self._dofs, grid_indices)).astype(np.int64)
 
-    def owned_grid_parts(self):
+    def owned_grid_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(level, position, component) of each owned DOF."""
         g = self.owned_grid
         return g // (self.bs * self.shape[1]), (g // self.bs) % self.shape[1], g % self.bs
 
-    def profile(self, vec, level):
+    def profile(self, vec: PETSc.Vec, level: int) -> np.ndarray:
         """Entries of a DOF-ordered vector at one time level over all positions, shape
         (positions, bs), on every rank (collective; one cached scatter per level)."""
         if level not in self._profiles:
@@ -156,13 +156,13 @@ class TimeColumns:
         scatter.scatter(vec, out, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         return out.getArray().reshape(self.shape[1], self.bs).copy()
 
-    def at_level(self, level):
+    def at_level(self, level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(local indices, positions, components) of this rank's owned DOFs at a level."""
         levels, positions, components = self.owned_grid_parts()
         local = np.nonzero(levels == level)[0]
         return local, positions[local], components[local]
 
-    def selection(self, rows, cols):
+    def selection(self, rows, cols) -> PETSc.Mat:
         """The AIJ matrix with a one at each (rows[i], cols[i]); any rank may name any row."""
         S = PETSc.Mat().createAIJ(((len(self.owned_dofs), self.size),
                                    (len(self.owned_dofs), self.size)), nnz=(1, 1),

@@ -18,7 +18,7 @@ _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353
 _THETA13 = 5.371920351148152
 
 
-def expm(stack):
+def expm(stack: np.ndarray) -> np.ndarray:
     """Matrix exponential of each matrix in a stack of shape (N, d, d), by scaling and squaring."""
     stack = np.asarray(stack, dtype=float)
     norms = np.abs(stack).sum(axis=1).max(axis=1)
@@ -72,7 +72,7 @@ class LinearODESolution:
         return z[:, :self.n], z[:, self.n:2 * self.n]
 
 
-def linear_ode_solution(M, C, K, u0, v0, forces):
+def linear_ode_solution(M, C, K, u0, v0, forces: list) -> "LinearODESolution | None":
     """The exact solution, or None if some force component is not an exponential polynomial.
 
     ``forces`` is a list with one :class:`app.expressions.Expression` in ``t`` (or None for
@@ -87,7 +87,7 @@ def linear_ode_solution(M, C, K, u0, v0, forces):
     return LinearODESolution(M, C, K, u0, v0, generators)
 
 
-def free_vibration_period(M, C, K, forces):
+def free_vibration_period(M, C, K, forces: list) -> float | None:
     """Exact period of an undamped, unforced single-DOF oscillator, else None."""
     M, C, K = (np.atleast_2d(np.asarray(X, dtype=float)) for X in (M, C, K))
     forced = any(f is not None and not f.is_zero() for f in forces)
@@ -96,7 +96,7 @@ def free_vibration_period(M, C, K, forces):
     return 2.0 * np.pi * np.sqrt(M[0, 0] / K[0, 0])
 
 
-def reflected_dalembert(u0, length, alpha, fixed_ends):
+def reflected_dalembert(u0, length: float, alpha: float, fixed_ends: bool):
     """u(x, t) of u_tt = a^2 u_xx on [0, L], u(x, 0) = u0(x), u_t(x, 0) = 0, by reflections.
 
     d'Alembert's ``(U(x - a t) + U(x + a t)) / 2`` with U the 2L-periodic extension of u0,
@@ -117,7 +117,7 @@ def reflected_dalembert(u0, length, alpha, fixed_ends):
     return solution
 
 
-def wave_exact_solution(values):
+def wave_exact_solution(values: dict):
     """The exact u(x, t) of a wave run as a numpy function of (x, t), or None.
 
     ``values["exact"]`` is None, "reflections" (:func:`reflected_dalembert`) or an

@@ -31,18 +31,18 @@ class NodalGrid:
         owned = len(columns.owned_dofs)
         self.vec = columns.to_grid(uh.x.array[:owned])
 
-    def indices_of(self, coords):
+    def indices_of(self, coords: np.ndarray) -> np.ndarray:
         """Grid index of each point (rows of x, t coordinates) of a mesh whose vertices are
         grid points (one space dimension)."""
         i = nearest_level(coords[:, 0], self.points[:, 0], "spatial")
         j = nearest_level(coords[:, 1], self.t_levels, "time")
         return j * self.shape[1] + i
 
-    def fetch(self, indices):
+    def fetch(self, indices) -> np.ndarray:
         """Values at the given grid indices (collective; each rank asks for its own)."""
         return self.columns.fetch(self.vec, indices)
 
-    def rows(self, rows, on_root=True):
+    def rows(self, rows, on_root: bool = True) -> np.ndarray:
         """The field at whole t-levels, as an array (len(rows), positions).
 
         With ``on_root`` only rank 0 receives it (the others get an empty array).
@@ -53,7 +53,7 @@ class NodalGrid:
             want = want[:0]
         return self.fetch(want).reshape(-1, self.shape[1])
 
-    def final_rate(self, degree):
+    def final_rate(self, degree: int) -> np.ndarray:
         """u_t at the final time over the positions (on rank 0; empty elsewhere)."""
         rate = element_rate(self.columns, self.vec, degree)
         return rate if self.comm.rank == 0 else rate[:0]

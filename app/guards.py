@@ -31,14 +31,14 @@ MAX_ODE_DOFS = 20            # FFCx unrolls the n x n matrices: 20 DOFs compile 
 CHUNK = 1 << 20              # points evaluated at once
 
 
-def gauss_points(nodes, count):
+def gauss_points(nodes, count: int) -> np.ndarray:
     """``count`` Gauss-Legendre points in every interval of the sorted ``nodes``."""
     nodes = np.asarray(nodes, dtype=float)
     points = (np.polynomial.legendre.leggauss(count)[0] + 1.0) / 2.0
     return (nodes[:-1, None] + np.diff(nodes)[:, None] * points[None, :]).ravel()
 
 
-def check_finite(key, expression, label=None, **points):
+def check_finite(key: str, expression, label: str | None = None, **points) -> None:
     """Refuse ``expression`` (an app.expressions.Expression, or a numpy function when
     ``expression`` is callable, named by ``label``) where it is not finite at the points.
 
@@ -69,7 +69,7 @@ def check_finite(key, expression, label=None, **points):
                                   "used")
 
 
-def check_wave_data(values, axis):
+def check_wave_data(values: dict, axis) -> None:
     """Every expression of a wave run, finite at its nodes and quadrature points."""
     from app.exact import wave_exact_solution
     from meshes.spacetime import spatial_levels
@@ -98,7 +98,7 @@ def check_wave_data(values, axis):
                          t=gauss_points(t_nodes, k + 3))
 
 
-def check_ode_data(problem, nodes, degree):
+def check_ode_data(problem, nodes, degree: int) -> None:
     """The forces of an ODE run, finite at its time nodes and quadrature points."""
     from meshes.grading import refined_levels
 
@@ -108,7 +108,7 @@ def check_ode_data(problem, nodes, degree):
             check_finite("force", force, t=t)
 
 
-def available_bytes():
+def available_bytes() -> float | None:
     """Memory this machine can still give (MemAvailable), or None where unknown."""
     try:
         with open("/proc/meminfo") as info:
@@ -120,7 +120,7 @@ def available_bytes():
     return None
 
 
-def wave_budget(values):
+def wave_budget(values: dict) -> tuple:
     """(peak bytes, seconds, what to change, the option to name) of a wave run, from the
     options alone."""
     k = values["degree"]
@@ -144,7 +144,7 @@ def wave_budget(values):
             * slab_dofs, "more slabs (--slabs N) or fewer elements", "elements")
 
 
-def ode_budget(values, n):
+def ode_budget(values: dict, n: int) -> tuple:
     """(peak bytes, seconds, what to change, the option to name) of an ODE run of n DOFs
     (the Newmark baseline keeps every step: 3 n numbers a step)."""
     dofs = n * (values["elements"] * values["degree"] + 1)
@@ -159,7 +159,7 @@ def ode_budget(values, n):
     return peak, SECONDS_PER_DOF * dofs, "fewer --elements", "elements"
 
 
-def check_size(budget, ranks_here, ranks, allow):
+def check_size(budget: tuple, ranks_here: int, ranks: int, allow: bool) -> None:
     """Refuse a run whose memory (on this machine's ranks) or time would not fit."""
     peak, seconds, advice, key = budget
     need = BASE_BYTES * ranks_here + (peak - BASE_BYTES) * ranks_here / ranks
@@ -175,7 +175,7 @@ def check_size(budget, ranks_here, ranks, allow):
                               "or pass --allow-large")
 
 
-def check_ode_dofs(n, allow, key):
+def check_ode_dofs(n: int, allow: bool, key: str) -> None:
     """Refuse an ODE system whose forms would compile for minutes or hours."""
     if n > MAX_ODE_DOFS and not allow:
         raise InputError(key, f"{n} DOFs: the PWR forms of more than {MAX_ODE_DOFS} coupled "

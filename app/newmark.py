@@ -68,7 +68,7 @@ class Newmark:
         self._by_dt[dt] = found = (solver.bare(), lift)
         return found
 
-    def start(self, t0, u0, v0, f0=None):
+    def start(self, t0: float, u0, v0, f0=None) -> None:
         """Set the initial state; the initial acceleration solves M a0 = f0 - C v0 - K u0."""
         self.t = t0
         self.u.array[:], self.v.array[:] = u0, v0
@@ -83,7 +83,7 @@ class Newmark:
         mass.solve(self._rhs, self.a)
         mass.destroy()
 
-    def step(self, dt, f_next=None, fixed_values=None):
+    def step(self, dt: float, f_next=None, fixed_values=None) -> None:
         """Advance to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec or None) and
         ``fixed_values`` the displacements of the fixed DOFs at t + dt.
 
@@ -120,14 +120,14 @@ class Newmark:
         self.a, self._a_next = a_new, a
         self.t += dt
 
-    def finite(self):
+    def finite(self) -> bool:
         """Whether the state is finite on every rank (collective)."""
         comm = self.M.getComm().tompi4py()
         return comm.allreduce(bool(np.all(np.isfinite(self.u.array_r))
                                    and np.all(np.isfinite(self.v.array_r))), op=MPI.LAND)
 
 
-def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
+def newmark_ode(problem, dt: float, t_end: float, beta: float = 0.25, gamma: float = 0.5):
     """Integrate an :class:`app.ode.Oscillator` on [0, t_end]; the last step may overshoot.
 
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n). Runs on
@@ -139,7 +139,7 @@ def newmark_ode(problem, dt, t_end, beta=0.25, gamma=0.5):
     return march_ode(stepper, lambda i: stepper.step(dt, system.force_at(i * dt)), dt, t_end)
 
 
-def hermite(t_steps, u_steps, v_steps, t):
+def hermite(t_steps, u_steps, v_steps, t) -> np.ndarray:
     """Cubic Hermite interpolation of a stepped trajectory (u and u' at the steps) at t."""
     i = np.clip(np.searchsorted(t_steps, t, side="right") - 1, 0, len(t_steps) - 2)
     h = (t_steps[i + 1] - t_steps[i])[:, None]

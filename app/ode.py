@@ -42,7 +42,7 @@ class Oscillator:
     def forced(self):
         return any(f is not None for f in self.forces)
 
-    def force_values(self, t):
+    def force_values(self, t) -> np.ndarray:
         """f(t) as an array of shape (len(t), n)."""
         t = np.atleast_1d(t)
         return np.stack([np.zeros_like(t) if f is None else f.evaluate(t=t)
@@ -131,7 +131,7 @@ class TimeSolution:
         self.dofs = uh.function_space.dofmap.index_map.size_global \
             * uh.function_space.dofmap.index_map_bs
 
-    def sample(self, reference_points):
+    def sample(self, reference_points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t, u, u') at the given points of every element's reference interval [0, 1].
 
         Returns arrays sorted by t, of shapes (N,), (N, n), (N, n), gathered on all ranks.
@@ -156,7 +156,7 @@ class TimeSolution:
         order = np.argsort(t, kind="stable")
         return t[order], u[order], du[order]
 
-    def nodes(self):
+    def nodes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t, u, u') at every time node; u' at a vertex is the mean of its one-sided values."""
         t, u, du = self.sample(np.linspace(0.0, 1.0, self.degree + 1))
         times, index = np.unique(t, return_inverse=True)
@@ -167,18 +167,18 @@ class TimeSolution:
                              for k in range(values.shape[1])], axis=-1) / count
         return times, mean(u), mean(du)
 
-    def vertices(self):
+    def vertices(self) -> tuple[np.ndarray, np.ndarray]:
         """(t, u) at the element vertices."""
         t, u, _ = self.sample(np.array([0.0, 1.0]))
         return t, u
 
-    def end_state(self):
+    def end_state(self) -> tuple[np.ndarray, np.ndarray]:
         """u(t_f) and the left derivative u'(t_f) of the discrete solution."""
         t, u, du = self.sample(np.array([1.0]))
         return u[-1], du[-1]
 
 
-def period_ratio(t, u, exact_period):
+def period_ratio(t, u, exact_period: float) -> float | None:
     """Twice the mean spacing of successive zero crossings of u(t), over the exact period.
 
     ``t`` is a fine sampling (sorted) and ``u`` the values of one component; None when fewer

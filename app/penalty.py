@@ -45,7 +45,7 @@ class FinalTimePenalty:
         return C
 
 
-def dirichlet_mask(vec, bcs):
+def dirichlet_mask(vec: PETSc.Vec, bcs: list) -> PETSc.Vec:
     """``vec`` set to 1, and to 0 at the owned Dirichlet DOFs."""
     vec.set(1.0)
     for bc in bcs:
@@ -54,7 +54,7 @@ def dirichlet_mask(vec, bcs):
     return vec
 
 
-def time_shift(columns, bcs):
+def time_shift(columns: TimeColumns, bcs: list) -> PETSc.Mat:
     """Row permutation P: the row of level m goes to level m + 1, the final level to level 1.
 
     Level 0 (u0 given) and columns with Dirichlet data (x-ends) keep their rows.

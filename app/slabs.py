@@ -97,7 +97,7 @@ class SlabShape:
                           and len(self.nodes) == 2 and self.columns.bs == 1
                           and set(problem.bc_data) == {"initial"})
 
-    def fits(self, nodes, continuation):
+    def fits(self, nodes, continuation: bool) -> bool:
         """True for a slab of this shape (the same relative nodes, forms constant in t)."""
         if self.time_dependent or continuation != self.continuation:
             return False
@@ -207,7 +207,7 @@ class SlabShape:
             self.handoff_matrix.mult(petsc_vec(w), vec)
         return displacement, columns.profile(vec, last)
 
-    def destroy(self):
+    def destroy(self) -> None:
         if self.levels is not None:
             self.levels.check()  # the last slab of the map, checked
             self.levels.destroy()

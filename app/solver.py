@@ -141,7 +141,7 @@ class LinearSolver:
         factor.destroy()  # this reference only; the PC keeps the factor
         return info
 
-    def solve(self, b, x):
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec) -> float | None:
         """Solve A x = b into x, or raise SolveError; returns the backward error.
 
         An unchecked solver (``checked=False``, for the many small solves of time stepping,
@@ -208,7 +208,7 @@ class LinearSolver:
             ratio = np.where(scale > 0, r / scale, r)
         return self.comm.allreduce(ratio.max(initial=0.0), op=MPI.MAX)
 
-    def destroy(self):
+    def destroy(self) -> None:
         self.ksp.destroy()
         if self._residual is not None:
             self._residual.destroy()

@@ -26,7 +26,7 @@ from app.errors import InputError
 
 
 @functools.cache
-def element_pencil(degree):
+def element_pencil(degree: int) -> tuple[np.ndarray, np.ndarray]:
     """Mass and stiffness matrices of one Lagrange element on [0, 1] (equispaced nodes)."""
     import basix
 
@@ -45,7 +45,7 @@ def _pencil_eigenvalues(M, K):
 
 
 @functools.cache
-def first_stop_band(degree):
+def first_stop_band(degree: int) -> tuple[float, float]:
     """(start, end) of the first band of w h where PWR time elements grow without bound.
 
     Both ends are eigenvalues of one element whose end value is tied to minus its start
@@ -60,13 +60,13 @@ def first_stop_band(degree):
     return float(edges[0]), float(edges[1]) if degree > 1 else float("inf")
 
 
-def critical_omega(degree):
+def critical_omega(degree: int) -> float:
     """Largest stable w * h of PWR time elements of ``degree``: the first stop band's start."""
     return first_stop_band(degree)[0]
 
 
 @functools.cache
-def spatial_frequency_factor(degree):
+def spatial_frequency_factor(degree: int) -> float:
     """c_k with w_max = c_k a / h_x for P_k elements in x (the element bound, sharp)."""
     M, K = element_pencil(degree)
     return float(np.sqrt(_pencil_eigenvalues(M, K)[-1]))
@@ -85,14 +85,14 @@ def largest_stable_step(w_max: float, degree: int) -> float:
     return critical_omega(degree) / w_max
 
 
-def ode_max_frequency(M, K):
+def ode_max_frequency(M, K) -> float:
     """Largest undamped natural frequency sqrt(lambda_max(K, M)) of an ODE system."""
     M, K = np.atleast_2d(M), np.atleast_2d(K)
     values = _pencil_eigenvalues((M + M.T) / 2, (K + K.T) / 2)
     return float(np.sqrt(max(values[-1], 0.0)))
 
 
-def stability_ratio(w_max, t_nodes, degree):
+def stability_ratio(w_max: float, t_nodes, degree: int) -> float:
     """w_max * (largest time element) / critical w h of the degree; stable while <= 1."""
     return float(w_max * np.diff(t_nodes).max() / critical_omega(degree))
 
@@ -129,7 +129,7 @@ def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=Fal
         "or pass --allow-unstable"))
 
 
-def force_frequency(forces):
+def force_frequency(forces: list) -> float | None:
     """The largest angular frequency in the forces (exponential polynomials in t), or None
     when no force is known to oscillate."""
     frequencies = []
@@ -140,7 +140,7 @@ def force_frequency(forces):
     return max(frequencies, default=None)
 
 
-def check_force_resolution(forces, t_nodes, degree, allow=False):
+def check_force_resolution(forces: list, t_nodes, degree: int, allow: bool = False) -> None:
     """Refuse a force that oscillates faster than the time elements can represent."""
     omega = force_frequency(forces)
     h = np.diff(t_nodes).max()

@@ -24,7 +24,7 @@ from app.timing import Phases
 __all__ = ["PWRSystem", "compile_pwr_forms", "release_petsc_garbage", "solve_pwr"]
 
 
-def release_petsc_garbage(comm):
+def release_petsc_garbage(comm) -> None:
     """Destroy the PETSc objects Python has let go of (collective).
 
     petsc4py defers destroying objects on a parallel communicator to this call, so that a
@@ -35,7 +35,7 @@ def release_petsc_garbage(comm):
     PETSc.garbage_cleanup(comm)
 
 
-def compile_pwr_forms(forms, extra=()):
+def compile_pwr_forms(forms: dict, extra: tuple = ()) -> dict:
     """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys."""
     wanted = {"a_system": forms["a"] + forms["a_final"], "a_penalty": forms["a_penalty"],
               "L": forms.get("L"), "L_penalty": forms.get("L_penalty")}
@@ -99,7 +99,7 @@ class PWRSystem:
         self._g = self._lift.createVecRight()
         self._final = self.columns.at_level(self.columns.shape[0] - 1)
 
-    def load(self, *compiled_forms):
+    def load(self, *compiled_forms) -> PETSc.Vec:
         """The assembled sum of linear forms (None entries skipped), in a reused vector."""
         b = self._load
         with b.localForm() as local:
@@ -110,7 +110,7 @@ class PWRSystem:
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         return b
 
-    def continued(self, load, reaction):
+    def continued(self, load: PETSc.Vec, reaction: np.ndarray) -> PETSc.Vec:
         """A continuation load: ``load`` with its final rows replaced by its initial rows plus
         the earlier slab's reaction (a profile over the positions)."""
         self._penalty.S.mult(load, self._moved)
@@ -118,7 +118,7 @@ class PWRSystem:
         load.array[local] = self._moved.array_r[local] + reaction[positions, components]
         return load
 
-    def rhs(self, load, bcs):
+    def rhs(self, load: PETSc.Vec, bcs: list) -> PETSc.Vec:
         """Right-hand side (a reused vector) for a load and the current Dirichlet values."""
         values, b = self._values, self._b
         values.set(0.0)
@@ -132,7 +132,7 @@ class PWRSystem:
         self._shift.mult(b, self._shifted)
         return self._shifted
 
-    def destroy(self):
+    def destroy(self) -> None:
         """Free the factorization and the matrices now rather than at some collection."""
         self.solver.destroy()
         for obj in (self.A, self._lift, self._shift, self._load, self._values, self._b,
@@ -140,7 +140,7 @@ class PWRSystem:
             if obj is not None:
                 obj.destroy()
 
-    def solve_into(self, b, uh):
+    def solve_into(self, b: PETSc.Vec, uh: fem.Function) -> fem.Function:
         """Solve with the kept factor into the Function uh (its ghosts updated)."""
         self.solver.solve(b, petsc_vec(uh))
         uh.x.scatter_forward()

@@ -17,12 +17,12 @@ __all__ = ["L2Error", "WaveProblem", "build_spacetime", "run_whole_domain",
 SPACE_NAMES = ("x", "y")  # the names of the spatial coordinates in expressions
 
 
-def spatial_extent(values):
+def spatial_extent(values: dict) -> tuple[tuple, tuple]:
     """(size, cells) of each spatial direction of the run."""
     return (values["length"],), (values["nx"],)
 
 
-def spatial_arguments(X, dimension):
+def spatial_arguments(X, dimension: int) -> dict:
     """Interpolation points X (rows x, y, t, ...) as the keyword arguments of an expression
     in space: {"x": X[0]} in one space dimension."""
     return {name: X[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
@@ -61,7 +61,7 @@ class WaveProblem:
             values["force"].to_ufl(**symbols, t=self.t)
         self.bc_data = {}
 
-    def default_forms(self):
+    def default_forms(self) -> dict:
         """The built-in penalized wave form of forms/wave.py (stabilized as the options say)."""
         from forms.wave import wave_forms
 
@@ -70,7 +70,7 @@ class WaveProblem:
         return wave_forms(self.V, self.facet_tags, self.alpha, self.eps, v0=self.v0, f=self.f,
                           damping=self.damping, projection=projection)
 
-    def boundary_conditions(self):
+    def boundary_conditions(self) -> list:
         """u0 on t = 0 and the Dirichlet sides, as DOLFINx DirichletBCs.
 
         Their value Functions stay in ``bc_data`` ("initial" and the side names), so that a
@@ -94,12 +94,12 @@ class WaveProblem:
         self.update_ends()
         return bcs
 
-    def set_initial_data(self):
+    def set_initial_data(self) -> None:
         """The initial displacement u0 of the options on t = 0."""
         u0, d = self.values["u0"], self.dimension
         self.bc_data["initial"].interpolate(lambda X: u0.evaluate(**spatial_arguments(X, d)))
 
-    def update_ends(self):
+    def update_ends(self) -> None:
         """Interpolate the Dirichlet side data at the current time offset tau."""
         tau, time = float(self.tau.value), self.dimension
         for key, g in self.bc_data.items():
@@ -107,7 +107,7 @@ class WaveProblem:
                 data = self.values[key]
                 g.interpolate(lambda X, data=data: data.evaluate(t=X[time] + tau) + 0.0 * X[0])
 
-    def set_initial(self, columns, profile):
+    def set_initial(self, columns, profile: np.ndarray) -> None:
         """Initial displacement from a profile over the spatial positions (a slab hand-off)."""
         local, positions, _ = columns.at_level(0)
         g = self.bc_data["initial"]
@@ -115,7 +115,7 @@ class WaveProblem:
         g.x.scatter_forward()
 
 
-def build_spacetime(values, comm, t_nodes, forms=None):
+def build_spacetime(values: dict, comm, t_nodes, forms=None) -> tuple:
     """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
 
     Returns (problem, bcs, columns, UFL forms); ``forms`` is a custom form function of the
@@ -138,7 +138,7 @@ def build_spacetime(values, comm, t_nodes, forms=None):
     return problem, bcs, columns, (forms or WaveProblem.default_forms)(problem)
 
 
-def solve_whole_domain(values, t_nodes, comm, timings, forms=None):
+def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, forms=None) -> tuple:
     """Mesh, forms, bcs and the one monolithic solve; returns (problem, solution, columns)."""
     from app.solver import choose_solver
     from app.system import compile_pwr_forms, solve_pwr
@@ -193,7 +193,7 @@ class L2Error:
         return float(np.sqrt(self.V.mesh.comm.allreduce(local, op=MPI.SUM)))
 
 
-def spacetime_l2_error(problem, exact):
+def spacetime_l2_error(problem: WaveProblem, exact):
     """The space-time L2 error of u_h on a problem's mesh, as a function of u_h.
 
     An exact expression enters as UFL; a numpy exact solution (reflections) is interpolated,
@@ -240,14 +240,14 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
     return result
 
 
-def peak_rss_mb(comm):
+def peak_rss_mb(comm) -> list[float]:
     """Peak resident memory of each rank, in MB."""
     from app.timing import peak_rss_mb as mine
 
     return [round(mb, 1) for mb in comm.allgather(mine())]
 
 
-def initial_velocity_error(values, grid):
+def initial_velocity_error(values: dict, grid) -> float:
     """max_x |u_h,t(x, t0) - v0(x)|: how well the penalty imposed the initial velocity."""
     from app.grid import element_rate
 
@@ -257,7 +257,7 @@ def initial_velocity_error(values, grid):
     return float(np.abs(rate - values["v0"].evaluate(**points)).max())
 
 
-def plot_field(grid):
+def plot_field(grid) -> tuple | None:
     """At most 600 time levels of the field, on rank 0: (t, values)."""
     rows = np.arange(0, grid.shape[0], max(1, grid.shape[0] // 600))
     field = grid.rows(rows)
