@@ -236,7 +236,8 @@ def check_output_names(values):
 
 
 def execute(argv, forms=None, w_max=None):
-    """Resolve, check and solve, writing nothing but the slab series; (values, WaveResult)."""
+    """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
+    the slab series goes to the run's staging folder, which main commits with the rest."""
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
@@ -272,7 +273,8 @@ def execute(argv, forms=None, w_max=None):
 
 
 def solve(values, axis, stability, comm, forms, files):
-    """The run of the chosen method: whole domain, slabs (writing their series) or Newmark."""
+    """The run of the chosen method: whole domain, slabs (staging their series), or a
+    time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":
         from app.newmark import run_newmark_wave
 
