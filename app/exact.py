@@ -118,7 +118,8 @@ def reflected_dalembert(u0, length: float, alpha: float, fixed_ends: bool):
 
 
 def wave_exact_solution(values: dict):
-    """The exact u(x, t) of a wave run as a numpy function of (x, t), or None.
+    """The exact u(x, t) of a wave run as a numpy function of (x, t), or None (in two space
+    dimensions of (x, t, y): :func:`app.results.exact_at` calls it at (x, y) points).
 
     ``values["exact"]`` is None, "reflections" (:func:`reflected_dalembert`) or an
     :class:`app.expressions.Expression` in x and t.
@@ -129,4 +130,5 @@ def wave_exact_solution(values: dict):
     if exact == "reflections":
         return reflected_dalembert(values["u0"], values["length"], values["alpha"],
                                    fixed_ends=values["left"] != "free")
-    return lambda x, t: exact.evaluate(x=x, t=t)
+    return lambda x, t, y=None: exact.evaluate(x=x, t=t) if y is None else \
+        exact.evaluate(x=x, y=y, t=t)

@@ -16,7 +16,7 @@ import numpy as np
 from app.errors import InputError
 
 __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
-           "gauss_points", "ode_budget", "wave_budget"]
+           "gauss_points", "ode_budget", "side_points", "wave_budget"]
 
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
@@ -69,33 +69,60 @@ def check_finite(key: str, expression, label: str | None = None, **points) -> No
                                   "used")
 
 
+def spatial_nodes(values: dict) -> list:
+    """The node coordinates of each spatial direction of a wave run (x, and y in 2D)."""
+    from app.wave_problem import spatial_extent
+    from meshes.spacetime import spatial_levels
+
+    return spatial_levels(*spatial_extent(values), values["degree"])
+
+
+def side_points(values: dict) -> dict:
+    """The spatial nodes of each side, by side name, as keyword arguments of an expression:
+    x = 0 and x = L in one space dimension; in two each side's line of nodes."""
+    nodes = spatial_nodes(values)
+    if len(nodes) == 1:
+        return {"left": {"x": nodes[0][0]}, "right": {"x": nodes[0][-1]}}
+    x, y = nodes
+    return {"left": {"x": x[:1], "y": y}, "right": {"x": x[-1:], "y": y},
+            "bottom": {"x": x, "y": y[:1]}, "top": {"x": x, "y": y[-1:]}}
+
+
 def check_wave_data(values: dict, axis) -> None:
     """Every expression of a wave run, finite at its nodes and quadrature points."""
     from app.exact import wave_exact_solution
-    from meshes.spacetime import spatial_levels
+    from app.wave_problem import SPACE_NAMES, spatial_extent
 
     k = values["degree"]
-    x_nodes = spatial_levels([values["length"]], [values["nx"]], k)[0]
-    x_cells = np.linspace(0.0, values["length"], values["nx"] + 1)
+    nodes = spatial_nodes(values)
+    extent, cells = spatial_extent(values)
+    names = SPACE_NAMES[:len(nodes)]
+    at_nodes = dict(zip(names, nodes))
+    gauss = [gauss_points(np.linspace(0.0, e, n + 1), k + 4) for e, n in zip(extent, cells)]
     t_nodes, t_levels = axis.nodes, axis.levels(k)
     for key in ("u0", "v0"):
-        check_finite(key, values[key], x=x_nodes)
+        check_finite(key, values[key], **at_nodes)
     if not values["force"].is_zero():
-        x_all = np.concatenate([x_nodes, gauss_points(x_cells, k + 4)])
+        everywhere = {n: np.concatenate([line, g]) for n, line, g in zip(names, nodes, gauss)}
         t_all = [t_levels, gauss_points(t_nodes, k + 4)]
         if values["method"] == "gauss":  # its stage times
             t_all.append(gauss_points(t_nodes, values["stages"] or k))
-        check_finite("force", values["force"], x=x_all, t=np.concatenate(t_all))
-    for key in ("left", "right"):
+        check_finite("force", values["force"], **everywhere, t=np.concatenate(t_all))
+    for key, points in side_points(values).items():
         if values[key] != "free":
-            check_finite(key, values[key], t=t_levels)
+            data = values[key]
+            if len(nodes) == 1:  # an end: data in t alone
+                check_finite(key, data, t=t_levels)
+            else:
+                check_finite(key, data, **points, t=t_levels)
     exact = wave_exact_solution(values)
     if exact is not None:
         label = getattr(values["exact"], "text", "the solution by reflections of u0")
-        check_finite("exact", exact, label, x=x_nodes, t=np.array([t_nodes[-1]]))
+        check_finite("exact", exact, label, **at_nodes, t=np.array([t_nodes[-1]]))
         if values["method"] == "pwr":
-            check_finite("exact", exact, label, x=gauss_points(x_cells, k + 3),
-                         t=gauss_points(t_nodes, k + 3))
+            inner = {n: gauss_points(np.linspace(0.0, e, c + 1), k + 3)
+                     for n, e, c in zip(names, extent, cells)}
+            check_finite("exact", exact, label, **inner, t=gauss_points(t_nodes, k + 3))
 
 
 def check_ode_data(problem, nodes, degree: int) -> None:
@@ -125,6 +152,8 @@ def wave_budget(values: dict) -> tuple:
     options alone."""
     k = values["degree"]
     positions, elements = values["nx"] * k + 1, values["elements"]
+    if values.get("height") is not None:
+        positions *= values["ny"] * k + 1
     levels = elements * k + 1
     axis_bytes = AXIS_BYTES_PER_LEVEL * levels
     if values["method"] != "pwr":

@@ -12,7 +12,7 @@ import math
 import os
 import sys
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.errors import InputError, SolveError
@@ -20,6 +20,7 @@ from app.expressions import ExpressionError, parse
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
+EXPRESSION_KINDS = ("expr", "bc", "exact", "exprs")  # the kinds that hold expressions
 
 
 @dataclass(frozen=True)
@@ -118,13 +119,27 @@ def load_scene(name, key="scene"):
         raise InputError(key, f"{path} cannot be read: {err.strerror}") from None
 
 
-def resolve(options, argv, prog, description, problem):
-    """Parse argv, merge with the scene and defaults; returns a dict of checked values."""
+def resolve(options, argv, prog, description, problem, variables=None):
+    """Parse argv, merge with the scene and defaults; returns a dict of checked values.
+
+    ``variables(values)``, when given, maps expression options to the variables they may
+    use once scene and command line are merged (they may depend on other values, such as
+    the number of space dimensions): every expression option is then converted last,
+    against those variables (an option it omits keeps its own).
+    """
     parser = build_parser(prog, description, options)
     given = vars(parser.parse_args(_glue_negative_values(argv, options)))
     table = {option.key: option for option in options}
+    deferred = {}  # expression options: (value, from_scene, scene), converted after the merge
+
+    def take(key, value, from_scene, scene=None):
+        if variables is not None and table[key].kind in EXPRESSION_KINDS:
+            deferred[key] = (value, from_scene, scene)
+            return None
+        return convert(table[key], value, from_scene=from_scene)
+
     values = {option.key: None if option.default is None else
-              convert(option, option.default, from_scene=True) for option in options}
+              take(option.key, option.default, True) for option in options}
     scene_name = given.pop("scene")
     if scene_name is not None:
         scene = load_scene(scene_name)
@@ -139,13 +154,21 @@ def resolve(options, argv, prog, description, problem):
                 hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise InputError(key, f"unknown key{hint}", scene=scene_name)
             try:
-                values[key] = convert(table[key], value, from_scene=True)
+                values[key] = take(key, value, True, scene_name)
             except InputError as err:
                 raise InputError(key, err.message, scene=scene_name) from None
     for key, value in given.items():
         if value is not None:
-            values[key] = convert(table[key], value, from_scene=False)
+            values[key] = take(key, value, False)
     values["scene"] = scene_name
+    if variables is not None:
+        allowed = variables(values)
+        for key, (value, from_scene, scene) in deferred.items():
+            option = replace(table[key], variables=allowed.get(key, table[key].variables))
+            try:
+                values[key] = convert(option, value, from_scene=from_scene)
+            except InputError as err:
+                raise InputError(key, err.message, scene=scene) from None
     return values
 
 

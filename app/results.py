@@ -12,14 +12,17 @@ import numpy as np
 
 from app.timing import Phases
 
-__all__ = ["WaveResult", "add_final_errors", "report_header", "stability_note"]
+__all__ = ["WaveResult", "add_final_errors", "exact_at", "report_header", "stability_note",
+           "vertex_positions"]
 
 
 @dataclass
 class WaveResult:
     """A finished wave run: the report and what the outputs draw and write.
 
-    ``x_levels``, ``u_final`` (one row) and ``v_final`` live on rank 0 (None or empty
+    ``x_levels`` (the spatial positions: x, or (x, y) points in two space dimensions, see
+    :func:`app.wave_problem.spatial_positions`), ``u_final`` (one row) and ``v_final`` live
+    on rank 0 (None or empty
     elsewhere); ``grid`` and ``solution`` exist for a whole-domain solve only (the field
     output), ``plot_field`` (t, field) when a plot was asked for.
     """
@@ -38,11 +41,30 @@ class WaveResult:
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,
                   t_end: float) -> dict:
-    """The keys every wave report starts with."""
-    return {"problem": "wave", "method": method, "scene": values["scene"], "dofs": int(dofs),
-            "ranks": comm.size, "degree": values["degree"], "nx": values["nx"],
-            "length": values["length"], "elements": int(elements), "t_end": float(t_end),
-            "alpha": values["alpha"]}
+    """The keys every wave report starts with (with ny and height in two space dimensions)."""
+    report = {"problem": "wave", "method": method, "scene": values["scene"],
+              "dofs": int(dofs), "ranks": comm.size, "degree": values["degree"],
+              "nx": values["nx"], "length": values["length"], "elements": int(elements),
+              "t_end": float(t_end), "alpha": values["alpha"]}
+    if values.get("height") is not None:
+        report.update(ny=values["ny"], height=values["height"])
+    return report
+
+
+def exact_at(exact, positions: np.ndarray, t):
+    """The exact solution at spatial positions: x values (n,), or (x, y) points (n, 2)."""
+    if positions.ndim == 1:
+        return exact(positions, t)
+    return exact(positions[:, 0], t, y=positions[:, 1])
+
+
+def vertex_positions(positions: np.ndarray, degree: int) -> np.ndarray:
+    """Which positions of a Q_k grid (x fastest, then y) are element vertices."""
+    if positions.ndim == 1:
+        return np.arange(len(positions)) % degree == 0
+    across = int(np.count_nonzero(positions[:, 1] == positions[0, 1]))  # positions in x
+    ix, iy = np.divmod(np.arange(len(positions)), across)[::-1]
+    return (ix % degree == 0) & (iy % degree == 0)
 
 
 def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
@@ -51,8 +73,8 @@ def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
     space-time L2 error. ``u_final`` is on rank 0 (collective)."""
     errors = None
     if comm.rank == 0:
-        error = np.abs(u_final[0] - exact(x_levels, t_end))
-        errors = (float(error.max()), float(error[::degree].max()))
+        error = np.abs(u_final[0] - exact_at(exact, x_levels, t_end))
+        errors = (float(error.max()), float(error[vertex_positions(x_levels, degree)].max()))
     report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
     report["l2_error"] = float(l2_error)
 

@@ -89,9 +89,12 @@ class SlabShape:
             self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(self.forms[key])
             self.handoff_matrix.assemble()
         # later slabs of one element, no source, free ends, one rank, no solver options of
-        # the user's (a level map has its own banded LU): a level map
+        # the user's (a level map has its own banded LU), one space dimension (in two the
+        # band of B is nx k wide and a natural-order LU fills it: not measured, not taken):
+        # a level map
         self.levels, self.solved, self._uh = None, 0, None
         self._mappable = (LEVEL_MAP and continuation and handoff == "weak" and comm.size == 1
+                          and problem.dimension == 1
                           and not values["petsc_option"]
                           and not self.time_dependent and self.forms["L"] is None
                           and len(self.nodes) == 2 and self.columns.bs == 1
@@ -228,10 +231,12 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     from app.grid import NodalGrid
     from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
+    from app.wave_problem import spatial_cells, spatial_positions
 
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
-    timings.say(f"PWR wave in {count} slabs: Q{k}, {values['nx']} x {axis.elements} elements, "
+    timings.say(f"PWR wave in {count} slabs: Q{k}, {spatial_cells(values)} x {axis.elements} "
+                f"elements, "
                 f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
     exact = wave_exact_solution(values)
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
@@ -265,7 +270,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     report = _slab_report(values, comm, axis, stability, shapes, seconds, rss)
     for shape in shapes:
         shape.destroy()
-    x_levels = shapes[0].columns.points[:, 0]
+    x_levels = spatial_positions(shapes[0].columns)
     if exact is not None:
         add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
                          np.sqrt(sum(l2_squares)))
@@ -328,7 +333,7 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
     """The report of a slab run: the common header, sizes, and the time and memory of the
     first and the later slabs."""
     k, count = values["degree"], len(axis.slabs)
-    dofs = (values["nx"] * k + 1) * (axis.elements * k + 1)
+    dofs = shapes[0].columns.shape[1] * (axis.elements * k + 1)  # positions x levels
     from app.compat import DOLFINX_VERSION
 
     report = report_header(values, comm, "pwr", dofs, axis.elements, axis.t_end)

@@ -18,16 +18,23 @@ from app.options import Option, resolve, run_cli
 
 PROG = "python -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
-# the variables an expression may use
-SPACE, SPACE_TIME, TIME = ("x",), ("x", "t"), ("t",)
+# the variables an expression may use: the widest set here (two space dimensions), the set
+# of the run's dimension after the merge (:func:`expression_variables`)
+SPACE, SPACE_TIME = ("x", "y"), ("x", "y", "t")
+VARIABLES_1D = {"u0": ("x",), "v0": ("x",), "force": ("x", "t"), "exact": ("x", "t"),
+                "left": ("t",), "right": ("t",)}
 STABILIZATIONS = ("none", "projection")
 DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
 
 OPTIONS = [
     Option("length", "float", "length L of the x-interval [0, L]", 20.0, minimum=0.0),
+    Option("height", "float", "height H: two space dimensions, the rectangle [0, L] x [0, H] "
+                              "(needs --ny)", minimum=0.0),
     Option("alpha", "float", "wave speed a (for custom forms: its largest value)", 1.0,
            minimum=0.0),
     Option("nx", "int", "number of elements in x", 20, minimum=1, exclusive_minimum=False),
+    Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
+           exclusive_minimum=False),
     Option("degree", "choice", "degree k of the Q_k elements (x and t)", 1, choices=(1, 2, 3)),
     Option("t_end", "float", "final time T", 50.01, minimum=0.0),
     Option("elements", "int", "number of time elements", 51, minimum=1,
@@ -37,29 +44,37 @@ OPTIONS = [
            minimum=0.0),
     Option("dt_second", "float", "size of the second time element", minimum=0.0),
     Option("dt_last", "float", "size of the last time element", minimum=0.0),
-    Option("u0", "expr", "initial displacement u0(x)", "exp(-(x - 7)**2/8)", variables=SPACE,
+    Option("u0", "expr", "initial displacement u0(x) (2D: u0(x, y))", "exp(-(x - 7)**2/8)",
+           variables=SPACE, metavar="EXPR"),
+    Option("v0", "expr", "initial velocity v0(x) (2D: v0(x, y))", "0", variables=SPACE,
            metavar="EXPR"),
-    Option("v0", "expr", "initial velocity v0(x)", "0", variables=SPACE, metavar="EXPR"),
-    Option("force", "expr", "source f(x, t)", "0", variables=SPACE_TIME, metavar="EXPR"),
+    Option("force", "expr", "source f(x, t) (2D: f(x, y, t))", "0", variables=SPACE_TIME,
+           metavar="EXPR"),
     Option("damping", "float", "damping c", 0.0, minimum=0.0, exclusive_minimum=False),
-    Option("left", "bc", "end x = 0: free, or the displacement as an expression in t",
-           "free", variables=TIME, metavar="free|EXPR"),
-    Option("right", "bc", "end x = L: free, or the displacement as an expression in t",
-           "free", variables=TIME, metavar="free|EXPR"),
+    Option("left", "bc", "end x = 0: free, or the displacement as an expression in t (2D: "
+                         "in x, y, t)", "free", variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("right", "bc", "end x = L: free, or the displacement as an expression in t (2D: "
+                          "in x, y, t)", "free", variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("bottom", "bc", "side y = 0 (2D): free, or the displacement in x, y, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("top", "bc", "side y = H (2D): free, or the displacement in x, y, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
     Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
            1e-8, minimum=1e-100, exclusive_minimum=False),
     Option("stabilization", "choice", "none (the paper's method), or projection: the stiffness "
                                       "term projected in t, stable for any time element",
            "none", choices=STABILIZATIONS),
-    Option("exact", "exact", "exact solution u(x, t) for the errors, 'reflections' "
-                             "(d'Alembert with reflections at free or zero ends), or none",
+    Option("exact", "exact", "exact solution u(x, t) (2D: u(x, y, t)) for the errors, "
+                             "'reflections' (d'Alembert with reflections at free or zero ends, "
+                             "1D), or none",
            variables=SPACE_TIME, metavar="EXPR"),
     Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) "
                              "over time as FILE-series.xdmf + .h5, for ParaView",
            metavar="FILE.xdmf"),
     Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
                             "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
-    Option("final_csv", "output", "x,u,v at t = T, every DOF on the final facet",
+    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x) at t = T, every "
+                                  "DOF on the final facet",
            metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
@@ -146,14 +161,7 @@ def check(values, axis, comm_size=1, w_max=None):
     from app.stability import check_newmark, wave_frequency_bound
     from app.wave_output import output_files
 
-    length, u0 = values["length"], values["u0"]
-    for key, x in (("left", 0.0), ("right", length)):
-        bc = values[key]
-        if bc != "free":
-            mismatch = abs(bc.evaluate(t=axis.nodes[0]) - u0.evaluate(x=x))
-            if not mismatch <= 1e-8 * (1.0 + abs(u0.evaluate(x=x))):
-                raise InputError(key, f"{bc.text!r} at t = 0 is {float(bc.evaluate(t=0.0)):g} "
-                                      f"but u0 at x = {x:g} is {float(u0.evaluate(x=x)):g}")
+    check_sides(values, axis)
     if values["exact"] == "reflections":
         plain = values["v0"].is_zero() and values["force"].is_zero() and \
             values["damping"] == 0.0
@@ -169,7 +177,7 @@ def check(values, axis, comm_size=1, w_max=None):
     if values["stages"] is not None and values["method"] != "gauss":
         raise InputError("stages", "is for --method gauss")
     stepping = values["method"] in STEPPERS
-    cells = values["nx"] * (1 if stepping else axis.elements)
+    cells = values["nx"] * (values["ny"] or 1) * (1 if stepping else axis.elements)
     if comm_size > cells:
         raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
                                "no cell")
@@ -178,7 +186,7 @@ def check(values, axis, comm_size=1, w_max=None):
         raise InputError("stabilization", f"is for the PWR method, not --method "
                                           f"{values['method']}")
     if values["method"] == "newmark":
-        bound = wave_frequency_bound(values["degree"], values["alpha"], length / values["nx"]) \
+        bound = wave_frequency_bound(values["degree"], values["alpha"], *element_sizes(values)) \
             if w_max is None else w_max(values)
         fixed = values["left"] != "free" or values["right"] != "free"
         check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
@@ -189,13 +197,75 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 
+def expression_variables(values):
+    """The variables each expression option may use in the run's dimension: x (and t) in
+    one space dimension, x, y (and t) in two (the options' own)."""
+    return {} if values["height"] is not None else VARIABLES_1D
+
+
+def element_sizes(values):
+    """h_x (and h_y in two space dimensions) of the spatial elements."""
+    sizes = [values["length"] / values["nx"]]
+    if values["height"] is not None:
+        sizes.append(values["height"] / values["ny"])
+    return sizes
+
+
+def check_dimension(values):
+    """--height and --ny together; the sides, methods and outputs of each dimension."""
+    if values["height"] is None:
+        if values["ny"] is not None:
+            raise InputError("ny", "is for two space dimensions: give --height too")
+        for key in ("bottom", "top"):
+            if values[key] != "free":
+                raise InputError(key, "is a side of the rectangle: two space dimensions need "
+                                      "--height and --ny")
+        return
+    if values["ny"] is None:
+        raise InputError("height", "two space dimensions need --ny (it has no default)")
+    if values["method"] in STEPPERS:
+        raise InputError("method", f"{values['method']} runs in one space dimension only for "
+                                   "now: drop --height, or use --method pwr")
+    if values["exact"] == "reflections":
+        raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
+                                  "dimension: give the exact solution as an expression")
+    for key in ("xdmf", "vtx", "plot"):
+        if values[key] is not None:
+            raise InputError(key, "not yet in two space dimensions (--height): use "
+                                  "--final-csv and --json")
+
+
+def check_sides(values, axis):
+    """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side."""
+    from app.guards import side_points
+
+    u0, t0 = values["u0"], axis.nodes[0]
+    for key, points in side_points(values).items():
+        bc = values[key]
+        if bc == "free":
+            continue
+        start, initial = bc.evaluate(t=t0, **points), u0.evaluate(**points)
+        worst = int(np.argmax(np.abs(start - initial) / (1.0 + np.abs(initial))))
+        if np.abs(start - initial).ravel()[worst] <= 1e-8 * (1.0 + abs(initial.ravel()[worst])):
+            continue
+        if len(points) == 1:
+            raise InputError(key, f"{bc.text!r} at t = 0 is {float(bc.evaluate(t=0.0)):g} "
+                                  f"but u0 at x = {float(points['x']):g} is "
+                                  f"{float(initial):g}")
+        x, y = (float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in "xy")
+        raise InputError(key, f"{bc.text!r} at t = {t0:g} is {start.ravel()[worst]:g} but u0 "
+                              f"at (x, y) = ({x:g}, {y:g}) is {initial.ravel()[worst]:g}")
+
+
 def stability_figures(values, axis, w_max=None):
     """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
     from app.stability import check_stability, wave_frequency_bound
 
-    degree, h_x = values["degree"], values["length"] / values["nx"]
-    bound = wave_frequency_bound(degree, values["alpha"], h_x) if w_max is None \
+    degree, sizes = values["degree"], element_sizes(values)
+    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
         else w_max(values)
+    where = f"P{degree} in x with h_x = {sizes[0]:g}" if len(sizes) == 1 else \
+        f"Q{degree} in (x, y) with h_x = {sizes[0]:g}, h_y = {sizes[1]:g}"
     stabilization = values["stabilization"]
     figures = {"stabilization": stabilization, "dt_first": float(axis.nodes[1] - axis.nodes[0]),
                "w_max": bound, "stability_ratio": None}
@@ -209,7 +279,7 @@ def stability_figures(values, axis, w_max=None):
         given["dt_first"] = first_element(values)  # the default counts as a fixed size too
     figures["stability_ratio"] = check_stability(
         bound, axis.nodes, degree, given, values["allow_unstable"],
-        source=f", P{degree} in x with h_x = {h_x:g}", stabilization=stabilization)
+        source=f", {where}", stabilization=stabilization)
     return figures
 
 
@@ -237,7 +307,9 @@ def check_output_names(values):
 
 def execute(argv, forms=None, w_max=None):
     """Resolve, check and solve, writing nothing but the slab series; (values, WaveResult)."""
-    values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave")
+    values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave",
+                     variables=expression_variables)
+    check_dimension(values)
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     from app.guards import check_size, check_wave_data, wave_budget

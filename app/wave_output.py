@@ -43,8 +43,10 @@ def write_outputs(values, result: WaveResult, comm):
             write_vtx(files.stage(values["vtx"]), result.solution)
         if comm.rank == 0:
             if values["final_csv"]:
+                # positions run x fastest, then y: rows sorted by y, then x
                 rows = np.column_stack([result.x_levels, result.u_final[0], result.v_final])
-                write_csv(files.stage(values["final_csv"]), ["x", "u", "v"], rows.tolist())
+                header = ["x", "u", "v"] if result.x_levels.ndim == 1 else ["x", "y", "u", "v"]
+                write_csv(files.stage(values["final_csv"]), header, rows.tolist())
             if values["plot"]:
                 plot(values, result, files.stage(values["plot"]))
             if values["json"]:

@@ -18,7 +18,9 @@ SPACE_NAMES = ("x", "y")  # the names of the spatial coordinates in expressions
 
 
 def spatial_extent(values: dict) -> tuple[tuple, tuple]:
-    """(size, cells) of each spatial direction of the run."""
+    """(size, cells) of each spatial direction of the run: x, and y with a height."""
+    if values.get("height") is not None:
+        return (values["length"], values["height"]), (values["nx"], values["ny"])
     return (values["length"],), (values["nx"],)
 
 
@@ -105,7 +107,8 @@ class WaveProblem:
         for key, g in self.bc_data.items():
             if key != "initial":
                 data = self.values[key]
-                g.interpolate(lambda X, data=data: data.evaluate(t=X[time] + tau) + 0.0 * X[0])
+                g.interpolate(lambda X, data=data: data.evaluate(
+                    **spatial_arguments(X, time), t=X[time] + tau) + 0.0 * X[0])
 
     def set_initial(self, columns, profile: np.ndarray) -> None:
         """Initial displacement from a profile over the spatial positions (a slab hand-off)."""
@@ -218,12 +221,12 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
 
     timings = Phases(comm, echo=not values["quiet"])
     k, t_nodes = values["degree"], axis.nodes
-    timings.say(f"PWR wave: Q{k} on {values['nx']} x {axis.elements} elements, "
+    timings.say(f"PWR wave: Q{k} on {spatial_cells(values)} x {axis.elements} elements, "
                 f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
     problem, uh, columns = solve_whole_domain(values, t_nodes, comm, timings, forms)
     with timings("postprocess"):
         grid = NodalGrid(uh, columns)
-        x_levels = columns.points[:, 0]
+        x_levels = spatial_positions(columns)
         u_final = grid.rows([grid.shape[0] - 1])
         report = report_header(values, comm, "pwr", uh.function_space.dofmap.index_map
                                .size_global, axis.elements, axis.t_end)
@@ -238,6 +241,18 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
         result = WaveResult(report, timings, x_levels, u_final, grid.final_rate(k), exact,
                             plot_field(grid) if values["plot"] else None, grid, uh)
     return result
+
+
+def spatial_positions(columns):
+    """The spatial positions of a DOF grid: x (shape (n,)) in one space dimension, the
+    (x, y) points (shape (n, 2), x fastest) in two."""
+    points = columns.points
+    return points[:, 0] if points.shape[1] == 1 else points
+
+
+def spatial_cells(values: dict) -> str:
+    """"20" or "20 x 10": the spatial elements of a run, for its progress lines."""
+    return " x ".join(str(n) for n in spatial_extent(values)[1])
 
 
 def peak_rss_mb(comm) -> list[float]:
