@@ -1,0 +1,163 @@
+"""The wave equation on a rectangle: (x, y, t) hexahedra, Q1-Q3 (issue 14, item 1).
+
+Rates against a standing mode, the 1D run reproduced by data that do not depend on y, serial
+against 2 ranks, slabs against the whole domain, the stabilized method past the plain limit,
+and the refusals of the two dimensions' options.
+"""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from app.options import run_cli
+from app.stability import largest_stable_step, wave_frequency_bound
+from app.wave import PROG, main
+from tests.conftest import assert_same_to_round_off, run_module
+
+# u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
+LENGTH, HEIGHT = 2.0, 1.0
+OMEGA = np.pi * np.sqrt(LENGTH**-2 + HEIGHT**-2)
+MODE = f"sin(pi*x/{LENGTH})*sin(pi*y/{HEIGHT})"
+STANDING = ["--length", LENGTH, "--height", HEIGHT, "--u0", MODE,
+            "--exact", f"{MODE}*cos({OMEGA!r}*t)", "--left", 0, "--right", 0,
+            "--bottom", 0, "--top", 0, "--eps", 1e-12]
+
+
+def axis_2d(degree, nx, ny, t_end, length=LENGTH, height=HEIGHT, safety=0.8, refine=1):
+    """Mesh and time-axis options at ``safety`` of the 2D stability limit of the nx x ny
+    mesh, first element h^2/T (SFD); ``refine`` divides every element of both (h_t / h_x
+    stays exactly the same, so that the errors of space and time keep their ratio)."""
+    w_max = wave_frequency_bound(degree, 1.0, length / nx, height / ny)
+    n = int(np.ceil(t_end / (safety * largest_stable_step(w_max, degree)))) * refine
+    return ["--degree", degree, "--nx", nx * refine, "--ny", ny * refine, "--t-end", t_end,
+            "--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
+
+
+def run(args, tmp_path, name="r"):
+    """Run in this process; returns (report, final CSV header, final CSV rows)."""
+    report, final = tmp_path / f"{name}.json", tmp_path / f"{name}.csv"
+    assert main([*map(str, args), "--json", str(report), "--final-csv", str(final),
+                 "--quiet", "--overwrite"]) == 0
+    header, rows = read_csv(final)
+    return json.loads(report.read_text()), header, rows
+
+
+def read_csv(path):
+    with open(path) as stream:
+        rows = list(csv.reader(stream))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+@pytest.mark.parametrize("degree, mesh", [(1, (8, 4)), (2, (4, 2)), (3, (4, 2))])
+def test_standing_mode_converges_at_order_k_plus_1(degree, mesh, tmp_path):
+    """The mesh and its refinement by 2 in x, y and t (T = 1: 1.4 periods)."""
+    reports = [run([*STANDING, *axis_2d(degree, *mesh, 1.0, refine=refine)], tmp_path)[0]
+               for refine in (1, 2)]
+    final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
+    l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
+    assert l2 == pytest.approx(degree + 1, abs=0.3), (l2, reports)
+    assert final >= degree + 1 - 0.3, (final, reports)
+
+
+def test_final_csv_and_json_of_a_rectangle(tmp_path):
+    nx, ny, k = 4, 3, 2
+    report, header, rows = run([*STANDING, *axis_2d(k, nx, ny, 0.3)], tmp_path)
+    positions = (nx * k + 1) * (ny * k + 1)
+    assert header == ["x", "y", "u", "v"] and len(rows) == positions
+    x, y = rows[:, 0], rows[:, 1]
+    assert np.all(np.lexsort((x, y)) == np.arange(len(rows)))  # sorted by y, then x
+    assert len(np.unique(x)) == nx * k + 1 and len(np.unique(y)) == ny * k + 1
+    assert report["ny"] == ny and report["height"] == HEIGHT
+    assert report["dofs"] == positions * ((report["elements"]) * k + 1)
+    exact = np.sin(np.pi * x / LENGTH) * np.sin(np.pi * y / HEIGHT)
+    assert np.abs(rows[:, 2] - exact * np.cos(OMEGA * 0.3)).max() < 2e-3
+    assert np.abs(rows[:, 3] + OMEGA * exact * np.sin(OMEGA * 0.3)).max() < 2e-2
+
+
+def test_data_independent_of_y_give_the_1d_run(tmp_path):
+    """Free bottom and top, data in x and t only: every row of the rectangle is the 1D
+    solution, on a time axis within the 2D limit (which is stricter)."""
+    data = ["--length", 10, "--nx", 10, "--u0", "x*exp(-(x - 4)**2)", "--v0", "0.1*x",
+            "--force", "sin(x)*cos(t)", "--damping", 0.1, "--left", "sin(t)",
+            "--eps", 1e-12]
+    plane = axis_2d(2, 10, 3, 2.0, length=10.0, height=2.0)
+    at = plane.index("--ny")
+    _, _, line = run([*data, *plane[:at], *plane[at + 2:]], tmp_path, "1d")
+    report, _, rect = run([*data, *plane, "--height", 2.0], tmp_path, "2d")
+    assert report["stability_ratio"] <= 1.0
+    rows = rect.reshape(-1, len(line), 4)  # by y, then x
+    assert rows.shape[0] == 3 * 2 + 1
+    for row in rows:  # v, a difference quotient over the last element, amplifies round-off
+        assert np.array_equal(row[:, 0], line[:, 0])
+        assert_same_to_round_off(line[:, 1], row[:, 2], relative=1e-10)  # measured 1.1e-11
+        assert_same_to_round_off(line[:, 2], row[:, 3], relative=1e-9)  # measured 1.7e-10
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_final_state(tmp_path):
+    finals = []
+    for ranks in (1, 2):
+        out = tmp_path / f"{ranks}.csv"
+        result = run_module("app.wave", *STANDING, *axis_2d(2, 4, 4, 0.4), "--final-csv", out,
+                            "--quiet", ranks=ranks)
+        assert result.returncode == 0, result.stderr
+        finals.append(read_csv(out)[1])
+    assert_same_to_round_off(finals[0], finals[1])
+
+
+@pytest.mark.parametrize("case", ["fixed sides, 3 slabs", "free sides, one-element slabs"])
+def test_slabs_equal_the_whole_domain(case, tmp_path):
+    if case.startswith("fixed"):
+        args, slabs = [*STANDING, *axis_2d(2, 4, 2, 0.5)], 3
+    else:  # the case the 1D level map takes: here the general path
+        args = ["--length", 4, "--height", 2, "--u0", "exp(-(x - 1.5)**2 - (y - 1)**2)",
+                "--eps", 1e-12, *axis_2d(1, 4, 2, 2.0, length=4.0, height=2.0)]
+        slabs = int(args[args.index("--elements") + 1])
+    whole = run(args, tmp_path, "whole")[2]
+    report, _, sliced = run([*args, "--slabs", slabs], tmp_path, "slabs")
+    assert report["slabs"] == slabs and report["slabs_on_level_map"] == 0
+    assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+
+
+def test_stabilized_stays_bounded_where_plain_is_refused(tmp_path, capsys):
+    """h_t = 4 h_x on a square of free sides; a bump excites every mode of the mesh."""
+    args = ["--length", 6, "--height", 6, "--nx", 6, "--ny", 6, "--t-end", 400,
+            "--elements", 100, "--u0", "exp(-((x - 2)**2 + (y - 3)**2)/2)"]
+    assert run_cli(PROG, main, [*map(str, args), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unstable" in err[0] and "--stabilization projection" in err[0]
+    plain = run([*args, "--allow-unstable"], tmp_path, "plain")[2]
+    assert np.abs(plain[:, 2]).max() > 10.0  # the refusal is right: it blows up
+    stabilized = run([*args, "--stabilization", "projection"], tmp_path, "stabilized")[2]
+    assert np.abs(stabilized[:, 2]).max() < 1.5  # |u0| <= 1, and the energy is kept
+
+
+BAD = [
+    (["--ny", 4], "--ny"),
+    (["--height", 1], "--height"),
+    (["--bottom", "0"], "--bottom"),
+    (["--top", "sin(t)"], "--top"),
+    (["--u0", "exp(-y)"], "--u0"),
+    (["--left", "x*t"], "--left"),
+    (["--force", "y*t"], "--force"),
+    (["--method", "newmark", "--height", 1, "--ny", 2], "--method"),
+    (["--method", "gauss", "--height", 1, "--ny", 2], "--method"),
+    (["--exact", "reflections", "--height", 1, "--ny", 2], "--exact"),
+    (["--height", 1, "--ny", 2, "--plot", "u.png"], "--plot"),
+    (["--height", 1, "--ny", 2, "--xdmf", "u.xdmf"], "--xdmf"),
+    (["--height", 1, "--ny", 2, "--u0", "x*y", "--bottom", "1"], "--bottom"),
+    (["--height", 1, "--ny", 2, "--u0", "1/y", "--stabilization", "projection"], "--u0"),
+    (["--height", 1, "--ny", 2, "--nx", 20, "--elements", 20], "unstable"),
+]
+
+
+@pytest.mark.parametrize("argv, key", BAD)
+def test_bad_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "r.json"
+    assert run_cli(PROG, main, [*map(str, argv), "--json", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and key in err, err
+    assert not list(tmp_path.iterdir())
