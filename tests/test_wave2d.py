@@ -104,7 +104,11 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
                             "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
-    assert_same_to_round_off(finals[0], finals[1])
+    serial, parallel = finals
+    assert np.array_equal(serial[:, :2], parallel[:, :2])
+    # eps = 1e-12 makes the system's condition number ~1e12: measured 4.9e-11 (u, whose
+    # largest value at T is 0.17) and 2.6e-11 (v) of their sizes
+    assert_same_to_round_off(serial[:, 2:], parallel[:, 2:], relative=1e-10)
 
 
 @pytest.mark.parametrize("case", ["fixed sides, 3 slabs", "free sides, one-element slabs"])
