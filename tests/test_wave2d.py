@@ -61,6 +61,34 @@ def test_standing_mode_converges_at_order_k_plus_1(degree, mesh, tmp_path):
     assert final >= degree + 1 - 0.3, (final, reports)
 
 
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_guard_bound_is_the_largest_frequency_of_a_free_rectangle(degree):
+    """Dense generalized eigenvalues of Q_k mass and stiffness, assembled by DOLFINx on a
+    free 3 x 2 rectangle of 0.5 x 0.25 elements: the bound c_k sqrt(h_x^-2 + h_y^-2) is
+    exact there."""
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import compile_forms, function_space, lagrange_element
+
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
+                                         dolfinx.mesh.CellType.quadrilateral)
+    V = function_space(mesh, lagrange_element("quadrilateral", degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    forms = compile_forms({"m": u * v * ufl.dx,
+                           "k": ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx})
+    dense = {}
+    for key, form in forms.items():
+        A = dolfinx.fem.petsc.assemble_matrix(form)
+        A.assemble()
+        dense[key] = A.convert("dense").getDenseArray().copy()
+        A.destroy()
+    w_max = np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max())
+    assert w_max == pytest.approx(wave_frequency_bound(degree, 1.0, 0.5, 0.25), rel=1e-9)
+
+
 def test_final_csv_and_json_of_a_rectangle(tmp_path):
     nx, ny, k = 4, 3, 2
     report, header, rows = run([*STANDING, *axis_2d(k, nx, ny, 0.3)], tmp_path)
