@@ -18,7 +18,7 @@ from tests.conftest import assert_same_to_round_off, run_module
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
-OMEGA = np.pi * np.sqrt(LENGTH**-2 + HEIGHT**-2)
+OMEGA = float(np.pi * np.sqrt(LENGTH**-2 + HEIGHT**-2))  # a float: its repr is a number
 MODE = f"sin(pi*x/{LENGTH})*sin(pi*y/{HEIGHT})"
 STANDING = ["--length", LENGTH, "--height", HEIGHT, "--u0", MODE,
             "--exact", f"{MODE}*cos({OMEGA!r}*t)", "--left", 0, "--right", 0,
