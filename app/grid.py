@@ -32,11 +32,20 @@ class NodalGrid:
         self.vec = columns.to_grid(uh.x.array[:owned])
 
     def indices_of(self, coords: np.ndarray) -> np.ndarray:
-        """Grid index of each point (rows of x, t coordinates) of a mesh whose vertices are
-        grid points (one space dimension)."""
-        i = nearest_level(coords[:, 0], self.points[:, 0], "spatial")
-        j = nearest_level(coords[:, 1], self.t_levels, "time")
-        return j * self.shape[1] + i
+        """Grid index of each point (rows of x, t or x, y, t coordinates) of a mesh whose
+        vertices are grid points."""
+        d = self.points.shape[1]
+        j = nearest_level(coords[:, d], self.t_levels, "time")
+        return j * self.shape[1] + self.positions_of(coords[:, :d])
+
+    def positions_of(self, space: np.ndarray) -> np.ndarray:
+        """Position of each spatial point (rows of x or x, y) that is a grid position."""
+        if self.points.shape[1] == 1:
+            return nearest_level(space[:, 0], self.points[:, 0], "spatial")
+        across = int(np.count_nonzero(self.points[:, 1] == self.points[0, 1]))
+        ix = nearest_level(space[:, 0], self.points[:across, 0], "spatial")
+        iy = nearest_level(space[:, 1], self.points[::across, 1], "spatial")
+        return iy * across + ix
 
     def fetch(self, indices) -> np.ndarray:
         """Values at the given grid indices (collective; each rank asks for its own)."""

@@ -229,9 +229,9 @@ def check_dimension(values):
     if values["exact"] == "reflections":
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")
-    for key in ("xdmf", "vtx", "plot"):
+    for key in ("vtx", "plot"):
         if values[key] is not None:
-            raise InputError(key, "not yet in two space dimensions (--height): use "
+            raise InputError(key, "not yet in two space dimensions (--height): use --xdmf, "
                                   "--final-csv and --json")
 
 

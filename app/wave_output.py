@@ -56,9 +56,11 @@ def write_outputs(values, result: WaveResult, comm):
 
 
 class SeriesWriter:
-    """u(x) at every time level as one XDMF time series on a 1D mesh, grid by grid.
+    """u(x) (u(x, y) on a rectangle) at every time level as one XDMF time series on a
+    spatial mesh, grid by grid.
 
-    The 1D mesh has a vertex at every spatial node of Q_k, so no value is interpolated.
+    The spatial mesh (intervals, or quadrilaterals) has a vertex at every spatial node of
+    Q_k, so no value is interpolated.
     """
 
     def __init__(self, path, values, comm):
@@ -68,18 +70,25 @@ class SeriesWriter:
 
         from app.columns import nearest_level
         from app.compat import function_space, lagrange_element
+        from app.wave_problem import spatial_extent
 
-        cells = values["nx"] * values["degree"]
-        line = dolfinx.mesh.create_interval(comm, cells, [0.0, values["length"]])
-        V = function_space(line, lagrange_element("interval", 1))
+        extent, cells = spatial_extent(values)
+        cells = [n * values["degree"] for n in cells]
+        if len(extent) == 1:
+            mesh = dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
+        else:
+            mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], cells,
+                                                 dolfinx.mesh.CellType.quadrilateral)
+        V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, 1))
         self.owned = V.dofmap.index_map.size_local
-        levels = np.linspace(0.0, values["length"], cells + 1)
-        self.positions = nearest_level(V.tabulate_dof_coordinates()[:self.owned, 0], levels,
-                                       "spatial")
+        coords = V.tabulate_dof_coordinates()[:self.owned]
+        index = [nearest_level(coords[:, i], np.linspace(0.0, e, n + 1), "spatial")
+                 for i, (e, n) in enumerate(zip(extent, cells))]
+        self.positions = index[0] if len(index) == 1 else index[1] * (cells[0] + 1) + index[0]
         self.u = fem.Function(V)
         self.u.name = "u"
         self.file = XDMFFile(comm, str(path), "w")
-        self.file.write_mesh(line)
+        self.file.write_mesh(mesh)
 
     def write(self, grid, first_level=0):
         """Write the grid's time levels from ``first_level`` on (collective)."""
@@ -101,12 +110,15 @@ def write_xdmf(values, grid, comm, files):
     from dolfinx.io import XDMFFile
 
     from app.compat import function_space, lagrange_element
+    from app.wave_problem import spatial_extent
     from meshes.spacetime import create_spacetime_mesh
 
     names = output_files(values)["xdmf"]
-    mesh, _ = create_spacetime_mesh(comm, [values["length"]],
-                                    [values["nx"] * values["degree"]], grid.t_levels)
-    u1 = nodal_function(function_space(mesh, lagrange_element("quadrilateral", 1)), grid)
+    extent, cells = spatial_extent(values)
+    mesh, _ = create_spacetime_mesh(comm, extent, [n * values["degree"] for n in cells],
+                                    grid.t_levels)
+    u1 = nodal_function(function_space(mesh, lagrange_element(
+        mesh.topology.cell_type.name, 1)), grid)
     with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
         out.write_mesh(mesh)
         out.write_function(u1)

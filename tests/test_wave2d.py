@@ -104,6 +104,42 @@ def test_final_csv_and_json_of_a_rectangle(tmp_path):
     assert np.abs(rows[:, 3] + OMEGA * exact * np.sin(OMEGA * 0.3)).max() < 2e-2
 
 
+def read_h5(path):
+    """(geometry, {time: u}) of an XDMF's HDF5 file as DOLFINx writes it."""
+    import h5py
+
+    with h5py.File(path) as h5:
+        return h5["Mesh/mesh/geometry"][:], {float(name.replace("_", ".")): data[:].ravel()
+                                            for name, data in h5["Function/u"].items()}
+
+
+@pytest.mark.parametrize("slabs", [None, 2])
+def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
+    """The space-time field on refined Q1 hexahedra (whole domain) and u(x, y) at every
+    time level on refined Q1 quadrilaterals: at T both are the final CSV."""
+    nx, ny, k = 2, 2, 2
+    args = [*STANDING, *axis_2d(k, nx, ny, 0.3), "--xdmf", tmp_path / "u.xdmf"]
+    report, _, final = run([*args, *(["--slabs", slabs] if slabs else [])], tmp_path)
+    levels = report["elements"] * k + 1
+
+    def at_final(points, u):  # the values at the points of the final CSV's rows
+        order = np.lexsort((points[:, 0], points[:, 1]))
+        assert np.allclose(points[order, :2], final[:, :2], atol=1e-14)
+        return u[order]
+
+    points, series = read_h5(tmp_path / "u-series.h5")
+    assert points.shape[0] == len(final) and len(series) == levels
+    assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14)
+    if slabs is None:
+        points, fields = read_h5(tmp_path / "u.h5")
+        (field,) = fields.values()
+        assert len(points) == len(final) * levels
+        top = np.isclose(points[:, 2], 0.3)
+        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14)
+    else:
+        assert not (tmp_path / "u.h5").exists()
+
+
 def test_data_independent_of_y_give_the_1d_run(tmp_path):
     """Free bottom and top, data in x and t only: every row of the rectangle is the 1D
     solution, on a time axis within the 2D limit (which is stricter)."""
@@ -178,7 +214,7 @@ BAD = [
     (["--method", "gauss", "--height", 1, "--ny", 2], "--method"),
     (["--exact", "reflections", "--height", 1, "--ny", 2], "--exact"),
     (["--height", 1, "--ny", 2, "--plot", "u.png"], "--plot"),
-    (["--height", 1, "--ny", 2, "--xdmf", "u.xdmf"], "--xdmf"),
+    (["--height", 1, "--ny", 2, "--vtx", "u.bp"], "--vtx"),
     (["--height", 1, "--ny", 2, "--u0", "x*y", "--bottom", "1"], "--bottom"),
     (["--height", 1, "--ny", 2, "--u0", "1/y", "--stabilization", "projection"], "--u0"),
     (["--height", 1, "--ny", 2, "--nx", 20, "--elements", 20], "unstable"),
