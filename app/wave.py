@@ -68,7 +68,8 @@ OPTIONS = [
                              "'reflections' (d'Alembert with reflections at free or zero ends, "
                              "1D), or none",
            variables=SPACE_TIME, metavar="EXPR"),
-    Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) "
+    Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) (2D: "
+                             "u(x, y)) "
                              "over time as FILE-series.xdmf + .h5, for ParaView",
            metavar="FILE.xdmf"),
     Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
