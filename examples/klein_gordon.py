@@ -38,11 +38,12 @@ def main(argv):
         return forms
 
     def w_max(values):
-        """The reaction term lifts every frequency: w^2 = (c_k a / h_x)^2 + b."""
-        from app.stability import spatial_frequency_factor
+        """The reaction term lifts every frequency: w^2 = w_max,wave^2 + b (the wave's
+        c_k a / h_x, on a rectangle c_k a sqrt(h_x^-2 + h_y^-2))."""
+        from app.stability import wave_frequency_bound
 
-        wave_bound = spatial_frequency_factor(values["degree"]) * values["alpha"] \
-            * values["nx"] / values["length"]
+        wave_bound = wave_frequency_bound(values["degree"], values["alpha"],
+                                          *wave.element_sizes(values))
         return (wave_bound**2 + max(b, 0.0)) ** 0.5
 
     return wave.main(rest, forms=klein_gordon, w_max=w_max)
