@@ -1,96 +1,191 @@
-"""Work against precision: error at T and space-time L2 error against wall time.
+"""Work against precision: the error at T against the work time of every method.
 
-Scenarios: ``forced`` (the paper's example 4, an ODE), ``pulse`` (free-end Gaussian pulse,
-exact by reflections), ``manufactured`` (Dirichlet ends and a source). Methods: PWR on the
-whole domain (k = 1, 2, 3; and k = 1 at Courant number 1, the paper's "errors cancel"),
-PWR in slabs (weak hand-off, one factorization reused), the Newmark baseline (trapezoidal
-rule; P1-P3 in x, steps dt = c h^((k+1)/2) that balance its errors in t and x for several
-c; its best points form its curve).
+Scenarios: ``forced`` (the paper's example 4, an ODE, through the oscillator's solvers),
+``pulse`` (scenes/pulse.toml, T = 16), ``manufactured`` (scenes/manufactured.toml, T = 4)
+and ``narrow`` (chosen for this benchmark and tuned on nothing: a narrow pulse off centre in
+a long domain, u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, free ends, T = 20, exact by
+reflections).
 
-Writes bench/results/work_precision.csv (one row per run) and work_precision.png, and
-work_precision_table.csv: the time each method needs to reach 1e-2, 1e-4, 1e-6 at T (log-
-log interpolation along its lower envelope) and the ratio to the baseline of the same
-spatial degree.
+Methods, each over spatial degrees 1-3 and a few meshes:
+- ``pwr``: the paper's PWR at 80 % of its stability limit with the SFD first element h^2/T,
+  on the whole domain and in slabs of 10 and of 1 element;
+- ``pwr-stab``: ``--stabilization projection``, time elements of 0.5 to 8 h_x / a (beyond
+  the plain limit of 1.0 / 0.41 / 0.24 h_x / a), in slabs of 1 element and of 10;
+- ``newmark``: the trapezoidal rule, steps dt = c (h_x / a)^((k + 1)/2) for several c (its
+  O(dt^2) against the O(h^(k+1)) of x); its best points form its curve;
+- ``gauss``: s-stage Gauss-Legendre, s = 1, 2, 3, steps dt = c (h_x / a)^((k + 1)/(2 s)).
+
+Work time is bench.common.work_seconds (mesh, compile, assemble, coupling, solve), the
+median of 3 runs after a warm run. The runs of one mesh and degree (every method) are
+interleaved: each is warmed, then 3 rounds run them all in turn. The wave runs are timed
+with ``--exact none`` (an exact solution makes every slab and step hand its field to the
+space-time L2 error, which a user after u(x, T) does not pay) and the error at T is taken
+afterwards from the final row, max over its nodes, against the exact solution.
+
+Writes bench/results/work_precision.csv (one row per configuration), work_precision.png and
+work_precision_table.csv: for the errors 1e-4, 1e-5, 1e-6 at T and each method family, the
+time along the lower envelope of all its points (any degree, mesh, slab size, step; log-
+log between the two measured points around the target), those two points, the fastest
+measured point at or below the target, and the ratios of the best PWR to the best Newmark
+and the best Gauss-Legendre.
 """
+
+import time
 
 import numpy as np
 
-from bench.common import QUICK, figure, median_run, quiet, work_seconds, write_rows
+from bench.common import QUICK, RUNS, figure, quiet, work_seconds, write_rows
 
-PULSE = ["--scene", "pulse"]  # scenes/pulse.toml, as in the tests
-MANUFACTURED = ["--scene", "manufactured"]  # scenes/manufactured.toml
-T_END = {"pulse": 16.0, "manufactured": 4.0}
+TARGETS = (1e-4, 1e-5, 1e-6)
+FAMILIES = ("pwr", "pwr-plain", "pwr-stab", "newmark", "gauss")
+STEP_CAP = 60000  # steps or time elements; beyond, a run takes seconds and is not needed
+WHOLE_LIMIT = 3e5  # DOFs of a whole-domain solve; beyond, its factorization takes minutes
+
+SCENARIOS = {
+    "pulse": {"data": ["--scene", "pulse"], "t_end": 16.0, "length": 20.0, "alpha": 1.0,
+              "grids": {1: (80, 160, 320), 2: (40, 80, 160), 3: (20, 40, 80, 160)}},
+    "manufactured": {"data": ["--scene", "manufactured"], "t_end": 4.0, "length": 20.0,
+                     "alpha": 1.0,
+                     "grids": {1: (80, 160, 320), 2: (40, 80, 160), 3: (20, 40, 80, 160)}},
+    "narrow": {"data": ["--length", 60, "--alpha", 2.5, "--u0", "exp(-((x - 23)/0.8)**2)",
+                        "--v0", 0, "--left", "free", "--right", "free"],
+               "t_end": 20.0, "length": 60.0, "alpha": 2.5,
+               "grids": {1: (480, 960), 2: (240, 480, 960), 3: (120, 240, 480, 960)}},
+}
 
 
-def wave_report(args):
-    """(work seconds, report) of one in-process app.wave run."""
+def exact_solution(scenario):
+    """u(x, t) of a wave scenario as a numpy function."""
+    from app.exact import reflected_dalembert
+    from app.expressions import parse
+
+    if scenario == "manufactured":
+        expression = parse("sin(x)*cos(2*t) + 0.5*x*t", ("x", "t"))
+        return lambda x, t: expression.evaluate(x=x, t=t)
+    u0 = "exp(-(x - 10)**2/2)" if scenario == "pulse" else "exp(-((x - 23)/0.8)**2)"
+    spec = SCENARIOS[scenario]
+    return reflected_dalembert(parse(u0, ("x",)), spec["length"], spec["alpha"], False)
+
+
+def wave_run(args, exact, t_end):
+    """(work seconds, error at T, report) of one in-process app.wave run."""
     from app import wave
 
-    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
+    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12",
+                                   "--exact", "none"])
     report = result.report
     report["timings_s"] = result.timings.rounded()
-    return work_seconds(report), report
+    error = float(np.abs(result.u_final[0] - exact(result.x_levels, t_end)).max())
+    return work_seconds(report), error, report
 
 
-def pwr_axis(degree, nx, t_end, courant=None, length=20.0):
-    """Time elements at 80 % of the stability limit (or at a Courant number), SFD h^2/T."""
+def interleaved(configs, run):
+    """Warm every config, then RUNS rounds over all of them; {name: (median s, result)}."""
+    results, seconds = {}, {}
+    for name, job in configs:
+        try:
+            run(job)
+        except Exception as error:  # a refused or failed configuration is left out, said
+            print(f"skipped {name}: {str(error).splitlines()[0][:160]}")
+            continue
+        seconds[name] = []
+    for _ in range(RUNS):
+        for name, job in configs:
+            if name in seconds:
+                elapsed, *rest = run(job)
+                seconds[name].append(elapsed)
+                results[name] = rest
+    return {name: (float(np.median(seconds[name])), results[name]) for name in seconds}
+
+
+def wave_configs(scenario, k, nx):
+    """(name, row fields, arguments) of every method on one P_k / Q_k mesh."""
+    spec = SCENARIOS[scenario]
+    t_end, alpha, h_x = spec["t_end"], spec["alpha"], spec["length"] / nx
+    base = [*spec["data"], "--t-end", t_end, "--nx", nx, "--degree", k]
+    out = []
+
+    def add(method, variant, degree_t, args, **fields):
+        name = f"{method} {variant} k={k} nx={nx}"
+        out.append((name, {"scenario": scenario, "method": method, "variant": variant,
+                           "degree_x": k, "degree_t": degree_t, "nx": nx, **fields},
+                    [*base, *args]))
+
     from app.stability import largest_stable_step, wave_frequency_bound
 
-    h_x = length / nx
-    h_t = courant * h_x if courant else \
-        0.8 * largest_stable_step(wave_frequency_bound(degree, 1.0, h_x), degree)
+    # plain PWR: 80 % of the stability limit, SFD first element h^2/T
+    h_t = 0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x), k)
     n = int(np.ceil(t_end / h_t - 1e-9))
-    return n, ["--nx", nx, "--degree", degree, "--t-end", t_end, "--elements", n + 1,
-               "--dt-first", (t_end / n) ** 2 / t_end]
+    if n <= STEP_CAP:
+        axis = ["--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
+        if (nx * k + 1) * (n * k + 1) < WHOLE_LIMIT:
+            add("pwr", "whole", k, axis, ht_over_hx=round(t_end / n / h_x * alpha, 4),
+                slab_elements=n + 1)
+        for per_slab in (10, 1):
+            add("pwr", f"{per_slab}-element slabs", k,
+                [*axis, "--slabs", max(1, (n + 1) // per_slab)],
+                ht_over_hx=round(t_end / n / h_x * alpha, 4), slab_elements=per_slab)
+    # stabilized PWR: any time element; the first element h^2/T by default
+    ratios = {1: (0.5, 1, 2), 10: (1, 4)} if QUICK else {1: (0.5, 1, 2, 4, 8), 10: (1, 2, 4)}
+    for per_slab, cs in ratios.items():
+        for c in cs:
+            n = max(4, int(np.ceil(t_end * alpha / (c * h_x) - 1e-9)))
+            if n > STEP_CAP:
+                continue
+            add("pwr-stab", f"{per_slab}-element slabs, h_t = {c:g} h_x/a", k,
+                ["--stabilization", "projection", "--elements", n + 1,
+                 "--dt-first", (t_end / n) ** 2 / t_end,
+                 "--slabs", max(1, (n + 1) // per_slab)],
+                ht_over_hx=round(t_end / n / h_x * alpha, 4), slab_elements=per_slab)
+    # the baselines: uniform steps through T
+    cs = (1.0, 0.3, 0.1) if QUICK else (1.0, 0.3, 0.1, 0.03, 0.01)
+    for c in cs:
+        steps = int(np.ceil(t_end / (c * (h_x / alpha) ** ((k + 1) / 2))))
+        if steps <= STEP_CAP:
+            add("newmark", f"dt = {c:g} (h/a)^{(k + 1) / 2:g}", 1,
+                ["--method", "newmark", "--elements", steps, "--dt-first", t_end / steps],
+                ht_over_hx=round(t_end / steps / h_x * alpha, 4))
+    for s in (1, 2, 3):
+        for c in (2.0, 1.0, 0.5) if QUICK else (2.0, 1.0, 0.5, 0.25, 0.125):
+            steps = max(2, int(np.ceil(t_end / (c * (h_x / alpha) ** ((k + 1) / (2 * s))))))
+            if steps <= STEP_CAP:
+                add("gauss", f"s = {s}, dt = {c:g} (h/a)^{(k + 1) / (2 * s):.3g}", 2 * s,
+                    ["--method", "gauss", "--stages", s, "--elements", steps,
+                     "--dt-first", t_end / steps],
+                    ht_over_hx=round(t_end / steps / h_x * alpha, 4))
+    return out
 
 
 def wave_rows(scenario):
-    data, t_end = (PULSE if scenario == "pulse" else MANUFACTURED), T_END[scenario]
+    spec = SCENARIOS[scenario]
+    exact, t_end = exact_solution(scenario), spec["t_end"]
+    grids = {k: g[:2] for k, g in spec["grids"].items()} if QUICK else spec["grids"]
     rows = []
-
-    def record(method, variant, degree_x, degree_t, args, nx):
-        seconds, report, runs = median_run(lambda: wave_report([*data, *args]))
-        rows.append({"scenario": scenario, "method": method, "variant": variant,
-                     "degree_x": degree_x, "degree_t": degree_t, "nx": nx,
-                     "dofs": report["dofs"], "error_final": report["max_error_final"],
-                     "error_l2": report["l2_error"], "wall_s": round(seconds, 6),
-                     "runs": runs})
-        print(rows[-1])
-
-    grids = {1: (40, 80, 160, 320), 2: (20, 40, 80, 160), 3: (10, 20, 40, 80, 160)}
-    whole_limit = 3e5  # DOFs; beyond, the whole-domain factorization takes minutes
-    if QUICK:
-        grids = {k: g[:2] for k, g in grids.items()}
     for k, meshes in grids.items():
         for nx in meshes:
-            n, axis = pwr_axis(k, nx, t_end)
-            if (nx * k + 1) * (n * k + 1) < whole_limit:
-                record("pwr", "whole", k, k, axis, nx)
-            n, axis = pwr_axis(k, nx, t_end)
-            for per_slab in (10, 1):
-                record("pwr-slabs", f"weak, {per_slab} element(s) a slab", k, k,
-                       [*axis, "--slabs", max(1, (n + 1) // per_slab)], nx)
-            # Newmark balanced: its O(dt^2) against the O(h^(k+1)) of x, four or six multipliers
-            for c in (1.0, 0.3, 0.1, 0.03) if QUICK else (1.0, 0.3, 0.1, 0.03, 0.01, 0.003):
-                steps = min(200000, int(np.ceil(t_end / (c * (20.0 / nx) ** ((k + 1) / 2)))))
-                record("newmark", f"dt = {c:g} h^{(k + 1) / 2:g}", k, 1,
-                       ["--method", "newmark", "--nx", nx, "--degree", k, "--t-end", t_end,
-                        "--elements", steps, "--dt-first", t_end / steps], nx)
-        if k == 1:
-            for nx in meshes:
-                _, axis = pwr_axis(1, nx, t_end, courant=1.0)
-                record("pwr", "courant 1", 1, 1, axis, nx)
+            configs = wave_configs(scenario, k, nx)
+            fields = {name: (row, args) for name, row, args in configs}
+            measured = interleaved([(name, args) for name, _, args in configs],
+                                   lambda args: wave_run(args, exact, t_end))
+            for name, (seconds, (error, report)) in measured.items():
+                row = {**fields[name][0], "dofs": report["dofs"], "error_final": error,
+                       "wall_s": round(seconds, 6), "runs": RUNS,
+                       "slabs_on_level_map": report.get("slabs_on_level_map")}
+                rows.append(row)
+                print({key: row[key] for key in ("scenario", "method", "variant", "degree_x",
+                                                  "nx", "error_final", "wall_s")})
     return rows
 
 
 def forced_rows():
-    """The paper's example 4 as an ODE: PWR k = 1, 2, 3 against the trapezoidal rule."""
-    import time
-
+    """The paper's example 4 as an ODE: plain and stabilized PWR k = 1, 2, 3, the
+    trapezoidal rule and Gauss-Legendre s = 1, 2, 3; the error of u at T."""
     from app.exact import linear_ode_solution
     from app.expressions import parse
-    from app.newmark import hermite, newmark_ode
+    from app.gauss import gauss_ode
+    from app.newmark import newmark_ode
     from app.ode import Oscillator, solve_oscillator
+    from app.stability import largest_stable_step
     from app.timing import Phases
     from meshes.grading import time_nodes
 
@@ -98,141 +193,224 @@ def forced_rows():
     problem = Oscillator(1.0, 0.0, 1.0, -2.0, 0.2, [parse("-10*sin(0.2*t)", ("t",))])
     exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
                                 problem.forces)
-    rows = []
+    u_exact = float(exact(np.array([t_end]))[0][0, 0])
 
-    def l2(t, error):
-        squares = error**2
-        return float(np.sqrt(np.sum(0.5 * (squares[1:] + squares[:-1]) * np.diff(t))))
-
-    def pwr(degree, n):
+    def pwr(job):
+        degree, n, stabilization = job
         phases = Phases()
         h = t_end / n
         solution = solve_oscillator(problem, time_nodes(t_end, n + 1, dt_first=h * h / t_end),
-                             degree, 1e-12, timings=phases)
-        return sum(phases.seconds.values()), solution
+                                    degree, 1e-12, timings=phases,
+                                    stabilization=stabilization)
+        return sum(phases.seconds.values()), float(abs(solution.end_state()[0][0] - u_exact)), \
+            solution.dofs
 
-    counts = {1: (64, 128, 256, 512), 2: (16, 32, 64, 128), 3: (16, 32, 64, 128)}
-    for degree, ns in counts.items():
-        for n in ns[:2] if QUICK else ns:
-            seconds, solution, runs = median_run(lambda d=degree, m=n: pwr(d, m))
-            t, u, _ = solution.sample(np.linspace(0, 1, 21))
-            error = u[:, 0] - exact(t)[0][:, 0]
-            rows.append({"scenario": "forced", "method": "pwr", "variant": "whole",
-                         "degree_x": 0, "degree_t": degree, "nx": 0, "dofs": solution.dofs,
-                         "error_final": float(abs(error[-1])), "error_l2": l2(t, error),
-                         "wall_s": round(seconds, 6), "runs": runs})
-            print(rows[-1])
-
-    def newmark(steps):
+    def baseline(job):
+        method, stages, steps = job
         start = time.perf_counter()
-        result = newmark_ode(problem, t_end / steps, t_end)
-        return time.perf_counter() - start, result
+        t, u, _ = newmark_ode(problem, t_end / steps, t_end) if method == "newmark" else \
+            gauss_ode(problem, t_end / steps, t_end, stages)
+        seconds = time.perf_counter() - start
+        return seconds, float(abs(u[-1, 0] - float(exact(t[-1:])[0][0, 0]))), steps + 1
 
-    for steps in (200, 800, 3200) if QUICK else (200, 800, 3200, 12800, 51200):
-        seconds, (t, u, v), runs = median_run(lambda s=steps: newmark(s))
-        fine = np.linspace(0, t_end, 20 * steps + 1)
-        error = hermite(t, u, v, fine)[:, 0] - exact(fine)[0][:, 0]
-        rows.append({"scenario": "forced", "method": "newmark", "variant": "trapezoidal",
-                     "degree_x": 0, "degree_t": 1, "nx": 0, "dofs": steps + 1,
-                     "error_final": float(abs(u[-1, 0] - exact(t[-1:])[0][0, 0])),
-                     "error_l2": l2(fine, error), "wall_s": round(seconds, 6), "runs": runs})
+    plain = {1: (128, 512, 2048, 8192), 2: (64, 128, 256, 512, 1024),
+             3: (32, 64, 128, 256, 512)}
+    stab = {1: (128, 512, 2048, 8192), 2: (32, 64, 128, 256, 512, 1024),
+            3: (16, 32, 64, 128, 256, 512)}
+    configs, fields = [], {}
+
+    def add(name, job, run, **row):
+        configs.append((name, (run, job)))
+        fields[name] = {"scenario": "forced", "degree_x": 0, "nx": 0, **row}
+
+    for degree in (1, 2, 3):
+        limit = largest_stable_step(1.0, degree)
+        for n in plain[degree][:2] if QUICK else plain[degree]:
+            if t_end / n < limit:
+                add(f"pwr {degree} {n}", (degree, n, "none"), pwr, method="pwr",
+                    variant="whole", degree_t=degree, ht_over_hx=round(t_end / n, 4))
+        for n in stab[degree][:2] if QUICK else stab[degree]:
+            add(f"pwr-stab {degree} {n}", (degree, n, "projection"), pwr, method="pwr-stab",
+                variant="whole", degree_t=degree, ht_over_hx=round(t_end / n, 4))
+    for steps in (800, 3200) if QUICK else (800, 3200, 12800, 51200, 204800):
+        add(f"newmark {steps}", ("newmark", 0, steps), baseline, method="newmark",
+            variant=f"dt = {t_end / steps:.4g}", degree_t=1, ht_over_hx=t_end / steps)
+    gauss_steps = {1: (800, 3200, 12800, 51200), 2: (50, 100, 200, 400, 800, 1600),
+                   3: (25, 50, 100, 200, 400, 800)}
+    for s, counts in gauss_steps.items():
+        for steps in counts[:2] if QUICK else counts:
+            add(f"gauss {s} {steps}", ("gauss", s, steps), baseline, method="gauss",
+                variant=f"s = {s}, dt = {t_end / steps:.4g}", degree_t=2 * s,
+                ht_over_hx=t_end / steps)
+    measured = interleaved(configs, lambda pair: pair[0](pair[1]))
+    rows = []
+    for name, (seconds, (error, dofs)) in measured.items():
+        rows.append({**fields[name], "dofs": dofs, "error_final": error,
+                     "wall_s": round(seconds, 6), "runs": RUNS})
         print(rows[-1])
     return rows
 
 
+def family(row):
+    """The method families a row belongs to (all PWR rows are in ``pwr`` too)."""
+    if row["method"] == "pwr":
+        return ("pwr", "pwr-plain")
+    if row["method"] == "pwr-stab":
+        return ("pwr", "pwr-stab")
+    return (row["method"],)
+
+
+def label(row):
+    """A configuration in one line."""
+    space = "" if row["scenario"] == "forced" else f" P{row['degree_x']} nx={row['nx']}"
+    degree = "" if row["method"] in ("newmark", "gauss") else f" k={row['degree_t']}"
+    return f"{row['method']}{degree}{space} {row['variant']}"
+
+
 def envelope(points):
-    """The lower-left envelope (time increasing, error decreasing) of (time, error) points."""
+    """The lower-left envelope (time increasing, error decreasing) of (time, error, row)."""
     best, out = np.inf, []
-    for seconds, error in sorted(points):
-        if error < best:
-            out.append((seconds, error))
-            best = error
+    for point in sorted(points, key=lambda p: (p[0], p[1])):
+        if point[1] < best:
+            out.append(point)
+            best = point[1]
     return out
 
 
-def time_to_reach(points, target):
-    """Seconds at which the envelope reaches ``target`` (log-log interpolation), or None."""
+def reach(points, target):
+    """(interpolated seconds, the point before, the point after, the fastest point at or
+    below target) along the envelope; Nones where the target is not reached."""
     curve = envelope(points)
-    for (t0, e0), (t1, e1) in zip(curve, curve[1:]):
-        if e0 >= target >= e1:
-            w = np.log(target / e0) / np.log(e1 / e0)
-            return float(np.exp(np.log(t0) + w * np.log(t1 / t0)))
-    if curve and curve[0][1] <= target:
-        return float(curve[0][0])
-    return None
-
-
-def curves(rows):
-    """{(scenario, label, degree_x, degree_t): [(seconds, error_final, error_l2)]}."""
-    out = {}
-    for row in rows:
-        label = row["method"]
-        if row["method"] == "pwr" and row["variant"] != "whole":
-            label = f"pwr {row['variant']}"
-        if row["method"] == "pwr-slabs":
-            label = f"pwr-slabs ({row['variant'].split(', ')[1].split(' ')[0]} el.)"
-        key = (row["scenario"], label, int(row["degree_x"]), int(row["degree_t"]))
-        out.setdefault(key, []).append((float(row["wall_s"]), float(row["error_final"]),
-                                        float(row["error_l2"])))
-    return out
+    fastest = next((p for p in curve if p[1] <= target), None)
+    if fastest is None:
+        return None, None, None, None
+    if fastest is curve[0]:
+        return fastest[0], None, fastest, fastest
+    before = curve[curve.index(fastest) - 1]
+    w = np.log(target / before[1]) / np.log(fastest[1] / before[1])
+    seconds = float(np.exp(np.log(before[0]) + w * np.log(fastest[0] / before[0])))
+    return seconds, before, fastest, fastest
 
 
 def table(rows):
-    groups = curves(rows)
     out = []
-    for (scenario, label, kx, kt), points in sorted(groups.items()):
-        baseline = groups.get((scenario, "newmark", kx, 1))
-        entry = {"scenario": scenario, "method": label, "degree_x": kx, "degree_t": kt}
-        for target in (1e-2, 1e-4, 1e-6):
-            mine = time_to_reach([(p[0], p[1]) for p in points], target)
-            base = time_to_reach([(p[0], p[1]) for p in baseline], target) if baseline \
-                else None
-            entry[f"s_to_{target:.0e}"] = None if mine is None else round(mine, 4)
-            entry[f"ratio_to_newmark_{target:.0e}"] = None if mine is None or base is None \
-                else round(mine / base, 3)
-        out.append(entry)
+    scenarios = list(dict.fromkeys(row["scenario"] for row in rows))
+    for scenario in scenarios:
+        for target in TARGETS:
+            found = {}
+            for name in FAMILIES:
+                points = [(float(r["wall_s"]), float(r["error_final"]), r) for r in rows
+                          if r["scenario"] == scenario and name in family(r)]
+                found[name] = reach(points, target)
+            for name in FAMILIES:
+                seconds, before, after, fastest = found[name]
+
+                def point(p):
+                    return None if p is None else f"{label(p[2])}: {p[1]:.2e} in {p[0]:.4g} s"
+
+                entry = {"scenario": scenario, "target": target, "method": name,
+                         "seconds": None if seconds is None else round(seconds, 5),
+                         "from_point": point(before), "to_point": point(after),
+                         "fastest_measured": point(fastest)}
+                if name == "pwr":
+                    for base in ("newmark", "gauss"):
+                        other = found[base][0]
+                        entry[f"ratio_to_{base}"] = None if seconds is None or other is None \
+                            else round(seconds / other, 3)
+                out.append(entry)
+                print(entry)
+    return out
+
+
+def phase_rows(rows, entries):
+    """Where the time of the fastest runs goes: for each wave scenario and each of PWR,
+    Newmark and Gauss, the fastest measured run at the smallest target it reaches, rerun
+    interleaved; the median of each phase, and for slabs the first and a later slab."""
+    out = []
+    for scenario in SCENARIOS:
+        spec, exact = SCENARIOS[scenario], exact_solution(scenario)
+        configs = []
+        for method in ("pwr", "newmark", "gauss"):
+            reached = [e for e in entries if e["scenario"] == scenario
+                       and e["method"] == method and e["fastest_measured"]]
+            if not reached:
+                continue
+            entry = min(reached, key=lambda e: float(e["target"]))
+            row = next(r for r in rows if r["scenario"] == scenario
+                       and entry["fastest_measured"].startswith(label(r) + ":"))
+            name = f"{row['method']} {row['variant']} k={row['degree_x']} nx={row['nx']}"
+            args = next(a for n, _, a in wave_configs(scenario, int(row["degree_x"]),
+                                                      int(row["nx"])) if n == name)
+            configs.append((label(row), args, float(entry["target"])))
+        reports = {name: [] for name, *_ in configs}
+        for _, args, _ in configs:
+            wave_run(args, exact, spec["t_end"])
+        for _ in range(RUNS):
+            for name, args, _ in configs:
+                reports[name].append(wave_run(args, exact, spec["t_end"])[2])
+        for name, _, target in configs:
+            entry = {"scenario": scenario, "target": target, "configuration": name,
+                     "work_s": round(float(np.median([work_seconds(r)
+                                                      for r in reports[name]])), 6)}
+            for phase in ("mesh", "compile", "assemble", "coupling", "solve"):
+                entry[f"{phase}_s"] = round(float(np.median(
+                    [r["timings_s"].get(phase, 0.0) for r in reports[name]])), 6)
+            last = reports[name][-1]
+            entry["time_levels"] = last.get("steps") or last.get("elements")
+            for key in ("slabs", "slabs_on_level_map", "slab_first_s", "slab_median_s"):
+                values = [r.get(key) for r in reports[name]]
+                entry[key] = None if values[0] is None else \
+                    round(float(np.median(values)), 9)
+            out.append(entry)
+            print(entry)
     return out
 
 
 def draw(rows):
-    groups = curves(rows)
-    scenarios = ["forced", "pulse", "manufactured"]
+    scenarios = list(dict.fromkeys(row["scenario"] for row in rows))
+    colours = {"pwr-plain": "tab:blue", "pwr-stab": "tab:green", "newmark": "tab:red",
+               "gauss": "tab:orange"}
 
     def paint(axes):
-        colours = {"pwr": "tab:blue", "pwr-slabs (10 el.)": "tab:green",
-                   "pwr-slabs (1 el.)": "tab:olive", "newmark": "tab:red",
-                   "pwr courant 1": "tab:purple"}
-        styles = {0: "-", 1: ":", 2: "--", 3: "-"}
         for col, scenario in enumerate(scenarios):
-            for row, (index, name) in enumerate(((1, "error at T"), (2, "space-time L2"))):
-                ax = axes[row, col]
-                for (sc, label, kx, kt), points in sorted(groups.items()):
-                    if sc != scenario:
-                        continue
-                    pts = sorted((p[0], p[index]) for p in points)
-                    best = envelope(pts)
-                    marker = {1: "o", 2: "s", 3: "^"}.get(kt if label != "newmark" else kx, "o")
-                    ax.loglog(*zip(*best), styles.get(kx, "-"), color=colours.get(label),
-                              marker=marker, ms=4,
-                              label=f"{label} k_x={kx} k_t={kt}" if scenario != "forced"
-                              else f"{label} k={kt}")
-                ax.set_title(f"{scenario}: {name}", fontsize=9)
-                ax.set_xlabel("wall time [s]")
-                ax.set_ylabel(name)
-                ax.grid(alpha=0.3, which="both")
-                if row == 0:
-                    ax.legend(fontsize=6)
+            ax = axes[0, col]
+            mine = [r for r in rows if r["scenario"] == scenario]
+            for name, colour in colours.items():
+                points = [(float(r["wall_s"]), float(r["error_final"]), r) for r in mine
+                          if name in family(r)]
+                if not points:
+                    continue
+                ax.loglog([p[0] for p in points], [p[1] for p in points], ".", color=colour,
+                          alpha=0.25, ms=3)
+                best = envelope(points)
+                ax.loglog([p[0] for p in best], [p[1] for p in best], "-o", color=colour,
+                          ms=3, label=f"{name} (envelope)")
+            for target in TARGETS:
+                ax.axhline(target, color="0.6", lw=0.5, ls=":")
+            ax.set_title(scenario, fontsize=9)
+            ax.set_xlabel("work time [s]")
+            ax.set_ylabel("max error at T")
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=6)
 
-    figure("work_precision", "Work against precision (median of 3 runs, lower envelope)",
-           paint, shape=(2, 3), size=(15, 8.5))
+    figure("work_precision", "Work against precision: every configuration (dots) and each "
+           "method's lower envelope over degrees, meshes, slabs and steps (median of 3)",
+           paint, shape=(1, len(scenarios)), size=(4.5 * len(scenarios), 4.5))
 
 
 def main():
     quiet()
-    rows = forced_rows() + wave_rows("pulse") + wave_rows("manufactured")
+    start = time.perf_counter()
+    rows = forced_rows()
+    for scenario in SCENARIOS:
+        rows += wave_rows(scenario)
+        write_rows("work_precision", rows)  # what is measured so far survives a stop
+        print(f"{scenario} done after {time.perf_counter() - start:.0f} s", flush=True)
     write_rows("work_precision", rows)
-    write_rows("work_precision_table", table(rows))
+    entries = table(rows)
+    write_rows("work_precision_table", entries)
     draw(rows)
+    write_rows("work_precision_phases", phase_rows(rows, entries))
 
 
 if __name__ == "__main__":
