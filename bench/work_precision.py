@@ -27,7 +27,8 @@ work_precision_table.csv: for the errors 1e-4, 1e-5, 1e-6 at T and each method f
 time along the lower envelope of all its points (any degree, mesh, slab size, step; log-
 log between the two measured points around the target), those two points, the fastest
 measured point at or below the target, and the ratios of the best PWR to the best Newmark
-and the best Gauss-Legendre.
+and the best Gauss-Legendre; and work_precision_phases.csv: each method's fastest run at
+the smallest target it reaches, rerun interleaved, time by phase.
 """
 
 import time
