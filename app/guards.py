@@ -115,9 +115,14 @@ def check_wave_data(values: dict, axis) -> None:
                 check_finite(key, data, t=t_levels)
             else:
                 check_finite(key, data, **points, t=t_levels)
-    exact = wave_exact_solution(values)
-    if exact is not None:
-        label = getattr(values["exact"], "text", "the solution by reflections of u0")
+    if values["exact"] == "reflections":
+        # d'Alembert's solution takes only values of u0 on [0, L]: finite where u0 is, at
+        # its nodes and at the Gauss points of the cells (no (x, t) grid of the whole run)
+        check_finite("exact", values["u0"], "the solution by reflections of u0",
+                     x=np.concatenate([nodes[0], gauss[0]]))
+    elif values["exact"] is not None:
+        exact = wave_exact_solution(values)
+        label = values["exact"].text
         check_finite("exact", exact, label, **at_nodes, t=np.array([t_nodes[-1]]))
         if values["method"] == "pwr":
             inner = {n: gauss_points(np.linspace(0.0, e, c + 1), k + 3)
