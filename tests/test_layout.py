@@ -23,8 +23,9 @@ LAYERS = [
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss"}),
-    ("command lines and outputs", {"app.wave", "app.wave_output", "app.oscillator",
-                                   "app.output", "app.plots", "app.figures"}),
+    ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
+                                   "app.wave_output", "app.oscillator", "app.output",
+                                   "app.plots", "app.figures"}),
 ]
 MESHES_AND_FORMS_MAY_USE = {"app.errors", "app.compat"}
 

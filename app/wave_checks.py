@@ -1,0 +1,152 @@
+"""The check of a resolved wave run, whole, before any mesh is made: dimension, sides,
+exact solution, outputs, solver, and the stability guard of the time axis.
+
+Each refusal is an :class:`app.errors.InputError` naming its option (a one-line message
+and exit code 2 on the command line).
+"""
+
+import numpy as np
+
+from app.errors import InputError
+from app.wave_options import STEPPERS, element_sizes, first_element, slab_mode
+
+
+def check(values, axis, comm_size=1, w_max=None):
+    """Check a resolved scene whole before any mesh is made; returns the stability figures
+    (stabilization, dt_first, w_max, stability_ratio; empty for the baseline).
+
+    ``w_max`` (a function of the values) replaces the spatial frequency bound of the
+    built-in form for custom forms that change it; it keeps its limit under
+    ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
+    """
+    from app.output import check_output_paths
+    from app.stability import check_newmark, wave_frequency_bound
+    from app.wave_output import output_files
+
+    check_sides(values, axis)
+    if values["exact"] == "reflections":
+        plain = values["v0"].is_zero() and values["force"].is_zero() and \
+            values["damping"] == 0.0
+        ends = {values["left"] if values["left"] == "free" else values["left"].text,
+                values["right"] if values["right"] == "free" else values["right"].text}
+        if not plain or len(ends) != 1 or ends - {"free", "0"}:
+            raise InputError("exact", "'reflections' needs v0 = 0, no force, no damping and "
+                                      "both ends free or both fixed at 0")
+    check_output_names(values)
+    if comm_size > 1 and values["solver"] == "petsc":
+        raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
+                                   "or superlu_dist")
+    if values["stages"] is not None and values["method"] != "gauss":
+        raise InputError("stages", "is for --method gauss")
+    stepping = values["method"] in STEPPERS
+    cells = values["nx"] * (values["ny"] or 1) * (1 if stepping else axis.elements)
+    if comm_size > cells:
+        raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
+                               "no cell")
+    check_output_paths(output_files(values), run_inputs(values), values["overwrite"])
+    if values["method"] != "pwr" and values["stabilization"] != "none":
+        raise InputError("stabilization", f"is for the PWR method, not --method "
+                                          f"{values['method']}")
+    if values["method"] == "newmark":
+        bound = wave_frequency_bound(values["degree"], values["alpha"], *element_sizes(values)) \
+            if w_max is None else w_max(values)
+        fixed = values["left"] != "free" or values["right"] != "free"
+        check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
+                      float(np.diff(axis.nodes).max()), fixed, values["allow_unstable"],
+                      step_key="elements")
+    if stepping:  # Gauss-Legendre is stable for any step, Newmark was checked above
+        return {}
+    return stability_figures(values, axis, w_max)
+
+def check_dimension(values):
+    """--height and --ny together; the sides, methods and outputs of each dimension."""
+    if values["height"] is None:
+        if values["ny"] is not None:
+            raise InputError("ny", "is for two space dimensions: give --height too")
+        for key in ("bottom", "top"):
+            if values[key] != "free":
+                raise InputError(key, "is a side of the rectangle: two space dimensions need "
+                                      "--height and --ny")
+        return
+    if values["ny"] is None:
+        raise InputError("height", "two space dimensions need --ny (it has no default)")
+    if values["method"] in STEPPERS:
+        raise InputError("method", f"{values['method']} runs in one space dimension only for "
+                                   "now: drop --height, or use --method pwr")
+    if values["exact"] == "reflections":
+        raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
+                                  "dimension: give the exact solution as an expression")
+    for key in ("vtx", "plot"):
+        if values[key] is not None:
+            raise InputError(key, "not yet in two space dimensions (--height): use --xdmf, "
+                                  "--final-csv and --json")
+
+
+def check_sides(values, axis):
+    """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side."""
+    from app.guards import side_points
+
+    u0, t0 = values["u0"], axis.nodes[0]
+    for key, points in side_points(values).items():
+        bc = values[key]
+        if bc == "free":
+            continue
+        start, initial = bc.evaluate(t=t0, **points), u0.evaluate(**points)
+        worst = int(np.argmax(np.abs(start - initial) / (1.0 + np.abs(initial))))
+        if np.abs(start - initial).ravel()[worst] <= 1e-8 * (1.0 + abs(initial.ravel()[worst])):
+            continue
+        if len(points) == 1:
+            raise InputError(key, f"{bc.text!r} at t = 0 is {float(bc.evaluate(t=0.0)):g} "
+                                  f"but u0 at x = {float(points['x']):g} is "
+                                  f"{float(initial):g}")
+        x, y = (float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in "xy")
+        raise InputError(key, f"{bc.text!r} at t = {t0:g} is {start.ravel()[worst]:g} but u0 "
+                              f"at (x, y) = ({x:g}, {y:g}) is {initial.ravel()[worst]:g}")
+
+
+def stability_figures(values, axis, w_max=None):
+    """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
+    from app.stability import check_stability, wave_frequency_bound
+
+    degree, sizes = values["degree"], element_sizes(values)
+    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
+        else w_max(values)
+    where = f"P{degree} in x with h_x = {sizes[0]:g}" if len(sizes) == 1 else \
+        f"Q{degree} in (x, y) with h_x = {sizes[0]:g}, h_y = {sizes[1]:g}"
+    stabilization = values["stabilization"]
+    figures = {"stabilization": stabilization, "dt_first": float(axis.nodes[1] - axis.nodes[0]),
+               "w_max": bound, "stability_ratio": None}
+    if stabilization == "projection" and w_max is None:
+        return figures  # stable for any time element
+    sizes = ("slab_dt_first", "slab_dt_last") if axis.slabs is not None and (
+        values["slab_dt_first"] or values["slab_dt_last"]) else ("dt_first", "dt_second",
+                                                                   "dt_last")
+    given = {key: values[key] for key in sizes}
+    if "dt_first" in given:
+        given["dt_first"] = first_element(values)  # the default counts as a fixed size too
+    figures["stability_ratio"] = check_stability(
+        bound, axis.nodes, degree, given, values["allow_unstable"],
+        source=f", {where}", stabilization=stabilization)
+    return figures
+
+
+def run_inputs(values):
+    """The files a run reads, by option key (no output may replace them)."""
+    from app.options import scene_file
+
+    return {"scene": str(scene_file(values["scene"])) if values["scene"] else None}
+
+
+def check_output_names(values):
+    """Output names that the writers need, and outputs the chosen method cannot make."""
+    if values["xdmf"] and not values["xdmf"].endswith(".xdmf"):
+        raise InputError("xdmf", "the file name must end in .xdmf")
+    if values["plot"] and not values["plot"].endswith(".png"):
+        raise InputError("plot", "the file name must end in .png")
+    if values["vtx"] and (not values["vtx"].endswith(".bp") or slab_mode(values)):
+        raise InputError("vtx", "the folder name must end in .bp, and slabs write no VTX")
+    if values["method"] in STEPPERS:
+        for key in ("xdmf", "vtx", "plot", "slabs", "slab_length"):
+            if values[key] is not None:
+                raise InputError(key, f"is for the PWR method; --method {values['method']} "
+                                      "writes --final-csv and --json")

@@ -1,0 +1,156 @@
+"""The options of ``python -m app.wave`` and what follows from them alone: the dimension's
+expression variables, the element sizes, the time axis (and its slabs).
+
+Kept apart from the command line (app/wave.py) and the checks (app/wave_checks.py) so that
+each stays small; scripts with their own forms (examples/) read the element sizes here.
+"""
+
+from app.errors import InputError
+from app.options import Option
+
+PROG = "python -m app.wave"
+STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
+# the variables an expression may use: the widest set here (two space dimensions), the set
+# of the run's dimension after the merge (:func:`expression_variables`)
+SPACE, SPACE_TIME = ("x", "y"), ("x", "y", "t")
+VARIABLES_1D = {"u0": ("x",), "v0": ("x",), "force": ("x", "t"), "exact": ("x", "t"),
+                "left": ("t",), "right": ("t",)}
+STABILIZATIONS = ("none", "projection")
+DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
+
+OPTIONS = [
+    Option("length", "float", "length L of the x-interval [0, L]", 20.0, minimum=0.0),
+    Option("height", "float", "height H: two space dimensions, the rectangle [0, L] x [0, H] "
+                              "(needs --ny)", minimum=0.0),
+    Option("alpha", "float", "wave speed a (for custom forms: its largest value)", 1.0,
+           minimum=0.0),
+    Option("nx", "int", "number of elements in x", 20, minimum=1, exclusive_minimum=False),
+    Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
+           exclusive_minimum=False),
+    Option("degree", "choice", "degree k of the Q_k elements (x and t)", 1, choices=(1, 2, 3)),
+    Option("t_end", "float", "final time T", 50.01, minimum=0.0),
+    Option("elements", "int", "number of time elements", 51, minimum=1,
+           exclusive_minimum=False),
+    Option("dt_first", "float", "size of the first time element (SFD; default: 0.01, with "
+                                "--stabilization projection h^2/T, h the other elements' size)",
+           minimum=0.0),
+    Option("dt_second", "float", "size of the second time element", minimum=0.0),
+    Option("dt_last", "float", "size of the last time element", minimum=0.0),
+    Option("u0", "expr", "initial displacement u0(x) (2D: u0(x, y))", "exp(-(x - 7)**2/8)",
+           variables=SPACE, metavar="EXPR"),
+    Option("v0", "expr", "initial velocity v0(x) (2D: v0(x, y))", "0", variables=SPACE,
+           metavar="EXPR"),
+    Option("force", "expr", "source f(x, t) (2D: f(x, y, t))", "0", variables=SPACE_TIME,
+           metavar="EXPR"),
+    Option("damping", "float", "damping c", 0.0, minimum=0.0, exclusive_minimum=False),
+    Option("left", "bc", "end x = 0: free, or the displacement as an expression in t (2D: "
+                         "in x, y, t)", "free", variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("right", "bc", "end x = L: free, or the displacement as an expression in t (2D: "
+                          "in x, y, t)", "free", variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("bottom", "bc", "side y = 0 (2D): free, or the displacement in x, y, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("top", "bc", "side y = H (2D): free, or the displacement in x, y, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
+           1e-8, minimum=1e-100, exclusive_minimum=False),
+    Option("stabilization", "choice", "none (the paper's method), or projection: the stiffness "
+                                      "term projected in t, stable for any time element",
+           "none", choices=STABILIZATIONS),
+    Option("exact", "exact", "exact solution u(x, t) (2D: u(x, y, t)) for the errors, "
+                             "'reflections' (d'Alembert with reflections at free or zero ends, "
+                             "1D), or none",
+           variables=SPACE_TIME, metavar="EXPR"),
+    Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) (2D: "
+                             "u(x, y)) "
+                             "over time as FILE-series.xdmf + .h5, for ParaView",
+           metavar="FILE.xdmf"),
+    Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
+                            "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
+    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x) at t = T, every "
+                                  "DOF on the final facet",
+           metavar="FILE"),
+    Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
+           metavar="FILE"),
+    Option("plot", "output", "PNG: the (x, t) field and the final profile", metavar="FILE"),
+    Option("solver", "choice", "direct solver (default: mumps; for --method newmark or "
+                               "gauss in serial: petsc)",
+           choices=("mumps", "superlu_dist", "petsc")),
+    Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
+    Option("slabs", "int", "solve in this many slabs along t, one after another",
+           minimum=1, exclusive_minimum=False),
+    Option("slab_length", "float", "solve in slabs of about this duration", minimum=0.0),
+    Option("slab_dt_first", "float", "first element of every slab (regrades each slab)",
+           minimum=0.0),
+    Option("slab_dt_last", "float", "last element of every slab (regrades each slab)",
+           minimum=0.0),
+    Option("handoff", "choice", "how a slab takes over from the one before: weak (the "
+                                "whole-domain equations), residual (consistent velocity) or "
+                                "derivative (u_t, the paper's)", "weak",
+           choices=("weak", "residual", "derivative")),
+    Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
+    Option("method", "choice", "pwr, or a baseline, P_k in x and time steps through the "
+                               "vertices of the time axis: newmark, or gauss (Gauss-Legendre)",
+           "pwr", choices=("pwr", "newmark", "gauss")),
+    Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
+           choices=(1, 2, 3)),
+    Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,
+           exclusive_minimum=False),
+    Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
+           exclusive_minimum=False),
+    Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
+    Option("allow_large", "flag", "run even where the memory or time estimate exceeds this "
+                                  "machine"),
+    Option("overwrite", "flag", "replace existing output files"),
+    Option("quiet", "flag", "print nothing but errors"),
+]
+
+
+def slab_mode(values):
+    """Whether the run goes in slabs (--slabs or --slab-length)."""
+    return values["slabs"] is not None or values["slab_length"] is not None
+
+
+def first_element(values):
+    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (README, *Stabilization*).
+
+    Without a small first element the stabilized method imposes the initial velocity badly.
+    """
+    from meshes.grading import small_first_element
+
+    if values["dt_first"] is not None:
+        return values["dt_first"]
+    if values["stabilization"] == "projection":
+        return small_first_element(values["t_end"], values["elements"], values["dt_second"],
+                                   values["dt_last"])
+    return DT_FIRST
+
+
+def build_time_axis(values):
+    """The run's time axis (and its slabs) from the options: made once, handed down."""
+    from meshes.grading import TimeAxis, slab_nodes, time_nodes
+
+    nodes = time_nodes(values["t_end"], values["elements"], first_element(values),
+                       values["dt_second"], values["dt_last"])
+    if values["slabs"] is not None and values["slab_length"] is not None:
+        raise InputError("slab_length", "give --slabs or --slab-length, not both")
+    if slab_mode(values):
+        return TimeAxis.in_slabs(slab_nodes(nodes, values["slabs"], values["slab_length"],
+                                            values["slab_dt_first"], values["slab_dt_last"]))
+    for key in ("slab_dt_first", "slab_dt_last"):
+        if values[key] is not None:
+            raise InputError(key, "needs --slabs or --slab-length")
+    return TimeAxis(nodes)
+
+
+def expression_variables(values):
+    """The variables each expression option may use in the run's dimension: x (and t) in
+    one space dimension, x, y (and t) in two (the options' own)."""
+    return {} if values["height"] is not None else VARIABLES_1D
+
+
+def element_sizes(values):
+    """h_x (and h_y in two space dimensions) of the spatial elements."""
+    sizes = [values["length"] / values["nx"]]
+    if values["height"] is not None:
+        sizes.append(values["height"] / values["ny"])
+    return sizes
