@@ -28,6 +28,17 @@ from forms.projection import projection_beta, time_derivative, time_extent
 from meshes.spacetime import time_coordinate
 from meshes.tags import FINAL, INITIAL
 
+__all__ = ["spatial_gradient", "wave_forms"]
+
+
+def spatial_gradient(w, mesh):
+    """The gradient of w in space alone (the time coordinate left out): a vector for a
+    scalar w, the matrix ``G[i, j] = d w_i / d x_j`` for a vector w."""
+    time = time_coordinate(mesh)
+    if w.ufl_shape == ():
+        return ufl.as_vector([w.dx(i) for i in range(time)])
+    return ufl.as_matrix([[w[i].dx(j) for j in range(time)] for i in range(w.ufl_shape[0])])
+
 
 def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None, projection=None):
     """UFL forms ``a``, ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` (None when zero).
@@ -40,13 +51,12 @@ def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None, project
     mesh = V.mesh
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)
-    time = time_coordinate(mesh)
 
     def d_t(w, order=1):
         return time_derivative(w, mesh, order)
 
     def grad_x(w):
-        return ufl.as_vector([w.dx(i) for i in range(time)])
+        return spatial_gradient(w, mesh)
 
     a = (-d_t(v) * d_t(u) + alpha**2 * ufl.inner(grad_x(u), grad_x(v))) * ufl.dx
     if projection is not None:
