@@ -16,8 +16,8 @@ import dolfinx.la
 import dolfinx.mesh
 from dolfinx import fem
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms", "create_mesh",
-           "create_petsc_vector",
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms",
+           "component_dirichletbc", "create_mesh", "create_petsc_vector",
            "function_space", "geometry_nodes", "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -124,6 +124,22 @@ def _compile(form, jit_options):
             return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
         finally:
             shutil.rmtree(private, ignore_errors=True)  # the library stays loaded
+
+
+def component_dirichletbc(V, component, fdim, facets):
+    """A DirichletBC on one component of a blocked space V at the given facets, and the
+    Function that holds its values (on the component's collapsed space: a roller's data).
+
+    The DOFs are located on the sub-space and its collapsed copy together, as both
+    releases want them for a Function-valued condition on a sub-space.
+    """
+    sub = V.sub(component)
+    collapsed = sub.collapse()
+    if isinstance(collapsed, tuple):  # (space, map to the parent): 0.5 and newer
+        collapsed = collapsed[0]
+    dofs = fem.locate_dofs_topological((sub, collapsed), fdim, facets)
+    values = fem.Function(collapsed)
+    return fem.dirichletbc(values, dofs, sub), values
 
 
 def petsc_vec(function):

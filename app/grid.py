@@ -16,7 +16,9 @@ __all__ = ["NodalGrid", "element_rate"]
 
 
 class NodalGrid:
-    """Grid view of a scalar DOLFINx Function on a space-time mesh.
+    """Grid view of a DOLFINx Function on a space-time mesh (scalar, or blocked: the values
+    of whole time levels then have a trailing component axis; :meth:`indices_of` and the
+    field outputs that use it are scalar).
 
     ``time_offset`` is added to the mesh's times: a slab mesh stands for later slabs of
     its shape (their times are the mesh's plus the slab's offset).
@@ -52,15 +54,18 @@ class NodalGrid:
         return self.columns.fetch(self.vec, indices)
 
     def rows(self, rows, on_root: bool = True) -> np.ndarray:
-        """The field at whole t-levels, as an array (len(rows), positions).
+        """The field at whole t-levels, as an array (len(rows), positions), or (len(rows),
+        positions, components) for a blocked space.
 
         With ``on_root`` only rank 0 receives it (the others get an empty array).
         """
-        rows = np.asarray(rows)
-        want = (rows[:, None] * self.shape[1] + np.arange(self.shape[1])).ravel()
+        rows, bs = np.asarray(rows), self.columns.bs
+        want = self.columns.grid_index(rows[:, None, None], np.arange(self.shape[1])[:, None],
+                                       np.arange(bs)).ravel()
         if on_root and self.comm.rank != 0:
             want = want[:0]
-        return self.fetch(want).reshape(-1, self.shape[1])
+        values = self.fetch(want).reshape(-1, self.shape[1], bs)
+        return values[..., 0] if bs == 1 else values
 
     def final_rate(self, degree: int) -> np.ndarray:
         """u_t at the final time over the positions (on rank 0; empty elsewhere)."""
@@ -69,7 +74,8 @@ class NodalGrid:
 
 
 def element_rate(columns: TimeColumns, grid_vec, degree: int, first: bool = False):
-    """u_t at the final (or, ``first``, the initial) time at every position, on all ranks.
+    """u_t at the final (or, ``first``, the initial) time at every position, on all ranks
+    (shape (positions,), or (positions, components) for a blocked space).
 
     Along a line of nodal positions the Q_k solution is the 1D Lagrange polynomial through
     its k + 1 values in the last (first) time element, so this is the exact discrete u_t
@@ -83,8 +89,10 @@ def element_rate(columns: TimeColumns, grid_vec, degree: int, first: bool = Fals
     order = [0] + list(range(2, degree + 1)) + [1]
     levels = np.arange(degree + 1) if first else \
         np.arange(columns.shape[0] - degree - 1, columns.shape[0])
-    positions = np.arange(columns.shape[1])
-    values = columns.fetch(grid_vec, columns.grid_index(levels[:, None], positions[None, :]))
+    positions, bs = np.arange(columns.shape[1]), columns.bs
+    values = columns.fetch(grid_vec, columns.grid_index(levels[:, None, None],
+                                                        positions[None, :, None], np.arange(bs)))
     t = columns.levels
     h = t[degree] - t[0] if first else t[-1] - t[-degree - 1]
-    return np.asarray(slope)[order] @ values.reshape(len(levels), -1) / h
+    rate = np.asarray(slope)[order] @ values.reshape(len(levels), -1) / h
+    return rate if bs == 1 else rate.reshape(-1, bs)

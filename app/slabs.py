@@ -49,7 +49,7 @@ class SlabShape:
     slab (:class:`app.system.PWRSystem`); otherwise it is the penalized system of the paper.
     """
 
-    def __init__(self, values, nodes, comm, timings, forms, continuation=False, exact=None):
+    def __init__(self, values, nodes, comm, timings, variant, continuation=False, exact=None):
         import dolfinx.fem.petsc
         import ufl
         from ufl.algorithms.analysis import extract_constants
@@ -65,7 +65,7 @@ class SlabShape:
         handoff = values["handoff"]
         with timings("mesh"):
             self.problem, self.bcs, self.columns, ufl_forms = build_spacetime(
-                values, comm, nodes, forms)
+                values, comm, nodes, variant)
         problem, V = self.problem, self.problem.V
         with timings("compile"):
             # a matrix that depends on t cannot stand for later slabs: rebuild those
@@ -136,8 +136,8 @@ class SlabShape:
         if self.continuation:
             system.continued(load, penalty_load)
         elif initial is not None:
-            local, positions, _ = self.columns.at_level(self.columns.shape[0] - 1)
-            load.array[local] += penalty_load[positions, 0]
+            local, positions, components = self.columns.at_level(self.columns.shape[0] - 1)
+            load.array[local] += penalty_load[positions, components]
         uh = system.solve_into(system.rhs(load, self.bcs), fem.Function(problem.V))
         return uh, force
 
@@ -201,11 +201,12 @@ class SlabShape:
             from app.grid import element_rate
 
             grid_vec = columns.to_grid(uh.x.array[:owned])
-            rate = element_rate(columns, grid_vec, self.values["degree"])
+            rate = element_rate(columns, grid_vec, self.values["degree"]).reshape(
+                columns.shape[1], columns.bs)
             grid_vec.destroy()
             w = fem.Function(self.problem.V)
-            local, positions, _ = columns.at_level(last)
-            w.x.array[local] = rate[positions]
+            local, positions, components = columns.at_level(last)
+            w.x.array[local] = rate[positions, components]
             w.x.scatter_forward()
             self.handoff_matrix.mult(petsc_vec(w), vec)
         return displacement, columns.profile(vec, last)
@@ -218,8 +219,10 @@ class SlabShape:
         self.handoff_matrix.destroy()
 
 
-def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveResult:
+def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> WaveResult:
     """Solve every slab of ``axis.slabs`` in turn; returns the run's WaveResult.
+
+    ``variant`` is a script's own forms and problem (:class:`app.wave_problem.Variant`).
 
     ``on_slab(index, grid)`` is called after each slab with its nodal grid (for output
     written slab by slab). Where nothing is wanted of a slab but its hand-off, a run of
@@ -227,18 +230,18 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     """
     from mpi4py import MPI
 
-    from app.exact import wave_exact_solution
     from app.grid import NodalGrid
     from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
-    from app.wave_problem import spatial_cells, spatial_positions
+    from app.wave_problem import Variant, spatial_cells, spatial_positions
 
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
     timings.say(f"PWR wave in {count} slabs: Q{k}, {spatial_cells(values)} x {axis.elements} "
                 f"elements, "
                 f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
-    exact = wave_exact_solution(values)
+    variant = variant or Variant()
+    exact = variant.problem.exact_solution(values)
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
     plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None
     every = exact is not None or plot is not None or on_slab is not None
@@ -246,7 +249,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     while index < count:
         start, nodes = time.perf_counter(), slabs[index]
         shape = _shape_for(shapes, shape, index, nodes, same[index], values, comm, timings,
-                           forms, exact)
+                           variant, exact)
         batch = 1 if every or shape.levels is None else _run_length(same, index, count - 1)
         general = shape.levels is None
         with timings("solve"):
@@ -286,7 +289,7 @@ def _progress(timings, seconds, done, count, t):
                     f"about {left:.1f} s left")
 
 
-def _shape_for(shapes, last, index, nodes, same, values, comm, timings, forms, exact):
+def _shape_for(shapes, last, index, nodes, same, values, comm, timings, variant, exact):
     """The shape of slab ``index``: the last one's when the slab is the same as the one
     before, else a fitting one of ``shapes``, else a new one (appended)."""
     continuation = index > 0 and values["handoff"] == "weak"
@@ -298,7 +301,7 @@ def _shape_for(shapes, last, index, nodes, same, values, comm, timings, forms, e
     else:
         shape = next((s for s in shapes if s.fits(nodes, continuation)), None)
     if shape is None:
-        shapes.append(SlabShape(values, nodes, comm, timings, forms, continuation, exact))
+        shapes.append(SlabShape(values, nodes, comm, timings, variant, continuation, exact))
         shape = shapes[-1]
     return shape
 
@@ -333,7 +336,8 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
     """The report of a slab run: the common header, sizes, and the time and memory of the
     first and the later slabs."""
     k, count = values["degree"], len(axis.slabs)
-    dofs = shapes[0].columns.shape[1] * (axis.elements * k + 1)  # positions x levels
+    columns = shapes[0].columns
+    dofs = columns.shape[1] * columns.bs * (axis.elements * k + 1)  # positions x levels
     from app.compat import DOLFINX_VERSION
 
     report = report_header(values, comm, "pwr", dofs, axis.elements, axis.t_end)

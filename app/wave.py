@@ -22,12 +22,16 @@ from app.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expr
 __all__ = ["OPTIONS", "PROG", "build_time_axis", "check", "element_sizes", "execute", "main"]
 
 
-def execute(argv, forms=None, w_max=None):
+def execute(argv, forms=None, w_max=None, problem=None):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
+    from app.wave_problem import Variant, WaveProblem
+
+    variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
     check_dimension(values)
+    variant.problem.check(values)
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     from app.guards import check_size, check_wave_data, wave_budget
@@ -53,7 +57,7 @@ def execute(argv, forms=None, w_max=None):
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
     try:
-        result = solve(values, axis, stability, comm, forms, files)
+        result = solve(values, axis, stability, comm, variant, files)
     except BaseException:
         files.discard()
         raise
@@ -61,7 +65,7 @@ def execute(argv, forms=None, w_max=None):
     return values, result
 
 
-def solve(values, axis, stability, comm, forms, files):
+def solve(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":
@@ -75,15 +79,18 @@ def solve(values, axis, stability, comm, forms, files):
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 
-        return run_whole_domain(values, axis, stability, comm, forms)
+        return run_whole_domain(values, axis, stability, comm, variant)
     from app.wave_output import run_slabs_writing_series
 
-    return run_slabs_writing_series(values, axis, stability, comm, forms, files)
+    return run_slabs_writing_series(values, axis, stability, comm, variant, files)
 
 
-def main(argv=None, forms=None, w_max=None):
-    """The command line; ``forms`` and ``w_max`` let a script solve its own UFL variant."""
-    values, result = execute(sys.argv[1:] if argv is None else argv, forms, w_max)
+def main(argv=None, forms=None, w_max=None, problem=None):
+    """The command line; ``forms``, ``w_max`` and ``problem`` let a script solve its own UFL
+    variant: its forms (a function of the problem), the largest frequency of its spatial
+    operator (a function of the values) and its problem, a subclass of
+    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks)."""
+    values, result = execute(sys.argv[1:] if argv is None else argv, forms, w_max, problem)
     from mpi4py import MPI
 
     from app.timing import warn_initial_velocity

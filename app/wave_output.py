@@ -30,7 +30,7 @@ def write_outputs(values, result: WaveResult, comm):
     folders, then all of them in place together (:meth:`app.output.RunFiles.commit`)."""
     import time
 
-    from app.output import write_csv, write_report
+    from app.output import write_report
 
     timings, report, files = result.timings, result.report, result.files
     start = time.perf_counter()
@@ -43,16 +43,26 @@ def write_outputs(values, result: WaveResult, comm):
             write_vtx(files.stage(values["vtx"]), result.solution)
         if comm.rank == 0:
             if values["final_csv"]:
-                # positions run x fastest, then y: rows sorted by y, then x
-                rows = np.column_stack([result.x_levels, result.u_final[0], result.v_final])
-                header = ["x", "u", "v"] if result.x_levels.ndim == 1 else ["x", "y", "u", "v"]
-                write_csv(files.stage(values["final_csv"]), header, rows.tolist())
+                write_final_csv(files.stage(values["final_csv"]), result)
             if values["plot"]:
                 plot(values, result, files.stage(values["plot"]))
             if values["json"]:
                 write_report(files.stage(values["json"]), report, timings, start)
         files.commit()
     report.setdefault("timings_s", timings.rounded())
+
+
+def write_final_csv(path, result: WaveResult):
+    """x,u,v (2D: x,y,u,v) at t = T, one row per position; a vector unknown has a column
+    per component (x,y,ux,uy,vx,vy). Positions run x fastest, then y: sorted by y, then x."""
+    from app.output import write_csv
+
+    space = ["x"] if result.x_levels.ndim == 1 else ["x", "y"]
+    u = result.u_final[0]
+    fields = ["u", "v"] if u.ndim == 1 else \
+        [f"{f}{name}" for f in "uv" for name in space[:u.shape[1]]]
+    rows = np.column_stack([result.x_levels, u, result.v_final])
+    write_csv(path, space + fields, rows.tolist())
 
 
 class SeriesWriter:
@@ -153,15 +163,15 @@ def plot(values, result: WaveResult, path):
     plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
 
 
-def run_slabs_writing_series(values, axis, stability, comm, forms, files) -> WaveResult:
+def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
     """The slab solve (app/slabs.py), its u(x) series written slab by slab (staged)."""
     from app.slabs import run_slabs
 
     if not values["xdmf"]:
-        return run_slabs(values, axis, stability, comm, forms)
+        return run_slabs(values, axis, stability, comm, variant)
     series = SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm)
     try:
-        return run_slabs(values, axis, stability, comm, forms,
+        return run_slabs(values, axis, stability, comm, variant,
                          on_slab=lambda index, grid:
                          series.write(grid, first_level=0 if index == 0 else 1))
     finally:

@@ -6,12 +6,14 @@ at t = T, one monolithic PETSc solve (:func:`run_whole_domain`). The slabs (app/
 and the baselines (app/newmark.py) use the same problem and the same error measures.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from app.results import WaveResult, add_final_errors, report_header, stability_note
 from app.timing import Phases
 
-__all__ = ["L2Error", "WaveProblem", "build_spacetime", "run_whole_domain",
+__all__ = ["L2Error", "Variant", "WaveProblem", "build_spacetime", "run_whole_domain",
            "solve_whole_domain", "spatial_arguments"]
 
 SPACE_NAMES = ("x", "y")  # the names of the spatial coordinates in expressions
@@ -37,7 +39,28 @@ class WaveProblem:
     ``a_final``, ``a_penalty``, ``L`` and ``L_penalty`` (see :meth:`default_forms` and
     examples/klein_gordon.py). ``x`` is the first spatial coordinate, ``space`` all of them,
     ``t`` the time.
+
+    A subclass solves another problem on the same machinery (examples/elastodynamics.py):
+    its space (:meth:`value_shape`), its boundary conditions and initial data (keeping
+    ``bc_data["initial"]``, which the slabs set), its exact solution and its checks.
     """
+
+    @classmethod
+    def value_shape(cls, dimension: int) -> tuple:
+        """The value shape of the unknown: () for the scalar wave, (n,) for an n-vector."""
+        return ()
+
+    @classmethod
+    def check(cls, values: dict) -> None:
+        """Refuse what this problem cannot do (InputError), before any work is done."""
+
+    @classmethod
+    def exact_solution(cls, values: dict):
+        """The exact solution as a numpy function of (x, t, y=None), or None; a vector
+        problem's returns one column per component."""
+        from app.exact import wave_exact_solution
+
+        return wave_exact_solution(values)
 
     def __init__(self, values, mesh, facet_tags, V):
         import ufl
@@ -96,6 +119,18 @@ class WaveProblem:
         self.update_ends()
         return bcs
 
+    def exact_ufl(self):
+        """The exact solution as UFL in the mesh's coordinates (at t + tau), or None when it
+        is known as a numpy function only (reflections)."""
+        if self.values["exact"] == "reflections":
+            return None
+        symbols = dict(zip(SPACE_NAMES, self.space))
+        return self.values["exact"].to_ufl(**symbols, t=self.t)
+
+    def initial_velocity_at(self, points: dict) -> np.ndarray:
+        """v0 at spatial points (keyword arrays x, y): what the penalty should give."""
+        return self.values["v0"].evaluate(**points)
+
     def set_initial_data(self) -> None:
         """The initial displacement u0 of the options on t = 0."""
         u0, d = self.values["u0"], self.dimension
@@ -112,17 +147,27 @@ class WaveProblem:
 
     def set_initial(self, columns, profile: np.ndarray) -> None:
         """Initial displacement from a profile over the spatial positions (a slab hand-off)."""
-        local, positions, _ = columns.at_level(0)
+        local, positions, components = columns.at_level(0)
         g = self.bc_data["initial"]
-        g.x.array[local] = profile[positions, 0]
+        g.x.array[local] = profile[positions, components]
         g.x.scatter_forward()
 
 
-def build_spacetime(values: dict, comm, t_nodes, forms=None) -> tuple:
+@dataclass(frozen=True)
+class Variant:
+    """What a script changes of the wave run: ``forms``, a function of the problem giving
+    its UFL forms (None: :meth:`WaveProblem.default_forms`), and ``problem``, the
+    :class:`WaveProblem` subclass that gives the space, boundary conditions and data."""
+
+    forms: object = None
+    problem: type = WaveProblem
+
+
+def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None) -> tuple:
     """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
 
-    Returns (problem, bcs, columns, UFL forms); ``forms`` is a custom form function of the
-    problem (None: the built-in one).
+    Returns (problem, bcs, columns, UFL forms); ``variant`` is a script's own forms and
+    problem (None: the wave's).
     """
     from app.columns import TimeColumns
     from app.compat import function_space, lagrange_element
@@ -133,21 +178,23 @@ def build_spacetime(values: dict, comm, t_nodes, forms=None) -> tuple:
     degree = values["degree"]
     mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes)
     cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
-    V = function_space(mesh, lagrange_element(cell, degree))
-    problem = WaveProblem(values, mesh, facet_tags, V)
+    variant = variant or Variant()
+    V = function_space(mesh, lagrange_element(cell, degree,
+                                              variant.problem.value_shape(len(extent))))
+    problem = variant.problem(values, mesh, facet_tags, V)
     bcs = problem.boundary_conditions()
     columns = TimeColumns(V, refined_levels(t_nodes, degree),
                           spatial_levels(extent, cells, degree))
-    return problem, bcs, columns, (forms or WaveProblem.default_forms)(problem)
+    return problem, bcs, columns, (variant.forms or type(problem).default_forms)(problem)
 
 
-def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, forms=None) -> tuple:
+def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, variant=None) -> tuple:
     """Mesh, forms, bcs and the one monolithic solve; returns (problem, solution, columns)."""
     from app.solver import choose_solver
     from app.system import compile_pwr_forms, solve_pwr
 
     with timings("mesh"):
-        problem, bcs, columns, ufl_forms = build_spacetime(values, comm, t_nodes, forms)
+        problem, bcs, columns, ufl_forms = build_spacetime(values, comm, t_nodes, variant)
     with timings("compile"):
         compiled = compile_pwr_forms(ufl_forms)
     uh = solve_pwr(problem.V, compiled, bcs, columns, timings,
@@ -171,13 +218,15 @@ class L2Error:
         from app.compat import compile_forms, function_space, lagrange_element
 
         self.V = V
+        self.owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self.u = fem.Function(V)
         self.interpolated = None
         if reference is None:
             cell = V.mesh.topology.cell_type.name
             high = function_space(V.mesh, lagrange_element(cell, degree + 2))
             reference = self.interpolated = fem.Function(high)
-        integrand = (self.u - reference) ** 2
+        error = self.u - reference
+        integrand = ufl.inner(error, error) if error.ufl_shape else error**2
         self.form = compile_forms({"l2": integrand * ufl.dx(
             metadata={"quadrature_degree": 2 * degree + 4})})["l2"]
 
@@ -187,8 +236,7 @@ class L2Error:
         from dolfinx import fem
         from mpi4py import MPI
 
-        owned = self.V.dofmap.index_map.size_local
-        self.u.x.array[:owned] = owned_values
+        self.u.x.array[:self.owned] = owned_values
         self.u.x.scatter_forward()
         if self.interpolated is not None:
             self.interpolated.interpolate(exact_at)
@@ -203,39 +251,36 @@ def spacetime_l2_error(problem: WaveProblem, exact):
     at t + tau on a slab mesh that stands for a later slab.
     """
     values, V, time = problem.values, problem.V, problem.dimension
-    owned = V.dofmap.index_map.size_local
-    if values["exact"] != "reflections":
-        symbols = dict(zip(SPACE_NAMES, problem.space))
-        measure = L2Error(V, values["degree"], values["exact"].to_ufl(**symbols, t=problem.t))
-        return lambda uh: measure(uh.x.array[:owned])
+    reference = problem.exact_ufl()
+    if reference is not None:
+        measure = L2Error(V, values["degree"], reference)
+        return lambda uh: measure(uh.x.array[:measure.owned])
     measure = L2Error(V, values["degree"])
-    return lambda uh: measure(uh.x.array[:owned], lambda X: exact(
+    return lambda uh: measure(uh.x.array[:measure.owned], lambda X: exact(
         X[0], X[time] + float(problem.tau.value)))
 
 
-def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
+def run_whole_domain(values, axis, stability, comm, variant=None) -> WaveResult:
     """Solve on the whole domain at once and measure; returns the run's WaveResult."""
     from app.compat import DOLFINX_VERSION
-    from app.exact import wave_exact_solution
     from app.grid import NodalGrid
 
     timings = Phases(comm, echo=not values["quiet"])
     k, t_nodes = values["degree"], axis.nodes
     timings.say(f"PWR wave: Q{k} on {spatial_cells(values)} x {axis.elements} elements, "
                 f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
-    problem, uh, columns = solve_whole_domain(values, t_nodes, comm, timings, forms)
+    problem, uh, columns = solve_whole_domain(values, t_nodes, comm, timings, variant)
     with timings("postprocess"):
         grid = NodalGrid(uh, columns)
         x_levels = spatial_positions(columns)
         u_final = grid.rows([grid.shape[0] - 1])
-        report = report_header(values, comm, "pwr", uh.function_space.dofmap.index_map
-                               .size_global, axis.elements, axis.t_end)
+        report = report_header(values, comm, "pwr", columns.size, axis.elements, axis.t_end)
         report.update(eps=values["eps"], **stability)
-        exact = wave_exact_solution(values)
+        exact = type(problem).exact_solution(values)
         if exact is not None:
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
                              spacetime_l2_error(problem, exact)(uh))
-        report["v0_error"] = initial_velocity_error(values, grid)
+        report["v0_error"] = initial_velocity_error(problem, grid)
         report["peak_rss_mb"] = peak_rss_mb(comm)
         report["dolfinx"] = DOLFINX_VERSION
         result = WaveResult(report, timings, x_levels, u_final, grid.final_rate(k), exact,
@@ -262,14 +307,14 @@ def peak_rss_mb(comm) -> list[float]:
     return [round(mb, 1) for mb in comm.allgather(mine())]
 
 
-def initial_velocity_error(values: dict, grid) -> float:
+def initial_velocity_error(problem: WaveProblem, grid) -> float:
     """max_x |u_h,t(x, t0) - v0(x)|: how well the penalty imposed the initial velocity."""
     from app.grid import element_rate
 
-    rate = element_rate(grid.columns, grid.vec, values["degree"], first=True)
+    rate = element_rate(grid.columns, grid.vec, problem.values["degree"], first=True)
     d = grid.points.shape[1]
     points = {name: grid.points[:, i] for i, name in enumerate(SPACE_NAMES[:d])}
-    return float(np.abs(rate - values["v0"].evaluate(**points)).max())
+    return float(np.abs(rate - problem.initial_velocity_at(points)).max())
 
 
 def plot_field(grid) -> tuple | None:
