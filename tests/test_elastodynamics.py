@@ -99,8 +99,8 @@ def test_vector_penalty_gives_the_initial_velocity(tmp_path):
 def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
     """Dense generalized eigenvalues of elastic Q_k stiffness and mass on a free 3 x 2
     rectangle of 0.5 x 0.25 elements (written here with ufl.grad, not forms/elasticity.py):
-    c_p times the wave's bound lies above the largest frequency, by less than 10 %
-    (measured 0.93 for lambda = 2 mu)."""
+    the example's bound, c_p times the wave's, lies above the largest frequency, by less
+    than 10 % (measured 0.93 for lambda = 2 mu)."""
     import dolfinx.fem.petsc
     import dolfinx.mesh
     import ufl
@@ -123,7 +123,11 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
         dense[key] = matrix.convert("dense").getDenseArray().copy()
         matrix.destroy()
     w_max = np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max())
-    bound = wave_frequency_bound(degree, C_P, 0.5, 0.25)
+    module = example()
+    bound = module.w_max(module.Material(RHO, LAMBDA, MU))(
+        {"degree": degree, "stabilization": "none", "length": 1.5, "nx": 3, "height": 0.5,
+         "ny": 2})
+    assert bound == pytest.approx(wave_frequency_bound(degree, C_P, 0.5, 0.25), rel=1e-12)
     assert 0.9 * bound < w_max < bound
 
 
