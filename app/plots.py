@@ -1,5 +1,7 @@
 """Pictures a person would rather look at than read. matplotlib is imported only here."""
 
+import numpy as np
+
 from app.output import atomic_path
 
 
@@ -86,6 +88,41 @@ def plot_panels(path, title, panels):
         ax.set_ylabel("u")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def plot_snapshots(path, title, x, y, panels, columns=3):
+    """Colour maps of u(x, y), three a row: ``panels`` are (label, values (len(y), len(x)),
+    shared); the shared ones on one symmetric colour scale, each other one on its own."""
+    plt = _pyplot()
+    rows = -(-len(panels) // columns)
+    width = 10.0
+    height = rows * (0.8 * width / columns * (y[-1] - y[0]) / (x[-1] - x[0]) + 0.7) + 0.9
+    fig, axes = plt.subplots(rows, columns, figsize=(width, height), constrained_layout=True,
+                             squeeze=False)
+    shared = max((np.abs(values).max() for _, values, same in panels if same), default=0.0)
+    on_shared = []  # (colour map, axes) of the panels on the shared scale
+    for ax, (label, values, same) in zip(axes.flat, panels):
+        limit = max(shared if same else np.abs(values).max(), 1e-300)
+        mesh = ax.pcolormesh(x, y, values, shading="gouraud", cmap="RdBu_r", vmin=-limit,
+                             vmax=limit)
+        if same:
+            on_shared.append((mesh, ax))
+        else:
+            fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.8, aspect=30,
+                         ticks=[-limit, 0.0, limit], format="%.2g")
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("x", fontsize=8)
+        ax.set_ylabel("y", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    if on_shared:
+        fig.colorbar(on_shared[0][0], ax=[ax for _, ax in on_shared], shrink=0.85)
     fig.suptitle(title, fontsize=10)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")

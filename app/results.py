@@ -12,8 +12,11 @@ import numpy as np
 
 from app.timing import Phases
 
-__all__ = ["WaveResult", "add_final_errors", "exact_at", "report_header", "stability_note",
-           "vertex_positions"]
+__all__ = ["WaveResult", "add_final_errors", "exact_at", "plot_levels", "report_header",
+           "stability_note", "vertex_positions"]
+
+PLOT_ROWS = 600  # at most about this many time levels in a plot of (x, t)
+SNAPSHOTS = 6    # panels of u(x, y) in a plot of a rectangle
 
 
 @dataclass
@@ -24,7 +27,8 @@ class WaveResult:
     :func:`app.wave_problem.spatial_positions`), ``u_final`` (one row) and ``v_final`` live
     on rank 0 (None or empty
     elsewhere); ``grid`` and ``solution`` exist for a whole-domain solve only (the field
-    output), ``plot_field`` (t, field) when a plot was asked for.
+    output), ``plot_field`` (t, field) when a plot was asked for: the field at the time
+    levels of :func:`plot_levels`, on rank 0.
     """
 
     report: dict
@@ -86,3 +90,15 @@ def stability_note(figures: dict) -> str:
     if ratio is not None:
         note += (", " if note else "") + f"stability ratio {ratio:.3f}"
     return note
+
+
+def plot_levels(t_levels: np.ndarray, dimension: int) -> np.ndarray:
+    """The time levels a plot draws, by index: every level up to about PLOT_ROWS of them
+    for the (x, t) colour map; in two space dimensions SNAPSHOTS levels, the first, the
+    last, and those nearest to equal steps in t between them (a graded axis has a short
+    first element: steps in t, not in levels)."""
+    count = len(t_levels)
+    if dimension == 1:
+        return np.arange(0, count, max(1, (count - 1) // PLOT_ROWS))
+    targets = np.linspace(t_levels[0], t_levels[-1], SNAPSHOTS)
+    return np.unique(np.abs(t_levels[None, :] - targets[:, None]).argmin(axis=1))

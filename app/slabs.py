@@ -231,7 +231,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     from app.grid import NodalGrid
     from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
-    from app.wave_problem import spatial_cells, spatial_positions
+    from app.wave_problem import spatial_cells, spatial_extent, spatial_positions
 
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
@@ -240,7 +240,8 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
                 f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
     exact = wave_exact_solution(values)
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
-    plot = _PlotSamples(axis.elements * k + 1) if values["plot"] else None
+    plot = _PlotSamples(axis.levels(k), len(spatial_extent(values)[0])) \
+        if values["plot"] else None
     every = exact is not None or plot is not None or on_slab is not None
     same, index = _same_as_previous(axis), 0
     while index < count:
@@ -349,16 +350,19 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
 
 
 class _PlotSamples:
-    """At most about 600 of the run's time levels, gathered slab by slab on rank 0."""
+    """The time levels a plot draws (:func:`app.results.plot_levels` of the whole axis),
+    gathered slab by slab on rank 0."""
 
-    def __init__(self, levels):
-        self.step = max(1, (levels - 1) // 600)
+    def __init__(self, t_levels, dimension):
+        from app.results import plot_levels
+
+        self.wanted = plot_levels(t_levels, dimension)
         self.times, self.rows, self.offset = [], [], 0
 
     def add(self, grid, first):
         """The kept levels of one slab (a later slab's first level is the last one's end)."""
         levels = np.arange(0 if first else 1, grid.shape[0])
-        keep = levels[(levels + self.offset) % self.step == 0]
+        keep = levels[np.isin(levels + self.offset, self.wanted)]
         self.offset += grid.shape[0] - 1
         self.rows.append(grid.rows(keep))
         self.times.append(grid.t_levels[keep])

@@ -76,10 +76,6 @@ def check_dimension(values):
     if values["exact"] == "reflections":
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")
-    for key in ("vtx", "plot"):
-        if values[key] is not None:
-            raise InputError(key, "not yet in two space dimensions (--height): use --xdmf, "
-                                  "--final-csv and --json")
 
 
 def check_sides(values, axis):

@@ -140,17 +140,45 @@ def nodal_function(V, grid):
 
 
 def plot(values, result: WaveResult, path):
-    """Colour map of u over (x, t) as the paper's figure 8, and the final profile (rank 0)."""
-    from app.plots import plot_spacetime
+    """The picture of a run (rank 0): in one space dimension u over (x, t) as the paper's
+    figure 8 and the final profile; on a rectangle snapshots of u(x, y) and, with an exact
+    solution, u and the error at T (:func:`snapshot_panels`)."""
+    from app.plots import plot_snapshots, plot_spacetime
 
     exact, x = result.exact, result.x_levels
     t, field = result.plot_field
     report = result.report
-    profile_exact = exact(x, t[-1]) if exact is not None else None
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
-    title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {values['nx']} x "
+    cells = " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
+    title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {cells} x "
              f"{report['elements']} elements{slabs}, {stability_note(report)}")
-    plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
+    if x.ndim == 1:
+        profile_exact = exact(x, t[-1]) if exact is not None else None
+        plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
+    else:
+        across = int(np.count_nonzero(x[:, 1] == x[0, 1]))
+        plot_snapshots(path, title, x[:across, 0], x[::across, 1], snapshot_panels(result))
+
+
+def snapshot_panels(result: WaveResult) -> list:
+    """The panels of a rectangle's picture: (label, values over the positions as an array
+    (y, x), on the snapshots' shared colour scale or not).
+
+    u_h at each plotted time level, its DOF values as they are; with an exact solution also
+    u at T and the error u_h - u at T (its own scale) at the same nodes.
+    """
+    from app.results import exact_at
+
+    t, field = result.plot_field
+    points = result.x_levels
+    shape = (-1, int(np.count_nonzero(points[:, 1] == points[0, 1])))
+    panels = [(f"t = {time:.4g}", row.reshape(shape), True) for time, row in zip(t, field)]
+    if result.exact is not None:
+        exact = exact_at(result.exact, points, t[-1])
+        panels += [(f"exact, t = {t[-1]:.4g}", exact.reshape(shape), True),
+                   (f"error u_h - u, t = {t[-1]:.4g}", (field[-1] - exact).reshape(shape),
+                    False)]
+    return panels
 
 
 def run_slabs_writing_series(values, axis, stability, comm, forms, files) -> WaveResult:

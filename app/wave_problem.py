@@ -273,7 +273,10 @@ def initial_velocity_error(values: dict, grid) -> float:
 
 
 def plot_field(grid) -> tuple | None:
-    """At most 600 time levels of the field, on rank 0: (t, values)."""
-    rows = np.arange(0, grid.shape[0], max(1, grid.shape[0] // 600))
+    """The field at the time levels a plot draws (:func:`app.results.plot_levels`), on
+    rank 0: (t, values), the DOF values themselves."""
+    from app.results import plot_levels
+
+    rows = plot_levels(grid.t_levels, grid.points.shape[1])
     field = grid.rows(rows)
     return (grid.t_levels[rows], field) if grid.comm.rank == 0 else None

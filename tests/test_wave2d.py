@@ -213,8 +213,6 @@ BAD = [
     (["--method", "newmark", "--height", 1, "--ny", 2], "--method"),
     (["--method", "gauss", "--height", 1, "--ny", 2], "--method"),
     (["--exact", "reflections", "--height", 1, "--ny", 2], "--exact"),
-    (["--height", 1, "--ny", 2, "--plot", "u.png"], "--plot"),
-    (["--height", 1, "--ny", 2, "--vtx", "u.bp"], "--vtx"),
     (["--height", 1, "--ny", 2, "--u0", "x*y", "--bottom", "1"], "--bottom"),
     (["--height", 1, "--ny", 2, "--u0", "1/y", "--stabilization", "projection"], "--u0"),
     (["--height", 1, "--ny", 2, "--nx", 20, "--elements", 20], "unstable"),
