@@ -21,6 +21,12 @@ __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "ch
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
 BYTES_PER_DOF = 2400.0
+# measured in two space dimensions (whole domain, MUMPS, free square, Q1-Q3, 2.1e4-4.3e5
+# DOFs, peak_rss_mb of one rank): 3.4-13.5 kB a DOF beyond the program, growing with the
+# size as nested dissection of a 3D grid fills, like N^(1/3); 9.4 kB (N / 1e5)^(1/3) is
+# within 17 % of each run (a constant would be 38 % off), e.g. Q2 3.8e5 DOFs 5.07 GB
+# (estimate 5.8), Q3 4.3e5 5.99 GB (6.7), Q1 5.4e4 0.75 GB (0.62)
+BYTES_PER_DOF_2D = 9400.0
 BASE_BYTES = 200e6
 AXIS_BYTES_PER_LEVEL = 64.0  # the time axis, its levels and the per-level outputs
 SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitution
@@ -152,6 +158,14 @@ def available_bytes() -> float | None:
     return None
 
 
+def factor_bytes(dofs: float, dimension: int) -> float:
+    """The memory of a PWR system of ``dofs`` unknowns beyond the program itself, in one or
+    two space dimensions (the measured rates above)."""
+    if dimension == 1:
+        return BYTES_PER_DOF * dofs
+    return BYTES_PER_DOF_2D * (dofs / 1e5) ** (1.0 / 3.0) * dofs
+
+
 def wave_budget(values: dict) -> tuple:
     """(peak bytes, seconds, what to change, the option to name) of a wave run, from the
     options alone."""
@@ -168,12 +182,13 @@ def wave_budget(values: dict) -> tuple:
     slabs = values["slabs"]
     if values["slab_length"] is not None:
         slabs = min(elements, int(np.ceil(values["t_end"] / values["slab_length"])))
+    dimension = 1 if values.get("height") is None else 2
     if not slabs:
         dofs = positions * levels
-        return (BASE_BYTES + axis_bytes + BYTES_PER_DOF * dofs, SECONDS_PER_DOF * dofs,
+        return (BASE_BYTES + axis_bytes + factor_bytes(dofs, dimension), SECONDS_PER_DOF * dofs,
                 "solve in slabs (--slabs N) or use fewer elements", "elements")
     slab_dofs = positions * (int(np.ceil(elements / slabs)) * k + 1)
-    return (BASE_BYTES + axis_bytes + 2 * BYTES_PER_DOF * slab_dofs,
+    return (BASE_BYTES + axis_bytes + 2 * factor_bytes(slab_dofs, dimension),
             slabs * (SECONDS_PER_SLAB + SECONDS_PER_DOF * slab_dofs / 10) + SECONDS_PER_DOF
             * slab_dofs, "more slabs (--slabs N) or fewer elements", "elements")
 
