@@ -22,8 +22,11 @@ def test_every_shipped_scene_validates(scene):
 
     table = load_scene(scene)
     command = oscillator if table["problem"] == "oscillator" else wave
-    values = resolve(command.OPTIONS, ["--scene", scene], command.PROG, "", table["problem"])
+    variables = wave.expression_variables if command is wave else None
+    values = resolve(command.OPTIONS, ["--scene", scene], command.PROG, "", table["problem"],
+                     variables=variables)
     if command is wave:
+        wave.check_dimension(values)
         ratio = wave.check(values, wave.build_time_axis(values))["stability_ratio"]
     else:
         ratio = oscillator.check(values)[2]

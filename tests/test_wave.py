@@ -223,9 +223,11 @@ SCENE_ERROR = {"ex5": 1.3e-3, "fig10": 3.0e-2, "pulse": 2.0e-3, "manufactured": 
 
 @pytest.mark.parametrize("scene", [
     s if scene_dofs(s) < 2e5 else pytest.param(s, marks=pytest.mark.slow)
-    for s in shipped_scenes() if load_scene(s).get("problem") == "wave"])
+    for s in shipped_scenes() if load_scene(s).get("problem") == "wave"
+    and "height" not in load_scene(s)])
 def test_every_shipped_wave_scene_runs(scene, tmp_path):
-    """Each scene's error at T against its exact solution, just under its own bound."""
+    """Each scene's error at T against its exact solution, just under its own bound (the
+    rectangle's scenes: tests/test_plots2d.py)."""
     report = report_of(["--scene", scene], tmp_path)
     assert report["scene"] == scene
     assert report["max_error_final"] < SCENE_ERROR[scene]
