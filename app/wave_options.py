@@ -71,7 +71,8 @@ OPTIONS = [
            metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
-    Option("plot", "output", "PNG: the (x, t) field and the final profile", metavar="FILE"),
+    Option("plot", "output", "PNG: the (x, t) field and the final profile (2D: snapshots of "
+                             "u(x, y), u and the error at T)", metavar="FILE"),
     Option("solver", "choice", "direct solver (default: mumps; for --method newmark or "
                                "gauss in serial: petsc)",
            choices=("mumps", "superlu_dist", "petsc")),
