@@ -59,7 +59,7 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 def check_dimension(values):
-    """--height and --ny together; the sides, methods and outputs of each dimension."""
+    """--height and --ny together; the sides and methods of each dimension."""
     if values["height"] is None:
         if values["ny"] is not None:
             raise InputError("ny", "is for two space dimensions: give --height too")
