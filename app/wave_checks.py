@@ -59,7 +59,7 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 def check_dimension(values):
-    """--height and --ny together; the sides, methods and outputs of each dimension."""
+    """--height and --ny together; the sides and methods of each dimension."""
     if values["height"] is None:
         if values["ny"] is not None:
             raise InputError("ny", "is for two space dimensions: give --height too")
@@ -76,10 +76,6 @@ def check_dimension(values):
     if values["exact"] == "reflections":
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")
-    for key in ("vtx", "plot"):
-        if values[key] is not None:
-            raise InputError(key, "not yet in two space dimensions (--height): use --xdmf, "
-                                  "--final-csv and --json")
 
 
 def check_sides(values, axis):
