@@ -222,8 +222,7 @@ class SlabShape:
 def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> WaveResult:
     """Solve every slab of ``axis.slabs`` in turn; returns the run's WaveResult.
 
-    ``variant`` is a script's own forms and problem (:class:`app.wave_problem.Variant`).
-
+    ``variant`` is a script's own forms and problem (:class:`app.wave_problem.Variant`);
     ``on_slab(index, grid)`` is called after each slab with its nodal grid (for output
     written slab by slab). Where nothing is wanted of a slab but its hand-off, a run of
     slabs on one level map is solved at once, each timed as the run's mean.
@@ -238,8 +237,8 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
     timings.say(f"PWR wave in {count} slabs: Q{k}, {spatial_cells(values)} x {axis.elements} "
-                f"elements, "
-                f"eps = {values['eps']:g}, {comm.size} rank(s), {stability_note(stability)}")
+                f"elements, eps = {values['eps']:g}, {comm.size} rank(s), "
+                f"{stability_note(stability)}")
     variant = variant or Variant()
     exact = variant.problem.exact_solution(values)
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
