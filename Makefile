@@ -1,10 +1,11 @@
 # PWR time finite elements on DOLFINx. Everything runs with Debian's interpreter, the one
 # that sees python3-dolfinx (a pyenv or venv python3 first on PATH does not).
 PYTHON ?= /usr/bin/python3
+# python3-gmsh: reads Gmsh .msh files (--mesh), as DOLFINx's gmshio does.
 # libopenblas0-pthread: Debian's default BLAS is the reference one; OpenBLAS makes the
 # factorization of a whole-domain solve 2-3x faster (bench/parallel.py measures both). Not
 # the serial variant: SuperLU_dist calls BLAS from OpenMP threads, which it does not survive.
-PACKAGES := python3-dolfinx python3-pytest python3-matplotlib python3-h5py python3-meshio \
+PACKAGES := python3-dolfinx python3-pytest python3-matplotlib python3-h5py python3-meshio python3-gmsh \
             openmpi-bin libopenblas0-pthread
 PYTEST := $(PYTHON) -m pytest
 OUT := out
