@@ -73,6 +73,7 @@ class TimeColumns:
         owned = index_map.size_local
         coords = V.tabulate_dof_coordinates()[:owned]
         time = time_coordinate(mesh)
+        self.node_lines = node_lines
         self.levels = np.asarray(levels, dtype=float)
         self.level = nearest_level(coords[:, time], self.levels, "time")
         space = coords[:, :time]
@@ -87,7 +88,7 @@ class TimeColumns:
             self.points = np.stack([g.ravel() for g in grids[::-1]], axis=-1)
         else:
             self.points = _distinct_points(space, self.comm)
-            self.position = self._match(space)
+            self.position = self.match(space)
         blocks = self.comm.allreduce(owned, op=MPI.SUM)
         if blocks != len(self.levels) * len(self.points):
             raise RuntimeError("the DOFs do not form a (position x time level) grid: the mesh "
@@ -102,7 +103,7 @@ class TimeColumns:
         self._dofs = self.to_grid(self.owned_dofs.astype(float))
         self._profiles = {}
 
-    def _match(self, space):
+    def match(self, space):
         """Position of each spatial point among ``self.points`` (which hold them all)."""
         extent = np.ptp(self.points, axis=0).max(initial=0.0) if len(self.points) else 0.0
         scale = max(1e-9 * extent, 1e-300)

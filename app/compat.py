@@ -17,8 +17,8 @@ import dolfinx.mesh
 from dolfinx import fem
 
 __all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms", "create_mesh",
-           "create_petsc_vector",
-           "function_space", "geometry_nodes", "lagrange_element", "petsc_vec",
+           "create_petsc_vector", "function_space", "geometry_nodes",
+           "gmsh_quadrilateral_order", "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
 DOLFINX_VERSION = dolfinx.__version__
@@ -76,6 +76,18 @@ def create_mesh(comm, cells, points, cell):
         domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell(cell), 1))
     return dolfinx.mesh.create_mesh(comm, np.asarray(cells, dtype=np.int64),
                                     np.asarray(points, dtype=float), domain)
+
+
+def gmsh_quadrilateral_order():
+    """gmshio's permutation of a Gmsh quadrilateral's vertices into DOLFINx's order
+    (``dolfinx.io.gmshio`` up to 0.9, ``dolfinx.io.gmsh`` from 0.10)."""
+    import numpy as np
+
+    try:
+        from dolfinx.io import gmshio
+    except ImportError:
+        from dolfinx.io import gmsh as gmshio
+    return np.asarray(gmshio.cell_perm_array(dolfinx.mesh.CellType.quadrilateral, 4))
 
 
 def reference_element(cell, degree):

@@ -40,6 +40,8 @@ class NodalGrid:
 
     def positions_of(self, space: np.ndarray) -> np.ndarray:
         """Position of each spatial point (rows of x or x, y) that is a grid position."""
+        if self.columns.node_lines is None and self.points.shape[1] > 1:  # a mesh file's
+            return self.columns.match(space)
         if self.points.shape[1] == 1:
             return nearest_level(space[:, 0], self.points[:, 0], "spatial")
         across = int(np.count_nonzero(self.points[:, 1] == self.points[0, 1]))

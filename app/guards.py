@@ -16,7 +16,7 @@ import numpy as np
 from app.errors import InputError
 
 __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
-           "gauss_points", "ode_budget", "side_points", "wave_budget"]
+           "gauss_points", "ode_budget", "side_points", "spatial_samples", "wave_budget"]
 
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
@@ -38,23 +38,32 @@ def gauss_points(nodes, count: int) -> np.ndarray:
     return (nodes[:-1, None] + np.diff(nodes)[:, None] * points[None, :]).ravel()
 
 
-def check_finite(key: str, expression, label: str | None = None, **points) -> None:
+def check_finite(key: str, expression, label: str | None = None, cloud: dict | None = None,
+                 **points) -> None:
     """Refuse ``expression`` (an app.expressions.Expression, or a numpy function when
     ``expression`` is callable, named by ``label``) where it is not finite at the points.
 
     ``points`` maps each variable to a 1D array; the check runs over their tensor grid, in
-    chunks, so that no large array is made.
+    chunks, so that no large array is made. ``cloud`` maps variables to arrays of one
+    length that go together, point by point (the nodes of a mesh file), in place of a grid
+    of them; ``points`` may then hold one more variable (t).
     """
     names = list(points)
     grids = [np.asarray(points[name], dtype=float) for name in names]
-    outer = grids[-1] if grids else np.zeros(1)
-    inner = np.stack([g.ravel() for g in np.meshgrid(*grids[:-1], indexing="ij")], -1) \
-        if len(grids) > 1 else np.zeros((1, 0))
+    if cloud:
+        inner_names = list(cloud)
+        inner = np.stack([np.asarray(cloud[n], dtype=float).ravel() for n in inner_names], -1)
+        outer_names, outer = names, grids[0] if grids else np.zeros(1)
+    else:
+        inner_names, outer_names = names[:-1], names[-1:]
+        outer = grids[-1] if grids else np.zeros(1)
+        inner = np.stack([g.ravel() for g in np.meshgrid(*grids[:-1], indexing="ij")], -1) \
+            if len(grids) > 1 else np.zeros((1, 0))
     step = max(1, CHUNK // max(len(inner), 1))
     for start in range(0, len(outer), step):
         last = np.repeat(outer[start:start + step], len(inner))
         columns = [np.tile(inner[:, i], len(last) // len(inner)) for i in range(inner.shape[1])]
-        arguments = dict(zip(names, columns + [last])) if grids else {}
+        arguments = dict(zip(inner_names + outer_names, columns + [last]))
         with np.errstate(all="ignore"):
             values = expression(**arguments) if callable(expression) else \
                 expression.evaluate(**arguments)
@@ -79,7 +88,12 @@ def spatial_nodes(values: dict) -> list:
 
 def side_points(values: dict) -> dict:
     """The spatial nodes of each side, by side name, as keyword arguments of an expression:
-    x = 0 and x = L in one space dimension; in two each side's line of nodes."""
+    x = 0 and x = L in one space dimension; in two each side's line of nodes; on a mesh
+    file the nodes of each named part with data (paired x and y)."""
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import side_clouds
+
+        return side_clouds(values)
     nodes = spatial_nodes(values)
     if len(nodes) == 1:
         return {"left": {"x": nodes[0][0]}, "right": {"x": nodes[0][-1]}}
@@ -91,43 +105,64 @@ def side_points(values: dict) -> dict:
 def check_wave_data(values: dict, axis) -> None:
     """Every expression of a wave run, finite at its nodes and quadrature points."""
     from app.exact import wave_exact_solution
-    from app.wave_problem import SPACE_NAMES, spatial_extent
+    from app.spatial_mesh import boundary_data
 
-    k = values["degree"]
-    nodes = spatial_nodes(values)
-    extent, cells = spatial_extent(values)
-    names = SPACE_NAMES[:len(nodes)]
-    at_nodes = dict(zip(names, nodes))
-    gauss = [gauss_points(np.linspace(0.0, e, n + 1), k + 4) for e, n in zip(extent, cells)]
+    k, data = values["degree"], boundary_data(values)
+    at_nodes, everywhere, inner = spatial_samples(values)
     t_nodes, t_levels = axis.nodes, axis.levels(k)
     for key in ("u0", "v0"):
         check_finite(key, values[key], **at_nodes)
     if not values["force"].is_zero():
-        everywhere = {n: np.concatenate([line, g]) for n, line, g in zip(names, nodes, gauss)}
         t_all = [t_levels, gauss_points(t_nodes, k + 4)]
         if values["method"] == "gauss":  # its stage times
             t_all.append(gauss_points(t_nodes, values["stages"] or k))
         check_finite("force", values["force"], **everywhere, t=np.concatenate(t_all))
+    paired = values.get("mesh") is not None
     for key, points in side_points(values).items():
-        if values[key] != "free":
-            data = values[key]
-            if len(nodes) == 1:  # an end: data in t alone
-                check_finite(key, data, t=t_levels)
+        if data.get(key, "free") != "free":
+            name = "boundary" if key in (values.get("boundary") or {}) else key
+            if len(points) == 1:  # an end: data in t alone
+                check_finite(key, data[key], t=t_levels)
             else:
-                check_finite(key, data, **points, t=t_levels)
+                check_finite(name, data[key], **({"cloud": points} if paired else points),
+                             t=t_levels)
     if values["exact"] == "reflections":
         # d'Alembert's solution takes only values of u0 on [0, L]: finite where u0 is, at
         # its nodes and at the Gauss points of the cells (no (x, t) grid of the whole run)
         check_finite("exact", values["u0"], "the solution by reflections of u0",
-                     x=np.concatenate([nodes[0], gauss[0]]))
+                     x=everywhere["x"])
     elif values["exact"] is not None:
         exact = wave_exact_solution(values)
         label = values["exact"].text
         check_finite("exact", exact, label, **at_nodes, t=np.array([t_nodes[-1]]))
         if values["method"] == "pwr":
-            inner = {n: gauss_points(np.linspace(0.0, e, c + 1), k + 3)
-                     for n, e, c in zip(names, extent, cells)}
             check_finite("exact", exact, label, **inner, t=gauss_points(t_nodes, k + 3))
+
+
+def spatial_samples(values: dict) -> tuple[dict, dict, dict]:
+    """Where the data of a wave run are checked in space, as keyword arguments of
+    :func:`check_finite`: the nodes, the nodes and k + 4 Gauss points of every cell, and
+    k + 3 Gauss points of every cell (a grid on a box, a cloud on a mesh file)."""
+    from app.wave_problem import SPACE_NAMES, spatial_extent
+
+    k = values["degree"]
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import gauss_cloud, node_cloud
+
+        nodes, gauss = node_cloud(values), gauss_cloud(values, k + 4)
+        return ({"cloud": nodes}, {"cloud": {n: np.concatenate([nodes[n], gauss[n]])
+                                             for n in nodes}},
+                {"cloud": gauss_cloud(values, k + 3)})
+    nodes = spatial_nodes(values)
+    extent, cells = spatial_extent(values)
+    names = SPACE_NAMES[:len(nodes)]
+
+    def gauss(count):
+        return [gauss_points(np.linspace(0.0, e, n + 1), count) for e, n in zip(extent, cells)]
+
+    return (dict(zip(names, nodes)),
+            {n: np.concatenate([line, g]) for n, line, g in zip(names, nodes, gauss(k + 4))},
+            dict(zip(names, gauss(k + 3))))
 
 
 def check_ode_data(problem, nodes, degree: int) -> None:
@@ -157,7 +192,11 @@ def wave_budget(values: dict) -> tuple:
     options alone."""
     k = values["degree"]
     positions, elements = values["nx"] * k + 1, values["elements"]
-    if values.get("height") is not None:
+    if values.get("mesh") is not None:  # the Q_k nodes of the file's cells
+        from app.spatial_mesh import file_mesh
+
+        positions = len(file_mesh(values).refined(k)[0])
+    elif values.get("height") is not None:
         positions *= values["ny"] * k + 1
     levels = elements * k + 1
     axis_bytes = AXIS_BYTES_PER_LEVEL * levels

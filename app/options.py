@@ -20,7 +20,7 @@ from app.expressions import ExpressionError, parse
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
-EXPRESSION_KINDS = ("expr", "bc", "exact", "exprs")  # the kinds that hold expressions
+EXPRESSION_KINDS = ("expr", "bc", "exact", "exprs", "bcs")  # the kinds that hold expressions
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,8 @@ class Option:
     "text", "expr" (an expression in ``variables``), "bc" ("free" or an expression),
     "exact" ("reflections" or an expression), "matrix"/"vector" (a number, or in a scene a
     list), "exprs" (an expression or a list of them), "output" (a file to write), "input"
-    (a file to read), "flag", "pairs" (repeatable KEY=VALUE).
+    (a file to read), "flag", "pairs" (repeatable KEY=VALUE), "bcs" (repeatable NAME=free or
+    NAME=expression, or a table: named boundary data).
     """
 
     key: str
@@ -47,6 +48,13 @@ class Option:
     @property
     def flag(self):
         return "--" + self.key.replace("_", "-")
+
+
+class Values(dict):
+    """The resolved values of a command, by key; ``given`` holds the keys that the scene or
+    the command line set (the others are defaults)."""
+
+    given: frozenset = frozenset()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,7 +77,7 @@ def build_parser(prog, description, options):
         if option.kind == "flag":
             parser.add_argument(option.flag, action="store_const", const=True, default=None,
                                 help=help_text)
-        elif option.kind == "pairs":
+        elif option.kind in ("pairs", "bcs"):
             parser.add_argument(option.flag, action="append", default=None,
                                 metavar=option.metavar or "KEY=VALUE", help=help_text)
         else:
@@ -161,6 +169,9 @@ def resolve(options, argv, prog, description, problem, variables=None):
         if value is not None:
             values[key] = take(key, value, False)
     values["scene"] = scene_name
+    values = Values(values)
+    values.given = frozenset(key for key, value in given.items() if value is not None) | \
+        frozenset(scene if scene_name is not None else ())
     if variables is not None:
         allowed = variables(values)
         for key, (value, from_scene, scene) in deferred.items():
@@ -213,6 +224,8 @@ def convert(option, value, from_scene):
             items = [v.split("=", 1) if "=" in v else fail(f"{v!r} is not KEY=VALUE")
                      for v in value]
         return {str(k).lstrip("-"): str(v) for k, v in items}
+    if kind == "bcs":
+        return _named_boundary_data(option, value)
     if kind == "choice":
         text = str(value)
         if text not in [str(c) for c in option.choices]:
@@ -298,6 +311,29 @@ def _expression(key, value, variables):
         return parse(value, variables)
     except ExpressionError as err:
         raise InputError(key, str(err)) from None
+
+
+def _named_boundary_data(option, value):
+    """name -> "free" or an expression, from NAME=VALUE strings (or a table)."""
+    key = option.key
+    if isinstance(value, dict):
+        items = list(value.items())
+    elif isinstance(value, list) and all(isinstance(v, str) for v in value):
+        items = []
+        for text in value:
+            name, equals, data = text.partition("=")
+            if not equals or not name.strip() or not data.strip():
+                raise InputError(key, f"{text!r} is not NAME=free or NAME=EXPR")
+            items.append((name.strip(), data.strip()))
+    else:
+        raise InputError(key, "must be a list of NAME=VALUE strings (or a table)")
+    data = {}
+    for name, text in items:
+        if name in data:
+            raise InputError(key, f"{name!r} is given twice")
+        data[str(name)] = "free" if text == "free" else \
+            _expression(key, text, option.variables)
+    return data
 
 
 def _check_minimum(option, number):

@@ -41,12 +41,18 @@ class WaveResult:
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,
                   t_end: float) -> dict:
-    """The keys every wave report starts with (with ny and height in two space dimensions)."""
+    """The keys every wave report starts with (with ny and height on a rectangle; mesh and
+    cells in place of nx and length for a mesh file)."""
     report = {"problem": "wave", "method": method, "scene": values["scene"],
               "dofs": int(dofs), "ranks": comm.size, "degree": values["degree"],
               "nx": values["nx"], "length": values["length"], "elements": int(elements),
               "t_end": float(t_end), "alpha": values["alpha"]}
-    if values.get("height") is not None:
+    if values.get("mesh") is not None:  # the mesh file in place of the rectangle's sizes
+        from app.spatial_mesh import cell_count
+
+        del report["nx"], report["length"]
+        report.update(mesh=values["mesh"], cells=cell_count(values))
+    elif values.get("height") is not None:
         report.update(ny=values["ny"], height=values["height"])
     return report
 
@@ -68,13 +74,16 @@ def vertex_positions(positions: np.ndarray, degree: int) -> np.ndarray:
 
 
 def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
-                     degree: int, l2_error: float) -> None:
+                     degree: int, l2_error: float, vertices=None) -> None:
     """The error block: max |u_h - u| at T over every node and over the vertices, and the
-    space-time L2 error. ``u_final`` is on rank 0 (collective)."""
+    space-time L2 error. ``u_final`` is on rank 0 (collective); ``vertices`` marks the
+    positions that are vertices where they are no tensor grid (a mesh file)."""
     errors = None
     if comm.rank == 0:
         error = np.abs(u_final[0] - exact_at(exact, x_levels, t_end))
-        errors = (float(error.max()), float(error[vertex_positions(x_levels, degree)].max()))
+        if vertices is None:
+            vertices = vertex_positions(x_levels, degree)
+        errors = (float(error.max()), float(error[vertices].max()))
     report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
     report["l2_error"] = float(l2_error)
 

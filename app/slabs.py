@@ -229,6 +229,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
 
     from app.exact import wave_exact_solution
     from app.grid import NodalGrid
+    from app.spatial_mesh import vertex_mask
     from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
     from app.wave_problem import spatial_cells, spatial_positions
@@ -273,7 +274,7 @@ def run_slabs(values, axis, stability, comm, forms=None, on_slab=None) -> WaveRe
     x_levels = spatial_positions(shapes[0].columns)
     if exact is not None:
         add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
-                         np.sqrt(sum(l2_squares)))
+                         np.sqrt(sum(l2_squares)), vertices=vertex_mask(values, x_levels))
     plot_field = plot.field() if plot is not None and comm.rank == 0 else None
     return WaveResult(report, timings, x_levels, u_final, v_final, exact, plot_field)
 

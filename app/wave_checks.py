@@ -38,11 +38,13 @@ def check(values, axis, comm_size=1, w_max=None):
                                    "or superlu_dist")
     if values["stages"] is not None and values["method"] != "gauss":
         raise InputError("stages", "is for --method gauss")
+    from app.spatial_mesh import cell_count
+
     stepping = values["method"] in STEPPERS
-    cells = values["nx"] * (values["ny"] or 1) * (1 if stepping else axis.elements)
+    cells = cell_count(values) * (1 if stepping else axis.elements)
     if comm_size > cells:
-        raise InputError("nx", f"{comm_size} ranks for {cells} cells: some ranks would have "
-                               "no cell")
+        raise InputError("mesh" if values["mesh"] else "nx", f"{comm_size} ranks for {cells} "
+                                                             "cells: some ranks would have no cell")
     check_output_paths(output_files(values), run_inputs(values), values["overwrite"])
     if values["method"] != "pwr" and values["stabilization"] != "none":
         raise InputError("stabilization", f"is for the PWR method, not --method "
@@ -59,8 +61,16 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 def check_dimension(values):
-    """--height and --ny together; the sides, methods and outputs of each dimension."""
-    if values["height"] is None:
+    """--height and --ny together, --mesh and --boundary (app/spatial_mesh.py); the sides,
+    methods and outputs of each dimension."""
+    from app.spatial_mesh import check_mesh_options
+
+    check_mesh_options(values)
+    if values["mesh"] is not None:
+        if values["method"] in STEPPERS:
+            raise InputError("method", f"{values['method']} does not run on a mesh file: "
+                                       "use --method pwr")
+    elif values["height"] is None:
         if values["ny"] is not None:
             raise InputError("ny", "is for two space dimensions: give --height too")
         for key in ("bottom", "top"):
@@ -68,7 +78,7 @@ def check_dimension(values):
                 raise InputError(key, "is a side of the rectangle: two space dimensions need "
                                       "--height and --ny")
         return
-    if values["ny"] is None:
+    elif values["ny"] is None:
         raise InputError("height", "two space dimensions need --ny (it has no default)")
     if values["method"] in STEPPERS:
         raise InputError("method", f"{values['method']} runs in one space dimension only for "
@@ -78,17 +88,18 @@ def check_dimension(values):
                                   "dimension: give the exact solution as an expression")
     for key in ("vtx", "plot"):
         if values[key] is not None:
-            raise InputError(key, "not yet in two space dimensions (--height): use --xdmf, "
-                                  "--final-csv and --json")
+            raise InputError(key, "not yet in two space dimensions (--height, --mesh): use "
+                                  "--xdmf, --final-csv and --json")
 
 
 def check_sides(values, axis):
     """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side."""
     from app.guards import side_points
+    from app.spatial_mesh import boundary_data
 
-    u0, t0 = values["u0"], axis.nodes[0]
+    u0, t0, data = values["u0"], axis.nodes[0], boundary_data(values)
     for key, points in side_points(values).items():
-        bc = values[key]
+        bc = data.get(key, "free")
         if bc == "free":
             continue
         start, initial = bc.evaluate(t=t0, **points), u0.evaluate(**points)
@@ -100,19 +111,31 @@ def check_sides(values, axis):
                                   f"but u0 at x = {float(points['x']):g} is "
                                   f"{float(initial):g}")
         x, y = (float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in "xy")
-        raise InputError(key, f"{bc.text!r} at t = {t0:g} is {start.ravel()[worst]:g} but u0 "
-                              f"at (x, y) = ({x:g}, {y:g}) is {initial.ravel()[worst]:g}")
+        named = key in (values["boundary"] or {})  # --boundary NAME=...: say the name
+        raise InputError("boundary" if named else key,
+                         f"{key + ': ' if named else ''}{bc.text!r} at t = {t0:g} is "
+                         f"{start.ravel()[worst]:g} but u0 at (x, y) = ({x:g}, {y:g}) is "
+                         f"{initial.ravel()[worst]:g}")
 
 
 def stability_figures(values, axis, w_max=None):
     """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
     from app.stability import check_stability, wave_frequency_bound
 
-    degree, sizes = values["degree"], element_sizes(values)
-    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
-        else w_max(values)
-    where = f"P{degree} in x with h_x = {sizes[0]:g}" if len(sizes) == 1 else \
-        f"Q{degree} in (x, y) with h_x = {sizes[0]:g}, h_y = {sizes[1]:g}"
+    degree = values["degree"]
+    if values["mesh"] is not None:  # the largest element eigenvalue of the file's cells
+        from app.spatial_mesh import file_mesh, frequency_bound
+
+        spatial = file_mesh(values)
+        bound = frequency_bound(spatial, degree, values["alpha"]) if w_max is None \
+            else w_max(values)
+        where = f"Q{degree} on the {len(spatial.cells)} cells of {values['mesh']}"
+    else:
+        sizes = element_sizes(values)
+        bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
+            else w_max(values)
+        where = f"P{degree} in x with h_x = {sizes[0]:g}" if len(sizes) == 1 else \
+            f"Q{degree} in (x, y) with h_x = {sizes[0]:g}, h_y = {sizes[1]:g}"
     stabilization = values["stabilization"]
     figures = {"stabilization": stabilization, "dt_first": float(axis.nodes[1] - axis.nodes[0]),
                "w_max": bound, "stability_ratio": None}

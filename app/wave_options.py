@@ -51,6 +51,13 @@ OPTIONS = [
            variables=SPACE_TIME, metavar="free|EXPR"),
     Option("top", "bc", "side y = H (2D): free, or the displacement in x, y, t", "free",
            variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals: the spatial "
+                            "domain in two space dimensions, in place of --length, --height, "
+                            "--nx, --ny and the sides", metavar="FILE.msh"),
+    Option("boundary", "bcs", "NAME=free|EXPR(x,y,t): the displacement on a named boundary "
+                              "part (a physical group of --mesh, or a side of the rectangle: "
+                              "left, right, bottom, top), repeatable; parts not named are free",
+           variables=SPACE_TIME, metavar="NAME=free|EXPR"),
     Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
            1e-8, minimum=1e-100, exclusive_minimum=False),
     Option("stabilization", "choice", "none (the paper's method), or projection: the stiffness "
@@ -142,10 +149,15 @@ def build_time_axis(values):
     return TimeAxis(nodes)
 
 
+def two_dimensional(values) -> bool:
+    """Whether the run has two space dimensions: a rectangle (--height) or a mesh file."""
+    return values["height"] is not None or values.get("mesh") is not None
+
+
 def expression_variables(values):
     """The variables each expression option may use in the run's dimension: x (and t) in
     one space dimension, x, y (and t) in two (the options' own)."""
-    return {} if values["height"] is not None else VARIABLES_1D
+    return {} if two_dimensional(values) else VARIABLES_1D
 
 
 def element_sizes(values):

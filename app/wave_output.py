@@ -74,17 +74,22 @@ class SeriesWriter:
 
         extent, cells = spatial_extent(values)
         cells = [n * values["degree"] for n in cells]
-        if len(extent) == 1:
+        if values.get("mesh") is not None:
+            mesh = file_series_mesh(values, comm)
+        elif len(extent) == 1:
             mesh = dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
         else:
             mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], cells,
                                                  dolfinx.mesh.CellType.quadrilateral)
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, 1))
         self.owned = V.dofmap.index_map.size_local
-        coords = V.tabulate_dof_coordinates()[:self.owned]
-        index = [nearest_level(coords[:, i], np.linspace(0.0, e, n + 1), "spatial")
-                 for i, (e, n) in enumerate(zip(extent, cells))]
-        self.positions = index[0] if len(index) == 1 else index[1] * (cells[0] + 1) + index[0]
+        self.coords = V.tabulate_dof_coordinates()[:self.owned]
+        self.positions = None  # a mesh file's: matched to the grid's at the first write
+        if values.get("mesh") is None:
+            index = [nearest_level(self.coords[:, i], np.linspace(0.0, e, n + 1), "spatial")
+                     for i, (e, n) in enumerate(zip(extent, cells))]
+            self.positions = index[0] if len(index) == 1 else \
+                index[1] * (cells[0] + 1) + index[0]
         self.u = fem.Function(V)
         self.u.name = "u"
         self.file = XDMFFile(comm, str(path), "w")
@@ -92,6 +97,8 @@ class SeriesWriter:
 
     def write(self, grid, first_level=0):
         """Write the grid's time levels from ``first_level`` on (collective)."""
+        if self.positions is None:
+            self.positions = grid.positions_of(self.coords[:, :2])
         levels = np.arange(first_level, grid.shape[0])
         rows = grid.fetch((levels[:, None] * grid.shape[1] + self.positions[None, :])
                           .ravel()).reshape(len(levels), self.owned)
@@ -114,9 +121,16 @@ def write_xdmf(values, grid, comm, files):
     from meshes.spacetime import create_spacetime_mesh
 
     names = output_files(values)["xdmf"]
-    extent, cells = spatial_extent(values)
-    mesh, _ = create_spacetime_mesh(comm, extent, [n * values["degree"] for n in cells],
-                                    grid.t_levels)
+    if values.get("mesh") is not None:  # the file's mesh through every Q_k node, extruded
+        from app.spatial_mesh import file_mesh
+        from meshes.mesh_file import extrude_file_mesh
+
+        mesh = extrude_file_mesh(comm, file_mesh(values), grid.t_levels, [],
+                                 values["degree"])[0]
+    else:
+        extent, cells = spatial_extent(values)
+        mesh, _ = create_spacetime_mesh(comm, extent, [n * values["degree"] for n in cells],
+                                        grid.t_levels)
     u1 = nodal_function(function_space(mesh, lagrange_element(
         mesh.topology.cell_type.name, 1)), grid)
     with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
@@ -125,6 +139,17 @@ def write_xdmf(values, grid, comm, files):
     series = SeriesWriter(files.stage(names[3]), values, comm)
     series.write(grid)
     series.close()
+
+
+def file_series_mesh(values, comm):
+    """The quadrilaterals of a mesh file through every Q_k node (the series' mesh)."""
+    from app.compat import create_mesh, gmsh_quadrilateral_order
+    from app.spatial_mesh import file_mesh
+
+    points, cells = file_mesh(values).refined(values["degree"])
+    if comm.rank != 0:
+        points, cells = points[:0], cells[:0]
+    return create_mesh(comm, cells[:, gmsh_quadrilateral_order()], points, "quadrilateral")
 
 
 def nodal_function(V, grid):

@@ -39,13 +39,18 @@ class WaveProblem:
     ``t`` the time.
     """
 
-    def __init__(self, values, mesh, facet_tags, V):
+    def __init__(self, values, mesh, facet_tags, V, side_tags=None):
         import ufl
         from dolfinx import fem
 
+        from app.spatial_mesh import boundary_data
         from meshes.spacetime import time_coordinate
+        from meshes.tags import SIDES
 
         self.values, self.mesh, self.facet_tags, self.V = values, mesh, facet_tags, V
+        # the facet tag of each named side (the rectangle's, or a mesh file's) and its data
+        self.side_tags = SIDES if side_tags is None else side_tags
+        self.side_data = boundary_data(values)
         self.dimension = time_coordinate(mesh)
         coordinates = ufl.SpatialCoordinate(mesh)
         # the mesh may stand for a later slab of the same shape: t = mesh time + tau
@@ -81,11 +86,11 @@ class WaveProblem:
         """
         from dolfinx import fem
 
-        from meshes.tags import INITIAL, SIDES
+        from meshes.tags import INITIAL
 
         fdim = self.mesh.topology.dim - 1
-        sides = [(side, tag) for side, tag in SIDES.items()
-                 if self.values.get(side, "free") != "free"]
+        sides = [(side, tag) for side, tag in self.side_tags.items()
+                 if self.side_data.get(side, "free") != "free"]
         bcs = []
         for key, tag in [("initial", INITIAL), *sides]:
             g = fem.Function(self.V)
@@ -106,7 +111,7 @@ class WaveProblem:
         tau, time = float(self.tau.value), self.dimension
         for key, g in self.bc_data.items():
             if key != "initial":
-                data = self.values[key]
+                data = self.side_data[key]
                 g.interpolate(lambda X, data=data: data.evaluate(
                     **spatial_arguments(X, time), t=X[time] + tau) + 0.0 * X[0])
 
@@ -129,16 +134,29 @@ def build_spacetime(values: dict, comm, t_nodes, forms=None) -> tuple:
     from meshes.grading import refined_levels
     from meshes.spacetime import create_spacetime_mesh, spatial_levels
 
-    extent, cells = spatial_extent(values)
     degree = values["degree"]
-    mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes)
-    cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
+    if values.get("mesh") is not None:  # a mesh file: positions from the DOFs
+        mesh, facet_tags, side_tags, node_lines = file_spacetime_mesh(values, comm, t_nodes)
+    else:
+        extent, cells = spatial_extent(values)
+        mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes)
+        side_tags, node_lines = None, spatial_levels(extent, cells, degree)
+    cell = "quadrilateral" if mesh.topology.dim == 2 else "hexahedron"
     V = function_space(mesh, lagrange_element(cell, degree))
-    problem = WaveProblem(values, mesh, facet_tags, V)
+    problem = WaveProblem(values, mesh, facet_tags, V, side_tags)
     bcs = problem.boundary_conditions()
-    columns = TimeColumns(V, refined_levels(t_nodes, degree),
-                          spatial_levels(extent, cells, degree))
+    columns = TimeColumns(V, refined_levels(t_nodes, degree), node_lines)
     return problem, bcs, columns, (forms or WaveProblem.default_forms)(problem)
+
+
+def file_spacetime_mesh(values: dict, comm, t_nodes) -> tuple:
+    """(mesh, facet tags, side tags, None): the mesh file extruded along t, its boundary
+    parts with data tagged (no node lines: the positions come from the DOFs)."""
+    from app.spatial_mesh import boundary_data, file_mesh
+    from meshes.mesh_file import extrude_file_mesh
+
+    names = [name for name, bc in boundary_data(values).items() if bc != "free"]
+    return (*extrude_file_mesh(comm, file_mesh(values), t_nodes, names), None)
 
 
 def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, forms=None) -> tuple:
@@ -218,6 +236,7 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
     from app.compat import DOLFINX_VERSION
     from app.exact import wave_exact_solution
     from app.grid import NodalGrid
+    from app.spatial_mesh import vertex_mask
 
     timings = Phases(comm, echo=not values["quiet"])
     k, t_nodes = values["degree"], axis.nodes
@@ -234,7 +253,8 @@ def run_whole_domain(values, axis, stability, comm, forms=None) -> WaveResult:
         exact = wave_exact_solution(values)
         if exact is not None:
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
-                             spacetime_l2_error(problem, exact)(uh))
+                             spacetime_l2_error(problem, exact)(uh),
+                             vertices=vertex_mask(values, x_levels))
         report["v0_error"] = initial_velocity_error(values, grid)
         report["peak_rss_mb"] = peak_rss_mb(comm)
         report["dolfinx"] = DOLFINX_VERSION
@@ -252,6 +272,10 @@ def spatial_positions(columns):
 
 def spatial_cells(values: dict) -> str:
     """"20" or "20 x 10": the spatial elements of a run, for its progress lines."""
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import cell_count
+
+        return f"the {cell_count(values)} cells of {values['mesh']}"
     return " x ".join(str(n) for n in spatial_extent(values)[1])
 
 

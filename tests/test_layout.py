@@ -22,7 +22,7 @@ LAYERS = [
                      "app.level_map"}),
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
-                  "app.gauss"}),
+                  "app.gauss", "app.spatial_mesh"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
                                    "app.wave_output", "app.oscillator", "app.output",
                                    "app.plots", "app.figures"}),
