@@ -118,7 +118,7 @@ def _from_model(model, path) -> SpatialMesh:
     if len(tags) == 0:
         raise InputError("mesh", f"{path!r} holds no mesh (a .msh file from gmsh -2)")
     coordinates = coordinates.reshape(-1, 3)
-    if model.mesh.getElements(3)[0]:
+    if len(model.mesh.getElements(3)[0]):
         raise InputError("mesh", f"{path!r} is a 3D mesh: give a 2D mesh of the spatial "
                                  "domain (it is extruded in t)")
     types, _, nodes = model.mesh.getElements(2)
