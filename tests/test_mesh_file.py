@@ -167,7 +167,8 @@ def test_gmsh_rectangle_equals_the_builtin_rectangle(meshes, tmp_path):
     a, b = by_position(from_file), by_position(builtin[1])
     assert np.abs(a[:, :2] - b[:, :2]).max() < 1e-12
     assert_same_to_round_off(a[:, 2:], b[:, 2:], relative=1e-9)
-    assert report["l2_error"] == pytest.approx(builtin[0]["l2_error"], rel=1e-8)
+    for key in ("l2_error", "max_error_final", "max_error_final_vertices"):
+        assert report[key] == pytest.approx(builtin[0][key], rel=1e-8), key
 
 
 # measured L2 rates over the splits 0 -> 1 -> 2: 1.95, 1.97 (Q1), 2.59, 3.01 (Q2), and
