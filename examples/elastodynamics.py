@@ -140,6 +140,10 @@ class ElasticProblem(WaveProblem):
     @classmethod
     def check(cls, values):
         """Two space dimensions, the mode as the data, no scalar field outputs."""
+        if values["mesh"] is not None or values["boundary"]:
+            key = "mesh" if values["mesh"] is not None else "boundary"
+            raise InputError(key, "elastodynamics runs on the rectangle with roller sides: "
+                                  "give --height and --ny")
         if values["height"] is None:
             raise InputError("height", "elastodynamics runs on the rectangle: give --height "
                                        "and --ny")
@@ -166,11 +170,11 @@ class ElasticProblem(WaveProblem):
         return lambda x, t, y=None: np.column_stack(
             [np.broadcast_to(c, np.shape(x)) for c in cls.mode.u(np, values, x, y, t)])
 
-    def __init__(self, values, mesh, facet_tags, V):
+    def __init__(self, values, mesh, facet_tags, V, side_tags=None):
         import ufl
         from dolfinx import fem
 
-        super().__init__(values, mesh, facet_tags, V)
+        super().__init__(values, mesh, facet_tags, V, side_tags)
         material, mode = self.mode.material, self.mode
         self.rho, self.lame_lambda, self.lame_mu = (
             fem.Constant(mesh, float(value)) for value in
