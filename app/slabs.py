@@ -230,10 +230,9 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
     from mpi4py import MPI
 
     from app.grid import NodalGrid
-    from app.spatial_mesh import vertex_mask
     from app.system import release_petsc_garbage
     from app.timing import Phases, peak_rss_mb
-    from app.wave_problem import Variant, spatial_cells, spatial_extent, spatial_positions
+    from app.wave_problem import Variant, spatial_cells, spatial_extent
 
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
@@ -270,8 +269,18 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
         if index - 1 in (1, count - 1):
             rss[index - 1] = comm.allreduce(peak_rss_mb(), op=MPI.MAX)
         _progress(timings, seconds, index, count, slabs[index - 1][-1])
-    u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)  # the last slab's
     report = _slab_report(values, comm, axis, stability, shapes, seconds, rss)
+    return _slab_result(values, comm, axis, report, timings, grid, shapes, exact,
+                        l2_squares, plot)
+
+
+def _slab_result(values, comm, axis, report, timings, grid, shapes, exact, l2_squares, plot):
+    """The run's WaveResult from the last slab's grid (its shapes freed), with the errors."""
+    from app.spatial_mesh import vertex_mask
+    from app.wave_problem import spatial_positions
+
+    k = values["degree"]
+    u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)
     for shape in shapes:
         shape.destroy()
     x_levels = spatial_positions(shapes[0].columns)
