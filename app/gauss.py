@@ -238,8 +238,9 @@ def gauss_ode(problem, dt: float, t_end: float, stages: int = 2):
 
 
 def run_gauss_wave(values, axis, comm) -> WaveResult:
-    """The wave equation by P_k in x and Gauss-Legendre in t: ``--method gauss``, stepping
-    through the vertices of the time axis; s = ``--stages``, by default the degree."""
+    """The wave equation by P_k in x (Q_k in x, y) and Gauss-Legendre in t: ``--method
+    gauss``, stepping through the vertices of the time axis; s = ``--stages``, by default
+    the degree."""
     t_nodes = axis.nodes
     stages = values["stages"] or values["degree"]
     steps = len(t_nodes) - 1

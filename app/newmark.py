@@ -150,9 +150,9 @@ def hermite(t_steps, u_steps, v_steps, t) -> np.ndarray:
 
 
 def run_newmark_wave(values, axis, comm) -> WaveResult:
-    """The wave equation by P_k in x and Newmark in t: ``python -m app.wave --method newmark``.
+    """The wave equation by P_k in x (Q_k in x, y) and Newmark in t: ``--method newmark``.
 
-    The same data as the PWR run (u0, v0, force, damping, ends) on the same P_k nodes in x,
+    The same data as the PWR run (u0, v0, force, damping, sides) on the same spatial nodes,
     stepping through the vertices of the same time axis. Returns the run's WaveResult.
     """
     t_nodes = axis.nodes

@@ -1,10 +1,11 @@
 """What the time-stepping baselines share: the semi-discrete system and the loops that step it.
 
 ``M u'' + C u' + K u = f(t)`` with constant PETSc matrices: for an ODE system the problem's
-own matrices (:func:`ode_system`), for the wave equation the P_k semi-discretization in x
-(:func:`semidiscrete_wave`) with its Dirichlet ends. Each stepper (app/newmark.py,
-app/gauss.py) is a state (u, v) advanced by one call a step; :func:`march_ode` and
-:func:`run_stepped_wave` are the loops around it, so that both baselines report alike.
+own matrices (:func:`ode_system`), for the wave equation the semi-discretization in space
+(:func:`semidiscrete_wave`, P_k on an interval or Q_k on a rectangle) with its Dirichlet
+sides. Each stepper (app/newmark.py, app/gauss.py) is a state (u, v) advanced by one call a
+step; :func:`march_ode` and :func:`run_stepped_wave` are the loops around it, so that both
+baselines report alike.
 """
 
 from collections.abc import Callable
@@ -96,7 +97,8 @@ def march_ode(stepper, advance: Callable, dt: float, t_end: float):
 
 def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,
                      extra: dict) -> WaveResult:
-    """The wave equation by P_k in x and a time stepper through the vertices of the time axis.
+    """The wave equation by P_k in x (Q_k in x, y) and a time stepper through the vertices of
+    the time axis.
 
     ``make_stepper(system)`` returns (stepper, advance), the stepper started at the first
     time node and ``advance(n)`` taking it from node n to node n + 1. The report is the
@@ -105,22 +107,18 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     from app.compat import DOLFINX_VERSION
     from app.exact import wave_exact_solution
     from app.timing import Phases
+    from app.wave_problem import spatial_cells
 
     timings = Phases(comm, echo=not values["quiet"])
     t_nodes, k, steps = axis.nodes, values["degree"], axis.elements
-    timings.say(f"{title}: P{k} on {values['nx']} elements, {steps} steps, {comm.size} rank(s)")
+    space = "P" if values.get("height") is None else "Q"
+    timings.say(f"{title}: {space}{k} on {spatial_cells(values)} elements, {steps} steps, "
+                f"{comm.size} rank(s)")
     system = semidiscrete_wave(values, comm, t_nodes[0], timings)
     with timings("assemble"):
         stepper, advance = make_stepper(system)
     exact = wave_exact_solution(values)
-    l2 = None
-    if exact is not None:
-        from app.wave_problem import L2Error
-
-        measure = L2Error(system.V, k)
-
-        def l2(state, t):
-            return measure(state.array_r, lambda X: exact(X[0], t + 0.0 * X[0]))
+    l2 = None if exact is None else _l2_error_at(system, exact, k)
     squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
     if l2 is None:  # the steps timed as one phase: a timer per step costs a step's time
         with timings("solve"):
@@ -134,16 +132,10 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     if not stepper.finite():
         raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
     with timings("postprocess"):
-        parts = comm.gather((system.coordinates, stepper.u.array.copy(),
-                             stepper.v.array.copy()))
-        x_levels = u_final = v_final = None
+        x_levels, u_final, v_final = _final_state(system, stepper, comm)
         report = report_header(values, comm, method, system.V.dofmap.index_map.size_global,
                                steps, axis.t_end)
         report.update(steps=steps, **extra)
-        if comm.rank == 0:
-            xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
-            order = np.argsort(xs)
-            x_levels, u_final, v_final = xs[order], us[order][None, :], vs[order]
         if exact is not None:
             dt = np.diff(t_nodes)
             values_sq = np.array(squares)
@@ -153,76 +145,163 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     return WaveResult(report, timings, x_levels, u_final, v_final, exact)
 
 
+def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
+    """||u_h - u(t)|| over the spatial mesh, as a function of (state Vec, t)."""
+    from app.wave_problem import L2Error, spatial_arguments
+
+    measure = L2Error(system.V, degree)
+    dimension = system.coordinates.ndim
+
+    def l2(state, t):
+        return measure(state.array_r, lambda X: exact(**spatial_arguments(X, dimension),
+                                                      t=t + 0.0 * X[0]))
+    return l2
+
+
+def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
+    """(positions, u as one row, v) of the stepper's state on rank 0 (None elsewhere):
+    x increasing in one space dimension, (x, y) points sorted by y, then x, in two."""
+    parts = comm.gather((system.coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
+    if comm.rank != 0:
+        return None, None, None
+    xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    order = np.argsort(xs) if xs.ndim == 1 else np.lexsort((xs[:, 0], xs[:, 1]))
+    return xs[order], us[order][None, :], vs[order]
+
+
 def semidiscrete_wave(values, comm, t0: float, timings) -> SemiDiscrete:
-    """The P_k semi-discretization in x of a wave run, assembled, its data at t0."""
+    """The semi-discretization in space of a wave run, assembled, its data at t0: P_k on the
+    interval [0, L], or Q_k on the rectangle [0, L] x [0, H] with ``--height``.
+
+    ``coordinates`` are the owned DOFs' positions, x (shape (n,)) or (x, y) points (shape
+    (n, 2)), moved onto the exact node lines so that outputs sort and match them as the PWR
+    run's (a mesh's coordinates carry round-off).
+    """
     import dolfinx.fem.petsc
-    import dolfinx.mesh
     from dolfinx import fem
 
-    from app.compat import compile_forms, create_petsc_vector, function_space, lagrange_element
+    from app.compat import compile_forms, function_space, lagrange_element
+    from app.wave_problem import spatial_arguments, spatial_extent
 
     k = values["degree"]
+    extent, cells = spatial_extent(values)
+    dimension = len(extent)
     with timings("mesh"):
-        mesh = dolfinx.mesh.create_interval(comm, values["nx"], [0.0, values["length"]])
-        V = function_space(mesh, lagrange_element("interval", k))
+        mesh = _spatial_mesh(comm, extent, cells)
+        V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
         time = fem.Constant(mesh, float(t0))
-        ends = _fixed_ends(V, values)
         owned = V.dofmap.index_map.size_local
         first = V.dofmap.index_map.local_range[0]
+        points = V.tabulate_dof_coordinates()[:owned, :dimension].T  # rows x (, y)
+        fixed_local, side_of, sides = _fixed_sides(V, values, extent)
     with timings("compile"):
-        forms = compile_forms(_semidiscrete_forms(values, V, time))
+        forms = compile_forms(_semidiscrete_forms(values, V, time, dimension))
     with timings("assemble"):
         matrices = {}
         for key in ("m", "k", "c"):
             if key in forms:
                 matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
                 matrices[key].assemble()
-        force = create_petsc_vector(V) if "f" in forms else None
-
-        def force_at(t):
-            if force is None:
-                return None
-            time.value = t
-            with force.localForm() as local:
-                local.set(0.0)
-            dolfinx.fem.petsc.assemble_vector(force, forms["f"])
-            force.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            return force
-
-        fixed_local = np.concatenate([d for d in ends.values()] + [np.zeros(0, np.int32)])
-        coordinates = V.tabulate_dof_coordinates()[:owned, 0]
+        force_at = _load(V, forms.get("f"), time)
+        at_fixed = [spatial_arguments(points[:, fixed_local[side_of == i]], dimension)
+                    for i in range(len(sides))]
 
         def fixed_values(t):
-            return np.concatenate([values[key].evaluate(t=t) + 0.0 * coordinates[dofs]
-                                   for key, dofs in ends.items()] + [np.zeros(0)])
+            g = np.zeros(len(fixed_local))
+            for i, key in enumerate(sides):
+                g[side_of == i] = values[key].evaluate(**at_fixed[i], t=t)
+            return g
 
-        u0 = values["u0"].evaluate(x=coordinates) + 0.0 * coordinates
-        v0 = values["v0"].evaluate(x=coordinates) + 0.0 * coordinates
+        at_dofs = spatial_arguments(points, dimension)
+        u0, v0 = (values[key].evaluate(**at_dofs) for key in ("u0", "v0"))
     return SemiDiscrete(matrices["m"], matrices["k"], matrices.get("c"), u0, v0, force_at,
                         (first + fixed_local).astype(PETSc.IntType), fixed_values,
-                        force is not None, V, coordinates)
+                        "f" in forms, V, _on_node_lines(points, extent, cells, k))
 
 
-def _fixed_ends(V, values):
-    """This rank's owned DOFs of each Dirichlet x-end, by its option key."""
+def _spatial_mesh(comm, extent, cells):
+    """The interval [0, L] or the rectangle [0, L] x [0, H] of quadrilaterals."""
+    import dolfinx.mesh
+
+    if len(extent) == 1:
+        return dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
+    return dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], list(cells),
+                                         dolfinx.mesh.CellType.quadrilateral)
+
+
+def _load(V, form, time) -> Callable:
+    """f(t) as one PETSc Vec, overwritten by each call (None without a load form)."""
+    import dolfinx.fem.petsc
+
+    from app.compat import create_petsc_vector
+
+    force = create_petsc_vector(V) if form is not None else None
+
+    def force_at(t):
+        if force is None:
+            return None
+        time.value = t
+        with force.localForm() as local:
+            local.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(force, form)
+        force.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return force
+    return force_at
+
+
+def _on_node_lines(points, extent, cells, degree):
+    """DOF positions (rows x (, y)) moved to the nearest exact node of each direction: x
+    (shape (n,)) in one space dimension, (x, y) points (shape (n, 2)) in two."""
+    from app.columns import nearest_level
+    from meshes.spacetime import spatial_levels
+
+    lines = spatial_levels(extent, cells, degree)
+    exact = np.column_stack([line[nearest_level(row, line, "spatial")]
+                             for row, line in zip(points, lines)])
+    return exact[:, 0] if exact.shape[1] == 1 else exact
+
+
+def _fixed_sides(V, values, extent):
+    """This rank's owned DOFs on the Dirichlet sides: (sorted local indices, the index into
+    ``sides`` of the side whose data each takes, ``sides``, the option keys of the fixed
+    sides). A corner of two fixed sides takes the later side's data (left, right, bottom,
+    top), as the PWR run's boundary conditions, applied in that order, do."""
     import dolfinx.fem
 
+    from meshes.tags import SIDES
+
     owned = V.dofmap.index_map.size_local
-    ends = {key: dolfinx.fem.locate_dofs_geometrical(V, lambda X, p=p: np.isclose(X[0], p))
-            for key, p in (("left", 0.0), ("right", values["length"])) if values[key] != "free"}
-    return {key: dofs[dofs < owned] for key, dofs in ends.items()}
+    places = {"left": (0, 0.0), "right": (0, extent[0])}
+    if len(extent) == 2:
+        places.update(bottom=(1, 0.0), top=(1, extent[1]))
+    sides = [key for key in SIDES if key in places and values[key] != "free"]
+    found = []
+    for key in sides:
+        axis, at = places[key]
+        dofs = dolfinx.fem.locate_dofs_geometrical(
+            V, lambda X, axis=axis, at=at: np.isclose(X[axis], at))
+        found.append(dofs[dofs < owned])
+    fixed = np.unique(np.concatenate(found + [np.zeros(0, np.int32)])).astype(np.int32)
+    side_of = np.full(len(fixed), -1)
+    for i, dofs in enumerate(found):
+        side_of[np.searchsorted(fixed, dofs)] = i
+    return fixed, side_of, sides
 
 
-def _semidiscrete_forms(values, V, time):
-    """Mass, stiffness, damping and load forms of the P_k space in x (the last two only when
-    asked); ``time`` is the Constant the load is evaluated at."""
+def _semidiscrete_forms(values, V, time, dimension):
+    """Mass, stiffness, damping and load forms of the P_k or Q_k space (the last two only
+    when asked); ``time`` is the Constant the load is evaluated at."""
     import ufl
 
+    from app.wave_problem import SPACE_NAMES
+
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    forms = {"m": u * v * ufl.dx, "k": values["alpha"] ** 2 * u.dx(0) * v.dx(0) * ufl.dx}
+    forms = {"m": u * v * ufl.dx,
+             "k": values["alpha"] ** 2 * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx}
     if values["damping"]:
         forms["c"] = values["damping"] * u * v * ufl.dx
     if not values["force"].is_zero():
-        x = ufl.SpatialCoordinate(V.mesh)[0]
-        forms["f"] = values["force"].to_ufl(x=x, t=time) * v * ufl.dx
+        coordinates = ufl.SpatialCoordinate(V.mesh)
+        symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
+        forms["f"] = values["force"].to_ufl(**symbols, t=time) * v * ufl.dx
     return forms

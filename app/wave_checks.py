@@ -50,7 +50,7 @@ def check(values, axis, comm_size=1, w_max=None):
     if values["method"] == "newmark":
         bound = wave_frequency_bound(values["degree"], values["alpha"], *element_sizes(values)) \
             if w_max is None else w_max(values)
-        fixed = values["left"] != "free" or values["right"] != "free"
+        fixed = any(values[side] != "free" for side in ("left", "right", "bottom", "top"))
         check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
                       float(np.diff(axis.nodes).max()), fixed, values["allow_unstable"],
                       step_key="elements")
@@ -70,9 +70,6 @@ def check_dimension(values):
         return
     if values["ny"] is None:
         raise InputError("height", "two space dimensions need --ny (it has no default)")
-    if values["method"] in STEPPERS:
-        raise InputError("method", f"{values['method']} runs in one space dimension only for "
-                                   "now: drop --height, or use --method pwr")
     if values["exact"] == "reflections":
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")

@@ -88,8 +88,9 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
-    Option("method", "choice", "pwr, or a baseline, P_k in x and time steps through the "
-                               "vertices of the time axis: newmark, or gauss (Gauss-Legendre)",
+    Option("method", "choice", "pwr, or a baseline, P_k in x (2D: Q_k in x, y) and time steps "
+                               "through the vertices of the time axis: newmark, or gauss "
+                               "(Gauss-Legendre)",
            "pwr", choices=("pwr", "newmark", "gauss")),
     Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
            choices=(1, 2, 3)),

@@ -210,8 +210,6 @@ BAD = [
     (["--u0", "exp(-y)"], "--u0"),
     (["--left", "x*t"], "--left"),
     (["--force", "y*t"], "--force"),
-    (["--method", "newmark", "--height", 1, "--ny", 2], "--method"),
-    (["--method", "gauss", "--height", 1, "--ny", 2], "--method"),
     (["--exact", "reflections", "--height", 1, "--ny", 2], "--exact"),
     (["--height", 1, "--ny", 2, "--plot", "u.png"], "--plot"),
     (["--height", 1, "--ny", 2, "--vtx", "u.bp"], "--vtx"),
