@@ -290,8 +290,14 @@ def _fixed_sides(V, values, extent):
 
 def _semidiscrete_forms(values, V, time, dimension):
     """Mass, stiffness, damping and load forms of the P_k or Q_k space (the last two only
-    when asked); ``time`` is the Constant the load is evaluated at."""
+    when asked); ``time`` is the Constant the load is evaluated at.
+
+    The load's quadrature degree is its integrand's own estimate. FFCx adds the degree of
+    the Jacobian on quadrilaterals, which is constant on a rectangle: with it, the load of
+    a source independent of y would not be the interval's (measured 1e-5 apart at T).
+    """
     import ufl
+    from ufl.algorithms import estimate_total_polynomial_degree
 
     from app.wave_problem import SPACE_NAMES
 
@@ -303,5 +309,7 @@ def _semidiscrete_forms(values, V, time, dimension):
     if not values["force"].is_zero():
         coordinates = ufl.SpatialCoordinate(V.mesh)
         symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
-        forms["f"] = values["force"].to_ufl(**symbols, t=time) * v * ufl.dx
+        load = values["force"].to_ufl(**symbols, t=time) * v
+        forms["f"] = load * ufl.dx(metadata={
+            "quadrature_degree": estimate_total_polynomial_degree(load)})
     return forms
