@@ -4,7 +4,11 @@ Scenarios: ``forced`` (the paper's example 4, an ODE, through the oscillator's s
 ``pulse`` (scenes/pulse.toml, T = 16), ``manufactured`` (scenes/manufactured.toml, T = 4)
 and ``narrow`` (chosen for this benchmark and tuned on nothing: a narrow pulse off centre in
 a long domain, u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, free ends, T = 20, exact by
-reflections).
+reflections); in two space dimensions ``membrane``: the standing mode sin(pi x / 2)
+sin(pi y) cos(w t) of the rectangle [0, 2] x [0, 1] with fixed sides, T = 2, on Q_k meshes of
+square elements (ny = nx / 2). A scenario's ``height`` is that parameter: with it the
+meshes, the stability limits (the 2D frequency bound) and the errors are those of the
+rectangle, and the same configurations run.
 
 Methods, each over spatial degrees 1-3 and a few meshes:
 - ``pwr``: the paper's PWR at 80 % of its stability limit with the SFD first element h^2/T,
@@ -22,6 +26,10 @@ with ``--exact none`` (an exact solution makes every slab and step hand its fiel
 space-time L2 error, which a user after u(x, T) does not pay) and the error at T is taken
 afterwards from the final row, max over its nodes, against the exact solution.
 
+``python -m bench.work_precision membrane`` (any scenario names, ``forced`` among them)
+runs those alone, into files named after them (work_precision-membrane.csv, ...), so that
+the full run's files stay as they are.
+
 Writes bench/results/work_precision.csv (one row per configuration), work_precision.png and
 work_precision_table.csv: for the errors 1e-4, 1e-5, 1e-6 at T and each method family, the
 time along the lower envelope of all its points (any degree, mesh, slab size, step; log-
@@ -31,6 +39,7 @@ and the best Gauss-Legendre; and work_precision_phases.csv: each method's fastes
 the smallest target it reaches, rerun interleaved, time by phase.
 """
 
+import sys
 import time
 
 import numpy as np
@@ -41,6 +50,8 @@ TARGETS = (1e-4, 1e-5, 1e-6)
 FAMILIES = ("pwr", "pwr-plain", "pwr-stab", "newmark", "gauss")
 STEP_CAP = 60000  # steps or time elements; beyond, a run takes seconds and is not needed
 WHOLE_LIMIT = 3e5  # DOFs of a whole-domain solve; beyond, its factorization takes minutes
+WHOLE_LIMIT_2D = 3e4  # the same on (x, y, t) hexahedra, whose factor fills far more
+MEMBRANE_OMEGA = float(np.pi * np.sqrt(2.0**-2 + 1.0))  # a = 1
 
 SCENARIOS = {
     "pulse": {"data": ["--scene", "pulse"], "t_end": 16.0, "length": 20.0, "alpha": 1.0,
@@ -52,7 +63,22 @@ SCENARIOS = {
                         "--v0", 0, "--left", "free", "--right", "free"],
                "t_end": 20.0, "length": 60.0, "alpha": 2.5,
                "grids": {1: (480, 960), 2: (240, 480, 960), 3: (120, 240, 480, 960)}},
+    "membrane": {"data": ["--length", 2.0, "--u0", "sin(pi*x/2)*sin(pi*y)", "--left", 0,
+                          "--right", 0, "--bottom", 0, "--top", 0],
+                 "t_end": 2.0, "length": 2.0, "height": 1.0, "alpha": 1.0,
+                 "grids": {1: (16, 32, 64), 2: (8, 16, 32), 3: (4, 8, 16)}},
 }
+
+
+def spatial_mesh(spec, nx):
+    """(options, h_x, h_y or None, spatial positions of Q_k nodes per degree) of a scenario's
+    mesh of nx elements in x: on a rectangle ny = nx H / L (square elements for H = L / 2)."""
+    h_x = spec["length"] / nx
+    if spec.get("height") is None:
+        return ["--nx", nx], h_x, None, lambda k: nx * k + 1
+    ny = max(1, round(nx * spec["height"] / spec["length"]))
+    return (["--nx", nx, "--height", spec["height"], "--ny", ny], h_x, spec["height"] / ny,
+            lambda k: (nx * k + 1) * (ny * k + 1))
 
 
 def exact_solution(scenario):
@@ -63,6 +89,9 @@ def exact_solution(scenario):
     if scenario == "manufactured":
         expression = parse("sin(x)*cos(2*t) + 0.5*x*t", ("x", "t"))
         return lambda x, t: expression.evaluate(x=x, t=t)
+    if scenario == "membrane":
+        return lambda x, t, y: np.sin(np.pi * x / 2) * np.sin(np.pi * y) * np.cos(
+            MEMBRANE_OMEGA * t)
     u0 = "exp(-(x - 10)**2/2)" if scenario == "pulse" else "exp(-((x - 23)/0.8)**2)"
     spec = SCENARIOS[scenario]
     return reflected_dalembert(parse(u0, ("x",)), spec["length"], spec["alpha"], False)
@@ -71,12 +100,13 @@ def exact_solution(scenario):
 def wave_run(args, exact, t_end):
     """(work seconds, error at T, report) of one in-process app.wave run."""
     from app import wave
+    from app.results import exact_at
 
     values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12",
                                    "--exact", "none"])
     report = result.report
     report["timings_s"] = result.timings.rounded()
-    error = float(np.abs(result.u_final[0] - exact(result.x_levels, t_end)).max())
+    error = float(np.abs(result.u_final[0] - exact_at(exact, result.x_levels, t_end)).max())
     return work_seconds(report), error, report
 
 
@@ -100,26 +130,29 @@ def interleaved(configs, run):
 
 
 def wave_configs(scenario, k, nx):
-    """(name, row fields, arguments) of every method on one P_k / Q_k mesh."""
+    """(name, row fields, arguments) of every method on one P_k / Q_k mesh (nx elements in
+    x; on a rectangle ny of :func:`spatial_mesh`)."""
     spec = SCENARIOS[scenario]
-    t_end, alpha, h_x = spec["t_end"], spec["alpha"], spec["length"] / nx
-    base = [*spec["data"], "--t-end", t_end, "--nx", nx, "--degree", k]
+    t_end, alpha = spec["t_end"], spec["alpha"]
+    space, h_x, h_y, positions = spatial_mesh(spec, nx)
+    base = [*spec["data"], "--t-end", t_end, *space, "--degree", k]
     out = []
 
     def add(method, variant, degree_t, args, **fields):
         name = f"{method} {variant} k={k} nx={nx}"
         out.append((name, {"scenario": scenario, "method": method, "variant": variant,
-                           "degree_x": k, "degree_t": degree_t, "nx": nx, **fields},
+                           "degree_x": k, "degree_t": degree_t, "nx": nx,
+                           **({} if h_y is None else {"ny": space[-1]}), **fields},
                     [*base, *args]))
 
     from app.stability import largest_stable_step, wave_frequency_bound
 
-    # plain PWR: 80 % of the stability limit, SFD first element h^2/T
-    h_t = 0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x), k)
+    # plain PWR: 80 % of the stability limit (the 2D bound on a rectangle), first element h^2/T
+    h_t = 0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x, h_y), k)
     n = int(np.ceil(t_end / h_t - 1e-9))
     if n <= STEP_CAP:
         axis = ["--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
-        if (nx * k + 1) * (n * k + 1) < WHOLE_LIMIT:
+        if positions(k) * (n * k + 1) < (WHOLE_LIMIT if h_y is None else WHOLE_LIMIT_2D):
             add("pwr", "whole", k, axis, ht_over_hx=round(t_end / n / h_x * alpha, 4),
                 slab_elements=n + 1)
         for per_slab in (10, 1):
@@ -263,7 +296,12 @@ def family(row):
 
 def label(row):
     """A configuration in one line."""
-    space = "" if row["scenario"] == "forced" else f" P{row['degree_x']} nx={row['nx']}"
+    if row["scenario"] == "forced":
+        space = ""
+    elif row.get("ny") in (None, ""):  # a row read back from a CSV has "" for None
+        space = f" P{row['degree_x']} nx={row['nx']}"
+    else:
+        space = f" Q{row['degree_x']} {row['nx']}x{row['ny']}"
     degree = "" if row["method"] in ("newmark", "gauss") else f" k={row['degree_t']}"
     return f"{row['method']}{degree}{space} {row['variant']}"
 
@@ -328,7 +366,8 @@ def phase_rows(rows, entries):
     Newmark and Gauss, the fastest measured run at the smallest target it reaches, rerun
     interleaved; the median of each phase, and for slabs the first and a later slab."""
     out = []
-    for scenario in SCENARIOS:
+    for scenario in dict.fromkeys(row["scenario"] for row in rows if row["scenario"] in
+                                  SCENARIOS):
         spec, exact = SCENARIOS[scenario], exact_solution(scenario)
         configs = []
         for method in ("pwr", "newmark", "gauss"):
@@ -367,7 +406,7 @@ def phase_rows(rows, entries):
     return out
 
 
-def draw(rows):
+def draw(rows, stem="work_precision"):
     scenarios = list(dict.fromkeys(row["scenario"] for row in rows))
     colours = {"pwr-plain": "tab:blue", "pwr-stab": "tab:green", "newmark": "tab:red",
                "gauss": "tab:orange"}
@@ -394,25 +433,33 @@ def draw(rows):
             ax.grid(alpha=0.3, which="both")
             ax.legend(fontsize=6)
 
-    figure("work_precision", "Work against precision: every configuration (dots) and each "
+    figure(stem, "Work against precision: every configuration (dots) and each "
            "method's lower envelope over degrees, meshes, slabs and steps (median of 3)",
-           paint, shape=(1, len(scenarios)), size=(4.5 * len(scenarios), 4.5))
+           paint, shape=(1, len(scenarios)), size=(max(9.0, 4.5 * len(scenarios)), 4.5))
 
 
-def main():
+def main(scenarios=None):
+    """Every scenario (the files work_precision*.csv, .png), or the named ones alone (the
+    files work_precision-NAME...csv, .png)."""
+    known = ("forced", *SCENARIOS)
+    unknown = set(scenarios or ()) - set(known)
+    if unknown:
+        sys.exit(f"unknown scenario {sorted(unknown)[0]!r} (known: {', '.join(known)})")
+    chosen = [name for name in known if not scenarios or name in scenarios]
+    stem = "work_precision" + ("" if not scenarios else "-" + "-".join(chosen))
     quiet()
     start = time.perf_counter()
-    rows = forced_rows()
-    for scenario in SCENARIOS:
+    rows = forced_rows() if "forced" in chosen else []
+    for scenario in chosen[1:] if chosen[0] == "forced" else chosen:
         rows += wave_rows(scenario)
-        write_rows("work_precision", rows)  # what is measured so far survives a stop
+        write_rows(stem, rows)  # what is measured so far survives a stop
         print(f"{scenario} done after {time.perf_counter() - start:.0f} s", flush=True)
-    write_rows("work_precision", rows)
+    write_rows(stem, rows)
     entries = table(rows)
-    write_rows("work_precision_table", entries)
-    draw(rows)
-    write_rows("work_precision_phases", phase_rows(rows, entries))
+    write_rows(stem + "_table", entries)
+    draw(rows, stem)
+    write_rows(stem + "_phases", phase_rows(rows, entries))
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
