@@ -203,13 +203,14 @@ def semidiscrete_wave(values, comm, t0: float, timings) -> SemiDiscrete:
                 matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
                 matrices[key].assemble()
         force_at = _load(V, forms.get("f"), time)
-        at_fixed = [spatial_arguments(points[:, fixed_local[side_of == i]], dimension)
-                    for i in range(len(sides))]
+        on_side = [side_of == i for i in range(len(sides))]
+        at_fixed = [spatial_arguments(points[:, fixed_local[mask]], dimension)
+                    for mask in on_side]
 
         def fixed_values(t):
-            g = np.zeros(len(fixed_local))
-            for i, key in enumerate(sides):
-                g[side_of == i] = values[key].evaluate(**at_fixed[i], t=t)
+            g = np.empty(len(fixed_local))
+            for key, mask, at in zip(sides, on_side, at_fixed):
+                g[mask] = values[key].evaluate(**at, t=t)
             return g
 
         at_dofs = spatial_arguments(points, dimension)
