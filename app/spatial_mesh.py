@@ -80,6 +80,7 @@ def check_mesh_options(values) -> None:
         if twice:
             raise InputError("boundary", f"{twice[0]!r} is given twice: by --{twice[0]} and "
                                          "by --boundary; give one")
+        values.update(boundary)  # the rectangle's sides: what every method reads
         return
     clash = [key for key in REPLACED if key in given]
     if clash:
