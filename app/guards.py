@@ -30,6 +30,9 @@ BYTES_PER_DOF_2D = 9400.0
 BASE_BYTES = 200e6
 AXIS_BYTES_PER_LEVEL = 64.0  # the time axis, its levels and the per-level outputs
 SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitution
+# measured in two space dimensions (whole domain, 1.9e5-4.3e5 DOFs): 1.0-1.5e-4 s a DOF;
+# the factorization's work grows faster than its fill, so the rate grows as that does
+SECONDS_PER_DOF_2D = 1.2e-4
 SECONDS_PER_SLAB = 1e-3      # a later slab's fixed cost
 SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
 TIME_LIMIT = 3600.0
@@ -201,9 +204,17 @@ def factor_bytes(dofs: float, dimension: int) -> float:
     return BYTES_PER_DOF_2D * (dofs / 1e5) ** (1.0 / 3.0) * dofs
 
 
-def wave_budget(values: dict) -> tuple:
+def solve_seconds(dofs: float, dimension: int) -> float:
+    """The time of assembling and factoring a PWR system of ``dofs`` unknowns (the measured
+    rates above)."""
+    if dimension == 1:
+        return SECONDS_PER_DOF * dofs
+    return SECONDS_PER_DOF_2D * (dofs / 3e5) ** (1.0 / 3.0) * dofs
+
+
+def wave_budget(values: dict, components: int = 1) -> tuple:
     """(peak bytes, seconds, what to change, the option to name) of a wave run, from the
-    options alone."""
+    options alone; ``components`` of the unknown at each node (2 for a plane vector)."""
     k = values["degree"]
     positions, elements = values["nx"] * k + 1, values["elements"]
     if values.get("mesh") is not None:  # the Q_k nodes of the file's cells
@@ -212,6 +223,7 @@ def wave_budget(values: dict) -> tuple:
         positions = len(file_mesh(values).refined(k)[0])
     elif values.get("height") is not None:
         positions *= values["ny"] * k + 1
+    positions *= components
     levels = elements * k + 1
     axis_bytes = AXIS_BYTES_PER_LEVEL * levels
     if values["method"] != "pwr":
@@ -221,15 +233,18 @@ def wave_budget(values: dict) -> tuple:
     slabs = values["slabs"]
     if values["slab_length"] is not None:
         slabs = min(elements, int(np.ceil(values["t_end"] / values["slab_length"])))
-    dimension = 1 if values.get("height") is None else 2
+    flat = values.get("height") is None and values.get("mesh") is None
+    dimension = 1 if flat else 2
     if not slabs:
         dofs = positions * levels
-        return (BASE_BYTES + axis_bytes + factor_bytes(dofs, dimension), SECONDS_PER_DOF * dofs,
+        return (BASE_BYTES + axis_bytes + factor_bytes(dofs, dimension),
+                solve_seconds(dofs, dimension),
                 "solve in slabs (--slabs N) or use fewer elements", "elements")
     slab_dofs = positions * (int(np.ceil(elements / slabs)) * k + 1)
+    factor_s = solve_seconds(slab_dofs, dimension)  # the first slab; a later one substitutes
     return (BASE_BYTES + axis_bytes + 2 * factor_bytes(slab_dofs, dimension),
-            slabs * (SECONDS_PER_SLAB + SECONDS_PER_DOF * slab_dofs / 10) + SECONDS_PER_DOF
-            * slab_dofs, "more slabs (--slabs N) or fewer elements", "elements")
+            slabs * (SECONDS_PER_SLAB + factor_s / 10) + factor_s,
+            "more slabs (--slabs N) or fewer elements", "elements")
 
 
 def ode_budget(values: dict, n: int) -> tuple:

@@ -38,7 +38,9 @@ def execute(argv, forms=None, w_max=None, problem=None):
     from app.launch import ranks_on_this_machine
 
     comm = MPI.COMM_WORLD
-    check_size(wave_budget(values), ranks_on_this_machine(comm), comm.size,
+    dimension = 1 if values["height"] is None and values["mesh"] is None else 2
+    components = int(np.prod(variant.problem.value_shape(dimension)))
+    check_size(wave_budget(values, components), ranks_on_this_machine(comm), comm.size,
                values["allow_large"])
     axis = build_time_axis(values)
     stability = check(values, axis, comm.size, w_max)

@@ -171,6 +171,27 @@ def test_gmsh_rectangle_equals_the_builtin_rectangle(meshes, tmp_path):
         assert report[key] == pytest.approx(builtin[0][key], rel=1e-8), key
 
 
+def test_size_estimate_of_a_mesh_file_is_that_of_the_same_rectangle(meshes):
+    """The size guard counts a file's Q_k positions at the hexahedral (2D) rates: the gmsh
+    4 x 2 rectangle costs what the built-in one does, in memory and in time, whole and in
+    slabs (the 1D rates are 2-5x lower: a file must not fall back to them)."""
+    from app.guards import wave_budget
+    from app.options import resolve
+    from app.wave_options import OPTIONS, PROG, expression_variables
+
+    def budget(*args):
+        values = resolve(OPTIONS, [str(a) for a in args], PROG, "", "wave",
+                         variables=expression_variables)
+        return wave_budget(values)[:2]
+
+    axis = ["--degree", 3, "--elements", 4000]
+    for slabs in ([], ["--slabs", 40]):
+        from_file = budget("--mesh", meshes["rectangle"], *axis, *slabs)
+        builtin = budget("--length", LENGTH, "--height", HEIGHT, "--nx", 4, "--ny", 2, *axis,
+                         *slabs)
+        assert from_file == pytest.approx(builtin, rel=1e-12)
+
+
 # measured L2 rates over the splits 0 -> 1 -> 2: 1.95, 1.97 (Q1), 2.59, 3.01 (Q2), and
 # 4.08 (Q3, 0 -> 1): Q2 is pre-asymptotic on the 11 coarsest cells
 @pytest.mark.parametrize("degree, meshes_pair", [(1, ("coarse", "fine")),
