@@ -39,6 +39,27 @@ def assert_same_to_round_off(a, b, relative=1e-11):
     assert np.abs(a - b).max() < relative * np.abs(a).max()
 
 
+def dense_matrices(ufl_forms: dict) -> dict:
+    """The assembled bilinear forms (by key) as dense arrays: small reference computations."""
+    import dolfinx.fem.petsc
+
+    from app.compat import compile_forms
+
+    dense = {}
+    for key, form in compile_forms(ufl_forms).items():
+        matrix = dolfinx.fem.petsc.assemble_matrix(form)
+        matrix.assemble()
+        dense[key] = matrix.convert("dense").getDenseArray().copy()
+        matrix.destroy()
+    return dense
+
+
+def largest_frequency(mass_form, stiffness_form) -> float:
+    """sqrt of the largest eigenvalue of K x = w^2 M x, from the dense matrices."""
+    dense = dense_matrices({"m": mass_form, "k": stiffness_form})
+    return float(np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max()))
+
+
 def pytest_report_header(config):
     from app.compat import DOLFINX_VERSION
 

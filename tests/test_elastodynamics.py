@@ -16,7 +16,7 @@ import pytest
 
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, mpirun_prefix
+from tests.conftest import PYTHON, REPO, assert_same_to_round_off, largest_frequency, mpirun_prefix
 
 SCRIPT = REPO / "examples" / "elastodynamics.py"
 LENGTH, HEIGHT, LAMBDA, MU, RHO = 2.0, 1.0, 2.0, 1.0, 1.5
@@ -106,7 +106,7 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)
@@ -114,15 +114,8 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     strain = ufl.sym(ufl.grad(u))
     stress = 2 * MU * strain + LAMBDA * ufl.tr(strain) * ufl.Identity(2)
-    forms = compile_forms({"m": RHO * ufl.inner(u, v) * ufl.dx,
-                           "k": ufl.inner(stress, ufl.sym(ufl.grad(v))) * ufl.dx})
-    dense = {}
-    for key, form in forms.items():
-        matrix = dolfinx.fem.petsc.assemble_matrix(form)
-        matrix.assemble()
-        dense[key] = matrix.convert("dense").getDenseArray().copy()
-        matrix.destroy()
-    w_max = np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max())
+    w_max = largest_frequency(RHO * ufl.inner(u, v) * ufl.dx,
+                              ufl.inner(stress, ufl.sym(ufl.grad(v))) * ufl.dx)
     module = example()
     bound = module.w_max(module.Material(RHO, LAMBDA, MU))(
         {"degree": degree, "stabilization": "none", "length": 1.5, "nx": 3, "height": 0.5,

@@ -15,7 +15,7 @@ import pytest
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, run_module
+from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
 from tests.test_wave2d import HEIGHT, LENGTH, MODE, OMEGA, read_csv, read_h5, run
 
 gmsh = pytest.importorskip("gmsh")
@@ -221,12 +221,10 @@ def distorted(mesh_file):
 
 def dense_frequency(mesh_file, degree):
     """sqrt of the largest eigenvalue of DOLFINx's assembled Q_k pencil (free boundary)."""
-    import dolfinx.fem.petsc
     import ufl
     from mpi4py import MPI
 
     from app.compat import (
-        compile_forms,
         create_mesh,
         function_space,
         gmsh_quadrilateral_order,
@@ -237,15 +235,7 @@ def dense_frequency(mesh_file, degree):
                        mesh_file.points, "quadrilateral")
     V = function_space(mesh, lagrange_element("quadrilateral", degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    forms = compile_forms({"m": u * v * ufl.dx,
-                           "k": ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx})
-    dense = {}
-    for key, form in forms.items():
-        A = dolfinx.fem.petsc.assemble_matrix(form)
-        A.assemble()
-        dense[key] = A.convert("dense").getDenseArray().copy()
-        A.destroy()
-    return np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max())
+    return largest_frequency(u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
 
 
 # measured bound / dense: 1.147, 1.131, 1.123 (distorted, k = 1, 2, 3); 1.264, 1.097, 1.051

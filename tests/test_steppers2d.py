@@ -16,7 +16,7 @@ import pytest
 from app.options import run_cli
 from app.stability import wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, run_module
+from tests.conftest import assert_same_to_round_off, dense_matrices, run_module
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
@@ -45,22 +45,16 @@ def run(args, tmp_path, name="r"):
 def interval_matrices(cells, degree, length):
     """Dense P_k mass and stiffness on [0, L] and the node coordinates, in x order, on the
     interior nodes (the ends fixed)."""
-    import dolfinx.fem.petsc
     import dolfinx.mesh
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, cells, [0.0, length])
     V = function_space(mesh, lagrange_element("interval", degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    dense = []
-    for form in compile_forms({"m": u * v * ufl.dx, "k": u.dx(0) * v.dx(0) * ufl.dx}).values():
-        A = dolfinx.fem.petsc.assemble_matrix(form)
-        A.assemble()
-        dense.append(A.convert("dense").getDenseArray().copy())
-        A.destroy()
+    dense = dense_matrices({"m": u * v * ufl.dx, "k": u.dx(0) * v.dx(0) * ufl.dx}).values()
     x = V.tabulate_dof_coordinates()[:, 0]
     inner = np.argsort(x)[1:-1]
     return x[inner], [A[np.ix_(inner, inner)] for A in dense]

@@ -14,7 +14,7 @@ import pytest
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, run_module
+from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
@@ -71,21 +71,13 @@ def test_guard_bound_is_the_largest_frequency_of_a_free_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)
     V = function_space(mesh, lagrange_element("quadrilateral", degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    forms = compile_forms({"m": u * v * ufl.dx,
-                           "k": ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx})
-    dense = {}
-    for key, form in forms.items():
-        A = dolfinx.fem.petsc.assemble_matrix(form)
-        A.assemble()
-        dense[key] = A.convert("dense").getDenseArray().copy()
-        A.destroy()
-    w_max = np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max())
+    w_max = largest_frequency(u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
     assert w_max == pytest.approx(wave_frequency_bound(degree, 1.0, 0.5, 0.25), rel=1e-9)
 
 
