@@ -1,6 +1,7 @@
 """A slab in two space dimensions: its factorization time, MUMPS's memory, 1 against 2 ranks.
 
-The (x, y, t) system of one slab of a few time elements is what a 2D run in slabs factors
+The (x, y, t) system of one slab of a few time elements (the paper's form, at 80 % of its
+stability limit, on the unit square with fixed sides) is what a 2D run in slabs factors
 once and reuses: its cost decides the sizes a 2D scene can have. Each case runs in a fresh
 process (its own peak memory) on 1 and 2 ranks. Measured: the assembly and the MUMPS
 factorization, the median of a later slab's right-hand side and substitution, MUMPS's own
@@ -30,6 +31,7 @@ def probe(degree: int, n: int) -> None:
     from mpi4py import MPI
 
     from app import wave
+    from app.stability import largest_stable_step, wave_frequency_bound
     from app.system import PWRSystem, compile_pwr_forms
     from app.timing import Phases, peak_rss_mb
     from app.wave_problem import build_spacetime
@@ -38,10 +40,10 @@ def probe(degree: int, n: int) -> None:
     quiet()
     comm = MPI.COMM_WORLD
     mode = "sin(pi*x)*sin(pi*y)"
+    h_t = 0.8 * largest_stable_step(wave_frequency_bound(degree, 1.0, 1 / n, 1 / n), degree)
     args = ["--length", 1, "--height", 1, "--nx", n, "--ny", n, "--degree", degree,
             "--u0", mode, "--left", 0, "--right", 0, "--bottom", 0, "--top", 0,
-            "--stabilization", "projection", "--t-end", 0.1, "--elements", ELEMENTS,
-            "--quiet"]
+            "--t-end", ELEMENTS * h_t, "--elements", ELEMENTS, "--dt-first", h_t, "--quiet"]
     values = wave.resolve(wave.OPTIONS, [str(a) for a in args], wave.PROG, wave.__doc__,
                           "wave", variables=wave.expression_variables)
     nodes = wave.build_time_axis(values).nodes
