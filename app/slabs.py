@@ -72,8 +72,7 @@ class SlabShape:
             self.time_dependent = any(
                 problem.tau in extract_constants(ufl_forms[key])
                 for key in ("a", "a_final", "a_penalty"))
-            self.forms = compile_pwr_forms(
-                ufl_forms, extra=("a",) if handoff != "derivative" else ())
+            self.forms = compile_pwr_forms(ufl_forms, extra=("a_final",))
             if handoff == "derivative":
                 u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
                 ds = ufl.Measure("ds", domain=problem.mesh, subdomain_data=problem.facet_tags)
@@ -81,13 +80,17 @@ class SlabShape:
                     {"penalty_mass": (1 / problem.eps) * v * u * ds(FINAL)}))
         self.system = PWRSystem(V, self.forms, self.bcs, self.columns, timings,
                                 choose_solver(values["solver"], comm.size),
-                                values["petsc_option"], continuation=continuation)
+                                values["petsc_option"], continuation=continuation,
+                                keep_a=handoff != "derivative")
         self._reaction = None
         self.l2_error = spacetime_l2_error(problem, exact) if exact is not None else None
-        with timings("assemble"):
-            key = "a" if handoff != "derivative" else "penalty_mass"
-            self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(self.forms[key])
-            self.handoff_matrix.assemble()
+        if handoff != "derivative":  # a(u_h, v): the system's own assembly of a
+            self.handoff_matrix = self.system.a_matrix
+        else:
+            with timings("assemble"):
+                self.handoff_matrix = dolfinx.fem.petsc.assemble_matrix(
+                    self.forms["penalty_mass"])
+                self.handoff_matrix.assemble()
         # later slabs of one element, no source, free ends, one rank, no solver options of
         # the user's (a level map has its own banded LU), one space dimension (in two the
         # band of B is nx k wide and a natural-order LU fills it: not measured, not taken):
@@ -215,8 +218,9 @@ class SlabShape:
         if self.levels is not None:
             self.levels.check()  # the last slab of the map, checked
             self.levels.destroy()
+        if self.handoff_matrix is not self.system.a_matrix:
+            self.handoff_matrix.destroy()
         self.system.destroy()
-        self.handoff_matrix.destroy()
 
 
 def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> WaveResult:

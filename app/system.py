@@ -36,7 +36,8 @@ def release_petsc_garbage(comm) -> None:
 
 
 def compile_pwr_forms(forms: dict, extra: tuple = ()) -> dict:
-    """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys."""
+    """Compile what a PWR system needs (``a + a_final`` as one matrix), plus ``extra`` keys
+    (``a_final`` alone, for a system that also keeps ``a``: :class:`PWRSystem`)."""
     wanted = {"a_system": forms["a"] + forms["a_final"], "a_penalty": forms["a_penalty"],
               "L": forms.get("L"), "L_penalty": forms.get("L_penalty")}
     wanted.update({key: forms[key] for key in extra})
@@ -56,15 +57,31 @@ class PWRSystem:
     equations of the initial-time test functions instead (the Galerkin equations of the
     whole domain at that vertex), whose missing half is the earlier slab's reaction; see
     :meth:`continued`.
+
+    With ``keep_a`` it keeps the matrix of ``a`` alone as ``a_matrix`` (the slabs' hand-off
+    multiplies by it). A continuation and a kept ``a`` come from the one assembly of
+    ``a + a_final``, less the facet matrix of ``a_final`` (compiled as an extra key): the
+    integral over the cells, the dear part, is assembled once a system.
     """
 
     def __init__(self, V, forms: dict, bcs: list, columns: TimeColumns, timings: Phases,
                  solver: str = "mumps", petsc_options: dict | None = None,
-                 continuation: bool = False):
+                 continuation: bool = False, keep_a: bool = False):
         self.V, self.columns = V, columns
         with timings("assemble"):
-            A = dolfinx.fem.petsc.assemble_matrix(forms["a" if continuation else "a_system"])
+            A = dolfinx.fem.petsc.assemble_matrix(forms["a_system"])
             A.assemble()
+            self.a_matrix = None
+            if continuation or keep_a:
+                final = dolfinx.fem.petsc.assemble_matrix(forms["a_final"])
+                final.assemble()
+                a_only = A.copy()
+                a_only.axpy(-1.0, final, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+                final.destroy()
+                if continuation:
+                    A.destroy()
+                    A = a_only.copy() if keep_a else a_only
+                self.a_matrix = a_only if keep_a else None
         with timings("coupling"):
             self._penalty = penalty = FinalTimePenalty(columns)
             if continuation:
@@ -135,8 +152,8 @@ class PWRSystem:
     def destroy(self) -> None:
         """Free the factorization and the matrices now rather than at some collection."""
         self.solver.destroy()
-        for obj in (self.A, self._lift, self._shift, self._load, self._values, self._b,
-                    self._moved, self._shifted, self._g):
+        for obj in (self.A, self.a_matrix, self._lift, self._shift, self._load, self._values,
+                    self._b, self._moved, self._shifted, self._g):
             if obj is not None:
                 obj.destroy()
 

@@ -49,7 +49,7 @@ def probe(degree: int, n: int) -> None:
     nodes = wave.build_time_axis(values).nodes
     timings = Phases(comm)
     problem, bcs, columns, ufl_forms = build_spacetime(values, comm, nodes)
-    forms = compile_pwr_forms(ufl_forms, extra=("a",))
+    forms = compile_pwr_forms(ufl_forms, extra=("a_final",))
     comm.barrier()
     start = time.perf_counter()
     system = PWRSystem(problem.V, forms, bcs, columns, timings, "mumps", continuation=True)
