@@ -21,7 +21,7 @@ projected in t, the plain term minus ``beta_k h_t^(2k) sigma(d_t^k u) : eps(d_t^
 
 import ufl
 
-from forms.projection import projection_beta, time_derivative, time_extent
+from forms.projection import projection_beta, projection_measure, time_derivative, time_extent
 from forms.wave import spatial_gradient
 from meshes.tags import FINAL, INITIAL
 
@@ -62,7 +62,7 @@ def elasticity_forms(V, facet_tags, rho, lame_lambda, lame_mu, eps, v0=None, f=N
     if projection is not None:
         k = projection
         a -= projection_beta(k) * time_extent(mesh) ** (2 * k) * stiffness(
-            d_t(u, k), d_t(v, k)) * ufl.dx
+            d_t(u, k), d_t(v, k)) * projection_measure(mesh, k, lame_lambda + lame_mu)
     if damping is not None:
         a += rho * damping * ufl.inner(v, d_t(u)) * ufl.dx
     return {

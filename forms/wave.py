@@ -24,7 +24,7 @@ d_t^k grad_x v)`` (forms/projection.py); every other term stays as it is.
 
 import ufl
 
-from forms.projection import projection_beta, time_derivative, time_extent
+from forms.projection import projection_beta, projection_measure, time_derivative, time_extent
 from meshes.spacetime import time_coordinate
 from meshes.tags import FINAL, INITIAL
 
@@ -62,7 +62,7 @@ def wave_forms(V, facet_tags, alpha, eps, v0=None, f=None, damping=None, project
     if projection is not None:
         k = projection
         a -= projection_beta(k) * time_extent(mesh) ** (2 * k) * alpha**2 * ufl.inner(
-            d_t(grad_x(u), k), d_t(grad_x(v), k)) * ufl.dx
+            d_t(grad_x(u), k), d_t(grad_x(v), k)) * projection_measure(mesh, k, alpha**2)
     if damping is not None:
         a += damping * v * d_t(u) * ufl.dx
     return {
