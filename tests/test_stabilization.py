@@ -86,10 +86,13 @@ def test_the_ode_term_is_the_k_term_of_projected_functions(degree):
     assert np.abs(A - expected[np.ix_(order, order)]).max() < 1e-13 * np.abs(expected).max()
 
 
+@pytest.mark.parametrize("space", [1, 2])
 @pytest.mark.parametrize("degree", [1, 2, 3])
-def test_the_wave_term_projects_u_x_in_t_only(degree):
-    """Stabilized minus plain form on (x, t) cells of 0.5 x 0.3 and 0.5 x 0.8:
-    -a^2 K_x (x) (M_t - P M_t P), the time extent of each cell its own."""
+def test_the_wave_term_projects_grad_x_u_in_t_only(degree, space):
+    """Stabilized minus plain form on cells of 0.5 (x 0.25 in y) x 0.3 and x 0.8 in t:
+    -a^2 K_s (x) (M_t - P M_t P), K_s = K_x (x, y: K_x (x) M_y + M_x (x) K_y), the time
+    extent of each cell its own. In 2D the term has degree 2k in y: its quadrature
+    (forms/projection.py, 2k) must be exact there too."""
     from dolfinx import fem
 
     from app.compat import compile_forms, function_space, lagrange_element
@@ -97,19 +100,27 @@ def test_the_wave_term_projects_u_x_in_t_only(degree):
     from meshes.spacetime import create_spacetime_mesh
 
     t_nodes, alpha = np.array([0.0, 0.3, 1.1]), 1.5
-    mesh, tags = create_spacetime_mesh(MPI.COMM_SELF, [1.0], [2], t_nodes)
-    V = function_space(mesh, lagrange_element("quadrilateral", degree))
+    extent, cells = [1.0, 0.5][:space], [2, 2][:space]
+    mesh, tags = create_spacetime_mesh(MPI.COMM_SELF, extent, cells, t_nodes)
+    cell = "quadrilateral" if space == 1 else "hexahedron"
+    V = function_space(mesh, lagrange_element(cell, degree))
     a, eps = fem.Constant(mesh, alpha), fem.Constant(mesh, 1.0)
     plain, stabilized = (compile_forms({"a": wave_forms(V, tags, a, eps, projection=p)["a"]})
                          ["a"] for p in (None, degree))
     difference = dense(stabilized) - dense(plain)
-    x_levels, K_x = global_1d(np.array([0.0, 0.5, 1.0]), degree, 2)
+    X = V.tabulate_dof_coordinates()
+    spatial = []  # per direction: (mass, stiffness) indexed by the DOFs
+    for i, (length, n) in enumerate(zip(extent, cells)):
+        levels, K = global_1d(np.linspace(0.0, length, n + 1), degree, 2)
+        M = global_1d(np.linspace(0.0, length, n + 1), degree, 0)[1]
+        index = np.searchsorted(levels, X[:, i] - 1e-12)
+        spatial.append((M[np.ix_(index, index)], K[np.ix_(index, index)]))
+    K_s = spatial[0][1] if space == 1 else \
+        spatial[0][1] * spatial[1][0] + spatial[0][0] * spatial[1][1]
     t_levels, M_t = global_1d(t_nodes, degree, 0)
     M_p = global_1d(t_nodes, degree, 1)[1]
-    X = V.tabulate_dof_coordinates()
-    ix = np.searchsorted(x_levels, X[:, 0] - 1e-12)
-    it = np.searchsorted(t_levels, X[:, 1] - 1e-12)
-    expected = -alpha**2 * K_x[np.ix_(ix, ix)] * (M_t - M_p)[np.ix_(it, it)]
+    it = np.searchsorted(t_levels, X[:, space] - 1e-12)
+    expected = -alpha**2 * K_s * (M_t - M_p)[np.ix_(it, it)]
     assert np.abs(expected).max() > 1e-4
     assert np.abs(difference - expected).max() < 1e-12 * np.abs(expected).max()
 
