@@ -72,7 +72,9 @@ class SlabShape:
             self.time_dependent = any(
                 problem.tau in extract_constants(ufl_forms[key])
                 for key in ("a", "a_final", "a_penalty"))
-            self.forms = compile_pwr_forms(ufl_forms, extra=("a_final",))
+            # a_final: for the system's a alone (the hand-off, a continuation's matrix)
+            self.forms = compile_pwr_forms(
+                ufl_forms, extra=("a_final",) if handoff != "derivative" else ())
             if handoff == "derivative":
                 u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
                 ds = ufl.Measure("ds", domain=problem.mesh, subdomain_data=problem.facet_tags)

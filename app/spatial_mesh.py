@@ -60,7 +60,9 @@ def boundary_data(values) -> dict:
 
 def check_mesh_options(values) -> None:
     """--mesh against the options it replaces, and --boundary against the domain's names
-    (a mesh file's physical groups, or the rectangle's sides); reads the mesh file.
+    (a mesh file's physical groups, or the rectangle's sides); reads the mesh file. On the
+    rectangle the --boundary entries are then written into the side options, the one place
+    every method (PWR, Newmark, Gauss) reads its sides from.
 
     Long because each refusal names what to give instead, and they read best in a row.
     """
