@@ -83,8 +83,9 @@ def run_suite(root, tests, hints_only, timeout):
     """pytest -x on the mutation's own tests, then (unless hints_only) the whole selection."""
     command = [PYTHON, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-m", "not slow",
                *tests]
-    if not hints_only:
-        command.append("tests")
+    if not hints_only:  # then every other test file (pytest would run a file named twice twice)
+        command += [str(path.relative_to(root)) for path in sorted(root.glob("tests/test_*.py"))
+                    if str(path.relative_to(root)) not in tests]
     env = dict(os.environ, PYTHONPATH=str(root), PYTHONDONTWRITEBYTECODE="1")
     start = time.perf_counter()
     try:
