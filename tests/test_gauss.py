@@ -38,10 +38,11 @@ def test_tableaux_are_the_gauss_legendre_ones():
 
 @pytest.mark.parametrize("stages", [1, 2, 3])
 def test_the_identities_the_steps_rely_on(stages):
-    """D = A^-1, R(inf) = 1 - b.A^-1 1 = (-1)^s, and symplecticity, to the last bit."""
+    """D = A^-1, R(inf) = 1 - b.A^-1 1 = (-1)^s, and symplecticity, to round-off (a few
+    units in the last place: the BLAS's summation order moves the last bit)."""
     A, b, c, D = (x.astype(float) for x in collocation(stages))
     assert np.abs(A @ D - np.eye(stages)).max() < 1e-15
-    assert 1.0 - b @ D @ np.ones(stages) == (-1) ** stages
+    assert abs(1.0 - b @ D @ np.ones(stages) - (-1) ** stages) < 1e-14
     assert np.abs(np.diag(b) @ A + A.T @ np.diag(b) - np.outer(b, b)).max() < 1e-16
 
 
