@@ -53,7 +53,8 @@ def numpy_newmark(M, C, K, f, u0, v0, dt, steps, beta=0.25, gamma=0.5):
         v_pred = v + (1 - gamma) * dt * a
         a = np.linalg.solve(E, f((n + 1) * dt) - C @ v_pred - K @ u_pred)
         u, v = u_pred + beta * dt**2 * a, v_pred + gamma * dt * a
-        us.append(u), vs.append(v)
+        us.append(u)
+        vs.append(v)
     return dt * np.arange(steps + 1), np.array(us), np.array(vs)
 
 
@@ -159,9 +160,10 @@ def test_oscillator_cli_baselines_are_the_numpy_recurrences(stages, tmp_path):
                            "gauss": numpy_gauss(*data, stages)}.items():
         block = report[key]
         assert block["steps"] == 20 and block["t_last"] == pytest.approx(t_end, rel=1e-12)
-        assert block["u_last"] == pytest.approx(u[-1, 0], rel=1e-11, abs=1e-13)
-        assert block["v_last"] == pytest.approx(v[-1, 0], rel=1e-11, abs=1e-13)
-        assert block["max_step_error"] == pytest.approx(np.abs(u[:, 0] - g(t)).max(), rel=1e-8)
+        assert block["u_last"] == pytest.approx(u[-1, 0], rel=1e-12, abs=0)
+        assert block["v_last"] == pytest.approx(v[-1, 0], rel=1e-12, abs=0)
+        assert block["max_step_error"] == pytest.approx(np.abs(u[:, 0] - g(t)).max(),
+                                                       rel=1e-6, abs=0)  # s = 3: ~1e-10 itself
     assert report["gauss"]["stages"] == stages
 
 
@@ -210,8 +212,8 @@ def test_wave_baseline_follows_the_scalar_recurrence_of_a_uniform_state(method, 
     else:
         _, u, v = numpy_gauss(*data, int(method[-1]))
     columns = rows[:, -2:]  # u, v
-    assert np.abs(columns[:, 0] - u[-1, 0]).max() < 1e-11
-    assert np.abs(columns[:, 1] - v[-1, 0]).max() < 1e-11
+    assert np.abs(columns[:, 0] - u[-1, 0]).max() < 1e-12
+    assert np.abs(columns[:, 1] - v[-1, 0]).max() < 1e-12
 
 
 FIXED = {"1d": (["--length", 2.0, "--nx", 2, "--degree", 2, "--left", 0, "--right", 0],
