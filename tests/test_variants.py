@@ -239,3 +239,97 @@ def test_wave_stabilization_is_the_one_named(stabilization, tmp_path):
     assert np.abs(u - mode * mine[-1]).max() < 1e-11
     assert np.abs(v - mode * (mine[-1] - mine[-2]) / h_t).max() < 1e-11
     assert np.abs(q[True][-1] - q[False][-1]) > 0.1  # the variants differ here
+
+
+@pytest.mark.parametrize("handoff", ["residual", "derivative"])
+def test_residual_and_derivative_handoffs_are_second_order_with_one_element_slabs(handoff,
+                                                                                  tmp_path):
+    """One Q3 element a slab, the manufactured case: either hand-off restarts the velocity
+    each slab and falls to second order overall (DESIGN.md section 2; measured 2.01 and 1.97
+    from 20 to 40 elements, 2.01 and 2.00 from 40 to 80), below the weak hand-off's 4."""
+    from tests.test_wave import MANUFACTURED, report_of, stable_axis
+
+    errors = []
+    for nx in (20, 40):
+        args = [*MANUFACTURED, "--degree", 3, "--eps", 1e-12, *stable_axis(3, nx, 4.0)]
+        args += ["--slabs", args[args.index("--elements") + 1], "--handoff", handoff]
+        errors.append(report_of(args, tmp_path)["max_error_final"])
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.1), errors
+
+
+ELASTIC = {"rho": 1.5, "lambda": 2.0, "mu": 1.0, "length": 2.0, "height": 1.0}
+
+
+def standing_mode(kind, start, x, y, t):
+    """(u, u_t) at t of the roller rectangle's (1, 1) mode, undamped, written here: S =
+    (a sin(a x) cos(b y), b cos(a x) sin(b y)) / k (pressure, w = c_p k) or (-b sin(a x)
+    cos(b y), a cos(a x) sin(b y)) / k (shear, w = c_s k); T = cos(w t) from u0 = S, or
+    sin(w t) from v0 = w S."""
+    a, b = np.pi / ELASTIC["length"], np.pi / ELASTIC["height"]
+    k = np.hypot(a, b)
+    modulus = ELASTIC["lambda"] + 2 * ELASTIC["mu"] if kind == "pressure" else ELASTIC["mu"]
+    w = np.sqrt(modulus / ELASTIC["rho"]) * k
+    sx, sy = np.sin(a * x) * np.cos(b * y), np.cos(a * x) * np.sin(b * y)
+    shape = np.column_stack([a * sx, b * sy] if kind == "pressure" else [-b * sx, a * sy]) / k
+    T, dT = (np.cos(w * t), -w * np.sin(w * t)) if start == "displacement" else \
+        (np.sin(w * t), w * np.cos(w * t))
+    return shape * T, shape * dT
+
+
+@pytest.mark.parametrize("kind", ["pressure", "shear"])
+@pytest.mark.parametrize("start", ["displacement", "velocity"])
+def test_elastodynamics_mode_and_start_are_the_ones_named(kind, start, tmp_path):
+    """examples/elastodynamics.py ``--mode`` and ``--start``: u and u_t at T against the
+    mode written here, far closer to it than to any other of the four (mode, start)."""
+    from tests.test_elastodynamics import axis, run
+
+    t_end = 0.6
+    material = ["--rho", ELASTIC["rho"], "--lame-lambda", ELASTIC["lambda"], "--lame-mu",
+                ELASTIC["mu"], "--length", ELASTIC["length"], "--height", ELASTIC["height"],
+                "--eps", 1e-12]
+    _, header, rows = run([*material, "--mode", kind, "--start", start,
+                           *axis(2, 6, 3, t_end)], tmp_path)
+    assert header == ["x", "y", "ux", "uy", "vx", "vy"]
+    x, y = rows[:, 0], rows[:, 1]
+    misfit = {}
+    for other_kind in ("pressure", "shear"):
+        for other_start in ("displacement", "velocity"):
+            u, v = standing_mode(other_kind, other_start, x, y, t_end)
+            misfit[other_kind, other_start] = (np.abs(rows[:, 2:4] - u).max(),
+                                               np.abs(rows[:, 4:6] - v).max())
+    mine = misfit.pop((kind, start))
+    # measured at most 2.6e-3 (u) and 4.9e-2 (u_t, the last element's slope) on Q2 6 x 3;
+    # the other modes and starts are off by 1.7 and more
+    assert mine[0] < 5e-3 and mine[1] < 0.1, mine
+    assert min(max(m) for m in misfit.values()) > 1.0, misfit
+
+
+def reflected(x, t, length, fixed):
+    """d'Alembert's solution of a pulse exp(-(x - 5)^2) at rest on [0, L], a = 1, with the
+    2L-periodic even (free ends) or odd (fixed ends) extension, written here."""
+    def extension(s):
+        s = np.mod(s, 2 * length)
+        mirrored = s > length
+        values = np.exp(-(np.where(mirrored, 2 * length - s, s) - 5) ** 2)
+        return np.where(mirrored, -values, values) if fixed else values
+    return (extension(x - t) + extension(x + t)) / 2
+
+
+@pytest.mark.parametrize("fixed", [False, True])
+def test_exact_reflections_reflects_as_the_ends_say(fixed, tmp_path):
+    """``--exact reflections`` after both halves of the pulse have met an end: the reported
+    error is the one against the even extension (free ends) or the odd one (fixed ends),
+    computed here from the final CSV, and the other extension is off by the halves' size."""
+    from tests.test_wave import stable_axis
+
+    length, t_end = 10.0, 7.0
+    ends = ["--left", 0, "--right", 0] if fixed else []
+    args = ["--u0", "exp(-(x - 5)**2)", "--exact", "reflections", *ends, "--degree", 2,
+            "--eps", 1e-12, *stable_axis(2, 40, t_end, length=length)]
+    report = tmp_path / "r.json"
+    x, u, _ = final_csv([*args, "--json", report], tmp_path)
+    error = json.loads(report.read_text())["max_error_final"]
+    assert error == pytest.approx(np.abs(u - reflected(x, t_end, length, fixed)).max(),
+                                  rel=1e-12, abs=0)
+    assert error < 1e-3  # measured 2.9e-4 (Q2, 40 elements)
+    assert np.abs(u - reflected(x, t_end, length, not fixed)).max() > 0.9
