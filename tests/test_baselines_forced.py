@@ -20,6 +20,7 @@ from app.gauss import gauss_ode
 from app.newmark import newmark_ode
 from app.ode import Oscillator
 from app.wave import main as wave_main
+from tests.test_steppers2d import uniform
 
 R3, R15 = np.sqrt(3.0), np.sqrt(15.0)
 TABLEAUX = {  # (A, b, c) of s-stage Gauss-Legendre (Butcher, Hairer-Wanner II.7)
@@ -174,10 +175,6 @@ def wave_final(args, tmp_path, name="w"):
     with open(out) as stream:
         rows = list(csv.reader(stream))
     return rows[0], np.array(rows[1:], dtype=float)
-
-
-def uniform(t_end, steps):
-    return ["--t-end", t_end, "--elements", steps, "--dt-first", t_end / steps]
 
 
 METHODS = {"newmark": ["--method", "newmark"],

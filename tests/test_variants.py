@@ -1,17 +1,18 @@
 """Options that name a variant, each tested where the variants differ, against a value that
 tells which is which: the penalty weight and the stabilization (a linear-element PWR system
-assembled here in numpy), the slab hand-offs (an exact solution every hand-off must keep, and
-whole-domain runs chained by hand), the direct solvers (agreeing, and the one named ran).
+assembled here in numpy; the wave's on a P1 eigenmode), the slab hand-offs (a solution of the
+space every hand-off must keep, whole-domain runs chained by hand, two-sided rates), the
+direct solvers (agreeing, and the factor package named is the one that ran), the
+elastodynamics example's --mode and --start, and --exact reflections at free and fixed ends.
 """
 
-import csv
 import json
 
 import numpy as np
 import pytest
 
 from app.ode import Oscillator, solve_oscillator
-from app.wave import main as wave_main
+from tests.test_baselines_forced import oscillator_report, wave_final
 
 # a 2-DOF damped system whose mass is far from the identity: the two penalty weights differ
 M2 = np.diag([1.0, 3.0])
@@ -45,7 +46,7 @@ def numpy_pwr_linear(M, C, K, W, u0, v0, nodes, eps, projected=False):
     A[block(N, N - 1)] -= M / h_last
     A[block(N, 1)] += W / (eps * h_first)
     A[block(N, 0)] -= W / (eps * h_first)
-    b[block(N, 0)[0]] += W @ v0 / eps
+    b[N * n:] += W @ v0 / eps
     free = slice(n, None)
     b_free = b[free] - A[free, :n] @ u0
     return np.vstack([u0, np.linalg.solve(A[free, free], b_free).reshape(N, n)])
@@ -82,14 +83,6 @@ def write_system(tmp_path):
     return path
 
 
-def oscillator_report(args, tmp_path):
-    from app.oscillator import main
-
-    out = tmp_path / "osc.json"
-    assert main([*map(str, args), "--json", str(out), "--quiet", "--overwrite"]) == 0
-    return json.loads(out.read_text())
-
-
 @pytest.mark.parametrize("penalty, stabilization", [
     ("identity", "none"), ("mass", "none"), ("identity", "projection"), ("mass", "projection")])
 def test_oscillator_penalty_and_stabilization_options(penalty, stabilization, tmp_path):
@@ -115,10 +108,7 @@ def test_oscillator_penalty_and_stabilization_options(penalty, stabilization, tm
 
 def final_csv(args, tmp_path, name="final"):
     """(x, u, v) columns of a wave run's final CSV (1D)."""
-    out = tmp_path / f"{name}.csv"
-    assert wave_main([*map(str, args), "--final-csv", str(out), "--quiet", "--overwrite"]) == 0
-    with open(out) as stream:
-        rows = np.array(list(csv.reader(stream))[1:], dtype=float)
+    rows = wave_final(args, tmp_path, name)[1]
     return rows[:, 0], rows[:, 1], rows[:, 2]
 
 
