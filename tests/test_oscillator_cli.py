@@ -33,7 +33,9 @@ def test_csv_and_json_of_the_forced_case(tmp_path):
     assert np.abs(data[:, 1] - exact).max() < 0.05 * np.abs(exact).max()
     report = json.loads(out_json.read_text())
     assert report["dofs"] == 97 and report["degree"] == 3 and report["eps"] == 1e-4
-    assert report["max_error"] >= report["max_vertex_error"] > 0
+    # the vertices are every third node (the fine samples' max_error: test_reported_figures)
+    assert report["max_vertex_error"] == pytest.approx(np.abs(data[::3, 1] - exact[::3]).max(),
+                                                       rel=1e-9)
     assert report["max_node_error"] == pytest.approx(np.abs(data[:, 1] - exact).max(), rel=1e-6)
     assert report["u_end"] == pytest.approx(data[-1, 1])
     assert report["newmark"]["max_step_error"] > 4 * report["max_error"]

@@ -1,0 +1,484 @@
+"""Every reported figure against a value computed here (issue 18, item 1).
+
+Each CSV column and each JSON key that is no timing is compared with numpy: the closed-form
+solutions at the points the report says it measures, the discrete solution rebuilt from the
+CSV's nodes (Lagrange polynomials per element, written here), Gauss-Legendre quadrature of
+the L2 errors, and the baselines stepped again in numpy. The wave runs take an "exact"
+solution that is the true one plus a known offset g, so that their error figures are g's
+(an O(1) figure with its maximum off the vertices), off by no more than the discretization
+error (the same run against the true solution). Two ranks must report the serial figures,
+and the peak memory the reduction it claims.
+"""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from app.oscillator import main as oscillator
+from app.wave import main as wave
+from meshes.grading import time_nodes
+from tests.conftest import REPO, run_module
+
+GAUSS_POINTS = 12  # per element and direction: exact for every integrand below
+
+# the wave case: u = sin(pi x) cos(pi t) on [0, 1] with fixed ends, Q2 on 8 x 30 elements
+WAVE = ["--length", 1, "--nx", 8, "--degree", 2, "--t-end", 1.3, "--elements", 30,
+        "--dt-first", 0.02, "--u0", "sin(pi*x)", "--left", 0, "--right", 0, "--eps", 1e-10]
+TRUE = "sin(pi*x)*cos(pi*t)"
+# zero at the vertices (x = i/8), 0.3 t at the midpoints: the node and vertex errors differ
+OFFSET = "0.3*t*sin(8*pi*x)"
+# the baselines' offset: P4 (their exact solution's interpolation) holds it exactly
+SMOOTH_OFFSET = "2*t*x*(1 - x)"
+
+
+def read_csv(path):
+    with open(path) as stream:
+        rows = list(csv.reader(stream))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def read_json(path):
+    return json.loads(path.read_text())
+
+
+def gauss_rule(a, b, n=GAUSS_POINTS):
+    """Points and weights of n-point Gauss-Legendre on each interval [a_i, b_i]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    a, b = np.atleast_1d(a)[:, None], np.atleast_1d(b)[:, None]
+    return ((a + b) / 2 + (b - a) / 2 * x).ravel(), ((b - a) / 2 * w).ravel()
+
+
+def elementwise(t, u, degree):
+    """The nodal values (t equispaced per element, degree + 1 nodes each, shared vertices)
+    as one polynomial per element: a list of (t0, t1, coefficients in t - t0)."""
+    pieces = []
+    for e in range(0, len(t) - 1, degree):
+        s = t[e:e + degree + 1]
+        pieces.append((s[0], s[-1], np.polyfit(s - s[0], u[e:e + degree + 1], degree)))
+    return pieces
+
+
+def on_pieces(pieces, reference, derivative=0):
+    """(t, value) at reference points in [0, 1] of every element, in element order."""
+    ts, us = [], []
+    for t0, t1, p in pieces:
+        tau = reference * (t1 - t0)
+        ts.append(t0 + tau)
+        us.append(np.polyval(np.polyder(p, derivative), tau))
+    return np.concatenate(ts), np.concatenate(us)
+
+
+def zeros_of(pieces):
+    """Every zero of a piecewise polynomial, sorted (roots inside each element)."""
+    found = []
+    for t0, t1, p in pieces:
+        for r in np.roots(p):
+            if abs(r.imag) < 1e-12 and -1e-12 <= r.real <= t1 - t0 + 1e-12:
+                found.append(t0 + r.real)
+    return np.unique(np.round(found, 12))
+
+
+# ---------------------------------------------------------------------------- oscillator
+
+def fig7_exact(t):
+    """u and u' of fig7: m = k = 1, f = -10 sin(0.2 t), u(0) = -2, u'(0) = 0.2."""
+    A, W = -10.0, 0.2
+    B = 0.2 - A * W / (1 - W**2)
+    u = -2 * np.cos(t) + B * np.sin(t) + A / (1 - W**2) * np.sin(W * t)
+    v = 2 * np.sin(t) + B * np.cos(t) + A * W / (1 - W**2) * np.cos(W * t)
+    return u, v
+
+
+def trapezoidal(force, u, v, dt, steps, m=1.0, k=1.0, beta=0.25, gamma=0.5):
+    """Newmark (average acceleration) on m u'' + k u = f(t), in numpy: (t, u, v)."""
+    a = (force(0.0) - k * u) / m
+    ts, us, vs = [0.0], [u], [v]
+    for i in range(1, steps + 1):
+        up, vp = u + dt * v + (0.5 - beta) * dt**2 * a, v + (1 - gamma) * dt * a
+        a = (force(i * dt) - k * up) / (m + beta * dt**2 * k)
+        u, v = up + beta * dt**2 * a, vp + gamma * dt * a
+        ts.append(i * dt)
+        us.append(u)
+        vs.append(v)
+    return np.array(ts), np.array(us), np.array(vs)
+
+
+def implicit_midpoint(force, u, v, dt, steps):
+    """One-stage Gauss-Legendre on u' = v, v' = f(t) - u, in numpy: (t, u, v)."""
+    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    left, right = np.eye(2) - dt / 2 * A, np.eye(2) + dt / 2 * A
+    y, ys = np.array([u, v]), [np.array([u, v])]
+    for i in range(steps):
+        y = np.linalg.solve(left, right @ y + dt * np.array([0.0, force((i + 0.5) * dt)]))
+        ys.append(y)
+    ys = np.array(ys)
+    return dt * np.arange(steps + 1), ys[:, 0], ys[:, 1]
+
+
+def test_oscillator_csv_columns_and_json_figures(tmp_path):
+    """fig7 (cubic, 32 elements: 0.3, 2.7, then 3) with the trapezoidal rule (dt = 0.5) and
+    the midpoint rule (one-stage Gauss, dt = 0.5): the CSV's t, u, v and exact columns and
+    every figure of the JSON against the closed form, the solution rebuilt from the nodes
+    and the two baselines stepped here."""
+    out_csv, out_json = tmp_path / "u.csv", tmp_path / "u.json"
+    assert oscillator(["--scene", "fig7", "--gauss-dt", 0.5, "--gauss-stages", 1,
+                       "--csv", out_csv, "--json", out_json, "--quiet"]) == 0
+    header, data = read_csv(out_csv)
+    report = read_json(out_json)
+    assert header == ["t", "u", "v", "exact"]
+    vertices = np.concatenate([[0.0, 0.3], 3.0 * np.arange(1, 32)])
+    nodes = np.concatenate([np.linspace(a, b, 4)[:-1] for a, b in
+                            zip(vertices[:-1], vertices[1:])] + [[93.0]])
+    t, u, v = data[:, 0], data[:, 1], data[:, 2]
+    assert np.allclose(t, nodes, rtol=0, atol=1e-12)
+    exact_u, exact_v = fig7_exact(nodes)
+    assert np.allclose(data[:, 3], exact_u, rtol=0, atol=1e-10)
+    # the discretization error (measured 0.55 in u, 0.77 in v, against sizes 12 and 4.9:
+    # fig7's elements are long); the columns' own checks are those below
+    assert np.abs(u - exact_u).max() < 0.8 and np.abs(v - exact_v).max() < 1.1
+    # v: the rebuilt solution's slope at its nodes, the mean of both sides at a vertex
+    pieces = elementwise(t, u, 3)
+    _, slopes = on_pieces(pieces, np.linspace(0, 1, 4), derivative=1)
+    slopes = slopes.reshape(-1, 4)
+    slope = np.empty(len(t))
+    slope[::3] = np.concatenate([[slopes[0, 0]], (slopes[:-1, 3] + slopes[1:, 0]) / 2,
+                                 [slopes[-1, 3]]])
+    slope[1::3], slope[2::3] = slopes[:, 1], slopes[:, 2]
+    assert np.allclose(v, slope, rtol=0, atol=1e-7 * np.abs(v).max())
+    # errors: over every node, the vertices (every third row) and 41 points per element
+    assert report["max_node_error"] == pytest.approx(np.abs(u - exact_u).max(), rel=1e-9)
+    assert report["max_vertex_error"] == pytest.approx(np.abs(u - exact_u)[::3].max(),
+                                                       rel=1e-9)
+    t_fine, u_fine = on_pieces(pieces, np.linspace(0, 1, 41))
+    assert report["max_error"] == pytest.approx(np.abs(u_fine - fig7_exact(t_fine)[0]).max(),
+                                                rel=1e-6)
+    assert report["u_end"] == pytest.approx(u[-1], rel=1e-12)
+    assert report["v_end"] == pytest.approx(slopes[-1, 3], rel=1e-7)
+    end_u, end_v = fig7_exact(np.array([93.0]))
+    assert report["u_end_exact"] == pytest.approx(end_u[0], rel=1e-10)
+    assert report["v_end_exact"] == pytest.approx(end_v[0], rel=1e-10)
+    # u'(0) of the first element against v0 = 0.2 (eps = 1e-4: off by about 1e-4 |v|)
+    assert report["v0_error"] == pytest.approx(abs(slopes[0, 0] - 0.2), rel=1e-5, abs=1e-12)
+    assert {key: report[key] for key in ("problem", "scene", "dofs", "ranks", "degree", "eps",
+                                         "penalty", "elements", "t_end", "stabilization")} \
+        == {"problem": "oscillator", "scene": "fig7", "dofs": len(nodes), "ranks": 1,
+            "degree": 3, "eps": 1e-4, "penalty": "identity", "elements": 32, "t_end": 93.0,
+            "stabilization": "none"}
+    assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
+    force = lambda s: -10.0 * math.sin(0.2 * s)  # noqa: E731
+    for name, stepper, extra in (("newmark", trapezoidal, {"beta": 0.25, "gamma": 0.5}),
+                                 ("gauss", implicit_midpoint, {"stages": 1})):
+        block = report[name]
+        ts, us, vs = stepper(force, -2.0, 0.2, 0.5, 186)
+        assert block == {"dt": 0.5, **extra, "steps": 186, "t_last": 93.0,
+                         "u_last": pytest.approx(us[-1], rel=1e-9),
+                         "v_last": pytest.approx(vs[-1], rel=1e-9),
+                         "max_step_error": pytest.approx(
+                             np.abs(us - fig7_exact(ts)[0]).max(), rel=1e-9)}, name
+
+
+def test_system_columns_and_vector_figures(tmp_path):
+    """Two DOFs (M = diag(1, 2), K = [[2, -1], [-1, 2]]): the CSV's u0, u1, v0, v1, exact0,
+    exact1 columns, in that order, and the vector figures against the modal solution."""
+    system = tmp_path / "two.toml"
+    system.write_text("m = [[1.0, 0.0], [0.0, 2.0]]\nk = [[2.0, -1.0], [-1.0, 2.0]]\n"
+                      "u0 = [1.0, 0.0]\nv0 = [0.0, 0.5]\n")
+    out_csv, out_json = tmp_path / "s.csv", tmp_path / "s.json"
+    assert oscillator(["--system", system, "--degree", 2, "--t-end", 6, "--elements", 24,
+                       "--csv", out_csv, "--json", out_json, "--quiet"]) == 0
+    header, data = read_csv(out_csv)
+    report = read_json(out_json)
+    assert header == ["t", "u0", "u1", "v0", "v1", "exact0", "exact1"]
+    t = data[:, 0]
+    assert np.allclose(t, np.linspace(0, 6, 49), rtol=0, atol=1e-12)
+    # modes of K x = w^2 M x, M-normalized: u(t) = X (cos(w t) X^T M u0 + sin(w t)/w X^T M v0)
+    M, K = np.diag([1.0, 2.0]), np.array([[2.0, -1.0], [-1.0, 2.0]])
+    L = np.linalg.cholesky(M)
+    w2, Y = np.linalg.eigh(np.linalg.solve(L, np.linalg.solve(L, K).T))
+    X, w = np.linalg.solve(L.T, Y), np.sqrt(w2)
+    a, b = X.T @ M @ [1.0, 0.0], X.T @ M @ [0.0, 0.5] / w
+
+    def exact(s):
+        s = np.atleast_1d(s)[:, None]
+        return ((np.cos(w * s) * a + np.sin(w * s) * b) @ X.T,
+                ((-w * np.sin(w * s) * a + w * np.cos(w * s) * b) @ X.T))
+    exact_u, exact_v = exact(t)
+    assert np.allclose(data[:, 5:7], exact_u, rtol=0, atol=1e-10)
+    # discretization errors (measured 6e-3 in u, 1.1e-2 in v) against sizes ~1
+    assert np.abs(data[:, 1:3] - exact_u).max() < 0.015
+    assert np.abs(data[:, 3:5] - exact_v).max() < 0.03
+    for i in range(2):  # v_i is u_i's slope (mid-element nodes: no vertex average)
+        pieces = elementwise(t, data[:, 1 + i], 2)
+        assert np.allclose(on_pieces(pieces, np.array([0.5]), 1)[1], data[1::2, 3 + i],
+                           rtol=0, atol=1e-8)
+    end_u, end_v = exact(6.0)
+    assert report["u_end"] == pytest.approx(list(data[-1, 1:3]), rel=1e-12)
+    assert report["u_end_exact"] == pytest.approx(list(end_u[0]), rel=1e-10)
+    assert report["v_end_exact"] == pytest.approx(list(end_v[0]), rel=1e-10)
+    pieces = [elementwise(t, data[:, 1 + i], 2)[-1] for i in range(2)]
+    assert report["v_end"] == pytest.approx([np.polyval(np.polyder(p), t1 - t0)
+                                             for t0, t1, p in pieces], rel=1e-7)
+    assert report["max_node_error"] == pytest.approx(np.abs(data[:, 1:3] - exact_u).max(),
+                                                     rel=1e-9)
+    assert report["max_vertex_error"] == pytest.approx(
+        np.abs(data[::2, 1:3] - exact_u[::2]).max(), rel=1e-9)
+    assert report["dofs"] == 2 * len(t) and "period_ratio" not in report
+
+
+def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
+    """fig5-quadratic (m = k = 1, u(0) = 1): twice the mean spacing of the zeros over 2 pi,
+    the zeros found here as roots of the element polynomials of the rebuilt PWR solution
+    and of the cubic Hermite interpolant of the trapezoidal rule stepped here."""
+    out_csv, out_json = tmp_path / "p.csv", tmp_path / "p.json"
+    assert oscillator(["--scene", "fig5-quadratic", "--csv", out_csv, "--json", out_json,
+                       "--quiet"]) == 0
+    _, data = read_csv(out_csv)
+    report = read_json(out_json)
+    zeros = zeros_of(elementwise(data[:, 0], data[:, 1], 2))
+    assert len(zeros) > 10
+    assert report["period_ratio"] == pytest.approx(2 * np.diff(zeros).mean() / (2 * np.pi),
+                                                   abs=2e-5)
+    dt = math.pi / 3
+    ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.0, dt, report["newmark"]["steps"])
+    hermite = []
+    for i in range(len(ts) - 1):  # the cubic through u, u' at both ends, in s = t - t_i
+        p = np.linalg.solve([[0, 0, 0, 1], [0, 0, 1, 0], [dt**3, dt**2, dt, 1],
+                             [3 * dt**2, 2 * dt, 1, 0]], [us[i], vs[i], us[i + 1], vs[i + 1]])
+        hermite.append((ts[i], ts[i + 1], p))
+    zeros = zeros_of(hermite)
+    # the trapezoidal rule's period is dt w / (2 arctan(dt w / 2)) = 1.0856 of the exact one
+    expected = 2 * np.diff(zeros).mean() / (2 * np.pi)
+    assert expected == pytest.approx(dt / (2 * math.atan(dt / 2)), abs=5e-3)
+    assert report["newmark"]["period_ratio"] == pytest.approx(expected, abs=2e-5)
+    assert report["newmark"]["u_last"] == pytest.approx(us[-1], rel=1e-9, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------- the wave
+
+def wave_run(tmp_path, name, *args):
+    """Run the wave program here; (report, CSV header, rows)."""
+    out_json, out_csv = tmp_path / f"{name}.json", tmp_path / f"{name}.csv"
+    assert wave([*map(str, args), "--json", str(out_json), "--final-csv", str(out_csv),
+                 "--quiet", "--overwrite"]) == 0
+    return (read_json(out_json), *read_csv(out_csv))
+
+
+def offset_l2(t_nodes):
+    """The space-time L2 norm of OFFSET over [0, 1] x [0, T], by Gauss-Legendre per element
+    of the x mesh (8 elements) and the time axis."""
+    x, wx = gauss_rule(np.arange(8) / 8, np.arange(1, 9) / 8)
+    t, wt = gauss_rule(t_nodes[:-1], t_nodes[1:])
+    g = 0.3 * t[:, None] * np.sin(8 * np.pi * x)[None, :]
+    return math.sqrt(wt @ g**2 @ wx)
+
+
+@pytest.fixture(scope="module")
+def wave_runs(tmp_path_factory):
+    """The wave case against the true solution, against the true one plus OFFSET (whole
+    domain and 3 slabs), and refined by 2 in x and t."""
+    tmp = tmp_path_factory.mktemp("wave")
+    runs = {"true": wave_run(tmp, "true", *WAVE, "--exact", TRUE),
+            "whole": wave_run(tmp, "whole", *WAVE, "--exact", f"{TRUE} + {OFFSET}"),
+            "slabs": wave_run(tmp, "slabs", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
+                              "--slabs", 3),
+            "fine": wave_run(tmp, "fine", *WAVE, "--exact", TRUE, "--nx", 16,
+                             "--elements", 60, "--dt-first", 0.01)}
+    return runs
+
+
+def test_wave_final_csv_columns(wave_runs):
+    """x, u, v at T: the node positions, u and u_t of the true solution (discretization
+    errors measured 4.9e-5 and 4.6e-3, against sizes 0.8 and 2.6)."""
+    _, header, rows = wave_runs["whole"]
+    assert header == ["x", "u", "v"]
+    x = np.linspace(0, 1, 17)
+    assert np.allclose(rows[:, 0], x, rtol=0, atol=1e-14)
+    assert np.abs(rows[:, 1] - np.sin(np.pi * x) * np.cos(1.3 * np.pi)).max() < 1e-4
+    assert np.abs(rows[:, 2] + np.pi * np.sin(np.pi * x) * np.sin(1.3 * np.pi)).max() < 1e-2
+
+
+def test_wave_errors_are_taken_where_they_say(wave_runs):
+    """max |u_h - u| at T over every node and over the vertices, from the CSV's u (checked
+    above against the true solution): the offset puts 0.3 T on the midpoints, 0 on the
+    vertices. The space-time L2 error is the offset's norm, off by the cross term with the
+    discretization error; the true solution's L2 error converges at order 3."""
+    report, _, rows = wave_runs["whole"]
+    x = rows[:, 0]
+    error = np.abs(rows[:, 1] - np.sin(np.pi * x) * np.cos(1.3 * np.pi)
+                   - 0.3 * 1.3 * np.sin(8 * np.pi * x))
+    assert report["max_error_final"] == pytest.approx(error.max(), rel=1e-9)
+    assert report["max_error_final"] == pytest.approx(0.39, abs=1e-4)
+    assert report["max_error_final_vertices"] == pytest.approx(error[::2].max(), rel=1e-6)
+    assert report["max_error_final_vertices"] < 1e-4
+    nodes = time_nodes(1.3, 30, 0.02, None, None)
+    norm = offset_l2(nodes)
+    assert norm == pytest.approx(math.sqrt(0.09 * 1.3**3 / 6), rel=1e-12)
+    true = wave_runs["true"][0]["l2_error"]
+    # measured 2.7e-6 off sqrt(|g|^2 + |e|^2) (|e| = 2.1e-4): a lower quadrature or a
+    # missing root is 1e-4 to 0.15 off
+    assert report["l2_error"] == pytest.approx(math.sqrt(norm**2 + true**2), abs=1.5e-5)
+    rate = math.log2(true / wave_runs["fine"][0]["l2_error"])
+    assert abs(rate - 3) < 0.2, rate
+
+
+def test_wave_report_keys(wave_runs):
+    """The header keys of the whole-domain and the slab report: the options and sizes."""
+    for name in ("whole", "slabs"):
+        report = wave_runs[name][0]
+        assert {key: report[key] for key in ("problem", "method", "scene", "ranks", "degree",
+                                             "nx", "length", "elements", "t_end", "alpha",
+                                             "eps", "stabilization")} == \
+            {"problem": "wave", "method": "pwr", "scene": None, "ranks": 1, "degree": 2,
+             "nx": 8, "length": 1.0, "elements": 30, "t_end": 1.3, "alpha": 1.0,
+             "eps": 1e-10, "stabilization": "none"}, name
+        assert report["dofs"] == 17 * 61 and report["dt_first"] == pytest.approx(0.02)
+    whole, slabs = wave_runs["whole"][0], wave_runs["slabs"][0]
+    assert len(whole["peak_rss_mb"]) == 1 and whole["v0_error"] < 1e-9
+    # 3 slabs of 10 elements: 17 x 21 DOFs, the first slab a shape, the others another
+    assert {key: slabs[key] for key in ("slabs", "slab_dofs", "handoff", "slab_shapes",
+                                        "slabs_on_level_map")} == \
+        {"slabs": 3, "slab_dofs": 17 * 21, "handoff": "weak", "slab_shapes": 2,
+         "slabs_on_level_map": 0}
+
+
+def test_slabs_report_the_whole_domain_figures(wave_runs):
+    """The weak hand-off reproduces the whole-domain solution: the same CSV and the same
+    error figures (the slabs' L2 error is the root of the sum of their squares)."""
+    whole, _, rows = wave_runs["whole"]
+    slabs, _, sliced = wave_runs["slabs"]
+    assert np.abs(rows - sliced).max() < 1e-9 * np.abs(rows).max()
+    for key in ("max_error_final", "max_error_final_vertices", "l2_error"):
+        assert slabs[key] == pytest.approx(whole[key], rel=1e-7), key
+
+
+@pytest.mark.parametrize("method", ["newmark", "gauss"])
+def test_baseline_columns_and_l2_error(method, tmp_path):
+    """P2 in x, the trapezoidal rule or 2-stage Gauss through the 31 vertices of the time
+    axis, against the true solution plus SMOOTH_OFFSET: x, u, v at T, and the L2 error as
+    the trapezoidal rule in t of the spatial L2 errors at the steps (|g(t)|^2 = 2 t^2 / 15
+    here) with the discretization error as bound."""
+    true = wave_run(tmp_path, "t", *WAVE, "--method", method, "--exact", TRUE)[0]
+    report, header, rows = wave_run(tmp_path, "g", *WAVE, "--method", method, "--exact",
+                                    f"{TRUE} + {SMOOTH_OFFSET}")
+    assert header == ["x", "u", "v"]
+    x = np.linspace(0, 1, 17)
+    assert np.allclose(rows[:, 0], x, rtol=0, atol=1e-14)
+    exact = np.sin(np.pi * x) * np.cos(1.3 * np.pi)
+    # measured: Newmark 5.2e-3 in u, 1.2e-2 in v; Gauss 5.7e-5, 2.1e-4
+    limits = {"newmark": (1e-2, 3e-2), "gauss": (1.5e-4, 6e-4)}[method]
+    assert np.abs(rows[:, 1] - exact).max() < limits[0]
+    assert np.abs(rows[:, 2] + np.pi * np.sin(np.pi * x) * np.sin(1.3 * np.pi)).max() \
+        < limits[1]
+    error = np.abs(rows[:, 1] - exact - 2 * 1.3 * x * (1 - x))
+    assert report["max_error_final"] == pytest.approx(error.max(), rel=1e-9)
+    assert report["max_error_final_vertices"] == pytest.approx(error[::2].max(), rel=1e-9)
+    t = time_nodes(1.3, 30, 0.02, None, None)
+    squares = 2 * t**2 / 15
+    norm = math.sqrt(np.sum(np.diff(t) * (squares[1:] + squares[:-1]) / 2))
+    # measured 4.3e-6 (Newmark) and 1.0e-5 (Gauss) off sqrt(|g|^2 + |e|^2); a rectangle
+    # rule in t is 7.9e-3 off, a missing root 0.2
+    assert report["l2_error"] == pytest.approx(math.sqrt(norm**2 + true["l2_error"]**2),
+                                               abs=3e-5)
+    assert report["dofs"] == 17 and report["steps"] == 30 and report["method"] == method
+    assert report.get("stages", 2 if method == "gauss" else None) == \
+        (2 if method == "gauss" else None)
+
+
+def test_two_dimensional_columns_and_vertex_errors(tmp_path):
+    """Q2 on a 4 x 2 rectangle [0, 1] x [0, 0.5], fixed sides, the (1, 2) mode: x, y (sorted
+    by y, then x), u, v at T; errors against the mode plus 0.3 t (sin^2(4 pi x) +
+    sin^2(4 pi y)), zero at the vertices only (0.3 T where one coordinate is a midpoint)."""
+    mode = "sin(pi*x)*sin(2*pi*y)*cos(sqrt(5)*pi*t)"
+    offset = "0.3*t*(sin(4*pi*x)**2 + sin(4*pi*y)**2)"
+    report, header, rows = wave_run(
+        tmp_path, "r", "--length", 1, "--height", 0.5, "--nx", 4, "--ny", 2, "--degree", 2,
+        "--t-end", 0.6, "--elements", 12, "--dt-first", 0.01, "--u0", "sin(pi*x)*sin(2*pi*y)",
+        *[a for side in ("left", "right", "bottom", "top") for a in (f"--{side}", 0)],
+        "--eps", 1e-10, "--exact", f"{mode} + {offset}")
+    assert header == ["x", "y", "u", "v"]
+    y, x = np.meshgrid(np.linspace(0, 0.5, 5), np.linspace(0, 1, 9), indexing="ij")
+    x, y = x.ravel(), y.ravel()
+    assert np.allclose(rows[:, :2], np.column_stack([x, y]), rtol=0, atol=1e-14)
+    w = math.sqrt(5) * math.pi
+    shape = np.sin(np.pi * x) * np.sin(2 * np.pi * y)
+    # discretization errors measured 1.1e-2 (u) and 0.13 (v), against 0.67 and 0.86
+    assert np.abs(rows[:, 2] - shape * math.cos(0.6 * w)).max() < 0.02
+    assert np.abs(rows[:, 3] + w * shape * math.sin(0.6 * w)).max() < 0.25
+    error = np.abs(rows[:, 2] - shape * math.cos(0.6 * w)
+                   - 0.18 * (np.sin(4 * np.pi * x)**2 + np.sin(4 * np.pi * y)**2))
+    vertex = (np.arange(9)[None, :] % 2 == 0) & (np.arange(5)[:, None] % 2 == 0)
+    assert report["max_error_final"] == pytest.approx(error.max(), rel=1e-9)
+    assert report["max_error_final_vertices"] == pytest.approx(error[vertex.ravel()].max(),
+                                                               rel=1e-9)
+    assert report["max_error_final_vertices"] < 0.02 < 0.15 < report["max_error_final"]
+    assert report["ny"] == 2 and report["height"] == 0.5 and report["dofs"] == 45 * 25
+
+
+# ---------------------------------------------------------------------------- two ranks
+
+SKIP = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
+        "slab_first_s", "slab_median_s"}
+
+
+def same_figures(serial, parallel, where):
+    """Every key but the timings, memory and rank count equal, numbers to 1e-8 relative
+    (the 2-rank solve eliminates in another order)."""
+    assert set(serial) == set(parallel), where
+    for key in set(serial) - SKIP:
+        a, b = serial[key], parallel[key]
+        if isinstance(a, dict):
+            same_figures(a, b, f"{where}/{key}")
+        elif isinstance(a, (float, list)):
+            assert b == pytest.approx(a, rel=1e-8, abs=1e-12), (where, key)
+        else:
+            assert a == b, (where, key)
+
+
+@pytest.mark.mpi
+def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
+    """One mpirun -n 2 of tests/scripts/reported_figures.py (fig7 with both baselines,
+    fig5-quadratic, the wave case whole and in slabs, its Newmark run): every figure and
+    every CSV as in serial; the peak memory of a whole-domain run is each rank's (its own
+    figure between the rank's peak before and after the run), that of a slab run the
+    largest rank's (between the largest peak before and after)."""
+    result = run_module("tests.scripts.reported_figures", tmp_path, ranks=2)
+    assert result.returncode == 0, result.stderr
+    peaks = read_json(tmp_path / "peaks.json")
+    serial = {}
+    for name, argv in RUNS:
+        program = oscillator if argv[0] == "oscillator" else wave
+        out = tmp_path / "serial"
+        out.mkdir(exist_ok=True)
+        assert program([*map(str, argv[1:]), "--json", str(out / f"{name}.json"),
+                        "--overwrite", "--quiet",
+                        "--csv" if argv[0] == "oscillator" else "--final-csv",
+                        str(out / f"{name}.csv")]) == 0
+        serial[name] = read_json(out / f"{name}.json"), read_csv(out / f"{name}.csv")[1]
+    for name, _ in RUNS:
+        report, rows = read_json(tmp_path / f"{name}.json"), read_csv(tmp_path /
+                                                                      f"{name}.csv")[1]
+        assert report["ranks"] == 2
+        same_figures(serial[name][0], report, name)
+        assert rows.shape == serial[name][1].shape, name
+        assert np.abs(rows - serial[name][1]).max() < 1e-8 * np.abs(rows).max(), name
+    before, after = np.array(peaks["whole"]["before"]), np.array(peaks["whole"]["after"])
+    figure = np.array(read_json(tmp_path / "whole.json")["peak_rss_mb"])
+    assert len(figure) == 2 and np.all(before - 0.1 <= figure) and np.all(figure <= after + 0.1)
+    before, after = peaks["slabs"]["before"], peaks["slabs"]["after"]
+    slabs = read_json(tmp_path / "slabs.json")
+    for key in ("peak_rss_mb_slab2", "peak_rss_mb_end"):
+        assert max(before) - 0.1 <= slabs[key] <= max(after) + 0.1, (key, before, after)
+
+
+# the runs of tests/scripts/reported_figures.py: (name, [program, arguments])
+RUNS = [
+    ("fig7", ["oscillator", "--scene", "fig7", "--gauss-dt", 0.5]),
+    ("fig5", ["oscillator", "--scene", "fig5-quadratic"]),
+    ("whole", ["wave", *WAVE, "--exact", f"{TRUE} + {OFFSET}"]),
+    ("slabs", ["wave", *WAVE, "--exact", f"{TRUE} + {OFFSET}", "--slabs", 3]),
+    ("newmark", ["wave", *WAVE, "--method", "newmark", "--exact",
+                 f"{TRUE} + {SMOOTH_OFFSET}"]),
+]
