@@ -14,6 +14,7 @@ import csv
 import json
 import math
 
+import dolfinx
 import numpy as np
 import pytest
 
@@ -168,6 +169,7 @@ def test_oscillator_csv_columns_and_json_figures(tmp_path):
             "degree": 3, "eps": 1e-4, "penalty": "identity", "elements": 32, "t_end": 93.0,
             "stabilization": "none"}
     assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
+    assert report["dolfinx"] == dolfinx.__version__
     force = lambda s: -10.0 * math.sin(0.2 * s)  # noqa: E731
     for name, stepper, extra in (("newmark", trapezoidal, {"beta": 0.25, "gamma": 0.5}),
                                  ("gauss", implicit_midpoint, {"stages": 1})):
@@ -229,12 +231,13 @@ def test_system_columns_and_vector_figures(tmp_path):
 
 
 def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
-    """fig5-quadratic (m = k = 1, u(0) = 1): twice the mean spacing of the zeros over 2 pi,
-    the zeros found here as roots of the element polynomials of the rebuilt PWR solution
-    and of the cubic Hermite interpolant of the trapezoidal rule stepped here."""
+    """fig5-quadratic (m = k = 1, u(0) = 1) with the trapezoidal and the midpoint rule (dt =
+    pi/3): twice the mean spacing of the zeros over 2 pi, the zeros found here as roots of
+    the element polynomials of the rebuilt PWR solution and of the cubic Hermite
+    interpolant of the trapezoidal rule stepped here."""
     out_csv, out_json = tmp_path / "p.csv", tmp_path / "p.json"
-    assert oscillator(["--scene", "fig5-quadratic", "--csv", out_csv, "--json", out_json,
-                       "--quiet"]) == 0
+    assert oscillator(["--scene", "fig5-quadratic", "--gauss-dt", "pi/3", "--gauss-stages", 1,
+                       "--csv", out_csv, "--json", out_json, "--quiet"]) == 0
     _, data = read_csv(out_csv)
     report = read_json(out_json)
     zeros = zeros_of(elementwise(data[:, 0], data[:, 1], 2))
@@ -253,6 +256,8 @@ def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
     expected = 2 * np.diff(zeros).mean() / (2 * np.pi)
     assert expected == pytest.approx(dt / (2 * math.atan(dt / 2)), abs=5e-3)
     assert report["newmark"]["period_ratio"] == pytest.approx(expected, abs=2e-5)
+    # the midpoint rule's step is the trapezoidal rule's on a linear free system
+    assert report["gauss"]["period_ratio"] == pytest.approx(expected, abs=2e-5)
     assert report["newmark"]["u_last"] == pytest.approx(us[-1], rel=1e-9, abs=1e-12)
 
 
@@ -335,6 +340,7 @@ def test_wave_report_keys(wave_runs):
              "nx": 8, "length": 1.0, "elements": 30, "t_end": 1.3, "alpha": 1.0,
              "eps": 1e-10, "stabilization": "none"}, name
         assert report["dofs"] == 17 * 61 and report["dt_first"] == pytest.approx(0.02)
+        assert report["dolfinx"] == dolfinx.__version__
     whole, slabs = wave_runs["whole"][0], wave_runs["slabs"][0]
     assert len(whole["peak_rss_mb"]) == 1 and whole["v0_error"] < 1e-9
     # 3 slabs of 10 elements: 17 x 21 DOFs, the first slab a shape, the others another
@@ -342,6 +348,22 @@ def test_wave_report_keys(wave_runs):
                                         "slabs_on_level_map")} == \
         {"slabs": 3, "slab_dofs": 17 * 21, "handoff": "weak", "slab_shapes": 2,
          "slabs_on_level_map": 0}
+
+
+def test_wave_initial_velocity_error(tmp_path):
+    """v0_error, max |u_h,t(x, 0) - v0(x)|, with v0 = sin(2 pi x) and a weak penalty (eps =
+    1e-2: measured 2.5e-3): the slope at t = 0 of the parabola through the first element's
+    three time levels at each node, from the field of every level (the plot's)."""
+    from app.wave import execute
+
+    values, result = execute([*map(str, WAVE), "--eps", 1e-2, "--v0", "sin(2*pi*x)",
+                              "--plot", str(tmp_path / "u.png"), "--quiet"])
+    result.files.discard()
+    t, field = result.plot_field
+    assert np.allclose(t[:3], [0.0, 0.01, 0.02], rtol=0, atol=1e-14)
+    slope = np.polyfit(t[:3], field[:3], 2)[1]
+    error = np.abs(slope - np.sin(2 * np.pi * result.x_levels)).max()
+    assert error > 1e-3 and result.report["v0_error"] == pytest.approx(error, rel=1e-8)
 
 
 def test_slabs_report_the_whole_domain_figures(wave_runs):
@@ -383,8 +405,10 @@ def test_baseline_columns_and_l2_error(method, tmp_path):
     assert report["l2_error"] == pytest.approx(math.sqrt(norm**2 + true["l2_error"]**2),
                                                abs=3e-5)
     assert report["dofs"] == 17 and report["steps"] == 30 and report["method"] == method
-    assert report.get("stages", 2 if method == "gauss" else None) == \
-        (2 if method == "gauss" else None)
+    extra = {"gauss": {"stages": 2}, "newmark": {"beta": 0.25, "gamma": 0.5}}[method]
+    assert {key: report.get(key) for key in ("stages", "beta", "gamma")} == \
+        {"stages": None, "beta": None, "gamma": None, **extra}
+    assert report["dolfinx"] == dolfinx.__version__
 
 
 def test_two_dimensional_columns_and_vertex_errors(tmp_path):
@@ -439,8 +463,8 @@ def same_figures(serial, parallel, where):
 
 @pytest.mark.mpi
 def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
-    """One mpirun -n 2 of tests/scripts/reported_figures.py (fig7 with both baselines,
-    fig5-quadratic, the wave case whole and in slabs, its Newmark run): every figure and
+    """One mpirun -n 2 of tests/scripts/reported_figures.py (fig7 and fig5-quadratic with
+    both baselines, the wave case whole and in slabs, its Newmark run): every figure and
     every CSV as in serial; the peak memory of a whole-domain run is each rank's (its own
     figure between the rank's peak before and after the run), that of a slab run the
     largest rank's (between the largest peak before and after)."""
@@ -474,11 +498,13 @@ def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
 
 
 # the runs of tests/scripts/reported_figures.py: (name, [program, arguments])
+# (a weak penalty and an initial velocity: v0_error is a figure, not round-off)
+WEAK = ["--v0", "sin(2*pi*x)", "--eps", 1e-2, "--exact", f"{TRUE} + {OFFSET}"]
 RUNS = [
     ("fig7", ["oscillator", "--scene", "fig7", "--gauss-dt", 0.5]),
-    ("fig5", ["oscillator", "--scene", "fig5-quadratic"]),
-    ("whole", ["wave", *WAVE, "--exact", f"{TRUE} + {OFFSET}"]),
-    ("slabs", ["wave", *WAVE, "--exact", f"{TRUE} + {OFFSET}", "--slabs", 3]),
+    ("fig5", ["oscillator", "--scene", "fig5-quadratic", "--gauss-dt", "pi/3"]),
+    ("whole", ["wave", *WAVE, *WEAK]),
+    ("slabs", ["wave", *WAVE, *WEAK, "--slabs", 3]),
     ("newmark", ["wave", *WAVE, "--method", "newmark", "--exact",
                  f"{TRUE} + {SMOOTH_OFFSET}"]),
 ]
