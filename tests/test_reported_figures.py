@@ -10,8 +10,6 @@ error (the same run against the true solution). Two ranks must report the serial
 and the peak memory the reduction it claims.
 """
 
-import csv
-import json
 import math
 
 import dolfinx
@@ -21,118 +19,51 @@ import pytest
 from app.oscillator import main as oscillator
 from app.wave import main as wave
 from meshes.grading import time_nodes
-from tests.conftest import REPO, run_module
-
-GAUSS_POINTS = 12  # per element and direction: exact for every integrand below
-
-# the wave case: u = sin(pi x) cos(pi t) on [0, 1] with fixed ends, Q2 on 8 x 30 elements
-WAVE = ["--length", 1, "--nx", 8, "--degree", 2, "--t-end", 1.3, "--elements", 30,
-        "--dt-first", 0.02, "--u0", "sin(pi*x)", "--left", 0, "--right", 0, "--eps", 1e-10]
-TRUE = "sin(pi*x)*cos(pi*t)"
-# zero at the vertices (x = i/8), 0.3 t at the midpoints: the node and vertex errors differ
-OFFSET = "0.3*t*sin(8*pi*x)"
-# the baselines' offset: P4 (their exact solution's interpolation) holds it exactly
-SMOOTH_OFFSET = "2*t*x*(1 - x)"
-
-
-def read_csv(path):
-    with open(path) as stream:
-        rows = list(csv.reader(stream))
-    return rows[0], np.array(rows[1:], dtype=float)
-
-
-def read_json(path):
-    return json.loads(path.read_text())
-
-
-def gauss_rule(a, b, n=GAUSS_POINTS):
-    """Points and weights of n-point Gauss-Legendre on each interval [a_i, b_i]."""
-    x, w = np.polynomial.legendre.leggauss(n)
-    a, b = np.atleast_1d(a)[:, None], np.atleast_1d(b)[:, None]
-    return ((a + b) / 2 + (b - a) / 2 * x).ravel(), ((b - a) / 2 * w).ravel()
-
-
-def elementwise(t, u, degree):
-    """The nodal values (t equispaced per element, degree + 1 nodes each, shared vertices)
-    as one polynomial per element: a list of (t0, t1, coefficients in t - t0)."""
-    pieces = []
-    for e in range(0, len(t) - 1, degree):
-        s = t[e:e + degree + 1]
-        pieces.append((s[0], s[-1], np.polyfit(s - s[0], u[e:e + degree + 1], degree)))
-    return pieces
-
-
-def on_pieces(pieces, reference, derivative=0):
-    """(t, value) at reference points in [0, 1] of every element, in element order."""
-    ts, us = [], []
-    for t0, t1, p in pieces:
-        tau = reference * (t1 - t0)
-        ts.append(t0 + tau)
-        us.append(np.polyval(np.polyder(p, derivative), tau))
-    return np.concatenate(ts), np.concatenate(us)
-
-
-def zeros_of(pieces):
-    """Every zero of a piecewise polynomial, sorted (roots inside each element)."""
-    found = []
-    for t0, t1, p in pieces:
-        for r in np.roots(p):
-            if abs(r.imag) < 1e-12 and -1e-12 <= r.real <= t1 - t0 + 1e-12:
-                found.append(t0 + r.real)
-    return np.unique(np.round(found, 12))
-
+from tests.conftest import run_module
+from tests.figures_reference import (
+    OFFSET,
+    RUNS,
+    SMOOTH_OFFSET,
+    TRUE,
+    WAVE,
+    elementwise,
+    fig7_exact,
+    hermite_pieces,
+    implicit_midpoint,
+    offset_l2,
+    on_pieces,
+    read_csv,
+    read_json,
+    same_figures,
+    trapezoidal,
+    wave_run,
+    zeros_of,
+)
 
 # ---------------------------------------------------------------------------- oscillator
 
-def fig7_exact(t):
-    """u and u' of fig7: m = k = 1, f = -10 sin(0.2 t), u(0) = -2, u'(0) = 0.2."""
-    A, W = -10.0, 0.2
-    B = 0.2 - A * W / (1 - W**2)
-    u = -2 * np.cos(t) + B * np.sin(t) + A / (1 - W**2) * np.sin(W * t)
-    v = 2 * np.sin(t) + B * np.cos(t) + A * W / (1 - W**2) * np.cos(W * t)
-    return u, v
-
-
-def trapezoidal(force, u, v, dt, steps, m=1.0, k=1.0, beta=0.25, gamma=0.5):
-    """Newmark (average acceleration) on m u'' + k u = f(t), in numpy: (t, u, v)."""
-    a = (force(0.0) - k * u) / m
-    ts, us, vs = [0.0], [u], [v]
-    for i in range(1, steps + 1):
-        up, vp = u + dt * v + (0.5 - beta) * dt**2 * a, v + (1 - gamma) * dt * a
-        a = (force(i * dt) - k * up) / (m + beta * dt**2 * k)
-        u, v = up + beta * dt**2 * a, vp + gamma * dt * a
-        ts.append(i * dt)
-        us.append(u)
-        vs.append(v)
-    return np.array(ts), np.array(us), np.array(vs)
-
-
-def implicit_midpoint(force, u, v, dt, steps):
-    """One-stage Gauss-Legendre on u' = v, v' = f(t) - u, in numpy: (t, u, v)."""
-    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
-    left, right = np.eye(2) - dt / 2 * A, np.eye(2) + dt / 2 * A
-    y, ys = np.array([u, v]), [np.array([u, v])]
-    for i in range(steps):
-        y = np.linalg.solve(left, right @ y + dt * np.array([0.0, force((i + 0.5) * dt)]))
-        ys.append(y)
-    ys = np.array(ys)
-    return dt * np.arange(steps + 1), ys[:, 0], ys[:, 1]
-
-
-def test_oscillator_csv_columns_and_json_figures(tmp_path):
+@pytest.fixture(scope="module")
+def fig7(tmp_path_factory):
     """fig7 (cubic, 32 elements: 0.3, 2.7, then 3) with the trapezoidal rule (dt = 0.5) and
-    the midpoint rule (one-stage Gauss, dt = 0.5): the CSV's t, u, v and exact columns and
-    every figure of the JSON against the closed form, the solution rebuilt from the nodes
-    and the two baselines stepped here."""
-    out_csv, out_json = tmp_path / "u.csv", tmp_path / "u.json"
+    the midpoint rule (one-stage Gauss, dt = 0.5): (report, CSV rows, the node times, the
+    rebuilt solution's slopes at each element's 4 nodes)."""
+    tmp = tmp_path_factory.mktemp("fig7")
+    out_csv, out_json = tmp / "u.csv", tmp / "u.json"
     assert oscillator(["--scene", "fig7", "--gauss-dt", 0.5, "--gauss-stages", 1,
                        "--csv", out_csv, "--json", out_json, "--quiet"]) == 0
     header, data = read_csv(out_csv)
-    report = read_json(out_json)
     assert header == ["t", "u", "v", "exact"]
     vertices = np.concatenate([[0.0, 0.3], 3.0 * np.arange(1, 32)])
     nodes = np.concatenate([np.linspace(a, b, 4)[:-1] for a, b in
                             zip(vertices[:-1], vertices[1:])] + [[93.0]])
+    slopes = on_pieces(elementwise(data[:, 0], data[:, 1], 3), np.linspace(0, 1, 4), 1)[1]
+    return read_json(out_json), data, nodes, slopes.reshape(-1, 4)
+
+
+def test_oscillator_csv_columns(fig7):
+    """t: the nodes of the scene's axis; exact: the closed form; u near it; v the slope of
+    the solution rebuilt from u, the mean of both sides at a vertex."""
+    _, data, nodes, slopes = fig7
     t, u, v = data[:, 0], data[:, 1], data[:, 2]
     assert np.allclose(t, nodes, rtol=0, atol=1e-12)
     exact_u, exact_v = fig7_exact(nodes)
@@ -140,20 +71,23 @@ def test_oscillator_csv_columns_and_json_figures(tmp_path):
     # the discretization error (measured 0.55 in u, 0.77 in v, against sizes 12 and 4.9:
     # fig7's elements are long); the columns' own checks are those below
     assert np.abs(u - exact_u).max() < 0.8 and np.abs(v - exact_v).max() < 1.1
-    # v: the rebuilt solution's slope at its nodes, the mean of both sides at a vertex
-    pieces = elementwise(t, u, 3)
-    _, slopes = on_pieces(pieces, np.linspace(0, 1, 4), derivative=1)
-    slopes = slopes.reshape(-1, 4)
     slope = np.empty(len(t))
     slope[::3] = np.concatenate([[slopes[0, 0]], (slopes[:-1, 3] + slopes[1:, 0]) / 2,
                                  [slopes[-1, 3]]])
     slope[1::3], slope[2::3] = slopes[:, 1], slopes[:, 2]
     assert np.allclose(v, slope, rtol=0, atol=1e-7 * np.abs(v).max())
-    # errors: over every node, the vertices (every third row) and 41 points per element
+
+
+def test_oscillator_errors_and_end_state(fig7):
+    """The errors over every node, the vertices (every third row) and 41 points an element
+    of the rebuilt solution; u, u' at T and their exact values; u'(0) - v0; the header."""
+    report, data, nodes, slopes = fig7
+    t, u = data[:, 0], data[:, 1]
+    exact_u = fig7_exact(nodes)[0]
     assert report["max_node_error"] == pytest.approx(np.abs(u - exact_u).max(), rel=1e-9)
     assert report["max_vertex_error"] == pytest.approx(np.abs(u - exact_u)[::3].max(),
                                                        rel=1e-9)
-    t_fine, u_fine = on_pieces(pieces, np.linspace(0, 1, 41))
+    t_fine, u_fine = on_pieces(elementwise(t, u, 3), np.linspace(0, 1, 41))
     assert report["max_error"] == pytest.approx(np.abs(u_fine - fig7_exact(t_fine)[0]).max(),
                                                 rel=1e-6)
     assert report["u_end"] == pytest.approx(u[-1], rel=1e-12)
@@ -170,16 +104,21 @@ def test_oscillator_csv_columns_and_json_figures(tmp_path):
             "stabilization": "none"}
     assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
     assert report["dolfinx"] == dolfinx.__version__
+
+
+def test_oscillator_baseline_blocks(fig7):
+    """The trapezoidal and the midpoint rule stepped here: last state, steps, the error at
+    the steps against the closed form."""
+    report = fig7[0]
     force = lambda s: -10.0 * math.sin(0.2 * s)  # noqa: E731
     for name, stepper, extra in (("newmark", trapezoidal, {"beta": 0.25, "gamma": 0.5}),
                                  ("gauss", implicit_midpoint, {"stages": 1})):
-        block = report[name]
         ts, us, vs = stepper(force, -2.0, 0.2, 0.5, 186)
-        assert block == {"dt": 0.5, **extra, "steps": 186, "t_last": 93.0,
-                         "u_last": pytest.approx(us[-1], rel=1e-9),
-                         "v_last": pytest.approx(vs[-1], rel=1e-9),
-                         "max_step_error": pytest.approx(
-                             np.abs(us - fig7_exact(ts)[0]).max(), rel=1e-9)}, name
+        assert report[name] == {"dt": 0.5, **extra, "steps": 186, "t_last": 93.0,
+                                "u_last": pytest.approx(us[-1], rel=1e-9),
+                                "v_last": pytest.approx(vs[-1], rel=1e-9),
+                                "max_step_error": pytest.approx(
+                                    np.abs(us - fig7_exact(ts)[0]).max(), rel=1e-9)}, name
 
 
 def test_system_columns_and_vector_figures(tmp_path):
@@ -242,43 +181,25 @@ def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
     report = read_json(out_json)
     zeros = zeros_of(elementwise(data[:, 0], data[:, 1], 2))
     assert len(zeros) > 10
+    # the program's zeros interpolate linearly between 41 samples an element: measured
+    # 3e-7 off; a crossing of one sign only doubles the ratio, no interpolation is 5e-4 off
     assert report["period_ratio"] == pytest.approx(2 * np.diff(zeros).mean() / (2 * np.pi),
-                                                   abs=2e-5)
+                                                   abs=5e-6)
     dt = math.pi / 3
     ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.0, dt, report["newmark"]["steps"])
-    hermite = []
-    for i in range(len(ts) - 1):  # the cubic through u, u' at both ends, in s = t - t_i
-        p = np.linalg.solve([[0, 0, 0, 1], [0, 0, 1, 0], [dt**3, dt**2, dt, 1],
-                             [3 * dt**2, 2 * dt, 1, 0]], [us[i], vs[i], us[i + 1], vs[i + 1]])
-        hermite.append((ts[i], ts[i + 1], p))
-    zeros = zeros_of(hermite)
+    zeros = zeros_of(hermite_pieces(ts, us, vs))
     # the trapezoidal rule's period is dt w / (2 arctan(dt w / 2)) = 1.0856 of the exact one
     expected = 2 * np.diff(zeros).mean() / (2 * np.pi)
     assert expected == pytest.approx(dt / (2 * math.atan(dt / 2)), abs=5e-3)
-    assert report["newmark"]["period_ratio"] == pytest.approx(expected, abs=2e-5)
+    # measured 9e-7 off (linear between 40 samples a step); linear between the steps
+    # themselves is 1e-3 off
+    assert report["newmark"]["period_ratio"] == pytest.approx(expected, abs=1e-5)
     # the midpoint rule's step is the trapezoidal rule's on a linear free system
-    assert report["gauss"]["period_ratio"] == pytest.approx(expected, abs=2e-5)
+    assert report["gauss"]["period_ratio"] == pytest.approx(expected, abs=1e-5)
     assert report["newmark"]["u_last"] == pytest.approx(us[-1], rel=1e-9, abs=1e-12)
 
 
 # ---------------------------------------------------------------------------- the wave
-
-def wave_run(tmp_path, name, *args):
-    """Run the wave program here; (report, CSV header, rows)."""
-    out_json, out_csv = tmp_path / f"{name}.json", tmp_path / f"{name}.csv"
-    assert wave([*map(str, args), "--json", str(out_json), "--final-csv", str(out_csv),
-                 "--quiet", "--overwrite"]) == 0
-    return (read_json(out_json), *read_csv(out_csv))
-
-
-def offset_l2(t_nodes):
-    """The space-time L2 norm of OFFSET over [0, 1] x [0, T], by Gauss-Legendre per element
-    of the x mesh (8 elements) and the time axis."""
-    x, wx = gauss_rule(np.arange(8) / 8, np.arange(1, 9) / 8)
-    t, wt = gauss_rule(t_nodes[:-1], t_nodes[1:])
-    g = 0.3 * t[:, None] * np.sin(8 * np.pi * x)[None, :]
-    return math.sqrt(wt @ g**2 @ wx)
-
 
 @pytest.fixture(scope="module")
 def wave_runs(tmp_path_factory):
@@ -443,24 +364,6 @@ def test_two_dimensional_columns_and_vertex_errors(tmp_path):
 
 # ---------------------------------------------------------------------------- two ranks
 
-SKIP = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
-        "slab_first_s", "slab_median_s"}
-
-
-def same_figures(serial, parallel, where):
-    """Every key but the timings, memory and rank count equal, numbers to 1e-8 relative
-    (the 2-rank solve eliminates in another order)."""
-    assert set(serial) == set(parallel), where
-    for key in set(serial) - SKIP:
-        a, b = serial[key], parallel[key]
-        if isinstance(a, dict):
-            same_figures(a, b, f"{where}/{key}")
-        elif isinstance(a, (float, list)):
-            assert b == pytest.approx(a, rel=1e-8, abs=1e-12), (where, key)
-        else:
-            assert a == b, (where, key)
-
-
 @pytest.mark.mpi
 def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
     """One mpirun -n 2 of tests/scripts/reported_figures.py (fig7 and fig5-quadratic with
@@ -495,16 +398,3 @@ def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
     slabs = read_json(tmp_path / "slabs.json")
     for key in ("peak_rss_mb_slab2", "peak_rss_mb_end"):
         assert max(before) - 0.1 <= slabs[key] <= max(after) + 0.1, (key, before, after)
-
-
-# the runs of tests/scripts/reported_figures.py: (name, [program, arguments])
-# (a weak penalty and an initial velocity: v0_error is a figure, not round-off)
-WEAK = ["--v0", "sin(2*pi*x)", "--eps", 1e-2, "--exact", f"{TRUE} + {OFFSET}"]
-RUNS = [
-    ("fig7", ["oscillator", "--scene", "fig7", "--gauss-dt", 0.5]),
-    ("fig5", ["oscillator", "--scene", "fig5-quadratic", "--gauss-dt", "pi/3"]),
-    ("whole", ["wave", *WAVE, *WEAK]),
-    ("slabs", ["wave", *WAVE, *WEAK, "--slabs", 3]),
-    ("newmark", ["wave", *WAVE, "--method", "newmark", "--exact",
-                 f"{TRUE} + {SMOOTH_OFFSET}"]),
-]

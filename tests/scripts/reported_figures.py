@@ -14,7 +14,7 @@ from mpi4py import MPI
 from app.oscillator import main as oscillator
 from app.timing import peak_rss_mb
 from app.wave import main as wave
-from tests.test_reported_figures import RUNS
+from tests.figures_reference import RUNS
 
 comm = MPI.COMM_WORLD
 out, peaks = Path(sys.argv[1]), {}
