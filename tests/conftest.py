@@ -39,6 +39,35 @@ def assert_same_to_round_off(a, b, relative=1e-11):
     assert np.abs(a - b).max() < relative * np.abs(a).max()
 
 
+# what two runs of one computation may report differently: timings, memory, the rank count
+NOT_FIGURES = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
+               "slab_first_s", "slab_median_s"}
+
+
+def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-12,
+                        keys=None):
+    """Two reports of one computation (1 and 2 ranks, slabs and the whole domain) give the
+    same figures: every key but NOT_FIGURES (or only ``keys``), numbers to round-off."""
+    if keys is None:
+        assert set(serial) == set(parallel), where
+        keys = set(serial) - NOT_FIGURES
+    for key in keys:
+        a, b = serial[key], parallel[key]
+        if isinstance(a, dict):
+            assert_same_figures(a, b, f"{where}/{key}", relative, absolute)
+        elif isinstance(a, (float, list)):
+            assert b == pytest.approx(a, rel=relative, abs=absolute), (where, key, a, b)
+        else:
+            assert a == b, (where, key, a, b)
+
+
+def reports_by_rank(tmp_path, ranks=(1, 2)):
+    """The JSON reports ``tmp_path/{ranks}.json`` of runs on 1 and 2 ranks."""
+    import json
+
+    return [json.loads((tmp_path / f"{r}.json").read_text()) for r in ranks]
+
+
 def dense_matrices(ufl_forms: dict) -> dict:
     """The assembled bilinear forms (by key) as dense arrays: small reference computations."""
     import dolfinx.fem.petsc

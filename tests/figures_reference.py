@@ -9,7 +9,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 # the wave case: u = sin(pi x) cos(pi t) on [0, 1] with fixed ends, Q2 on 8 x 30 elements
 WAVE = ["--length", 1, "--nx", 8, "--degree", 2, "--t-end", 1.3, "--elements", 30,
@@ -144,21 +143,3 @@ def wave_run(tmp_path, name, *args):
     assert wave([*map(str, args), "--json", str(out_json), "--final-csv", str(out_csv),
                  "--quiet", "--overwrite"]) == 0
     return (read_json(out_json), *read_csv(out_csv))
-
-
-SKIP = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
-        "slab_first_s", "slab_median_s"}
-
-
-def same_figures(serial, parallel, where):
-    """Every key but the timings, memory and rank count equal, numbers to 1e-8 relative
-    (the 2-rank solve eliminates in another order)."""
-    assert set(serial) == set(parallel), where
-    for key in set(serial) - SKIP:
-        a, b = serial[key], parallel[key]
-        if isinstance(a, dict):
-            same_figures(a, b, f"{where}/{key}")
-        elif isinstance(a, (float, list)):
-            assert b == pytest.approx(a, rel=1e-8, abs=1e-12), (where, key)
-        else:
-            assert a == b, (where, key)

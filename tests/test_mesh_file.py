@@ -15,7 +15,13 @@ import pytest
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
+from tests.conftest import (
+    assert_same_figures,
+    assert_same_to_round_off,
+    largest_frequency,
+    reports_by_rank,
+    run_module,
+)
 from tests.test_wave2d import HEIGHT, LENGTH, MODE, OMEGA, read_csv, read_h5, run
 
 gmsh = pytest.importorskip("gmsh")
@@ -269,7 +275,7 @@ def test_two_ranks_give_the_serial_final_state(meshes, tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", "--mesh", meshes["disc"], *DISC,
                             *file_axis(meshes["disc"], 2, 0.6), "--final-csv", out, "--quiet",
-                            ranks=ranks)
+                            "--json", tmp_path / f"{ranks}.json", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     serial, parallel = finals
@@ -279,6 +285,7 @@ def test_two_ranks_give_the_serial_final_state(meshes, tmp_path):
     # the round-off of this mesh's system, as with slabs below (measured 3e-9 of v's size)
     assert_same_to_round_off(serial[:, 2], parallel[:, 2], relative=1e-8)
     assert_same_to_round_off(serial[:, 3], parallel[:, 3], relative=1e-7)
+    assert_same_figures(*reports_by_rank(tmp_path), "disc", relative=1e-7, absolute=1e-9)
 
 
 def test_slabs_and_xdmf_on_a_mesh_file(meshes, tmp_path):

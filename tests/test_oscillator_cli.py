@@ -8,7 +8,7 @@ import pytest
 
 from app.options import load_scene, run_cli, shipped_scenes
 from app.oscillator import PROG, main
-from tests.conftest import run_module
+from tests.conftest import assert_same_figures, run_module
 
 ODE_SCENES = [s for s in shipped_scenes() if load_scene(s).get("problem") == "oscillator"]
 
@@ -157,7 +157,7 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
     (serial, report1), (parallel, report2) = outputs[1], outputs[2]
     assert report2["ranks"] == 2 and serial.shape == parallel.shape
     assert np.abs(serial - parallel).max() < 1e-10
-    assert report1["max_error"] == pytest.approx(report2["max_error"], rel=1e-9)
+    assert_same_figures(report1, report2, "fig7", relative=1e-9)
 
 
 def test_a_large_eps_is_reported_and_warned_about(tmp_path, capsys):

@@ -19,7 +19,7 @@ import pytest
 from app.oscillator import main as oscillator
 from app.wave import main as wave
 from meshes.grading import time_nodes
-from tests.conftest import run_module
+from tests.conftest import assert_same_figures, run_module
 from tests.figures_reference import (
     OFFSET,
     RUNS,
@@ -34,7 +34,6 @@ from tests.figures_reference import (
     on_pieces,
     read_csv,
     read_json,
-    same_figures,
     trapezoidal,
     wave_run,
     zeros_of,
@@ -388,7 +387,7 @@ def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
         report, rows = read_json(tmp_path / f"{name}.json"), read_csv(tmp_path /
                                                                       f"{name}.csv")[1]
         assert report["ranks"] == 2
-        same_figures(serial[name][0], report, name)
+        assert_same_figures(serial[name][0], report, name)
         assert rows.shape == serial[name][1].shape, name
         assert np.abs(rows - serial[name][1]).max() < 1e-8 * np.abs(rows).max(), name
     before, after = np.array(peaks["whole"]["before"]), np.array(peaks["whole"]["after"])

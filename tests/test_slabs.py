@@ -7,7 +7,12 @@ import pytest
 
 from app.options import run_cli
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, run_module
+from tests.conftest import (
+    assert_same_figures,
+    assert_same_to_round_off,
+    reports_by_rank,
+    run_module,
+)
 from tests.test_wave import MANUFACTURED, PULSE, read_csv, report_of, stable_axis
 
 
@@ -138,10 +143,12 @@ def test_two_ranks_give_the_serial_slab_solution(tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--degree", 3,
                             *stable_axis(3, 16, 2.0), "--slabs", 4, "--final-csv", out,
-                            "--quiet", ranks=ranks)
+                            "--json", tmp_path / f"{ranks}.json", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     assert_same_to_round_off(finals[0], finals[1])
+    # the error figures to the round-off of the solution (sizes up to 40)
+    assert_same_figures(*reports_by_rank(tmp_path), "slabs", absolute=1e-9)
 
 
 @pytest.mark.parametrize("argv, key", [

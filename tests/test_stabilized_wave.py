@@ -136,7 +136,12 @@ def test_newmark_has_no_stabilization(capsys):
 
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_stabilized_state(tmp_path):
-    from tests.conftest import assert_same_to_round_off, run_module
+    from tests.conftest import (
+        assert_same_figures,
+        assert_same_to_round_off,
+        reports_by_rank,
+        run_module,
+    )
     from tests.test_wave import read_csv
 
     finals = []
@@ -144,7 +149,9 @@ def test_two_ranks_give_the_serial_stabilized_state(tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--degree", 2, "--nx", 16,
                             "--t-end", 3.0, "--elements", 6, "--stabilization", "projection",
-                            "--final-csv", out, "--quiet", ranks=ranks)
+                            "--final-csv", out, "--json", tmp_path / f"{ranks}.json",
+                            "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     assert_same_to_round_off(finals[0], finals[1])
+    assert_same_figures(*reports_by_rank(tmp_path), "projection", absolute=1e-9)

@@ -16,7 +16,13 @@ import pytest
 from app.options import run_cli
 from app.stability import wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, dense_matrices, run_module
+from tests.conftest import (
+    assert_same_figures,
+    assert_same_to_round_off,
+    dense_matrices,
+    reports_by_rank,
+    run_module,
+)
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
@@ -155,7 +161,8 @@ def test_two_ranks_give_the_serial_final_state(method, tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *STANDING, "--method", method, "--degree", 2,
                             "--nx", 6, "--ny", 4, "--damping", 0.2, "--force", "x*y*sin(t)",
-                            *uniform(1.0, 20), "--final-csv", out, "--quiet", ranks=ranks)
+                            *uniform(1.0, 20), "--final-csv", out, "--json",
+                            tmp_path / f"{ranks}.json", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         with open(out) as stream:
             finals.append(np.array(list(csv.reader(stream))[1:], dtype=float))
@@ -163,6 +170,7 @@ def test_two_ranks_give_the_serial_final_state(method, tmp_path):
     assert np.array_equal(serial[:, :2], parallel[:, :2])
     # measured: 4.6e-15 (Newmark), 1.5e-14 (Gauss) of the size
     assert_same_to_round_off(serial[:, 2:], parallel[:, 2:], relative=1e-12)
+    assert_same_figures(*reports_by_rank(tmp_path), method, absolute=1e-12)
 
 
 # Q1 on 0.5 x 0.5 squares, free sides: w_max = sqrt(12) sqrt(2) / 0.5 = 9.80 (exact), 6.93 by

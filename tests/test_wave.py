@@ -15,7 +15,14 @@ from app.stability import (
     wave_frequency_bound,
 )
 from app.wave import PROG, main
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, run_module
+from tests.conftest import (
+    PYTHON,
+    REPO,
+    assert_same_figures,
+    assert_same_to_round_off,
+    reports_by_rank,
+    run_module,
+)
 
 # the shipped scenarios (scenes/pulse.toml, scenes/manufactured.toml), which the benchmarks
 # use too; u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
@@ -75,10 +82,12 @@ def test_two_ranks_give_the_serial_final_state(degree, tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--degree", degree,
                             *stable_axis(degree, 16, 3.0), "--final-csv", out, "--quiet",
-                            ranks=ranks)
+                            "--json", tmp_path / f"{ranks}.json", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     assert_same_to_round_off(finals[0], finals[1])
+    # the error figures to the round-off of the solution (sizes up to 40)
+    assert_same_figures(*reports_by_rank(tmp_path), f"Q{degree}", absolute=1e-9)
 
 
 @pytest.mark.mpi
@@ -348,10 +357,11 @@ def test_newmark_on_two_ranks_equals_serial(tmp_path):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--method", "newmark", "--degree", 2,
                             "--nx", 30, "--t-end", 2, "--elements", 50, "--final-csv", out,
-                            "--quiet", ranks=ranks)
+                            "--json", tmp_path / f"{ranks}.json", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     assert_same_to_round_off(finals[0], finals[1])
+    assert_same_figures(*reports_by_rank(tmp_path), "newmark", absolute=1e-9)
 
 
 def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):

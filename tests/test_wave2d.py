@@ -14,7 +14,13 @@ import pytest
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
+from tests.conftest import (
+    assert_same_figures,
+    assert_same_to_round_off,
+    largest_frequency,
+    reports_by_rank,
+    run_module,
+)
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
@@ -157,7 +163,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
     for ranks in (1, 2):
         out = tmp_path / f"{ranks}.csv"
         result = run_module("app.wave", *STANDING, *axis_2d(2, 4, 4, 0.4), "--final-csv", out,
-                            "--quiet", ranks=ranks)
+                            "--json", tmp_path / f"{ranks}.json", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     serial, parallel = finals
@@ -165,6 +171,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
     # eps = 1e-12 makes the system's condition number ~1e12: measured 4.9e-11 (u, whose
     # largest value at T is 0.17) and 2.6e-11 (v) of their sizes
     assert_same_to_round_off(serial[:, 2:], parallel[:, 2:], relative=1e-10)
+    assert_same_figures(*reports_by_rank(tmp_path), "2D", absolute=1e-10)
 
 
 @pytest.mark.parametrize("case", ["fixed sides, 3 slabs", "free sides, one-element slabs"])
