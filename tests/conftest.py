@@ -45,12 +45,14 @@ NOT_FIGURES = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_r
 
 
 def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-12,
-                        keys=None):
+                        common=False):
     """Two reports of one computation (1 and 2 ranks, slabs and the whole domain) give the
-    same figures: every key but NOT_FIGURES (or only ``keys``), numbers to round-off."""
-    if keys is None:
+    same figures: every key but NOT_FIGURES, numbers to round-off; with ``common`` the keys
+    both have (a slab report has its own, the whole domain's v0_error)."""
+    keys = set(serial) & set(parallel)
+    if not common:
         assert set(serial) == set(parallel), where
-        keys = set(serial) - NOT_FIGURES
+    keys -= NOT_FIGURES
     for key in keys:
         a, b = serial[key], parallel[key]
         if isinstance(a, dict):

@@ -16,7 +16,15 @@ import pytest
 
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, largest_frequency, mpirun_prefix
+from tests.conftest import (
+    PYTHON,
+    REPO,
+    assert_same_figures,
+    assert_same_to_round_off,
+    largest_frequency,
+    mpirun_prefix,
+    reports_by_rank,
+)
 
 SCRIPT = REPO / "examples" / "elastodynamics.py"
 LENGTH, HEIGHT, LAMBDA, MU, RHO = 2.0, 1.0, 2.0, 1.0, 1.5
@@ -127,10 +135,12 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
 def test_slabs_equal_the_whole_domain(tmp_path):
     """Q1 in 3 slabs (the weak hand-off of both components) against one solve."""
     args = [*MATERIAL, "--start", "velocity", *axis(1, 4, 2, 0.5)]
-    whole = run(args, tmp_path, "whole")[2]
+    whole_report, _, whole = run(args, tmp_path, "whole")
     report, _, sliced = run([*args, "--slabs", 3], tmp_path, "slabs")
     assert report["slabs"] == 3
     assert np.abs(whole - sliced).max() < 1e-10 * np.abs(whole).max()
+    assert_same_figures(whole_report, report, "Q1", absolute=1e-10 * np.abs(whole).max(),
+                        common=True)
 
 
 @pytest.mark.mpi
@@ -140,7 +150,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
         out = tmp_path / f"{ranks}.csv"
         command = [*mpirun_prefix(ranks), PYTHON, str(SCRIPT),
                    *map(str, [*MATERIAL, "--mode", "shear", *axis(2, 4, 4, 0.4)]),
-                   "--final-csv", str(out), "--quiet"]
+                   "--final-csv", str(out), "--json", str(tmp_path / f"{ranks}.json"), "--quiet"]
         # os.environ, not the inherited environment: this process's MPI set variables
         # that would make mpirun take itself for a child of ours (as run_module does)
         result = subprocess.run(command, cwd=REPO, capture_output=True, text=True,
@@ -153,6 +163,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
     # difference quotient over the last element) of their sizes
     assert_same_to_round_off(serial[:, 2:4], parallel[:, 2:4], relative=1e-10)
     assert_same_to_round_off(serial[:, 4:], parallel[:, 4:], relative=1e-9)
+    assert_same_figures(*reports_by_rank(tmp_path), "shear", absolute=1e-10)
 
 
 BAD = [

@@ -17,9 +17,15 @@ from tests.test_wave import MANUFACTURED, PULSE, read_csv, report_of, stable_axi
 
 
 def final_state(args, tmp_path, name="final.csv"):
+    """The final CSV's rows (the JSON report beside it, NAME.json)."""
     out = tmp_path / name
-    assert main([*map(str, args), "--final-csv", str(out), "--quiet", "--overwrite"]) == 0
+    assert main([*map(str, args), "--final-csv", str(out), "--json", str(out.with_suffix(".json")),
+                 "--quiet", "--overwrite"]) == 0
     return read_csv(out)[1]
+
+
+def report_beside(tmp_path, name):
+    return json.loads((tmp_path / name).with_suffix(".json").read_text())
 
 
 @pytest.mark.parametrize("degree", [1, 2, 3])
@@ -28,6 +34,8 @@ def test_one_slab_is_the_whole_domain_solve(degree, tmp_path):
     whole = final_state(args, tmp_path)
     one = final_state([*args, "--slabs", 1], tmp_path, "one.csv")
     assert np.abs(whole - one).max() < 1e-10
+    assert_same_figures(report_beside(tmp_path, "final.csv"), report_beside(tmp_path, "one.csv"),
+                        f"Q{degree}", absolute=1e-10, common=True)
 
 
 @pytest.mark.parametrize("case", ["pulse", "manufactured"])
@@ -39,6 +47,8 @@ def test_weak_handoff_reproduces_the_whole_domain_solution(case, slabs, tmp_path
     whole = final_state(args, tmp_path)
     sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
     assert np.abs(whole - sliced).max() < 1e-9 * max(1.0, np.abs(whole).max())
+    assert_same_figures(report_beside(tmp_path, "final.csv"), report_beside(tmp_path, "slabs.csv"),
+                        case, absolute=1e-9 * max(1.0, np.abs(whole).max()), common=True)
 
 
 @pytest.mark.parametrize("degree, meshes", [(2, (20, 40)), (3, (20, 40))])

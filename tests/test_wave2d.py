@@ -182,10 +182,12 @@ def test_slabs_equal_the_whole_domain(case, tmp_path):
         args = ["--length", 4, "--height", 2, "--u0", "exp(-(x - 1.5)**2 - (y - 1)**2)",
                 "--eps", 1e-12, *axis_2d(1, 4, 2, 2.0, length=4.0, height=2.0)]
         slabs = int(args[args.index("--elements") + 1])
-    whole = run(args, tmp_path, "whole")[2]
+    whole_report, _, whole = run(args, tmp_path, "whole")
     report, _, sliced = run([*args, "--slabs", slabs], tmp_path, "slabs")
     assert report["slabs"] == slabs and report["slabs_on_level_map"] == 0
     assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+    assert_same_figures(whole_report, report, case,
+                        absolute=1e-10 * max(1.0, np.abs(whole).max()), common=True)
 
 
 def test_stabilized_stays_bounded_where_plain_is_refused(tmp_path, capsys):
