@@ -123,6 +123,18 @@ def implicit_midpoint(force, u, v, dt, steps):
     return dt * np.arange(steps + 1), ys[:, 0], ys[:, 1]
 
 
+def p2_element_frequency(h):
+    """The largest frequency of the P2 element pencil K x = w^2 M x on [0, h] (u_xx with
+    a = 1), from its Lagrange basis integrated here."""
+    x, w = gauss_rule(0.0, h, 4)
+    nodes = np.array([0.0, h / 2, h])
+    basis = [np.polyfit(nodes, np.eye(3)[i], 2) for i in range(3)]
+    values = np.array([np.polyval(p, x) for p in basis])
+    slopes = np.array([np.polyval(np.polyder(p), x) for p in basis])
+    M, K = values * w @ values.T, slopes * w @ slopes.T
+    return float(np.sqrt(np.linalg.eigvals(np.linalg.solve(M, K)).real.max()))
+
+
 def hermite_pieces(t, u, v):
     """The cubic Hermite interpolant of a stepped trajectory (u and u' at the steps) as
     :func:`elementwise` pieces."""
@@ -133,6 +145,19 @@ def hermite_pieces(t, u, v):
                              [3 * h**2, 2 * h, 1, 0]], [u[i], v[i], u[i + 1], v[i + 1]])
         pieces.append((t[i], t[i + 1], p))
     return pieces
+
+
+def run_case(out, name, program, *argv, read=True):
+    """Run one of RUNS in this process (``program`` "oscillator" or "wave"): writes
+    out/NAME.json and out/NAME.csv; returns (report, CSV rows) when it is to ``read``."""
+    from app.oscillator import main as oscillator
+    from app.wave import main as wave
+
+    run, table = (oscillator, "--csv") if program == "oscillator" else (wave, "--final-csv")
+    assert run([*map(str, argv), "--json", str(out / f"{name}.json"), table,
+                str(out / f"{name}.csv"), "--quiet", "--overwrite"]) == 0
+    if read:
+        return read_json(out / f"{name}.json"), read_csv(out / f"{name}.csv")[1]
 
 
 def wave_run(tmp_path, name, *args):

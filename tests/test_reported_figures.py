@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from app.oscillator import main as oscillator
-from app.wave import main as wave
 from meshes.grading import time_nodes
 from tests.conftest import assert_same_figures, run_module
 from tests.figures_reference import (
@@ -31,9 +30,11 @@ from tests.figures_reference import (
     hermite_pieces,
     implicit_midpoint,
     offset_l2,
+    p2_element_frequency,
     on_pieces,
     read_csv,
     read_json,
+    run_case,
     trapezoidal,
     wave_run,
     zeros_of,
@@ -102,6 +103,8 @@ def test_oscillator_errors_and_end_state(fig7):
             "degree": 3, "eps": 1e-4, "penalty": "identity", "elements": 32, "t_end": 93.0,
             "stabilization": "none"}
     assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
+    # w = 1, elements of 3 at most, the limit of degree 3: 3.1425 (README, Stability)
+    assert report["stability_ratio"] == pytest.approx(3 / 3.1425, rel=2e-5)
     assert report["dolfinx"] == dolfinx.__version__
 
 
@@ -205,13 +208,12 @@ def wave_runs(tmp_path_factory):
     """The wave case against the true solution, against the true one plus OFFSET (whole
     domain and 3 slabs), and refined by 2 in x and t."""
     tmp = tmp_path_factory.mktemp("wave")
-    runs = {"true": wave_run(tmp, "true", *WAVE, "--exact", TRUE),
+    return {"true": wave_run(tmp, "true", *WAVE, "--exact", TRUE),
             "whole": wave_run(tmp, "whole", *WAVE, "--exact", f"{TRUE} + {OFFSET}"),
             "slabs": wave_run(tmp, "slabs", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
                               "--slabs", 3),
             "fine": wave_run(tmp, "fine", *WAVE, "--exact", TRUE, "--nx", 16,
                              "--elements", 60, "--dt-first", 0.01)}
-    return runs
 
 
 def test_wave_final_csv_columns(wave_runs):
@@ -260,6 +262,12 @@ def test_wave_report_keys(wave_runs):
              "nx": 8, "length": 1.0, "elements": 30, "t_end": 1.3, "alpha": 1.0,
              "eps": 1e-10, "stabilization": "none"}, name
         assert report["dofs"] == 17 * 61 and report["dt_first"] == pytest.approx(0.02)
+        # the element bound of P2 (sqrt(60) / h) and the limit of degree 2, sqrt(10)
+        # (README, Stability), at the longest time element
+        longest = np.diff(time_nodes(1.3, 30, 0.02, None, None)).max()
+        assert report["w_max"] == pytest.approx(p2_element_frequency(0.125), rel=1e-10)
+        assert report["stability_ratio"] == pytest.approx(
+            report["w_max"] * longest / math.sqrt(10), rel=1e-10)
         assert report["dolfinx"] == dolfinx.__version__
     whole, slabs = wave_runs["whole"][0], wave_runs["slabs"][0]
     assert len(whole["peak_rss_mb"]) == 1 and whole["v0_error"] < 1e-9
@@ -364,7 +372,7 @@ def test_two_dimensional_columns_and_vertex_errors(tmp_path):
 # ---------------------------------------------------------------------------- two ranks
 
 @pytest.mark.mpi
-def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
+def test_two_ranks_report_the_serial_figures(tmp_path):
     """One mpirun -n 2 of tests/scripts/reported_figures.py (fig7 and fig5-quadratic with
     both baselines, the wave case whole and in slabs, its Newmark run): every figure and
     every CSV as in serial; the peak memory of a whole-domain run is each rank's (its own
@@ -373,16 +381,8 @@ def test_two_ranks_report_the_serial_figures(wave_runs, tmp_path):
     result = run_module("tests.scripts.reported_figures", tmp_path, ranks=2)
     assert result.returncode == 0, result.stderr
     peaks = read_json(tmp_path / "peaks.json")
-    serial = {}
-    for name, argv in RUNS:
-        program = oscillator if argv[0] == "oscillator" else wave
-        out = tmp_path / "serial"
-        out.mkdir(exist_ok=True)
-        assert program([*map(str, argv[1:]), "--json", str(out / f"{name}.json"),
-                        "--overwrite", "--quiet",
-                        "--csv" if argv[0] == "oscillator" else "--final-csv",
-                        str(out / f"{name}.csv")]) == 0
-        serial[name] = read_json(out / f"{name}.json"), read_csv(out / f"{name}.csv")[1]
+    (tmp_path / "serial").mkdir()
+    serial = {name: run_case(tmp_path / "serial", name, *argv) for name, argv in RUNS}
     for name, _ in RUNS:
         report, rows = read_json(tmp_path / f"{name}.json"), read_csv(tmp_path /
                                                                       f"{name}.csv")[1]

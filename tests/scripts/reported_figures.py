@@ -11,18 +11,14 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from app.oscillator import main as oscillator
 from app.timing import peak_rss_mb
-from app.wave import main as wave
-from tests.figures_reference import RUNS
+from tests.figures_reference import RUNS, run_case
 
 comm = MPI.COMM_WORLD
 out, peaks = Path(sys.argv[1]), {}
-for name, (program, *argv) in RUNS:
+for name, argv in RUNS:
     before = comm.allgather(peak_rss_mb())
-    run, table = (oscillator, "--csv") if program == "oscillator" else (wave, "--final-csv")
-    assert run([*map(str, argv), "--json", str(out / f"{name}.json"), table,
-                str(out / f"{name}.csv"), "--quiet"]) == 0
+    run_case(out, name, *argv, read=False)
     peaks[name] = {"before": before, "after": comm.allgather(peak_rss_mb())}
 if comm.rank == 0:
     (out / "peaks.json").write_text(json.dumps(peaks))
