@@ -8,7 +8,7 @@ import pytest
 
 from app.options import load_scene, run_cli, shipped_scenes
 from app.oscillator import PROG, main
-from tests.conftest import run_module
+from tests.conftest import assert_same_figures, run_module
 
 ODE_SCENES = [s for s in shipped_scenes() if load_scene(s).get("problem") == "oscillator"]
 
@@ -33,7 +33,9 @@ def test_csv_and_json_of_the_forced_case(tmp_path):
     assert np.abs(data[:, 1] - exact).max() < 0.05 * np.abs(exact).max()
     report = json.loads(out_json.read_text())
     assert report["dofs"] == 97 and report["degree"] == 3 and report["eps"] == 1e-4
-    assert report["max_error"] >= report["max_vertex_error"] > 0
+    # the vertices are every third node (the fine samples' max_error: test_reported_figures)
+    assert report["max_vertex_error"] == pytest.approx(np.abs(data[::3, 1] - exact[::3]).max(),
+                                                       rel=1e-9)
     assert report["max_node_error"] == pytest.approx(np.abs(data[:, 1] - exact).max(), rel=1e-6)
     assert report["u_end"] == pytest.approx(data[-1, 1])
     assert report["newmark"]["max_step_error"] > 4 * report["max_error"]
@@ -155,7 +157,7 @@ def test_two_ranks_give_the_serial_answer(tmp_path):
     (serial, report1), (parallel, report2) = outputs[1], outputs[2]
     assert report2["ranks"] == 2 and serial.shape == parallel.shape
     assert np.abs(serial - parallel).max() < 1e-10
-    assert report1["max_error"] == pytest.approx(report2["max_error"], rel=1e-9)
+    assert_same_figures(report1, report2, "fig7", relative=1e-9)
 
 
 def test_a_large_eps_is_reported_and_warned_about(tmp_path, capsys):
