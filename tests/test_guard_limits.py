@@ -132,6 +132,16 @@ def test_ode_system_stability_limit_uses_the_largest_frequency(factor, tmp_path)
     assert (refused is None) if factor < 1 else (refused[0] == "elements")
 
 
+@pytest.mark.parametrize("factor", [INSIDE, OUTSIDE])
+def test_ode_stability_limit_counts_the_largest_element(factor):
+    """Small first and last elements (h / 4): the 8 middle ones carry the limit (w = 2)."""
+    h = factor * LIMITS[2] / 2
+    values = resolve_ode("--k", 4, "--degree", 2, "--t-end", 8.5 * h, "--elements", 10,
+                         "--dt-first", h / 4, "--dt-last", h / 4)
+    refused = outcome(lambda: oscillator.check(values))
+    assert (refused is None) if factor < 1 else (refused[0] == "elements")
+
+
 def test_ode_refusal_keeps_a_given_element_and_counts_the_rest():
     """A fixed first element above the limit is named; else the smallest stable count."""
     h = LIMITS[1] / 2  # w = 2
