@@ -19,13 +19,13 @@ def test_expm_of_a_rotation_generator_is_the_rotation():
     for s in (0.1, 3.0, 60.0):
         R = expm((A * s)[None])[0]
         expected = np.array([[np.cos(w * s), -np.sin(w * s)], [np.sin(w * s), np.cos(w * s)]])
-        assert np.allclose(R, expected, atol=1e-12)
+        assert np.allclose(R, expected, atol=1e-12, rtol=0)
 
 
 def test_expm_of_a_nilpotent_matrix_is_its_finite_series():
     N = np.diag([1.0, 2.0, 3.0], k=1)
     expected = np.eye(4) + N + N @ N / 2 + N @ N @ N / 6
-    assert np.allclose(expm(N[None])[0], expected, atol=1e-14)
+    assert np.allclose(expm(N[None])[0], expected, atol=1e-14, rtol=0)
 
 
 def test_free_fall_eq14():
@@ -39,7 +39,7 @@ def test_free_oscillation_eq19():
     m, k, u0, v0 = 2.0, 3.0, 0.7, -0.4
     w = np.sqrt(k / m)
     u, _ = linear_ode_solution(m, 0.0, k, u0, v0, [None])(t)
-    assert np.allclose(u[:, 0], u0 * np.cos(w * t) + v0 / w * np.sin(w * t), atol=1e-12)
+    assert np.allclose(u[:, 0], u0 * np.cos(w * t) + v0 / w * np.sin(w * t), atol=1e-12, rtol=0)
 
 
 def test_damped_oscillation_eq21():
@@ -48,7 +48,8 @@ def test_damped_oscillation_eq21():
     zeta = c / (2 * m * wn)
     wd = wn * np.sqrt(1 - zeta**2)
     u, _ = linear_ode_solution(m, c, k, 0.0, v0, [None])(t)
-    assert np.allclose(u[:, 0], v0 / wd * np.exp(-zeta * wn * t) * np.sin(wd * t), atol=1e-13)
+    assert np.allclose(u[:, 0], v0 / wd * np.exp(-zeta * wn * t) * np.sin(wd * t), rtol=0,
+                       atol=1e-13)
 
 
 def test_forced_vibration_eq23():
@@ -57,12 +58,12 @@ def test_forced_vibration_eq23():
     wn = np.sqrt(k / m)
     expected = (u0 * np.cos(wn * t) + np.sqrt(m / k) * (v0 - A * W / (k - m * W**2))
                 * np.sin(wn * t) + A / (k - m * W**2) * np.sin(W * t))
-    assert np.allclose(u[:, 0], expected, atol=1e-11)
+    assert np.allclose(u[:, 0], expected, atol=1e-11, rtol=0)
 
 
 def test_resonance_grows_linearly():
     u, _ = linear_ode_solution(1.0, 0.0, 1.0, 0.0, 0.0, [force("sin(t)")])(t)
-    assert np.allclose(u[:, 0], (np.sin(t) - t * np.cos(t)) / 2, atol=1e-11)
+    assert np.allclose(u[:, 0], (np.sin(t) - t * np.cos(t)) / 2, atol=1e-11, rtol=0)
 
 
 def test_two_dof_system_satisfies_its_equations():

@@ -27,13 +27,13 @@ def test_tableaux_are_the_gauss_legendre_ones():
     assert np.allclose(A, [[0.5]]) and np.allclose(b, [1.0]) and np.allclose(c, [0.5])
     A, b, c = butcher_tableau(2)
     assert np.allclose(c, [0.5 - R3 / 6, 0.5 + R3 / 6]) and np.allclose(b, [0.5, 0.5])
-    assert np.allclose(A, [[0.25, 0.25 - R3 / 6], [0.25 + R3 / 6, 0.25]], atol=1e-15)
+    assert np.allclose(A, [[0.25, 0.25 - R3 / 6], [0.25 + R3 / 6, 0.25]], atol=1e-15, rtol=0)
     A, b, c = butcher_tableau(3)
     assert np.allclose(c, [0.5 - R15 / 10, 0.5, 0.5 + R15 / 10])
     assert np.allclose(b, [5 / 18, 4 / 9, 5 / 18])
     assert np.allclose(A, [[5 / 36, 2 / 9 - R15 / 15, 5 / 36 - R15 / 30],
                            [5 / 36 + R15 / 24, 2 / 9, 5 / 36 - R15 / 24],
-                           [5 / 36 + R15 / 30, 2 / 9 + R15 / 15, 5 / 36]], atol=1e-15)
+                           [5 / 36 + R15 / 30, 2 / 9 + R15 / 15, 5 / 36]], atol=1e-15, rtol=0)
 
 
 @pytest.mark.parametrize("stages", [1, 2, 3])

@@ -37,8 +37,8 @@ def test_free_fall_one_quadratic_element_is_exact(eps):
     assert np.allclose(t, [0.0, tf / 2, tf])
     assert np.allclose(u[:, 0], expected, rtol=0, atol=1e-12)
     s, us, dus = solution.sample(np.linspace(0, 1, 11))
-    assert np.allclose(us[:, 0], -g * s**2 / 2 + v0 * s + u0, atol=1e-12)      # eq. 17
-    assert np.allclose(dus[:, 0], -g * s + v0, atol=1e-11)
+    assert np.allclose(us[:, 0], -g * s**2 / 2 + v0 * s + u0, atol=1e-12, rtol=0)      # eq. 17
+    assert np.allclose(dus[:, 0], -g * s + v0, atol=1e-11, rtol=0)
 
 
 @pytest.mark.parametrize("scene, expected", [

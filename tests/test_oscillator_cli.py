@@ -29,7 +29,7 @@ def test_csv_and_json_of_the_forced_case(tmp_path):
     t = data[:, 0]
     A, W = -10.0, 0.2
     exact = -2 * np.cos(t) + (0.2 - A * W / (1 - W**2)) * np.sin(t) + A / (1 - W**2) * np.sin(W * t)
-    assert np.allclose(data[:, 3], exact, atol=1e-10)
+    assert np.allclose(data[:, 3], exact, atol=1e-10, rtol=0)
     assert np.abs(data[:, 1] - exact).max() < 0.05 * np.abs(exact).max()
     report = json.loads(out_json.read_text())
     assert report["dofs"] == 97 and report["degree"] == 3 and report["eps"] == 1e-4

@@ -99,7 +99,8 @@ def test_time_rate_against_the_semidiscrete_solution(method, tmp_path):
     for steps in STEPS[method]:
         rows = interior(run([*STANDING, *option, "--degree", degree, "--nx", nx, "--ny", ny,
                              *uniform(t_end, steps)], tmp_path)[2])
-        assert np.allclose(rows[:, 0], X, atol=1e-14) and np.allclose(rows[:, 1], Y, atol=1e-14)
+        assert np.allclose(rows[:, 0], X, rtol=0, atol=1e-14) and \
+            np.allclose(rows[:, 1], Y, rtol=0, atol=1e-14)
         errors.append(max(np.abs(rows[:, 2] - u_T).max(), np.abs(rows[:, 3] - v_T).max()))
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     # measured: 2.001, 2.000 (Newmark and s = 1 alike: for a linear system the trapezoidal

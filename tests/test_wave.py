@@ -200,13 +200,13 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert len(points) == 21 * 52 and [(c.type, len(c.data)) for c in cells] == [("quad", 1020)]
     assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
     top = np.isclose(points[:, 1], 50.01)
-    assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14)
+    assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14, rtol=0)
     with h5py.File(tmp_path / "ex5-series.h5") as h5:
         x = h5["Mesh/mesh/geometry"][:, 0]
         steps = {float(name.replace("_", ".")): name for name in h5["Function/u"]}
         assert len(x) == 21 and len(steps) == 52 and max(steps) == pytest.approx(50.01)
         last = h5["Function/u"][steps[max(steps)]][:].ravel()
-    assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14)
+    assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14, rtol=0)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 

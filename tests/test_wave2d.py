@@ -116,18 +116,18 @@ def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
 
     def at_final(points, u):  # the values at the points of the final CSV's rows
         order = np.lexsort((points[:, 0], points[:, 1]))
-        assert np.allclose(points[order, :2], final[:, :2], atol=1e-14)
+        assert np.allclose(points[order, :2], final[:, :2], atol=1e-14, rtol=0)
         return u[order]
 
     points, series = read_h5(tmp_path / "u-series.h5")
     assert points.shape[0] == len(final) and len(series) == levels
-    assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14)
+    assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14, rtol=0)
     if slabs is None:
         points, fields = read_h5(tmp_path / "u.h5")
         (field,) = fields.values()
         assert len(points) == len(final) * levels
         top = np.isclose(points[:, 2], 0.3)
-        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14)
+        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14, rtol=0)
     else:
         assert not (tmp_path / "u.h5").exists()
 
