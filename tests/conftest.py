@@ -60,6 +60,27 @@ def largest_frequency(mass_form, stiffness_form) -> float:
     return float(np.sqrt(np.linalg.eigvals(np.linalg.solve(dense["m"], dense["k"])).real.max()))
 
 
+def png_pixels(path, width, height=None):
+    """The RGB pixels of a PNG of ``width`` x ``height`` pixels (the figure size times its
+    dpi) that is not blank: more than 3 % of it drawn and many colours (antialiased curves
+    or colour maps), not a white page with a frame."""
+    import matplotlib.image
+
+    rgb = matplotlib.image.imread(str(path))[..., :3]
+    assert rgb.shape[1] == width and (height is None or rgb.shape[0] == height), rgb.shape
+    drawn = (rgb < 0.95).any(axis=-1).mean()
+    colours = len(np.unique((rgb * 255).astype(np.uint8).reshape(-1, 3), axis=0))
+    assert drawn > 0.03 and colours > 50, (drawn, colours)
+    return rgb
+
+
+def pixels_of(rgb, colour, tolerance=0.04) -> int:
+    """How many pixels have ``colour`` (a matplotlib colour name), within ``tolerance``."""
+    from matplotlib.colors import to_rgb
+
+    return int((np.abs(rgb - np.array(to_rgb(colour))) < tolerance).all(axis=-1).sum())
+
+
 def pytest_report_header(config):
     from app.compat import DOLFINX_VERSION
 

@@ -8,7 +8,7 @@ import pytest
 
 from app.options import load_scene, run_cli, shipped_scenes
 from app.oscillator import PROG, main
-from tests.conftest import run_module
+from tests.conftest import pixels_of, png_pixels, run_module
 
 ODE_SCENES = [s for s in shipped_scenes() if load_scene(s).get("problem") == "oscillator"]
 
@@ -19,7 +19,17 @@ def read_csv(path):
     return rows[0], np.array(rows[1:], dtype=float)
 
 
-def test_csv_and_json_of_the_forced_case(tmp_path):
+def test_csv_and_json_of_the_forced_case(tmp_path, monkeypatch):
+    import app.plots
+
+    drawn = {}
+
+    def plot(path, title, pwr, nodes, exact=None, baseline=None, component=0):
+        drawn.update(pwr=pwr, nodes=nodes, exact=exact, baseline=baseline)
+        draw(path, title, pwr, nodes, exact, baseline, component)
+
+    draw = app.plots.plot_time_history
+    monkeypatch.setattr(app.plots, "plot_time_history", plot)
     out_csv, out_json, out_png = tmp_path / "u.csv", tmp_path / "u.json", tmp_path / "u.png"
     assert main(["--scene", "fig7", "--csv", out_csv, "--json", out_json, "--plot", out_png,
                  "--quiet"]) == 0
@@ -33,12 +43,31 @@ def test_csv_and_json_of_the_forced_case(tmp_path):
     assert np.abs(data[:, 1] - exact).max() < 0.05 * np.abs(exact).max()
     report = json.loads(out_json.read_text())
     assert report["dofs"] == 97 and report["degree"] == 3 and report["eps"] == 1e-4
-    assert report["max_error"] >= report["max_vertex_error"] > 0
+    assert report["max_vertex_error"] == pytest.approx(np.abs(data[::3, 1] - exact[::3]).max(),
+                                                       rel=1e-6)
     assert report["max_node_error"] == pytest.approx(np.abs(data[:, 1] - exact).max(), rel=1e-6)
     assert report["u_end"] == pytest.approx(data[-1, 1])
     assert report["newmark"]["max_step_error"] > 4 * report["max_error"]
     assert set(report["timings_s"]) >= {"mesh", "compile", "assemble", "coupling", "solve"}
-    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the plot: the nodes of the CSV, the exact solution, PWR finely sampled and the
+    # trapezoidal rule, drawn on a 9 x 4.2 inch figure at 120 dpi
+    def exact_at(t):
+        return (-2 * np.cos(t) + (0.2 - A * W / (1 - W**2)) * np.sin(t)
+                + A / (1 - W**2) * np.sin(W * t))
+
+    assert np.abs(drawn["nodes"][0] - t).max() < 1e-12
+    assert np.abs(drawn["nodes"][1][:, 0] - data[:, 1]).max() < 1e-12
+    t_fine, u_fine = drawn["pwr"]
+    assert len(t_fine) > 10 * len(t) and t_fine[-1] == pytest.approx(t[-1], rel=1e-12)
+    assert np.abs(u_fine[:, 0] - exact_at(t_fine)).max() == pytest.approx(report["max_error"],
+                                                                         rel=1e-9)
+    assert np.abs(drawn["exact"][1][:, 0] - exact_at(drawn["exact"][0])).max() < 1e-10
+    (t_newmark, u_newmark), _, label = drawn["baseline"]
+    assert label == "trapezoidal rule, dt = 0.5"
+    assert np.abs(u_newmark[:, 0] - exact_at(t_newmark)).max() > 4 * report["max_error"]
+    rgb = png_pixels(out_png, 1080, 504)
+    # measured: 5163 tab:blue and 3040 tab:red pixels, 7.8 % of the picture drawn
+    assert pixels_of(rgb, "tab:blue") > 2500 and pixels_of(rgb, "tab:red") > 1500
 
 
 def test_gauss_block_in_the_json(tmp_path):
@@ -55,7 +84,8 @@ def test_gauss_block_in_the_json(tmp_path):
     assert one["dt"] == 0.5 and one["steps"] == reports[1]["newmark"]["steps"]
     assert set(three) >= {"t_last", "u_last", "v_last", "max_step_error"}
     # the midpoint rule and the trapezoidal rule agree in error size, s = 3 is order 6
-    assert three["max_step_error"] < 1e-3 * reports[1]["newmark"]["max_step_error"]
+    # measured 4.2e-5 against 4.7 (8.9e-6 of it)
+    assert three["max_step_error"] < 3e-5 * reports[1]["newmark"]["max_step_error"]
     assert 0.2 < one["max_step_error"] / reports[1]["newmark"]["max_step_error"] < 5
 
 
@@ -69,7 +99,7 @@ def test_system_from_a_file(tmp_path):
                  "--quiet"]) == 0
     header, data = read_csv(out_csv)
     assert header == ["t", "u0", "u1", "v0", "v1", "exact0", "exact1"]
-    assert np.abs(data[:, 1:3] - data[:, 5:7]).max() < 1e-4
+    assert np.abs(data[:, 1:3] - data[:, 5:7]).max() < 2e-5  # measured 4.0e-6
     report = json.loads(out_json.read_text())
     assert report["dofs"] == 2 * (3 * 21 + 1) and len(report["u_end"]) == 2
     assert "period_ratio" not in report
@@ -134,7 +164,7 @@ def test_existing_output_needs_overwrite(tmp_path, capsys):
     assert run_cli(PROG, main, ["--scene", "ex1", "--json", str(out), "--quiet"]) == 2
     assert "--overwrite" in capsys.readouterr().err and out.read_text() == "keep me"
     assert main(["--scene", "ex1", "--json", str(out), "--quiet", "--overwrite"]) == 0
-    assert json.loads(out.read_text())["max_error"] < 1e-12
+    assert json.loads(out.read_text())["max_error"] < 1e-13  # measured 7.1e-15
 
 
 def test_no_traceback_from_a_real_process(tmp_path):

@@ -8,6 +8,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app import oscillator, wave
@@ -239,12 +240,57 @@ def test_figures_are_drawn_from_the_scenes(tmp_path):
     from app.figures import main
 
     assert main(["fig5", "fig8", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "fig5.png").read_bytes()[:4] == b"\x89PNG"
     import csv
 
+    from tests.conftest import png_pixels
+
+    png_pixels(tmp_path / "fig5.png", 990)  # 9 inches at 110 dpi, three panels drawn
     with open(tmp_path / "fig5.csv") as stream:
         rows = list(csv.reader(stream))
     assert rows[0] == ["panel", "curve", "t", "u"]
-    curves = {row[1] for row in rows[1:]}
-    assert {"exact", "PWR cubic", "trapezoidal rule, dt = 1.047"} <= curves
-    assert (tmp_path / "fig8.csv").read_text().startswith("x,u,v")
+    curves = {}
+    for panel, curve, t, u in rows[1:]:
+        curves.setdefault((int(panel), curve), []).append((float(t), float(u)))
+    curves = {key: np.array(points) for key, points in curves.items()}
+    assert {label for _, label in curves} == {"exact", "trapezoidal rule, dt = 1.047",
+                                              *(f"PWR {d}{n}" for d in ("linear", "quadratic",
+                                                                         "cubic")
+                                                for n in ("", " nodes"))}
+
+    def error(panel, label, ratio=1.0):  # m = k = 1, u0 = 1, v0 = 0: u = cos(t)
+        t, u = curves[panel, label].T
+        return np.abs(u - np.cos(t / ratio)).max()
+
+    # each curve against cos(t / ratio), the period ratios of DESIGN.md (PWR's fig. 5 runs,
+    # the trapezoidal rule at dt = pi/3: 1.0856); measured: fine curve 0.13, 0.070, 0.0094,
+    # nodes 0.059, 0.0063, 0.0094, trapezoidal 0.011, and 1.3, 0.41, 0.014 against cos(t)
+    for panel, (degree, ratio, fine, nodes) in enumerate([("linear", 1.0419, 0.3, 0.15),
+                                                          ("quadratic", 1.0105, 0.15, 0.02),
+                                                          ("cubic", 1.00017, 0.02, 0.02)], 1):
+        assert error(panel, "exact") < 1e-12
+        assert error(panel, f"PWR {degree}", ratio) < fine
+        assert error(panel, f"PWR {degree} nodes", ratio) < nodes
+        assert error(panel, "trapezoidal rule, dt = 1.047", 1.0856) < 0.03
+        assert error(panel, "trapezoidal rule, dt = 1.047") > 1.5
+    assert error(1, "PWR linear") > 1.0 and error(2, "PWR quadratic") > 0.3
+    # fig8: ex5 (u0 = exp(-(x - 7)^2 / 8), a = 1, free ends on [0, 20]) at T = 50.01,
+    # against d'Alembert's solution of the even 40-periodic extension of u0
+    with open(tmp_path / "fig8.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0] == ["x", "u", "v"]
+    x, u, v = np.array(rows[1:], dtype=float).T
+
+    def extended(s):
+        s = np.mod(s, 40.0)
+        s = np.where(s > 20.0, 40.0 - s, s)
+        return np.exp(-(s - 7.0) ** 2 / 8.0)
+
+    def derivative(s):
+        return (extended(s + 1e-6) - extended(s - 1e-6)) / 2e-6
+
+    T = 50.01
+    assert np.array_equal(x, np.linspace(0.0, 20.0, 21))
+    # measured 1.24e-3 and 0.056 (Q1 with h = 1 on the stability limit)
+    assert np.abs(u - (extended(x - T) + extended(x + T)) / 2).max() < 3e-3
+    assert np.abs(v - (derivative(x + T) - derivative(x - T)) / 2).max() < 0.12
+    png_pixels(tmp_path / "fig8.png", 1100)
