@@ -66,8 +66,10 @@ def test_pressure_mode_converges_at_order_k_plus_1(degree, mesh, tmp_path):
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
     final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
     assert l2 == pytest.approx(degree + 1, abs=0.3), (l2, reports)
-    assert final >= degree + 1 - 0.3, (final, reports)
-    assert reports[1]["l2_error"] < 0.05  # against a mode of size 1 over (0, 0.5)
+    # at T between the space order k + 1 and the time vertices' 2k (measured 1.98, 4.20)
+    assert degree + 1 - 0.3 <= final <= 2 * degree + 0.5, (final, reports)
+    # against a mode of size 1 over (0, 0.5); measured 7.3e-3 (Q1), 9.7e-4 (Q2)
+    assert reports[1]["l2_error"] < {1: 0.02, 2: 3e-3}[degree]
 
 
 def test_vector_penalty_gives_the_initial_velocity(tmp_path):
@@ -130,7 +132,7 @@ def test_slabs_equal_the_whole_domain(tmp_path):
     whole = run(args, tmp_path, "whole")[2]
     report, _, sliced = run([*args, "--slabs", 3], tmp_path, "slabs")
     assert report["slabs"] == 3
-    assert np.abs(whole - sliced).max() < 1e-10 * np.abs(whole).max()
+    assert np.abs(whole - sliced).max() < 2e-12 * np.abs(whole).max()  # measured 1.6e-13
 
 
 @pytest.mark.mpi

@@ -192,7 +192,7 @@ def test_stages_default_to_the_degree_and_the_report_says_so(tmp_path):
                  "--t-end", "1", "--elements", "10", "--json", str(out), "--quiet"]) == 0
     report = json.loads(out.read_text())
     assert report["method"] == "gauss" and report["stages"] == 3 and report["steps"] == 10
-    assert report["max_error_final"] < 1e-3 and report["l2_error"] < 1e-2
+    assert report["max_error_final"] < 1e-3 and report["l2_error"] < 3e-3  # 1.7e-4, 8.0e-4
 
 
 @pytest.mark.mpi
@@ -240,4 +240,4 @@ def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
     cos_gl, invariant_gl = recurrence(gl)
     assert cos_pwr == pytest.approx(cos_gl, abs=1e-12)
     for invariant in (invariant_pwr, invariant_gl):
-        assert np.ptp(invariant) < 1e-9 * np.abs(invariant).max()
+        assert np.ptp(invariant) < 1e-12 * np.abs(invariant).max()  # measured <= 5.5e-14

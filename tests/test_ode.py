@@ -96,7 +96,8 @@ def test_vertex_superconvergence(degree):
     vertex, interior = zip(*(free_vibration_errors(degree, n) for n in elements))
     assert rates(vertex)[-1] == pytest.approx(2 * degree, abs=0.3)
     if degree > 1:
-        assert rates(interior)[-1] >= degree + 1 - 0.3
+        # k + 1 = 4 for k = 3; the quadratic's midpoint superconverges to 4 too (3.99)
+        assert rates(interior)[-1] == pytest.approx(4.0, abs=0.3)
 
 
 def test_trapezoidal_rule_is_second_order():
@@ -142,7 +143,7 @@ def test_damped_and_forced_cases_converge(scene):
         errors.append(max_error_against_exact(problem, fine, values["degree"], eps=1e-12)[0])
     # the max over all points converges at the interior nodes' order k + 1 (asymptotically:
     # the last refinement; measured 3.1 and 5.0)
-    assert rates(errors)[-1] > values["degree"] + 1 - 0.2
+    assert values["degree"] + 1 - 0.2 < rates(errors)[-1] < values["degree"] + 2.3
 
 
 def test_two_dof_system_converges_with_either_penalty_weight():
@@ -153,7 +154,8 @@ def test_two_dof_system_converges_with_either_penalty_weight():
     for penalty in ("identity", "mass"):
         errors = [max_error_against_exact(problem, time_nodes(8.0, n + 1, dt_first=0.1 / n),
                                           3, eps=1e-12)[0] for n in (8, 16, 32)]
-        assert errors[-1] < 1e-4 and np.all(rates(errors) > 3.5), (penalty, errors)
+        # measured 9.7e-6; rates 3.94, 4.03 (k + 1 = 4, the interior nodes')
+        assert errors[-1] < 3e-5 and np.all(np.abs(rates(errors) - 4) < 0.3), (penalty, errors)
 
 
 def test_penalty_solution_converges_linearly_as_eps_goes_to_zero():
@@ -171,4 +173,4 @@ def test_eps_1e14_is_harmless_with_a_direct_solver():
     problem, nodes, values = scene_run("fig5-cubic")
     a = solve_oscillator(problem, nodes, 3, 1e-8).nodes()[1]
     b = solve_oscillator(problem, nodes, 3, 1e-14).nodes()[1]
-    assert np.abs(a - b).max() < 1e-6
+    assert np.abs(a - b).max() < 5e-9  # the O(eps) gap of eps = 1e-8: measured 4.4e-10

@@ -155,7 +155,8 @@ def test_membrane_converges_at_its_rate_and_stays_under_its_bound(tmp_path):
     coarse, _ = run(MEMBRANE_COARSE, tmp_path, "coarse")
     assert scene["scene"] == "membrane" and scene["dofs"] == 17 * 9 * 141
     for key in ("l2_error", "max_error_final"):
-        assert np.log2(coarse[key] / scene[key]) >= 3 - 0.3, (key, coarse[key], scene[key])
+        rate = np.log2(coarse[key] / scene[key])  # between k + 1 = 3 and 2k = 4
+        assert 2.7 <= rate <= {"l2_error": 3.7, "max_error_final": 4.5}[key], (key, rate)
     assert scene["max_error_final"] < 3e-3 and scene["stability_ratio"] < 0.8
 
 
@@ -172,7 +173,7 @@ def test_pulse2d_keeps_its_mean_and_its_mirror_symmetry(tmp_path):
     u0 = np.exp(-2 * ((x[None, :] - 2.5) ** 2 + (y[:, None] - 3) ** 2))
     mean, start = weights @ u @ weights, weights @ u0 @ weights
     # eps = 1e-10 makes the condition number ~1e10: measured 3.2e-10 (mean), 1.7e-8 (mirror)
-    assert abs(mean - start) < 1e-8 * start, (mean, start)
+    assert abs(mean - start) < 2e-9 * start, (mean, start)
     assert np.abs(u).max() > 0.05  # the pulse has not left (no flux through free sides)
     assert_same_to_round_off(u, u[::-1], relative=1e-7)
 

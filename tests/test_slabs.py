@@ -22,7 +22,7 @@ def test_one_slab_is_the_whole_domain_solve(degree, tmp_path):
     args = [*MANUFACTURED, "--degree", degree, *stable_axis(degree, 12, 2.0)]
     whole = final_state(args, tmp_path)
     one = final_state([*args, "--slabs", 1], tmp_path, "one.csv")
-    assert np.abs(whole - one).max() < 1e-10
+    assert np.abs(whole - one).max() < 5e-12  # measured <= 5.2e-13
 
 
 @pytest.mark.parametrize("case", ["pulse", "manufactured"])
@@ -33,7 +33,7 @@ def test_weak_handoff_reproduces_the_whole_domain_solution(case, slabs, tmp_path
     count = args[args.index("--elements") + 1] if slabs == "one-element" else slabs
     whole = final_state(args, tmp_path)
     sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
-    assert np.abs(whole - sliced).max() < 1e-9 * max(1.0, np.abs(whole).max())
+    assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # <= 6.0e-14
 
 
 @pytest.mark.parametrize("degree, meshes", [(2, (20, 40)), (3, (20, 40))])
@@ -47,7 +47,7 @@ def test_default_handoff_keeps_the_whole_domain_order(degree, meshes, tmp_path):
                 args += ["--slabs", args[args.index("--elements") + 1]]
             errors.append(report_of(args, tmp_path)["max_error_final"])
         rates[mode] = np.log2(errors[0] / errors[1])
-    assert rates["slabs"] >= degree + 1 - 0.3, rates
+    assert degree + 1 - 0.3 <= rates["slabs"] <= 2 * degree + 0.5, rates  # 4.09, 4.91
     assert rates["slabs"] == pytest.approx(rates["whole"], abs=0.05)
 
 
@@ -69,7 +69,7 @@ def test_reusing_the_factorization_equals_rebuilding_every_slab(tmp_path):
     assert reused["slab_shapes"] < rebuilt["slab_shapes"] == 6
     a = final_state(args, tmp_path, "a.csv")
     b = final_state([*args, "--slab-rebuild"], tmp_path, "b.csv")
-    assert np.abs(a - b).max() < 1e-12 * max(1.0, np.abs(a).max())
+    assert np.abs(a - b).max() < 5e-14 * max(1.0, np.abs(a).max())  # measured 3.8e-15
 
 
 def test_slab_length_and_regraded_slabs(tmp_path):
@@ -113,7 +113,7 @@ def test_forms_that_depend_on_t_are_rebuilt_per_slab(tmp_path):
     whole = tmp_path / "whole.csv"
     assert main(list(map(str, [*base, "--final-csv", whole])), forms=pulsing_speed) == 0
     slabbed, single = read_csv(tmp_path / "slabs.csv")[1], read_csv(whole)[1]
-    assert np.abs(slabbed - single).max() < 1e-10 * np.abs(single).max()
+    assert np.abs(slabbed - single).max() < 1e-12 * np.abs(single).max()  # measured 6.7e-14
 
 
 def test_xdmf_series_covers_every_level_of_every_slab(tmp_path):

@@ -158,7 +158,7 @@ def recurrence_cosines(u):
 def test_vertex_recurrence_is_that_of_gauss_legendre(degree, wh):
     cosines = recurrence_cosines(vertex_values(degree, wh, 40, 0.01)[1])
     assert len(cosines) > 10
-    assert np.abs(cosines - pade_cos(degree, wh)).max() < 1e-12
+    assert np.abs(cosines - pade_cos(degree, wh)).max() < 4e-14  # measured <= 4.2e-15
 
 
 @pytest.mark.parametrize("degree", [1, 2, 3])

@@ -103,7 +103,7 @@ def test_slabs_equal_the_whole_domain_stabilized(degree, slabs, tmp_path):
     whole = final_state(args, tmp_path)
     count = 6 if slabs == "one-element" else slabs
     sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
-    assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+    assert np.abs(whole - sliced).max() < 3e-13 * max(1.0, np.abs(whole).max())  # 3.2e-14
 
 
 def test_json_says_the_stabilization_and_the_first_element(tmp_path):

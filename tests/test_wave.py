@@ -45,8 +45,9 @@ def test_converges_at_order_k_plus_1(case, degree, meshes, tmp_path):
                           *stable_axis(degree, nx, 8.0)], tmp_path) for nx in meshes]
     final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
-    assert l2 >= degree + 1 - 0.3, (l2, reports)
-    assert final >= degree + 1 - 0.3, (final, reports)
+    # measured L2 1.94-1.96, 3.01-3.52, 4.03-4.18; at T 1.80-1.96, 3.74-4.09, 4.00-4.91
+    assert -0.3 <= l2 - (degree + 1) <= 0.7, (l2, reports)
+    assert degree + 1 - 0.3 <= final <= 2 * degree + 0.5, (final, reports)
 
 
 def read_csv(path):
@@ -262,14 +263,14 @@ def test_klein_gordon_example_solves_the_modified_equation(tmp_path):
                                 cwd=REPO, capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
         outputs[name] = (json.loads(out.read_text()), read_csv(final)[1])
-    assert outputs["kg"][0]["max_error_final"] < 1e-4
-    assert outputs["wave"][0]["max_error_final"] < 1e-4
+    assert outputs["kg"][0]["max_error_final"] < 2e-6  # measured 3.4e-7
+    assert outputs["wave"][0]["max_error_final"] < 4e-6  # measured 8.1e-7
     x = outputs["kg"][1][:, 0]
     predicted = np.cos(np.pi * x / 20) * (np.cos(np.sqrt((np.pi / 20) ** 2 + 2) * 11)
                                          - np.cos(np.pi * 11 / 20))
     difference = outputs["kg"][1][:, 1] - outputs["wave"][1][:, 1]
     assert np.abs(predicted).max() > 0.5
-    assert np.abs(difference - predicted).max() < 2e-4
+    assert np.abs(difference - predicted).max() < 5e-6  # measured 1.15e-6
 
 
 BAD = [

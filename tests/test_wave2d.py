@@ -58,7 +58,7 @@ def test_standing_mode_converges_at_order_k_plus_1(degree, mesh, tmp_path):
     final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
     assert l2 == pytest.approx(degree + 1, abs=0.3), (l2, reports)
-    assert final >= degree + 1 - 0.3, (final, reports)
+    assert degree + 1 - 0.3 <= final <= 2 * degree + 0.5, (final, reports)  # 1.99, 3.68, 4.45
 
 
 @pytest.mark.parametrize("degree", [1, 2, 3])
@@ -178,7 +178,7 @@ def test_slabs_equal_the_whole_domain(case, tmp_path):
     whole = run(args, tmp_path, "whole")[2]
     report, _, sliced = run([*args, "--slabs", slabs], tmp_path, "slabs")
     assert report["slabs"] == slabs and report["slabs_on_level_map"] == 0
-    assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+    assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # 1.2e-13
 
 
 def test_stabilized_stays_bounded_where_plain_is_refused(tmp_path, capsys):
