@@ -105,12 +105,32 @@ def test_system_from_a_file(tmp_path):
     assert "period_ratio" not in report
 
 
+# the scenes' forces as w' = S w, f = F.w, w(0) = w0 (the rest are unforced)
+FORCE_GENERATORS = {"-9.81": ([[0.0]], [-9.81], [1.0]),
+                    "-10*sin(0.2*t)": ([[0.0, 0.2], [-0.2, 0.0]], [-10.0, 0.0], [0.0, 1.0])}
+
+
 @pytest.mark.parametrize("scene", ODE_SCENES)
 def test_every_shipped_ode_scene_runs(scene, tmp_path):
+    """u_end against the exact u(T) (scipy's expm of the first-order system with the force's
+    generator appended): off by no more than the largest vertex error, T being a vertex."""
+    from scipy.linalg import expm
+
+    from app import oscillator
+    from app.options import resolve
+
     out = tmp_path / "r.json"
     assert main(["--scene", scene, "--json", out, "--quiet"]) == 0
     report = json.loads(out.read_text())
-    assert report["scene"] == scene and np.isfinite(report["max_error"])
+    values = resolve(oscillator.OPTIONS, ["--scene", scene], PROG, "", "oscillator")
+    m, c, k, u0, v0 = (float(np.ravel(values[key])[0]) for key in ("m", "c", "k", "u0", "v0"))
+    S, F, w0 = (np.array(x, dtype=float) for x in
+                FORCE_GENERATORS.get(values["force"][0].text, (np.zeros((0, 0)), [], [])))
+    A = np.zeros((2 + len(w0), 2 + len(w0)))
+    A[0, 1], A[1, 0], A[1, 1], A[1, 2:], A[2:, 2:] = 1.0, -k / m, -c / m, F / m, S
+    u_T = (expm(A * values["t_end"]) @ np.concatenate([[u0, v0], w0]))[0]
+    assert report["scene"] == scene and report["max_vertex_error"] < 1.5
+    assert abs(report["u_end"] - u_T) <= report["max_vertex_error"] * (1 + 1e-9) + 1e-13
 
 
 BAD = [

@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from app.wave import execute, main
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, mpirun_prefix
+from tests.conftest import (
+    PYTHON,
+    REPO,
+    assert_same_to_round_off,
+    mpirun_prefix,
+    pixels_of,
+    png_pixels,
+)
 
 MEMBRANE = ["--scene", "membrane"]
 # the membrane scene on a mesh of half its elements in x, y and t (the same h_t / h_x)
@@ -79,9 +86,15 @@ def test_slabs_draw_the_whole_domain_snapshots(tmp_path):
 
 
 def test_the_plot_is_written(tmp_path):
+    from matplotlib import colormaps
+
     png = tmp_path / "membrane.png"
     assert main([*map(str, SHORT), "--plot", str(png), "--quiet"]) == 0
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # 10 inches at 110 dpi, three rows of panels; measured: 34 % drawn, 18155 colours
+    rgb = png_pixels(png, 1100, 770)
+    assert (rgb < 0.95).any(axis=-1).mean() > 0.15
+    for end in (0.0, 1.0):  # both ends of the symmetric colour scale (measured 302, 284)
+        assert pixels_of(rgb, colormaps["RdBu_r"](end)[:3]) > 100
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
