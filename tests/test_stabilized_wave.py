@@ -110,7 +110,8 @@ def test_json_says_the_stabilization_and_the_first_element(tmp_path):
     base = [*MANUFACTURED, "--degree", 1, "--nx", 8, "--t-end", 4, "--elements", 9]
     plain = report_of(base, tmp_path)
     assert plain["stabilization"] == "none" and plain["dt_first"] == pytest.approx(0.01)
-    assert plain["stability_ratio"] > 0
+    # Q1: w_max h_t / sqrt(12) with w_max = sqrt(12) a / h_x is h_t / h_x (a = 1, L = 20)
+    assert plain["stability_ratio"] == pytest.approx((4 - 0.01) / 8 / (20 / 8), rel=1e-9)
     stabilized = report_of([*base, "--stabilization", "projection"], tmp_path)
     assert stabilized["stabilization"] == "projection"
     assert stabilized["stability_ratio"] is None
