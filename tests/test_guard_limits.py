@@ -263,11 +263,25 @@ def test_newmark_limit_of_the_oscillator_and_the_wave(factor, before_solve):
                          "--newmark-dt", factor * 2.0 / 2.0)
     refused = outcome(lambda: oscillator.check(values))
     assert (refused is None) if factor < 1 else (refused[0] == "newmark_dt")
-    dt = factor * 2.0 / c_k(2)  # h_x = 1
+    for space, w_max in ((["--nx", 20, "--length", 20], c_k(2)),  # h_x = 1
+                         (["--nx", 4, "--length", 4, "--height", 4, "--ny", 2],
+                          c_k(2) * np.sqrt(1.25))):  # 1 x 2 rectangles
+        args = ["--method", "newmark", "--newmark-beta", 0, *space, "--degree", 2,
+                *uniform(factor * 2.0 / w_max, elements=20)]
+        refused = outcome(lambda: before_solve(*args))
+        assert (refused is None) if factor < 1 else (refused[0] == "elements")
+
+
+def test_newmark_without_beta_cannot_hold_a_fixed_end(before_solve):
+    """beta = 0 divides a prescribed displacement by beta dt^2: refused with a Dirichlet end
+    only, however small the step."""
     args = ["--method", "newmark", "--newmark-beta", 0, "--nx", 20, "--length", 20,
-            "--degree", 2, *uniform(dt, elements=20)]
-    refused = outcome(lambda: before_solve(*args))
-    assert (refused is None) if factor < 1 else (refused[0] == "elements")
+            *uniform(0.01, elements=20)]
+    assert outcome(lambda: before_solve(*args)) is None
+    assert outcome(lambda: before_solve(*args, "--u0", "sin(x)", "--left", "0"))[0] == \
+        "newmark_beta"
+    assert outcome(lambda: before_solve(*args, "--height", 2, "--ny", 2, "--u0", "sin(y)",
+                                        "--bottom", "0"))[0] == "newmark_beta"
 
 
 # --- force resolution -----------------------------------------------------------------------
