@@ -180,6 +180,21 @@ def test_wave_stability_limit_2d(degree, factor, before_solve):
     assert (refused is None) if factor < 1 else (refused[0] == "elements")
 
 
+@pytest.mark.parametrize("factor", [INSIDE, OUTSIDE])
+def test_wave_stability_limit_on_a_mesh_file(factor, tmp_path, before_solve):
+    """A gmsh file of 4 x 2 squares of 0.5 (tests/test_mesh_file.py), Q2: the file's element
+    bound is that of equal rectangles, c_2 sqrt(2^2 + 2^2)."""
+    pytest.importorskip("gmsh")
+    from tests.test_mesh_file import gmsh_rectangle
+
+    mesh = gmsh_rectangle(tmp_path / "rectangle.msh", nx=4, ny=2)
+    w_max = c_k(2) * np.sqrt(8.0)
+    args = ["--mesh", mesh, "--degree", 2, "--u0", "0",
+            *uniform(factor * LIMITS[2] / w_max, elements=4)]
+    refused = outcome(lambda: before_solve(*args))
+    assert (refused is None) if factor < 1 else (refused[0] == "elements")
+
+
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_2d_frequency_bound_is_the_dense_largest_eigenvalue(degree):
     """A free 3 x 2 Q_k grid of 0.5 x 0.8 cells, a = 2: the Kronecker pencil's largest w."""
