@@ -92,7 +92,7 @@ def test_h_t_4_h_x_is_bounded_stabilized_and_refused_plain(degree, plain_ratio, 
     assert len(err) == 1 and "--stabilization projection" in err[0], err
     w_h, limit = map(float, re.search(r"w_max \* h_t = ([\d.]+) exceeds ([\d.]+)",
                                       err[0]).groups())
-    assert w_h / limit == pytest.approx(plain_ratio, rel=0.02)
+    assert w_h / limit == pytest.approx(plain_ratio, rel=2e-3)  # 4 c_k / limit, 4 digits
 
 
 @pytest.mark.parametrize("degree, slabs", [(2, 3), (3, "one-element")])
