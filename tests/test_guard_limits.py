@@ -155,6 +155,21 @@ def test_ode_refusal_keeps_a_given_element_and_counts_the_rest():
 
 # --- PWR stability, wave --------------------------------------------------------------------
 
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_wave_refusal_advises_the_smallest_stable_count(degree, before_solve):
+    """The count the refusal names passes, one element fewer does not (the default first
+    element, 0.01, kept)."""
+    import re
+
+    args = ["--nx", 20, "--length", 20, "--degree", degree, "--t-end", 30]
+    key, message = outcome(lambda: before_solve(*args, "--elements", 5))
+    need = int(re.search(r"use --elements (\d+) or more", message)[1])
+    h = LIMITS[degree] / c_k(degree)  # the largest stable element, h_x = 1
+    assert need == 1 + int(np.ceil((30 - 0.01) / h))
+    assert outcome(lambda: before_solve(*args, "--elements", need)) is None
+    assert outcome(lambda: before_solve(*args, "--elements", need - 1))[0] == "elements"
+
+
 @pytest.mark.parametrize("factor", [INSIDE, OUTSIDE])
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_wave_stability_limit_1d(degree, factor, before_solve):
