@@ -484,3 +484,16 @@ def test_wave_data_finite_up_to_the_last_node(key, shift, refused, before_solve)
     assert (result is not None) == refused
     if refused:
         assert result[0] == key and "x = 20" in result[1]
+
+
+@pytest.mark.parametrize("shift, refused", [(0.0, False), (1e-6, True)])
+def test_side_data_finite_up_to_the_last_level(shift, refused, before_solve):
+    """A moving end sqrt(T - t) - sqrt(T) (0 at t = 0, as u0 = 0): NaN at t = T only once
+    moved 1e-6 earlier."""
+    T = 9.5 * 0.2  # the t_end of uniform(0.2, 10), to its last bit
+    end = f"sqrt({T - shift!r} - t) - sqrt({T - shift!r})"
+    result = outcome(lambda: before_solve("--nx", 20, "--length", 20, *uniform(0.2, 10),
+                                          "--u0", "0", "--right", end))
+    assert (result is not None) == refused
+    if refused:
+        assert result[0] == "right" and "t = 1.9" in result[1]
