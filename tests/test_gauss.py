@@ -27,13 +27,13 @@ def test_tableaux_are_the_gauss_legendre_ones():
     assert np.allclose(A, [[0.5]]) and np.allclose(b, [1.0]) and np.allclose(c, [0.5])
     A, b, c = butcher_tableau(2)
     assert np.allclose(c, [0.5 - R3 / 6, 0.5 + R3 / 6]) and np.allclose(b, [0.5, 0.5])
-    assert np.allclose(A, [[0.25, 0.25 - R3 / 6], [0.25 + R3 / 6, 0.25]], atol=1e-15)
+    assert np.allclose(A, [[0.25, 0.25 - R3 / 6], [0.25 + R3 / 6, 0.25]], atol=1e-15, rtol=0)
     A, b, c = butcher_tableau(3)
     assert np.allclose(c, [0.5 - R15 / 10, 0.5, 0.5 + R15 / 10])
     assert np.allclose(b, [5 / 18, 4 / 9, 5 / 18])
     assert np.allclose(A, [[5 / 36, 2 / 9 - R15 / 15, 5 / 36 - R15 / 30],
                            [5 / 36 + R15 / 24, 2 / 9, 5 / 36 - R15 / 24],
-                           [5 / 36 + R15 / 30, 2 / 9 + R15 / 15, 5 / 36]], atol=1e-15)
+                           [5 / 36 + R15 / 30, 2 / 9 + R15 / 15, 5 / 36]], atol=1e-15, rtol=0)
 
 
 @pytest.mark.parametrize("stages", [1, 2, 3])
@@ -193,7 +193,7 @@ def test_stages_default_to_the_degree_and_the_report_says_so(tmp_path):
                  "--t-end", "1", "--elements", "10", "--json", str(out), "--quiet"]) == 0
     report = json.loads(out.read_text())
     assert report["method"] == "gauss" and report["stages"] == 3 and report["steps"] == 10
-    assert report["max_error_final"] < 1e-3 and report["l2_error"] < 1e-2
+    assert report["max_error_final"] < 1e-3 and report["l2_error"] < 3e-3  # 1.7e-4, 8.0e-4
 
 
 @pytest.mark.mpi
@@ -241,4 +241,4 @@ def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
     cos_gl, invariant_gl = recurrence(gl)
     assert cos_pwr == pytest.approx(cos_gl, abs=1e-12)
     for invariant in (invariant_pwr, invariant_gl):
-        assert np.ptp(invariant) < 1e-9 * np.abs(invariant).max()
+        assert np.ptp(invariant) < 1e-12 * np.abs(invariant).max()  # measured <= 5.5e-14

@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from app.wave import execute, main
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, mpirun_prefix
+from tests.conftest import (
+    PYTHON,
+    REPO,
+    assert_same_to_round_off,
+    mpirun_prefix,
+    pixels_of,
+    png_pixels,
+)
 
 MEMBRANE = ["--scene", "membrane"]
 # the membrane scene on a mesh of half its elements in x, y and t (the same h_t / h_x)
@@ -79,9 +86,15 @@ def test_slabs_draw_the_whole_domain_snapshots(tmp_path):
 
 
 def test_the_plot_is_written(tmp_path):
+    from matplotlib import colormaps
+
     png = tmp_path / "membrane.png"
     assert main([*map(str, SHORT), "--plot", str(png), "--quiet"]) == 0
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # 10 inches at 110 dpi, three rows of panels; measured: 34 % drawn, 18155 colours
+    rgb = png_pixels(png, 1100, 770)
+    assert (rgb < 0.95).any(axis=-1).mean() > 0.15
+    for end in (0.0, 1.0):  # both ends of the symmetric colour scale (measured 302, 284)
+        assert pixels_of(rgb, colormaps["RdBu_r"](end)[:3]) > 100
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
@@ -155,7 +168,8 @@ def test_membrane_converges_at_its_rate_and_stays_under_its_bound(tmp_path):
     coarse, _ = run(MEMBRANE_COARSE, tmp_path, "coarse")
     assert scene["scene"] == "membrane" and scene["dofs"] == 17 * 9 * 141
     for key in ("l2_error", "max_error_final"):
-        assert np.log2(coarse[key] / scene[key]) >= 3 - 0.3, (key, coarse[key], scene[key])
+        rate = np.log2(coarse[key] / scene[key])  # between k + 1 = 3 and 2k = 4
+        assert 2.7 <= rate <= {"l2_error": 3.7, "max_error_final": 4.5}[key], (key, rate)
     assert scene["max_error_final"] < 3e-3 and scene["stability_ratio"] < 0.8
 
 
@@ -172,7 +186,7 @@ def test_pulse2d_keeps_its_mean_and_its_mirror_symmetry(tmp_path):
     u0 = np.exp(-2 * ((x[None, :] - 2.5) ** 2 + (y[:, None] - 3) ** 2))
     mean, start = weights @ u @ weights, weights @ u0 @ weights
     # eps = 1e-10 makes the condition number ~1e10: measured 3.2e-10 (mean), 1.7e-8 (mirror)
-    assert abs(mean - start) < 1e-8 * start, (mean, start)
+    assert abs(mean - start) < 2e-9 * start, (mean, start)
     assert np.abs(u).max() > 0.05  # the pulse has not left (no flux through free sides)
     assert_same_to_round_off(u, u[::-1], relative=1e-7)
 

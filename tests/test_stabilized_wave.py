@@ -92,7 +92,7 @@ def test_h_t_4_h_x_is_bounded_stabilized_and_refused_plain(degree, plain_ratio, 
     assert len(err) == 1 and "--stabilization projection" in err[0], err
     w_h, limit = map(float, re.search(r"w_max \* h_t = ([\d.]+) exceeds ([\d.]+)",
                                       err[0]).groups())
-    assert w_h / limit == pytest.approx(plain_ratio, rel=0.02)
+    assert w_h / limit == pytest.approx(plain_ratio, rel=2e-3)  # 4 c_k / limit, 4 digits
 
 
 @pytest.mark.parametrize("degree, slabs", [(2, 3), (3, "one-element")])
@@ -103,14 +103,15 @@ def test_slabs_equal_the_whole_domain_stabilized(degree, slabs, tmp_path):
     whole = final_state(args, tmp_path)
     count = 6 if slabs == "one-element" else slabs
     sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
-    assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+    assert np.abs(whole - sliced).max() < 3e-13 * max(1.0, np.abs(whole).max())  # 3.2e-14
 
 
 def test_json_says_the_stabilization_and_the_first_element(tmp_path):
     base = [*MANUFACTURED, "--degree", 1, "--nx", 8, "--t-end", 4, "--elements", 9]
     plain = report_of(base, tmp_path)
     assert plain["stabilization"] == "none" and plain["dt_first"] == pytest.approx(0.01)
-    assert plain["stability_ratio"] > 0
+    # Q1: w_max h_t / sqrt(12) with w_max = sqrt(12) a / h_x is h_t / h_x (a = 1, L = 20)
+    assert plain["stability_ratio"] == pytest.approx((4 - 0.01) / 8 / (20 / 8), rel=1e-9)
     stabilized = report_of([*base, "--stabilization", "projection"], tmp_path)
     assert stabilized["stabilization"] == "projection"
     assert stabilized["stability_ratio"] is None

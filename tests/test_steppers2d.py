@@ -105,7 +105,8 @@ def test_time_rate_against_the_semidiscrete_solution(method, tmp_path):
     for steps in STEPS[method]:
         rows = interior(run([*STANDING, *option, "--degree", degree, "--nx", nx, "--ny", ny,
                              *uniform(t_end, steps)], tmp_path)[2])
-        assert np.allclose(rows[:, 0], X, atol=1e-14) and np.allclose(rows[:, 1], Y, atol=1e-14)
+        assert np.allclose(rows[:, 0], X, rtol=0, atol=1e-14) and \
+            np.allclose(rows[:, 1], Y, rtol=0, atol=1e-14)
         errors.append(max(np.abs(rows[:, 2] - u_T).max(), np.abs(rows[:, 3] - v_T).max()))
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     # measured: 2.001, 2.000 (Newmark and s = 1 alike: for a linear system the trapezoidal
@@ -131,7 +132,7 @@ def test_space_rate_against_the_standing_mode(degree, mesh, tmp_path):
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
     # measured: L2 1.99, 2.99, 3.99; at T 2.11, 3.67, 4.44 (as the PWR run's, README)
     assert l2 == pytest.approx(degree + 1, abs=0.1), (l2, reports)
-    assert final >= degree + 1 - 0.2, (final, reports)
+    assert degree + 1 - 0.2 <= final <= 2 * degree + 0.5, (final, reports)
 
 
 @pytest.mark.parametrize("method", ["newmark", "gauss"])

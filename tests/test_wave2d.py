@@ -64,7 +64,7 @@ def test_standing_mode_converges_at_order_k_plus_1(degree, mesh, tmp_path):
     final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
     assert l2 == pytest.approx(degree + 1, abs=0.3), (l2, reports)
-    assert final >= degree + 1 - 0.3, (final, reports)
+    assert degree + 1 - 0.3 <= final <= 2 * degree + 0.5, (final, reports)  # 1.99, 3.68, 4.45
 
 
 @pytest.mark.parametrize("degree", [1, 2, 3])
@@ -122,18 +122,18 @@ def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
 
     def at_final(points, u):  # the values at the points of the final CSV's rows
         order = np.lexsort((points[:, 0], points[:, 1]))
-        assert np.allclose(points[order, :2], final[:, :2], atol=1e-14)
+        assert np.allclose(points[order, :2], final[:, :2], atol=1e-14, rtol=0)
         return u[order]
 
     points, series = read_h5(tmp_path / "u-series.h5")
     assert points.shape[0] == len(final) and len(series) == levels
-    assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14)
+    assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14, rtol=0)
     if slabs is None:
         points, fields = read_h5(tmp_path / "u.h5")
         (field,) = fields.values()
         assert len(points) == len(final) * levels
         top = np.isclose(points[:, 2], 0.3)
-        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14)
+        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14, rtol=0)
     else:
         assert not (tmp_path / "u.h5").exists()
 
@@ -185,7 +185,7 @@ def test_slabs_equal_the_whole_domain(case, tmp_path):
     whole_report, _, whole = run(args, tmp_path, "whole")
     report, _, sliced = run([*args, "--slabs", slabs], tmp_path, "slabs")
     assert report["slabs"] == slabs and report["slabs_on_level_map"] == 0
-    assert np.abs(whole - sliced).max() < 1e-10 * max(1.0, np.abs(whole).max())
+    assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # 1.2e-13
     assert_same_figures(whole_report, report, case,
                         absolute=1e-10 * max(1.0, np.abs(whole).max()), common=True)
 
