@@ -68,7 +68,10 @@ class LinearODESolution:
     def __call__(self, t):
         """Return (u, v), each of shape (len(t), n)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        z = expm(t[:, None, None] * self._A) @ self._z0
+        chunk = max(1, (1 << 20) // self._A.size)  # a few stacks of 8 MB at a time
+        z = np.concatenate([expm(t[i:i + chunk, None, None] * self._A) @ self._z0
+                            for i in range(0, len(t), chunk)]) if len(t) else \
+            np.zeros((0, len(self._z0)))
         return z[:, :self.n], z[:, self.n:2 * self.n]
 
 

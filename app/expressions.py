@@ -4,7 +4,7 @@ The text is parsed with Python's ``ast`` module and the tree is checked against 
 numbers, the variables the caller allows, ``pi`` and ``e``, the functions in ``FUNCTIONS``,
 ``+ - * / **`` and parentheses. Nothing is ever evaluated by Python itself: the checked tree
 is walked to give numpy values, a UFL expression, or (for exact solutions) the linear
-generator of an exponential polynomial.
+generator of an exponential polynomial (app/expression_tree.py).
 
 This module imports neither DOLFINx nor UFL at import time, so that scenes can be validated
 before the heavy imports.
@@ -13,12 +13,24 @@ before the heavy imports.
 import ast
 import difflib
 import math
+import operator
+import sys
 
 import numpy as np
 
+from app.expression_tree import names_in, numpy_value
+
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "abs", "sinh", "cosh", "tanh")
 CONSTANTS = {"pi": math.pi, "e": math.e}
-_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_SUM, _PRODUCT = (ast.Add, ast.Sub), (ast.Mult, ast.Div)
+_OPERATOR = {ast.Add: 1.0, ast.Sub: -1.0, ast.Mult: "*", ast.Div: "/"}
+# Sums and products of any length are chains, not nesting: they become one flat node each
+# (a 2000-term Fourier series is one "sum" of 2000 products; UFL gets it as a balanced tree).
+# What nests (parentheses, calls, powers, signs) is limited to MAX_DEPTH levels: measured,
+# the numpy evaluator, UFL and FFCx take 600 levels and fail by 800 (Python's recursion
+# limit of 1000 frames), and Python's parser takes at most 200 parentheses.
+MAX_DEPTH = 100
+MAX_LENGTH = 100_000  # characters: a 2000-term Fourier series is about 60 000
 
 
 class ExpressionError(ValueError):
@@ -32,15 +44,61 @@ def parse(text, variables):
     if not isinstance(text, str) or not text.strip():
         raise ExpressionError("empty expression")
     if "^" in text:
-        raise ExpressionError(f"'^' in {text!r}: write powers as '**'")
+        raise ExpressionError(f"'^' in {_short(text)}: write powers as '**'")
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"{_short(text)} has {len(text)} characters, more than "
+                              f"{MAX_LENGTH}")
+    limit = sys.getrecursionlimit()
     try:
+        # Python builds the tree of a long chain a + b + ... recursively: room for one
+        # frame per operator (the text is at most MAX_LENGTH characters)
+        sys.setrecursionlimit(max(limit, len(text) // 2 + 1000))
         tree = ast.parse(text.strip(), mode="eval").body
-        node = _check(tree, text, tuple(variables))
     except SyntaxError as err:
-        raise ExpressionError(f"{text!r} does not parse ({err.msg})") from None
+        raise ExpressionError(f"{_short(text)} does not parse ({err.msg})") from None
     except (RecursionError, MemoryError):
-        raise ExpressionError(f"{text[:40]!r}... is nested too deeply") from None
-    return Expression(text.strip(), tuple(variables), node)
+        raise ExpressionError(f"{_short(text)} is nested too deeply") from None
+    finally:
+        sys.setrecursionlimit(limit)
+    depth = _depth(tree)
+    if depth > MAX_DEPTH:
+        raise ExpressionError(f"{_short(text)} nests more than {MAX_DEPTH} levels deep "
+                              "(parentheses, calls, powers, signs): write it flatter")
+    return Expression(text.strip(), tuple(variables), _check(tree, text, tuple(variables)))
+
+
+def _short(text):
+    """The text for a message: repr (one line, control characters escaped), cut at 60."""
+    return repr(text) if len(text) <= 60 else repr(text[:57]) + "..."
+
+
+def _chain(node, group):
+    """[(operator, operand), ...] of a chain ``a op b op c`` of one precedence ``group``
+    (Python nests it to the left), the first operator None; found without recursion."""
+    items = []
+    while isinstance(node, ast.BinOp) and isinstance(node.op, group):
+        items.append((type(node.op), node.right))
+        node = node.left
+    items.append((None, node))
+    return items[::-1]
+
+
+def _operands(node):
+    """The operands one level below an ast node (a whole chain of + - or * / is one level)."""
+    if isinstance(node, ast.BinOp) and isinstance(node.op, _SUM + _PRODUCT):
+        return [operand for _, operand in _chain(node, _SUM if isinstance(node.op, _SUM)
+                                                 else _PRODUCT)]
+    return [child for child in ast.iter_child_nodes(node) if isinstance(child, ast.expr)]
+
+
+def _depth(tree):
+    """Levels of nesting of an ast expression (stops counting past MAX_DEPTH)."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack and deepest <= MAX_DEPTH:
+        node, depth = stack.pop()
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in _operands(node))
+    return deepest
 
 
 def _check(node, text, variables):
@@ -51,7 +109,7 @@ def _check(node, text, variables):
         except OverflowError:
             value = math.inf
         if not math.isfinite(value):
-            raise ExpressionError(f"a number in {text[:40]!r}... is too large for double "
+            raise ExpressionError(f"a number in {_short(text)} is too large for double "
                                   "precision")
         return ("num", value)
     if isinstance(node, ast.Name):
@@ -64,26 +122,31 @@ def _check(node, text, variables):
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
         operand = _check(node.operand, text, variables)
         return ("neg", operand) if isinstance(node.op, ast.USub) else operand
-    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-        left = _check(node.left, text, variables)
-        right = _check(node.right, text, variables)
-        return ("bin", _BINARY[type(node.op)], left, right)
+    if isinstance(node, ast.BinOp) and isinstance(node.op, _SUM + _PRODUCT):
+        group = _SUM if isinstance(node.op, _SUM) else _PRODUCT
+        items = _chain(node, group)
+        first = 1.0 if group == _SUM else "*"
+        return ("sum" if group == _SUM else "prod",
+                tuple(first if op is None else _OPERATOR[op] for op, _ in items),
+                tuple(_check(operand, text, variables) for _, operand in items))
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+        return ("pow", _check(node.left, text, variables), _check(node.right, text, variables))
     if isinstance(node, ast.Call):
         name = node.func.id if isinstance(node.func, ast.Name) else None
         if name not in FUNCTIONS:
             raise ExpressionError(_unknown("function", name or ast.unparse(node.func), text,
                                            FUNCTIONS))
         if len(node.args) != 1 or node.keywords:
-            raise ExpressionError(f"{name}() takes exactly one argument in {text!r}")
+            raise ExpressionError(f"{name}() takes exactly one argument in {_short(text)}")
         return ("call", name, _check(node.args[0], text, variables))
-    raise ExpressionError(f"{ast.unparse(node)!r} is not allowed in {text!r} "
+    raise ExpressionError(f"{ast.unparse(node)!r} is not allowed in {_short(text)} "
                           "(numbers, variables, + - * / **, and math functions only)")
 
 
 def _unknown(kind, name, text, allowed):
     close = difflib.get_close_matches(name, allowed, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"unknown {kind} {name!r} in {text!r} (allowed: {', '.join(allowed)}){hint}"
+    return f"unknown {kind} {name!r} in {_short(text)} (allowed: {', '.join(allowed)}){hint}"
 
 
 class Expression:
@@ -99,10 +162,10 @@ class Expression:
 
     def constant_value(self):
         """The value if the expression uses no variable, else None."""
-        if _names(self._node):
+        if names_in(self._node):
             return None
         with np.errstate(all="ignore"):
-            return float(_numpy(self._node, {}))
+            return float(numpy_value(self._node, {}))
 
     def is_zero(self):
         """True for an expression that is identically the number zero."""
@@ -110,13 +173,13 @@ class Expression:
 
     def evaluate(self, **values):
         """Evaluate with numpy; the result has the broadcast shape of the given arrays."""
-        missing = set(_names(self._node)) - set(values)
+        missing = set(names_in(self._node)) - set(values)
         if missing:
             raise ExpressionError(f"{self.text!r} needs values for {sorted(missing)}")
         arrays = {k: np.asarray(v, dtype=float) for k, v in values.items()}
         shape = np.broadcast_shapes(*(a.shape for a in arrays.values())) if arrays else ()
         with np.errstate(all="ignore"):
-            result = _numpy(self._node, arrays)
+            result = numpy_value(self._node, arrays)
         return np.broadcast_to(np.asarray(result, dtype=float), shape).copy()
 
     def to_ufl(self, **symbols):
@@ -129,54 +192,58 @@ class Expression:
         Exponential polynomials are sums and products of constants, powers of s, and
         sin, cos, exp, sinh, cosh of affine functions of s. They are exactly the forces for
         which a linear ODE with constant coefficients has a closed-form solution, found by
-        appending the generator S to the first-order system.
+        appending the generator S to the first-order system. Raises
+        :class:`GeneratorTooLarge` (before building it) when S would have more than
+        app.expression_tree.MAX_GENERATOR rows (``sin(t)**8*cos(t)**8``: 65536).
         """
-        if set(_names(self._node)) - {variable}:
+        from app.expression_tree import generator
+
+        if set(names_in(self._node)) - {variable}:
             return None
-        return _generator(self._node, variable)
+        return generator(self._node, variable)
+
+    def frequency(self, variable):
+        """The largest angular frequency of an exponential polynomial in ``variable`` (the
+        largest imaginary part of its generator's eigenvalues, found without building it),
+        or None if it is not one."""
+        from app.expression_tree import frequency
+
+        if set(names_in(self._node)) - {variable}:
+            return None
+        return frequency(self._node, variable)
 
 
-def _names(node):
-    kind = node[0]
-    if kind == "var":
-        return {node[1]}
-    if kind == "num":
-        return set()
-    return set().union(*(_names(child) for child in node[1:] if isinstance(child, tuple)))
-
-
-def _numpy(node, values):
-    kind = node[0]
-    if kind == "num":
-        return node[1]
-    if kind == "var":
-        return values[node[1]]
-    if kind == "neg":
-        return -_numpy(node[1], values)
-    if kind == "bin":
-        a, b = _numpy(node[2], values), _numpy(node[3], values)
-        return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
-                "**": np.power}[node[1]](a, b)
-    return getattr(np, {"abs": "absolute"}.get(node[1], node[1]))(_numpy(node[2], values))
+def _balanced(combine, items):
+    """combine(...) of many items as a balanced binary tree (depth log2 of the count)."""
+    while len(items) > 1:
+        items = [combine(items[i], items[i + 1]) if i + 1 < len(items) else items[i]
+                 for i in range(0, len(items), 2)]
+    return items[0]
 
 
 def _ufl(node, symbols):
-    import operator
-
     import ufl
 
-    if not _names(node):
+    if not names_in(node):
         with np.errstate(all="ignore"):
-            return float(_numpy(node, {}))
+            return float(numpy_value(node, {}))
     kind = node[0]
     if kind == "var":
         return symbols[node[1]]
     if kind == "neg":
         return -_ufl(node[1], symbols)
-    if kind == "bin":
-        op = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv,
-              "**": operator.pow}[node[1]]
-        return op(_ufl(node[2], symbols), _ufl(node[3], symbols))
+    if kind == "sum":
+        return _balanced(operator.add, [_ufl(child, symbols) if sign > 0 else
+                                        -_ufl(child, symbols)
+                                        for sign, child in zip(node[1], node[2])])
+    if kind == "prod":
+        factors = {op: [_ufl(child, symbols) for o, child in zip(node[1], node[2]) if o == op]
+                   for op in "*/"}
+        numerator = _balanced(operator.mul, factors["*"])
+        return numerator / _balanced(operator.mul, factors["/"]) if factors["/"] else \
+            numerator
+    if kind == "pow":
+        return _ufl(node[1], symbols) ** _ufl(node[2], symbols)
     return _UFL_FUNCTIONS[node[1]](ufl)(_ufl(node[2], symbols))
 
 
@@ -187,101 +254,3 @@ _UFL_FUNCTIONS = {"sin": lambda u: u.sin, "cos": lambda u: u.cos, "tan": lambda 
                   "abs": lambda u: abs, "sinh": lambda u: u.sinh, "cosh": lambda u: u.cosh,
                   "tanh": lambda u: u.tanh}
 assert set(_UFL_FUNCTIONS) == set(FUNCTIONS)
-
-
-# -- exponential polynomials: f(s) = c . exp(S s) w0 -------------------------------------------
-
-def _constant_generator(value):
-    return np.zeros((1, 1)), np.array([value]), np.ones(1)
-
-
-def _affine(node, variable):
-    """(alpha, beta) with node = alpha*s + beta, or None."""
-    kind = node[0]
-    if kind == "num":
-        return 0.0, node[1]
-    if kind == "var":
-        return (1.0, 0.0) if node[1] == variable else None
-    if kind == "neg":
-        ab = _affine(node[1], variable)
-        return None if ab is None else (-ab[0], -ab[1])
-    if kind == "bin" and node[1] in "+-":
-        a, b = _affine(node[2], variable), _affine(node[3], variable)
-        if a is None or b is None:
-            return None
-        sign = 1.0 if node[1] == "+" else -1.0
-        return a[0] + sign * b[0], a[1] + sign * b[1]
-    if kind == "bin" and node[1] in ("*", "/"):
-        a, b = _affine(node[2], variable), _affine(node[3], variable)
-        if a is None or b is None:
-            return None
-        if node[1] == "*" and (a[0] == 0.0 or b[0] == 0.0):
-            return a[0] * b[1] + b[0] * a[1], a[1] * b[1]
-        if node[1] == "/" and b[0] == 0.0 and b[1] != 0.0:
-            return a[0] / b[1], a[1] / b[1]
-        return None
-    if not _names(node):
-        return 0.0, float(_numpy(node, {}))
-    return None
-
-
-def _generator(node, variable):
-    if not _names(node):
-        with np.errstate(all="ignore"):
-            value = float(_numpy(node, {}))
-        return _constant_generator(value) if np.isfinite(value) else None
-    kind = node[0]
-    if kind == "var":
-        return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([1.0, 0.0]), np.array([0.0, 1.0])
-    if kind == "neg":
-        g = _generator(node[1], variable)
-        return None if g is None else (g[0], -g[1], g[2])
-    if kind == "bin":
-        op, left, right = node[1], node[2], node[3]
-        if op in "+-":
-            a, b = _generator(left, variable), _generator(right, variable)
-            if a is None or b is None:
-                return None
-            sign = 1.0 if op == "+" else -1.0
-            n, m = len(a[2]), len(b[2])
-            S = np.zeros((n + m, n + m))
-            S[:n, :n], S[n:, n:] = a[0], b[0]
-            return S, np.concatenate([a[1], sign * b[1]]), np.concatenate([a[2], b[2]])
-        if op == "*":
-            return _product(_generator(left, variable), _generator(right, variable))
-        if op == "/" and not _names(right):
-            a = _generator(left, variable)
-            value = float(_numpy(right, {}))
-            return None if a is None or value == 0.0 else (a[0], a[1] / value, a[2])
-        if op == "**" and not _names(right):
-            power = float(_numpy(right, {}))
-            if power != int(power) or not 0 <= power <= 8:
-                return None
-            base, result = _generator(left, variable), _constant_generator(1.0)
-            for _ in range(int(power)):
-                result = _product(result, base)
-            return result
-        return None
-    if kind == "call" and node[1] in ("sin", "cos", "exp", "sinh", "cosh"):
-        ab = _affine(node[2], variable)
-        if ab is None:
-            return None
-        alpha, beta = ab
-        if node[1] in ("sin", "cos"):
-            S = np.array([[0.0, -alpha], [alpha, 0.0]])
-            w0 = np.array([math.cos(beta), math.sin(beta)])
-            return S, np.array([1.0, 0.0] if node[1] == "cos" else [0.0, 1.0]), w0
-        if node[1] == "exp":
-            return np.array([[alpha]]), np.array([1.0]), np.array([math.exp(beta)])
-        S = np.diag([alpha, -alpha])
-        w0 = np.array([math.exp(beta), math.exp(-beta)])
-        return S, np.array([0.5, -0.5 if node[1] == "sinh" else 0.5]), w0
-    return None
-
-
-def _product(a, b):
-    """Generator of the product of two exponential polynomials (Kronecker sum)."""
-    if a is None or b is None:
-        return None
-    ia, ib = np.eye(len(a[2])), np.eye(len(b[2]))
-    return np.kron(a[0], ib) + np.kron(ia, b[0]), np.kron(a[1], b[1]), np.kron(a[2], b[2])

@@ -180,6 +180,7 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     """Solve, measure against the exact solution, run the baseline; returns the results."""
     from app.compat import DOLFINX_VERSION
     from app.exact import free_vibration_period, linear_ode_solution
+    from app.expression_tree import GeneratorTooLarge
     from app.ode import period_ratio, solve_oscillator
     from app.timing import Phases
 
@@ -193,8 +194,12 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
                                 values["stabilization"])
     results = {"solution": solution, "timings": timings, "baseline": None}
     with timings("postprocess"):
-        exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
-                                    problem.forces)
+        try:
+            exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0,
+                                        problem.v0, problem.forces)
+        except GeneratorTooLarge as err:  # the run goes on without errors
+            exact = None
+            timings.say(f"no exact solution: --force {err}")
         period = free_vibration_period(problem.M, problem.C, problem.K, problem.forces)
         t_fine, u_fine, _ = solution.sample(FINE)
         t_node, u_node, v_node = solution.nodes()

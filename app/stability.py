@@ -141,12 +141,8 @@ def check_stability(w_max, t_nodes, degree, given_sizes=None, allow_unstable=Fal
 def force_frequency(forces: list) -> float | None:
     """The largest angular frequency in the forces (exponential polynomials in t), or None
     when no force is known to oscillate."""
-    frequencies = []
-    for force in forces:
-        generator = None if force is None else force.exponential_polynomial("t")
-        if generator is not None:
-            frequencies.append(np.abs(np.linalg.eigvals(generator[0]).imag).max(initial=0.0))
-    return max(frequencies, default=None)
+    frequencies = [force.frequency("t") for force in forces if force is not None]
+    return max((f for f in frequencies if f is not None), default=None)
 
 
 def check_force_resolution(forces: list, t_nodes, degree: int, allow: bool = False) -> None:

@@ -90,3 +90,17 @@ def test_period_only_for_undamped_free_single_dof():
     assert free_vibration_period(4.0, 0.0, 1.0, [None]) == pytest.approx(4 * np.pi)
     assert free_vibration_period(1.0, 0.1, 1.0, [None]) is None
     assert free_vibration_period(1.0, 0.0, 1.0, [force("sin(t)")]) is None
+
+
+def test_the_generator_is_built_up_to_its_cap_and_refused_beyond():
+    """sin(t)**5 has a generator of 32 rows (the cap): built, it reproduces the force;
+    sin(t)**3*cos(t)**3 (64 rows) is refused before anything of that size is made."""
+    from app.expression_tree import MAX_GENERATOR, GeneratorTooLarge
+
+    S, c, w0 = force("sin(t)**5").exponential_polynomial("t")
+    assert len(w0) == MAX_GENERATOR == 32
+    t = np.linspace(0.0, 3.0, 7)
+    values = np.array([c @ expm((S * s)[None])[0] @ w0 for s in t])
+    assert np.allclose(values, np.sin(t) ** 5, rtol=0, atol=1e-13)
+    with pytest.raises(GeneratorTooLarge, match="64 dimensions"):
+        linear_ode_solution(1.0, 0.0, 1.0, 0.0, 0.0, [force("sin(t)**3*cos(t)**3")])

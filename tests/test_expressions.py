@@ -114,3 +114,69 @@ def test_numbers_too_large_for_a_double_are_refused():
         parse("1" + "0" * 400 + "*t", ("t",))
     with pytest.raises(ExpressionError, match="too large"):
         parse("1e400", ("t",))
+
+
+FOURIER = 2000  # terms: a long series is a realistic force or initial value
+
+
+def fourier(variable):
+    return " + ".join(f"{(-1) ** k}*sin({k}*{variable})/{k}**2" for k in range(1, FOURIER + 1))
+
+
+def fourier_numpy(t):
+    k = np.arange(1, FOURIER + 1)[:, None]
+    return ((-1.0) ** k * np.sin(k * np.atleast_1d(t)[None, :]) / k**2).sum(axis=0)
+
+
+def test_a_long_fourier_series_in_every_view():
+    """2000 terms (a sum of 2000 products) parse flat: numpy values, the folded constant, the
+    UFL expression (evaluated by UFL), the frequency (2000), and a generator refused for its
+    size (4000 rows) before it is built."""
+    import ufl
+
+    from app.expression_tree import GeneratorTooLarge
+
+    t = np.linspace(0.0, 3.0, 7)
+    series = parse(fourier("t"), ("t",))
+    assert np.allclose(series.evaluate(t=t), fourier_numpy(t), rtol=0, atol=1e-14)
+    folded = parse(fourier("0.7"), ()).constant_value()
+    assert folded == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
+    domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.interval, 1))
+    value = series.to_ufl(t=ufl.SpatialCoordinate(domain)[0])((0.7,))
+    assert value == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
+    assert series.frequency("t") == FOURIER
+    with pytest.raises(GeneratorTooLarge, match=f"{2 * FOURIER} dimensions"):
+        series.exponential_polynomial("t")
+
+
+def nested(depth):
+    """sin(sin(...(t))): ``depth`` levels (t is the last)."""
+    return "sin(" * (depth - 1) + "t" + ")" * (depth - 1)
+
+
+def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
+    """At the depth limit numpy, UFL and FFCx (a compiled integral) all take the expression;
+    one level more, and a thousand signs, are refused as one line, not a RecursionError."""
+    import dolfinx.fem
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import compile_forms
+    from app.expressions import MAX_DEPTH
+
+    points, weights = np.polynomial.legendre.leggauss(3)  # FFCx's rule of degree 4
+    points, weights = (points + 1) / 2, weights / 2
+    expected = points.copy()
+    for _ in range(MAX_DEPTH - 1):
+        expected = np.array([math.sin(value) for value in expected])
+    deepest = parse(nested(MAX_DEPTH), ("t",))
+    assert np.allclose(deepest.evaluate(t=points), expected, rtol=1e-15, atol=0)
+    mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, 1, [0.0, 1.0])
+    form = compile_forms({"f": deepest.to_ufl(t=ufl.SpatialCoordinate(mesh)[0])
+                          * ufl.dx(metadata={"quadrature_degree": 4})})["f"]
+    assert dolfinx.fem.assemble_scalar(form) == pytest.approx(weights @ expected, rel=1e-14)
+    for text in (nested(MAX_DEPTH + 1), "-" * 1000 + "t", "t" + "**t" * 3000):
+        with pytest.raises(ExpressionError) as info:
+            parse(text, ("t",))
+        assert "deep" in str(info.value) and "\n" not in str(info.value)

@@ -15,8 +15,8 @@ from tests.conftest import REPO
 PACKAGES = ("app", "forms", "meshes")
 # bottom to top
 LAYERS = [
-    ("foundation", {"app.errors", "app.compat", "app.expressions", "app.options",
-                    "app.timing", "app.launch"}),
+    ("foundation", {"app.errors", "app.compat", "app.expression_tree", "app.expressions",
+                    "app.option_values", "app.options", "app.timing", "app.launch"}),
     ("meshes and forms", {"meshes.*", "forms.*"}),
     ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid",
                      "app.level_map"}),

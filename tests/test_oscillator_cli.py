@@ -176,3 +176,19 @@ def test_an_unresolved_force_can_be_forced_through(tmp_path):
     assert main(["--force", "sin(50*t)", "--t-end", "3", "--elements", "10", "--degree", "3",
                  "--allow-unstable", "--json", out, "--quiet"]) == 0
     assert json.loads(out.read_text())["max_error"] > 1e-3
+
+
+def test_a_force_beyond_the_generator_cap_runs_without_an_exact_solution(tmp_path, capsys):
+    """sin(t)**8*cos(t)**8 (a generator of 65536 rows, 32 GiB) is solved at once, said to
+    have no exact solution; its end value agrees with scipy's integration of the ODE."""
+    from scipy.integrate import solve_ivp
+
+    out = tmp_path / "r.json"
+    assert main(["--force", "sin(t)**8*cos(t)**8", "--degree", "3", "--elements", "200",
+                 "--json", out]) == 0
+    assert "no exact solution: --force" in capsys.readouterr().out
+    report = json.loads(out.read_text())
+    assert "max_error" not in report
+    ode = solve_ivp(lambda t, z: [z[1], np.sin(t) ** 8 * np.cos(t) ** 8 - z[0]], (0.0, 10.0),
+                    [1.0, 0.0], rtol=1e-12, atol=1e-12)
+    assert report["u_end"] == pytest.approx(ode.y[0, -1], rel=0, abs=1e-6)
