@@ -1,4 +1,15 @@
-"""The one error type for a user's mistake: it names the offending input key."""
+"""The one error type for a user's mistake: it names the offending input key; and the range
+of the numbers that input may hold."""
+
+LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
+# The smallest length, time, element size or coefficient scale an option takes (options
+# with ``smallest``, and the element sizes made from them). Below it the arithmetic of the
+# discretization and of the guards leaves the double range: with a wave speed up to
+# LARGEST, a^2 (h_x^-2 + h_y^-2) stays below 1e281 (the finite range ends at 1.8e308; at
+# h = 1e-154 h^-2 alone overflows), the projection term's beta_3 h_t^6 stays above 1e-246
+# (normal doubles end at 2.2e-308; at h_t = 2.5e-52 it is lost), a cell's measure
+# h_x h_y h_t above 1e-120.
+SMALLEST = 1e-40
 
 
 class InputError(ValueError):

@@ -8,7 +8,6 @@ Nothing here imports DOLFINx: ``--help`` and validation stay fast.
 
 import argparse
 import difflib
-import math
 import os
 import sys
 import tomllib
@@ -16,10 +15,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.errors import InputError, SolveError
-from app.expressions import ExpressionError, parse
+from app.option_values import (
+    check_characters,
+    check_minimum,
+    check_smallest,
+    expression_value,
+    glue_negative_values,
+    named_boundary_data,
+    number_value,
+)
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
-LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
 EXPRESSION_KINDS = ("expr", "bc", "exact", "exprs", "bcs")  # the kinds that hold expressions
 
 
@@ -33,6 +39,9 @@ class Option:
     list), "exprs" (an expression or a list of them), "output" (a file to write), "input"
     (a file to read), "flag", "pairs" (repeatable KEY=VALUE), "bcs" (repeatable NAME=free or
     NAME=expression, or a table: named boundary data).
+
+    smallest: for a length, time, element size or coefficient (a "float", or a "matrix"'s
+    largest entry), the smallest magnitude other than 0 it may have (SMALLEST, say).
     """
 
     key: str
@@ -44,6 +53,7 @@ class Option:
     minimum: float | None = None
     exclusive_minimum: bool = True
     metavar: str | None = None
+    smallest: float | None = None
 
     @property
     def flag(self):
@@ -68,8 +78,11 @@ def build_parser(prog, description, options):
     parser = _Parser(prog=prog, description=description,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", metavar="NAME|FILE", default=None,
-                        help="scene file (TOML) or the name of a shipped scene in scenes/; "
-                             "options on the command line override it")
+                        help="the name of a shipped scene in scenes/ (a bare name such as "
+                             "ex5, without a suffix or a folder, is always the shipped "
+                             "scene when there is one: write ./ex5 for a file of that "
+                             "name), or a scene file (TOML); options on the command line "
+                             "override it")
     for option in options:
         help_text = option.help
         if option.default is not None and option.kind != "flag":
@@ -93,9 +106,15 @@ def shipped_scenes():
 
 
 def scene_file(name):
-    """The file of a scene given by name (scenes/NAME.toml) or by path."""
-    path = Path(name)
-    return SCENES / f"{name}.toml" if not path.suffix and not path.exists() else path
+    """The file of a scene given by name (scenes/NAME.toml) or by path.
+
+    A bare name (no suffix, no folder) is the shipped scene when one has that name, even if
+    the current folder holds a file or folder of that name (``./NAME`` reads that).
+    """
+    name = str(name)
+    shipped = SCENES / f"{name}.toml"
+    bare = not Path(name).suffix and os.sep not in name and "/" not in name
+    return shipped if bare and shipped.is_file() else Path(name)
 
 
 MAX_SCENE_BYTES = 1 << 20  # a scene is a page of text; a larger file is a mistake
@@ -106,7 +125,10 @@ def load_scene(name, key="scene"):
 
     ``key`` names the option that gave the file in error messages (--scene, --system).
     """
-    path = scene_file(name)
+    path = scene_file(name) if key == "scene" else Path(name)
+    if path.is_dir():
+        raise InputError(key, f"{str(name)!r} is a folder, not a "
+                              f"{'scene' if key == 'scene' else 'file'}")
     if not path.is_file():
         close = difflib.get_close_matches(str(name), shipped_scenes(), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else \
@@ -136,7 +158,7 @@ def resolve(options, argv, prog, description, problem, variables=None):
     against those variables (an option it omits keeps its own).
     """
     parser = build_parser(prog, description, options)
-    given = vars(parser.parse_args(_glue_negative_values(argv, options)))
+    given = vars(parser.parse_args(glue_negative_values(argv, options)))
     table = {option.key: option for option in options}
     deferred = {}  # expression options: (value, from_scene, scene), converted after the merge
 
@@ -183,24 +205,6 @@ def resolve(options, argv, prog, description, problem, variables=None):
     return values
 
 
-def _glue_negative_values(argv, options):
-    """``--force -3*sin(t)`` as ``--force=-3*sin(t)``: argparse would take -3*... for a flag."""
-    takes_value = {o.flag for o in options if o.kind != "flag"} | {"--scene"}
-    flags = takes_value | {o.flag for o in options} | {"-h", "--help"}
-    glued, i = [], 0
-    while i < len(argv):
-        word = argv[i]
-        following = argv[i + 1] if i + 1 < len(argv) else None
-        if word in takes_value and following is not None and following.startswith("-") \
-                and following.split("=")[0] not in flags:
-            glued.append(f"{word}={following}")
-            i += 2
-        else:
-            glued.append(word)
-            i += 1
-    return glued
-
-
 def convert(option, value, from_scene):
     """Check and convert one value for an option; raise InputError naming the key.
 
@@ -212,6 +216,7 @@ def convert(option, value, from_scene):
     def fail(message):
         raise InputError(key, message)
 
+    check_characters(key, value, whitespace=kind in EXPRESSION_KINDS)
     if kind == "flag":
         if not isinstance(value, bool):
             fail(f"must be true or false, got {value!r}")
@@ -225,7 +230,7 @@ def convert(option, value, from_scene):
                      for v in value]
         return {str(k).lstrip("-"): str(v) for k, v in items}
     if kind == "bcs":
-        return _named_boundary_data(option, value)
+        return named_boundary_data(option, value)
     if kind == "choice":
         text = str(value)
         if text not in [str(c) for c in option.choices]:
@@ -238,9 +243,9 @@ def convert(option, value, from_scene):
             number = int(value)
         except ValueError:
             fail(f"must be a whole number, got {value!r}")
-        return _check_minimum(option, number)
+        return check_minimum(option, number)
     if kind == "float":
-        return _check_minimum(option, _number(key, value))
+        return check_smallest(option, check_minimum(option, number_value(key, value)))
     if kind in ("text", "input"):
         if not isinstance(value, str) or not value:
             fail(f"must be a text, got {value!r}")
@@ -257,93 +262,28 @@ def convert(option, value, from_scene):
             fail(f"the folder {str(folder)!r} is not writable")
         return value
     if kind == "expr":
-        return _expression(key, value, option.variables)
+        return expression_value(key, value, option.variables)
     if kind == "bc":
-        return "free" if value == "free" else _expression(key, value, option.variables)
+        return "free" if value == "free" else expression_value(key, value, option.variables)
     if kind == "exact":
         if value in ("reflections", "none"):
             return None if value == "none" else value
-        return _expression(key, value, option.variables)
+        return expression_value(key, value, option.variables)
     if kind == "exprs":
         if isinstance(value, list):
-            return [_expression(key, v, option.variables) for v in value]
-        return [_expression(key, value, option.variables)]
+            return [expression_value(key, v, option.variables) for v in value]
+        return [expression_value(key, value, option.variables)]
     if kind == "vector":
         if isinstance(value, list):
-            return [_number(key, v) for v in value]
-        return [_number(key, value)]
+            return [number_value(key, v) for v in value]
+        return [number_value(key, value)]
     if kind == "matrix":
         if isinstance(value, list):
             if not all(isinstance(row, list) for row in value):
                 fail("must be a number or a list of rows (lists of numbers)")
-            return [[_number(key, v) for v in row] for row in value]
-        return [[_number(key, value)]]
+            return check_smallest(option, [[number_value(key, v) for v in row] for row in value])
+        return check_smallest(option, [[number_value(key, value)]])
     raise AssertionError(f"unknown option kind {kind}")
-
-
-def _number(key, value):
-    """A finite float from a number or a constant expression ("pi/40")."""
-    if isinstance(value, bool):
-        raise InputError(key, f"must be a number, got {value!r}")
-    if isinstance(value, (int, float)):
-        number = float(value)
-    elif isinstance(value, str):
-        try:
-            number = parse(value, ()).constant_value()
-        except ExpressionError as err:
-            raise InputError(key, f"must be a number: {err}") from None
-    else:
-        raise InputError(key, f"must be a number, got {value!r}")
-    if not math.isfinite(number):
-        raise InputError(key, f"must be a finite number, got {value!r}")
-    if abs(number) > LARGEST:
-        raise InputError(key, f"{number:g} is beyond {LARGEST:g}: its products with the other "
-                              "terms of the system would overflow")
-    return number
-
-
-def _expression(key, value, variables):
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = repr(float(value))
-    if not isinstance(value, str):
-        raise InputError(key, f"must be an expression, got {value!r}")
-    try:
-        return parse(value, variables)
-    except ExpressionError as err:
-        raise InputError(key, str(err)) from None
-
-
-def _named_boundary_data(option, value):
-    """name -> "free" or an expression, from NAME=VALUE strings (or a table)."""
-    key = option.key
-    if isinstance(value, dict):
-        items = list(value.items())
-    elif isinstance(value, list) and all(isinstance(v, str) for v in value):
-        items = []
-        for text in value:
-            name, equals, data = text.partition("=")
-            if not equals or not name.strip() or not data.strip():
-                raise InputError(key, f"{text!r} is not NAME=free or NAME=EXPR")
-            items.append((name.strip(), data.strip()))
-    else:
-        raise InputError(key, "must be a list of NAME=VALUE strings (or a table)")
-    data = {}
-    for name, text in items:
-        if name in data:
-            raise InputError(key, f"{name!r} is given twice")
-        data[str(name)] = "free" if text == "free" else \
-            _expression(key, text, option.variables)
-    return data
-
-
-def _check_minimum(option, number):
-    low = option.minimum
-    if low is None:
-        return number
-    if number < low or (option.exclusive_minimum and number == low):
-        relation = ">" if option.exclusive_minimum else ">="
-        raise InputError(option.key, f"must be {relation} {low:g}, got {number!r}")
-    return number
 
 
 def run_cli(prog, main, argv):
@@ -371,7 +311,13 @@ def run_cli(prog, main, argv):
         mpi.COMM_WORLD.Abort(1)
 
 
+def one_line(text):
+    """The text with every control character (a line break, a tab, an escape) written as
+    its escape, so that a message stays one line whatever value it quotes."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _say_once(text):
     rank = int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")))
     if rank == 0:
-        print(text, file=sys.stderr)
+        print(one_line(text), file=sys.stderr)

@@ -12,15 +12,16 @@ import sys
 
 import numpy as np
 
-from app.errors import InputError
+from app.errors import SMALLEST, InputError
 from app.options import Option, resolve, run_cli
 
 PROG = "python -m app.oscillator"
 
 OPTIONS = [
-    Option("m", "matrix", "mass m (a scene or --system may give a matrix M)", 1.0),
-    Option("c", "matrix", "damping c (or matrix C)", 0.0),
-    Option("k", "matrix", "stiffness k (or matrix K)", 1.0),
+    Option("m", "matrix", "mass m (a scene or --system may give a matrix M)", 1.0,
+           smallest=SMALLEST),
+    Option("c", "matrix", "damping c (or matrix C)", 0.0, smallest=SMALLEST),
+    Option("k", "matrix", "stiffness k (or matrix K)", 1.0, smallest=SMALLEST),
     Option("u0", "vector", "initial displacement", 1.0),
     Option("v0", "vector", "initial velocity", 0.0),
     Option("system", "input", "TOML file with the matrices m, c, k, the vectors u0, v0 and "
@@ -30,14 +31,15 @@ OPTIONS = [
            "0", variables=("t",), metavar="EXPR"),
     Option("degree", "choice", "Lagrange degree of the time elements", 2, choices=(1, 2, 3)),
     Option("t_end", "float", "final time (numbers or expressions such as 11*pi)", 10.0,
-           minimum=0.0),
+           minimum=0.0, smallest=SMALLEST),
     Option("elements", "int", "number of time elements", 20, minimum=1,
            exclusive_minimum=False),
     Option("dt_first", "float", "size of the first element (SFD: smaller than the rest; "
                                 "default: equal elements, with --stabilization projection "
-                                "h^2/T, h the other elements' size)", minimum=0.0),
-    Option("dt_second", "float", "size of the second element", minimum=0.0),
-    Option("dt_last", "float", "size of the last element", minimum=0.0),
+                                "h^2/T, h the other elements' size)", minimum=0.0,
+           smallest=SMALLEST),
+    Option("dt_second", "float", "size of the second element", minimum=0.0, smallest=SMALLEST),
+    Option("dt_last", "float", "size of the last element", minimum=0.0, smallest=SMALLEST),
     Option("eps", "float", "penalty parameter epsilon (1/eps must stay far from overflow)",
            1e-8, minimum=1e-100, exclusive_minimum=False),
     Option("stabilization", "choice", "none (the paper's method), or projection: the K term "
@@ -46,13 +48,13 @@ OPTIONS = [
     Option("penalty", "choice", "penalty weight W: identity (paper) or the mass matrix",
            "identity", choices=("identity", "mass")),
     Option("newmark_dt", "float", "also run the Newmark baseline with this step", minimum=0.0,
-           metavar="DT"),
+           metavar="DT", smallest=SMALLEST),
     Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,
            exclusive_minimum=False),
     Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
            exclusive_minimum=False),
     Option("gauss_dt", "float", "also run the Gauss-Legendre baseline with this step",
-           minimum=0.0, metavar="DT"),
+           minimum=0.0, metavar="DT", smallest=SMALLEST),
     Option("gauss_stages", "choice", "stages s of the Gauss-Legendre baseline (order 2s; "
                                      "default: the degree)", choices=(1, 2, 3)),
     Option("solver", "choice", "direct solver", "mumps",

@@ -5,7 +5,7 @@ Kept apart from the command line (app/wave.py) and the checks (app/wave_checks.p
 each stays small; scripts with their own forms (examples/) read the element sizes here.
 """
 
-from app.errors import InputError
+from app.errors import SMALLEST, InputError
 from app.options import Option
 
 PROG = "python -m app.wave"
@@ -19,23 +19,26 @@ STABILIZATIONS = ("none", "projection")
 DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
 
 OPTIONS = [
-    Option("length", "float", "length L of the x-interval [0, L]", 20.0, minimum=0.0),
+    Option("length", "float", "length L of the x-interval [0, L]", 20.0, minimum=0.0,
+           smallest=SMALLEST),
     Option("height", "float", "height H: two space dimensions, the rectangle [0, L] x [0, H] "
-                              "(needs --ny)", minimum=0.0),
+                              "(needs --ny)", minimum=0.0, smallest=SMALLEST),
     Option("alpha", "float", "wave speed a (for custom forms: its largest value)", 1.0,
-           minimum=0.0),
+           minimum=0.0, smallest=SMALLEST),
     Option("nx", "int", "number of elements in x", 20, minimum=1, exclusive_minimum=False),
     Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
            exclusive_minimum=False),
     Option("degree", "choice", "degree k of the Q_k elements (x and t)", 1, choices=(1, 2, 3)),
-    Option("t_end", "float", "final time T", 50.01, minimum=0.0),
+    Option("t_end", "float", "final time T", 50.01, minimum=0.0, smallest=SMALLEST),
     Option("elements", "int", "number of time elements", 51, minimum=1,
            exclusive_minimum=False),
     Option("dt_first", "float", "size of the first time element (SFD; default: 0.01, with "
                                 "--stabilization projection h^2/T, h the other elements' size)",
-           minimum=0.0),
-    Option("dt_second", "float", "size of the second time element", minimum=0.0),
-    Option("dt_last", "float", "size of the last time element", minimum=0.0),
+           minimum=0.0, smallest=SMALLEST),
+    Option("dt_second", "float", "size of the second time element", minimum=0.0,
+           smallest=SMALLEST),
+    Option("dt_last", "float", "size of the last time element", minimum=0.0,
+           smallest=SMALLEST),
     Option("u0", "expr", "initial displacement u0(x) (2D: u0(x, y))", "exp(-(x - 7)**2/8)",
            variables=SPACE, metavar="EXPR"),
     Option("v0", "expr", "initial velocity v0(x) (2D: v0(x, y))", "0", variables=SPACE,
@@ -86,11 +89,12 @@ OPTIONS = [
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
     Option("slabs", "int", "solve in this many slabs along t, one after another",
            minimum=1, exclusive_minimum=False),
-    Option("slab_length", "float", "solve in slabs of about this duration", minimum=0.0),
+    Option("slab_length", "float", "solve in slabs of about this duration", minimum=0.0,
+           smallest=SMALLEST),
     Option("slab_dt_first", "float", "first element of every slab (regrades each slab)",
-           minimum=0.0),
+           minimum=0.0, smallest=SMALLEST),
     Option("slab_dt_last", "float", "last element of every slab (regrades each slab)",
-           minimum=0.0),
+           minimum=0.0, smallest=SMALLEST),
     Option("handoff", "choice", "how a slab takes over from the one before: weak (the "
                                 "whole-domain equations), residual (consistent velocity) or "
                                 "derivative (u_t, the paper's)", "weak",
@@ -167,4 +171,9 @@ def element_sizes(values):
     sizes = [values["length"] / values["nx"]]
     if values["height"] is not None:
         sizes.append(values["height"] / values["ny"])
+    for key, side, size in zip(("nx", "ny"), ("length", "height"), sizes):
+        if size < SMALLEST:  # what the option's own bound keeps the given lengths from
+            raise InputError(key, f"{values[key]} elements make h = {size:g}, below "
+                                  f"{SMALLEST:g}: 1/h^2 leaves the double range; use fewer "
+                                  f"or a larger --{side}")
     return sizes

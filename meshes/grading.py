@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import InputError
+from app.errors import SMALLEST, InputError
 
 __all__ = ["TimeAxis", "refined_levels", "slab_nodes", "small_first_element", "time_nodes"]
 
@@ -91,9 +91,12 @@ def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_s
             raise InputError("t_end", f"{names} = {taken:g} leaves no room for the other "
                                       f"{len(free)} element(s) within {duration:g}")
         sizes[free] = rest
-    elif abs(taken - duration) > 1e-12 * duration:
-        raise InputError("t_end", f"the {elements} given element sizes add up to {taken:g}, "
-                                  f"not to the duration {duration:g}")
+    elif abs(taken - duration) > 1e-12 * duration:  # the count leaves no free element
+        names = ", ".join(k for k, v in (("dt_first", dt_first), ("dt_second", dt_second),
+                                         ("dt_last", dt_last)) if v is not None)
+        raise InputError("elements", f"{elements} element(s) leave none to fill the duration "
+                                     f"{duration:g}: {names} (given or by default) add up to "
+                                     f"{taken:g}; use more elements")
     for position, size in given.items():
         sizes[position] = size
     if sizes.min() < MIN_ELEMENT * duration:
@@ -103,6 +106,11 @@ def time_nodes(t_end, elements, dt_first=None, dt_second=None, dt_last=None, t_s
         raise InputError(small, f"a time element of {sizes.min():.3g} is below {MIN_ELEMENT:g} "
                                 f"of the time domain ({duration:g}): double precision cannot "
                                 "tell its nodes apart")
+    if sizes.min() < SMALLEST:
+        raise InputError("elements", f"{elements} elements make a time element of "
+                                     f"{sizes.min():.3g}, below {SMALLEST:g}: h_t^(2k) of the "
+                                     "projection and the guards' products leave the double "
+                                     "range; use fewer")
     nodes = float(t_start) + np.concatenate([[0.0], np.cumsum(sizes)])
     nodes[-1] = float(t_end)
     return nodes
