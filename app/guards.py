@@ -16,7 +16,8 @@ import numpy as np
 from app.errors import InputError
 
 __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
-           "gauss_points", "ode_budget", "side_points", "spatial_samples", "wave_budget"]
+           "check_wave_size", "gauss_points", "ode_budget", "side_points", "spatial_samples",
+           "wave_budget"]
 
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
@@ -276,6 +277,17 @@ def check_size(budget: tuple, ranks_here: int, ranks: int, allow: bool) -> None:
     if seconds / ranks > TIME_LIMIT:
         raise InputError(key, f"would take about {seconds / ranks / 3600:.3g} hours: {advice}, "
                               "or pass --allow-large")
+
+
+def check_wave_size(values: dict, components: int, ranks_here: int, ranks: int) -> None:
+    """The size guard of a wave run. It names the spatial option (--nx, --ny or --mesh) and
+    not --elements when one time element alone already does not fit."""
+    key = "mesh" if values.get("mesh") is not None else "ny" \
+        if values.get("height") is not None and values["ny"] > values["nx"] else "nx"
+    one = wave_budget(dict(values, elements=1, slabs=None, slab_length=None), components)
+    advice = "a coarser mesh" if key == "mesh" else f"a smaller --{key}"
+    check_size((*one[:2], advice, key), ranks_here, ranks, values["allow_large"])
+    check_size(wave_budget(values, components), ranks_here, ranks, values["allow_large"])
 
 
 def check_ode_dofs(n: int, allow: bool, key: str) -> None:

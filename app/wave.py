@@ -22,26 +22,25 @@ from app.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expr
 __all__ = ["OPTIONS", "PROG", "build_time_axis", "check", "element_sizes", "execute", "main"]
 
 
-def execute(argv, forms=None, w_max=None, problem=None):
+def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
     from app.wave_problem import Variant, WaveProblem
 
     variant = Variant(forms, problem or WaveProblem)
-    values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "wave",
+    values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
     check_dimension(values)
     variant.problem.check(values)
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
-    from app.guards import check_size, check_wave_data, wave_budget
+    from app.guards import check_wave_data, check_wave_size
     from app.launch import ranks_on_this_machine
 
     comm = MPI.COMM_WORLD
     dimension = 1 if values["height"] is None and values["mesh"] is None else 2
     components = int(np.prod(variant.problem.value_shape(dimension)))
-    check_size(wave_budget(values, components), ranks_on_this_machine(comm), comm.size,
-               values["allow_large"])
+    check_wave_size(values, components, ranks_on_this_machine(comm), comm.size)
     axis = build_time_axis(values)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
@@ -87,12 +86,15 @@ def solve(values, axis, stability, comm, variant, files):
     return run_slabs_writing_series(values, axis, stability, comm, variant, files)
 
 
-def main(argv=None, forms=None, w_max=None, problem=None):
-    """The command line; ``forms``, ``w_max`` and ``problem`` let a script solve its own UFL
-    variant: its forms (a function of the problem), the largest frequency of its spatial
-    operator (a function of the values) and its problem, a subclass of
-    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks)."""
-    values, result = execute(sys.argv[1:] if argv is None else argv, forms, w_max, problem)
+def main(argv=None, forms=None, w_max=None, problem=None, options=()):
+    """The command line; ``forms``, ``w_max``, ``problem`` and ``options`` let a script solve
+    its own UFL variant: its forms (a function of the problem), the largest frequency of its
+    spatial operator (a function of the values), its problem, a subclass of
+    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
+    and its own options (:class:`app.options.Option`, read, checked and reported like the
+    program's, from the command line or a scene)."""
+    values, result = execute(sys.argv[1:] if argv is None else argv, forms, w_max, problem,
+                             options)
     from mpi4py import MPI
 
     from app.timing import warn_initial_velocity

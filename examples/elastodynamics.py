@@ -34,7 +34,6 @@ here: the wave's scalar data options (the mode is the data), field outputs (--xd
 --plot write scalar fields), the baselines (--method), one space dimension.
 """
 
-import argparse
 import math
 import sys
 from dataclasses import dataclass
@@ -45,14 +44,24 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
-from app.errors import InputError  # noqa: E402
-from app.options import run_cli  # noqa: E402
+from app.errors import SMALLEST, InputError  # noqa: E402
+from app.options import Option, run_cli  # noqa: E402
 from app.wave_problem import WaveProblem  # noqa: E402
 
 PROG = "examples/elastodynamics.py"
 # the wave's options whose job the example does itself: data, sides, the wave speed
 SET_HERE = ("u0", "v0", "force", "exact", "left", "right", "bottom", "top", "alpha")
 ROLLERS = (("left", 0), ("right", 0), ("bottom", 1), ("top", 1))  # side, fixed component
+# the example's own options, read like the program's (command line or scene keys)
+OPTIONS = [
+    Option("rho", "float", "density rho", 1.0, minimum=0.0, smallest=SMALLEST),
+    Option("lame_lambda", "float", "Lame's first parameter lambda (> -2 mu / 3)", 1.0),
+    Option("lame_mu", "float", "shear modulus mu", 1.0, minimum=0.0, smallest=SMALLEST),
+    Option("mode", "choice", "the standing mode of the data", "pressure",
+           choices=("pressure", "shear")),
+    Option("start", "choice", "its start: from a displacement or from a velocity",
+           "displacement", choices=("displacement", "velocity")),
+]
 
 
 @dataclass(frozen=True)
@@ -62,6 +71,11 @@ class Material:
     rho: float
     lame_lambda: float
     lame_mu: float
+
+    @classmethod
+    def of(cls, values):
+        """The material of a run's options."""
+        return cls(values["rho"], values["lame_lambda"], values["lame_mu"])
 
     def check(self):
         """A density > 0 and a stable material: mu > 0 and a bulk modulus lambda + 2 mu / 3
@@ -91,6 +105,11 @@ class StandingMode:
     material: Material
     kind: str  # "pressure" or "shear"
     start: str  # "displacement" or "velocity"
+
+    @classmethod
+    def of(cls, values):
+        """The mode (and its material) of a run's options."""
+        return cls(Material.of(values), values["mode"], values["start"])
 
     def numbers(self, values):
         """(a, b, k, w) of the run's rectangle."""
@@ -125,13 +144,12 @@ class StandingMode:
 
 
 class ElasticProblem(WaveProblem):
-    """The wave problem's machinery for a vector displacement with roller sides.
+    """The wave problem's machinery for a vector displacement with roller sides; the mode
+    and its material come from the run's options (:class:`StandingMode`)."""
 
-    ``mode`` (a :class:`StandingMode`, with its material) is set on a subclass by
-    :func:`problem_for`.
-    """
-
-    mode: StandingMode = None
+    @property
+    def mode(self):
+        return StandingMode.of(self.values)
 
     @classmethod
     def value_shape(cls, dimension):
@@ -139,7 +157,8 @@ class ElasticProblem(WaveProblem):
 
     @classmethod
     def check(cls, values):
-        """Two space dimensions, the mode as the data, no scalar field outputs."""
+        """A material, two space dimensions, the mode as the data, no scalar field outputs."""
+        Material.of(values).check()
         if values["mesh"] is not None or values["boundary"]:
             key = "mesh" if values["mesh"] is not None else "boundary"
             raise InputError(key, "elastodynamics runs on the rectangle with roller sides: "
@@ -160,7 +179,7 @@ class ElasticProblem(WaveProblem):
             if values[key] is not None:
                 raise InputError(key, "writes a scalar field; the vector example writes "
                                       "--final-csv (x,y,ux,uy,vx,vy) and --json")
-        w = cls.mode.numbers(values)[3]
+        w = StandingMode.of(values).numbers(values)[3]
         if values["damping"] >= 2 * w:
             raise InputError("damping", f"the mode's exact solution is underdamped: c < 2 w "
                                         f"= {2 * w:.6g}")
@@ -168,7 +187,8 @@ class ElasticProblem(WaveProblem):
     @classmethod
     def exact_solution(cls, values):
         return lambda x, t, y=None: np.column_stack(
-            [np.broadcast_to(c, np.shape(x)) for c in cls.mode.u(np, values, x, y, t)])
+            [np.broadcast_to(c, np.shape(x)) for c in StandingMode.of(values).u(np, values,
+                                                                                 x, y, t)])
 
     def __init__(self, values, mesh, facet_tags, V, side_tags=None):
         import ufl
@@ -227,11 +247,6 @@ class ElasticProblem(WaveProblem):
                                                       points["y"]))
 
 
-def problem_for(mode: StandingMode) -> type:
-    """The :class:`ElasticProblem` of one mode and material."""
-    return type(f"Elastic{mode.kind.title()}Problem", (ElasticProblem,), {"mode": mode})
-
-
 def w_max(material: Material):
     """The guard's frequency bound: the wave's bound of Q_k with the P-wave speed (none
     under --stabilization projection, which projects every stiffness term)."""
@@ -247,17 +262,8 @@ def w_max(material: Material):
 
 
 def main(argv):
-    extra = argparse.ArgumentParser(add_help=False)
-    extra.add_argument("--rho", type=float, default=1.0)
-    extra.add_argument("--lame-lambda", type=float, default=1.0)
-    extra.add_argument("--lame-mu", type=float, default=1.0)
-    extra.add_argument("--mode", choices=("pressure", "shear"), default="pressure")
-    extra.add_argument("--start", choices=("displacement", "velocity"), default="displacement")
-    known, rest = extra.parse_known_args(argv)
-    material = Material(known.rho, known.lame_lambda, known.lame_mu)
-    material.check()
-    mode = StandingMode(material, known.mode, known.start)
-    return wave.main(rest, w_max=w_max(material), problem=problem_for(mode))
+    return wave.main(argv, w_max=lambda values: w_max(Material.of(values))(values),
+                     problem=ElasticProblem, options=OPTIONS)
 
 
 if __name__ == "__main__":

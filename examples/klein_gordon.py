@@ -11,22 +11,20 @@ only adds ``--b`` to its options::
 With free ends, u = cos(pi x / L) cos(w t) and w^2 = a^2 (pi/L)^2 + b solve it exactly.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
-from app.options import run_cli  # noqa: E402
+from app.options import Option, run_cli  # noqa: E402
+
+PROG = "examples/klein_gordon.py"
+# the example's own option, read like the program's (command line or scene key b)
+OPTIONS = [Option("b", "float", "reaction coefficient b of the term b u v", 1.0)]
 
 
 def main(argv):
-    extra = argparse.ArgumentParser(add_help=False)
-    extra.add_argument("--b", type=float, default=1.0)
-    known, rest = extra.parse_known_args(argv)
-    b = known.b
-
     def klein_gordon(problem):
         """The default forms plus the reaction term b u v."""
         import ufl
@@ -34,7 +32,7 @@ def main(argv):
 
         forms = problem.default_forms()
         u, v = ufl.TrialFunction(problem.V), ufl.TestFunction(problem.V)
-        forms["a"] += fem.Constant(problem.mesh, b) * u * v * ufl.dx
+        forms["a"] += fem.Constant(problem.mesh, problem.values["b"]) * u * v * ufl.dx
         return forms
 
     def w_max(values):
@@ -44,10 +42,10 @@ def main(argv):
 
         wave_bound = wave_frequency_bound(values["degree"], values["alpha"],
                                           *wave.element_sizes(values))
-        return (wave_bound**2 + max(b, 0.0)) ** 0.5
+        return (wave_bound**2 + max(values["b"], 0.0)) ** 0.5
 
-    return wave.main(rest, forms=klein_gordon, w_max=w_max)
+    return wave.main(argv, forms=klein_gordon, w_max=w_max, options=OPTIONS)
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli("examples/klein_gordon.py", main, sys.argv[1:]))
+    sys.exit(run_cli(PROG, main, sys.argv[1:]))

@@ -7,12 +7,14 @@ left in the folder (no staging folder either), and the refusal comes in under 10
 
 import os
 import time
+import tomllib
 
 import pytest
 
 from app import oscillator, wave
+from app.errors import InputError
 from app.options import run_cli
-from tests.conftest import run_module
+from tests.conftest import REPO, run_module
 
 BIG = "1" + "0" * 400
 
@@ -86,6 +88,23 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--scene", text_file(d, "s.toml", b"# " + b"x" * (1 << 21) + b"\n")], "scene"),
     (lambda d: ["--scene", text_file(d, "s.toml", b'u0 = "1/x"\n')], "u0"),
     (lambda d: ["--stages", "2"], "stages"),
+    # input classes (issue 18)
+    (lambda d: ["--length", "1e-300"], "length"),
+    (lambda d: ["--height", "1e-160", "--ny", "2"], "height"),
+    (lambda d: ["--alpha", "1e-50"], "alpha"),
+    (lambda d: ["--t-end", "1e-300"], "t-end"),
+    (lambda d: ["--slab-length", "1e-45"], "slab-length"),
+    (lambda d: ["--length", "1e-39", "--nx", "100"], "nx"),
+    (lambda d: ["--height", "1e-39", "--ny", "100"], "ny"),
+    (lambda d: ["--elements", "1"], "elements"),
+    (lambda d: ["--nx", "100000000"], "nx"),
+    (lambda d: ["--height", "1", "--ny", "10000000000"], "ny"),
+    (lambda d: ["--u0", "sin(-" * 150 + "x" + ")" * 150], "u0"),
+    (lambda d: ["--force", "-" * 1000 + "t"], "force"),
+    (lambda d: ["--petsc-option", "ksp_type=preonly\npc_type=lu"], "petsc-option"),
+    (lambda d: ["--json", d / "a\nb.json"], "json"),
+    (lambda d: ["--u0", "exp(-x**2)\x1b[2J"], "u0"),
+    (lambda d: ["--scene", folder(d)], "scene"),
 ]
 
 OSCILLATOR = [
@@ -110,6 +129,31 @@ OSCILLATOR = [
     (lambda d: ["--csv", folder(d)], "csv"),
     (lambda d: ["--json", "/proc/pwr.json"], "json"),
     (lambda d: ["--plot", fifo(d), "--overwrite"], "plot"),
+    # input classes (issue 18)
+    (lambda d: ["--t-end", "1e-300"], "t-end"),
+    (lambda d: ["--dt-second", "1e-45"], "dt-second"),
+    (lambda d: ["--newmark-dt", "1e-300"], "newmark-dt"),
+    (lambda d: ["--gauss-dt", "1e-45"], "gauss-dt"),
+    (lambda d: ["--m", "1e-300"], "m"),
+    (lambda d: ["--k", "-1e-300"], "k"),
+    (lambda d: ["--system", text_file(d, "y.toml", b"m = [[1e-50, 0], [0, 1e-50]]\n")], "m"),
+    (lambda d: ["--elements", "1", "--dt-first", "1"], "elements"),
+    (lambda d: ["--force", "sin(-" * 150 + "t" + ")" * 150], "force"),
+    (lambda d: ["--force", "t" + "**t" * 3000], "force"),
+    (lambda d: ["--petsc-option", "ksp_type=pre\x1b[2Jonly"], "petsc-option"),
+    (lambda d: ["--csv", d / "a\tb.csv"], "csv"),
+]
+
+KLEIN_GORDON, ELASTODYNAMICS = "klein_gordon", "elastodynamics"
+EXAMPLES = [  # (the script in examples/, argv, the option the message names)
+    (KLEIN_GORDON, ["--b", "nan"], "b"),
+    (KLEIN_GORDON, ["--b", "1e400"], "b"),
+    (KLEIN_GORDON, ["--b", "-1e10", "--nx", "0"], "nx"),  # a negative value is a value
+    (ELASTODYNAMICS, ["--rho", "inf"], "rho"),
+    (ELASTODYNAMICS, ["--lame-mu", "inf"], "lame-mu"),
+    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--rho", "1e-300"], "rho"),
+    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--lame-lambda", "-1e10"], "lame-lambda"),
+    (ELASTODYNAMICS, ["--mode", "bogus"], "mode"),
 ]
 
 
@@ -140,6 +184,33 @@ def test_the_oscillator_refuses(row, tmp_path, capsys):
     refused(oscillator, argv, key, tmp_path, capsys)
 
 
+@pytest.mark.parametrize("row", range(len(EXAMPLES)))
+def test_the_examples_refuse_the_same_way(row, tmp_path, capsys):
+    """The examples' own options go through the programs' checks (app/options.py)."""
+    import importlib.util
+
+    name, argv, key = EXAMPLES[row]
+    spec = importlib.util.spec_from_file_location(name, REPO / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    refused(module, argv, key, tmp_path, capsys)
+
+
+def test_a_bare_scene_name_is_the_shipped_scene(tmp_path, monkeypatch):
+    """A folder or file named like a shipped scene does not hide it; ./NAME reads the local
+    one (here a folder: refused as such)."""
+    from app.options import load_scene, scene_file
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ex5").mkdir()
+    (tmp_path / "fig7").write_text("nx = 3\n")
+    assert scene_file("ex5") == REPO / "scenes" / "ex5.toml"
+    assert load_scene("fig7") == tomllib.loads((REPO / "scenes" / "fig7.toml").read_text())
+    assert load_scene("./fig7") == {"nx": 3}
+    with pytest.raises(InputError, match="is a folder"):
+        load_scene("./ex5")
+
+
 def test_the_table_is_large():
     assert len(WAVE) + len(OSCILLATOR) >= 60
 
@@ -149,6 +220,7 @@ def test_the_table_is_large():
     ("app.wave", ["--json", "/proc/pwr.json"], "json"),
     ("app.oscillator", ["--force", "1/0", "--elements", "4"], "force"),
     ("app.wave", ["--petsc-option", "bogus_option=1"], "petsc-option"),
+    ("app.wave", ["--length", "1e-300"], "length"),
 ])
 def test_refused_under_mpirun_too(module, argv, key, tmp_path):
     result = run_module(module, *argv, ranks=2, cwd=tmp_path, timeout=60)
