@@ -117,6 +117,20 @@ def _power(node):
 
 
 def generator(node, variable):
+    """(S, c, w0) with node = c . exp(S s) w0, or None if it is not an exponential polynomial.
+
+    Its size is known from the tree (:func:`shape`) and checked before anything is built:
+    GeneratorTooLarge past MAX_GENERATOR rows.
+    """
+    rows = (shape(node, variable) or (0,))[0]
+    if rows > MAX_GENERATOR:
+        raise GeneratorTooLarge(f"generator would have {rows} dimensions, more than "
+                                f"{MAX_GENERATOR}")
+    return None if rows == 0 else _build(node, variable)
+
+
+def _build(node, variable):
+    """The generator (S, c, w0) of a node, or None."""
     value = _constant(node)
     if value is not None or not names_in(node):
         return None if value is None else _constant_generator(value)
@@ -124,14 +138,13 @@ def generator(node, variable):
     if kind == "var":
         return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([1.0, 0.0]), np.array([0.0, 1.0])
     if kind == "neg":
-        g = generator(node[1], variable)
+        g = _build(node[1], variable)
         return None if g is None else (g[0], -g[1], g[2])
     if kind == "sum":
-        parts = [generator(child, variable) for child in node[2]]
+        parts = [_build(child, variable) for child in node[2]]
         if any(g is None for g in parts):
             return None
         sizes = np.cumsum([0] + [len(g[2]) for g in parts])
-        _check_size(sizes[-1])
         S = np.zeros((sizes[-1], sizes[-1]))
         for start, stop, g in zip(sizes[:-1], sizes[1:], parts):
             S[start:stop, start:stop] = g[0]
@@ -146,11 +159,11 @@ def generator(node, variable):
                     return None
                 result = (result[0], result[1] / value, result[2])
             else:
-                result = _product(result, generator(child, variable))
+                result = _product(result, _build(child, variable))
         return result
     if kind == "pow":
         power, result = _power(node), _constant_generator(1.0)
-        base = None if power is None else generator(node[1], variable)
+        base = None if power is None else _build(node[1], variable)
         if base is None:
             return None
         for _ in range(power):
@@ -173,40 +186,44 @@ def generator(node, variable):
     return None
 
 
-def _check_size(size):
-    if size > MAX_GENERATOR:
-        raise GeneratorTooLarge(f"its exact solution needs a generator of {size} dimensions, "
-                                f"more than {MAX_GENERATOR}")
-
-
 def _product(a, b):
     """Generator of the product of two exponential polynomials (Kronecker sum)."""
     if a is None or b is None:
         return None
-    _check_size(len(a[2]) * len(b[2]))
     ia, ib = np.eye(len(a[2])), np.eye(len(b[2]))
     return np.kron(a[0], ib) + np.kron(ia, b[0]), np.kron(a[1], b[1]), np.kron(a[2], b[2])
 
 
 def frequency(node, variable):
-    """The largest imaginary part of the generator's eigenvalues, from the tree alone: a
-    block-diagonal sum's is the largest of its blocks', a Kronecker sum's is the sum of its
-    factors' (their spectra are symmetric about the real axis)."""
+    """The largest angular frequency of an exponential polynomial (None if it is not one)."""
+    return (shape(node, variable) or (None, None))[1]
+
+
+def shape(node, variable):
+    """(rows, frequency) of the generator of an exponential polynomial, from the tree alone
+    (None if it is not one). A sum's generator is block diagonal: rows add up, the largest
+    frequency is its blocks' largest; a product's is a Kronecker sum: rows multiply,
+    frequencies add (the spectra are symmetric about the real axis)."""
     if _constant(node) is not None or node[0] == "var":
-        return 0.0
+        return (1 if node[0] != "var" else 2), 0.0
     kind = node[0]
     if kind == "call" and node[1] in ("sin", "cos", "exp", "sinh", "cosh"):
         ab = _affine(node[2], variable)
-        return None if ab is None else abs(ab[0]) if node[1] in ("sin", "cos") else 0.0
+        return None if ab is None else (1, 0.0) if node[1] == "exp" else \
+            (2, abs(ab[0]) if node[1] in ("sin", "cos") else 0.0)
     if kind == "pow":
-        base = frequency(node[1], variable) if _power(node) is not None else None
-        return None if base is None else _power(node) * base
+        power = _power(node)
+        base = None if power is None else shape(node[1], variable)
+        return None if base is None else (base[0] ** power, power * base[1])
     if kind == "prod" and any(op == "/" and _constant(child) in (None, 0.0)
                               for op, child in zip(node[1], node[2])):
         return None
     if kind in ("neg", "sum", "prod"):
-        parts = [frequency(child, variable) for child in children(node)]
+        parts = [shape(child, variable) for child in children(node)]
         if any(part is None for part in parts):
             return None
-        return sum(parts) if kind == "prod" else max(parts)
+        rows, frequencies = zip(*parts)
+        if kind == "prod":
+            return math.prod(rows), sum(frequencies)
+        return sum(rows), max(frequencies)
     return None

@@ -199,9 +199,9 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
         try:
             exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0,
                                         problem.v0, problem.forces)
-        except GeneratorTooLarge as err:  # the run goes on without errors
+        except GeneratorTooLarge as err:  # the run goes on, without errors
             exact = None
-            timings.say(f"no exact solution: --force {err}")
+            timings.say(f"no exact solution, no errors: the force's {err}")
         period = free_vibration_period(problem.M, problem.C, problem.K, problem.forces)
         t_fine, u_fine, _ = solution.sample(FINE)
         t_node, u_node, v_node = solution.nodes()

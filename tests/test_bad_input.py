@@ -12,7 +12,7 @@ import tomllib
 import pytest
 
 from app import oscillator, wave
-from app.errors import InputError
+from app.errors import InputError, SolveError
 from app.options import run_cli
 from tests.conftest import REPO, run_module
 
@@ -209,6 +209,19 @@ def test_a_bare_scene_name_is_the_shipped_scene(tmp_path, monkeypatch):
     assert load_scene("./fig7") == {"nx": 3}
     with pytest.raises(InputError, match="is a folder"):
         load_scene("./ex5")
+
+
+@pytest.mark.parametrize("error, code", [(InputError("json", "a\nb\x1b[2J"), 2),
+                                         (SolveError("line\r\nbreak"), 1)])
+def test_a_message_is_one_line_whatever_it_quotes(error, code, capsys):
+    """Control characters in a message are written as their escapes."""
+    def main(argv):
+        raise error
+
+    assert run_cli("prog", main, []) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "\x1b" not in err and ("a\\nb\\x1b[2J" in err or
+                                                            "line\\r\\nbreak" in err)
 
 
 def test_the_table_is_large():

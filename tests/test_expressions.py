@@ -180,3 +180,23 @@ def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
         with pytest.raises(ExpressionError) as info:
             parse(text, ("t",))
         assert "deep" in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("text, omega", [
+    ("-10*sin(0.2*t)", 0.2), ("sin(3*t)*cos(2*t)", 5.0), ("cos(t)**3 + sin(4*t)", 4.0),
+    ("exp(-0.1*t)*sin(t)/2", 1.0), ("t**2 + cosh(3*t)", 0.0), ("sin(t)**8*cos(2*t)**8", 24.0),
+])
+def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
+    """The force-resolution guard's figure: by hand (products add, sums take the largest),
+    and where the generator is small enough, its eigenvalues' largest imaginary part."""
+    from app.expression_tree import GeneratorTooLarge
+
+    expression = parse(text, ("t",))
+    assert expression.frequency("t") == pytest.approx(omega, rel=1e-14)
+    try:
+        S = expression.exponential_polynomial("t")[0]
+    except GeneratorTooLarge:  # sin(t)**8*cos(2*t)**8: 65536 rows
+        S = np.zeros((1, 1))
+        omega = 0.0
+    assert np.abs(np.linalg.eigvals(S).imag).max() == pytest.approx(omega, abs=1e-12)
+    assert parse("sqrt(t)*sin(t)", ("t",)).frequency("t") is None

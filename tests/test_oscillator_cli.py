@@ -186,7 +186,8 @@ def test_a_force_beyond_the_generator_cap_runs_without_an_exact_solution(tmp_pat
     out = tmp_path / "r.json"
     assert main(["--force", "sin(t)**8*cos(t)**8", "--degree", "3", "--elements", "200",
                  "--json", out]) == 0
-    assert "no exact solution: --force" in capsys.readouterr().out
+    assert "no exact solution, no errors: the force's generator would have 65536 dimensions" \
+        in capsys.readouterr().out
     report = json.loads(out.read_text())
     assert "max_error" not in report
     ode = solve_ivp(lambda t, z: [z[1], np.sin(t) ** 8 * np.cos(t) ** 8 - z[0]], (0.0, 10.0),
