@@ -191,12 +191,11 @@ def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
     and where the generator is small enough, its eigenvalues' largest imaginary part."""
     from app.expression_tree import GeneratorTooLarge
 
+    assert parse("sqrt(t)*sin(t)", ("t",)).frequency("t") is None
     expression = parse(text, ("t",))
     assert expression.frequency("t") == pytest.approx(omega, rel=1e-14)
     try:
         S = expression.exponential_polynomial("t")[0]
-    except GeneratorTooLarge:  # sin(t)**8*cos(2*t)**8: 65536 rows
-        S = np.zeros((1, 1))
-        omega = 0.0
+    except GeneratorTooLarge:  # sin(t)**8*cos(2*t)**8: 65536 rows, only the tree's figure
+        return
     assert np.abs(np.linalg.eigvals(S).imag).max() == pytest.approx(omega, abs=1e-12)
-    assert parse("sqrt(t)*sin(t)", ("t",)).frequency("t") is None
