@@ -165,7 +165,8 @@ def refused(program, argv, key, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    assert f"--{key}" in err, err
+    # the option at fault leads the message (argparse's own: "argument --degree: ...")
+    assert err.partition(": error: ")[2].startswith((f"--{key}:", f"argument --{key}:")), err
     assert set(tmp_path.iterdir()) == before  # nothing written, no staging folder left
     assert elapsed < 10
 
