@@ -34,6 +34,8 @@ def number_value(key, value):
     if isinstance(value, (int, float)):
         number = float(value)
     elif isinstance(value, str):
+        if value.strip().lstrip("+-").lower() in ("inf", "infinity", "nan"):
+            raise InputError(key, f"must be a finite number, got {value!r}")
         try:
             number = parse(value, ()).constant_value()
         except ExpressionError as err:
