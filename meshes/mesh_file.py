@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from app.errors import InputError
+from app.errors import LARGEST, SMALLEST, InputError
 from meshes.tags import FINAL
 
 __all__ = ["SpatialMesh", "extrude_file_mesh", "point_keys", "read_msh", "read_on_root"]
@@ -146,6 +146,12 @@ def _from_model(model, path) -> SpatialMesh:
     a, b = points[cells[:, 1]] - points[cells[:, 0]], points[cells[:, 3]] - points[cells[:, 0]]
     area = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     cells[area < 0] = cells[area < 0][:, ::-1]  # counter-clockwise
+    edges = np.linalg.norm(points[cells] - points[np.roll(cells, -1, axis=1)], axis=-1)
+    if edges.min() < SMALLEST or np.abs(points).max() > LARGEST:  # app/errors.py says why
+        raise InputError("mesh", f"{path!r} has cell edges from {edges.min():.3g} and "
+                                 f"coordinates up to {np.abs(points).max():.3g}: edges below "
+                                 f"{SMALLEST:g} or coordinates beyond {LARGEST:g} leave the "
+                                 "double range in 1/h^2; use other units")
     boundaries = {}
     for dim, group in model.getPhysicalGroups(1):
         name = model.getPhysicalName(dim, group)

@@ -35,6 +35,15 @@ def text_file(d, name, content):
     return path
 
 
+def msh(d, scale):
+    """One unit square cell, scaled, as a Gmsh 2.2 file."""
+    nodes = "".join(f"{i + 1} {x * scale} {y * scale} 0\n"
+                    for i, (x, y) in enumerate([(0, 0), (1, 0), (1, 1), (0, 1)]))
+    return text_file(d, "tiny.msh", ("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n"
+                                     f"{nodes}$EndNodes\n$Elements\n1\n1 3 2 1 1 1 2 3 4\n"
+                                     "$EndElements\n").encode())
+
+
 def system(d, n):
     eye = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
     return text_file(d, "system.toml", f"m = {eye}\nk = {eye}\nu0 = {[1.0] * n}\n".encode())
@@ -105,6 +114,7 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--json", d / "a\nb.json"], "json"),
     (lambda d: ["--u0", "exp(-x**2)\x1b[2J"], "u0"),
     (lambda d: ["--scene", folder(d)], "scene"),
+    (lambda d: ["--mesh", msh(d, 1e-45)], "mesh"),
 ]
 
 OSCILLATOR = [
