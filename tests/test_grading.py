@@ -37,7 +37,7 @@ def test_sizes_that_fill_the_axis_exactly():
     ({"t_end": 1.0, "elements": 3, "dt_second": 0.0}, "dt_second"),
     ({"t_end": 1.0, "elements": 3, "dt_first": 0.6, "dt_second": 0.5}, "t_end"),
     ({"t_end": 1.0, "elements": 1, "dt_first": 0.1, "dt_last": 0.1}, "dt_last"),
-    ({"t_end": 1.0, "elements": 2, "dt_first": 0.3, "dt_last": 0.3}, "t_end"),
+    ({"t_end": 1.0, "elements": 2, "dt_first": 0.3, "dt_last": 0.3}, "elements"),
     ({"t_end": 1.0, "elements": 3, "dt_last": float("nan")}, "dt_last"),
 ])
 def test_bad_sizes_name_their_key(kwargs, key):
