@@ -148,6 +148,7 @@ OSCILLATOR = [
     (lambda d: ["--k", "-1e-300"], "k"),
     (lambda d: ["--system", text_file(d, "y.toml", b"m = [[1e-50, 0], [0, 1e-50]]\n")], "m"),
     (lambda d: ["--elements", "1", "--dt-first", "1"], "elements"),
+    (lambda d: ["--t-end", "1e-39", "--elements", "100"], "elements"),
     (lambda d: ["--force", "sin(-" * 150 + "t" + ")" * 150], "force"),
     (lambda d: ["--force", "t" + "**t" * 3000], "force"),
     (lambda d: ["--petsc-option", "ksp_type=pre\x1b[2Jonly"], "petsc-option"),
