@@ -41,7 +41,7 @@ class Option:
     NAME=expression, or a table: named boundary data).
 
     smallest: for a length, time, element size or coefficient (a "float", or a "matrix"'s
-    largest entry), the smallest magnitude other than 0 it may have (SMALLEST, say).
+    largest entry), the smallest magnitude other than 0 it may have (app.errors.SMALLEST).
     """
 
     key: str

@@ -172,7 +172,7 @@ def element_sizes(values):
     if values["height"] is not None:
         sizes.append(values["height"] / values["ny"])
     for key, side, size in zip(("nx", "ny"), ("length", "height"), sizes):
-        if size < SMALLEST:  # what the option's own bound keeps the given lengths from
+        if size < SMALLEST:  # the options bound the lengths, not their ratio to --nx/--ny
             raise InputError(key, f"{values[key]} elements make h = {size:g}, below "
                                   f"{SMALLEST:g}: 1/h^2 leaves the double range; use fewer "
                                   f"or a larger --{side}")
