@@ -43,6 +43,7 @@ def parse(text, variables):
         text = repr(text) if isinstance(text, (int, float)) else text
     if not isinstance(text, str) or not text.strip():
         raise ExpressionError("empty expression")
+    text = text.translate({ord(c): " " for c in "\t\n\r"})  # a scene's long one, over lines
     if "^" in text:
         raise ExpressionError(f"'^' in {_short(text)}: write powers as '**'")
     if len(text) > MAX_LENGTH:

@@ -199,3 +199,8 @@ def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
     except GeneratorTooLarge:  # sin(t)**8*cos(2*t)**8: 65536 rows, only the tree's figure
         return
     assert np.abs(np.linalg.eigvals(S).imag).max() == pytest.approx(omega, abs=1e-12)
+
+
+def test_an_expression_may_span_lines():
+    """Line breaks and tabs are spaces (a scene's multi-line string), nothing else."""
+    assert parse("1 +\n  2*t\t- 3\r\n", ("t",)).evaluate(t=2.0) == 2.0
