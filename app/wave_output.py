@@ -1,7 +1,7 @@
 """What a wave run writes: XDMF/VTX fields, the u(x) series, the final CSV, the plot, the JSON.
 
-Every file is written whole or not at all (app/output.py); XDMF and HDF5 collectively by
-all ranks, the small files by rank 0. The outputs take a :class:`app.results.WaveResult`,
+Every file is written whole or not at all (app/output.py); the whole field's XDMF and HDF5
+collectively by all ranks, the u(x) series (app/series.py) and the small files by rank 0. The outputs take a :class:`app.results.WaveResult`,
 whichever method made it.
 """
 
@@ -10,7 +10,7 @@ import numpy as np
 
 from app.results import WaveResult, stability_note
 
-__all__ = ["SeriesWriter", "output_files", "run_slabs_writing_series", "write_outputs"]
+__all__ = ["output_files", "run_slabs_writing_series", "write_outputs"]
 
 
 def output_files(values):
@@ -65,68 +65,13 @@ def write_final_csv(path, result: WaveResult):
     write_csv(path, space + fields, rows.tolist())
 
 
-class SeriesWriter:
-    """u(x) (u(x, y) on a rectangle) at every time level as one XDMF time series on a
-    spatial mesh, grid by grid.
-
-    The spatial mesh (intervals, or quadrilaterals) has a vertex at every spatial node of
-    Q_k, so no value is interpolated.
-    """
-
-    def __init__(self, path, values, comm):
-        import dolfinx.mesh
-        from dolfinx import fem
-        from dolfinx.io import XDMFFile
-
-        from app.columns import nearest_level
-        from app.compat import function_space, lagrange_element
-        from app.wave_problem import spatial_extent
-
-        extent, cells = spatial_extent(values)
-        cells = [n * values["degree"] for n in cells]
-        if values.get("mesh") is not None:
-            mesh = file_series_mesh(values, comm)
-        elif len(extent) == 1:
-            mesh = dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
-        else:
-            mesh = dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], cells,
-                                                 dolfinx.mesh.CellType.quadrilateral)
-        V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, 1))
-        self.owned = V.dofmap.index_map.size_local
-        self.coords = V.tabulate_dof_coordinates()[:self.owned]
-        self.positions = None  # a mesh file's: matched to the grid's at the first write
-        if values.get("mesh") is None:
-            index = [nearest_level(self.coords[:, i], np.linspace(0.0, e, n + 1), "spatial")
-                     for i, (e, n) in enumerate(zip(extent, cells))]
-            self.positions = index[0] if len(index) == 1 else \
-                index[1] * (cells[0] + 1) + index[0]
-        self.u = fem.Function(V)
-        self.u.name = "u"
-        self.file = XDMFFile(comm, str(path), "w")
-        self.file.write_mesh(mesh)
-
-    def write(self, grid, first_level=0):
-        """Write the grid's time levels from ``first_level`` on (collective)."""
-        if self.positions is None:
-            self.positions = grid.positions_of(self.coords[:, :2])
-        levels = np.arange(first_level, grid.shape[0])
-        rows = grid.fetch((levels[:, None] * grid.shape[1] + self.positions[None, :])
-                          .ravel()).reshape(len(levels), self.owned)
-        for row, level in zip(rows, levels):
-            self.u.x.array[:self.owned] = row
-            self.u.x.scatter_forward()
-            self.file.write_function(self.u, float(grid.t_levels[level]))
-
-    def close(self):
-        self.file.close()
-
-
 def write_xdmf(values, grid, comm, files):
     """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series,
     into the run's staging folder (the HDF5 files beside their XDMF)."""
     from dolfinx.io import XDMFFile
 
     from app.compat import function_space, lagrange_element
+    from app.series import SeriesWriter
     from app.wave_problem import spatial_extent
     from meshes.spacetime import create_spacetime_mesh
 
@@ -146,20 +91,8 @@ def write_xdmf(values, grid, comm, files):
     with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
         out.write_mesh(mesh)
         out.write_function(u1)
-    series = SeriesWriter(files.stage(names[3]), values, comm)
-    series.write(grid)
-    series.close()
-
-
-def file_series_mesh(values, comm):
-    """The quadrilaterals of a mesh file through every Q_k node (the series' mesh)."""
-    from app.compat import create_mesh, gmsh_quadrilateral_order
-    from app.spatial_mesh import file_mesh
-
-    points, cells = file_mesh(values).refined(values["degree"])
-    if comm.rank != 0:
-        points, cells = points[:0], cells[:0]
-    return create_mesh(comm, cells[:, gmsh_quadrilateral_order()], points, "quadrilateral")
+    with SeriesWriter(files.stage(names[3]), values, comm) as series:
+        series.write(grid)
 
 
 def nodal_function(V, grid):
@@ -218,14 +151,13 @@ def snapshot_panels(result: WaveResult) -> list:
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
     """The slab solve (app/slabs.py), its u(x) series written slab by slab (staged)."""
+    from app.series import SeriesWriter
     from app.slabs import run_slabs
 
     if not values["xdmf"]:
         return run_slabs(values, axis, stability, comm, variant)
-    series = SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm)
-    try:
+    with SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm) as series:
+        # a later slab's first level is the previous slab's last
         return run_slabs(values, axis, stability, comm, variant,
                          on_slab=lambda index, grid:
                          series.write(grid, first_level=0 if index == 0 else 1))
-    finally:
-        series.close()

@@ -39,6 +39,17 @@ def assert_same_to_round_off(a, b, relative=1e-11):
     assert np.abs(a - b).max() < relative * np.abs(a).max()
 
 
+def read_series(path):
+    """(points, times, values (levels x points)) of a u(x) series' HDF5 file, read with
+    h5py: the levels in the order of their dataset names."""
+    import h5py
+
+    with h5py.File(path) as h5:
+        data = h5["Function/u"]
+        return h5["Mesh/mesh/geometry"][:], h5["time"][:], \
+            np.array([data[name][:].ravel() for name in sorted(data)])
+
+
 def dense_matrices(ufl_forms: dict) -> dict:
     """The assembled bilinear forms (by key) as dense arrays: small reference computations."""
     import dolfinx.fem.petsc

@@ -7,7 +7,7 @@ import pytest
 
 from app.options import run_cli
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, run_module
+from tests.conftest import assert_same_to_round_off, read_series, run_module
 from tests.test_wave import MANUFACTURED, PULSE, read_csv, report_of, stable_axis
 
 
@@ -83,10 +83,7 @@ def test_slab_length_and_regraded_slabs(tmp_path):
     regraded = report_of([*base, "--slabs", 4, "--slab-dt-first", 0.01, "--slab-dt-last",
                           0.01, "--xdmf", xdmf], tmp_path)
     assert regraded["slabs"] == 4 and regraded["max_error_final"] < 2 * whole["max_error_final"]
-    import h5py
-
-    with h5py.File(tmp_path / "g-series.h5") as h5:
-        times = np.sort([float(n.replace("_", ".")) for n in h5["Function/u"]])
+    times = read_series(tmp_path / "g-series.h5")[1]
     sizes = np.diff(times)
     assert len(sizes) == 40
     assert np.allclose(sizes[::10], 0.01) and np.allclose(sizes[9::10], 0.01)
@@ -117,16 +114,13 @@ def test_forms_that_depend_on_t_are_rebuilt_per_slab(tmp_path):
 
 
 def test_xdmf_series_covers_every_level_of_every_slab(tmp_path):
-    import h5py
-
     xdmf = tmp_path / "s.xdmf"
     args = [*PULSE, "--degree", 2, "--nx", 10, "--t-end", 1.0, "--elements", 10, "--slabs", 5,
             "--xdmf", xdmf]
     report = report_of(args, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "s-series.h5",
                                                           "s-series.xdmf"]
-    with h5py.File(tmp_path / "s-series.h5") as h5:
-        times = sorted(float(name.replace("_", ".")) for name in h5["Function/u"])
+    times = read_series(tmp_path / "s-series.h5")[1]
     assert len(times) == 2 * report["elements"] + 1
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.0)
 

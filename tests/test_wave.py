@@ -15,7 +15,7 @@ from app.stability import (
     wave_frequency_bound,
 )
 from app.wave import PROG, main
-from tests.conftest import PYTHON, REPO, assert_same_to_round_off, run_module
+from tests.conftest import PYTHON, REPO, assert_same_to_round_off, read_series, run_module
 
 # the shipped scenarios (scenes/pulse.toml, scenes/manufactured.toml), which the benchmarks
 # use too; u = sin(x) cos(2t) + x t / 2 with a = 1 on [0, 20]: f = u_tt - u_xx = -3 sin(x) cos(2t)
@@ -191,8 +191,6 @@ def read_xdmf_field(path):
 
 
 def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
-    import h5py
-
     xdmf, final = tmp_path / "ex5.xdmf", tmp_path / "final.csv"
     assert main(["--xdmf", str(xdmf), "--final-csv", str(final), "--quiet"]) == 0
     final_u = read_csv(final)[1][:, 1]
@@ -201,11 +199,9 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
     top = np.isclose(points[:, 1], 50.01)
     assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14)
-    with h5py.File(tmp_path / "ex5-series.h5") as h5:
-        x = h5["Mesh/mesh/geometry"][:, 0]
-        steps = {float(name.replace("_", ".")): name for name in h5["Function/u"]}
-        assert len(x) == 21 and len(steps) == 52 and max(steps) == pytest.approx(50.01)
-        last = h5["Function/u"][steps[max(steps)]][:].ravel()
+    points, times, rows = read_series(tmp_path / "ex5-series.h5")
+    x, last = points[:, 0], rows[-1]
+    assert len(x) == 21 and len(times) == 52 and times[-1] == pytest.approx(50.01)
     assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 

@@ -14,7 +14,7 @@ import pytest
 from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
-from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
+from tests.conftest import assert_same_to_round_off, largest_frequency, read_series, run_module
 
 # u = sin(pi x / L) sin(pi y / H) cos(w t), w = a pi sqrt(L^-2 + H^-2), a = 1, fixed sides
 LENGTH, HEIGHT = 2.0, 1.0
@@ -97,10 +97,14 @@ def test_final_csv_and_json_of_a_rectangle(tmp_path):
 
 
 def read_h5(path):
-    """(geometry, {time: u}) of an XDMF's HDF5 file as DOLFINx writes it."""
+    """(geometry, {time: u}) of an XDMF's HDF5 file: the u(x, y) series' (its times in
+    /time) or DOLFINx's whole field (its time in the dataset's name)."""
     import h5py
 
     with h5py.File(path) as h5:
+        if "time" in h5:
+            points, times, rows = read_series(path)
+            return points, dict(zip(times, rows))
         return h5["Mesh/mesh/geometry"][:], {float(name.replace("_", ".")): data[:].ravel()
                                             for name, data in h5["Function/u"].items()}
 

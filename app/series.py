@@ -1,0 +1,143 @@
+"""u(x) (u(x, y)) at every time level as one XDMF time series, in time linear in the levels.
+
+DOLFINx's ``XDMFFile.write_function`` rewrites the whole XML at each call, so a series of
+n levels written through it costs n^2. Here the HDF5 file is written level by level (one
+dataset a level, named by its zero-padded index so that the names sort in time order) and
+the XDMF text once, at :meth:`SeriesWriter.close`, in the Xdmf3 form ParaView and meshio
+read: the spatial mesh as a Uniform grid, then a Temporal collection of Uniform grids that
+each refer to it (xpointer) and carry ``<Time>`` and the nodal attribute ``u``.
+
+The series' mesh does not depend on the partition: its vertices are the spatial positions
+of Q_k in a fixed order (x fastest, then y; a mesh file's refined order), rank 0 gathers
+each level's values there and writes them with h5py, so one rank and two write the same
+file. One writer serves the whole domain and every slab (:meth:`SeriesWriter.write` takes
+the levels of one grid at a time).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SeriesWriter", "series_mesh"]
+
+DIGITS = 8             # dataset names 00000000, 00000001, ...: sorted as the times
+CHUNK_VALUES = 1 << 20  # values gathered to rank 0 at once
+TOPOLOGY = {2: "Polyline", 4: "Quadrilateral"}  # by vertices a cell (meshio's names)
+
+
+def series_mesh(values) -> tuple[np.ndarray, np.ndarray]:
+    """(points (n, 2), cells) of the series' mesh: a vertex at every spatial Q_k node;
+    intervals (a 0 for y) in one space dimension, counter-clockwise quadrilaterals on a
+    rectangle (points x fastest, then y) or a mesh file (its refined Q1 mesh)."""
+    from app.wave_problem import spatial_extent
+    from meshes.spacetime import spatial_levels
+
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import file_mesh
+
+        points, cells = file_mesh(values).refined(values["degree"])
+        return np.asarray(points, dtype=float)[:, :2], np.asarray(cells, dtype=np.int64)
+    lines = spatial_levels(*spatial_extent(values), values["degree"])
+    if len(lines) == 1:
+        (x,) = lines
+        first = np.arange(len(x) - 1)
+        return np.column_stack([x, np.zeros_like(x)]), np.column_stack([first, first + 1])
+    x, y = lines
+    grid_y, grid_x = np.meshgrid(y, x, indexing="ij")
+    corner = (np.arange(len(y) - 1)[:, None] * len(x) + np.arange(len(x) - 1)[None, :]).ravel()
+    cells = np.column_stack([corner, corner + 1, corner + len(x) + 1, corner + len(x)])
+    return np.column_stack([grid_x.ravel(), grid_y.ravel()]), cells.astype(np.int64)
+
+
+class SeriesWriter:
+    """The u(x) series of one run into ``path`` (its XDMF; the HDF5 file beside it, same
+    stem): rank 0 writes both, every rank takes part in gathering the values."""
+
+    def __init__(self, path, values, comm):
+        self.path, self.comm = Path(path), comm
+        self.h5_path = self.path.with_suffix(".h5")
+        self.points, self.cells = series_mesh(values)
+        self.times = []
+        self.order = None  # the grid position of each series vertex (rank 0)
+        self.h5 = None
+        if comm.rank == 0:
+            import h5py
+
+            self.h5 = h5py.File(self.h5_path, "w")
+            self.h5.create_dataset("Mesh/mesh/geometry", data=self.points)
+            self.h5.create_dataset("Mesh/mesh/topology", data=self.cells)
+            self.group = self.h5.create_group("Function/u")
+
+    def write(self, grid, first_level=0):
+        """Append the grid's time levels from ``first_level`` on (collective): gathered to
+        rank 0 in the series' vertex order, a chunk of levels at a time."""
+        if self.order is None:
+            self.order = grid.positions_of(self.points[:, :grid.points.shape[1]]) if self.comm.rank == 0 else \
+                np.zeros(0, dtype=np.int64)
+        levels = np.arange(first_level, grid.shape[0])
+        step = max(1, CHUNK_VALUES // max(len(self.points), 1))
+        for start in range(0, len(levels), step):
+            chunk = levels[start:start + step]
+            rows = grid.fetch((chunk[:, None] * grid.shape[1] + self.order[None, :]).ravel())
+            error = None
+            try:
+                for level, row in zip(chunk, rows.reshape(len(chunk), -1)):
+                    if self.h5 is not None:
+                        self.group.create_dataset(f"{len(self.times):0{DIGITS}d}",
+                                                  data=row[:, None])
+                    self.times.append(float(grid.t_levels[level]))
+            except OSError as err:  # rank 0's; every rank stops here, none waits on it
+                error = err
+            error = self.comm.bcast(error, root=0)
+            if error is not None:
+                raise error
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, *_):
+        """Complete the series after a run that ended well; else only close the HDF5."""
+        if kind is None:
+            self.close()
+        elif self.h5 is not None:
+            self.h5.close()
+
+    def close(self):
+        """The times beside the data, then the XDMF text, written once (rank 0)."""
+        if self.h5 is not None:
+            self.h5.create_dataset("time", data=np.asarray(self.times, dtype=float))
+            self.h5.close()
+            self.path.write_text(self.xdmf_text())
+
+    def xdmf_text(self) -> str:
+        """The Xdmf3 document of the series (a Temporal collection over one mesh)."""
+        h5, n = self.h5_path.name, len(self.points)
+        mesh = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
+               "self::Geometry])"
+        head = [
+            '<?xml version="1.0"?>',
+            '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
+            "  <Domain>",
+            '    <Grid Name="mesh" GridType="Uniform">',
+            f'      <Topology TopologyType="{TOPOLOGY[self.cells.shape[1]]}" '
+            f'NumberOfElements="{len(self.cells)}" NodesPerElement="{self.cells.shape[1]}">',
+            f'        <DataItem Dimensions="{len(self.cells)} {self.cells.shape[1]}" '
+            f'NumberType="Int" Precision="8" Format="HDF">{h5}:/Mesh/mesh/topology</DataItem>',
+            "      </Topology>",
+            '      <Geometry GeometryType="XY">',
+            f'        <DataItem Dimensions="{n} 2" NumberType="Float" Precision="8" '
+            f'Format="HDF">{h5}:/Mesh/mesh/geometry</DataItem>',
+            "      </Geometry>",
+            "    </Grid>",
+            '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
+        level = (
+            '      <Grid Name="u" GridType="Uniform">\n'
+            f'        <xi:include xpointer="{mesh}" />\n'
+            '        <Time Value="{time!r}" />\n'
+            '        <Attribute Name="u" AttributeType="Scalar" Center="Node">\n'
+            f'          <DataItem Dimensions="{n} 1" NumberType="Float" Precision="8" '
+            f'Format="HDF">{h5}:/Function/u/{{name}}</DataItem>\n'
+            "        </Attribute>\n"
+            "      </Grid>")
+        body = [level.format(time=t, name=f"{i:0{DIGITS}d}") for i, t in enumerate(self.times)]
+        return "\n".join(head + body + ["    </Grid>", "  </Domain>", "</Xdmf>", ""])
