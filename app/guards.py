@@ -35,6 +35,11 @@ SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitut
 SECONDS_PER_DOF_2D = 1.2e-4
 SECONDS_PER_SLAB = 1e-3      # a later slab's fixed cost
 SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
+# measured (bench/xdmf.py, 101-3201 positions, 4001 levels): the u(x) series of --xdmf
+# costs 1.0e-4 s a level (its HDF5 dataset and XDMF grid) plus 5e-8 s a value; it is
+# written by rank 0 alone
+SERIES_SECONDS_PER_LEVEL = 1e-4
+SERIES_SECONDS_PER_VALUE = 5e-8
 TIME_LIMIT = 3600.0
 MAX_ODE_DOFS = 20            # FFCx unrolls the n x n matrices: 20 DOFs compile in ~20 s
 CHUNK = 1 << 20              # points evaluated at once
@@ -235,15 +240,17 @@ def wave_budget(values: dict, components: int = 1) -> tuple:
         slabs = min(elements, int(np.ceil(values["t_end"] / values["slab_length"])))
     flat = values.get("height") is None and values.get("mesh") is None
     dimension = 1 if flat else 2
+    series_s = levels * (SERIES_SECONDS_PER_LEVEL + SERIES_SECONDS_PER_VALUE * positions) \
+        if values.get("xdmf") else 0.0
     if not slabs:
         dofs = positions * levels
         return (BASE_BYTES + axis_bytes + factor_bytes(dofs, dimension),
-                solve_seconds(dofs, dimension),
+                solve_seconds(dofs, dimension) + series_s,
                 "solve in slabs (--slabs N) or use fewer elements", "elements")
     slab_dofs = positions * (int(np.ceil(elements / slabs)) * k + 1)
     factor_s = solve_seconds(slab_dofs, dimension)  # the first slab; a later one substitutes
     return (BASE_BYTES + axis_bytes + 2 * factor_bytes(slab_dofs, dimension),
-            slabs * (SECONDS_PER_SLAB + factor_s / 10) + factor_s,
+            slabs * (SECONDS_PER_SLAB + factor_s / 10) + factor_s + series_s,
             "more slabs (--slabs N) or fewer elements", "elements")
 
 

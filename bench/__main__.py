@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-NAMES = ("startup", "stability", "slabs", "slabs2d", "parallel", "work_precision")
+NAMES = ("startup", "stability", "slabs", "slabs2d", "parallel", "work_precision", "xdmf")
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or NAMES:
