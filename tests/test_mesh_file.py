@@ -16,6 +16,7 @@ from app.options import run_cli
 from app.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import assert_same_to_round_off, largest_frequency, run_module
+from tests.test_series import quad_areas
 from tests.test_wave2d import HEIGHT, LENGTH, MODE, OMEGA, read_csv, read_h5, run
 
 gmsh = pytest.importorskip("gmsh")
@@ -300,6 +301,17 @@ def test_slabs_and_xdmf_on_a_mesh_file(meshes, tmp_path):
         .max() < 1e-12
     _, field = read_h5(tmp_path / "u.h5")
     assert len(field) == 1
+    # meshio reads the series: the refined quadrilaterals (counter-clockwise), the values
+    import meshio
+
+    with meshio.xdmf.TimeSeriesReader(tmp_path / "u-series.xdmf") as reader:
+        points, cells = reader.read_points_cells()
+        t, data, _ = reader.read_data(reader.num_steps - 1)
+    quads = spatial(meshes["disc"]).refined(2)[1]
+    assert [(c.type, len(c.data)) for c in cells] == [("quad", len(quads))]
+    assert np.all(quad_areas(points, cells[0].data) > 0)
+    assert abs(t - 0.6) < 1e-14 and reader.num_steps == len(series)
+    assert np.array_equal(points, geometry) and np.array_equal(data["u"].ravel(), last)
 
 
 def refusal(argv, capsys):
