@@ -24,8 +24,8 @@ LAYERS = [
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss", "app.spatial_mesh"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
-                                   "app.wave_output", "app.oscillator", "app.output",
-                                   "app.plots", "app.figures"}),
+                                   "app.wave_output", "app.series", "app.oscillator",
+                                   "app.output", "app.plots", "app.figures"}),
 ]
 MESHES_AND_FORMS_MAY_USE = {"app.errors", "app.compat"}
 
