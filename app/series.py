@@ -71,8 +71,9 @@ class SeriesWriter:
     def write(self, grid, first_level=0):
         """Append the grid's time levels from ``first_level`` on (collective): gathered to
         rank 0 in the series' vertex order, a chunk of levels at a time."""
-        if self.order is None:
-            self.order = grid.positions_of(self.points[:, :grid.points.shape[1]]) if self.comm.rank == 0 else \
+        if self.order is None:  # rank 0 asks for every value, the others for none
+            space = self.points[:, :grid.points.shape[1]]
+            self.order = grid.positions_of(space) if self.comm.rank == 0 else \
                 np.zeros(0, dtype=np.int64)
         levels = np.arange(first_level, grid.shape[0])
         step = max(1, CHUNK_VALUES // max(len(self.points), 1))

@@ -1,8 +1,8 @@
 """What a wave run writes: XDMF/VTX fields, the u(x) series, the final CSV, the plot, the JSON.
 
 Every file is written whole or not at all (app/output.py); the whole field's XDMF and HDF5
-collectively by all ranks, the u(x) series (app/series.py) and the small files by rank 0. The outputs take a :class:`app.results.WaveResult`,
-whichever method made it.
+collectively by all ranks, the u(x) series (app/series.py) and the small files by rank 0.
+The outputs take a :class:`app.results.WaveResult`, whichever method made it.
 """
 
 

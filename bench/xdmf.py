@@ -93,7 +93,7 @@ def long_seconds(folder, xdmf):
     start = time.perf_counter()
     subprocess.run(command, cwd=ROOT, check=True)
     seconds = time.perf_counter() - start
-    return seconds, json.loads((out / "r.json").read_text())["timings_s"].get("output", 0.0)
+    return seconds, json.loads((out / "r.json").read_text())["timings_s"]
 
 
 def long_rows():
@@ -103,9 +103,12 @@ def long_rows():
         for _ in range(LONG_RUNS):
             for xdmf in (False, True):
                 times[xdmf].append(long_seconds(folder, xdmf))
+    # a slab run writes its series slab by slab: in the phase "postprocess" of the JSON
     rows = [{"run": "long-pulse" + (" --xdmf" if xdmf else ""),
              "wall_s": round(statistics.median(s for s, _ in times[xdmf]), 2),
-             "output_s": round(statistics.median(o for _, o in times[xdmf]), 2),
+             **{f"{phase}_s": round(statistics.median(t.get(phase, 0.0)
+                                                      for _, t in times[xdmf]), 2)
+                for phase in ("solve", "postprocess")},
              "runs": LONG_RUNS} for xdmf in (False, True)]
     ratio = rows[1]["wall_s"] / rows[0]["wall_s"]
     for row in rows:
