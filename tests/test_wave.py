@@ -20,6 +20,7 @@ from tests.conftest import (
     REPO,
     assert_same_figures,
     assert_same_to_round_off,
+    read_series,
     reports_by_rank,
     run_module,
 )
@@ -201,8 +202,6 @@ def read_xdmf_field(path):
 
 
 def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
-    import h5py
-
     xdmf, final = tmp_path / "ex5.xdmf", tmp_path / "final.csv"
     assert main(["--xdmf", str(xdmf), "--final-csv", str(final), "--quiet"]) == 0
     final_u = read_csv(final)[1][:, 1]
@@ -211,11 +210,9 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
     top = np.isclose(points[:, 1], 50.01)
     assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14, rtol=0)
-    with h5py.File(tmp_path / "ex5-series.h5") as h5:
-        x = h5["Mesh/mesh/geometry"][:, 0]
-        steps = {float(name.replace("_", ".")): name for name in h5["Function/u"]}
-        assert len(x) == 21 and len(steps) == 52 and max(steps) == pytest.approx(50.01)
-        last = h5["Function/u"][steps[max(steps)]][:].ravel()
+    points, times, rows = read_series(tmp_path / "ex5-series.h5")
+    x, last = points[:, 0], rows[-1]
+    assert len(x) == 21 and len(times) == 52 and times[-1] == pytest.approx(50.01)
     assert np.allclose(last[np.argsort(x)], final_u, atol=1e-14, rtol=0)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
