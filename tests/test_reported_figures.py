@@ -11,8 +11,8 @@ and the peak memory the reduction it claims.
 """
 
 import math
+from importlib.metadata import version
 
-import dolfinx
 import numpy as np
 import pytest
 
@@ -39,6 +39,9 @@ from tests.figures_reference import (
     wave_run,
     zeros_of,
 )
+
+# the installed package's own version (its metadata), not what app.compat read
+DOLFINX_RELEASE = version("fenics-dolfinx")
 
 # ---------------------------------------------------------------------------- oscillator
 
@@ -105,7 +108,7 @@ def test_oscillator_errors_and_end_state(fig7):
     assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
     # w = 1, elements of 3 at most, the limit of degree 3: 3.1425 (README, Stability)
     assert report["stability_ratio"] == pytest.approx(3 / 3.1425, rel=2e-5)
-    assert report["dolfinx"] == dolfinx.__version__
+    assert report["dolfinx"] == DOLFINX_RELEASE
 
 
 def test_oscillator_baseline_blocks(fig7):
@@ -268,7 +271,7 @@ def test_wave_report_keys(wave_runs):
         assert report["w_max"] == pytest.approx(p2_element_frequency(0.125), rel=1e-10)
         assert report["stability_ratio"] == pytest.approx(
             report["w_max"] * longest / math.sqrt(10), rel=1e-10)
-        assert report["dolfinx"] == dolfinx.__version__
+        assert report["dolfinx"] == DOLFINX_RELEASE
     whole, slabs = wave_runs["whole"][0], wave_runs["slabs"][0]
     assert len(whole["peak_rss_mb"]) == 1 and whole["v0_error"] < 1e-9
     # 3 slabs of 10 elements: 17 x 21 DOFs, the first slab a shape, the others another
@@ -336,7 +339,7 @@ def test_baseline_columns_and_l2_error(method, tmp_path):
     extra = {"gauss": {"stages": 2}, "newmark": {"beta": 0.25, "gamma": 0.5}}[method]
     assert {key: report.get(key) for key in ("stages", "beta", "gamma")} == \
         {"stages": None, "beta": None, "gamma": None, **extra}
-    assert report["dolfinx"] == dolfinx.__version__
+    assert report["dolfinx"] == DOLFINX_RELEASE
 
 
 def test_two_dimensional_columns_and_vertex_errors(tmp_path):
