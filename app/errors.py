@@ -26,3 +26,25 @@ class InputError(ValueError):
 
 class SolveError(RuntimeError):
     """The linear solve failed or its answer does not satisfy the equations (exit code 1)."""
+
+
+class OutputError(RuntimeError):
+    """An output could not be written while the run went on (a full disk, an HDF5 error, a
+    name taken meanwhile): one line naming the option and the file, exit code 1, and
+    nothing of the run left. Picklable, so that every rank can raise the same one."""
+
+    def __init__(self, key, path, reason):
+        super().__init__(f"--{key.replace('_', '-')}: {shown(path)} could not be written: "
+                         f"{reason}")
+        self.key, self.path, self.reason = key, str(path), reason
+
+    def __reduce__(self):
+        return OutputError, (self.key, self.path, self.reason)
+
+
+def shown(path, width=100):
+    """A path as a message shows it: quoted, its middle cut out if it is very long."""
+    text = str(path)
+    if len(text) > width:
+        text = f"{text[:width // 2 - 2]}...{text[-(width // 2 - 2):]}"
+    return repr(text)

@@ -15,7 +15,7 @@ import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from app.errors import InputError, SolveError
+from app.errors import InputError, OutputError, SolveError, shown
 from app.expressions import ExpressionError, parse
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
@@ -250,11 +250,14 @@ def convert(option, value, from_scene):
     if kind == "output":
         if not isinstance(value, str) or not value:
             fail(f"must be a file name, got {value!r}")
-        folder = Path(value).resolve().parent
-        if not folder.is_dir():
-            fail(f"the folder {str(folder)!r} does not exist")
+        try:  # a name too long, a symlink loop (RuntimeError), a file as a folder
+            folder = Path(os.path.abspath(value)).parent
+            if not folder.is_dir():
+                fail(f"the folder {shown(folder)} does not exist")
+        except (OSError, RuntimeError) as err:
+            fail(f"{shown(value)} cannot be used: {getattr(err, 'strerror', None) or err}")
         if not os.access(folder, os.W_OK):
-            fail(f"the folder {str(folder)!r} is not writable")
+            fail(f"the folder {shown(folder)} is not writable")
         return value
     if kind == "expr":
         return _expression(key, value, option.variables)
@@ -347,7 +350,8 @@ def _check_minimum(option, number):
 
 
 def run_cli(prog, main, argv):
-    """Run ``main(argv)``; a user's mistake becomes one line on stderr and exit code 2.
+    """Run ``main(argv)``; a user's mistake becomes one line on stderr and exit code 2, a
+    solve or output fault one line and 1, Ctrl-C one line and 130.
 
     Under mpirun an unexpected error on one rank aborts all of them, instead of leaving
     the others waiting forever in a collective call.
@@ -360,6 +364,19 @@ def run_cli(prog, main, argv):
     except SolveError as err:
         _say_once(f"{prog}: solve failed: {err}")
         return 1
+    except OutputError as err:
+        if getattr(err, "alone", False):  # this rank's fault alone: the others cannot know
+            print(f"{prog}: error: {err}", file=sys.stderr, flush=True)
+            sys.modules["mpi4py.MPI"].COMM_WORLD.Abort(1)
+        _say_once(f"{prog}: error: {err}")
+        return 1
+    except KeyboardInterrupt:  # Ctrl-C: the run removed its staging folders on the way out
+        _say_once(f"{prog}: interrupted")
+        mpi = sys.modules.get("mpi4py.MPI")
+        if mpi is not None and mpi.COMM_WORLD.size > 1:
+            sys.stderr.flush()
+            mpi.COMM_WORLD.Abort(130)  # the other ranks may be waiting in a collective call
+        return 130
     except Exception:
         mpi = sys.modules.get("mpi4py.MPI")
         if mpi is None or mpi.COMM_WORLD.size == 1:

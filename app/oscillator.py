@@ -124,8 +124,7 @@ def check(values, comm_size=1, ranks_here=1):
     A stabilized run given no first element gets h^2/T (README, *Stabilization*).
     """
     from app.guards import check_ode_data, check_ode_dofs, check_size, ode_budget
-    from app.options import scene_file
-    from app.output import check_output_paths
+    from app.output_checks import check_run_files
     from app.stability import (
         check_force_resolution,
         check_newmark,
@@ -166,9 +165,7 @@ def check(values, comm_size=1, ranks_here=1):
     if comm_size > values["elements"]:
         raise InputError("elements", f"{comm_size} ranks for {values['elements']} time "
                                      "elements: some ranks would have no element")
-    check_output_paths({key: [values[key]] for key in OUTPUTS if values[key]},
-                       {"scene": str(scene_file(values["scene"])) if values.get("scene") else None,
-                        "system": values["system"]}, values["overwrite"])
+    check_run_files(values, OPTIONS, {key: [values[key]] for key in OUTPUTS if values[key]})
     check_ode_data(problem, nodes, values["degree"])
     return problem, nodes, ratio
 
@@ -343,11 +340,8 @@ def execute(argv):
     release_petsc_garbage(comm)  # what earlier runs in this process left
     files = RunFiles({key: [values[key]] for key in OUTPUTS if values[key]}, comm,
                      values["overwrite"])
-    try:
+    with files.removed_on_failure():
         results = solve_and_measure(values, problem, nodes, ratio, comm)
-    except BaseException:
-        files.discard()
-        raise
     results["files"] = files
     return values, problem, results
 
@@ -356,11 +350,8 @@ def main(argv=None):
     values, problem, results = execute(sys.argv[1:] if argv is None else argv)
     from mpi4py import MPI
 
-    try:
+    with results["files"].removed_on_failure(), results["files"].writing():
         write_outputs(values, problem, results, MPI.COMM_WORLD)
-    except BaseException:
-        results["files"].discard()
-        raise
     from app.timing import warn_initial_velocity
 
     report, timings = results["report"], results["timings"]

@@ -1,72 +1,42 @@
 """A run's output files: checked before any work, written aside, put in place together.
 
-Every output of a run is written into a staging folder ``.pwr-<pid>-<random>`` next to its
-final name, made before the solve (so that an unwritable place or a name too long is
-refused up front). At the end :meth:`RunFiles.commit` puts them in place: with
-``--overwrite`` the old XDMF files go first (no old XDMF ever points at a new HDF5), then
-the data files (HDF5, CSV, PNG, VTX) and the JSON, and the XDMF files (what a user opens)
-last: an XDMF under its final name means that the whole run is there. A run that fails
-leaves nothing; one that is killed leaves its staging folder, which the next run removes.
-No existing folder is ever replaced or deleted.
+The outputs are checked first (app/output_checks.py). Every output of a run is written
+into a staging folder ``.pwr-<pid>-<token>`` next to its final name, made before the solve
+(so that an unwritable place or a name too long is refused up front) with a marker file
+that says which process made it. At the end
+:meth:`RunFiles.commit` puts them in place: with ``--overwrite`` the old XDMF files go
+first (no old XDMF ever points at a new HDF5), then the data files (HDF5, CSV, PNG, VTX)
+and the JSON, and the XDMF files (what a user opens) last: an XDMF under its final name
+means that the whole run is there. Without ``--overwrite`` no name is ever replaced, not
+even one taken after the check. A run that fails or is interrupted leaves nothing; one
+that is killed leaves its staging folder, which the next run removes (only a folder whose
+marker is this program's and whose process is gone). No existing folder is ever replaced
+or deleted.
 """
 
 import csv
+import errno
 import json
 import os
+import secrets
 import shutil
+import socket
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from app.errors import InputError
+from app.errors import InputError, OutputError, SolveError, shown
 
-__all__ = ["RunFiles", "atomic_path", "check_output_paths", "write_csv", "write_json",
-           "write_report"]
+__all__ = ["RunFiles", "atomic_path", "write_csv", "write_json", "write_report"]
 
 STAGING = ".pwr-"
-
-
-def check_output_paths(outputs, inputs, overwrite):
-    """Refuse outputs that would lose data, before any work.
-
-    ``outputs`` maps an option key to the files it writes (an XDMF's HDF5 and series
-    included); ``inputs`` maps an option key to a file the run reads (scene, system). Two
-    outputs on one file, an output on an input, a folder, a FIFO or other special file, a
-    name ending in a slash, and an existing file without ``overwrite`` are refused.
-    """
-    taken = {}
-    read = {os.path.realpath(path): key for key, path in inputs.items() if path}
-    for key, paths in outputs.items():
-        for path in paths:
-            text = str(path)
-            if text.endswith(("/", os.sep)):
-                raise InputError(key, f"{text!r} names a folder, not a file")
-            real = os.path.realpath(text)
-            if real in taken:
-                other = taken[real]
-                raise InputError(key, f"{text!r} is written by --{other.replace('_', '-')} "
-                                      "too" if other != key else f"{text!r} is named twice")
-            if real in read:
-                raise InputError(key, f"{text!r} is the input of --{read[real]}: it would be "
-                                      "overwritten")
-            taken[real] = key
-    for key, paths in outputs.items():
-        for path in paths:
-            text, target = str(path), Path(path)
-            if target.is_dir():
-                raise InputError(key, f"{text!r} is a folder: it is never replaced (remove it "
-                                      "yourself)")
-            if target.exists() and not target.is_file():
-                raise InputError(key, f"{text!r} is not a regular file (a FIFO, a device or a "
-                                      "socket)")
-            if target.exists() and not overwrite:
-                raise InputError(key, f"{text!r} exists; pass --overwrite to replace it")
+MARKER = ".pwr-staging"  # in each staging folder: who made it (_marker_text)
 
 
 class RunFiles:
     """The staging folders of one run's outputs and the order that puts them in place.
 
-    ``outputs`` maps option keys to final paths (as :func:`check_output_paths` took them).
+    ``outputs`` maps option keys to final paths (as :func:`app.output_checks.check_output_paths` took them).
     Collective: every rank gets the same staging paths.
     """
 
@@ -74,6 +44,7 @@ class RunFiles:
         self.comm, self.overwrite = comm, overwrite
         self.keys = {str(path): key for key, paths in outputs.items() for path in paths}
         self.finals = list(self.keys)
+        self.current = None  # the final name last staged: what a fault is reported on
         folders, error = {}, None
         if comm.rank == 0:
             try:
@@ -81,16 +52,19 @@ class RunFiles:
                     parent = os.path.dirname(os.path.abspath(path))
                     if parent not in folders:
                         remove_leftovers(parent)
-                        folders[parent] = tempfile.mkdtemp(prefix=f"{STAGING}{os.getpid()}-",
-                                                           dir=parent)
+                        folders[parent] = _make_staging(parent)
                     probe = Path(folders[parent]) / Path(path).name
                     with atomic_path(probe):
                         pass  # the longest name the run will use there: its temporary one
                     probe.unlink()
             except OSError as err:
-                error = (self.keys.get(path), f"{path!r} cannot be written: {err.strerror}")
-                for folder in folders.values():
-                    shutil.rmtree(folder, ignore_errors=True)
+                error = (self.keys.get(path), f"{shown(path)} cannot be written: "
+                                              f"{err.strerror}")
+            except BaseException:
+                _remove_all(folders.values())
+                raise
+            if error is not None:
+                _remove_all(folders.values())
                 folders = {}
         error, self.folders = comm.bcast((error, folders), root=0)
         if error is not None:
@@ -98,47 +72,193 @@ class RunFiles:
 
     def stage(self, path):
         """Where the file with the final name ``path`` is written until the commit."""
+        self.current = str(path)
         parent = os.path.dirname(os.path.abspath(str(path)))
         return Path(self.folders[parent]) / Path(str(path)).name
 
+    @contextmanager
+    def writing(self, faults=(OSError, RuntimeError), agree=True):
+        """The body writes the outputs (entered on every rank): a fault (``faults``; an
+        HDF5 error of DOLFINx's writers is a RuntimeError) once a file was staged becomes
+        one OutputError naming the file last staged, on every rank (the others meet it at
+        :meth:`commit`) or, if not ``agree`` (a solve, whose ranks meet nowhere), on this
+        rank alone (``alone``: the command line then aborts the others)."""
+        try:
+            yield
+        except (InputError, OutputError, SolveError):
+            raise
+        except faults as err:
+            if self.current is None:
+                raise  # nothing was being written: not an output's fault
+            reason = getattr(err, "strerror", None) or \
+                (str(err).strip().splitlines() or [type(err).__name__])[-1]
+            fault = OutputError(self.keys.get(self.current, "output"), self.current, reason)
+            fault.alone = not agree and self.comm.size > 1
+            if fault.alone:
+                raise fault from None
+            self._agree(fault)
+
+    def _agree(self, fault):
+        """Every rank's fault (None if none): the first one is raised on every rank."""
+        faults = [f for f in self.comm.allgather(fault) if f is not None]
+        if faults:
+            raise faults[0] from None
+
     def commit(self):
-        """Put every staged file in place: old XDMFs out, data files, JSON, XDMFs last."""
-        self.comm.barrier()
+        """Put every staged file in place: old XDMFs out, data files, JSON, XDMFs last.
+
+        Without ``--overwrite`` no name is replaced (:func:`_move`): if an output appeared
+        since the check (another run), or the moves fail, what this commit had put in place
+        is taken back and the run stops with one line naming the file.
+        """
+        self._agree(None)
+        error = None
         if self.comm.rank == 0:
-            xdmf = [p for p in self.finals if p.endswith(".xdmf")]
-            if self.overwrite:
-                for path in xdmf:
-                    if os.path.isfile(path):
-                        os.unlink(path)
-            rest = [p for p in self.finals if p not in xdmf]
-            ordered = [p for p in rest if not p.endswith(".json")] + \
-                [p for p in rest if p.endswith(".json")] + xdmf
+            try:
+                self._commit_on_root()
+            except FileExistsError as err:
+                error = ("input", self.keys[err.filename], f"{shown(err.filename)} appeared "
+                         "while the run went on: nothing of the run was put in place (pass "
+                         "--overwrite to replace it)")
+            except OSError as err:
+                error = ("output", self.keys.get(err.filename, "output"), err.filename,
+                         err.strerror)
+        error = self.comm.bcast(error, root=0)
+        if error is not None:
+            self.discard()
+            raise InputError(*error[1:]) if error[0] == "input" else OutputError(*error[1:])
+        self.discard()
+
+    def _commit_on_root(self):
+        """The moves (rank 0); on any failure the ones done are undone, and the error names
+        the final name as ``filename``."""
+        xdmf = [p for p in self.finals if p.endswith(".xdmf")]
+        if self.overwrite:
+            for path in xdmf:
+                if os.path.isfile(path):
+                    os.unlink(path)
+        rest = [p for p in self.finals if p not in xdmf]
+        ordered = [p for p in rest if not p.endswith(".json")] + \
+            [p for p in rest if p.endswith(".json")] + xdmf
+        placed = []
+        try:
             for path in ordered:
                 staged = self.stage(path)
                 if staged.exists():
-                    _move(staged, path)
-        self.discard()
+                    try:
+                        _move(staged, path, self.overwrite)
+                    except OSError as err:
+                        err.filename = path
+                        raise
+                    placed.append(path)
+        except BaseException:
+            for path in reversed(placed):
+                _remove(path)
+            raise
 
-    def discard(self):
-        """Remove the staging folders and what is left in them (collective)."""
-        self.comm.barrier()
+    def discard(self, wait=True):
+        """Remove the staging folders and what is left in them (collective unless not
+        ``wait``: an interrupted rank does not wait for the others)."""
+        if wait:
+            self.comm.barrier()
         if self.comm.rank == 0:
-            for folder in self.folders.values():
-                shutil.rmtree(folder, ignore_errors=True)
+            _remove_all(self.folders.values())
         self.folders = {}
 
+    @contextmanager
+    def removed_on_failure(self):
+        """The body's failure (Ctrl-C included) leaves nothing: the staging folders go."""
+        try:
+            yield
+        except KeyboardInterrupt:
+            self.discard(wait=False)
+            raise
+        except BaseException:
+            self.discard()
+            raise
 
-def _move(source, target):
-    """One rename into place (a folder of VTX output included)."""
-    os.replace(source, target)
+
+def _move(source, target, overwrite):
+    """One move into place. With ``overwrite`` a rename (a file replaces the old one).
+    Without, never onto a name that exists, however late it appeared: a file is
+    hard-linked under its final name (EEXIST if taken) and its staged name removed; a folder
+    (VTX) is renamed onto an empty folder made for it (mkdir is the atomic claim)."""
+    if os.path.isdir(source):
+        os.mkdir(target)
+        try:
+            os.rename(source, target)
+        except BaseException:
+            os.rmdir(target)
+            raise
+    elif overwrite:
+        os.replace(source, target)
+    else:
+        try:
+            os.link(source, target)
+        except OSError as err:
+            if err.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EMLINK):
+                raise
+            if os.path.lexists(target):  # no hard links here: check, then rename
+                raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), target)
+            os.rename(source, target)
+            return
+        os.unlink(source)
+
+
+def _remove(path):
+    """Take back what a commit put in place (a file or a VTX folder)."""
+    if os.path.isdir(path) and not os.path.islink(path):
+        shutil.rmtree(path, ignore_errors=True)
+    elif os.path.lexists(path):
+        os.unlink(path)
+
+
+def _remove_all(folders):
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _marker_text(pid, token):
+    """What the marker of the staging folder ``.pwr-<pid>-<token>`` holds."""
+    return f"pwr staging folder\npid {pid}\nhost {socket.gethostname()}\ntoken {token}\n"
+
+
+def _make_staging(parent):
+    """A new staging folder in ``parent`` with its marker (none is left half made)."""
+    token = secrets.token_hex(8)
+    folder = Path(parent) / f"{STAGING}{os.getpid()}-{token}"
+    folder.mkdir(mode=0o700)
+    try:
+        (folder / MARKER).write_text(_marker_text(os.getpid(), token))
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return str(folder)
 
 
 def remove_leftovers(folder):
-    """Remove the staging folders of killed runs: ``.pwr-<pid>-*`` whose process is gone."""
+    """Remove the staging folders of killed runs: only what this program can prove it
+    made (:func:`_made_by_a_dead_run`); a user's folder named like one is left alone."""
     for entry in Path(folder).glob(f"{STAGING}*-*"):
-        pid = entry.name[len(STAGING):].split("-", 1)[0]
-        if entry.is_dir() and pid.isdigit() and not _alive(int(pid)):
+        if _made_by_a_dead_run(entry):
             shutil.rmtree(entry, ignore_errors=True)
+
+
+def _made_by_a_dead_run(entry):
+    """A real folder ``.pwr-<pid>-<token>`` whose marker is exactly what this program
+    writes for that pid and token on this host, and whose process is gone."""
+    pid, _, token = entry.name[len(STAGING):].partition("-")
+    if not pid.isdigit() or not token or entry.is_symlink() or not entry.is_dir():
+        return False
+    marker = entry / MARKER
+    try:
+        if marker.is_symlink() or not marker.is_file():
+            return False
+        with open(marker, encoding="utf-8") as stream:
+            text = stream.read(1000)
+    except (OSError, UnicodeDecodeError):
+        return False
+    return text == _marker_text(int(pid), token) and not _alive(int(pid))
 
 
 def _alive(pid):
@@ -146,9 +266,7 @@ def _alive(pid):
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        return True
-    return True
+    return True  # running (PermissionError: someone else's)
 
 
 @contextmanager

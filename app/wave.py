@@ -58,11 +58,8 @@ def execute(argv, forms=None, w_max=None, problem=None):
     from app.wave_output import output_files
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
-    try:
+    with files.removed_on_failure(), files.writing(OSError, agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
-    except BaseException:
-        files.discard()
-        raise
     result.files = files
     return values, result
 
@@ -98,11 +95,8 @@ def main(argv=None, forms=None, w_max=None, problem=None):
     from app.timing import warn_initial_velocity
     from app.wave_output import write_outputs
 
-    try:
+    with result.files.removed_on_failure(), result.files.writing():
         write_outputs(values, result, MPI.COMM_WORLD)
-    except BaseException:
-        result.files.discard()
-        raise
     report, timings = result.report, result.timings
     timings.summary()
     if "v0_error" in report:

@@ -8,7 +8,7 @@ and exit code 2 on the command line).
 import numpy as np
 
 from app.errors import InputError
-from app.wave_options import STEPPERS, element_sizes, first_element, slab_mode
+from app.wave_options import OPTIONS, STEPPERS, element_sizes, first_element, slab_mode
 
 
 def check(values, axis, comm_size=1, w_max=None):
@@ -19,7 +19,7 @@ def check(values, axis, comm_size=1, w_max=None):
     built-in form for custom forms that change it; it keeps its limit under
     ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
     """
-    from app.output import check_output_paths
+    from app.output_checks import check_run_files
     from app.stability import check_newmark, wave_frequency_bound
     from app.wave_output import output_files
 
@@ -45,7 +45,7 @@ def check(values, axis, comm_size=1, w_max=None):
     if comm_size > cells:
         raise InputError("mesh" if values["mesh"] else "nx", f"{comm_size} ranks for {cells} "
                                                              "cells: some ranks would have no cell")
-    check_output_paths(output_files(values), run_inputs(values), values["overwrite"])
+    check_run_files(values, OPTIONS, output_files(values))
     if values["method"] != "pwr" and values["stabilization"] != "none":
         raise InputError("stabilization", f"is for the PWR method, not --method "
                                           f"{values['method']}")
@@ -149,13 +149,6 @@ def stability_figures(values, axis, w_max=None):
         bound, axis.nodes, degree, given, values["allow_unstable"],
         source=f", {where}", stabilization=stabilization)
     return figures
-
-
-def run_inputs(values):
-    """The files a run reads, by option key (no output may replace them)."""
-    from app.options import scene_file
-
-    return {"scene": str(scene_file(values["scene"])) if values["scene"] else None}
 
 
 def check_output_names(values):

@@ -25,7 +25,7 @@ LAYERS = [
                   "app.gauss", "app.spatial_mesh"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
                                    "app.wave_output", "app.oscillator", "app.output",
-                                   "app.plots", "app.figures"}),
+                                   "app.output_checks", "app.plots", "app.figures"}),
 ]
 MESHES_AND_FORMS_MAY_USE = {"app.errors", "app.compat"}
 

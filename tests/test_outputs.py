@@ -26,11 +26,11 @@ def killed_at_move(folder, move, extra=()):
     code = ("import os, signal, sys\n"
             "import app.output as output\n"
             "real, count = output._move, [0]\n"
-            "def move(source, target):\n"
+            "def move(source, target, *rest):\n"
             "    count[0] += 1\n"
             f"    if count[0] == {move}:\n"
             "        os.kill(os.getpid(), signal.SIGKILL)\n"
-            "    real(source, target)\n"
+            "    real(source, target, *rest)\n"
             "output._move = move\n"
             "from app.wave import main\n"
             f"main({[str(a) for a in [*RUN, *outputs(folder), *extra]]!r})\n")
