@@ -48,6 +48,28 @@ def quiet_logging():
     # cffi lowers the root logger's level while it compiles; filter at the handlers instead.
     for handler in logging.getLogger().handlers:
         handler.setLevel(logging.WARNING)
+    quiet_hdf5()
+
+
+def quiet_hdf5():
+    """Keep HDF5's own error stack (dozens of lines for a full disk) off the terminal: the
+    writer's RuntimeError is reported as one line. Every libhdf5 the process has loaded
+    (DOLFINx's, h5py's) is told; a library that is not found is left as it is."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:  # Linux; elsewhere nothing is silenced
+            libraries = {line.split()[-1] for line in maps if "/libhdf5" in line
+                         and ".so" in line and "_hl" not in line}
+    except OSError:
+        return
+    for library in sorted(libraries):
+        try:
+            set_auto = ctypes.CDLL(library).H5Eset_auto2
+        except (OSError, AttributeError):
+            continue
+        set_auto.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p]
+        set_auto(0, None, None)  # H5E_DEFAULT: no automatic printing
 
 
 def lagrange_element(cell, degree, shape=()):

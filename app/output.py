@@ -90,8 +90,7 @@ class RunFiles:
         except faults as err:
             if self.current is None:
                 raise  # nothing was being written: not an output's fault
-            reason = getattr(err, "strerror", None) or \
-                (str(err).strip().splitlines() or [type(err).__name__])[-1]
+            reason = getattr(err, "strerror", None) or _why(err, self.current)
             fault = OutputError(self.keys.get(self.current, "output"), self.current, reason)
             fault.alone = not agree and self.comm.size > 1
             if fault.alone:
@@ -176,6 +175,18 @@ class RunFiles:
         except BaseException:
             self.discard()
             raise
+
+
+def _why(err, path):
+    """A writer's error without an errno (HDF5's) as one line, with the free space of the
+    disk when it is nearly full: HDF5 says "failed to close", not "the disk is full"."""
+    reason = (str(err).strip().splitlines() or [type(err).__name__])[-1]
+    try:
+        disk = os.statvfs(os.path.dirname(os.path.abspath(path)))
+    except OSError:
+        return reason
+    free = disk.f_bavail * disk.f_frsize
+    return f"{reason} (its disk has {free} bytes free)" if free < 1 << 20 else reason
 
 
 def _move(source, target, overwrite):

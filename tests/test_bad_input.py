@@ -86,6 +86,29 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--scene", text_file(d, "s.toml", b"# " + b"x" * (1 << 21) + b"\n")], "scene"),
     (lambda d: ["--scene", text_file(d, "s.toml", b'u0 = "1/x"\n')], "u0"),
     (lambda d: ["--stages", "2"], "stages"),
+    # output and fault classes (issue 18)
+    (lambda d: ["--mesh", quad_mesh(d), "--final-csv", d / "quad.msh", "--overwrite"],
+     "final-csv"),
+    (lambda d: ["--mesh", quad_mesh(d), "--json", linked(d / "quad.msh", d / "q.json"),
+                "--overwrite"], "json"),
+    (lambda d: ["--mesh", quad_mesh(d), "--json", linked(d / "quad.msh", d / "q.json", True),
+                "--overwrite"], "json"),
+    (lambda d: ["--scene", text_file(d, "s.toml", f'mesh = "{quad_mesh(d)}"\n'.encode()),
+                "--xdmf", d / "quad.xdmf", "--final-csv", d / "quad.msh", "--overwrite"],
+     "final-csv"),
+    (lambda d: ["--scene", text_file(d, "s.toml", b"nx = 10\n"), "--final-csv",
+                linked(d / "s.toml", d / "s.csv", True), "--overwrite"], "final-csv"),
+    (lambda d: ["--petsc-option", f"ksp_view=ascii:{d}/view.txt"], "petsc-option"),
+    (lambda d: ["--petsc-option", f"ksp_view=:{d}/view.txt:ascii_info_detail"],
+     "petsc-option"),
+    (lambda d: ["--petsc-option", f"ksp_view_mat=binary:{d}/a.bin:native"], "petsc-option"),
+    (lambda d: ["--petsc-option", f"ksp_monitor=ascii:{d}/monitor.txt"], "petsc-option"),
+    (lambda d: ["--petsc-option", "ksp_view_mat=binary"], "petsc-option"),
+    (lambda d: ["--json", d / ("a" * 5000 + ".json")], "json"),
+    (lambda d: ["--json", text_file(d, "f.txt", b"") / "r.json"], "json"),
+    (lambda d: ["--json", loop(d)], "json"),
+    (lambda d: ["--json", loop(d) / "r.json"], "json"),
+    (lambda d: ["--final-csv", dangling(d)], "final-csv"),
 ]
 
 OSCILLATOR = [
@@ -110,6 +133,20 @@ OSCILLATOR = [
     (lambda d: ["--csv", folder(d)], "csv"),
     (lambda d: ["--json", "/proc/pwr.json"], "json"),
     (lambda d: ["--plot", fifo(d), "--overwrite"], "plot"),
+    # output and fault classes (issue 18)
+    (lambda d: ["--system", system(d, 2), "--csv", linked(d / "system.toml", d / "y.csv", True),
+                "--overwrite"], "csv"),
+    (lambda d: ["--system", system(d, 2), "--json", linked(d / "system.toml", d / "y.json"),
+                "--overwrite"], "json"),
+    (lambda d: ["--scene", text_file(d, "s.toml", f'system = "{system(d, 2)}"\n'.encode()),
+                "--csv", d / "system.toml", "--overwrite"], "csv"),
+    (lambda d: ["--petsc-option", f"ksp_view=hdf5:{d}/view.h5"], "petsc-option"),
+    (lambda d: ["--petsc-option", f"ksp_converged_reason=ascii:{d}/reason.txt"],
+     "petsc-option"),
+    (lambda d: ["--petsc-option", f"ksp_view_solution=vtk:{d}/x.vtk"], "petsc-option"),
+    (lambda d: ["--csv", "/".join([str(d)] + ["a"] * 2500) + ".csv"], "csv"),
+    (lambda d: ["--json", loop(d), "--overwrite"], "json"),
+    (lambda d: ["--csv", text_file(d, "f.txt", b"") / "u.csv"], "csv"),
 ]
 
 
@@ -168,3 +205,31 @@ def test_options_that_petsc_reads_are_taken(option, tmp_path, capsys):
                                           "--quiet"])
     assert code == 0, capsys.readouterr().err
     assert out.exists()
+
+
+# helpers of the output and fault classes (issue 18)
+QUAD = """$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 1 1 0\n4 0 1 0
+$EndNodes\n$Elements\n1\n1 3 2 1 1 1 2 3 4\n$EndElements\n"""
+
+
+def quad_mesh(d):
+    """A Gmsh file of one unit square (an input of --mesh)."""
+    return text_file(d, "quad.msh", QUAD.encode())
+
+
+def linked(target, name, symbolic=False):
+    """Another name of an input: a hard link, or a symlink."""
+    (name.symlink_to if symbolic else name.hardlink_to)(target)
+    return name
+
+
+def loop(d):
+    """A symlink pointing at itself."""
+    (d / "loop").symlink_to("loop")
+    return d / "loop"
+
+
+def dangling(d):
+    """A symlink to nothing: the name is taken all the same."""
+    (d / "dangling.csv").symlink_to(d / "nowhere")
+    return d / "dangling.csv"
