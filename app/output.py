@@ -186,7 +186,7 @@ def _why(err, path):
     except OSError:
         return reason
     free = disk.f_bavail * disk.f_frsize
-    return f"{reason} (its disk has {free} bytes free)" if free < 1 << 20 else reason
+    return f"{reason} (space left on its disk: {free} bytes)" if free < 1 << 20 else reason
 
 
 def _move(source, target, overwrite):

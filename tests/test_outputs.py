@@ -81,15 +81,27 @@ def test_an_old_xdmf_never_points_at_new_data(tmp_path):
     assert not (tmp_path / "ex5.xdmf").exists() and not (tmp_path / "ex5-series.xdmf").exists()
 
 
-def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
-    dead = tmp_path / ".pwr-999999999-abcd"  # no process has this pid
-    dead.mkdir()
-    (dead / "ex5.h5").write_bytes(b"partial")
-    alive = tmp_path / f".pwr-{os.getpid()}-efgh"  # a run still going: left alone
-    alive.mkdir()
+def test_only_a_killed_runs_own_staging_folder_is_removed_by_the_next_run(tmp_path):
+    """A killed run's staging folder carries the marker its run wrote: the next run removes
+    it. Folders named like one that this program cannot prove it made are left alone: a
+    user's own, one whose marker is gone or altered, one of a process still running."""
+    assert killed_at_move(tmp_path, 1) != 0  # SIGKILL before the first move
+    (dead,) = [p for p in tmp_path.iterdir() if p.name.startswith(".pwr-")]
+    pid, token = dead.name.split("-")[1:]
+    marker = next(p for p in dead.iterdir() if p.name not in NAMES)
+    kept = {".pwr-999999999-mine": None,  # a user's folder: no marker
+            f".pwr-{pid}-{token}0": marker.read_text(),  # a marker of another folder
+            f".pwr-{pid}-{token}1": marker.read_text().replace("pwr", "PWR"),
+            f".pwr-{os.getpid()}-{token}": marker.read_text().replace(pid, str(os.getpid()), 1)}
+    for name, text in kept.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "mine.txt").write_text("keep me\n")
+        if text is not None:
+            (tmp_path / name / marker.name).write_text(text)
     assert killed_at_move(tmp_path, 0) == 0
-    assert not dead.exists() and alive.is_dir()
-    assert {p.name for p in tmp_path.iterdir()} == set(NAMES) | {alive.name}
+    assert not dead.exists()
+    assert {p.name for p in tmp_path.iterdir()} == set(NAMES) | set(kept)
+    assert all((tmp_path / name / "mine.txt").exists() for name in kept)
 
 
 def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):

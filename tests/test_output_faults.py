@@ -1,0 +1,201 @@
+"""Faults while a run writes: a name taken meanwhile, a full disk, Ctrl-C (issue 18).
+
+Each ends in one line on stderr naming the option and the file (or "interrupted"), its own
+exit code (2: another run took the name, 1: the disk failed, 130: Ctrl-C), and nothing of
+the run on disk: no output, no staging folder, and whatever appeared meanwhile untouched.
+"""
+
+import errno
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from app import oscillator, wave
+from app.options import run_cli
+from tests.conftest import PYTHON, REPO, mpirun_prefix
+
+OTHER = b"the other run's file\n"
+
+
+def one_line(capsys):
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+def run_oscillator(folder, *extra):
+    return run_cli(oscillator.PROG, oscillator.main,
+                   ["--scene", "ex1", "--quiet", "--csv", str(folder / "a.csv"),
+                    "--json", str(folder / "r.json"), *map(str, extra)])
+
+
+@pytest.fixture
+def appears(monkeypatch):
+    """Make ``path`` appear (another run's file) just before the commit moves anything."""
+    from app.output import RunFiles
+
+    real, names = RunFiles.commit, []
+
+    def commit(self):
+        for path in names:
+            Path(path).write_bytes(OTHER)
+        real(self)
+
+    monkeypatch.setattr(RunFiles, "commit", commit)
+    return names
+
+
+@pytest.mark.parametrize("name, key", [("a.csv", "csv"), ("r.json", "json")])
+def test_a_name_taken_after_the_check_is_never_replaced(name, key, appears, tmp_path, capsys):
+    """The CSV moves first, the JSON after it: the JSON's conflict undoes the CSV's move."""
+    appears.append(tmp_path / name)
+    assert run_oscillator(tmp_path) == 2
+    err = one_line(capsys)
+    assert f"--{key}:" in err and name in err and "appeared" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no staging folder either
+    assert (tmp_path / name).read_bytes() == OTHER
+
+
+def test_with_overwrite_a_name_taken_meanwhile_is_replaced(appears, tmp_path, capsys):
+    """The variant that differs: --overwrite replaces what appeared (the user asked)."""
+    appears.append(tmp_path / "r.json")
+    assert run_oscillator(tmp_path, "--overwrite") == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "r.json"]
+    assert (tmp_path / "r.json").read_text().startswith("{")
+
+
+@pytest.mark.parametrize("late", ["u.bp", "r.json"])
+def test_a_folder_output_is_never_put_onto_a_name_taken_meanwhile(late, tmp_path):
+    """A VTX folder moves by claiming its name (mkdir) first; a JSON taken after it undoes
+    the folder's move. Driven through RunFiles: this DOLFINx has no VTX writer."""
+    from mpi4py import MPI
+
+    from app.errors import InputError
+    from app.output import RunFiles
+
+    files = RunFiles({"vtx": [tmp_path / "u.bp"], "json": [tmp_path / "r.json"]},
+                     MPI.COMM_WORLD)
+    files.stage(tmp_path / "u.bp").mkdir()
+    (files.stage(tmp_path / "u.bp") / "data.0").write_bytes(b"ours")
+    files.stage(tmp_path / "r.json").write_text("{}\n")
+    if late == "u.bp":
+        (tmp_path / late).mkdir()
+        (tmp_path / late / "theirs").write_bytes(OTHER)
+    else:
+        (tmp_path / late).write_bytes(OTHER)
+    with pytest.raises(InputError) as caught:
+        files.commit()
+    assert caught.value.key == ("vtx" if late == "u.bp" else "json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [late]
+    if late == "u.bp":
+        assert [p.name for p in (tmp_path / late).iterdir()] == ["theirs"]
+    else:
+        assert (tmp_path / late).read_bytes() == OTHER
+
+
+def test_an_enospc_while_writing_is_one_line_and_exit_1(monkeypatch, tmp_path, capsys):
+    """A writer's OSError (the disk filling up) names the option and its file."""
+    import app.output
+
+    def full(path, header, rows):
+        Path(path).write_bytes(b"t,u,v\n0,")  # a part written, as a real full disk does
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(app.output, "write_csv", full)
+    assert run_oscillator(tmp_path) == 1
+    err = one_line(capsys)
+    assert "--csv:" in err and str(tmp_path / "a.csv") in err and "No space left" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 64 KiB tmpfs (needs root); unmounted afterwards."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)],
+                             capture_output=True, text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs to fill: {mounted.stderr.strip()}")
+    yield disk
+    for _ in range(50):  # the writers' file handles close a moment after the run
+        if subprocess.run(["umount", str(disk)], capture_output=True).returncode == 0:
+            return
+        time.sleep(0.1)
+    subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+@pytest.mark.parametrize("program, argv, key, name", [
+    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf"),  # u.h5 alone is 66 kB
+    ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv"),
+])
+def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, name,
+                                                          small_disk):
+    """A real full disk: HDF5's failure inside DOLFINx's XDMF writer (a RuntimeError, after
+    HDF5's own error stack, which must not reach the terminal), and a CSV's OSError."""
+    result = subprocess.run([PYTHON, "-m", program, "--quiet", *argv, str(small_disk / name)],
+                            cwd=REPO, capture_output=True, text=True, timeout=120,
+                            env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert result.returncode == 1, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"--{key}:" in lines[0] and name in lines[0], result.stderr
+    assert "space" in lines[0]  # "No space left on device", or HDF5's error with 0 bytes free
+    assert list(small_disk.iterdir()) == []
+
+
+def start_long_run(folder, ranks=None):
+    """A wave run of about 8 s that writes into ``folder``, returned once its staging
+    folder is there (the checks are passed and the solve is starting)."""
+    command = [PYTHON, "-m", "app.wave", "--scene", "ex5", "--nx", "50", "--elements",
+               "4000", "--json", folder / "r.json", "--quiet"]
+    if ranks is not None:
+        command = mpirun_prefix(ranks) + command
+    run = subprocess.Popen(list(map(str, command)), cwd=REPO, stderr=subprocess.PIPE,
+                           text=True, env=dict(os.environ, PYTHONPATH=str(REPO),
+                                               OMPI_MCA_rmaps_base_oversubscribe="1"))
+    deadline = time.monotonic() + 60
+    while not any(p.name.startswith(".pwr-") for p in folder.iterdir()):
+        assert run.poll() is None and time.monotonic() < deadline, run.stderr.read()
+        time.sleep(0.05)
+    return run
+
+
+def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
+    run = start_long_run(tmp_path)
+    time.sleep(0.5)
+    run.send_signal(signal.SIGINT)
+    err = run.communicate(timeout=60)[1]
+    assert run.returncode == 130, err
+    assert err.strip() == "python -m app.wave: interrupted"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.mpi
+def test_ctrl_c_under_mpirun_ends_every_rank_and_the_next_run_clears_up(tmp_path):
+    """mpirun ends its ranks on SIGINT (no rank may wait forever for another); a staging
+    folder left by a killed rank is the next run's to remove (its marker, its pid gone)."""
+    run = start_long_run(tmp_path, ranks=2)
+    time.sleep(0.5)
+    run.send_signal(signal.SIGINT)
+    run.communicate(timeout=60)
+    assert run.returncode != 0
+    for left in tmp_path.iterdir():  # a rank outlives mpirun for a moment
+        gone_by(int(left.name.split("-")[1]), time.monotonic() + 30)
+    assert run_cli(oscillator.PROG, oscillator.main,
+                   ["--scene", "ex1", "--quiet", "--json", str(tmp_path / "o.json")]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["o.json"]
+
+
+def gone_by(pid, deadline):
+    """Wait until process ``pid`` has ended (a failure after ``deadline``)."""
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        assert time.monotonic() < deadline, f"process {pid} still runs"
+        time.sleep(0.1)
