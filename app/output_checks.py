@@ -18,7 +18,7 @@ __all__ = ["check_output_paths", "check_run_files", "check_viewer_targets", "run
 # PETSc viewer types that write a file, open a window or a socket even without a file name
 # (binary writes ./binaryoutput); PETSc matches a viewer type by the end of the word
 WRITING_VIEWERS = ("binary", "draw", "socket", "matlab", "saws", "vtk", "hdf5", "glvis",
-                   "exodusii", "adios", "cgns", "mathematica", "python", "pythonviewer")
+                   "exodusii", "adios", "cgns", "mathematica")
 
 
 def check_run_files(values, options, outputs):

@@ -60,6 +60,17 @@ def test_a_name_taken_after_the_check_is_never_replaced(name, key, appears, tmp_
     assert (tmp_path / name).read_bytes() == OTHER
 
 
+def test_a_dangling_symlink_is_a_taken_name_before_any_work(tmp_path, capsys):
+    """The name is taken even if its target is not there: refused up front (the commit would
+    refuse it too, but only after the whole run and with a misleading "appeared")."""
+    (tmp_path / "r.json").symlink_to(tmp_path / "nowhere")
+    assert run_oscillator(tmp_path) == 2
+    err = one_line(capsys)
+    assert "--json:" in err and "exists; pass --overwrite" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]
+    assert os.readlink(tmp_path / "r.json") == str(tmp_path / "nowhere")
+
+
 def test_with_overwrite_a_name_taken_meanwhile_is_replaced(appears, tmp_path, capsys):
     """The variant that differs: --overwrite replaces what appeared (the user asked)."""
     appears.append(tmp_path / "r.json")
