@@ -365,10 +365,21 @@ def run_cli(prog, main, argv):
         _say_once(f"{prog}: solve failed: {err}")
         return 1
     except OutputError as err:
-        if getattr(err, "alone", False):  # this rank's fault alone: the others cannot know
+        alone = getattr(err, "alone", False)  # this rank's fault alone: the others wait
+        if alone:
             print(f"{prog}: error: {err}", file=sys.stderr, flush=True)
-            sys.modules["mpi4py.MPI"].COMM_WORLD.Abort(1)
-        _say_once(f"{prog}: error: {err}")
+        else:
+            _say_once(f"{prog}: error: {err}")
+        mpi = sys.modules.get("mpi4py.MPI")
+        if mpi is not None and mpi.COMM_WORLD.size > 1:
+            # a parallel HDF5 file that failed to close aborts in its destructor later
+            sys.stderr.flush()
+            world = mpi.COMM_WORLD
+            if not alone:
+                world.barrier()  # rank 0 has said it
+                if world.rank != 0:
+                    world.barrier()  # never completes: rank 0's abort ends this rank
+            world.Abort(1)
         return 1
     except KeyboardInterrupt:  # Ctrl-C: the run removed its staging folders on the way out
         _say_once(f"{prog}: interrupted")

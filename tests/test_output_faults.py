@@ -16,7 +16,7 @@ import pytest
 
 from app import oscillator, wave
 from app.options import run_cli
-from tests.conftest import PYTHON, REPO, mpirun_prefix
+from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
 
 OTHER = b"the other run's file\n"
 
@@ -155,6 +155,22 @@ def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, nam
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and f"--{key}:" in lines[0] and name in lines[0], result.stderr
     assert "space" in lines[0]  # "No space left on device", or HDF5's error with 0 bytes free
+    assert list(small_disk.iterdir()) == []
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("program, argv, key, name", [
+    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf"),  # written collectively
+    ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv"),
+])
+def test_a_full_disk_under_mpirun_is_one_line_of_ours(program, argv, key, name, small_disk):
+    """Every rank learns of the fault (the CSV is rank 0's alone) and none is left waiting
+    or aborting in a half-closed HDF5 file's destructor; the rest is mpirun's report."""
+    result = run_module(program, "--quiet", *argv, small_disk / name, ranks=2, timeout=120)
+    assert result.returncode == 1, result.stderr
+    ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
+    assert len(ours) == 1 and f"--{key}:" in ours[0] and name in ours[0], result.stderr
+    assert "Traceback" not in result.stderr and "terminate called" not in result.stderr
     assert list(small_disk.iterdir()) == []
 
 
