@@ -36,8 +36,9 @@ MARKER = ".pwr-staging"  # in each staging folder: who made it (_marker_text)
 class RunFiles:
     """The staging folders of one run's outputs and the order that puts them in place.
 
-    ``outputs`` maps option keys to final paths (as :func:`app.output_checks.check_output_paths` took them).
-    Collective: every rank gets the same staging paths.
+    ``outputs`` maps option keys to final paths (as
+    :func:`app.output_checks.check_output_paths` took them). Collective: every rank gets
+    the same staging paths.
     """
 
     def __init__(self, outputs, comm, overwrite=False):
@@ -116,7 +117,7 @@ class RunFiles:
             try:
                 self._commit_on_root()
             except FileExistsError as err:
-                error = ("input", self.keys[err.filename], f"{shown(err.filename)} appeared "
+                error = ("input", self.keys.get(err.filename), f"{shown(err.filename)} appeared "
                          "while the run went on: nothing of the run was put in place (pass "
                          "--overwrite to replace it)")
             except OSError as err:
