@@ -1,9 +1,11 @@
-"""How to start N ranks of this machine's MPI: the one mpirun prefix of tests and benchmarks."""
+"""How to start N ranks of this machine's MPI: the one mpirun prefix of tests and benchmarks;
+and how to end them all when one stops."""
 
 import os
 import shutil
+import sys
 
-__all__ = ["mpirun_prefix", "ranks_on_this_machine"]
+__all__ = ["end_other_ranks", "mpirun_prefix", "ranks_on_this_machine"]
 
 
 def mpirun_prefix(ranks: int) -> list[str]:
@@ -29,3 +31,19 @@ def ranks_on_this_machine(comm) -> int:
     size = local.size
     local.Free()
     return size
+
+
+def end_other_ranks(code, after_rank_0=False):
+    """Under mpirun, end every rank with exit code ``code`` (MPI_Abort): the others may be
+    waiting in a collective call. ``after_rank_0`` (every rank is here): rank 0 aborts once
+    all have arrived, so that its message is out first. Nothing to do in a serial run."""
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is None or mpi.COMM_WORLD.size == 1:
+        return
+    sys.stderr.flush()
+    world = mpi.COMM_WORLD
+    if after_rank_0:
+        world.barrier()
+        if world.rank != 0:
+            world.barrier()  # never completes: rank 0's abort ends this rank
+    world.Abort(code)

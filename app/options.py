@@ -17,6 +17,7 @@ from pathlib import Path
 
 from app.errors import InputError, OutputError, SolveError, shown
 from app.expressions import ExpressionError, parse
+from app.launch import end_other_ranks
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 LARGEST = 1e100  # the largest number an option takes: the system's entries stay finite
@@ -364,29 +365,17 @@ def run_cli(prog, main, argv):
     except SolveError as err:
         _say_once(f"{prog}: solve failed: {err}")
         return 1
-    except OutputError as err:
-        alone = getattr(err, "alone", False)  # this rank's fault alone: the others wait
+    except OutputError as err:  # a parallel HDF5 file left half closed aborts in its
+        alone = getattr(err, "alone", False)  # destructor: every rank ends here instead
         if alone:
-            print(f"{prog}: error: {err}", file=sys.stderr, flush=True)
+            print(f"{prog}: error: {err}", file=sys.stderr)
         else:
             _say_once(f"{prog}: error: {err}")
-        mpi = sys.modules.get("mpi4py.MPI")
-        if mpi is not None and mpi.COMM_WORLD.size > 1:
-            # a parallel HDF5 file that failed to close aborts in its destructor later
-            sys.stderr.flush()
-            world = mpi.COMM_WORLD
-            if not alone:
-                world.barrier()  # rank 0 has said it
-                if world.rank != 0:
-                    world.barrier()  # never completes: rank 0's abort ends this rank
-            world.Abort(1)
+        end_other_ranks(1, after_rank_0=not alone)
         return 1
     except KeyboardInterrupt:  # Ctrl-C: the run removed its staging folders on the way out
         _say_once(f"{prog}: interrupted")
-        mpi = sys.modules.get("mpi4py.MPI")
-        if mpi is not None and mpi.COMM_WORLD.size > 1:
-            sys.stderr.flush()
-            mpi.COMM_WORLD.Abort(130)  # the other ranks may be waiting in a collective call
+        end_other_ranks(130)  # they may be waiting in a collective call
         return 130
     except Exception:
         mpi = sys.modules.get("mpi4py.MPI")
