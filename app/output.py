@@ -78,18 +78,18 @@ class RunFiles:
         return Path(self.folders[parent]) / Path(str(path)).name
 
     @contextmanager
-    def writing(self, faults=(OSError, RuntimeError), agree=True):
-        """The body writes the outputs (entered on every rank): a fault (``faults``; an
-        HDF5 error of DOLFINx's writers is a RuntimeError) once a file was staged becomes
-        one OutputError naming the file last staged, on every rank (the others meet it at
-        :meth:`commit`) or, if not ``agree`` (a solve, whose ranks meet nowhere), on this
-        rank alone (``alone``: the command line then aborts the others)."""
+    def writing(self, agree=True):
+        """The body writes the outputs (entered on every rank): a fault (:func:`_is_fault`)
+        once a file was staged becomes one OutputError naming the file last staged, on every
+        rank (the others meet it at :meth:`commit`) or, if not ``agree`` (a solve, whose
+        ranks meet nowhere), on this rank alone (``alone``: the command line then aborts
+        the others)."""
         try:
             yield
         except (InputError, OutputError, SolveError):
             raise
-        except faults as err:
-            if self.current is None:
+        except (OSError, RuntimeError) as err:
+            if self.current is None or not _is_fault(err):
                 raise  # nothing was being written: not an output's fault
             reason = getattr(err, "strerror", None) or _why(err, self.current)
             fault = OutputError(self.keys.get(self.current, "output"), self.current, reason)
@@ -167,15 +167,20 @@ class RunFiles:
 
     @contextmanager
     def removed_on_failure(self):
-        """The body's failure (Ctrl-C included) leaves nothing: the staging folders go."""
+        """The body's failure (Ctrl-C included) leaves nothing: the staging folders go. A
+        rank interrupted, or faulted alone, does not wait for the others (they may never
+        come: the command line aborts them)."""
         try:
             yield
-        except KeyboardInterrupt:
-            self.discard(wait=False)
+        except BaseException as err:
+            alone = isinstance(err, KeyboardInterrupt) or getattr(err, "alone", False)
+            self.discard(wait=not alone)
             raise
-        except BaseException:
-            self.discard()
-            raise
+
+
+def _is_fault(err):
+    """An OS error, or the RuntimeError by which DOLFINx's writers report HDF5's."""
+    return isinstance(err, OSError) or "HDF5" in str(err) or "ADIOS" in str(err)
 
 
 def _why(err, path):

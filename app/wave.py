@@ -58,7 +58,7 @@ def execute(argv, forms=None, w_max=None, problem=None):
     from app.wave_output import output_files
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
-    with files.removed_on_failure(), files.writing(OSError, agree=False):  # the slab series
+    with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
     result.files = files
     return values, result

@@ -140,20 +140,27 @@ def small_disk(tmp_path):
     subprocess.run(["umount", "-l", str(disk)], check=True)
 
 
-@pytest.mark.parametrize("program, argv, key, name", [
-    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf"),  # u.h5 alone is 66 kB
-    ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv"),
+SLABS = ["--slabs", "2", "--nx", "80", "--elements", "400"]
+
+
+@pytest.mark.parametrize("program, argv, key, name, named", [
+    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf", "u.xdmf"),  # u.h5: 66 kB
+    ("app.wave", ["--scene", "ex5", *SLABS, "--xdmf"], "xdmf", "u.xdmf", "u-series.xdmf"),
+    ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv",
+     "a.csv"),
 ])
-def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, name,
+def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, name, named,
                                                           small_disk):
     """A real full disk: HDF5's failure inside DOLFINx's XDMF writer (a RuntimeError, after
-    HDF5's own error stack, which must not reach the terminal), and a CSV's OSError."""
+    HDF5's own error stack, which must not reach the terminal) at the end of the run and,
+    in slabs, during the solve (the series, the file named); and a CSV's OSError."""
     result = subprocess.run([PYTHON, "-m", program, "--quiet", *argv, str(small_disk / name)],
                             cwd=REPO, capture_output=True, text=True, timeout=120,
                             env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert result.returncode == 1, result.stderr
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and f"--{key}:" in lines[0] and name in lines[0], result.stderr
+    assert len(lines) == 1 and f"--{key}:" in lines[0], result.stderr
+    assert f"{small_disk / named}'" in lines[0], result.stderr
     assert "space" in lines[0]  # "No space left on device", or HDF5's error with 0 bytes free
     assert list(small_disk.iterdir()) == []
 
