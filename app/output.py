@@ -201,6 +201,8 @@ def _move(source, target, overwrite):
     hard-linked under its final name (EEXIST if taken) and its staged name removed; a folder
     (VTX) is renamed onto an empty folder made for it (mkdir is the atomic claim)."""
     if os.path.isdir(source):
+        if overwrite and os.path.lexists(target) and not os.path.isdir(target):
+            os.unlink(target)  # a file (or link) of that name: --overwrite replaces it
         os.mkdir(target)
         try:
             os.rename(source, target)

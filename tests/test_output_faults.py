@@ -173,7 +173,7 @@ def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, nam
 def test_a_full_disk_under_mpirun_is_one_line_of_ours(program, argv, key, name, small_disk):
     """Every rank learns of the fault (the CSV is rank 0's alone) and none is left waiting
     or aborting in a half-closed HDF5 file's destructor; the rest is mpirun's report."""
-    result = run_module(program, "--quiet", *argv, small_disk / name, ranks=2, timeout=120)
+    result = run_module(program, "--quiet", *argv, small_disk / name, ranks=2, timeout=60)
     assert result.returncode == 1, result.stderr
     ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
     assert len(ours) == 1 and f"--{key}:" in ours[0] and name in ours[0], result.stderr
