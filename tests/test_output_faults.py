@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from app import oscillator, wave
+from app import oscillator
 from app.options import run_cli
 from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
 
@@ -35,7 +35,7 @@ def run_oscillator(folder, *extra):
 
 @pytest.fixture
 def appears(monkeypatch):
-    """Make ``path`` appear (another run's file) just before the commit moves anything."""
+    """The paths appended to the list appear (another run's files) just before the commit."""
     from app.output import RunFiles
 
     real, names = RunFiles.commit, []
