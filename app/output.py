@@ -18,6 +18,7 @@ import csv
 import errno
 import json
 import os
+import re
 import secrets
 import shutil
 import socket
@@ -179,14 +180,22 @@ class RunFiles:
 
 
 def _is_fault(err):
-    """An OS error, or the RuntimeError by which DOLFINx's writers report HDF5's."""
-    return isinstance(err, OSError) or "HDF5" in str(err) or "ADIOS" in str(err)
+    """An OS error, or a RuntimeError of a file writer: DOLFINx's (io) and h5py report
+    HDF5's failures so ("Failed to close HDF5 dataset", "file write failed")."""
+    import traceback
+
+    if isinstance(err, OSError) or "HDF5" in str(err) or "ADIOS" in str(err):
+        return True
+    return any(part in frame.filename for frame in traceback.extract_tb(err.__traceback__)
+               for part in ("h5py", "dolfinx/io", "adios2"))
 
 
 def _why(err, path):
     """A writer's error without an errno (HDF5's) as one line, with the free space of the
     disk when it is nearly full: HDF5 says "failed to close", not "the disk is full"."""
-    reason = (str(err).strip().splitlines() or [type(err).__name__])[-1]
+    text = str(err).strip()
+    said = re.search(r"error message = '([^']+)'", text)  # HDF5's report of the OS error
+    reason = said.group(1) if said else (text.splitlines() or [type(err).__name__])[0][:200]
     try:
         disk = os.statvfs(os.path.dirname(os.path.abspath(path)))
     except OSError:
