@@ -14,7 +14,8 @@ import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from app.errors import InputError, SolveError
+from app.errors import InputError, OutputError, SolveError, shown
+from app.launch import end_other_ranks
 from app.option_values import (
     check_characters,
     check_minimum,
@@ -255,11 +256,14 @@ def convert(option, value, from_scene):
     if kind == "output":
         if not isinstance(value, str) or not value:
             fail(f"must be a file name, got {value!r}")
-        folder = Path(value).resolve().parent
-        if not folder.is_dir():
-            fail(f"the folder {str(folder)!r} does not exist")
+        try:  # a name too long, a symlink loop (RuntimeError), a file as a folder
+            folder = Path(os.path.abspath(value)).parent
+            if not folder.is_dir():
+                fail(f"the folder {shown(folder)} does not exist")
+        except (OSError, RuntimeError) as err:
+            fail(f"{shown(value)} cannot be used: {getattr(err, 'strerror', None) or err}")
         if not os.access(folder, os.W_OK):
-            fail(f"the folder {str(folder)!r} is not writable")
+            fail(f"the folder {shown(folder)} is not writable")
         return value
     if kind == "expr":
         return expression_value(key, value, option.variables)
@@ -287,7 +291,8 @@ def convert(option, value, from_scene):
 
 
 def run_cli(prog, main, argv):
-    """Run ``main(argv)``; a user's mistake becomes one line on stderr and exit code 2.
+    """Run ``main(argv)``; a user's mistake becomes one line on stderr and exit code 2, a
+    solve or output fault one line and 1, Ctrl-C one line and 130.
 
     Under mpirun an unexpected error on one rank aborts all of them, instead of leaving
     the others waiting forever in a collective call.
@@ -300,6 +305,18 @@ def run_cli(prog, main, argv):
     except SolveError as err:
         _say_once(f"{prog}: solve failed: {err}")
         return 1
+    except OutputError as err:  # a parallel HDF5 file left half closed aborts in its
+        alone = getattr(err, "alone", False)  # destructor: every rank ends here instead
+        if alone:
+            print(f"{prog}: error: {err}", file=sys.stderr)
+        else:
+            _say_once(f"{prog}: error: {err}")
+        end_other_ranks(1, after_rank_0=not alone)
+        return 1
+    except KeyboardInterrupt:  # Ctrl-C: the run removed its staging folders on the way out
+        _say_once(f"{prog}: interrupted")
+        end_other_ranks(130)  # they may be waiting in a collective call
+        return 130
     except Exception:
         mpi = sys.modules.get("mpi4py.MPI")
         if mpi is None or mpi.COMM_WORLD.size == 1:

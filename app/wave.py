@@ -57,11 +57,8 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     from app.wave_output import output_files
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
-    try:
+    with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
-    except BaseException:
-        files.discard()
-        raise
     result.files = files
     return values, result
 
@@ -100,11 +97,8 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
     from app.timing import warn_initial_velocity
     from app.wave_output import write_outputs
 
-    try:
+    with result.files.removed_on_failure(), result.files.writing():
         write_outputs(values, result, MPI.COMM_WORLD)
-    except BaseException:
-        result.files.discard()
-        raise
     report, timings = result.report, result.timings
     timings.summary()
     if "v0_error" in report:
