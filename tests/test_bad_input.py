@@ -176,18 +176,6 @@ OSCILLATOR = [
     (lambda d: ["--force", "t" + "**t" * 3000], "force"),
     (lambda d: ["--petsc-option", "ksp_type=pre\x1b[2Jonly"], "petsc-option"),
     (lambda d: ["--csv", d / "a\tb.csv"], "csv"),
-]
-
-KLEIN_GORDON, ELASTODYNAMICS = "klein_gordon", "elastodynamics"
-EXAMPLES = [  # (the script in examples/, argv, the option the message names)
-    (KLEIN_GORDON, ["--b", "nan"], "b"),
-    (KLEIN_GORDON, ["--b", "1e400"], "b"),
-    (KLEIN_GORDON, ["--b", "-1e10", "--nx", "0"], "nx"),  # a negative value is a value
-    (ELASTODYNAMICS, ["--rho", "inf"], "rho"),
-    (ELASTODYNAMICS, ["--lame-mu", "inf"], "lame-mu"),
-    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--rho", "1e-300"], "rho"),
-    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--lame-lambda", "-1e10"], "lame-lambda"),
-    (ELASTODYNAMICS, ["--mode", "bogus"], "mode"),
     # output and fault classes (issue 18)
     (lambda d: ["--system", system(d, 2), "--csv", linked(d / "system.toml", d / "y.csv", True),
                 "--overwrite"], "csv"),
@@ -202,6 +190,18 @@ EXAMPLES = [  # (the script in examples/, argv, the option the message names)
     (lambda d: ["--csv", "/".join([str(d)] + ["a"] * 2500) + ".csv"], "csv"),
     (lambda d: ["--json", loop(d), "--overwrite"], "json"),
     (lambda d: ["--csv", text_file(d, "f.txt", b"") / "u.csv"], "csv"),
+]
+
+KLEIN_GORDON, ELASTODYNAMICS = "klein_gordon", "elastodynamics"
+EXAMPLES = [  # (the script in examples/, argv, the option the message names)
+    (KLEIN_GORDON, ["--b", "nan"], "b"),
+    (KLEIN_GORDON, ["--b", "1e400"], "b"),
+    (KLEIN_GORDON, ["--b", "-1e10", "--nx", "0"], "nx"),  # a negative value is a value
+    (ELASTODYNAMICS, ["--rho", "inf"], "rho"),
+    (ELASTODYNAMICS, ["--lame-mu", "inf"], "lame-mu"),
+    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--rho", "1e-300"], "rho"),
+    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--lame-lambda", "-1e10"], "lame-lambda"),
+    (ELASTODYNAMICS, ["--mode", "bogus"], "mode"),
 ]
 
 
