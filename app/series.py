@@ -23,6 +23,8 @@ __all__ = ["SeriesWriter", "series_mesh"]
 DIGITS = 8             # dataset names 00000000, 00000001, ...: sorted as the times
 CHUNK_VALUES = 1 << 20  # values gathered to rank 0 at once
 TOPOLOGY = {2: "Polyline", 4: "Quadrilateral"}  # by vertices a cell (meshio's names)
+LEVEL_BYTES = 1024      # HDF5's own bytes a level (its dataset header and link), generously
+SPARE_BYTES = 1 << 20   # room kept for HDF5's metadata flushes and the XDMF text
 
 
 def series_mesh(values) -> tuple[np.ndarray, np.ndarray]:
@@ -82,6 +84,8 @@ class SeriesWriter:
             rows = grid.fetch((chunk[:, None] * grid.shape[1] + self.order[None, :]).ravel())
             error = None
             try:
+                if self.h5 is not None:
+                    self.check_room(rows.nbytes + LEVEL_BYTES * len(chunk))
                 for level, row in zip(chunk, rows.reshape(len(chunk), -1)):
                     if self.h5 is not None:
                         self.write_level(row)
@@ -91,6 +95,17 @@ class SeriesWriter:
             error = self.comm.bcast(error, root=0)
             if error is not None:
                 raise error
+
+    def check_room(self, nbytes):
+        """Refuse to write what the disk cannot take, as the OS would (ENOSPC): HDF5 fails
+        on a full disk in its metadata flushes, where the file's objects can no longer be
+        closed cleanly (h5py then floods stderr and the process crashes at exit)."""
+        import errno
+        import os
+
+        disk = os.statvfs(self.h5_path.parent)
+        if disk.f_bavail * disk.f_frsize < nbytes + SPARE_BYTES:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.h5_path))
 
     def write_level(self, row):
         """One level's dataset, named by its index (h5py's low-level calls: 2.5x faster
@@ -116,6 +131,7 @@ class SeriesWriter:
     def close(self):
         """The times beside the data, then the XDMF text, written once (rank 0)."""
         if self.h5 is not None:
+            self.check_room(8 * len(self.times) + LEVEL_BYTES * len(self.times))
             self.h5.create_dataset("time", data=np.asarray(self.times, dtype=float))
             self.h5.close()
             self.path.write_text(self.xdmf_text())
