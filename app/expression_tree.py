@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 
-
 # the largest generator (its dimension) that is built: the exact solution of an ODE costs a
 # matrix exponential of about that size at every sample time; the shipped scenes and tests
 # need at most 18 ("(1 + t)**2*cos(t)")

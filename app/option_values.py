@@ -8,7 +8,6 @@ from app.errors import LARGEST, InputError
 from app.expressions import ExpressionError, parse
 
 
-
 def glue_negative_values(argv, options):
     """``--force -3*sin(t)`` as ``--force=-3*sin(t)``: argparse would take -3*... for a flag."""
     takes_value = {o.flag for o in options if o.kind != "flag"} | {"--scene"}

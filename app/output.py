@@ -227,7 +227,7 @@ def _move(source, target, overwrite):
             if err.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EMLINK):
                 raise
             if os.path.lexists(target):  # no hard links here: check, then rename
-                raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), target)
+                raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), target) from err
             os.rename(source, target)
             return
         os.unlink(source)

@@ -69,7 +69,7 @@ def series_rows():
     with tempfile.TemporaryDirectory() as folder:
         for levels in LEVELS:
             seconds, written, runs = median_run(
-                lambda: series_seconds(grid, levels + 1, folder))
+                lambda levels=levels: series_seconds(grid, levels + 1, folder))
             rows.append({"levels": written, "positions": grid.shape[1],
                          "series_s": round(seconds, 4),
                          "us_per_level_and_node": round(1e6 * seconds / written

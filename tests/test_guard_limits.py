@@ -298,7 +298,7 @@ def test_newmark_limit_of_the_oscillator_and_the_wave(factor, before_solve):
                           c_k(2) * np.sqrt(1.25))):  # 1 x 2 rectangles
         args = ["--method", "newmark", "--newmark-beta", 0, *space, "--degree", 2,
                 *uniform(factor * 2.0 / w_max, elements=20)]
-        refused = outcome(lambda: before_solve(*args))
+        refused = outcome(lambda args=args: before_solve(*args))
         assert (refused is None) if factor < 1 else (refused[0] == "elements")
 
 
@@ -387,7 +387,8 @@ def test_memory_of_slabs_and_ranks(machine):
                                     (1, 2, BASE + (peak - BASE) / 2)]:
         for factor in (INSIDE, OUTSIDE):
             machine(need / (0.9 * factor))
-            refused = outcome(lambda: check_size(wave_budget(values), ranks_here, ranks, False))
+            refused = outcome(lambda here=ranks_here, all_=ranks:
+                              check_size(wave_budget(values), here, all_, False))
             assert (refused is None) if factor < 1 else (refused[0] == "elements")
 
 
