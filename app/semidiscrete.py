@@ -96,13 +96,17 @@ def march_ode(stepper, advance: Callable, dt: float, t_end: float):
 
 
 def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,
-                     extra: dict) -> WaveResult:
+                     extra: dict, system_options: dict | None = None) -> WaveResult:
     """The wave equation by P_k in x (Q_k in x, y) and a time stepper through the vertices of
     the time axis.
 
     ``make_stepper(system)`` returns (stepper, advance), the stepper started at the first
     time node and ``advance(n)`` taking it from node n to node n + 1. The report is the
     common header, ``steps``, ``extra`` and, with an exact solution, the error block.
+    ``system_options`` go to :func:`semidiscrete_wave`. A stepper with an ``l2_squared()``
+    (the integral of the squared L2 error over its last step, by its own rule in t) gives
+    the space-time L2 error itself; for the others it is the trapezoidal rule over the
+    vertices.
     """
     from app.compat import DOLFINX_VERSION
     from app.exact import wave_exact_solution
@@ -114,21 +118,12 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     space = "P" if values.get("height") is None else "Q"
     timings.say(f"{title}: {space}{k} on {spatial_cells(values)} elements, {steps} steps, "
                 f"{comm.size} rank(s)")
-    system = semidiscrete_wave(values, comm, t_nodes[0], timings)
+    system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
     with timings("assemble"):
         stepper, advance = make_stepper(system)
     exact = wave_exact_solution(values)
-    l2 = None if exact is None else _l2_error_at(system, exact, k)
-    squares = [l2(stepper.u, t_nodes[0]) ** 2] if l2 is not None else []
-    if l2 is None:  # the steps timed as one phase: a timer per step costs a step's time
-        with timings("solve"):
-            for n in range(steps):
-                advance(n)
-    for n in range(steps if l2 is not None else 0):
-        with timings("solve"):
-            advance(n)
-        with timings("postprocess"):
-            squares.append(l2(stepper.u, t_nodes[n + 1]) ** 2)
+    l2_error = _march(stepper, advance, steps, timings, None if exact is None else
+                      lambda: _l2_error_at(system, exact, k), t_nodes)
     if not stepper.finite():
         raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
     with timings("postprocess"):
@@ -137,12 +132,32 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
                                steps, axis.t_end)
         report.update(steps=steps, **extra)
         if exact is not None:
-            dt = np.diff(t_nodes)
-            values_sq = np.array(squares)
-            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
-                             np.sqrt(np.sum(dt * (values_sq[:-1] + values_sq[1:]) / 2)))
+            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error)
         report["dolfinx"] = DOLFINX_VERSION
     return WaveResult(report, timings, x_levels, u_final, v_final, exact)
+
+
+def _march(stepper, advance, steps: int, timings, measure, t_nodes) -> float | None:
+    """Take every step; returns the space-time L2 error (None without ``measure``, which
+    makes the spatial error at (state, t)): the stepper's own ``l2_squared()`` summed over
+    the steps, else the trapezoidal rule over the vertices."""
+    if measure is None:  # the steps timed as one phase: a timer per step costs a step's time
+        with timings("solve"):
+            for n in range(steps):
+                advance(n)
+        return None
+    own = getattr(stepper, "l2_squared", None)
+    l2 = measure() if own is None else None
+    squares = [] if own is not None else [l2(stepper.u, t_nodes[0]) ** 2]
+    for n in range(steps):
+        with timings("solve"):
+            advance(n)
+        with timings("postprocess"):
+            squares.append(own() if own is not None else l2(stepper.u, t_nodes[n + 1]) ** 2)
+    if own is not None:
+        return float(np.sqrt(np.sum(squares)))
+    values_sq = np.array(squares)
+    return float(np.sqrt(np.sum(np.diff(t_nodes) * (values_sq[:-1] + values_sq[1:]) / 2)))
 
 
 def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
@@ -169,13 +184,14 @@ def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
     return xs[order], us[order][None, :], vs[order]
 
 
-def semidiscrete_wave(values, comm, t0: float, timings) -> SemiDiscrete:
+def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> SemiDiscrete:
     """The semi-discretization in space of a wave run, assembled, its data at t0: P_k on the
     interval [0, L], or Q_k on the rectangle [0, L] x [0, H] with ``--height``.
 
     ``coordinates`` are the owned DOFs' positions, x (shape (n,)) or (x, y) points (shape
     (n, 2)), moved onto the exact node lines so that outputs sort and match them as the PWR
-    run's (a mesh's coordinates carry round-off).
+    run's (a mesh's coordinates carry round-off). ``load_degree`` is the load's quadrature
+    degree (None: its integrand's estimate).
     """
     import dolfinx.fem.petsc
     from dolfinx import fem
@@ -195,7 +211,7 @@ def semidiscrete_wave(values, comm, t0: float, timings) -> SemiDiscrete:
         points = V.tabulate_dof_coordinates()[:owned, :dimension].T  # rows x (, y)
         fixed_local, side_of, sides = _fixed_sides(V, values, extent)
     with timings("compile"):
-        forms = compile_forms(_semidiscrete_forms(values, V, time, dimension))
+        forms = compile_forms(_semidiscrete_forms(values, V, time, dimension, load_degree))
     with timings("assemble"):
         matrices = {}
         for key in ("m", "k", "c"):
@@ -289,7 +305,7 @@ def _fixed_sides(V, values, extent):
     return fixed, side_of, sides
 
 
-def _semidiscrete_forms(values, V, time, dimension):
+def _semidiscrete_forms(values, V, time, dimension, load_degree=None):
     """Mass, stiffness, damping and load forms of the P_k or Q_k space (the last two only
     when asked); ``time`` is the Constant the load is evaluated at.
 
@@ -311,6 +327,7 @@ def _semidiscrete_forms(values, V, time, dimension):
         coordinates = ufl.SpatialCoordinate(V.mesh)
         symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
         load = values["force"].to_ufl(**symbols, t=time) * v
-        forms["f"] = load * ufl.dx(metadata={
-            "quadrature_degree": estimate_total_polynomial_degree(load)})
+        forms["f"] = load * ufl.dx(metadata={"quadrature_degree": load_degree if load_degree
+                                             is not None else
+                                             estimate_total_polynomial_degree(load)})
     return forms

@@ -32,6 +32,9 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
                      variables=expression_variables)
     check_dimension(values)
     variant.problem.check(values)
+    from app.tensor_wave import check_tensor
+
+    check_tensor(values, forms is not None, variant.problem)
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     from app.guards import check_wave_data, check_wave_size
@@ -74,6 +77,10 @@ def solve(values, axis, stability, comm, variant, files):
         from app.gauss import run_gauss_wave
 
         return run_gauss_wave(values, axis, comm)
+    if values["assembly"] == "tensor":
+        from app.tensor_wave import run_tensor_wave
+
+        return run_tensor_wave(values, axis, comm, stability)
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 

@@ -40,7 +40,7 @@ def check(values, axis, comm_size=1, w_max=None):
         raise InputError("stages", "is for --method gauss")
     from app.spatial_mesh import cell_count
 
-    stepping = values["method"] in STEPPERS
+    stepping = values["method"] in STEPPERS or values.get("assembly") == "tensor"
     cells = cell_count(values) * (1 if stepping else axis.elements)
     if comm_size > cells:
         raise InputError("mesh" if values["mesh"] else "nx", f"{comm_size} ranks for {cells} "

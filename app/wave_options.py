@@ -104,6 +104,10 @@ OPTIONS = [
                                "through the vertices of the time axis: newmark, or gauss "
                                "(Gauss-Legendre)",
            "pwr", choices=("pwr", "newmark", "gauss")),
+    Option("assembly", "choice", "how PWR is assembled: spacetime (the (x, t) mesh) or tensor "
+                                 "(the semi-discrete system, one time element after another, "
+                                 "decoupled in time)", "spacetime",
+           choices=("spacetime", "tensor")),
     Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
            choices=(1, 2, 3)),
     Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,

@@ -1,0 +1,267 @@
+"""PWR on the semi-discrete system, one time element after another: time apart from space.
+
+The space-time Q_k solution of forms/wave.py is, on each time element, ``u = sum_j U_j(x)
+phi_j(t)`` with P_k (Q_k) values U_j in space: its equations are Kronecker sums of the
+spatial M, K (and C) with the small time blocks of app/time_pencil.py. The first element
+is solved coupled (k N unknowns), as a one-element first slab of app/slabs.py: its final
+test level carries ``a_final`` and the penalty ``(1/eps) W u_t(t0)`` with ``W = M`` (the
+end-facet mass of the space-time form; the identity for ``penalty="identity"``, as the
+ODE's option). Every later element is a one-element slab of the weak hand-off: the
+equations of its first k test levels, the first completed by the earlier element's
+reaction ``L(phi_k) - a(u_h, phi_k)`` (one mat-vec), which equals the whole-domain
+equations at that vertex. Diagonalizing the k x k pencil (:class:`app.time_pencil.LaterPencil`)
+turns a later element into k independent spatial solves, factored once per element
+length; an ill-conditioned eigenbasis (above ``max_condition``) or a damping matrix that
+is no multiple of M takes the coupled solve instead.
+
+Loads enter at the element's Gauss points in t, as many as the space-time form's own
+quadrature has (so the loads agree to round-off); Dirichlet data are the values at the
+element's time nodes. Unknowns are DOF-major with the levels interleaved, as in
+app/gauss.py, whose :func:`app.gauss.kron_matrix` builds every block operator here.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from app.gauss import kron_matrix
+from app.semidiscrete import SemiDiscrete, eliminate_fixed
+from app.solver import LinearSolver
+from app.time_pencil import ElementBlocks, LaterPencil, lagrange_table, time_quadrature
+
+__all__ = ["MAX_CONDITION", "TensorPWR"]
+
+MAX_CONDITION = 1e6  # above this eigenvector condition number a later element is coupled
+
+
+@dataclass
+class _Element:
+    """The operators of one element kind (first or later) and length: the test ``rows``,
+    the right-hand side's matrix of the known levels ``known`` (columns ``known_levels``),
+    the reaction's ``react`` (cell form, last test level), the load's Gauss points and
+    weights, and the solve: ``coupled`` (one LinearSolver) or ``groups`` (index groups of
+    the pencil with their solver and work vectors) with the transforms S and T."""
+
+    blocks: ElementBlocks
+    rows: list
+    known: PETSc.Mat
+    known_levels: list
+    react: PETSc.Mat
+    load: tuple
+    path: str
+    coupled: LinearSolver | None = None
+    groups: list = field(default_factory=list)
+    pencil: LaterPencil | None = None
+
+
+class TensorPWR:
+    """State (u, v) of ``M u'' + C u' + K u = f`` advanced one PWR element of degree k at a
+    time (:meth:`step`); the first step is the penalized first element.
+
+    ``damping`` c says ``C = c M`` (folded into the time blocks of M); ``v0_load`` is W v0
+    (``int v v0 dx`` at the space-time form's facet quadrature; None: W times the nodal v0);
+    ``load_points`` the Gauss points in t of the load; ``error(values, t)`` the spatial L2
+    error of owned values at t (None: no error). ``solver`` names an app.solver solver.
+    """
+
+    def __init__(self, system: SemiDiscrete, degree: int, eps: float, stabilized=False,
+                 damping=None, solver="petsc", penalty="mass", v0_load=None, load_points=None,
+                 error=None, max_condition=MAX_CONDITION):
+        self.system, self.k, self.eps, self.stabilized = system, degree, eps, stabilized
+        self.damping, self.solver, self.penalty = damping, solver, penalty
+        self.max_condition, self.error = max_condition, error
+        self.load_points = load_points or degree + 1
+        M = system.M
+        self.comm = M.getComm().tompi4py()
+        self.first_dof = M.getOwnershipRange()[0]
+        self.fixed = np.asarray(system.fixed, dtype=PETSc.IntType)
+        self.fixed_local = (self.fixed - self.first_dof).astype(np.int32)
+        self.any_fixed = self.comm.allreduce(len(self.fixed)) > 0
+        self.n = M.getLocalSize()[0]
+        self.v0_load = v0_load
+        self._cache, self._vecs = {}, {}
+        self.u, self.v = M.createVecRight(), M.createVecRight()
+        self.levels = np.zeros((self.n, degree + 1))
+        self.reaction = np.zeros(self.n)
+        self.t = self.h = 0.0
+        self.later_path, self.condition, self.shifts = None, None, None
+        self.initial_rate, self.pencil_h = None, None
+
+    def _terms(self, blocks: ElementBlocks, first: bool) -> list:
+        """(spatial matrix or None for the identity, (k + 1) x (k + 1) time block) pairs of
+        the element's equations; ``first`` adds a_final and the penalty to the last row."""
+        system, k = self.system, self.k
+        of_m = blocks.of_m.copy()
+        terms = [(system.K, blocks.of_k)]
+        if system.C is not None and self.damping is None:
+            terms.append((system.C, blocks.of_c))
+        if first:
+            of_m[k] += blocks.slopes(end=True)  # a_final: int v u_t at the element's end
+            penalty = np.zeros_like(of_m)
+            penalty[k] = blocks.slopes(end=False) / self.eps  # (1/eps) W u_t(t0)
+            if self.penalty == "mass":
+                of_m += penalty
+            else:
+                terms.append((None, penalty))
+        return [(system.M, of_m)] + terms
+
+    def _element(self, h: float, first: bool) -> _Element:
+        """The operators of an element (built and factored the first time it is met)."""
+        key = (first, float(f"{h:.12e}"))
+        if key in self._cache:
+            return self._cache[key]
+        k, M = self.k, self.system.M
+        blocks = ElementBlocks(k, h, self.stabilized, self.damping)
+        terms = self._terms(blocks, first)
+        rows = list(range(1, k + 1)) if first else list(range(k))
+        known_levels = list(range(k + 1)) if self.any_fixed else [0]
+        part = [(A, block[np.ix_(rows, known_levels)]) for A, block in terms]
+        cell = [(A, block[k:k + 1, :]) for A, block in self._terms(blocks, False)]
+        element = _Element(blocks, rows, kron_matrix(part, M), known_levels,
+                           kron_matrix(cell, M), blocks.load_weights(self.load_points),
+                           "penalized" if first else "coupled")
+        pencil = None if first or (self.system.C is not None and self.damping is None) \
+            else LaterPencil(blocks)
+        if pencil is not None and pencil.condition <= self.max_condition:
+            element.path, element.pencil = "diagonalized", pencil
+            for group in pencil.blocks:
+                size = len(group)
+                A = kron_matrix([(M, np.eye(size)), (self.system.K, pencil.block(group))], M)
+                self._eliminate(A, size)
+                element.groups.append((group, LinearSolver(A, self.solver, checked=False),
+                                       A.createVecLeft(), A.createVecRight()))
+        else:
+            A = kron_matrix([(X, block[np.ix_(rows, range(1, k + 1))]) for X, block in terms],
+                            M)
+            self._eliminate(A, k)
+            element.coupled = LinearSolver(A, self.solver, checked=first)
+        if not first:
+            self.later_path = element.path
+            self.condition = None if pencil is None else pencil.condition
+            self.shifts = None if pencil is None else pencil.shifts
+            self.pencil_h = h
+        self._cache[key] = element
+        return element
+
+    def _eliminate(self, A: PETSc.Mat, size: int) -> None:
+        """Identity rows and columns of A at the fixed DOFs' ``size`` interleaved entries."""
+        fixed = (self.fixed[:, None] * size + np.arange(size)).ravel().astype(PETSc.IntType)
+        lift = eliminate_fixed(A, fixed)
+        if lift is not None:
+            lift.destroy()
+
+    def _vec(self, key, matrix: PETSc.Mat, right: bool) -> PETSc.Vec:
+        """A work vector of a matrix's layout, made once per (key, side)."""
+        if (key, right) not in self._vecs:
+            self._vecs[key, right] = matrix.createVecRight() if right \
+                else matrix.createVecLeft()
+        return self._vecs[key, right]
+
+    def start(self, t0: float) -> None:
+        """The initial state: u0 (the Dirichlet data at t0 on fixed DOFs, as the space-time
+        path's boundary conditions give them there) and v0."""
+        self.t = t0
+        self.levels[:, -1] = self.system.u0
+        if len(self.fixed_local):
+            self.levels[self.fixed_local, -1] = self.system.fixed_values(t0)
+        self.u.array[:] = self.levels[:, -1]
+        self.v.array[:] = self.system.v0
+
+    def _loads(self, element: _Element, t: float) -> np.ndarray:
+        """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1)."""
+        if not self.system.forced:
+            return np.zeros((self.n, self.k + 1))
+        s, weights = element.load
+        h = element.blocks.h
+        F = np.column_stack([self.system.force_at(t + q * h).array_r.copy() for q in s])
+        return F @ weights.T
+
+    def step(self, t: float, h: float, first: bool = False, checked: bool = False) -> None:
+        """Advance from t to t + h by one element (the penalized first one with ``first``);
+        ``checked`` checks this element's spatial solves (backward error)."""
+        element, k = self._element(h, first), self.k
+        U = np.zeros((self.n, k + 1))
+        U[:, 0] = self.levels[:, -1]
+        nodes = t * (1.0 - np.linspace(0.0, 1.0, k + 1)) + (t + h) * np.linspace(0.0, 1.0,
+                                                                                  k + 1)
+        if len(self.fixed_local):
+            for j in range(1, k + 1):
+                U[self.fixed_local, j] = self.system.fixed_values(nodes[j])
+        loads = self._loads(element, t)
+        known = self._vec(id(element.known), element.known, True)
+        known.array[:] = U[:, element.known_levels].ravel()
+        lifted = self._vec(id(element.known), element.known, False)
+        element.known.mult(known, lifted)
+        rhs = loads[:, element.rows] - lifted.array_r.reshape(self.n, k)
+        if first:
+            rhs[:, -1] += self._penalty_data()
+        else:
+            rhs[:, 0] += self.reaction
+        rhs[self.fixed_local] = 0.0
+        U[:, 1:] += self._solve(element, rhs, checked)
+        if first:
+            self.initial_rate = U @ element.blocks.slopes(end=False)  # u_h'(t0)
+        self._finish(element, U, loads, t + h)
+
+    def _penalty_data(self) -> np.ndarray:
+        """(1/eps) W v0 on the owned DOFs."""
+        if self.v0_load is None and self.penalty == "mass":
+            self.v0_load = self.system.M.createVecLeft()
+            v0 = self.system.M.createVecRight()
+            v0.array[:] = self.system.v0
+            self.system.M.mult(v0, self.v0_load)
+        data = self.system.v0 if self.v0_load is None else self.v0_load.array_r
+        return np.asarray(data) / self.eps
+
+    def _solve(self, element: _Element, rhs: np.ndarray, checked: bool) -> np.ndarray:
+        """The free part of U_1..U_k (n x k; zero at fixed DOFs) for the element's rows."""
+        if element.coupled is not None:
+            b, x = self._vec(id(element.coupled), element.coupled.A, False), \
+                self._vec(id(element.coupled), element.coupled.A, True)
+            b.array[:] = rhs.ravel()
+            element.coupled.checked = checked or element.path == "penalized"
+            element.coupled.solve(b, x)
+            return x.array_r.reshape(self.n, self.k).copy()
+        pencil = element.pencil
+        z, Y = rhs @ pencil.S.T, np.empty_like(rhs)
+        for group, solver, b, x in element.groups:
+            b.array[:] = z[:, group].ravel()
+            solver.checked = checked
+            solver.solve(b, x)
+            Y[:, group] = x.array_r.reshape(self.n, len(group))
+        return Y @ pencil.T.T
+
+    def _finish(self, element: _Element, U: np.ndarray, loads: np.ndarray, t: float):
+        """Keep the element's levels, its reaction for the next element, u and v at t."""
+        react = element.react
+        levels = self._vec(id(react), react, True)
+        levels.array[:] = U.ravel()
+        out = self._vec(id(react), react, False)
+        react.mult(levels, out)
+        self.reaction = loads[:, -1] - out.array_r
+        self.levels, self.h, self.t = U, element.blocks.h, t
+        self.u.array[:] = U[:, -1]
+        self.v.array[:] = U @ element.blocks.slopes(end=True)
+
+    def l2_squared(self) -> float:
+        """int over the last element of ||u_h - u||^2 dt, at k + 3 Gauss points in t: the
+        space-time L2 error measure's rule (quadrature degree 2k + 4)."""
+        s, w = time_quadrature(self.k + 3)
+        values = self.levels @ lagrange_table(self.k, s).T
+        t0 = self.t - self.h
+        return float(sum(self.h * wq * self.error(values[:, q], t0 + sq * self.h) ** 2
+                         for q, (sq, wq) in enumerate(zip(s, w))))
+
+    def finite(self) -> bool:
+        """Whether the state is finite on every rank (collective)."""
+        return self.comm.allreduce(bool(np.all(np.isfinite(self.levels))), op=MPI.LAND)
+
+    def destroy(self) -> None:
+        """Free the factors and the block operators."""
+        for element in self._cache.values():
+            for solver in [element.coupled] + [g[1] for g in element.groups]:
+                if solver is not None:
+                    solver.destroy()
+            element.known.destroy(), element.react.destroy()

@@ -1,0 +1,177 @@
+"""``--assembly tensor``: the PWR wave run on the semi-discrete system (app/tensor.py).
+
+The same spatial system as the baselines (:func:`app.semidiscrete.semidiscrete_wave`), the
+same stepping loop and report (:func:`app.semidiscrete.run_stepped_wave`), and the same
+numbers as the space-time path: loads at the space-time forms' own quadrature (asked of
+UFL on a one-cell space-time mesh, :func:`spacetime_load_degrees`), the penalty's data
+``int v v0`` at its facet quadrature, and the space-time L2 error by the space-time
+measure's rule.
+"""
+
+import numpy as np
+
+from app.errors import InputError
+from app.results import WaveResult
+
+__all__ = ["check_tensor", "run_tensor_wave", "spacetime_load_degrees"]
+
+
+def check_tensor(values, custom_forms=False, problem=None) -> None:
+    """Refuse what the tensor path cannot do yet (one line naming the option)."""
+    from app.wave_problem import WaveProblem
+
+    if values.get("assembly") != "tensor":
+        return
+    refusals = [
+        (values["method"] != "pwr", "method", "--assembly is for --method pwr"),
+        (custom_forms, "assembly", "tensor needs the built-in wave form: a script's own "
+                                   "forms run on --assembly spacetime"),
+        (problem not in (None, WaveProblem), "assembly", "tensor runs the scalar wave only: "
+                                                         "use --assembly spacetime"),
+        (values["mesh"] is not None, "mesh", "--assembly tensor does not run on a mesh file "
+                                             "yet: use --assembly spacetime"),
+        (values["handoff"] != "weak", "handoff", "--assembly tensor hands off weakly: drop "
+                                                 "--handoff or use --assembly spacetime"),
+        (bool(values["petsc_option"]), "petsc_option", "not with --assembly tensor"),
+    ] + [(values[key] is not None, key, "--assembly tensor writes --final-csv and --json")
+         for key in ("xdmf", "vtx", "plot")]
+    for refused, key, message in refusals:
+        if refused:
+            raise InputError(key, message)
+
+
+def spacetime_load_degrees(values) -> dict:
+    """The quadrature degrees FFCx gives the space-time forms ``L`` (the source) and
+    ``L_penalty`` (v0) of the run (keys present where the form is): the same UFL of
+    forms/wave.py on a one-cell space-time mesh, through the analysis FFCx runs."""
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import function_space, lagrange_element
+    from app.wave_problem import WaveProblem, spatial_extent
+    from meshes.spacetime import create_spacetime_mesh
+
+    extent, _ = spatial_extent(values)
+    mesh, tags = create_spacetime_mesh(MPI.COMM_SELF, extent, [1] * len(extent), [0.0, 1.0])
+    cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
+    V = function_space(mesh, lagrange_element(cell, values["degree"]))
+    forms = WaveProblem(values, mesh, tags, V).default_forms()
+    degrees = {}
+    for key in ("L", "L_penalty"):
+        if forms[key] is not None:
+            data = ufl.algorithms.compute_form_data(
+                forms[key], do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
+                do_apply_geometry_lowering=True, preserve_geometry_types=(ufl.classes.Jacobian,),
+                do_apply_restrictions=True, do_append_everywhere_integrals=False)
+            degrees[key] = int(max(np.max(i.metadata()["estimated_polynomial_degree"])
+                                   for d in data.integral_data for i in d.integrals))
+    return degrees
+
+
+def _v0_load(values, V, degree):
+    """``int v v0 dx`` on the spatial space at the given quadrature degree (None: v0 = 0)."""
+    import dolfinx.fem.petsc
+    import ufl
+    from petsc4py import PETSc
+
+    from app.compat import compile_forms
+    from app.wave_problem import SPACE_NAMES
+
+    if degree is None:
+        return None
+    coordinates = ufl.SpatialCoordinate(V.mesh)
+    symbols = {name: coordinates[i]
+               for i, name in enumerate(SPACE_NAMES[:V.mesh.topology.dim])}
+    v = ufl.TestFunction(V)
+    form = compile_forms({"v0": values["v0"].to_ufl(**symbols) * v * ufl.dx(
+        metadata={"quadrature_degree": degree})})["v0"]
+    vec = dolfinx.fem.petsc.assemble_vector(form)
+    vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    return vec
+
+
+def _spatial_error(values, V, exact):
+    """||u_h - u(t)|| of owned values at t: the exact expression as UFL (quadrature degree
+    2k + 4, the space-time measure's), a numpy solution interpolated (None: no exact)."""
+    import ufl
+    from dolfinx import fem
+
+    from app.wave_problem import SPACE_NAMES, L2Error, spatial_arguments
+
+    if exact is None:
+        return None
+    k, dimension = values["degree"], V.mesh.topology.dim
+    if values["exact"] == "reflections":
+        measure = L2Error(V, k)
+        return lambda owned, t: measure(owned, lambda X: exact(
+            **spatial_arguments(X, dimension), t=t + 0.0 * X[0]))
+    time = fem.Constant(V.mesh, 0.0)
+    coordinates = ufl.SpatialCoordinate(V.mesh)
+    symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
+    measure = L2Error(V, k, values["exact"].to_ufl(**symbols, t=time))
+
+    def error(owned, t):
+        time.value = t
+        return measure(owned)
+    return error
+
+
+def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
+    """The PWR wave on the semi-discrete system: the first element coupled with the
+    penalty, every later one decoupled in time; returns the run's WaveResult."""
+    from app.exact import wave_exact_solution
+    from app.semidiscrete import run_stepped_wave
+    from app.solver import choose_solver
+    from app.tensor import TensorPWR
+
+    k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
+    degrees = spacetime_load_degrees(values)
+    made = []
+
+    def make_stepper(system):
+        stepper = TensorPWR(
+            system, k, values["eps"], values["stabilization"] == "projection",
+            damping=values["damping"] or None,
+            solver=choose_solver(values["solver"], comm.size, stepping=True),
+            v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
+            load_points=(degrees.get("L", 0) + 2) // 2,
+            error=_spatial_error(values, system.V, wave_exact_solution(values)))
+        stepper.start(t_nodes[0])
+        made.append((stepper, system))
+
+        def advance(n):  # the last element's solves are checked
+            stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
+                         checked=n == steps - 1)
+        return stepper, advance
+
+    result = run_stepped_wave(values, axis, comm, "pwr", f"PWR wave (tensor, k = {k})",
+                              make_stepper, {"eps": values["eps"], **stability},
+                              system_options={"load_degree": degrees.get("L")})
+    stepper, system = made[0]
+    if result.v_final is None:  # off rank 0: empty, as the space-time path's
+        result.v_final = np.zeros(0)
+    result.report.update(_tensor_report(values, comm, axis, stepper, system))
+    stepper.destroy()
+    return result
+
+
+def _tensor_report(values, comm, axis, stepper, system) -> dict:
+    """The tensor path's own keys: the path and why, the later elements' solve, the
+    pencil's shifts (of the last element length factored, ``time_pencil_h``) and condition,
+    v0_error, and the space-time DOFs (positions x levels)."""
+    from mpi4py import MPI
+
+    positions = system.V.dofmap.index_map.size_global
+    rate, v0 = stepper.initial_rate, np.asarray(system.v0)
+    local = float(np.abs(rate - v0).max(initial=0.0))
+    report = {"dofs": positions * (axis.elements * values["degree"] + 1),
+              "assembly": "tensor", "assembly_reason": "asked for (--assembly tensor)",
+              "later_elements": stepper.later_path,
+              "time_pencil_condition": stepper.condition,
+              "time_pencil_shifts": None if stepper.shifts is None else
+              [[float(m.real), float(m.imag)] for m in stepper.shifts],
+              "time_pencil_h": stepper.pencil_h,
+              "v0_error": comm.allreduce(local, op=MPI.MAX)}
+    if axis.slabs is not None:
+        report["slabs"] = len(axis.slabs)
+    return report
