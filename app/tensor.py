@@ -63,15 +63,17 @@ class TensorPWR:
     ``damping`` c says ``C = c M`` (folded into the time blocks of M); ``v0_load`` is W v0
     (``int v v0 dx`` at the space-time form's facet quadrature; None: W times the nodal v0);
     ``load_points`` the Gauss points in t of the load; ``error(values, t)`` the spatial L2
-    error of owned values at t (None: no error). ``solver`` names an app.solver solver.
+    error of owned values at t (None: no error). ``solver`` names an app.solver solver;
+    ``max_condition`` (None: :data:`MAX_CONDITION`) bounds the eigenbasis's condition.
     """
 
     def __init__(self, system: SemiDiscrete, degree: int, eps: float, stabilized=False,
                  damping=None, solver="petsc", penalty="mass", v0_load=None, load_points=None,
-                 error=None, max_condition=MAX_CONDITION):
+                 error=None, max_condition=None):
         self.system, self.k, self.eps, self.stabilized = system, degree, eps, stabilized
         self.damping, self.solver, self.penalty = damping, solver, penalty
-        self.max_condition, self.error = max_condition, error
+        self.max_condition = MAX_CONDITION if max_condition is None else max_condition
+        self.error = error
         self.load_points = load_points or degree + 1
         M = system.M
         self.comm = M.getComm().tompi4py()

@@ -13,7 +13,15 @@ import numpy as np
 from app.errors import InputError
 from app.results import WaveResult
 
-__all__ = ["check_tensor", "run_tensor_wave", "spacetime_load_degrees"]
+__all__ = ["assembly_keys", "check_tensor", "run_tensor_wave", "spacetime_load_degrees"]
+
+
+def assembly_keys(values) -> dict:
+    """The report's ``assembly`` (which path ran) and ``assembly_reason`` (why)."""
+    asked = "assembly" in getattr(values, "given", frozenset())
+    return {"assembly": values["assembly"],
+            "assembly_reason": f"asked for (--assembly {values['assembly']})" if asked
+            else "the default (--assembly spacetime)"}
 
 
 def check_tensor(values, custom_forms=False, problem=None) -> None:
@@ -165,7 +173,7 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
     rate, v0 = stepper.initial_rate, np.asarray(system.v0)
     local = float(np.abs(rate - v0).max(initial=0.0))
     report = {"dofs": positions * (axis.elements * values["degree"] + 1),
-              "assembly": "tensor", "assembly_reason": "asked for (--assembly tensor)",
+              **assembly_keys(values),
               "later_elements": stepper.later_path,
               "time_pencil_condition": stepper.condition,
               "time_pencil_shifts": None if stepper.shifts is None else

@@ -62,6 +62,10 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
+        if values["method"] == "pwr" and "assembly" not in result.report:
+            from app.tensor_wave import assembly_keys
+
+            result.report.update(assembly_keys(values))
     result.files = files
     return values, result
 

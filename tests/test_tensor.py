@@ -1,0 +1,214 @@
+"""The tensor slab engine (--assembly tensor): PWR on the semi-discrete system, element by
+element, against the space-time path (whole domain and slabs), its pencil against an exact
+(sympy) computation and Gauss-Legendre, its fallbacks against its own diagonalized path."""
+
+import json
+
+import numpy as np
+import pytest
+import sympy
+
+from app.errors import InputError
+from app.wave import execute
+from tests.conftest import run_module
+
+ONE_D = ["--length", 1, "--nx", 8, "--t-end", 1.3, "--u0", "sin(pi*x)"]
+TWO_D = ["--length", 2, "--height", 1, "--nx", 4, "--ny", 3, "--t-end", 0.9,
+         "--u0", "sin(pi*x/2)*cos(pi*y)"]
+EXACT_1D = ["--exact", "sin(pi*x)*cos(pi*t) + t*t*x*(1 - x)/2",
+            "--force", "x*(1 - x) + t*t", "--left", "0", "--right", "0"]
+EXACT_2D = ["--exact", "sin(pi*x/2)*cos(pi*y)*cos(pi*t*sqrt(5)/2) + t*t*t",
+            "--force", "6*t", "--left", "t*t*t", "--right", "t*t*t"]
+CASES = {  # name: (arguments, time elements, compare the reported errors)
+    "1d-q1-free": ([*ONE_D, "--degree", 1, "--v0", "x"], 12, False),
+    "1d-q2-dirichlet-source": ([*ONE_D, "--degree", 2, *EXACT_1D], 40, True),
+    "1d-q3-stabilized-damped": ([*ONE_D, "--degree", 3, "--stabilization", "projection",
+                                 "--damping", 0.7, "--left", "cos(3*t)-1", "--force",
+                                 "exp(-t)*x"], 9, False),
+    "2d-q1-stabilized-damped": ([*TWO_D, "--degree", 1, "--stabilization", "projection",
+                                 "--damping", 0.4, "--v0", "x*y", "--left", "0"], 7, False),
+    "2d-q2-dirichlet-source": ([*TWO_D, "--degree", 2, *EXACT_2D], 16, True),
+    "2d-q3-plain": ([*TWO_D, "--degree", 3, "--v0", "y"], 24, False),
+}
+
+
+def run(args, **extra):
+    """(values, WaveResult) of an in-process run with the given options."""
+    argv = [str(a) for a in args] + ["--eps", "1e-12", "--quiet"]
+    for key, value in extra.items():
+        argv += [f"--{key.replace('_', '-')}", str(value)]
+    return execute(argv)
+
+
+def assert_same_state(reference, result):
+    """Final u and v to 1e-9 of max|u|, max|v|; the errors to 1e-6 relative (1e-12 abs)."""
+    for key in ("u_final", "v_final"):
+        a, b = getattr(reference, key), getattr(result, key)
+        assert a.shape == b.shape
+        assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max(), key
+    for key in ("max_error_final", "max_error_final_vertices", "l2_error"):
+        if key in reference.report:
+            assert result.report[key] == pytest.approx(reference.report[key], rel=1e-6,
+                                                       abs=1e-12), key
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_tensor_path_gives_the_space_time_solution(name):
+    args, elements, errors = CASES[name]
+    whole = run(args, elements=elements)[1]
+    tensor = run(args, elements=elements, assembly="tensor")[1]
+    assert_same_state(whole, tensor)
+    assert ("l2_error" in tensor.report) is errors
+    report = tensor.report
+    assert report["assembly"] == "tensor" and report["later_elements"] == "diagonalized"
+    assert report["dofs"] == whole.report["dofs"]  # positions x levels
+    assert report["v0_error"] == pytest.approx(whole.report["v0_error"], abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["1d-q2-dirichlet-source", "2d-q1-stabilized-damped"])
+def test_tensor_path_gives_the_slabs_solution(name):
+    args, elements, _ = CASES[name]
+    slabs = run(args, elements=elements, slabs=3)[1]
+    tensor = run(args, elements=elements, slabs=3, assembly="tensor")[1]
+    assert_same_state(slabs, tensor)
+    assert tensor.report["slabs"] == 3
+
+
+def exact_pencil(k, stabilized):
+    """P and Q of the unit later element from sympy's exact integrals of the Lagrange basis
+    on the nodes j / k: rows the test levels 0..k-1, columns the unknown levels 1..k."""
+    s = sympy.symbols("s")
+    nodes = [sympy.Rational(j, k) for j in range(k + 1)]
+    basis = [sympy.prod([(s - m) / (n - m) for m in nodes if m != n]) for n in nodes]
+    beta = (sympy.factorial(k) / sympy.factorial(2 * k)) ** 2 / (2 * k + 1)
+
+    def integral(f):
+        antiderivative = sympy.Poly(f, s).integrate()
+        return antiderivative.eval(1) - antiderivative.eval(0)
+    P = sympy.Matrix(k, k, lambda i, j: -integral(basis[i].diff(s) * basis[j + 1].diff(s)))
+    Q = sympy.Matrix(k, k, lambda i, j: integral(basis[i] * basis[j + 1]) - (
+        beta * integral(basis[i].diff(s, k) * basis[j + 1].diff(s, k)) if stabilized else 0))
+    return np.array(P.evalf(30), dtype=float), np.array(Q.evalf(30), dtype=float)
+
+
+DESIGN_SHIFTS = {  # DESIGN.md section 7 (4 digits)
+    (1, False): [1 / 6], (1, True): [1 / 4],
+    (2, False): [0.0333 + 0.0553j, 0.0333 - 0.0553j],
+    (2, True): [0.0417 + 0.0722j, 0.0417 - 0.0722j],
+    (3, False): [0.0021 + 0.0320j, 0.0021 - 0.0320j, 0.0386],
+    (3, True): [0.0018 + 0.0387j, 0.0018 - 0.0387j, 0.0464],
+}
+
+
+def sorted_shifts(values):
+    values = np.asarray(values, dtype=complex)
+    return values[np.lexsort((values.imag, values.real))]
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("stabilized", [False, True])
+def test_pencil_shifts(k, stabilized):
+    from app.gauss import collocation
+    from app.time_pencil import ElementBlocks, LaterPencil
+
+    h = 0.37
+    pencil = LaterPencil(ElementBlocks(k, h, stabilized))
+    P, Q = exact_pencil(k, stabilized)
+    exact = sorted_shifts(np.linalg.eigvals(np.linalg.solve(P, Q)))
+    mine = sorted_shifts(pencil.shifts / h**2)
+    assert np.abs(mine - exact).max() < 1e-13
+    assert np.abs(mine - sorted_shifts(DESIGN_SHIFTS[k, stabilized])).max() < 6e-5
+    if stabilized:  # the shifts of a Gauss-Legendre step, (I (x) M + h^2 A^2 (x) K)
+        A = np.array(collocation(k)[0], dtype=float)
+        assert np.abs(mine - sorted_shifts(np.linalg.eigvals(A @ A))).max() < 1e-13
+    # the real blocks rebuild the pencil: P T B T^-1 = Q
+    assert np.abs(pencil.P @ pencil.T @ pencil.B - pencil.Q @ pencil.T).max() < 1e-14 / h
+    values, vectors = np.linalg.eig(np.linalg.solve(P, Q))
+    assert pencil.condition == pytest.approx(np.linalg.cond(vectors / np.linalg.norm(
+        vectors, axis=0)), rel=1e-8)
+
+
+def test_stabilized_pencil_with_damping_is_the_damped_gauss_step():
+    """With C = c M the later element of the stabilized form decouples as GL(k)'s stage
+    system does, (I + h c A) (x) M + h^2 A^2 (x) K: the shifts are those of the pencil
+    (I + h c A, h^2 A^2), since both methods share the vertex recurrence (DESIGN.md 3)."""
+    from app.gauss import collocation
+    from app.time_pencil import ElementBlocks, LaterPencil
+
+    k, h, c = 2, 0.3, 0.8
+    A = np.array(collocation(k)[0], dtype=float)
+    gauss = np.linalg.eigvals(np.linalg.solve(np.eye(k) + h * c * A, h * h * A @ A))
+    mine = LaterPencil(ElementBlocks(k, h, True, damping=c)).shifts
+    assert np.abs(sorted_shifts(mine) - sorted_shifts(gauss)).max() < 1e-12 * h * h
+
+
+def test_coupled_later_elements_give_the_diagonalized_solution(monkeypatch):
+    """A condition bound of 0 sends every later element to the coupled k N solve, which
+    must say so and give the same numbers."""
+    import app.tensor
+
+    args, elements, _ = CASES["2d-q2-dirichlet-source"]
+    diagonal = run(args, elements=elements, assembly="tensor")[1]
+    monkeypatch.setattr(app.tensor, "MAX_CONDITION", 0.0)
+    coupled = run(args, elements=elements, assembly="tensor")[1]
+    assert coupled.report["later_elements"] == "coupled"
+    assert_same_state(diagonal, coupled)
+
+
+def test_general_damping_matrix_and_identity_penalty_match_the_ode_solver():
+    """A C that is no multiple of M takes the coupled solve with its own time block; the
+    identity penalty W = I enters as the ODE's; against app.ode's whole-domain PWR."""
+    from app.ode import Oscillator, solve_oscillator
+    from app.semidiscrete import ode_system
+    from app.tensor import TensorPWR
+
+    problem = Oscillator(M=[[2.0, 0.5], [0.5, 1.0]], C=[[0.3, 0.1], [0.1, 0.0]],
+                         K=[[5.0, -1.0], [-1.0, 3.0]], u0=[1.0, -0.5], v0=[0.2, 0.7])
+    nodes = np.concatenate([[0.0, 0.01], np.linspace(0.1, 4.0, 21)])
+    for k in (1, 2, 3):
+        reference = solve_oscillator(problem, nodes, k, 1e-12, penalty="identity")
+        u_end, v_end = reference.end_state()
+        stepper = TensorPWR(ode_system(problem), k, 1e-12, penalty="identity")
+        stepper.start(0.0)
+        for n in range(len(nodes) - 1):
+            stepper.step(nodes[n], nodes[n + 1] - nodes[n], first=n == 0)
+        assert stepper.later_path == "coupled"
+        assert np.abs(stepper.u.array - u_end).max() < 1e-9 * np.abs(u_end).max()
+        assert np.abs(stepper.v.array - v_end).max() < 1e-9 * np.abs(v_end).max()
+        stepper.destroy()
+
+
+@pytest.mark.parametrize("option, extra", [
+    ("method", {"method": "newmark"}), ("handoff", {"handoff": "residual", "slabs": 2}),
+    ("xdmf", {"xdmf": "out.xdmf"}), ("plot", {"plot": "out.png"}),
+    ("petsc_option", {"petsc_option": "mat_mumps_icntl_14=50"})])
+def test_tensor_refuses_what_it_cannot_do(option, extra, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError) as caught:
+        run(CASES["1d-q1-free"][0], elements=12, assembly="tensor", **extra)
+    assert caught.value.key == option
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_space_time_report_names_its_assembly():
+    report = run(CASES["1d-q1-free"][0], elements=12)[1].report
+    assert report["assembly"] == "spacetime" and "default" in report["assembly_reason"]
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_tensor_run(tmp_path):
+    args, elements, _ = CASES["2d-q2-dirichlet-source"]
+    argv = [*map(str, args), "--elements", elements, "--eps", 1e-12, "--damping", 0.3,
+            "--assembly", "tensor", "--quiet"]
+    serial = execute([*map(str, argv)])[1]
+    out = tmp_path / "final.csv"
+    result = run_module("app.wave", *argv, "--final-csv", out, "--json", tmp_path / "r.json",
+                        ranks=2)
+    assert result.returncode == 0, result.stderr
+    parallel = np.loadtxt(out, delimiter=",", skiprows=1)
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["ranks"] == 2 and report["later_elements"] == "diagonalized"
+    assert np.abs(parallel[:, 2] - serial.u_final[0]).max() < 1e-11 * np.abs(parallel[:, 2]).max()
+    assert np.abs(parallel[:, 3] - serial.v_final).max() < 1e-11 * np.abs(parallel[:, 3]).max()
+    for key in ("max_error_final", "l2_error", "v0_error", "time_pencil_condition"):
+        assert report[key] == pytest.approx(serial.report[key], rel=1e-9, abs=1e-13), key
