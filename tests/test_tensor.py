@@ -24,7 +24,7 @@ CASES = {  # name: (arguments, time elements, compare the reported errors)
     "1d-q2-dirichlet-source": ([*ONE_D, "--degree", 2, *EXACT_1D], 40, True),
     "1d-q3-stabilized-damped": ([*ONE_D, "--degree", 3, "--stabilization", "projection",
                                  "--damping", 0.7, "--left", "cos(3*t)-1", "--force",
-                                 "exp(-t)*x"], 9, False),
+                                 "cos(3*x)*sin(9*t)", "--v0", "sin(2*x)"], 9, False),
     "2d-q1-stabilized-damped": ([*TWO_D, "--degree", 1, "--stabilization", "projection",
                                  "--damping", 0.4, "--v0", "x*y", "--left", "0"], 7, False),
     "2d-q2-dirichlet-source": ([*TWO_D, "--degree", 2, *EXACT_2D], 16, True),
@@ -32,9 +32,9 @@ CASES = {  # name: (arguments, time elements, compare the reported errors)
 }
 
 
-def run(args, **extra):
+def run(args, eps=1e-12, **extra):
     """(values, WaveResult) of an in-process run with the given options."""
-    argv = [str(a) for a in args] + ["--eps", "1e-12", "--quiet"]
+    argv = [str(a) for a in args] + ["--eps", str(eps), "--quiet"]
     for key, value in extra.items():
         argv += [f"--{key.replace('_', '-')}", str(value)]
     return execute(argv)
@@ -72,6 +72,18 @@ def test_tensor_path_gives_the_slabs_solution(name):
     tensor = run(args, elements=elements, slabs=3, assembly="tensor")[1]
     assert_same_state(slabs, tensor)
     assert tensor.report["slabs"] == 3
+
+
+@pytest.mark.parametrize("name", ["1d-q2-dirichlet-source", "2d-q1-stabilized-damped"])
+def test_tensor_path_is_the_one_element_slab_run_for_any_eps(name):
+    """With one-element slabs the space-time first slab is the tensor path's first element,
+    a_final and the penalty included: the same numbers at a large eps too (with small eps
+    the penalty's rows hide a_final)."""
+    args, elements, _ = CASES[name]
+    slabs = run(args, eps=1.0, elements=elements, slabs=elements)[1]
+    tensor = run(args, eps=1.0, elements=elements, assembly="tensor")[1]
+    assert_same_state(slabs, tensor)
+    assert tensor.report["v0_error"] > 1e-6  # the penalty is loose: a_final counts
 
 
 def exact_pencil(k, stabilized):
