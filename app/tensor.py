@@ -38,19 +38,23 @@ MAX_CONDITION = 1e6  # above this eigenvector condition number a later element i
 
 @dataclass
 class _Element:
-    """The operators of one element kind (first or later) and length: the test ``rows``,
-    the right-hand side's matrix of the known levels ``known`` (columns ``known_levels``),
-    the reaction's ``react`` (cell form, last test level), the load's Gauss points and
-    weights, and the solve: ``coupled`` (one LinearSolver) or ``groups`` (index groups of
-    the pencil with their solver and work vectors) with the transforms S and T."""
+    """The operators of one element kind (first or later) and length: its ``terms``
+    (spatial matrix, time block), the test ``rows``, the load's Gauss points and weights,
+    the right-hand side's matrix ``known`` of the known levels (the first, and every
+    level's Dirichlet values where there are some), the reaction: ``react`` (the
+    cell form's last test level, the first element) or ``balance`` (the column sums of
+    the cell blocks, later elements), and the solve: ``coupled`` (one LinearSolver) or
+    ``groups`` (index groups of the pencil with their solver, bare solve and work
+    vectors) with the pencil's transforms."""
 
     blocks: ElementBlocks
+    terms: list
     rows: list
-    known: PETSc.Mat
-    known_levels: list
-    react: PETSc.Mat
     load: tuple
     path: str
+    known: PETSc.Mat = None
+    react: PETSc.Mat | None = None
+    balance: list = field(default_factory=list)
     coupled: LinearSolver | None = None
     groups: list = field(default_factory=list)
     pencil: LaterPencil | None = None
@@ -83,7 +87,8 @@ class TensorPWR:
         self.any_fixed = self.comm.allreduce(len(self.fixed)) > 0
         self.n = M.getLocalSize()[0]
         self.v0_load = v0_load
-        self._cache, self._vecs = {}, {}
+        self._cache, self._by_length, self._vecs, self._x, self._y = {}, {}, {}, None, None
+        self._fractions = np.linspace(0.0, 1.0, degree + 1)
         self.u, self.v = M.createVecRight(), M.createVecRight()
         self.levels = np.zeros((self.n, degree + 1))
         self.reaction = np.zeros(self.n)
@@ -110,20 +115,29 @@ class TensorPWR:
         return [(system.M, of_m)] + terms
 
     def _element(self, h: float, first: bool) -> _Element:
-        """The operators of an element (built and factored the first time it is met)."""
+        """The operators of an element (built and factored the first time it is met; an
+        equispaced axis's lengths differ in a few ulps: 12 digits name a length)."""
+        found = self._by_length.get((first, h))
+        if found is not None:
+            return found
         key = (first, float(f"{h:.12e}"))
         if key in self._cache:
+            self._by_length[first, h] = self._cache[key]
             return self._cache[key]
         k, M = self.k, self.system.M
         blocks = ElementBlocks(k, h, self.stabilized, self.damping)
         terms = self._terms(blocks, first)
         rows = list(range(1, k + 1)) if first else list(range(k))
-        known_levels = list(range(k + 1)) if self.any_fixed else [0]
-        part = [(A, block[np.ix_(rows, known_levels)]) for A, block in terms]
-        cell = [(A, block[k:k + 1, :]) for A, block in self._terms(blocks, False)]
-        element = _Element(blocks, rows, kron_matrix(part, M), known_levels,
-                           kron_matrix(cell, M), blocks.load_weights(self.load_points),
+        element = _Element(blocks, terms, rows, blocks.load_weights(self.load_points),
                            "penalized" if first else "coupled")
+        known = slice(None) if self.any_fixed else slice(0, 1)
+        element.known = kron_matrix([(A, block[rows, known]) for A, block in terms], M)
+        cell = self._terms(blocks, False)
+        if first:
+            element.react = kron_matrix([(A, block[k:k + 1, :]) for A, block in cell], M)
+        else:  # sum_i a(u, phi_i) = a(u, 1): one mat-vec a term whose columns do not cancel
+            element.balance = [(A, block.sum(axis=0)) for A, block in cell
+                               if np.abs(block.sum(axis=0)).max() > 1e-12 * np.abs(block).max()]
         pencil = None if first or (self.system.C is not None and self.damping is None) \
             else LaterPencil(blocks)
         if pencil is not None and pencil.condition <= self.max_condition:
@@ -132,8 +146,11 @@ class TensorPWR:
                 size = len(group)
                 A = kron_matrix([(M, np.eye(size)), (self.system.K, pencil.block(group))], M)
                 self._eliminate(A, size)
-                element.groups.append((group, LinearSolver(A, self.solver, checked=False),
-                                       A.createVecLeft(), A.createVecRight()))
+                solver = LinearSolver(A, self.solver, checked=False)
+                element.groups.append((size, solver, solver.bare(), A.createVecLeft(),
+                                       A.createVecRight(),
+                                       np.ascontiguousarray(pencil.S[list(group)].T),
+                                       np.ascontiguousarray(pencil.T[:, list(group)].T)))
         else:
             A = kron_matrix([(X, block[np.ix_(rows, range(1, k + 1))]) for X, block in terms],
                             M)
@@ -172,9 +189,10 @@ class TensorPWR:
         self.v.array[:] = self.system.v0
 
     def _loads(self, element: _Element, t: float) -> np.ndarray:
-        """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1)."""
+        """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1), or
+        None without a load."""
         if not self.system.forced:
-            return np.zeros((self.n, self.k + 1))
+            return None
         s, weights = element.load
         h = element.blocks.h
         F = np.column_stack([self.system.force_at(t + q * h).array_r.copy() for q in s])
@@ -186,17 +204,14 @@ class TensorPWR:
         element, k = self._element(h, first), self.k
         U = np.zeros((self.n, k + 1))
         U[:, 0] = self.levels[:, -1]
-        nodes = t * (1.0 - np.linspace(0.0, 1.0, k + 1)) + (t + h) * np.linspace(0.0, 1.0,
-                                                                                  k + 1)
         if len(self.fixed_local):
+            nodes = t * (1.0 - self._fractions) + (t + h) * self._fractions
             for j in range(1, k + 1):
                 U[self.fixed_local, j] = self.system.fixed_values(nodes[j])
         loads = self._loads(element, t)
-        known = self._vec(id(element.known), element.known, True)
-        known.array[:] = U[:, element.known_levels].ravel()
-        lifted = self._vec(id(element.known), element.known, False)
-        element.known.mult(known, lifted)
-        rhs = loads[:, element.rows] - lifted.array_r.reshape(self.n, k)
+        rhs = -self._known_terms(element, U)
+        if loads is not None:
+            rhs += loads[:, element.rows]
         if first:
             rhs[:, -1] += self._penalty_data()
         else:
@@ -206,6 +221,25 @@ class TensorPWR:
         if first:
             self.initial_rate = U @ element.blocks.slopes(end=False)  # u_h'(t0)
         self._finish(element, U, loads, t + h)
+
+    def _apply(self, A: PETSc.Mat | None, x: np.ndarray) -> np.ndarray:
+        """A x for owned values x (A None: the identity)."""
+        if A is None:
+            return x.copy()
+        if self._x is None:
+            self._x, self._y = A.createVecRight(), A.createVecLeft()
+        self._x.array[:] = x
+        A.mult(self._x, self._y)
+        return self._y.array_r.copy()
+
+    def _known_terms(self, element: _Element, U: np.ndarray) -> np.ndarray:
+        """The element's rows applied to the known values (n x k): level 0, and the
+        Dirichlet values of every level where there are some (one mat-vec)."""
+        known = self._vec(id(element.known), element.known, True)
+        known.array[:] = (U if self.any_fixed else U[:, 0]).ravel()
+        lifted = self._vec(id(element.known), element.known, False)
+        element.known.mult(known, lifted)
+        return lifted.array_r.reshape(self.n, self.k)
 
     def _penalty_data(self) -> np.ndarray:
         """(1/eps) W v0 on the owned DOFs."""
@@ -226,23 +260,36 @@ class TensorPWR:
             element.coupled.checked = checked or element.path == "penalized"
             element.coupled.solve(b, x)
             return x.array_r.reshape(self.n, self.k).copy()
-        pencil = element.pencil
-        z, Y = rhs @ pencil.S.T, np.empty_like(rhs)
-        for group, solver, b, x in element.groups:
-            b.array[:] = z[:, group].ravel()
-            solver.checked = checked
-            solver.solve(b, x)
-            Y[:, group] = x.array_r.reshape(self.n, len(group))
-        return Y @ pencil.T.T
+        free = np.zeros_like(rhs)
+        for size, solver, bare, b, x, to_b, from_x in element.groups:
+            np.matmul(rhs, to_b, out=b.array.reshape(self.n, size))  # z = ((P T)^-1 (x) I) rhs
+            if checked:
+                solver.checked = True
+                solver.solve(b, x)
+            else:
+                bare(b, x)
+            free += x.array_r.reshape(self.n, size) @ from_x        # U = (T (x) I) Y
+        return free
 
     def _finish(self, element: _Element, U: np.ndarray, loads: np.ndarray, t: float):
-        """Keep the element's levels, its reaction for the next element, u and v at t."""
-        react = element.react
-        levels = self._vec(id(react), react, True)
-        levels.array[:] = U.ravel()
-        out = self._vec(id(react), react, False)
-        react.mult(levels, out)
-        self.reaction = loads[:, -1] - out.array_r
+        """Keep the element's levels, its reaction for the next element, u and v at t.
+
+        The reaction is ``L(phi_k) - a(u_h, phi_k)``. After a later element, whose rows
+        0..k-1 hold (the first completed by the earlier reaction), it is the element's
+        balance ``int f dt + reaction - a(u_h, 1)`` (sum_i phi_i = 1): one K mat-vec
+        undamped, as the columns of the M block sum to zero."""
+        if element.react is None:
+            self.reaction = self.reaction - sum(self._apply(A, U @ weights)
+                                                for A, weights in element.balance)
+            if loads is not None:
+                self.reaction += loads.sum(axis=1)
+        else:
+            react = element.react
+            levels = self._vec(id(react), react, True)
+            levels.array[:] = U.ravel()
+            out = self._vec(id(react), react, False)
+            react.mult(levels, out)
+            self.reaction = -out.array_r if loads is None else loads[:, -1] - out.array_r
         self.levels, self.h, self.t = U, element.blocks.h, t
         self.u.array[:] = U[:, -1]
         self.v.array[:] = U @ element.blocks.slopes(end=True)
@@ -266,4 +313,6 @@ class TensorPWR:
             for solver in [element.coupled] + [g[1] for g in element.groups]:
                 if solver is not None:
                     solver.destroy()
-            element.known.destroy(), element.react.destroy()
+            for matrix in (element.known, element.react):
+                if matrix is not None:
+                    matrix.destroy()

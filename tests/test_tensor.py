@@ -1,12 +1,13 @@
 """The tensor slab engine (--assembly tensor): PWR on the semi-discrete system, element by
 element, against the space-time path (whole domain and slabs), its pencil against an exact
-(sympy) computation and Gauss-Legendre, its fallbacks against its own diagonalized path."""
+(rational) computation and Gauss-Legendre, its fallbacks against its own diagonalized path."""
 
 import json
+from fractions import Fraction
+from math import factorial
 
 import numpy as np
 import pytest
-import sympy
 
 from app.errors import InputError
 from app.wave import execute
@@ -87,20 +88,40 @@ def test_tensor_path_is_the_one_element_slab_run_for_any_eps(name):
 
 
 def exact_pencil(k, stabilized):
-    """P and Q of the unit later element from sympy's exact integrals of the Lagrange basis
-    on the nodes j / k: rows the test levels 0..k-1, columns the unknown levels 1..k."""
-    s = sympy.symbols("s")
-    nodes = [sympy.Rational(j, k) for j in range(k + 1)]
-    basis = [sympy.prod([(s - m) / (n - m) for m in nodes if m != n]) for n in nodes]
-    beta = (sympy.factorial(k) / sympy.factorial(2 * k)) ** 2 / (2 * k + 1)
+    """P and Q of the unit later element from exact rational integrals of the Lagrange
+    basis on the nodes j / k (polynomials as Fraction coefficients, lowest power first):
+    rows the test levels 0..k-1, columns the unknown levels 1..k."""
+    nodes = [Fraction(j, k) for j in range(k + 1)]
 
-    def integral(f):
-        antiderivative = sympy.Poly(f, s).integrate()
-        return antiderivative.eval(1) - antiderivative.eval(0)
-    P = sympy.Matrix(k, k, lambda i, j: -integral(basis[i].diff(s) * basis[j + 1].diff(s)))
-    Q = sympy.Matrix(k, k, lambda i, j: integral(basis[i] * basis[j + 1]) - (
-        beta * integral(basis[i].diff(s, k) * basis[j + 1].diff(s, k)) if stabilized else 0))
-    return np.array(P.evalf(30), dtype=float), np.array(Q.evalf(30), dtype=float)
+    def times(p, q):
+        out = [Fraction(0)] * (len(p) + len(q) - 1)
+        for i, a in enumerate(p):
+            for j, b in enumerate(q):
+                out[i + j] += a * b
+        return out
+
+    def derivative(p, order=1):
+        for _ in range(order):
+            p = [i * c for i, c in enumerate(p)][1:] or [Fraction(0)]
+        return p
+
+    def integral(p):  # over [0, 1]
+        return sum(c / (i + 1) for i, c in enumerate(p))
+
+    basis = []
+    for n in nodes:
+        p = [Fraction(1)]
+        for m in nodes:
+            if m != n:
+                p = times(p, [-m / (n - m), 1 / (n - m)])
+        basis.append(p)
+    beta = Fraction(factorial(k), factorial(2 * k)) ** 2 / (2 * k + 1)
+    P = [[-integral(times(derivative(basis[i]), derivative(basis[j + 1])))
+          for j in range(k)] for i in range(k)]
+    Q = [[integral(times(basis[i], basis[j + 1])) - (beta * integral(times(
+        derivative(basis[i], k), derivative(basis[j + 1], k))) if stabilized else 0)
+          for j in range(k)] for i in range(k)]
+    return np.array(P, dtype=float), np.array(Q, dtype=float)
 
 
 DESIGN_SHIFTS = {  # DESIGN.md section 7 (4 digits)
