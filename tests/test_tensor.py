@@ -21,7 +21,7 @@ EXACT_1D = ["--exact", "sin(pi*x)*cos(pi*t) + t*t*x*(1 - x)/2",
 EXACT_2D = ["--exact", "sin(pi*x/2)*cos(pi*y)*cos(pi*t*sqrt(5)/2) + t*t*t",
             "--force", "6*t", "--left", "t*t*t", "--right", "t*t*t"]
 CASES = {  # name: (arguments, time elements, compare the reported errors)
-    "1d-q1-free": ([*ONE_D, "--degree", 1, "--v0", "x"], 12, False),
+    "1d-q1-free": ([*ONE_D, "--degree", 1, "--v0", "x", "--force", "cos(7*x)*t"], 12, False),
     "1d-q2-dirichlet-source": ([*ONE_D, "--degree", 2, *EXACT_1D], 40, True),
     "1d-q3-stabilized-damped": ([*ONE_D, "--degree", 3, "--stabilization", "projection",
                                  "--damping", 0.7, "--left", "cos(3*t)-1", "--force",
