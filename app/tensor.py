@@ -89,7 +89,8 @@ class TensorPWR:
         self.v0_load = v0_load
         self._cache, self._by_length, self._vecs, self._x, self._y = {}, {}, {}, None, None
         self._fractions = np.linspace(0.0, 1.0, degree + 1)
-        self.u, self.v = M.createVecRight(), M.createVecRight()
+        self._u, self._v = M.createVecRight(), M.createVecRight()
+        self._slopes = None  # u_t at the end of the last element from its levels
         self.levels = np.zeros((self.n, degree + 1))
         self.reaction = np.zeros(self.n)
         self.t = self.h = 0.0
@@ -185,8 +186,7 @@ class TensorPWR:
         self.levels[:, -1] = self.system.u0
         if len(self.fixed_local):
             self.levels[self.fixed_local, -1] = self.system.fixed_values(t0)
-        self.u.array[:] = self.levels[:, -1]
-        self.v.array[:] = self.system.v0
+        self._slopes = None
 
     def _loads(self, element: _Element, t: float) -> np.ndarray:
         """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1), or
@@ -291,8 +291,20 @@ class TensorPWR:
             react.mult(levels, out)
             self.reaction = -out.array_r if loads is None else loads[:, -1] - out.array_r
         self.levels, self.h, self.t = U, element.blocks.h, t
-        self.u.array[:] = U[:, -1]
-        self.v.array[:] = U @ element.blocks.slopes(end=True)
+        self._slopes = element.blocks.slopes(end=True)
+
+    @property
+    def u(self) -> PETSc.Vec:
+        """u at the current time (a Vec filled on request: a step does not need it)."""
+        self._u.array[:] = self.levels[:, -1]
+        return self._u
+
+    @property
+    def v(self) -> PETSc.Vec:
+        """u_h' at the current time: v0 at the start, then the last element's end slope."""
+        self._v.array[:] = self.system.v0 if self._slopes is None else \
+            self.levels @ self._slopes
+        return self._v
 
     def l2_squared(self) -> float:
         """int over the last element of ||u_h - u||^2 dt, at k + 3 Gauss points in t: the

@@ -2,8 +2,9 @@
 
 The same semi-discrete system (app/semidiscrete.py), the same step length, the same spatial
 solver (PETSc's LU, one rank); degree k against s = k stages. Each figure is the median
-over ``STEPS`` steps of a stepper already factored (the factorizations are timed apart,
-as ``setup_s``), in one process, after the first, untimed steps. The PWR later element
+over ``STEPS`` steps of a stepper already factored (the factorizations are timed apart:
+``setup_s``, the first step), in one process; the two steppers step in turn, so that a
+machine shared with other work slows both alike. The PWR later element
 is k decoupled spatial solves (real 2N x 2N blocks for complex shifts) and a few
 mat-vecs; the Gauss step is one sN x sN coupled solve (app/gauss.py).
 """
@@ -33,17 +34,20 @@ def _values(options, degree):
     return resolve(OPTIONS, argv, PROG, "", "wave", variables=expression_variables)
 
 
-def _median_step(step, h):
-    """(setup seconds: the first step, median seconds of the next STEPS steps)."""
-    start = time.perf_counter()
-    step(0.0, h)
-    setup = time.perf_counter() - start
-    seconds = []
-    for n in range(STEPS):
+def _median_steps(steps, h):
+    """For each stepper: (set-up seconds: its first step, the median seconds of its next
+    STEPS steps), the steppers taking their steps in turn."""
+    setup, seconds = [], [[] for _ in steps]
+    for step in steps:
         start = time.perf_counter()
-        step((n + 1) * h, h)
-        seconds.append(time.perf_counter() - start)
-    return setup, statistics.median(seconds)
+        step(0.0, h)
+        setup.append(time.perf_counter() - start)
+    for n in range(STEPS):
+        for step, times in zip(steps, seconds):
+            start = time.perf_counter()
+            step((n + 1) * h, h)
+            times.append(time.perf_counter() - start)
+    return [(first, statistics.median(times)) for first, times in zip(setup, seconds)]
 
 
 def measure(name, options, degree):
@@ -61,10 +65,9 @@ def measure(name, options, degree):
     pwr = TensorPWR(system, degree, 1e-12, stabilized=True)
     pwr.start(0.0)
     pwr.step(0.0, 0.01, first=True)
-    pwr_setup, pwr_step = _median_step(pwr.step, h)
     gauss = GaussLegendre(system, degree, "petsc")
     gauss.start(0.0, system.u0, system.v0)
-    gauss_setup, gauss_step = _median_step(gauss.step, h)
+    (pwr_setup, pwr_step), (gauss_setup, gauss_step) = _median_steps([pwr.step, gauss.step], h)
     pwr.destroy()
     return {"case": name, "dofs": system.M.getSize()[0], "degree": degree, "steps": STEPS,
             "pwr_later_element_s": pwr_step, "gauss_step_s": gauss_step,

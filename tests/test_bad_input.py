@@ -138,6 +138,8 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--json", loop(d)], "json"),
     (lambda d: ["--json", loop(d) / "r.json"], "json"),
     (lambda d: ["--final-csv", dangling(d)], "final-csv"),
+    (lambda d: ["--assembly", "tensor", "--method", "gauss"], "method"),
+    (lambda d: ["--assembly", "tensor", "--xdmf", d / "u.xdmf"], "xdmf"),
 ]
 
 OSCILLATOR = [
