@@ -54,6 +54,7 @@ def spacetime_load_degrees(values) -> dict:
     forms/wave.py on a one-cell space-time mesh, through the analysis FFCx runs."""
     import ufl
     from mpi4py import MPI
+    from ufl.algorithms import compute_form_data
 
     from app.compat import function_space, lagrange_element
     from app.wave_problem import WaveProblem, spatial_extent
@@ -67,7 +68,7 @@ def spacetime_load_degrees(values) -> dict:
     degrees = {}
     for key in ("L", "L_penalty"):
         if forms[key] is not None:
-            data = ufl.algorithms.compute_form_data(
+            data = compute_form_data(
                 forms[key], do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
                 do_apply_geometry_lowering=True, preserve_geometry_types=(ufl.classes.Jacobian,),
                 do_apply_restrictions=True, do_append_everywhere_integrals=False)

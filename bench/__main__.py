@@ -8,7 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-NAMES = ("startup", "stability", "slabs", "slabs2d", "parallel", "work_precision", "xdmf")
+NAMES = ("startup", "stability", "slabs", "slabs2d", "parallel", "work_precision", "xdmf",
+         "tensor_step")
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or NAMES:
