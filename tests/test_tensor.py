@@ -223,6 +223,21 @@ def test_tensor_refuses_what_it_cannot_do(option, extra, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_tensor_refuses_a_mesh_file(tmp_path):
+    from tests.test_mesh_file import gmsh_rectangle
+
+    path = gmsh_rectangle(tmp_path / "r.msh", nx=3, ny=2)
+    with pytest.raises(InputError) as caught:
+        execute(["--mesh", str(path), "--assembly", "tensor", "--quiet"])
+    assert caught.value.key == "mesh"
+
+
+def test_tensor_refuses_a_scripts_own_forms():
+    with pytest.raises(InputError) as caught:
+        execute(["--assembly", "tensor", "--quiet"], forms=lambda problem: problem.default_forms())
+    assert caught.value.key == "assembly"
+
+
 def test_space_time_report_names_its_assembly():
     report = run(CASES["1d-q1-free"][0], elements=12)[1].report
     assert report["assembly"] == "spacetime" and "default" in report["assembly_reason"]
