@@ -20,6 +20,7 @@ element's time nodes. Unknowns are DOF-major with the levels interleaved, as in
 app/gauss.py, whose :func:`app.gauss.kron_matrix` builds every block operator here.
 """
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,7 +96,7 @@ class TensorPWR:
         self.reaction = np.zeros(self.n)
         self.t = self.h = 0.0
         self.later_path, self.condition, self.shifts = None, None, None
-        self.initial_rate, self.pencil_h = None, None
+        self.initial_rate, self.pencil_h, self.seconds = None, None, []
 
     def _terms(self, blocks: ElementBlocks, first: bool) -> list:
         """(spatial matrix or None for the identity, (k + 1) x (k + 1) time block) pairs of
@@ -200,7 +201,9 @@ class TensorPWR:
 
     def step(self, t: float, h: float, first: bool = False, checked: bool = False) -> None:
         """Advance from t to t + h by one element (the penalized first one with ``first``);
-        ``checked`` checks this element's spatial solves (backward error)."""
+        ``checked`` checks this element's spatial solves (backward error). Its wall time,
+        factorizations included, is appended to ``seconds``."""
+        start = time.perf_counter()
         element, k = self._element(h, first), self.k
         U = np.zeros((self.n, k + 1))
         U[:, 0] = self.levels[:, -1]
@@ -221,6 +224,7 @@ class TensorPWR:
         if first:
             self.initial_rate = U @ element.blocks.slopes(end=False)  # u_h'(t0)
         self._finish(element, U, loads, t + h)
+        self.seconds.append(time.perf_counter() - start)
 
     def _apply(self, A: PETSc.Mat | None, x: np.ndarray) -> np.ndarray:
         """A x for owned values x (A None: the identity)."""

@@ -167,7 +167,9 @@ def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
 def _tensor_report(values, comm, axis, stepper, system) -> dict:
     """The tensor path's own keys: the path and why, the later elements' solve, the
     pencil's shifts (of the last element length factored, ``time_pencil_h``) and condition,
-    v0_error, and the space-time DOFs (positions x levels)."""
+    v0_error, the space-time DOFs (positions x levels) and the wall time of the first
+    element and the median of the later ones (the slowest rank's; factorizations
+    included where an element length is first met)."""
     from mpi4py import MPI
 
     positions = system.V.dofmap.index_map.size_global
@@ -180,7 +182,11 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
               "time_pencil_shifts": None if stepper.shifts is None else
               [[float(m.real), float(m.imag)] for m in stepper.shifts],
               "time_pencil_h": stepper.pencil_h,
-              "v0_error": comm.allreduce(local, op=MPI.MAX)}
+              "v0_error": comm.allreduce(local, op=MPI.MAX),
+              "first_element_s": comm.allreduce(stepper.seconds[0], op=MPI.MAX),
+              "later_element_median_s": comm.allreduce(
+                  float(np.median(stepper.seconds[1:])), op=MPI.MAX)
+              if len(stepper.seconds) > 1 else None}
     if axis.slabs is not None:
         report["slabs"] = len(axis.slabs)
     return report
