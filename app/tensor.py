@@ -129,7 +129,9 @@ class TensorPWR:
         k, M = self.k, self.system.M
         blocks = ElementBlocks(k, h, self.stabilized, self.damping)
         terms = self._terms(blocks, first)
-        rows = list(range(1, k + 1)) if first else list(range(k))
+        # the row of test level m settles level m + 1, the penalty's row level 1: positive
+        # diagonal blocks for the solvers that do not pivot (app/penalty.py: time_shift)
+        rows = [k] + list(range(1, k)) if first else list(range(k))
         element = _Element(blocks, terms, rows, blocks.load_weights(self.load_points),
                            "penalized" if first else "coupled")
         known = slice(None) if self.any_fixed else slice(0, 1)
@@ -216,7 +218,7 @@ class TensorPWR:
         if loads is not None:
             rhs += loads[:, element.rows]
         if first:
-            rhs[:, -1] += self._penalty_data()
+            rhs[:, 0] += self._penalty_data()  # the penalty's row, test level k
         else:
             rhs[:, 0] += self.reaction
         rhs[self.fixed_local] = 0.0
