@@ -211,6 +211,29 @@ def test_general_damping_matrix_and_identity_penalty_match_the_ode_solver():
         stepper.destroy()
 
 
+@pytest.mark.parametrize("penalty", ["identity", "mass"])
+def test_first_element_is_the_ode_solvers_one_element_system_at_a_loose_eps(penalty):
+    """One element is the whole domain: at eps = 1 the penalty's weight W, a_final and the
+    penalty's data all count; against app.ode on that element."""
+    from app.ode import Oscillator, solve_oscillator
+    from app.semidiscrete import ode_system
+    from app.tensor import TensorPWR
+
+    problem = Oscillator(M=[[2.0, 0.5], [0.5, 1.0]], C=[[0.0, 0.0], [0.0, 0.0]],
+                         K=[[5.0, -1.0], [-1.0, 3.0]], u0=[1.0, -0.5], v0=[0.2, 0.7])
+    for k in (1, 2, 3):
+        reference = solve_oscillator(problem, np.array([0.0, 0.3]), k, 1.0, penalty=penalty)
+        u_end, v_end = reference.end_state()
+        stepper = TensorPWR(ode_system(problem), k, 1.0, penalty=penalty)
+        stepper.start(0.0)
+        stepper.step(0.0, 0.3, first=True)
+        assert np.abs(stepper.u.array - u_end).max() < 1e-12 * np.abs(u_end).max()
+        assert np.abs(stepper.v.array - v_end).max() < 1e-12 * np.abs(v_end).max()
+        # the loose penalty leaves u_h'(0) visibly off v0: W matters
+        assert np.abs(stepper.initial_rate - problem.v0).max() > 1e-3
+        stepper.destroy()
+
+
 @pytest.mark.parametrize("option, extra", [
     ("method", {"method": "newmark"}), ("handoff", {"handoff": "residual", "slabs": 2}),
     ("xdmf", {"xdmf": "out.xdmf"}), ("plot", {"plot": "out.png"}),
