@@ -14,7 +14,7 @@ CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
-        figures clean
+        figures mutate clean
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
@@ -24,6 +24,7 @@ help:
 	@echo "make bench          all benchmarks into bench/results/ (about an hour)"
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
 	@echo "make figures        the paper's figures into docs/figures/"
+	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
 
 # The Debian packages, one line (tools/debian-chroot.sh builds its chroot with them).
@@ -71,6 +72,9 @@ bench-quick: setup
 
 figures: setup
 	$(PYTHON) -m app.figures
+
+mutate: setup
+	$(PYTHON) tools/mutate.py
 
 clean:
 	rm -rf $(OUT) .pytest_cache
