@@ -135,6 +135,11 @@ def main():
         if unknown:
             raise SystemExit(f"unknown mutations: {', '.join(sorted(unknown))}")
         mutations = [m for m in mutations if m["name"] in args.only]
+    for mutation in mutations:  # every one applies, before an hour is spent on the others
+        text = (REPO / mutation["file"]).read_text()
+        if text.count(mutation["find"]) != mutation.get("count", 1):
+            raise SystemExit(f"{mutation['name']}: its find occurs "
+                             f"{text.count(mutation['find'])} times in {mutation['file']}")
     rows, start = [], time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="pwr-mutate-") as scratch:
         root = Path(scratch)
