@@ -90,15 +90,20 @@ def create_mesh(comm, cells, points, cell):
     """A DOLFINx mesh of straight cells ("quadrilateral", "hexahedron", ...) from vertex
     coordinates and cells in DOLFINx's vertex order; one rank may hold them all."""
     import numpy as np
+
+    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, dtype=np.int64),
+                                    np.asarray(points, dtype=float),
+                                    coordinate_domain(cell, points.shape[1]))
+
+
+def coordinate_domain(cell, gdim):
+    """The UFL domain of straight ``cell``s ("interval", "quadrilateral", ...) in ``gdim``
+    dimensions: a mesh for UFL alone (symbolic forms), or for :func:`create_mesh`."""
     import ufl
 
-    gdim = points.shape[1]
     if _ELEMENT_FUNCTION:
-        domain = ufl.Mesh(_basix_ufl.element("Lagrange", cell, 1, shape=(gdim,)))
-    else:
-        domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell(cell), 1))
-    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, dtype=np.int64),
-                                    np.asarray(points, dtype=float), domain)
+        return ufl.Mesh(_basix_ufl.element("Lagrange", cell, 1, shape=(gdim,)))
+    return ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell(cell), 1))
 
 
 def gmsh_quadrilateral_order():

@@ -234,8 +234,9 @@ def test_wave_baseline_time_rate_with_a_source_and_fixed_sides(method, steps, ra
     stepper = METHODS["newmark" if method == "newmark" else method]
     errors = []
     for n in steps:
-        _, rows = wave_final([*options, *stepper, *uniform(t_end, n), "--u0", f"{p}*{g(0.0)!r}",
-                              "--v0", f"{p}*{g(0.0, 1)!r}",
+        _, rows = wave_final([*options, *stepper, *uniform(t_end, n),
+                              "--u0", f"{p}*{float(g(0.0))!r}",
+                              "--v0", f"{p}*{float(g(0.0, 1))!r}",
                               "--force", f"{G2}*{p} + {G}*{minus_laplacian}"], tmp_path)
         x = rows[:, 0]
         y = rows[:, 1] if space == "2d" else 0.0

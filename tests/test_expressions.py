@@ -134,6 +134,7 @@ def test_a_long_fourier_series_in_every_view():
     size (4000 rows) before it is built."""
     import ufl
 
+    from app.compat import coordinate_domain
     from app.expression_tree import GeneratorTooLarge
 
     t = np.linspace(0.0, 3.0, 7)
@@ -141,7 +142,7 @@ def test_a_long_fourier_series_in_every_view():
     assert np.allclose(series.evaluate(t=t), fourier_numpy(t), rtol=0, atol=1e-14)
     folded = parse(fourier("0.7"), ()).constant_value()
     assert folded == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
-    domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.interval, 1))
+    domain = coordinate_domain("interval", 1)
     value = series.to_ufl(t=ufl.SpatialCoordinate(domain)[0])((0.7,))
     assert value == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
     assert series.frequency("t") == FOURIER

@@ -7,6 +7,7 @@ the run on disk: no output, no staging folder, and whatever appeared meanwhile u
 
 import errno
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -128,6 +129,8 @@ def small_disk(tmp_path):
     """A 64 KiB tmpfs (needs root); unmounted afterwards."""
     disk = tmp_path / "disk"
     disk.mkdir()
+    if shutil.which("mount") is None:
+        pytest.skip("no mount program to make a small tmpfs with (Debian's package mount)")
     mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)],
                              capture_output=True, text=True)
     if mounted.returncode != 0:

@@ -74,12 +74,17 @@ def test_penalty_weight_is_the_one_named(penalty):
     assert np.abs(expected[other] - expected[penalty]).max() > 1e-2  # they differ
 
 
+def floats(values):
+    """Python floats (numpy 2 writes its own scalars as ``np.float64(0.5)``)."""
+    return [float(v) for v in values]
+
+
 def write_system(tmp_path):
     path = tmp_path / "system.toml"
     rows = ", ".join
     path.write_text(
-        f"m = [{rows(str(list(r)) for r in M2)}]\nc = [{rows(str(list(r)) for r in C2)}]\n"
-        f"k = [{rows(str(list(r)) for r in K2)}]\nu0 = {list(U0)}\nv0 = {list(V0)}\n")
+        f"m = [{rows(str(floats(r)) for r in M2)}]\nc = [{rows(str(floats(r)) for r in C2)}]\n"
+        f"k = [{rows(str(floats(r)) for r in K2)}]\nu0 = {floats(U0)}\nv0 = {floats(V0)}\n")
     return path
 
 
@@ -133,7 +138,7 @@ def test_every_handoff_keeps_an_exact_solution_of_the_space(handoff, tmp_path):
 def polynomial_through(x, values):
     """An expression in x of the polynomial through (x_i, values_i)."""
     coefficients = np.polyfit(x, values, len(x) - 1)
-    return " + ".join(f"({c!r})*x**{len(x) - 1 - i}" for i, c in enumerate(coefficients))
+    return " + ".join(f"({float(c)!r})*x**{len(x) - 1 - i}" for i, c in enumerate(coefficients))
 
 
 # one Q3 element in x, free ends, a bump: the state at a slab's end is a cubic in x, which

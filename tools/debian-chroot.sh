@@ -14,7 +14,7 @@ command=${*:-make test}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cache=${PWR_CHROOT_CACHE:-/var/cache/pwr-fem}
 root=$cache/$suite
-packages="$(make -s -C "$repo" packages | tr -s ' ' ','),make"  # the Makefile's, and make
+packages="$(make -s -C "$repo" packages | tr -s ' ' ','),make,mount"  # the Makefile's, make, mount (tests fill a tmpfs)
 stamp="$suite $packages"
 
 if [ "$(id -u)" != 0 ]; then
