@@ -1,4 +1,5 @@
-"""Direct (or user-chosen) PETSc solves that refuse to return a wrong answer silently."""
+"""Direct, iterative (CG + AMG, app/amg.py) or user-chosen PETSc solves that refuse to return
+a wrong answer silently."""
 
 import io
 import os
@@ -13,7 +14,7 @@ from petsc4py import PETSc
 
 from app.errors import InputError, SolveError
 
-__all__ = ["SOLVERS", "Direct", "LinearSolver", "choose_solver"]
+__all__ = ["AMG_FROM", "SOLVERS", "Direct", "LinearSolver", "choose_solver", "solver_report"]
 
 
 class Direct:
@@ -30,16 +31,24 @@ class Direct:
 # its analysis estimates (MUMPS's own default is 20 %); a retry doubles that percentage.
 SOLVERS = {"mumps": Direct("mumps", True, True, {"mat_mumps_icntl_14": "100"}),
            "superlu_dist": Direct("superlu_dist", True, False),
-           "petsc": Direct("petsc", False, False)}
+           "petsc": Direct("petsc", False, False),
+           "amg": Direct(None, True, False)}  # iterative: CG + AMG or PRESB (app/amg.py)
 _WORKSPACE_ERRORS = (-8, -9)  # MUMPS INFOG(1): integer or real workspace too small
 _ARGUMENT_ERRORS = range(60, 70)  # PETSc's PETSC_ERR_ARG_*: a bad argument, not a bad matrix
 
 
-def choose_solver(name: str | None, ranks: int, stepping: bool = False) -> str:
+AMG_FROM = 250_000  # spatial DOFs from which time stepping takes CG + AMG (docs/solvers.md)
+
+
+def choose_solver(name: str | None, ranks: int, stepping: bool = False,
+                  size: int = 0) -> str:
     """The solver a run uses: the one asked for, else MUMPS, or for the many small solves of
-    time stepping on one rank PETSc's own LU (~3-7 us a solve against ~100 us for MUMPS)."""
+    time stepping on one rank PETSc's own LU (~3-7 us a solve against ~100 us for MUMPS),
+    and for time stepping on ``size`` >= :data:`AMG_FROM` spatial DOFs CG + AMG."""
     if name is not None:
         return name
+    if stepping and size >= AMG_FROM:
+        return "amg"
     return "petsc" if stepping and ranks == 1 else "mumps"
 
 
@@ -58,7 +67,7 @@ class LinearSolver:
     _count = 0
 
     def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3,
-                 checked=True):
+                 checked=True, rtol=1e-10, presb=None):
         comm = A.getComm().tompi4py()
         direct = SOLVERS[solver]
         if comm.size > 1 and not direct.parallel:
@@ -66,6 +75,12 @@ class LinearSolver:
                              "superlu_dist under mpirun")
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
         self.comm, self.checked, self._residual, self._factored = comm, checked, None, None
+        self.iterative, self.iterations, self.presb, self.setup_s = False, [], presb, 0.0
+        if solver == "amg":  # CG + AMG (or PRESB): its answers checked on the relative residual
+            from app.amg import krylov
+            self.iterative, self.tolerance = True, rtol
+            self.ksp, self.setup_s = krylov(A, rtol, presb)
+            return
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
         for _ in range(4):
@@ -148,22 +163,31 @@ class LinearSolver:
         whose caller checks the end result) only solves.
         """
         if not self.checked:
-            self.ksp.solve(b, x)
+            (self._substitute if self.iterative else self.ksp.solve)(b, x)
             return None
         residual, correction = b.duplicate(), x.duplicate()
         self._substitute(b, x)
-        error = self._backward_error(b, x, residual)
+        error = self._error(b, x, residual)
         for _ in range(self.refinements):
             if error <= self.tolerance:
                 break
             self._substitute(residual, correction)
             x.axpy(1.0, correction)
-            error = self._backward_error(b, x, residual)
+            error = self._error(b, x, residual)
         residual.destroy(), correction.destroy()
         if not error <= self.tolerance:
-            raise SolveError(f"the solution does not satisfy the system: backward error "
+            measure = "relative residual" if self.iterative else "backward error"
+            raise SolveError(f"the solution does not satisfy the system: {measure} "
                              f"{error:.2e} > {self.tolerance:.0e}")
         return error
+
+    def _error(self, b, x, residual) -> float:
+        """What an answer is accepted on: the relative residual ||b - A x|| / ||b|| of an
+        iterative solve, the componentwise backward error of a direct one."""
+        if self.iterative:
+            from app.amg import relative_residual
+            return relative_residual(self.A, b, x, residual)
+        return self._backward_error(b, x, residual)
 
     def _substitute(self, b, x):
         """One forward/back substitution with the factor, checked for failure and NaN."""
@@ -172,6 +196,8 @@ class LinearSolver:
         except PETSc.Error as err:
             raise SolveError(f"the linear solve failed (PETSc error {err.ierr})") from None
         reason = self.ksp.getConvergedReason()
+        if self.iterative:
+            self.iterations.append(self.ksp.getIterationNumber())
         if reason < 0:
             names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items()
                      if isinstance(v, int)}
@@ -190,6 +216,8 @@ class LinearSolver:
         if self.ksp.getType() == "preonly" and pc.getType() == "lu":
             self._factored = pc.getFactorMatrix()
             return self._factored.solve
+        if self.iterative:
+            return self._substitute  # the iteration stopped short is an error, counted
         return self.ksp.solve
 
     def backward_error(self, b, x) -> float:
@@ -210,8 +238,28 @@ class LinearSolver:
 
     def destroy(self) -> None:
         self.ksp.destroy()
+        if self.presb is not None:
+            self.presb.release()
         if self._residual is not None:
             self._residual.destroy()
+
+
+def solver_report(solvers) -> dict:
+    """The JSON keys of a run's iterative solves (none for direct ones): the iterations of
+    every solve (total, max, count; PRESB's inner CG iterations apart) and the set-up
+    seconds of the AMG hierarchies, summed over the solvers (this rank's)."""
+    from app.amg import iteration_summary
+
+    iterative = [s for s in solvers if s is not None and s.iterative]
+    if not iterative:
+        return {}
+    counts = [n for s in iterative for n in s.iterations]
+    report = {"solver_iterations": iteration_summary(counts),
+              "solver_setup_s": sum(s.setup_s for s in iterative)}
+    inner = [s.presb.inner for s in iterative if s.presb is not None]
+    if inner:
+        report["solver_inner_iterations"] = int(sum(inner))
+    return report
 
 
 def _pairs(keys, settings):

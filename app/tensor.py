@@ -28,9 +28,16 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.gauss import kron_matrix
-from app.semidiscrete import SemiDiscrete, eliminate_fixed
+from app.semidiscrete import SemiDiscrete
 from app.solver import LinearSolver
-from app.time_pencil import ElementBlocks, LaterPencil, lagrange_table, time_quadrature
+from app.time_pencil import (
+    DecoupledSolve,
+    ElementBlocks,
+    LaterPencil,
+    eliminate_interleaved,
+    lagrange_table,
+    time_quadrature,
+)
 
 __all__ = ["MAX_CONDITION", "TensorPWR"]
 
@@ -45,8 +52,7 @@ class _Element:
     level's Dirichlet values where there are some), the reaction: ``react`` (the
     cell form's last test level, the first element) or ``balance`` (the column sums of
     the cell blocks, later elements), and the solve: ``coupled`` (one LinearSolver) or
-    ``groups`` (index groups of the pencil with their solver, bare solve and work
-    vectors) with the pencil's transforms."""
+    ``decoupled`` (the pencil's solves, app.time_pencil.DecoupledSolve)."""
 
     blocks: ElementBlocks
     terms: list
@@ -57,7 +63,7 @@ class _Element:
     react: PETSc.Mat | None = None
     balance: list = field(default_factory=list)
     coupled: LinearSolver | None = None
-    groups: list = field(default_factory=list)
+    decoupled: DecoupledSolve | None = None
     pencil: LaterPencil | None = None
 
 
@@ -68,14 +74,16 @@ class TensorPWR:
     ``damping`` c says ``C = c M`` (folded into the time blocks of M); ``v0_load`` is W v0
     (``int v v0 dx`` at the space-time form's facet quadrature; None: W times the nodal v0);
     ``load_points`` the Gauss points in t of the load; ``error(values, t)`` the spatial L2
-    error of owned values at t (None: no error). ``solver`` names an app.solver solver;
+    error of owned values at t (None: no error). ``solver`` names an app.solver solver
+    (``amg``: the later elements iterative to ``rtol``, the first one direct);
     ``max_condition`` (None: :data:`MAX_CONDITION`) bounds the eigenbasis's condition.
     """
 
     def __init__(self, system: SemiDiscrete, degree: int, eps: float, stabilized=False,
                  damping=None, solver="petsc", penalty="mass", v0_load=None, load_points=None,
-                 error=None, max_condition=None):
+                 error=None, max_condition=None, rtol=1e-10):
         self.system, self.k, self.eps, self.stabilized = system, degree, eps, stabilized
+        self.rtol = rtol
         self.damping, self.solver, self.penalty = damping, solver, penalty
         self.max_condition = MAX_CONDITION if max_condition is None else max_condition
         self.error = error
@@ -146,20 +154,15 @@ class TensorPWR:
             else LaterPencil(blocks)
         if pencil is not None and pencil.condition <= self.max_condition:
             element.path, element.pencil = "diagonalized", pencil
-            for group in pencil.blocks:
-                size = len(group)
-                A = kron_matrix([(M, np.eye(size)), (self.system.K, pencil.block(group))], M)
-                self._eliminate(A, size)
-                solver = LinearSolver(A, self.solver, checked=False)
-                element.groups.append((size, solver, solver.bare(), A.createVecLeft(),
-                                       A.createVecRight(),
-                                       np.ascontiguousarray(pencil.S[list(group)].T),
-                                       np.ascontiguousarray(pencil.T[:, list(group)].T)))
-        else:
+            element.decoupled = DecoupledSolve(pencil, M, self.system.K, self.fixed,
+                                               self.solver, self.rtol)
+        else:  # coupled (the penalized first element, or no pencil): a direct solve
             A = kron_matrix([(X, block[np.ix_(rows, range(1, k + 1))]) for X, block in terms],
                             M)
             self._eliminate(A, k)
-            element.coupled = LinearSolver(A, self.solver, checked=first)
+            direct = self.solver if self.solver != "amg" else \
+                ("mumps" if self.comm.size > 1 else "petsc")
+            element.coupled = LinearSolver(A, direct, checked=first)
         if not first:
             self.later_path = element.path
             self.condition = None if pencil is None else pencil.condition
@@ -170,10 +173,7 @@ class TensorPWR:
 
     def _eliminate(self, A: PETSc.Mat, size: int) -> None:
         """Identity rows and columns of A at the fixed DOFs' ``size`` interleaved entries."""
-        fixed = (self.fixed[:, None] * size + np.arange(size)).ravel().astype(PETSc.IntType)
-        lift = eliminate_fixed(A, fixed)
-        if lift is not None:
-            lift.destroy()
+        eliminate_interleaved(A, self.fixed, size)
 
     def _vec(self, key, matrix: PETSc.Mat, right: bool) -> PETSc.Vec:
         """A work vector of a matrix's layout, made once per (key, side)."""
@@ -266,16 +266,7 @@ class TensorPWR:
             element.coupled.checked = checked or element.path == "penalized"
             element.coupled.solve(b, x)
             return x.array_r.reshape(self.n, self.k).copy()
-        free = np.zeros_like(rhs)
-        for size, solver, bare, b, x, to_b, from_x in element.groups:
-            np.matmul(rhs, to_b, out=b.array.reshape(self.n, size))  # z = ((P T)^-1 (x) I) rhs
-            if checked:
-                solver.checked = True
-                solver.solve(b, x)
-            else:
-                bare(b, x)
-            free += x.array_r.reshape(self.n, size) @ from_x        # U = (T (x) I) Y
-        return free
+        return element.decoupled.solve(rhs, checked)
 
     def _finish(self, element: _Element, U: np.ndarray, loads: np.ndarray, t: float):
         """Keep the element's levels, its reaction for the next element, u and v at t.
@@ -321,6 +312,11 @@ class TensorPWR:
         return float(sum(self.h * wq * self.error(values[:, q], t0 + sq * self.h) ** 2
                          for q, (sq, wq) in enumerate(zip(s, w))))
 
+    def solvers(self) -> list:
+        """Every spatial solver made (for app.solver.solver_report)."""
+        return [solver for element in self._cache.values() for solver in
+                [element.coupled] + (element.decoupled.solvers if element.decoupled else [])]
+
     def finite(self) -> bool:
         """Whether the state is finite on every rank (collective)."""
         return self.comm.allreduce(bool(np.all(np.isfinite(self.levels))), op=MPI.LAND)
@@ -328,9 +324,10 @@ class TensorPWR:
     def destroy(self) -> None:
         """Free the factors and the block operators."""
         for element in self._cache.values():
-            for solver in [element.coupled] + [g[1] for g in element.groups]:
-                if solver is not None:
-                    solver.destroy()
+            if element.coupled is not None:
+                element.coupled.destroy()
+            if element.decoupled is not None:
+                element.decoupled.destroy()
             for matrix in (element.known, element.react):
                 if matrix is not None:
                     matrix.destroy()

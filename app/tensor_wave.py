@@ -141,7 +141,9 @@ def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
         stepper = TensorPWR(
             system, k, values["eps"], values["stabilization"] == "projection",
             damping=values["damping"] or None,
-            solver=choose_solver(values["solver"], comm.size, stepping=True),
+            solver=choose_solver(values["solver"], comm.size, stepping=True,
+                                 size=system.M.getSize()[0]),
+            rtol=values["solver_rtol"],
             v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
             load_points=(degrees.get("L", 0) + 2) // 2,
             error=_spatial_error(values, system.V, wave_exact_solution(values)))
@@ -172,6 +174,8 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
     included where an element length is first met)."""
     from mpi4py import MPI
 
+    from app.solver import solver_report
+
     positions = system.V.dofmap.index_map.size_global
     rate, v0 = stepper.initial_rate, np.asarray(system.v0)
     local = float(np.abs(rate - v0).max(initial=0.0))
@@ -189,4 +193,5 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
               if len(stepper.seconds) > 1 else None}
     if axis.slabs is not None:
         report["slabs"] = len(axis.slabs)
+    report.update(solver_report(stepper.solvers()))
     return report

@@ -36,6 +36,12 @@ def check(values, axis, comm_size=1, w_max=None):
     if comm_size > 1 and values["solver"] == "petsc":
         raise InputError("solver", "petsc runs on one process only; under mpirun use mumps "
                                    "or superlu_dist")
+    if values["solver"] == "amg" and values["method"] == "pwr" and \
+            values.get("assembly") != "tensor":
+        raise InputError("solver", "amg is for --assembly tensor, --method newmark and "
+                                   "--method gauss")
+    if values["solver_rtol"] >= 1.0:
+        raise InputError("solver_rtol", "must be below 1")
     if values["stages"] is not None and values["method"] != "gauss":
         raise InputError("stages", "is for --method gauss")
     from app.spatial_mesh import cell_count

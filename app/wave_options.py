@@ -83,9 +83,14 @@ OPTIONS = [
            metavar="FILE"),
     Option("plot", "output", "PNG: the (x, t) field and the final profile (2D: snapshots of "
                              "u(x, y), u and the error at T)", metavar="FILE"),
-    Option("solver", "choice", "direct solver (default: mumps; for --method newmark or "
-                               "gauss in serial: petsc)",
-           choices=("mumps", "superlu_dist", "petsc")),
+    Option("solver", "choice", "spatial solver: direct (mumps, superlu_dist, petsc) or amg "
+                               "(CG + AMG; PRESB for complex shifts; --method newmark or "
+                               "gauss, --assembly tensor). Default: mumps; for newmark, "
+                               "gauss and tensor petsc in serial, amg from 250000 spatial "
+                               "DOFs (docs/solvers.md)",
+           choices=("mumps", "superlu_dist", "petsc", "amg")),
+    Option("solver_rtol", "float", "relative residual an amg answer must reach (below 1)",
+           1e-10, minimum=0.0),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
     Option("slabs", "int", "solve in this many slabs along t, one after another",
            minimum=1, exclusive_minimum=False),
