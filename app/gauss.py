@@ -34,7 +34,8 @@ from app.semidiscrete import (
     ode_system,
     run_stepped_wave,
 )
-from app.solver import LinearSolver, choose_solver
+from app.solver import LinearSolver, choose_solver, solver_report
+from app.time_pencil import DecoupledSolve, Pencil
 
 __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
 
@@ -141,10 +142,13 @@ class GaussLegendre:
     collocation (:meth:`step`). The system's ``force_at`` and ``fixed_values`` are read at
     the stage times; ``solver`` is a direct solver of app.solver."""
 
-    def __init__(self, system: SemiDiscrete, stages: int = 2, solver: str = "petsc"):
+    def __init__(self, system: SemiDiscrete, stages: int = 2, solver: str = "petsc",
+                 damping: float | None = None, rtol: float = 1e-10, decoupled=None):
         if stages not in STAGES:
             raise ValueError(f"{stages} stages: Gauss-Legendre here has 1, 2 or 3")
         self.system, self.s, self.solver = system, stages, solver
+        self.damping, self.rtol = damping, rtol
+        self.decoupled = solver == "amg" if decoupled is None else decoupled
         A, b, c, D = collocation(stages)
         d = D.T @ b                                    # u_{n+1} = u_n + sum d_i Z_i
         e = D.T @ d                                    # v_{n+1} = r v_n + sum e_i Z_i / h
@@ -176,7 +180,7 @@ class GaussLegendre:
             forces = [kron_matrix([(None, h * h * self.A2[:, j:j + 1])], M)
                       for j in range(s)] if system.forced else []
             self._factors[key] = _StepOperators(
-                LinearSolver(B, self.solver, checked=False), lift,
+                self._stage_solver(B, h), lift,
                 kron_matrix([(system.K, -h * h * self.Ac[:, None])], M),
                 kron_matrix([(M, h * self.c[:, None])], M),
                 forces,
@@ -187,6 +191,28 @@ class GaussLegendre:
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
         return self._factors[key]
+
+    def _stage_solver(self, B, h):
+        """The stage system's solver: decoupled by the eigenvalues of A (the tensor path's
+        app.time_pencil.DecoupledSolve on the pencil ``(I + c h A) (x) M + h^2 A^2 (x) K``)
+        where asked (``decoupled``, by default under amg) and the damping is none or
+        ``C = c M``, else B factored coupled (a direct solver). The coupled factor keeps the
+        energy of an undamped run to round-off (1e-15 a step); the decoupled solve to the
+        eigenbasis's round-off (measured 1e-14 a step for s = 3)."""
+        system = self.system
+        if self.decoupled and (system.C is None or self.damping is not None):
+            P = np.eye(self.s) + h * (self.damping or 0.0) * self.A
+            return DecoupledSolve(Pencil(P, h * h * self.A2), system.M, system.K, self.fixed,
+                                  self.solver, self.rtol)
+        comm = system.M.getComm().tompi4py()
+        direct = self.solver if self.solver != "amg" else ("mumps" if comm.size > 1 else "petsc")
+        return LinearSolver(B, direct, checked=False)
+
+    def solvers(self) -> list:
+        """Every spatial solver made (for app.solver.solver_report)."""
+        return [linear for step in self._factors.values() for linear in
+                (step.solver.solvers if isinstance(step.solver, DecoupledSolve)
+                 else [step.solver])]
 
     def start(self, t0, u0, v0):
         """Set the initial state (u0, v0) at t0."""
@@ -213,14 +239,27 @@ class GaussLegendre:
             step.lift.mult(self._g, self._lifted)
             rhs.axpy(-1.0, self._lifted)
             rhs.array[self._stage_fixed_local] = stage
-        step.solver.checked = checked
-        step.solver.solve(rhs, z)
+        self._solve(step.solver, rhs, z, checked)
         step.to_u.multAdd(z, self.u, self.u)
         self.v.scale(self.r)
         step.to_v.multAdd(z, self.v, self.v)
         if step.lift is not None:
             self.u.array[self._fixed_local] = system.fixed_values(t + h)  # exactly
         self.t = t + h
+
+    def _solve(self, solver, rhs, z, checked):
+        """The stage increments z: coupled, or decoupled on the free DOFs (the fixed ones'
+        increments are the right-hand side's entries there)."""
+        if not isinstance(solver, DecoupledSolve):
+            solver.checked = checked
+            solver.solve(rhs, z)
+            return
+        stages = rhs.array_r.reshape(-1, self.s).copy()
+        known = stages[self._fixed_local].copy()
+        stages[self._fixed_local] = 0.0
+        increments = solver.solve(stages, checked)
+        increments[self._fixed_local] = known
+        z.array[:] = increments.ravel()
 
     def finite(self):
         """Whether the state is finite on every rank (collective)."""
@@ -243,16 +282,21 @@ def run_gauss_wave(values, axis, comm) -> WaveResult:
     the degree."""
     t_nodes = axis.nodes
     stages = values["stages"] or values["degree"]
-    steps = len(t_nodes) - 1
+    steps, made = len(t_nodes) - 1, []
 
     def make_stepper(system):
         stepper = GaussLegendre(system, stages,
-                                choose_solver(values["solver"], comm.size, stepping=True))
+                                choose_solver(values["solver"], comm.size, stepping=True,
+                                              size=system.M.getSize()[0]),
+                                damping=values["damping"] or None, rtol=values["solver_rtol"])
+        made.append(stepper)
         stepper.start(t_nodes[0], system.u0, system.v0)
 
         def advance(n):  # the last step's solve is checked: a wrong factor cannot pass
             stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], checked=n == steps - 1)
         return stepper, advance
 
-    return run_stepped_wave(values, axis, comm, "gauss", f"Gauss-Legendre wave ({stages} "
-                            f"stages)", make_stepper, {"stages": stages})
+    result = run_stepped_wave(values, axis, comm, "gauss", f"Gauss-Legendre wave ({stages} "
+                              f"stages)", make_stepper, {"stages": stages})
+    result.report.update(solver_report(made[0].solvers()))
+    return result

@@ -17,7 +17,7 @@ from petsc4py import PETSc
 
 from app.results import WaveResult
 from app.semidiscrete import eliminate_fixed, march_ode, ode_system, run_stepped_wave
-from app.solver import LinearSolver, choose_solver
+from app.solver import LinearSolver, choose_solver, solver_report
 
 __all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
 
@@ -26,12 +26,14 @@ class Newmark:
     """State (u, v, a) of ``M u'' + C u' + K u = f(t)``, advanced by :meth:`step`.
 
     ``fixed`` are the global indices of this rank's Dirichlet DOFs, whose displacement each
-    step prescribes. ``solver`` is a direct solver of app.solver (PETSc's LU suits small
-    serial systems: measured ~3-7 us a solve against ~100 us for MUMPS).
+    step prescribes. ``solver`` is a solver of app.solver (PETSc's LU suits small serial
+    systems: measured ~3-7 us a solve against ~100 us for MUMPS; ``amg``: CG + AMG to the
+    relative residual ``rtol``, for large ones).
     """
 
-    def __init__(self, M, K, C=None, beta=0.25, gamma=0.5, solver="petsc", fixed=None):
-        self.M, self.K, self.C = M, K, C
+    def __init__(self, M, K, C=None, beta=0.25, gamma=0.5, solver="petsc", fixed=None,
+                 rtol=1e-10):
+        self.M, self.K, self.C, self.rtol = M, K, C, rtol
         self.beta, self.gamma, self.solver = beta, gamma, solver
         self.fixed = np.zeros(0, dtype=PETSc.IntType) if fixed is None \
             else np.asarray(fixed, dtype=PETSc.IntType)
@@ -61,7 +63,8 @@ class Newmark:
                 E.axpy(self.gamma * dt, self.C,
                        structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
             lift = eliminate_fixed(E, self.fixed)
-            self._effective[key] = (LinearSolver(E, self.solver, checked=False), lift)
+            self._effective[key] = (LinearSolver(E, self.solver, checked=False,
+                                                 rtol=self.rtol), lift)
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
         solver, lift = self._effective[key]
@@ -79,9 +82,13 @@ class Newmark:
             self._rhs.axpy(-1.0, self._work)
         if f0 is not None:
             self._rhs.axpy(1.0, f0)
-        mass = LinearSolver(self.M, self.solver)
+        mass = LinearSolver(self.M, self.solver, rtol=self.rtol)
         mass.solve(self._rhs, self.a)
         mass.destroy()
+
+    def solvers(self) -> list:
+        """The effective matrices' solvers (for app.solver.solver_report)."""
+        return [solver for solver, _ in self._effective.values()]
 
     def step(self, dt: float, f_next=None, fixed_values=None) -> None:
         """Advance to t + dt; ``f_next`` is f(t + dt) (a PETSc Vec or None) and
@@ -155,13 +162,15 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
     The same data as the PWR run (u0, v0, force, damping, sides) on the same spatial nodes,
     stepping through the vertices of the same time axis. Returns the run's WaveResult.
     """
-    t_nodes = axis.nodes
+    t_nodes, made = axis.nodes, []
 
     def make_stepper(system):
         stepper = Newmark(system.M, system.K, system.C, values["newmark_beta"],
                           values["newmark_gamma"],
-                          solver=choose_solver(values["solver"], comm.size, stepping=True),
-                          fixed=system.fixed)
+                          solver=choose_solver(values["solver"], comm.size, stepping=True,
+                                               size=system.M.getSize()[0]),
+                          fixed=system.fixed, rtol=values["solver_rtol"])
+        made.append(stepper)
         stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))
         # a step asks for a force and fixed values only where there are some
         force_at = system.force_at if system.forced else None
@@ -175,5 +184,7 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
 
     title = (f"Newmark wave (beta = {values['newmark_beta']:g}, gamma = "
              f"{values['newmark_gamma']:g})")
-    return run_stepped_wave(values, axis, comm, "newmark", title, make_stepper,
-                            {"beta": values["newmark_beta"], "gamma": values["newmark_gamma"]})
+    result = run_stepped_wave(values, axis, comm, "newmark", title, make_stepper,
+                              {"beta": values["newmark_beta"], "gamma": values["newmark_gamma"]})
+    result.report.update(solver_report(made[0].solvers()))
+    return result
