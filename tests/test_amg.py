@@ -1,0 +1,139 @@
+"""--solver amg: CG + AMG on the real shifted systems, PRESB-preconditioned FGMRES on a
+complex pair's block system, against the direct solvers' answers (the same runs with
+--solver petsc), with PRESB's iteration count bounded under refinement (its spectrum lies
+in [1/2, 1]) and every answer accepted on its relative residual."""
+
+import json
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from app.errors import SolveError
+from app.solver import LinearSolver
+from app.wave import execute
+from tests.conftest import run_module
+
+TWO_D = ["--length", 2, "--height", 1, "--nx", 8, "--ny", 6, "--t-end", 0.9,
+         "--u0", "sin(pi*x/2)*cos(pi*y)", "--v0", "y", "--left", "0", "--elements", 12]
+ONE_D = ["--length", 1, "--nx", 16, "--t-end", 1.3, "--u0", "sin(pi*x)", "--v0", "x",
+         "--force", "cos(7*x)*t", "--right", "0", "--elements", 14]
+GROUPS = {1: 1, 2: 1, 3: 2}  # spatial solves of a later element: real shifts and pairs
+
+
+def run(args, solver, **extra):
+    argv = [str(a) for a in args] + ["--quiet", "--solver", solver]
+    for key, value in extra.items():
+        argv += [f"--{key.replace('_', '-')}", str(value)]
+    return execute(argv)[1]
+
+
+def difference(direct, iterative, key=None):
+    """max|u - u'| / max|u| at T (``key`` "v_final": of v; None: the larger of the two)."""
+    if key is None:
+        return max(difference(direct, iterative, k) for k in ("u_final", "v_final"))
+    return np.abs(getattr(direct, key) - getattr(iterative, key)).max() \
+        / np.abs(getattr(direct, key)).max()
+
+
+def assert_close(direct, iterative):
+    """u to 2e-9 of max|u|, v to 1e-7 of max|v| (measured at rtol 1e-12: up to 2e-10 and
+    1.5e-8; v is u's time derivative on a short element, which amplifies u's error)."""
+    assert difference(direct, iterative, "u_final") < 2e-9
+    assert difference(direct, iterative, "v_final") < 1e-7
+
+
+@pytest.mark.parametrize("space", ["1d", "2d"])
+@pytest.mark.parametrize("degree", [1, 2, 3])
+@pytest.mark.parametrize("stabilization", ["none", "projection"])
+def test_tensor_amg_gives_the_direct_answer(space, degree, stabilization):
+    args = [*(ONE_D if space == "1d" else TWO_D), "--degree", degree, "--assembly", "tensor",
+            "--stabilization", stabilization, "--eps", "1e-12"]
+    direct, iterative = run(args, "petsc"), run(args, "amg", solver_rtol=1e-12)
+    assert_close(direct, iterative)
+    iterations = iterative.report["solver_iterations"]
+    later = int(args[args.index("--elements") + 1]) - 1
+    assert iterations["solves"] >= GROUPS[degree] * later
+    assert 0 < iterations["max"] < 30
+    assert ("solver_inner_iterations" in iterative.report) is (degree > 1)
+    assert "solver_iterations" not in direct.report
+
+
+@pytest.mark.parametrize("method, stages", [("newmark", None), ("gauss", 2), ("gauss", 3)])
+@pytest.mark.parametrize("space", ["1d", "2d"])
+def test_baselines_with_amg_give_the_direct_answer(method, stages, space):
+    args = [*(ONE_D if space == "1d" else TWO_D), "--degree", 2, "--method", method,
+            "--damping", 0.3]
+    if stages:
+        args += ["--stages", stages]
+    direct, iterative = run(args, "petsc"), run(args, "amg", solver_rtol=1e-12)
+    assert_close(direct, iterative)
+    assert 0 < iterative.report["solver_iterations"]["max"] < 30
+
+
+def test_presb_iterations_stay_bounded_under_refinement():
+    """k = 2 (one complex pair): the outer FGMRES count of a pair's solve on meshes refined
+    twice stays small and nearly constant (PRESB's spectrum lies in [1/2, 1])."""
+    counts = []
+    for n in (8, 16, 32):
+        args = ["--length", 1, "--height", 1, "--nx", n, "--ny", n, "--t-end", 0.2,
+                "--u0", "sin(pi*x)*sin(pi*y)", "--elements", 4, "--degree", 2,
+                "--assembly", "tensor", "--eps", 1e-12]
+        counts.append(run(args, "amg").report["solver_iterations"]["max"])
+    assert max(counts) < 20 and max(counts) - min(counts) <= 3, counts
+
+
+def test_a_loose_rtol_costs_digits():
+    args = [*TWO_D, "--degree", 3, "--assembly", "tensor", "--eps", "1e-12"]
+    direct = run(args, "petsc")
+    tight = difference(direct, run(args, "amg", solver_rtol=1e-10), "u_final")
+    loose = difference(direct, run(args, "amg", solver_rtol=1e-2), "u_final")
+    assert tight < 1e-7 and loose > 1e3 * tight, (tight, loose)
+
+
+def laplacian(n):
+    """The 1D Dirichlet Laplacian plus a small mass (SPD), n x n, as PETSc AIJ."""
+    A = PETSc.Mat().createAIJ((n, n), nnz=3, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue(i, i, 2.0 + 1e-3)
+        if i:
+            A.setValue(i, i - 1, -1.0)
+            A.setValue(i - 1, i, -1.0)
+    A.assemble()
+    return A
+
+
+def test_an_iteration_stopped_short_is_refused():
+    """The answer check is the relative residual: a KSP stopped at 1e-3 (here CG with
+    Jacobi, which needs many iterations) cannot pass 1e-10."""
+    A = laplacian(400)
+    solver = LinearSolver(A, "amg", refinements=0, rtol=1e-10)
+    solver.ksp.getPC().setType("jacobi")
+    solver.ksp.setTolerances(rtol=1e-3)
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.setRandom()
+    with pytest.raises(SolveError, match="relative residual"):
+        solver.solve(b, x)
+    solver.ksp.setTolerances(rtol=1e-11)
+    assert solver.solve(b, x) < 1e-10
+    r = b.duplicate()
+    A.mult(x, r)
+    r.aypx(-1.0, b)
+    assert r.norm() / b.norm() < 1e-10  # an independent residual
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_amg_run(tmp_path):
+    argv = [*map(str, TWO_D), "--degree", "3", "--assembly", "tensor", "--eps", "1e-12",
+            "--solver", "amg", "--solver-rtol", "1e-12", "--quiet"]
+    serial = execute(argv)[1]
+    out = tmp_path / "final.csv"
+    result = run_module("app.wave", *argv, "--final-csv", out, "--json", tmp_path / "r.json",
+                        ranks=2)
+    assert result.returncode == 0, result.stderr
+    parallel = np.loadtxt(out, delimiter=",", skiprows=1)
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["ranks"] == 2 and report["solver_iterations"]["max"] < 30
+    for column, reference in ((2, serial.u_final[0]), (3, serial.v_final)):
+        assert np.abs(parallel[:, column] - reference).max() < \
+            1e-8 * np.abs(reference).max()
