@@ -35,7 +35,8 @@ from app.semidiscrete import (
     run_stepped_wave,
 )
 from app.solver import LinearSolver, choose_solver, solver_report
-from app.time_pencil import DecoupledSolve, Pencil
+from app.decoupled import DecoupledSolve, kron_matrix
+from app.time_pencil import Pencil
 
 __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
 
@@ -78,48 +79,6 @@ def collocation(stages: int):
 def butcher_tableau(stages: int):
     """(A, b, c) of s-stage Gauss-Legendre collocation, as doubles (:func:`collocation`)."""
     return tuple(x.astype(float) for x in collocation(stages)[:3])
-
-
-def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
-    """The owned rows of ``A (x) block`` (DOF-major, stages interleaved) as (row, column,
-    value): local rows, global columns. ``A`` None is the identity of ``layout``'s rows."""
-    p, q = block.shape
-    if A is None:
-        first, last = layout.getOwnershipRange()
-        indptr, columns = np.arange(last - first + 1), np.arange(first, last)
-        values = np.ones(last - first)
-    else:
-        indptr, columns, values = A.getValuesCSR()
-    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-    shape = (len(rows), p, q)
-    return (np.broadcast_to(rows[:, None, None] * p + np.arange(p)[None, :, None],
-                            shape).ravel(),
-            np.broadcast_to(columns[:, None, None] * q + np.arange(q)[None, None, :],
-                            shape).ravel(),
-            (values[:, None, None] * block[None, :, :]).ravel())
-
-
-def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
-    """The sum of ``A (x) block`` over the (A, block) pairs (blocks of one shape p x q, A of
-    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix."""
-    parts = [_block_coo(matrix, block, layout) for matrix, block in terms]
-    rows, columns, values = (np.concatenate([part[i] for part in parts]) for i in range(3))
-    order = np.lexsort((columns, rows))
-    rows, columns, values = rows[order], columns[order], values[order]
-    start = np.ones(len(rows), dtype=bool)
-    start[1:] = (rows[1:] != rows[:-1]) | (columns[1:] != columns[:-1])
-    first = np.flatnonzero(start)
-    values = np.add.reduceat(values, first) if len(first) else values
-    rows, columns = rows[first], columns[first]
-    p, q = terms[0][1].shape
-    (local, size), (local_columns, columns_size) = layout.getSizes()
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local * p))])
-    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
-                              comm=layout.getComm(),
-                              csr=(indptr.astype(PETSc.IntType),
-                                   columns.astype(PETSc.IntType), values))
-    B.assemble()
-    return B
 
 
 @dataclass

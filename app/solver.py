@@ -247,7 +247,8 @@ class LinearSolver:
 def solver_report(solvers) -> dict:
     """The JSON keys of a run's iterative solves (none for direct ones): the iterations of
     every solve (total, max, count; PRESB's inner CG iterations apart) and the set-up
-    seconds of the AMG hierarchies, summed over the solvers (this rank's)."""
+    seconds of the AMG hierarchies, summed over the solvers (the slowest rank's;
+    collective)."""
     from app.amg import iteration_summary
 
     iterative = [s for s in solvers if s is not None and s.iterative]
@@ -255,7 +256,8 @@ def solver_report(solvers) -> dict:
         return {}
     counts = [n for s in iterative for n in s.iterations]
     report = {"solver_iterations": iteration_summary(counts),
-              "solver_setup_s": sum(s.setup_s for s in iterative)}
+              "solver_setup_s": iterative[0].comm.allreduce(sum(s.setup_s for s in iterative),
+                                                            op=MPI.MAX)}
     inner = [s.presb.inner for s in iterative if s.presb is not None]
     if inner:
         report["solver_inner_iterations"] = int(sum(inner))

@@ -17,7 +17,7 @@ is no multiple of M takes the coupled solve instead.
 Loads enter at the element's Gauss points in t, as many as the space-time form's own
 quadrature has (so the loads agree to round-off); Dirichlet data are the values at the
 element's time nodes. Unknowns are DOF-major with the levels interleaved, as in
-app/gauss.py, whose :func:`app.gauss.kron_matrix` builds every block operator here.
+app/gauss.py, whose :func:`app.decoupled.kron_matrix` builds every block operator here.
 """
 
 import time
@@ -27,17 +27,10 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.gauss import kron_matrix
+from app.decoupled import DecoupledSolve, eliminate_interleaved, kron_matrix
 from app.semidiscrete import SemiDiscrete
 from app.solver import LinearSolver
-from app.time_pencil import (
-    DecoupledSolve,
-    ElementBlocks,
-    LaterPencil,
-    eliminate_interleaved,
-    lagrange_table,
-    time_quadrature,
-)
+from app.time_pencil import ElementBlocks, LaterPencil, lagrange_table, time_quadrature
 
 __all__ = ["MAX_CONDITION", "TensorPWR"]
 

@@ -28,8 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["DecoupledSolve", "ElementBlocks", "LaterPencil", "Pencil", "eliminate_interleaved",
-           "lagrange_table", "projection_beta",
+__all__ = ["ElementBlocks", "LaterPencil", "Pencil", "lagrange_table", "projection_beta",
            "reference_matrices", "time_quadrature"]
 
 
@@ -142,63 +141,3 @@ class LaterPencil(Pencil):
     def __init__(self, blocks: ElementBlocks):
         k = blocks.degree
         super().__init__(blocks.of_m[:k, 1:], blocks.of_k[:k, 1:])
-
-
-def eliminate_interleaved(A, fixed, size: int) -> None:
-    """Identity rows and columns of A (``size`` levels interleaved per DOF) at the fixed
-    (global) DOFs' entries."""
-    from petsc4py import PETSc
-
-    from app.semidiscrete import eliminate_fixed
-
-    rows = (np.asarray(fixed, dtype=PETSc.IntType)[:, None] * size + np.arange(size)).ravel()
-    lift = eliminate_fixed(A, rows.astype(PETSc.IntType))
-    if lift is not None:
-        lift.destroy()
-
-
-class DecoupledSolve:
-    """``(P (x) M + Q (x) K) U = rhs`` on the free DOFs through a :class:`Pencil`: one
-    spatial solve of ``M + mu K`` per real shift and one real 2N x 2N block system per pair
-    (PRESB-preconditioned FGMRES under ``solver="amg"``), each set up once. Unknowns are
-    DOF-major with the levels interleaved (app/gauss.py: ``kron_matrix``); ``fixed`` are
-    the global Dirichlet DOFs, whose rows and columns become identities."""
-
-    def __init__(self, pencil: Pencil, M, K, fixed, solver: str, rtol: float = 1e-10):
-        from app.amg import PRESB
-        from app.gauss import kron_matrix
-        from app.solver import LinearSolver
-
-        self.n, self.groups = M.getLocalSize()[0], []
-        for group in pencil.blocks:
-            size, block = len(group), pencil.block(group)
-            A = kron_matrix([(M, np.eye(size)), (K, block)], M)
-            eliminate_interleaved(A, fixed, size)
-            presb = PRESB(M, K, block, fixed) if solver == "amg" and size == 2 else None
-            linear = LinearSolver(A, solver, checked=False, rtol=rtol, presb=presb)
-            self.groups.append((size, linear, linear.bare(), A.createVecLeft(),
-                                A.createVecRight(),
-                                np.ascontiguousarray(pencil.S[list(group)].T),
-                                np.ascontiguousarray(pencil.T[:, list(group)].T)))
-
-    @property
-    def solvers(self) -> list:
-        return [group[1] for group in self.groups]
-
-    def solve(self, rhs: np.ndarray, checked: bool = False) -> np.ndarray:
-        """U (n x k) for rhs (n x k, zero at the fixed DOFs, as U is there); ``checked``
-        checks each spatial answer (app.solver.LinearSolver.solve)."""
-        free = np.zeros_like(rhs)
-        for size, solver, bare, b, x, to_b, from_x in self.groups:
-            np.matmul(rhs, to_b, out=b.array.reshape(self.n, size))  # z = ((P T)^-1 (x) I) rhs
-            if checked:
-                solver.checked = True
-                solver.solve(b, x)
-            else:
-                bare(b, x)
-            free += x.array_r.reshape(self.n, size) @ from_x        # U = (T (x) I) Y
-        return free
-
-    def destroy(self) -> None:
-        for size, solver, bare, b, x, to_b, from_x in self.groups:
-            solver.destroy(), solver.A.destroy(), b.destroy(), x.destroy()

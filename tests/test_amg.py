@@ -103,6 +103,31 @@ def laplacian(n):
     return A
 
 
+@pytest.mark.parametrize("b", [0.3, -0.3])
+def test_presb_applies_the_inverse_of_its_block_preconditioner(b):
+    """y = PRESB(x) solves [[A, s E], [-s E, A + 2E]] y = x (interleaved), A = M + a K,
+    E = |b| K, s the sign of b: checked with dense numpy blocks, both signs."""
+    from app.amg import PRESB
+
+    n, a = 50, 0.05
+    K = laplacian(n)
+    M = PETSc.Mat().createAIJ((n, n), nnz=1, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        M.setValue(i, i, 1.0 + i / n)
+    M.assemble()
+    presb = PRESB(M, K, np.array([[a, b], [-b, a]]), np.zeros(0, dtype=PETSc.IntType),
+                  inner_rtol=1e-13)
+    x, y = PETSc.Vec().createSeq(2 * n), PETSc.Vec().createSeq(2 * n)
+    x.array[:] = np.random.default_rng(1).standard_normal(2 * n)
+    presb.apply(None, x, y)
+    Md, Kd = M.convert("dense").getDenseArray(), K.convert("dense").getDenseArray()
+    A, E, s = Md + a * Kd, abs(b) * Kd, np.sign(b)
+    P = np.block([[A, s * E], [-s * E, A + 2 * E]])
+    order = np.r_[0:2 * n:2, 1:2 * n:2]  # interleaved -> (first, second) component
+    assert np.abs(P @ y.array[order] - x.array[order]).max() < 1e-10 * np.abs(x.array).max()
+    presb.release()
+
+
 def test_an_iteration_stopped_short_is_refused():
     """The answer check is the relative residual: a KSP stopped at 1e-3 (here CG with
     Jacobi, which needs many iterations) cannot pass 1e-10."""
@@ -134,6 +159,6 @@ def test_two_ranks_give_the_serial_amg_run(tmp_path):
     parallel = np.loadtxt(out, delimiter=",", skiprows=1)
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["ranks"] == 2 and report["solver_iterations"]["max"] < 30
-    for column, reference in ((2, serial.u_final[0]), (3, serial.v_final)):
+    for column, reference, bound in ((2, serial.u_final[0], 2e-9), (3, serial.v_final, 1e-7)):
         assert np.abs(parallel[:, column] - reference).max() < \
-            1e-8 * np.abs(reference).max()
+            bound * np.abs(reference).max()  # assert_close's bounds

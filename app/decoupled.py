@@ -1,0 +1,112 @@
+"""A Kronecker-structured system ``P (x) M + Q (x) K`` solved through its time pencil
+(app/time_pencil.py: :class:`~app.time_pencil.Pencil`): shared by the tensor path's later
+elements (app/tensor.py) and Gauss-Legendre's stage systems (app/gauss.py), so both use the
+same spatial solvers, direct or iterative (app/amg.py).
+
+Unknowns are DOF-major with the levels (stages) interleaved, row ``p s + i`` for DOF p and
+level i: each rank owns the contiguous rows of its own DOFs, and a block operator has the
+sparsity of M with s x s blocks (:func:`kron_matrix`).
+"""
+
+import numpy as np
+from petsc4py import PETSc
+
+from app.amg import PRESB
+from app.semidiscrete import eliminate_fixed
+from app.solver import LinearSolver
+
+__all__ = ["DecoupledSolve", "eliminate_interleaved", "kron_matrix"]
+
+
+def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
+    """The owned rows of ``A (x) block`` (DOF-major, stages interleaved) as (row, column,
+    value): local rows, global columns. ``A`` None is the identity of ``layout``'s rows."""
+    p, q = block.shape
+    if A is None:
+        first, last = layout.getOwnershipRange()
+        indptr, columns = np.arange(last - first + 1), np.arange(first, last)
+        values = np.ones(last - first)
+    else:
+        indptr, columns, values = A.getValuesCSR()
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    shape = (len(rows), p, q)
+    return (np.broadcast_to(rows[:, None, None] * p + np.arange(p)[None, :, None],
+                            shape).ravel(),
+            np.broadcast_to(columns[:, None, None] * q + np.arange(q)[None, None, :],
+                            shape).ravel(),
+            (values[:, None, None] * block[None, :, :]).ravel())
+
+
+def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
+    """The sum of ``A (x) block`` over the (A, block) pairs (blocks of one shape p x q, A of
+    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix."""
+    parts = [_block_coo(matrix, block, layout) for matrix, block in terms]
+    rows, columns, values = (np.concatenate([part[i] for part in parts]) for i in range(3))
+    order = np.lexsort((columns, rows))
+    rows, columns, values = rows[order], columns[order], values[order]
+    start = np.ones(len(rows), dtype=bool)
+    start[1:] = (rows[1:] != rows[:-1]) | (columns[1:] != columns[:-1])
+    first = np.flatnonzero(start)
+    values = np.add.reduceat(values, first) if len(first) else values
+    rows, columns = rows[first], columns[first]
+    p, q = terms[0][1].shape
+    (local, size), (local_columns, columns_size) = layout.getSizes()
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local * p))])
+    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
+                              comm=layout.getComm(),
+                              csr=(indptr.astype(PETSc.IntType),
+                                   columns.astype(PETSc.IntType), values))
+    B.assemble()
+    return B
+
+
+def eliminate_interleaved(A, fixed, size: int) -> None:
+    """Identity rows and columns of A (``size`` levels interleaved per DOF) at the fixed
+    (global) DOFs' entries."""
+    rows = (np.asarray(fixed, dtype=PETSc.IntType)[:, None] * size + np.arange(size)).ravel()
+    lift = eliminate_fixed(A, rows.astype(PETSc.IntType))
+    if lift is not None:
+        lift.destroy()
+
+
+class DecoupledSolve:
+    """``(P (x) M + Q (x) K) U = rhs`` on the free DOFs through a :class:`Pencil`: one
+    spatial solve of ``M + mu K`` per real shift and one real 2N x 2N block system per pair
+    (PRESB-preconditioned FGMRES under ``solver="amg"``), each set up once. Unknowns are
+    DOF-major with the levels interleaved (app/gauss.py: ``kron_matrix``); ``fixed`` are
+    the global Dirichlet DOFs, whose rows and columns become identities."""
+
+    def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10):
+        self.n, self.groups = M.getLocalSize()[0], []
+        for group in pencil.blocks:
+            size, block = len(group), pencil.block(group)
+            A = kron_matrix([(M, np.eye(size)), (K, block)], M)
+            eliminate_interleaved(A, fixed, size)
+            presb = PRESB(M, K, block, fixed) if solver == "amg" and size == 2 else None
+            linear = LinearSolver(A, solver, checked=False, rtol=rtol, presb=presb)
+            self.groups.append((size, linear, linear.bare(), A.createVecLeft(),
+                                A.createVecRight(),
+                                np.ascontiguousarray(pencil.S[list(group)].T),
+                                np.ascontiguousarray(pencil.T[:, list(group)].T)))
+
+    @property
+    def solvers(self) -> list:
+        return [group[1] for group in self.groups]
+
+    def solve(self, rhs: np.ndarray, checked: bool = False) -> np.ndarray:
+        """U (n x k) for rhs (n x k, zero at the fixed DOFs, as U is there); ``checked``
+        checks each spatial answer (app.solver.LinearSolver.solve)."""
+        free = np.zeros_like(rhs)
+        for size, solver, bare, b, x, to_b, from_x in self.groups:
+            np.matmul(rhs, to_b, out=b.array.reshape(self.n, size))  # z = ((P T)^-1 (x) I) rhs
+            if checked:
+                solver.checked = True
+                solver.solve(b, x)
+            else:
+                bare(b, x)
+            free += x.array_r.reshape(self.n, size) @ from_x        # U = (T (x) I) Y
+        return free
+
+    def destroy(self) -> None:
+        for size, solver, bare, b, x, to_b, from_x in self.groups:
+            solver.destroy(), solver.A.destroy(), b.destroy(), x.destroy()
