@@ -51,6 +51,9 @@ def system(d, n):
 
 WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--u0", f"{BIG}*x"], "u0"),
+    (lambda d: ["--solver", "amg"], "solver"),  # the space-time system is no SPD one
+    (lambda d: ["--method", "newmark", "--solver", "amg", "--solver-rtol", "1"], "solver-rtol"),
+    (lambda d: ["--method", "gauss", "--solver-rtol", "-1e-3"], "solver-rtol"),
     (lambda d: ["--u0", "1e400"], "u0"),
     (lambda d: ["--force", "1/0"], "force"),
     (lambda d: ["--force", "exp(700*t)"], "force"),
