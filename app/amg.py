@@ -72,7 +72,7 @@ class PRESB:
             self.shifted.zeroRowsColumns(fixed, diag=1.0)
             self.E.zeroRowsColumns(fixed, diag=0.0)
         self.ksp = amg_ksp(self.shifted, inner_rtol)
-        self.f, self.g, self.h, self.y = (self.shifted.createVecLeft() for _ in range(4))
+        self.f, self.h, self.y = (self.shifted.createVecLeft() for _ in range(3))
         self.inner, self.setup_s = 0, time.perf_counter() - start
 
     def _inner(self, b, x):
@@ -84,7 +84,7 @@ class PRESB:
 
     def apply(self, pc, x, y):
         """y = P_G^-1 x (module docstring), x and y interleaved 2N vectors."""
-        s, f, g, h, w = self.sign, self.f, self.g, self.h, self.y
+        s, f, h, w = self.sign, self.f, self.h, self.y
         xa = x.array_r
         f.array[:] = xa[0::2] - s * xa[1::2]
         self._inner(f, h)                       # h = (A + E)^-1 (f - s g)
@@ -99,7 +99,7 @@ class PRESB:
         """Free the inner solver and matrices (not ``destroy``: PETSc calls a Python PC
         context's destroy(pc) itself when the outer KSP goes)."""
         self.ksp.destroy()
-        for item in (self.shifted, self.E, self.f, self.g, self.h, self.y):
+        for item in (self.shifted, self.E, self.f, self.h, self.y):
             item.destroy()
 
 

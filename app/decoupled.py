@@ -108,5 +108,6 @@ class DecoupledSolve:
         return free
 
     def destroy(self) -> None:
-        for size, solver, bare, b, x, to_b, from_x in self.groups:
+        for group in self.groups:
+            solver, b, x = group[1], group[3], group[4]
             solver.destroy(), solver.A.destroy(), b.destroy(), x.destroy()

@@ -26,6 +26,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from app.decoupled import DecoupledSolve, kron_matrix
 from app.results import WaveResult
 from app.semidiscrete import (
     SemiDiscrete,
@@ -35,7 +36,6 @@ from app.semidiscrete import (
     run_stepped_wave,
 )
 from app.solver import LinearSolver, choose_solver, solver_report
-from app.decoupled import DecoupledSolve, kron_matrix
 from app.time_pencil import Pencil
 
 __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]

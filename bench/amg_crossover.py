@@ -5,14 +5,15 @@ AMG hierarchy) and the median of 10 solves of one right-hand side (app.solver's 
 bare solves as the steppers use them; amg to relative residual 1e-10).
 
     /usr/bin/python3 bench/amg_crossover.py 64 128 256 512
+    SOLVERS=petsc,amg /usr/bin/python3 bench/amg_crossover.py 1024   # some solvers only
 """
 
+import os
 import sys
 import time
 
 import numpy as np
 from mpi4py import MPI
-from petsc4py import PETSc
 
 sys.path.insert(0, ".")
 from app.solver import LinearSolver  # noqa: E402
@@ -42,7 +43,7 @@ for n in map(int, sys.argv[1:]):
     b, x = E.createVecLeft(), E.createVecRight()
     b.setRandom()
     row = [f"n = {n}, N = {E.getSize()[0]}"]
-    for name in ("petsc", "mumps", "amg"):
+    for name in os.environ.get("SOLVERS", "petsc,mumps,amg").split(","):
         start = time.perf_counter()
         solver = LinearSolver(E, name, checked=False)
         setup = time.perf_counter() - start
