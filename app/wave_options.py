@@ -85,9 +85,10 @@ OPTIONS = [
                              "u(x, y), u and the error at T)", metavar="FILE"),
     Option("solver", "choice", "spatial solver: direct (mumps, superlu_dist, petsc) or amg "
                                "(CG + AMG; PRESB for complex shifts; --method newmark or "
-                               "gauss, --assembly tensor). Default: mumps; for newmark, "
-                               "gauss and tensor petsc in serial, amg from 250000 spatial "
-                               "DOFs (docs/solvers.md)",
+                               "gauss, --assembly tensor). Default: mumps for the "
+                               "space-time path; for newmark, gauss and tensor petsc on one "
+                               "rank (mumps on several), amg from 250000 spatial DOFs "
+                               "(docs/solvers.md)",
            choices=("mumps", "superlu_dist", "petsc", "amg")),
     Option("solver_rtol", "float", "relative residual an amg answer must reach (below 1)",
            1e-10, minimum=0.0),

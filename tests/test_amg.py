@@ -147,6 +147,22 @@ def test_an_iteration_stopped_short_is_refused():
     assert r.norm() / b.norm() < 1e-10  # an independent residual
 
 
+def test_the_default_switches_to_amg_at_the_documented_size():
+    """choose_solver against the threshold that --help and docs/solvers.md state."""
+    from app.solver import AMG_FROM, choose_solver
+    from app.wave_options import OPTIONS
+    from tests.conftest import REPO
+
+    text = next(option.help for option in OPTIONS if option.key == "solver")
+    assert f"amg from {AMG_FROM} spatial DOFs" in text
+    assert f"from {AMG_FROM} spatial DOFs" in (REPO / "docs" / "solvers.md").read_text()
+    for ranks, direct in ((1, "petsc"), (2, "mumps")):
+        assert choose_solver(None, ranks, stepping=True, size=AMG_FROM - 1) == direct
+        assert choose_solver(None, ranks, stepping=True, size=AMG_FROM) == "amg"
+        assert choose_solver(None, ranks, stepping=False, size=10 * AMG_FROM) == "mumps"
+    assert choose_solver("petsc", 1, stepping=True, size=10 * AMG_FROM) == "petsc"
+
+
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_amg_run(tmp_path):
     argv = [*map(str, TWO_D), "--degree", "3", "--assembly", "tensor", "--eps", "1e-12",
