@@ -62,6 +62,11 @@ class LinearSolver:
     and a tiny first element scale rows by 1e16 and more; where the factorization loses
     digits to that, up to ``refinements`` steps of iterative refinement win them back.
     Should MUMPS run out of workspace, the factorization is retried with more.
+
+    ``solver="amg"`` is iterative (app/amg.py): CG + AMG on A, or with ``presb`` (a pair's
+    block system) FGMRES preconditioned by it, set up once; its answers are accepted on the
+    relative residual ``||b - A x|| / ||b||`` below ``rtol``, through the same checks, and
+    ``iterations`` keeps the count of every solve.
     """
 
     _count = 0
@@ -190,7 +195,8 @@ class LinearSolver:
         return self._backward_error(b, x, residual)
 
     def _substitute(self, b, x):
-        """One forward/back substitution with the factor, checked for failure and NaN."""
+        """One forward/back substitution with the factor (or one Krylov solve, its
+        iterations counted), checked for failure and NaN."""
         try:
             self.ksp.solve(b, x)
         except PETSc.Error as err:
@@ -221,10 +227,11 @@ class LinearSolver:
         return self.ksp.solve
 
     def backward_error(self, b, x) -> float:
-        """Componentwise backward error of x for A x = b (collective; a reused work vector)."""
+        """Componentwise backward error of x for A x = b (the relative residual for amg;
+        collective; a reused work vector)."""
         if self._residual is None:
             self._residual = b.duplicate()
-        return self._backward_error(b, x, self._residual)
+        return self._error(b, x, self._residual)
 
     def _backward_error(self, b, x, residual):
         """Componentwise backward error of x; leaves b - A x in ``residual``."""
