@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ElementBlocks", "LaterPencil", "lagrange_table", "projection_beta",
+__all__ = ["ElementBlocks", "LaterPencil", "Pencil", "lagrange_table", "projection_beta",
            "reference_matrices", "time_quadrature"]
 
 
@@ -97,9 +97,9 @@ class ElementBlocks:
         return s, self.h * (lagrange_table(self.degree, s) * w[:, None]).T
 
 
-class LaterPencil:
-    """The decoupled k x k pencil of a later element: ``P = of_m[:k, 1:]``,
-    ``Q = of_k[:k, 1:]``.
+class Pencil:
+    """The decoupled k x k pencil ``P (x) M + Q (x) K``: a later PWR element's
+    (:class:`LaterPencil`) or a Gauss-Legendre stage system's (app/gauss.py).
 
     ``shifts`` are the eigenvalues of P^-1 Q (h^2 times the unit element's), ``T`` the real
     basis, ``blocks`` the list of index groups (one index: a real shift, two: a complex
@@ -108,9 +108,9 @@ class LaterPencil:
     eigenvector matrix.
     """
 
-    def __init__(self, blocks: ElementBlocks):
-        k = blocks.degree
-        self.P, self.Q = blocks.of_m[:k, 1:], blocks.of_k[:k, 1:]
+    def __init__(self, P: np.ndarray, Q: np.ndarray):
+        k = len(P)
+        self.P, self.Q = P, Q
         mu, V = np.linalg.eig(np.linalg.solve(self.P, self.Q))
         order = np.lexsort((-mu.imag, mu.real))  # real values and each pair a +- ib together
         mu, V = mu[order], V[:, order]
@@ -133,3 +133,11 @@ class LaterPencil:
     def block(self, group) -> np.ndarray:
         """The real block of an index group: 1 x 1 (a real shift) or 2 x 2 (a pair)."""
         return self.B[np.ix_(group, group)]
+
+
+class LaterPencil(Pencil):
+    """The pencil of a later element: ``P = of_m[:k, 1:]``, ``Q = of_k[:k, 1:]``."""
+
+    def __init__(self, blocks: ElementBlocks):
+        k = blocks.degree
+        super().__init__(blocks.of_m[:k, 1:], blocks.of_k[:k, 1:])
