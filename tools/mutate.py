@@ -1,7 +1,7 @@
 """Break the code on purpose, one plausible bug at a time, and check that the suite notices.
 
     /usr/bin/python3 tools/mutate.py                  # every mutation, the table into docs/
-    /usr/bin/python3 tools/mutate.py --only NAME ...  # some of them (no table written)
+    /usr/bin/python3 tools/mutate.py --only NAME ...  # some of them, their rows updated
     /usr/bin/python3 tools/mutate.py --hints-only     # only each mutation's own tests (quick)
 
 The mutations are listed in ``tools/mutations/*.toml``, one ``[[mutation]]`` table each:
@@ -24,6 +24,7 @@ A mutation that truly changes no output is listed with ``equivalent = "why"`` an
 """
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -36,6 +37,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 LISTS = REPO / "tools" / "mutations"
 TABLE = REPO / "docs" / "mutations.md"
+RESULTS = LISTS / "results.json"  # the last result of each mutation, from which the table is
 PYTHON = "/usr/bin/python3" if Path("/usr/bin/python3").exists() else sys.executable
 
 
@@ -101,16 +103,29 @@ def run_suite(root, tests, hints_only, timeout):
     return status, failed[0] if failed else "", seconds
 
 
-def write_table(rows, total_seconds):
+def record(rows, mutations):
+    """Merge these results into RESULTS (by name; a mutation no longer listed is dropped)
+    and return every listed mutation's last result, in the lists' order."""
+    known = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    known.update({row["name"]: {key: row[key] for key in ("status", "caught_by", "seconds")}
+                  for row in rows})
+    known = {m["name"]: known[m["name"]] for m in mutations if m["name"] in known}
+    RESULTS.write_text(json.dumps(known, indent=1) + "\n")
+    return [dict(m, **known[m["name"]]) for m in mutations if m["name"] in known]
+
+
+def write_table(rows):
     """docs/mutations.md: one row a mutation, with the test that caught it."""
     caught = sum(row["status"] == "caught" for row in rows)
     run = sum(row["status"] != "equivalent" for row in rows)
+    total_seconds = sum(row["seconds"] for row in rows)
     lines = ["# Mutation table", "",
              "Written by `tools/mutate.py` (the mutations are in `tools/mutations/*.toml`): "
              "each plausible bug is applied alone in a scratch copy and the suite runs with "
              "`-x`, the mutation's own tests first, then the whole `make test` selection.", "",
-             f"{caught} of {run} mutations caught; the run took {total_seconds / 60:.0f} "
-             "minutes.", "",
+             f"{caught} of {run} mutations caught; their runs took {total_seconds / 60:.0f} "
+             "minutes on 2 cores (`make mutate` reruns them all; `--only NAME` one, whose row "
+             "is then updated).", "",
              "| mutation | kind | file | change | result | first failing test | s |",
              "|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -129,7 +144,7 @@ def main():
                         help="run only each mutation's own tests (a quick check, no table)")
     parser.add_argument("--timeout", type=float, default=1800, help="seconds per mutation")
     args = parser.parse_args()
-    mutations = load_mutations()
+    mutations = everything = load_mutations()
     if args.only:
         unknown = set(args.only) - {m["name"] for m in mutations}
         if unknown:
@@ -140,7 +155,7 @@ def main():
         if text.count(mutation["find"]) != mutation.get("count", 1):
             raise SystemExit(f"{mutation['name']}: its find occurs "
                              f"{text.count(mutation['find'])} times in {mutation['file']}")
-    rows, start = [], time.perf_counter()
+    rows = []
     with tempfile.TemporaryDirectory(prefix="pwr-mutate-") as scratch:
         root = Path(scratch)
         copy_tree(root)
@@ -158,8 +173,8 @@ def main():
             rows.append(row)
             print(f"{row['status']:>10}  {row['seconds']:6.0f} s  {mutation['name']}  "
                   f"{row['caught_by']}", flush=True)
-    if not args.only and not args.hints_only:
-        write_table(rows, time.perf_counter() - start)
+    if not args.hints_only:
+        write_table(record(rows, everything))
     survived = [row["name"] for row in rows if row["status"] not in ("caught", "equivalent")]
     if survived:
         print("not caught:", ", ".join(survived))
