@@ -21,7 +21,7 @@ from petsc4py import PETSc
 
 from meshes.spacetime import time_coordinate
 
-__all__ = ["TimeColumns", "nearest_level"]
+__all__ = ["TimeColumns", "fetch_entries", "nearest_level"]
 
 
 def nearest_level(values, levels, what: str) -> np.ndarray:
@@ -52,6 +52,20 @@ def _distinct_points(points, comm):
     keys = np.round(every / max(1e-9 * extent, 1e-300)).astype(np.int64)
     _, first = np.unique(keys[:, ::-1], axis=0, return_index=True)
     return every[first]
+
+
+def fetch_entries(vec: PETSc.Vec, indices) -> np.ndarray:
+    """Entries of a distributed vector at any global indices, on the rank asking
+    (collective; each rank asks for its own)."""
+    indices = np.asarray(indices, dtype=PETSc.IntType).ravel()
+    out = PETSc.Vec().createSeq(len(indices), comm=PETSc.COMM_SELF)
+    source = PETSc.IS().createGeneral(indices, comm=PETSc.COMM_SELF)
+    scatter = PETSc.Scatter().create(vec, source, out, None)
+    scatter.scatter(vec, out, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    values = out.getArray().copy()
+    for obj in (scatter, source, out):
+        obj.destroy()
+    return values
 
 
 class TimeColumns:
@@ -125,15 +139,7 @@ class TimeColumns:
 
     def fetch(self, vec: PETSc.Vec, grid_indices) -> np.ndarray:
         """Entries of a grid-ordered vector at any grid indices (collective)."""
-        indices = np.asarray(grid_indices, dtype=PETSc.IntType).ravel()
-        out = PETSc.Vec().createSeq(len(indices), comm=PETSc.COMM_SELF)
-        source = PETSc.IS().createGeneral(indices, comm=PETSc.COMM_SELF)
-        scatter = PETSc.Scatter().create(vec, source, out, None)
-        scatter.scatter(vec, out, addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        values = out.getArray().copy()
-        for obj in (scatter, source, out):
-            obj.destroy()
-        return values
+        return fetch_entries(vec, grid_indices)
 
     def dofs(self, grid_indices) -> np.ndarray:
         """Global DOF numbers at the given grid indices (collective)."""

@@ -42,7 +42,8 @@ class NodalGrid:
 
     def positions_of(self, space: np.ndarray) -> np.ndarray:
         """Position of each spatial point (rows of x or x, y) that is a grid position."""
-        if self.columns.node_lines is None and self.points.shape[1] > 1:  # a mesh file's
+        if self.columns is not None and self.columns.node_lines is None and \
+                self.points.shape[1] > 1:  # a mesh file's
             return self.columns.match(space)
         if self.points.shape[1] == 1:
             return nearest_level(space[:, 0], self.points[:, 0], "spatial")

@@ -27,7 +27,8 @@ class WaveResult:
     :func:`app.wave_problem.spatial_positions`), ``u_final`` (one row) and ``v_final`` live
     on rank 0 (None or empty
     elsewhere); ``grid`` and ``solution`` exist for a whole-domain solve only (the field
-    output), ``plot_field`` (t, field) when a plot was asked for: the field at the time
+    output; the tensor path's from its levels, its series written as it ran:
+    ``series_written``), ``plot_field`` (t, field) when a plot was asked for: the field at the time
     levels of :func:`plot_levels`, on rank 0.
     """
 
@@ -41,6 +42,7 @@ class WaveResult:
     grid: object = None
     solution: object = None
     files: object = None  # the run's staged outputs (app.output.RunFiles), set by the CLI
+    series_written: bool = False  # the u(x) series already written during the run
 
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,

@@ -17,35 +17,58 @@ __all__ = ["assembly_keys", "check_tensor", "run_tensor_wave", "spacetime_load_d
 
 
 def assembly_keys(values) -> dict:
-    """The report's ``assembly`` (which path ran) and ``assembly_reason`` (why)."""
-    asked = "assembly" in getattr(values, "given", frozenset())
-    return {"assembly": values["assembly"],
-            "assembly_reason": f"asked for (--assembly {values['assembly']})" if asked
-            else "the default (--assembly spacetime)"}
+    """The report's ``assembly`` (which path ran) and ``assembly_reason`` (why), as
+    :func:`check_tensor` decided them."""
+    return {"assembly": values["assembly"], "assembly_reason": values["assembly_reason"]}
+
+
+def _conditions(values, custom_forms, problem) -> list:
+    """(holds, option key, why the space-time path, what --assembly tensor is told) of each
+    condition under which the problem does not separate in the tensor path's way."""
+    from app.wave_problem import WaveProblem
+
+    in_slabs = next((key for key in ("slabs", "slab_length") if values[key] is not None), None)
+    return [
+        (values["method"] != "pwr", "method", f"--method {values['method']} (not PWR)",
+         "--assembly is for --method pwr"),
+        (custom_forms, "assembly", "a script's own space-time forms",
+         "tensor needs the built-in wave form: a script's own forms run on --assembly "
+         "spacetime"),
+        (problem not in (None, WaveProblem), "assembly", "a script's own problem",
+         "tensor runs the scalar wave only: use --assembly spacetime"),
+        (values["mesh"] is not None, "mesh", "a mesh file (--mesh)",
+         "--assembly tensor does not run on a mesh file yet: use --assembly spacetime"),
+        (values["handoff"] != "weak", "handoff", f"--handoff {values['handoff']}",
+         "--assembly tensor hands off weakly: drop --handoff or use --assembly spacetime"),
+        (bool(values["petsc_option"]), "petsc_option", "--petsc-option",
+         "not with --assembly tensor"),
+        (in_slabs is not None, in_slabs or "slabs",
+         f"slabs asked (--{(in_slabs or '').replace('_', '-')}): the space-time slab solve",
+         None),
+    ]
 
 
 def check_tensor(values, custom_forms=False, problem=None) -> None:
-    """Refuse what the tensor path cannot do yet (one line naming the option)."""
-    from app.wave_problem import WaveProblem
-
-    if values.get("assembly") != "tensor":
+    """Decide the path (``values["assembly"]``: tensor or spacetime) and why
+    (``values["assembly_reason"]``): ``auto`` takes the tensor path unless a condition
+    holds; ``tensor`` where a condition holds is refused (one line naming the option),
+    except slabs, which the tensor path steps element by element to the same numbers."""
+    asked = values["assembly"]
+    if asked == "spacetime":
+        values["assembly_reason"] = "asked for (--assembly spacetime)"
         return
-    refusals = [
-        (values["method"] != "pwr", "method", "--assembly is for --method pwr"),
-        (custom_forms, "assembly", "tensor needs the built-in wave form: a script's own "
-                                   "forms run on --assembly spacetime"),
-        (problem not in (None, WaveProblem), "assembly", "tensor runs the scalar wave only: "
-                                                         "use --assembly spacetime"),
-        (values["mesh"] is not None, "mesh", "--assembly tensor does not run on a mesh file "
-                                             "yet: use --assembly spacetime"),
-        (values["handoff"] != "weak", "handoff", "--assembly tensor hands off weakly: drop "
-                                                 "--handoff or use --assembly spacetime"),
-        (bool(values["petsc_option"]), "petsc_option", "not with --assembly tensor"),
-    ] + [(values[key] is not None, key, "--assembly tensor writes --final-csv and --json")
-         for key in ("xdmf", "vtx", "plot")]
-    for refused, key, message in refusals:
-        if refused:
-            raise InputError(key, message)
+    for holds, key, reason, refusal in _conditions(values, custom_forms, problem):
+        if not holds:
+            continue
+        if asked == "tensor" and refusal is not None:
+            raise InputError(key, refusal)
+        if asked == "auto":
+            values["assembly"], values["assembly_reason"] = "spacetime", f"auto: {reason}"
+            return
+    values["assembly"] = "tensor"
+    values["assembly_reason"] = "asked for (--assembly tensor)" if asked == "tensor" else \
+        "auto: the problem separates (the built-in wave form, coefficients constant in t, " \
+        "the weak hand-off)"
 
 
 def spacetime_load_degrees(values) -> dict:
@@ -125,13 +148,16 @@ def _spatial_error(values, V, exact):
     return error
 
 
-def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
+def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
     """The PWR wave on the semi-discrete system: the first element coupled with the
-    penalty, every later one decoupled in time; returns the run's WaveResult."""
+    penalty, every later one decoupled in time; returns the run's WaveResult. Each
+    element's levels go to the field outputs (:func:`_level_outputs`): the u(x) series
+    (``series``, a :class:`app.series.SeriesWriter`), the plot, the whole field."""
     from app.exact import wave_exact_solution
     from app.semidiscrete import run_stepped_wave
     from app.solver import choose_solver
     from app.tensor import TensorPWR
+    from meshes.grading import refined_levels
 
     k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
     degrees = spacetime_load_degrees(values)
@@ -146,22 +172,45 @@ def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
             load_points=(degrees.get("L", 0) + 2) // 2,
             error=_spatial_error(values, system.V, wave_exact_solution(values)))
         stepper.start(t_nodes[0])
-        made.append((stepper, system))
+        outputs = _level_outputs(values, axis, comm, system, series)
+        made.append((stepper, system, outputs))
 
         def advance(n):  # the last element's solves are checked
             stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
                          checked=n == steps - 1)
+            if outputs is not None:
+                outputs.add(n, stepper.levels, refined_levels(t_nodes[n:n + 2], k))
         return stepper, advance
 
     result = run_stepped_wave(values, axis, comm, "pwr", f"PWR wave (tensor, k = {k})",
                               make_stepper, {"eps": values["eps"], **stability},
                               system_options={"load_degree": degrees.get("L")})
-    stepper, system = made[0]
+    stepper, system, outputs = made[0]
     if result.v_final is None:  # off rank 0: empty, as the space-time path's
         result.v_final = np.zeros(0)
+    if outputs is not None:
+        result.grid, result.series_written = outputs.whole(), True
+        if outputs.plot is not None and comm.rank == 0:
+            result.plot_field = outputs.plot.field()
     result.report.update(_tensor_report(values, comm, axis, stepper, system))
     stepper.destroy()
     return result
+
+
+def _level_outputs(values, axis, comm, system, series):
+    """What the field outputs take of each element's levels (None: no field output): the
+    series, the plot's levels, and every level where the whole field is written (``--xdmf``
+    without slabs, ``--vtx``)."""
+    from app.level_grid import LevelOutputs
+    from app.slabs import _PlotSamples
+
+    in_slabs = values["slabs"] is not None or values["slab_length"] is not None
+    keep = bool(values["xdmf"] and not in_slabs) or bool(values["vtx"])
+    if series is None and not values["plot"] and not keep:
+        return None
+    plot = _PlotSamples(axis.levels(values["degree"]), system.coordinates.ndim) \
+        if values["plot"] else None
+    return LevelOutputs(system.coordinates, comm, series, plot, keep)
 
 
 def _tensor_report(values, comm, axis, stepper, system) -> dict:

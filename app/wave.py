@@ -62,7 +62,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
-        if values["method"] == "pwr" and "assembly" not in result.report:
+        if values["method"] == "pwr":
             from app.tensor_wave import assembly_keys
 
             result.report.update(assembly_keys(values))
@@ -82,9 +82,9 @@ def solve(values, axis, stability, comm, variant, files):
 
         return run_gauss_wave(values, axis, comm)
     if values["assembly"] == "tensor":
-        from app.tensor_wave import run_tensor_wave
+        from app.wave_output import run_tensor_writing_series
 
-        return run_tensor_wave(values, axis, comm, stability)
+        return run_tensor_writing_series(values, axis, stability, comm, files)
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 

@@ -56,7 +56,7 @@ def check(values, axis, comm_size=1, w_max=None):
         check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
                       float(np.diff(axis.nodes).max()), fixed, values["allow_unstable"],
                       step_key="elements")
-    if stepping:  # Gauss-Legendre is stable for any step, Newmark was checked above
+    if values["method"] in STEPPERS:  # Gauss-Legendre: stable for any step; Newmark: above
         return {}
     return stability_figures(values, axis, w_max)
 

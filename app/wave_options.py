@@ -104,10 +104,12 @@ OPTIONS = [
                                "through the vertices of the time axis: newmark, or gauss "
                                "(Gauss-Legendre)",
            "pwr", choices=("pwr", "newmark", "gauss")),
-    Option("assembly", "choice", "how PWR is assembled: spacetime (the (x, t) mesh) or tensor "
+    Option("assembly", "choice", "how PWR is assembled: spacetime (the (x, t) mesh), tensor "
                                  "(the semi-discrete system, one time element after another, "
-                                 "decoupled in time)", "spacetime",
-           choices=("spacetime", "tensor")),
+                                 "decoupled in time), or auto: tensor wherever the problem "
+                                 "separates (the built-in form, no --mesh, --slabs, "
+                                 "--petsc-option, or --handoff other than weak)", "auto",
+           choices=("auto", "spacetime", "tensor")),
     Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
            choices=(1, 2, 3)),
     Option("newmark_beta", "float", "Newmark beta", 0.25, minimum=0.0,

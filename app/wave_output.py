@@ -10,7 +10,8 @@ import numpy as np
 
 from app.results import WaveResult, stability_note
 
-__all__ = ["output_files", "run_slabs_writing_series", "write_outputs"]
+__all__ = ["output_files", "refined_field", "run_slabs_writing_series",
+           "run_tensor_writing_series", "write_outputs"]
 
 
 def output_files(values):
@@ -36,11 +37,12 @@ def write_outputs(values, result: WaveResult, comm):
     start = time.perf_counter()
     with timings("output"):
         if values["xdmf"] and result.grid is not None:
-            write_xdmf(values, result.grid, comm, files)
+            write_xdmf(values, result.grid, comm, files, series=not result.series_written)
         if values["vtx"]:
             from app.compat import write_vtx
 
-            write_vtx(files.stage(values["vtx"]), result.solution)
+            write_vtx(files.stage(values["vtx"]), result.solution if result.solution is not
+                      None else refined_field(values, result.grid, comm))
         if comm.rank == 0:
             if values["final_csv"]:
                 write_final_csv(files.stage(values["final_csv"]), result)
@@ -65,17 +67,30 @@ def write_final_csv(path, result: WaveResult):
     write_csv(path, space + fields, rows.tolist())
 
 
-def write_xdmf(values, grid, comm, files):
-    """The field on a refined Q1 mesh (every Q_k node a vertex) and u(x) as a time series,
-    into the run's staging folder (the HDF5 files beside their XDMF)."""
+def write_xdmf(values, grid, comm, files, series=True):
+    """The field on a refined Q1 mesh (every Q_k node a vertex) and, with ``series``, u(x)
+    as a time series, into the run's staging folder (the HDF5 files beside their XDMF)."""
     from dolfinx.io import XDMFFile
 
-    from app.compat import function_space, lagrange_element
     from app.series import SeriesWriter
+
+    names = output_files(values)["xdmf"]
+    u1 = refined_field(values, grid, comm)
+    with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
+        out.write_mesh(u1.function_space.mesh)
+        out.write_function(u1)
+    if series:
+        with SeriesWriter(files.stage(names[3]), values, comm) as writer:
+            writer.write(grid)
+
+
+def refined_field(values, grid, comm):
+    """The grid's field as a Q1 function on the space-time mesh through every Q_k node
+    (the spatial mesh refined k times a cell, extruded through the grid's time levels)."""
+    from app.compat import function_space, lagrange_element
     from app.wave_problem import spatial_extent
     from meshes.spacetime import create_spacetime_mesh
 
-    names = output_files(values)["xdmf"]
     if values.get("mesh") is not None:  # the file's mesh through every Q_k node, extruded
         from app.spatial_mesh import file_mesh
         from meshes.mesh_file import extrude_file_mesh
@@ -86,13 +101,8 @@ def write_xdmf(values, grid, comm, files):
         extent, cells = spatial_extent(values)
         mesh, _ = create_spacetime_mesh(comm, extent, [n * values["degree"] for n in cells],
                                         grid.t_levels)
-    u1 = nodal_function(function_space(mesh, lagrange_element(
+    return nodal_function(function_space(mesh, lagrange_element(
         mesh.topology.cell_type.name, 1)), grid)
-    with XDMFFile(comm, str(files.stage(names[1])), "w") as out:
-        out.write_mesh(mesh)
-        out.write_function(u1)
-    with SeriesWriter(files.stage(names[3]), values, comm) as series:
-        series.write(grid)
 
 
 def nodal_function(V, grid):
@@ -147,6 +157,20 @@ def snapshot_panels(result: WaveResult) -> list:
                    (f"error u_h - u, t = {t[-1]:.4g}", (field[-1] - exact).reshape(shape),
                     False)]
     return panels
+
+
+def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResult:
+    """The tensor run (app/tensor_wave.py), its u(x) series written element by element
+    (staged) through the one series writer."""
+    from contextlib import nullcontext
+
+    from app.series import SeriesWriter
+    from app.tensor_wave import run_tensor_wave
+
+    writer = SeriesWriter(files.stage(output_files(values)["xdmf"][-1]), values, comm) \
+        if values["xdmf"] else nullcontext()
+    with writer as series:
+        return run_tensor_wave(values, axis, comm, stability, series)
 
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
