@@ -139,7 +139,7 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--json", loop(d) / "r.json"], "json"),
     (lambda d: ["--final-csv", dangling(d)], "final-csv"),
     (lambda d: ["--assembly", "tensor", "--method", "gauss"], "method"),
-    (lambda d: ["--assembly", "tensor", "--xdmf", d / "u.xdmf"], "xdmf"),
+    (lambda d: ["--assembly", "tensor", "--handoff", "residual", "--slabs", 2], "handoff"),
 ]
 
 OSCILLATOR = [
@@ -199,6 +199,8 @@ EXAMPLES = [  # (the script in examples/, argv, the option the message names)
     (KLEIN_GORDON, ["--b", "nan"], "b"),
     (KLEIN_GORDON, ["--b", "1e400"], "b"),
     (KLEIN_GORDON, ["--b", "-1e10", "--nx", "0"], "nx"),  # a negative value is a value
+    (KLEIN_GORDON, ["--assembly", "tensor"], "assembly"),  # its own forms: space-time only
+    (ELASTODYNAMICS, ["--assembly", "tensor"], "assembly"),  # its own problem
     (ELASTODYNAMICS, ["--rho", "inf"], "rho"),
     (ELASTODYNAMICS, ["--lame-mu", "inf"], "lame-mu"),
     (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--rho", "1e-300"], "rho"),

@@ -144,7 +144,11 @@ SLABS = ["--slabs", "2", "--nx", "80", "--elements", "400"]
 
 
 @pytest.mark.parametrize("program, argv, key, name, named", [
-    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf", "u.xdmf"),  # u.h5: 66 kB
+    ("app.wave", ["--scene", "ex5", "--assembly", "spacetime", "--xdmf"], "xdmf", "u.xdmf",
+     "u.xdmf"),  # u.h5: 66 kB
+    # the tensor path writes the series during the run, before the whole field
+    ("app.wave", ["--scene", "ex5", "--assembly", "tensor", "--xdmf"], "xdmf", "u.xdmf",
+     "u-series.xdmf"),
     ("app.wave", ["--scene", "ex5", *SLABS, "--xdmf"], "xdmf", "u.xdmf", "u-series.xdmf"),
     ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv",
      "a.csv"),
@@ -153,7 +157,8 @@ def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, nam
                                                           small_disk):
     """A real full disk: HDF5's failure inside DOLFINx's XDMF writer (a RuntimeError, after
     HDF5's own error stack, which must not reach the terminal) at the end of the run and,
-    in slabs, during the solve (the series, the file named); and a CSV's OSError."""
+    in slabs and on the tensor path, during the solve (the series, the file named); and a
+    CSV's OSError."""
     result = subprocess.run([PYTHON, "-m", program, "--quiet", *argv, str(small_disk / name)],
                             cwd=REPO, capture_output=True, text=True, timeout=120,
                             env=dict(os.environ, PYTHONPATH=str(REPO)))
@@ -167,7 +172,8 @@ def test_a_full_disk_is_one_line_exit_1_and_nothing_left(program, argv, key, nam
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("program, argv, key, name", [
-    ("app.wave", ["--scene", "ex5", "--xdmf"], "xdmf", "u.xdmf"),  # written collectively
+    ("app.wave", ["--scene", "ex5", "--assembly", "spacetime", "--xdmf"], "xdmf",
+     "u.xdmf"),  # written collectively
     ("app.oscillator", ["--scene", "ex1", "--elements", "2000", "--csv"], "csv", "a.csv"),
 ])
 def test_a_full_disk_under_mpirun_is_one_line_of_ours(program, argv, key, name, small_disk):

@@ -46,7 +46,7 @@ def dof_values_at(uh, t):
 
 
 def test_snapshots_are_the_dofs_at_their_times(tmp_path):
-    values, result = executed(SHORT, tmp_path)
+    values, result = executed([*SHORT, "--assembly", "spacetime"], tmp_path)
     t, field = result.plot_field
     levels = result.grid.t_levels
     assert len(t) == 6 and t[0] == levels[0] and t[-1] == levels[-1]

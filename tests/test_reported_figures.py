@@ -209,10 +209,12 @@ def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
 @pytest.fixture(scope="module")
 def wave_runs(tmp_path_factory):
     """The wave case against the true solution, against the true one plus OFFSET (whole
-    domain and 3 slabs), and refined by 2 in x and t."""
+    domain and 3 slabs, both space-time), and refined by 2 in x and t (these two by auto:
+    the tensor path)."""
     tmp = tmp_path_factory.mktemp("wave")
     return {"true": wave_run(tmp, "true", *WAVE, "--exact", TRUE),
-            "whole": wave_run(tmp, "whole", *WAVE, "--exact", f"{TRUE} + {OFFSET}"),
+            "whole": wave_run(tmp, "whole", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
+                              "--assembly", "spacetime"),
             "slabs": wave_run(tmp, "slabs", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
                               "--slabs", 3),
             "fine": wave_run(tmp, "fine", *WAVE, "--exact", TRUE, "--nx", 16,

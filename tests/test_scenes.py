@@ -162,10 +162,13 @@ def constants_of(form):
 
 
 def test_no_damping_or_force_forms_unless_asked(monkeypatch, tmp_path):
-    plain = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--quiet"])
+    # the space-time forms: --assembly spacetime (the tensor path compiles no a_system)
+    plain = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--assembly", "spacetime",
+                                               "--quiet"])
     assert plain["L"] is None and plain["L_penalty"] is None
     assert len(constants_of(plain["a_system"])) == 1  # alpha only
-    rich = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--damping", "0.1",
+    rich = captured_forms(monkeypatch, wave, ["--scene", "ex5", "--assembly", "spacetime",
+                                              "--damping", "0.1",
                                               "--force", "exp(-t)", "--v0", "0.1",
                                               "--exact", "none", "--quiet"])
     assert rich["L"] is not None and rich["L_penalty"] is not None

@@ -56,7 +56,7 @@ def assert_same_state(reference, result):
 @pytest.mark.parametrize("name", CASES)
 def test_tensor_path_gives_the_space_time_solution(name):
     args, elements, errors = CASES[name]
-    whole = run(args, elements=elements)[1]
+    whole = run(args, elements=elements, assembly="spacetime")[1]
     tensor = run(args, elements=elements, assembly="tensor")[1]
     assert_same_state(whole, tensor)
     assert ("l2_error" in tensor.report) is errors
@@ -69,7 +69,7 @@ def test_tensor_path_gives_the_space_time_solution(name):
 @pytest.mark.parametrize("name", ["1d-q2-dirichlet-source", "2d-q1-stabilized-damped"])
 def test_tensor_path_gives_the_slabs_solution(name):
     args, elements, _ = CASES[name]
-    slabs = run(args, elements=elements, slabs=3)[1]
+    slabs = run(args, elements=elements, slabs=3, assembly="spacetime")[1]
     tensor = run(args, elements=elements, slabs=3, assembly="tensor")[1]
     assert_same_state(slabs, tensor)
     assert tensor.report["slabs"] == 3
@@ -81,7 +81,7 @@ def test_tensor_path_is_the_one_element_slab_run_for_any_eps(name):
     a_final and the penalty included: the same numbers at a large eps too (with small eps
     the penalty's rows hide a_final)."""
     args, elements, _ = CASES[name]
-    slabs = run(args, eps=1.0, elements=elements, slabs=elements)[1]
+    slabs = run(args, eps=1.0, elements=elements, slabs=elements, assembly="spacetime")[1]
     tensor = run(args, eps=1.0, elements=elements, assembly="tensor")[1]
     assert_same_state(slabs, tensor)
     assert tensor.report["v0_error"] > 1e-6  # the penalty is loose: a_final counts
@@ -236,7 +236,6 @@ def test_first_element_is_the_ode_solvers_one_element_system_at_a_loose_eps(pena
 
 @pytest.mark.parametrize("option, extra", [
     ("method", {"method": "newmark"}), ("handoff", {"handoff": "residual", "slabs": 2}),
-    ("xdmf", {"xdmf": "out.xdmf"}), ("plot", {"plot": "out.png"}),
     ("petsc_option", {"petsc_option": "mat_mumps_icntl_14=50"})])
 def test_tensor_refuses_what_it_cannot_do(option, extra, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -262,8 +261,9 @@ def test_tensor_refuses_a_scripts_own_forms():
 
 
 def test_space_time_report_names_its_assembly():
-    report = run(CASES["1d-q1-free"][0], elements=12)[1].report
-    assert report["assembly"] == "spacetime" and "default" in report["assembly_reason"]
+    report = run(CASES["1d-q1-free"][0], elements=12, assembly="spacetime")[1].report
+    assert report["assembly"] == "spacetime" and "asked" in report["assembly_reason"]
+    assert "later_elements" not in report
 
 
 @pytest.mark.mpi

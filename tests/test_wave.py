@@ -120,7 +120,7 @@ def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch)
     monkeypatch.setattr(app.system, "PWRSystem", no_assembly)
     out = tmp_path / "r.json"
     code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
-                                "--json", str(out)])
+                                "--assembly", "spacetime", "--json", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     h_stable = largest_stable_step(wave_frequency_bound(2, 1.0, 1.0), 2)
