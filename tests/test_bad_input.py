@@ -200,7 +200,7 @@ EXAMPLES = [  # (the script in examples/, argv, the option the message names)
     (KLEIN_GORDON, ["--b", "1e400"], "b"),
     (KLEIN_GORDON, ["--b", "-1e10", "--nx", "0"], "nx"),  # a negative value is a value
     (KLEIN_GORDON, ["--assembly", "tensor"], "assembly"),  # its own forms: space-time only
-    (ELASTODYNAMICS, ["--assembly", "tensor"], "assembly"),  # its own problem
+    (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--assembly", "tensor"], "assembly"),
     (ELASTODYNAMICS, ["--rho", "inf"], "rho"),
     (ELASTODYNAMICS, ["--lame-mu", "inf"], "lame-mu"),
     (ELASTODYNAMICS, ["--height", "1", "--ny", "2", "--rho", "1e-300"], "rho"),

@@ -19,7 +19,7 @@ LAYERS = [
                     "app.option_values", "app.options", "app.timing", "app.launch"}),
     ("meshes and forms", {"meshes.*", "forms.*"}),
     ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid",
-                     "app.level_map", "app.time_pencil"}),
+                     "app.level_map", "app.time_pencil", "app.level_grid"}),
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave"}),

@@ -32,7 +32,7 @@ def report_beside(tmp_path, name):
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_one_slab_is_the_whole_domain_solve(degree, tmp_path):
     args = [*MANUFACTURED, "--degree", degree, *stable_axis(degree, 12, 2.0)]
-    whole = final_state(args, tmp_path)
+    whole = final_state([*args, "--assembly", "spacetime"], tmp_path)  # the space-time solve
     one = final_state([*args, "--slabs", 1], tmp_path, "one.csv")
     assert np.abs(whole - one).max() < 5e-12  # measured <= 5.2e-13
     assert_same_figures(report_beside(tmp_path, "final.csv"), report_beside(tmp_path, "one.csv"),
@@ -45,7 +45,7 @@ def test_weak_handoff_reproduces_the_whole_domain_solution(case, slabs, tmp_path
     data = PULSE if case == "pulse" else MANUFACTURED
     args = [*data, "--degree", 2, "--eps", 1e-12, *stable_axis(2, 16, 3.0)]
     count = args[args.index("--elements") + 1] if slabs == "one-element" else slabs
-    whole = final_state(args, tmp_path)
+    whole = final_state([*args, "--assembly", "spacetime"], tmp_path)
     sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
     assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # <= 6.0e-14
     assert_same_figures(report_beside(tmp_path, "final.csv"), report_beside(tmp_path, "slabs.csv"),

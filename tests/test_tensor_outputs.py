@@ -164,3 +164,20 @@ def test_tensor_with_a_scripts_forms_is_one_line(tmp_path):
     assert done.returncode == 2 and len(lines) == 1, done.stderr
     assert "--assembly" in lines[0] and "own forms" in lines[0]
     assert not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.mpi
+def test_two_ranks_write_the_serial_space_time_files(tmp_path):
+    """The tensor run on 2 ranks (each rank's levels gathered into the series by rank 0,
+    the whole field written collectively) writes the serial space-time run's files."""
+    series, field, _ = files_of(tmp_path, "serial", CASE_2D, "spacetime")
+    folder = tmp_path / "parallel"
+    folder.mkdir()
+    done = run_module("app.wave", *CASE_2D, "--assembly", "tensor", "--xdmf",
+                      folder / "u.xdmf", ranks=2)
+    assert done.returncode == 0, done.stderr
+    assert_same_series(series, read_series(folder / "u-series.h5"))
+    (points, _, u), (points_p, _, u_p) = field, read_xdmf_field(folder / "u.xdmf")
+    order, order_p = (np.lexsort(p[:, ::-1].T) for p in (points, points_p))
+    assert np.allclose(points[order], points_p[order_p], rtol=0, atol=1e-12)
+    assert np.abs(u[order] - u_p[order_p]).max() <= 1e-9 * np.abs(u).max()

@@ -219,7 +219,8 @@ def test_wave_stabilization_is_the_one_named(stabilization, tmp_path):
     x, u, v = final_csv(["--length", length, "--nx", nx, "--degree", 1, "--left", 0,
                          "--right", 0, "--u0", f"sin({j}*pi*x/{length})", "--v0", 0,
                          "--t-end", h_t * elements, "--elements", elements, "--dt-first", h_t,
-                         "--eps", eps, "--stabilization", stabilization], tmp_path)
+                         "--eps", eps, "--stabilization", stabilization,
+                         "--assembly", "spacetime"], tmp_path)  # the whole-domain system
     nodes = h_t * np.arange(elements + 1)
     one = np.ones((1, 1))
     q = {projected: numpy_pwr_linear(one, 0 * one, w2 * one, one, np.ones(1), np.zeros(1),

@@ -100,7 +100,7 @@ def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
         out = tmp_path / f"{solver}-{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--degree", 2,
                             *stable_axis(2, 40, 3.0), "--solver", solver, "--final-csv", out,
-                            "--quiet", ranks=ranks)
+                            "--assembly", "spacetime", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals[solver, ranks] = read_csv(out)[1]
     reference = finals["mumps", 1]
