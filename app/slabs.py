@@ -36,7 +36,7 @@ import numpy as np
 
 from app.results import WaveResult, add_final_errors, report_header, stability_note
 
-__all__ = ["HANDOFFS", "SlabShape", "run_slabs"]
+__all__ = ["HANDOFFS", "PlotSamples", "SlabShape", "run_slabs"]
 
 HANDOFFS = ("weak", "residual", "derivative")
 LEVEL_MAP = True  # reused one-element slabs on a level map where they can (False: never)
@@ -248,7 +248,7 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
     variant = variant or Variant()
     exact = variant.problem.exact_solution(values)
     shapes, seconds, l2_squares, rss, handoff, shape = [], [], [], {}, None, None
-    plot = _PlotSamples(axis.levels(k), len(spatial_extent(values)[0])) \
+    plot = PlotSamples(axis.levels(k), len(spatial_extent(values)[0])) \
         if values["plot"] else None
     every = exact is not None or plot is not None or on_slab is not None
     same, index = _same_as_previous(axis), 0
@@ -368,9 +368,9 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
     return report
 
 
-class _PlotSamples:
+class PlotSamples:
     """The time levels a plot draws (:func:`app.results.plot_levels` of the whole axis),
-    gathered slab by slab on rank 0."""
+    gathered slab by slab (the tensor path: element by element) on rank 0."""
 
     def __init__(self, t_levels, dimension):
         from app.results import plot_levels

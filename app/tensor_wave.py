@@ -202,13 +202,13 @@ def _level_outputs(values, axis, comm, system, series):
     series, the plot's levels, and every level where the whole field is written (``--xdmf``
     without slabs, ``--vtx``)."""
     from app.level_grid import LevelOutputs
-    from app.slabs import _PlotSamples
+    from app.slabs import PlotSamples
 
     in_slabs = values["slabs"] is not None or values["slab_length"] is not None
     keep = bool(values["xdmf"] and not in_slabs) or bool(values["vtx"])
     if series is None and not values["plot"] and not keep:
         return None
-    plot = _PlotSamples(axis.levels(values["degree"]), system.coordinates.ndim) \
+    plot = PlotSamples(axis.levels(values["degree"]), system.coordinates.ndim) \
         if values["plot"] else None
     return LevelOutputs(system.coordinates, comm, series, plot, keep)
 

@@ -59,6 +59,10 @@ def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-1
         a, b = serial[key], parallel[key]
         if isinstance(a, dict):
             assert_same_figures(a, b, f"{where}/{key}", relative, absolute)
+        elif isinstance(a, list) and any(isinstance(item, list) for item in a):
+            # a table of numbers (the tensor path's time_pencil_shifts): as arrays
+            assert np.asarray(b, dtype=float) == pytest.approx(
+                np.asarray(a, dtype=float), rel=relative, abs=absolute), (where, key, a, b)
         elif isinstance(a, (float, list)):
             assert b == pytest.approx(a, rel=relative, abs=absolute), (where, key, a, b)
         else:
