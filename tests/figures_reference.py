@@ -24,7 +24,8 @@ WEAK = ["--v0", "sin(2*pi*x)", "--eps", 1e-2, "--exact", f"{TRUE} + {OFFSET}"]
 RUNS = [
     ("fig7", ["oscillator", "--scene", "fig7", "--gauss-dt", 0.5]),
     ("fig5", ["oscillator", "--scene", "fig5-quadratic", "--gauss-dt", "pi/3"]),
-    ("whole", ["wave", *WAVE, *WEAK]),
+    ("whole", ["wave", *WAVE, *WEAK, "--assembly", "spacetime"]),  # its peak_rss_mb
+    ("tensor", ["wave", *WAVE, *WEAK]),  # auto: the tensor path
     ("slabs", ["wave", *WAVE, *WEAK, "--slabs", 3]),
     ("newmark", ["wave", *WAVE, "--method", "newmark", "--exact",
                  f"{TRUE} + {SMOOTH_OFFSET}"]),
