@@ -4,9 +4,10 @@
     mpirun -n 2 python -m app.wave --degree 2 --nx 40 --elements 250 --xdmf out/u.xdmf
 
 The options (app/wave_options.py), their check, whole, before any mesh is made
-(app/wave_checks.py), and the run: the whole domain at once (app/wave_problem.py), in slabs
-(app/slabs.py) or by a time-stepping baseline (app/newmark.py, app/gauss.py), then the
-outputs (app/wave_output.py). A time axis that would blow up is refused before anything is
+(app/wave_checks.py), and the run: PWR on the semi-discrete system element by element
+(app/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
+(x, t) domain at once (app/wave_problem.py), in slabs (app/slabs.py), or a time-stepping
+baseline (app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time axis that would blow up is refused before anything is
 assembled.
 """
 
