@@ -4,9 +4,10 @@
     mpirun -n 2 python -m app.wave --degree 2 --nx 40 --elements 250 --xdmf out/u.xdmf
 
 The options (app/wave_options.py), their check, whole, before any mesh is made
-(app/wave_checks.py), and the run: the whole domain at once (app/wave_problem.py), in slabs
-(app/slabs.py) or by a time-stepping baseline (app/newmark.py, app/gauss.py), then the
-outputs (app/wave_output.py). A time axis that would blow up is refused before anything is
+(app/wave_checks.py), and the run: PWR on the semi-discrete system element by element
+(app/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
+(x, t) domain at once (app/wave_problem.py), in slabs (app/slabs.py), or a time-stepping
+baseline (app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time axis that would blow up is refused before anything is
 assembled.
 """
 
@@ -62,7 +63,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = solve(values, axis, stability, comm, variant, files)
-        if values["method"] == "pwr" and "assembly" not in result.report:
+        if values["method"] == "pwr":
             from app.tensor_wave import assembly_keys
 
             result.report.update(assembly_keys(values))
@@ -82,9 +83,9 @@ def solve(values, axis, stability, comm, variant, files):
 
         return run_gauss_wave(values, axis, comm)
     if values["assembly"] == "tensor":
-        from app.tensor_wave import run_tensor_wave
+        from app.wave_output import run_tensor_writing_series
 
-        return run_tensor_wave(values, axis, comm, stability)
+        return run_tensor_writing_series(values, axis, stability, comm, files)
     if axis.slabs is None:
         from app.wave_problem import run_whole_domain
 

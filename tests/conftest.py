@@ -39,9 +39,11 @@ def assert_same_to_round_off(a, b, relative=1e-11):
     assert np.abs(a - b).max() < relative * np.abs(a).max()
 
 
-# what two runs of one computation may report differently: timings, memory, the rank count
+# what two runs of one computation may report differently: timings, memory, the rank count,
+# why the path ran (asked for, or auto's condition)
 NOT_FIGURES = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
-               "slab_first_s", "slab_median_s"}
+               "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s",
+               "assembly_reason"}
 
 
 def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-12,
@@ -57,6 +59,10 @@ def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-1
         a, b = serial[key], parallel[key]
         if isinstance(a, dict):
             assert_same_figures(a, b, f"{where}/{key}", relative, absolute)
+        elif isinstance(a, list) and any(isinstance(item, list) for item in a):
+            # a table of numbers (the tensor path's time_pencil_shifts): as arrays
+            assert np.asarray(b, dtype=float) == pytest.approx(
+                np.asarray(a, dtype=float), rel=relative, abs=absolute), (where, key, a, b)
         elif isinstance(a, (float, list)):
             assert b == pytest.approx(a, rel=relative, abs=absolute), (where, key, a, b)
         else:

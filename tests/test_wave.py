@@ -100,7 +100,7 @@ def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
         out = tmp_path / f"{solver}-{ranks}.csv"
         result = run_module("app.wave", *MANUFACTURED, "--degree", 2,
                             *stable_axis(2, 40, 3.0), "--solver", solver, "--final-csv", out,
-                            "--quiet", ranks=ranks)
+                            "--assembly", "spacetime", "--quiet", ranks=ranks)
         assert result.returncode == 0, result.stderr
         finals[solver, ranks] = read_csv(out)[1]
     reference = finals["mumps", 1]
@@ -120,7 +120,7 @@ def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch)
     monkeypatch.setattr(app.system, "PWRSystem", no_assembly)
     out = tmp_path / "r.json"
     code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
-                                "--json", str(out)])
+                                "--assembly", "spacetime", "--json", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     h_stable = largest_stable_step(wave_frequency_bound(2, 1.0, 1.0), 2)
