@@ -19,15 +19,12 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
-__all__ = ["INNER_RTOL", "PRESB", "amg_ksp", "amg_package", "krylov"]
+from app.compat import amg_package
+
+__all__ = ["INNER_RTOL", "PRESB", "amg_ksp", "krylov"]
 
 INNER_RTOL = 1e-6  # PRESB's inner CG solves (FGMRES takes inexact ones)
 MAX_ITERATIONS = 1000
-
-
-def amg_package() -> str:
-    """hypre's BoomerAMG where this PETSc has it (Debian's does), else PETSc's own GAMG."""
-    return "hypre" if hasattr(PETSc.PC.Type, "HYPRE") else "gamg"
 
 
 def _krylov_settings(ksp, kind, rtol):

@@ -224,3 +224,11 @@ def write_vtx(path, function):
     with dolfinx.io.VTXWriter(function.function_space.mesh.comm, str(path), [function],
                               engine="BP4") as writer:
         writer.write(0.0)
+
+
+def amg_package() -> str:
+    """hypre's BoomerAMG where this PETSc build has it (Debian 12's and 13's do), else
+    PETSc's own GAMG: the build, not the release, decides."""
+    from petsc4py import PETSc
+
+    return "hypre" if hasattr(PETSc.PC.Type, "HYPRE") else "gamg"

@@ -7,8 +7,8 @@ The options (app/wave_options.py), their check, whole, before any mesh is made
 (app/wave_checks.py), and the run: PWR on the semi-discrete system element by element
 (app/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
 (x, t) domain at once (app/wave_problem.py), in slabs (app/slabs.py), or a time-stepping
-baseline (app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time axis that would blow up is refused before anything is
-assembled.
+baseline (app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time
+axis that would blow up is refused before anything is assembled.
 """
 
 import sys

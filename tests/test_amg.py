@@ -14,10 +14,12 @@ from app.solver import LinearSolver
 from app.wave import execute
 from tests.conftest import run_module
 
-TWO_D = ["--length", 2, "--height", 1, "--nx", 8, "--ny", 6, "--t-end", 0.9,
+# plain PWR beyond its stability limit on purpose (a short run, compared solver against
+# solver, not against the exact solution): the shifts are those of the real runs' elements
+TWO_D = ["--allow-unstable", "--length", 2, "--height", 1, "--nx", 8, "--ny", 6, "--t-end", 0.9,
          "--u0", "sin(pi*x/2)*cos(pi*y)", "--v0", "y", "--left", "0", "--elements", 12]
-ONE_D = ["--length", 1, "--nx", 16, "--t-end", 1.3, "--u0", "sin(pi*x)", "--v0", "x",
-         "--force", "cos(7*x)*t", "--right", "0", "--elements", 14]
+ONE_D = ["--allow-unstable", "--length", 1, "--nx", 16, "--t-end", 1.3, "--u0", "sin(pi*x)",
+         "--v0", "x", "--force", "cos(7*x)*t", "--right", "0", "--elements", 14]
 GROUPS = {1: 1, 2: 1, 3: 2}  # spatial solves of a later element: real shifts and pairs
 
 
@@ -78,7 +80,7 @@ def test_presb_iterations_stay_bounded_under_refinement():
     for n in (8, 16, 32):
         args = ["--length", 1, "--height", 1, "--nx", n, "--ny", n, "--t-end", 0.2,
                 "--u0", "sin(pi*x)*sin(pi*y)", "--elements", 4, "--degree", 2,
-                "--assembly", "tensor", "--eps", 1e-12]
+                "--assembly", "tensor", "--eps", 1e-12, "--allow-unstable"]
         counts.append(run(args, "amg").report["solver_iterations"]["max"])
     assert max(counts) < 20 and max(counts) - min(counts) <= 3, counts
 

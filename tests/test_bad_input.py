@@ -51,7 +51,7 @@ def system(d, n):
 
 WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--u0", f"{BIG}*x"], "u0"),
-    (lambda d: ["--solver", "amg"], "solver"),  # the space-time system is no SPD one
+    (lambda d: ["--assembly", "spacetime", "--solver", "amg"], "solver"),  # not SPD
     (lambda d: ["--method", "newmark", "--solver", "amg", "--solver-rtol", "1"], "solver-rtol"),
     (lambda d: ["--method", "gauss", "--solver-rtol", "-1e-3"], "solver-rtol"),
     (lambda d: ["--u0", "1e400"], "u0"),
