@@ -17,7 +17,8 @@ import dolfinx.mesh
 from dolfinx import fem
 
 __all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms",
-           "component_dirichletbc", "create_mesh", "create_petsc_vector",
+           "component_dirichletbc", "create_mesh", "create_petsc_vector", "dirichlet_dofs",
+           "is_dirichletbc",
            "function_space", "geometry_nodes", "gmsh_quadrilateral_order",
            "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
@@ -175,6 +176,22 @@ def component_dirichletbc(V, component, fdim, facets):
     dofs = fem.locate_dofs_topological((sub, collapsed), fdim, facets)
     values = fem.Function(collapsed)
     return fem.dirichletbc(values, dofs, sub), values
+
+
+def is_dirichletbc(item):
+    """Whether ``item`` is a DOLFINx DirichletBC (``fem.DirichletBC`` from 0.6, the classes
+    made by ``fem.dirichletbc`` on ``fem.bcs.DirichletBCMetaClass`` in 0.5)."""
+    kind = getattr(fem, "DirichletBC", None) or fem.bcs.DirichletBCMetaClass
+    return isinstance(item, kind)
+
+
+def dirichlet_dofs(bc):
+    """The local indices of a DirichletBC's DOFs owned by this rank, unrolled (a blocked
+    space's DOF i of component c is i bs + c), as the PETSc vectors and matrices count."""
+    found = bc.dof_indices() if hasattr(bc, "dof_indices") else \
+        bc._cpp_object.dof_indices()
+    indices, owned = found
+    return indices[:owned]
 
 
 def petsc_vec(function):

@@ -18,7 +18,7 @@ from petsc4py import PETSc
 from app.errors import SolveError
 from app.results import WaveResult, add_final_errors, report_header
 
-__all__ = ["SemiDiscrete", "eliminate_fixed", "march_ode", "ode_system", "run_stepped_wave",
+__all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "march_ode", "ode_system", "run_stepped_wave",
            "semidiscrete_wave"]
 
 
@@ -193,7 +193,6 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
     run's (a mesh's coordinates carry round-off). ``load_degree`` is the load's quadrature
     degree (None: its integrand's estimate).
     """
-    import dolfinx.fem.petsc
     from dolfinx import fem
 
     from app.compat import compile_forms, function_space, lagrange_element
@@ -213,12 +212,7 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
     with timings("compile"):
         forms = compile_forms(_semidiscrete_forms(values, V, time, dimension, load_degree))
     with timings("assemble"):
-        matrices = {}
-        for key in ("m", "k", "c"):
-            if key in forms:
-                matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
-                matrices[key].assemble()
-        force_at = _load(V, forms.get("f"), time)
+        matrices, force_at = assemble_forms(forms, V, time)
         on_side = [side_of == i for i in range(len(sides))]
         at_fixed = [spatial_arguments(points[:, fixed_local[mask]], dimension)
                     for mask in on_side]
@@ -234,6 +228,20 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
     return SemiDiscrete(matrices["m"], matrices["k"], matrices.get("c"), u0, v0, force_at,
                         (first + fixed_local).astype(PETSc.IntType), fixed_values,
                         "f" in forms, V, _on_node_lines(points, extent, cells, k))
+
+
+def assemble_forms(forms, V, time) -> tuple[dict, Callable]:
+    """The PETSc matrices of the compiled bilinear forms ``m``, ``k`` and ``c`` (those
+    present, no boundary conditions) and f(t) of the linear form ``f`` (None without it;
+    ``time`` the Constant it is assembled at)."""
+    import dolfinx.fem.petsc
+
+    matrices = {}
+    for key in ("m", "k", "c"):
+        if forms.get(key) is not None:
+            matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
+            matrices[key].assemble()
+    return matrices, _load(V, forms.get("f"), time)
 
 
 def _spatial_mesh(comm, extent, cells):

@@ -12,7 +12,7 @@ reaction ``L(phi_k) - a(u_h, phi_k)`` (one mat-vec), which equals the whole-doma
 equations at that vertex. Diagonalizing the k x k pencil (:class:`app.time_pencil.LaterPencil`)
 turns a later element into k independent spatial solves, factored once per element
 length; an ill-conditioned eigenbasis (above ``max_condition``) or a damping matrix that
-is no multiple of M takes the coupled solve instead.
+is no combination of M and K takes the coupled solve instead.
 
 Loads enter at the element's Gauss points in t, as many as the space-time form's own
 quadrature has (so the loads agree to round-off); Dirichlet data are the values at the
@@ -65,7 +65,9 @@ class TensorPWR:
     """State (u, v) of ``M u'' + C u' + K u = f`` advanced one PWR element of degree k at a
     time (:meth:`step`); the first step is the penalized first element.
 
-    ``damping`` c says ``C = c M`` (folded into the time blocks of M); ``v0_load`` is W v0
+    ``damping`` c says ``C = c M`` (folded into the time blocks of M), with
+    ``stiffness_damping`` beta ``C = c M + beta K`` (Rayleigh's, folded into M's and K's
+    blocks; either given: ``system.C`` is not used); ``v0_load`` is W v0
     (``int v v0 dx`` at the space-time form's facet quadrature; None: W times the nodal v0);
     ``load_points`` the Gauss points in t of the load; ``error(values, t)`` the spatial L2
     error of owned values at t (None: no error). ``solver`` names an app.solver solver;
@@ -74,9 +76,11 @@ class TensorPWR:
 
     def __init__(self, system: SemiDiscrete, degree: int, eps: float, stabilized=False,
                  damping=None, solver="petsc", penalty="mass", v0_load=None, load_points=None,
-                 error=None, max_condition=None):
+                 error=None, max_condition=None, stiffness_damping=None):
         self.system, self.k, self.eps, self.stabilized = system, degree, eps, stabilized
         self.damping, self.solver, self.penalty = damping, solver, penalty
+        self.stiffness_damping = stiffness_damping
+        self.folded = damping is not None or stiffness_damping is not None
         self.max_condition = MAX_CONDITION if max_condition is None else max_condition
         self.error = error
         self.load_points = load_points or degree + 1
@@ -104,7 +108,7 @@ class TensorPWR:
         system, k = self.system, self.k
         of_m = blocks.of_m.copy()
         terms = [(system.K, blocks.of_k)]
-        if system.C is not None and self.damping is None:
+        if system.C is not None and not self.folded:
             terms.append((system.C, blocks.of_c))
         if first:
             of_m[k] += blocks.slopes(end=True)  # a_final: int v u_t at the element's end
@@ -127,7 +131,7 @@ class TensorPWR:
             self._by_length[first, h] = self._cache[key]
             return self._cache[key]
         k, M = self.k, self.system.M
-        blocks = ElementBlocks(k, h, self.stabilized, self.damping)
+        blocks = ElementBlocks(k, h, self.stabilized, self.damping, self.stiffness_damping)
         terms = self._terms(blocks, first)
         # the row of test level m settles level m + 1, the penalty's row level 1: positive
         # diagonal blocks for the solvers that do not pivot (app/penalty.py: time_shift)
@@ -142,7 +146,7 @@ class TensorPWR:
         else:  # sum_i a(u, phi_i) = a(u, 1): one mat-vec a term whose columns do not cancel
             element.balance = [(A, block.sum(axis=0)) for A, block in cell
                                if np.abs(block.sum(axis=0)).max() > 1e-12 * np.abs(block).max()]
-        pencil = None if first or (self.system.C is not None and self.damping is None) \
+        pencil = None if first or (self.system.C is not None and not self.folded) \
             else LaterPencil(blocks)
         if pencil is not None and pencil.condition <= self.max_condition:
             element.path, element.pencil = "diagonalized", pencil

@@ -73,16 +73,19 @@ class ElementBlocks:
     """The time factors of one element of length h: ``of_m``, ``of_k``, ``of_c`` ((k + 1) x
     (k + 1), row = test level, column = trial level; physical scale, no h factored out).
 
-    ``damping`` c with ``C = c M`` is folded into ``of_m`` (``of_c`` then stays unused);
-    ``stabilized`` subtracts beta_k h^(2k) int phi_i^(k) phi_j^(k) from ``of_k``.
+    ``damping`` c with ``C = c M`` is folded into ``of_m`` (``of_c`` then stays unused), and
+    Rayleigh's ``stiffness_damping`` beta (``C = c M + beta K``) into ``of_k``: the C term
+    ``of_c (x) C`` is exactly ``c of_c (x) M + beta of_c (x) K``, so the element keeps two
+    terms and a later one still diagonalizes. ``stabilized`` subtracts beta_k h^(2k) int
+    phi_i^(k) phi_j^(k) from ``of_k`` (the stiffness term's projection, not the damping's).
     """
 
     def __init__(self, degree: int, h: float, stabilized: bool = False,
-                 damping: float | None = None):
+                 damping: float | None = None, stiffness_damping: float | None = None):
         ref = reference_matrices(degree)
         self.degree, self.h, self.ref = degree, h, ref
         top = projection_beta(degree) * ref["top"] if stabilized else 0.0
-        self.of_k = h * (ref["mass"] - top)
+        self.of_k = h * (ref["mass"] - top) + (stiffness_damping or 0.0) * ref["convect"]
         self.of_c = ref["convect"]
         self.of_m = -ref["stiff"] / h + (damping or 0.0) * ref["convect"]
 
