@@ -120,7 +120,7 @@ def _frobenius(A, B):
 
 def rayleigh_coefficients(M, K, C):
     """(alpha, beta) with ``C = alpha M + beta K`` (least squares in the Frobenius norm,
-    accepted to RAYLEIGH_TOLERANCE of |C|; a coefficient whose term is below 1e-14 of |C|
+    accepted to RAYLEIGH_TOLERANCE of |C|; a coefficient whose term is below 1e-12 of |C|
     is 0), or None when C is no such combination."""
     units = [A.norm(PETSc.NormType.FROBENIUS) for A in (M, K, C)]
     if units[2] == 0.0:
@@ -136,8 +136,8 @@ def rayleigh_coefficients(M, K, C):
     rest.destroy()
     if off > RAYLEIGH_TOLERANCE * units[2]:
         return None
-    alpha = 0.0 if abs(alpha) * units[0] <= 1e-14 * units[2] else float(alpha)
-    beta = 0.0 if abs(beta) * units[1] <= 1e-14 * units[2] else float(beta)
+    alpha = 0.0 if abs(alpha) * units[0] <= 1e-12 * units[2] else float(alpha)
+    beta = 0.0 if abs(beta) * units[1] <= 1e-12 * units[2] else float(beta)
     return alpha, beta
 
 

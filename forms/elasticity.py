@@ -25,7 +25,7 @@ from forms.projection import projection_beta, projection_measure, time_derivativ
 from forms.wave import spatial_gradient
 from meshes.tags import FINAL, INITIAL
 
-__all__ = ["elasticity_forms", "strain", "stress"]
+__all__ = ["elasticity_forms", "hooke", "spatial_stiffness", "strain", "stress"]
 
 
 def strain(w, mesh):
@@ -33,10 +33,21 @@ def strain(w, mesh):
     return ufl.sym(spatial_gradient(w, mesh))
 
 
-def stress(w, mesh, lame_lambda, lame_mu):
-    """Hooke's law of an isotropic material: ``2 mu eps + lambda tr(eps) I``."""
-    e = strain(w, mesh)
+def hooke(e, lame_lambda, lame_mu):
+    """Hooke's law of an isotropic material: ``2 mu e + lambda tr(e) I`` of a strain e."""
     return 2 * lame_mu * e + lame_lambda * ufl.tr(e) * ufl.Identity(e.ufl_shape[0])
+
+
+def stress(w, mesh, lame_lambda, lame_mu):
+    """The stress of a displacement on a space-time mesh."""
+    return hooke(strain(w, mesh), lame_lambda, lame_mu)
+
+
+def spatial_stiffness(u, w, lame_lambda, lame_mu):
+    """``sigma(u) : eps(w) dx`` on a spatial mesh (any dimension): the stiffness form of
+    the semi-discrete ``rho M u'' + K u = f`` (the time integrator's k(u, w))."""
+    return ufl.inner(hooke(ufl.sym(ufl.grad(u)), lame_lambda, lame_mu),
+                     ufl.sym(ufl.grad(w))) * ufl.dx
 
 
 def elasticity_forms(V, facet_tags, rho, lame_lambda, lame_mu, eps, v0=None, f=None,

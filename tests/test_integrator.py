@@ -1,0 +1,286 @@
+"""The time integrator for anyone's forms (app/integrator.py): the command line's tensor path
+to round-off, standing modes (exact, semi-discrete and continuous) at their rates in time and
+in space, 3D elastodynamics on hexahedra and tetrahedra, Rayleigh and general damping, and
+one clear error for each bad argument."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem, mesh as dmesh
+from mpi4py import MPI
+
+from app.compat import function_space, lagrange_element
+from app.errors import InputError
+from app.integrator import PWRIntegrator
+from app.wave import execute
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
+import elastodynamics3d  # noqa: E402
+
+COMM = MPI.COMM_WORLD
+
+
+def mass(u, w):
+    return ufl.inner(u, w) * ufl.dx
+
+
+def stiffness(u, w):
+    return ufl.inner(ufl.grad(u), ufl.grad(w)) * ufl.dx
+
+
+def interval_space(nx, degree, length=1.0):
+    mesh = dmesh.create_interval(COMM, nx, [0.0, length])
+    return function_space(mesh, lagrange_element("interval", degree))
+
+
+def fixed_ends(V, length=1.0):
+    dofs = fem.locate_dofs_geometrical(V, lambda X: np.isclose(X[0], 0.0) |
+                                       np.isclose(X[0], length))
+    return fem.dirichletbc(0.0, dofs, V)
+
+
+def sorted_state(V, integrator):
+    """u and v at the owned DOFs in the command line's order (by y, then x)."""
+    n = V.dofmap.index_map.size_local
+    X = np.round(V.tabulate_dof_coordinates()[:n], 12)
+    order = np.lexsort((X[:, 0], X[:, 1]))
+    return integrator.u.x.array[:n][order], integrator.v.x.array[:n][order]
+
+
+def command_line(args):
+    argv = [str(a) for a in args] + ["--eps", "1e-12", "--quiet", "--assembly", "tensor"]
+    return execute(argv)[1]
+
+
+def test_api_on_the_interval_is_the_command_line_tensor_path():
+    """1D P2, Dirichlet ends, a source in x and t, the SFD first element."""
+    T, elements, first = 1.3, 40, 0.01
+    reference = command_line(["--length", 1, "--nx", 8, "--t-end", T, "--u0", "sin(pi*x)",
+                              "--degree", 2, "--force", "x*(1 - x) + t*t", "--left", 0,
+                              "--right", 0, "--elements", elements, "--dt-first", first])
+    V = interval_space(8, 2)
+    x = ufl.SpatialCoordinate(V.mesh)
+    integrator = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V)],
+                               f=lambda t, w: (x[0] * (1 - x[0]) + t * t) * w * ufl.dx,
+                               u0=lambda X: np.sin(np.pi * X[0]), degree=2,
+                               h=(T - first) / (elements - 1), h_first=first)
+    integrator.run(T)
+    u, v = sorted_state(V, integrator)
+    assert integrator.steps == elements and integrator.t == pytest.approx(T, abs=1e-12)
+    assert np.abs(u - reference.u_final[0]).max() <= 1e-10 * np.abs(u).max()
+    assert np.abs(v - reference.v_final).max() <= 1e-10 * np.abs(v).max()
+    assert integrator.report()["later_elements"] == "diagonalized"
+
+
+def test_api_on_the_rectangle_is_the_command_line_tensor_path():
+    """2D Q1, stabilized, damping c M (found as such), v0 in the space, one Dirichlet side."""
+    T, elements, first = 0.9, 7, 0.02
+    reference = command_line(["--length", 2, "--height", 1, "--nx", 4, "--ny", 3, "--t-end", T,
+                              "--u0", "sin(pi*x/2)*cos(pi*y)", "--degree", 1, "--stabilization",
+                              "projection", "--damping", 0.4, "--v0", "x*y", "--left", 0,
+                              "--elements", elements, "--dt-first", first])
+    mesh = dmesh.create_rectangle(COMM, [[0.0, 0.0], [2.0, 1.0]], [4, 3],
+                                  dmesh.CellType.quadrilateral)
+    V = function_space(mesh, lagrange_element("quadrilateral", 1))
+    left = fem.dirichletbc(0.0, fem.locate_dofs_geometrical(V, lambda X: np.isclose(X[0], 0)),
+                           V)
+    integrator = PWRIntegrator(V, mass, stiffness, c=lambda u, w: 0.4 * u * w * ufl.dx,
+                               bcs=[left], u0=lambda X: np.sin(np.pi * X[0] / 2) *
+                               np.cos(np.pi * X[1]), v0=lambda X: X[0] * X[1], degree=1,
+                               h=(T - first) / (elements - 1), h_first=first,
+                               stabilization="projection")
+    integrator.run(T)
+    u, v = sorted_state(V, integrator)
+    assert np.abs(u - reference.u_final[0]).max() <= 1e-10 * np.abs(u).max()
+    assert np.abs(v - reference.v_final).max() <= 1e-10 * np.abs(v).max()
+    assert integrator.rayleigh == (pytest.approx(0.4, rel=1e-12), 0.0)
+
+
+def p1_string_frequency(nx):
+    """The discrete frequency of sin(pi x) on the uniform P1 interval [0, 1] with fixed ends
+    (an eigenvector of the tridiagonal M and K): w^2 = 6 (1 - cos t) / (h^2 (2 + cos t))."""
+    hx, theta = 1.0 / nx, math.pi / nx
+    return math.sqrt(6 * (1 - math.cos(theta)) / (hx**2 * (2 + math.cos(theta))))
+
+
+def string_error(degree, h, T=2.0, nx=10, damping=(0.0, 0.0), stabilization="projection"):
+    """max over the vertices of |u - u_exact| of the P1 string's mode sin(pi x), against the
+    semi-discrete exact solution (no spatial error), with Rayleigh damping alpha M + beta K
+    given as one form c and the SFD first element h^2 / T; returns (error, integrator).
+    (v, the last element's end slope, converges at a lower order.)"""
+    V = interval_space(nx, 1)
+    alpha, beta = damping
+    c = None if damping == (0.0, 0.0) else \
+        lambda u, w: alpha * mass(u, w) + beta * stiffness(u, w)
+    integrator = PWRIntegrator(V, mass, stiffness, c=c, bcs=[fixed_ends(V)],
+                               u0=lambda X: np.sin(np.pi * X[0]), degree=degree, h=h,
+                               h_first=h * h / T, stabilization=stabilization)
+    w = p1_string_frequency(nx)
+    s = (alpha + beta * w**2) / 2
+    wd = math.sqrt(w**2 - s**2)
+    shape = np.sin(np.pi * V.tabulate_dof_coordinates()[:, 0])
+    error = 0.0
+    while integrator.t < T - 1e-9:
+        integrator.advance()
+        t = integrator.t
+        u = math.exp(-s * t) * (math.cos(wd * t) + s / wd * math.sin(wd * t)) * shape
+        error = max(error, np.abs(integrator.u.x.array - u).max())
+    return error, integrator
+
+
+@pytest.mark.parametrize("degree, h", [(1, 0.02), (2, 0.1), (3, 0.2)])
+@pytest.mark.parametrize("stabilization", ["none", "projection"])
+def test_standing_mode_converges_at_order_2k_in_time(degree, h, stabilization):
+    coarse = string_error(degree, h, stabilization=stabilization)[0]
+    fine = string_error(degree, h / 2, stabilization=stabilization)[0]
+    assert abs(math.log2(coarse / fine) - 2 * degree) < 0.2
+
+
+@pytest.mark.parametrize("stabilization", ["none", "projection"])
+def test_rayleigh_damping_gives_the_damped_mode(stabilization):
+    """C = alpha M + beta K is found and folded into the pencil (diagonalized), at order 2k
+    in time against the damped semi-discrete mode; with the fold turned off (coupled, C its
+    own term) the same numbers to round-off."""
+    damping = (0.3, 0.01)
+    coarse, integrator = string_error(2, 0.1, damping=damping, stabilization=stabilization)
+    fine = string_error(2, 0.05, damping=damping, stabilization=stabilization)[0]
+    assert abs(math.log2(coarse / fine) - 4) < 0.2
+    report = integrator.report()
+    assert report["damping"] == "rayleigh" and report["later_elements"] == "diagonalized"
+    assert integrator.rayleigh == pytest.approx(damping, rel=1e-10)
+    import app.integrator
+
+    original = app.integrator.rayleigh_coefficients
+    app.integrator.rayleigh_coefficients = lambda M, K, C: None
+    try:
+        coupled = string_error(2, 0.1, damping=damping, stabilization=stabilization)[1]
+    finally:
+        app.integrator.rayleigh_coefficients = original
+    assert coupled.report()["later_elements"] == "coupled"
+    for key in ("u", "v"):
+        a, b = getattr(integrator, key).x.array, getattr(coupled, key).x.array
+        assert np.abs(a - b).max() <= 1e-11 * np.abs(a).max()
+
+
+def test_variable_damping_takes_the_coupled_solve_and_converges():
+    """c(x) u_t with c = 1 + x (no combination of M and K) and the source that makes
+    u = x (1 - x) cos(pi t) exact; u is in P2 at every t, so the semi-discrete solution is u
+    itself and the vertex error is the time error: order 2k."""
+    def error(h):
+        V = interval_space(4, 2)
+        x = ufl.SpatialCoordinate(V.mesh)
+        damping, shape = 1 + x[0], x[0] * (1 - x[0])
+
+        def load(t, w):
+            source = -math.pi**2 * shape * ufl.cos(math.pi * t) - damping * shape * math.pi * \
+                ufl.sin(math.pi * t) + 2 * ufl.cos(math.pi * t)
+            return source * w * ufl.dx(metadata={"quadrature_degree": 8})
+        integrator = PWRIntegrator(V, mass, stiffness, c=lambda u, w: damping * u * w * ufl.dx,
+                                   f=load, bcs=[fixed_ends(V)], degree=2, h=h, h_first=h * h,
+                                   u0=lambda X: X[0] * (1 - X[0]), load_points=4)
+        worst = 0.0
+        points = V.tabulate_dof_coordinates()[:, 0]
+        while integrator.t < 1.0 - 1e-9:
+            integrator.advance()
+            exact = points * (1 - points) * math.cos(math.pi * integrator.t)
+            worst = max(worst, np.abs(integrator.u.x.array - exact).max())
+        assert integrator.report()["damping"].startswith("coupled")
+        assert integrator.report()["later_elements"] == "coupled"
+        return worst
+    coarse, fine = error(0.1), error(0.05)
+    assert abs(math.log2(coarse / fine) - 4) < 0.2
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_standing_mode_converges_in_space(degree):
+    """P1/P2 string, the continuous mode sin(pi x) cos(pi t): L2 error at T at order p + 1
+    (k = 3 and a small step: the time error is far below)."""
+    def error(nx):
+        V = interval_space(nx, degree)
+        integrator = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V)], degree=3,
+                                   h=0.02, u0=lambda X: np.sin(np.pi * X[0]))
+        integrator.run(1.0)
+        x = ufl.SpatialCoordinate(V.mesh)
+        exact = ufl.sin(math.pi * x[0]) * math.cos(math.pi * integrator.t)
+        d = integrator.u - exact
+        return math.sqrt(COMM.allreduce(fem.assemble_scalar(fem.form(
+            d * d * ufl.dx(metadata={"quadrature_degree": 8})))))
+    assert abs(math.log2(error(8) / error(16)) - (degree + 1)) < 0.2
+
+
+def elastic_error(cell, space_degree, n, **extra):
+    """u's L2 error at T of the 3D example's shear mode (constant in z: one cell of depth
+    1/n in z, cubic cells), per unit volume (the box's volume changes with n). (v, the end
+    slope of the last element, carries a time error of lower order.)"""
+    argv = ["--cell", cell, "--space-degree", space_degree, "--n", n, "--nz", 1,
+            "--depth", 1 / n, "--mode", "shear", "--degree", 3, "--elements", 20]
+    for key, value in extra.items():
+        argv += [f"--{key.replace('_', '-')}", value]
+    values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, [str(a) for a in argv],
+                                      "test", "", "elastodynamics3d")
+    integrator, errors = elastodynamics3d.solve(values, COMM)
+    integrator.destroy()
+    return errors["u_l2_error"] * math.sqrt(n)
+
+
+@pytest.mark.parametrize("cell, space_degree, meshes, extra", [
+    ("hexahedron", 1, (4, 8), {}),
+    ("hexahedron", 1, (4, 8), {"rayleigh_alpha": 0.5, "rayleigh_beta": 0.02}),
+    ("hexahedron", 2, (2, 4), {}),
+    ("tetrahedron", 1, (8, 16), {}),
+    ("tetrahedron", 2, (2, 4), {}),
+])
+def test_elastic_standing_mode_converges_on_3d_cells(cell, space_degree, meshes, extra):
+    coarse, fine = (elastic_error(cell, space_degree, n, **extra) for n in meshes)
+    assert abs(math.log2(coarse / fine) - (space_degree + 1)) < 0.25
+
+
+def test_example_refuses_an_overdamped_mode():
+    values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, ["--rayleigh-alpha", "100"],
+                                      "test", "", "elastodynamics3d")
+    with pytest.raises(InputError) as caught:
+        elastodynamics3d.BoxMode(values)
+    assert caught.value.key == "rayleigh_alpha"
+
+
+def bad_arguments():
+    """(keyword arguments that break one thing, the argument the error must name)."""
+    V, other = interval_space(4, 1), interval_space(3, 1)
+    linear = ufl.TestFunction(V) * ufl.dx
+    return [
+        ({"m": lambda u, w: w * ufl.dx}, "m"),
+        ({"k": linear}, "k"),
+        ({"c": lambda u, w: 3.0}, "c"),
+        ({"f": lambda t, w: stiffness(ufl.TrialFunction(V), w)}, "f"),
+        ({"degree": 4}, "degree"),
+        ({"degree": 2.0}, "degree"),
+        ({"h": 0.0}, "h"),
+        ({"h": -0.1}, "h"),
+        ({"h_first": float("nan")}, "h_first"),
+        ({"eps": 0.0}, "eps"),
+        ({"stabilization": "zank"}, "stabilization"),
+        ({"solver": "cholesky"}, "solver"),
+        ({"bcs": [3]}, "bcs"),
+        ({"u0": np.zeros(5)}, "u0"),
+        ({"V": "V"}, "V"),
+        ({"m": mass(ufl.TrialFunction(other), ufl.TestFunction(other))}, "m"),
+    ], V
+
+
+def test_bad_arguments_give_one_error_each():
+    cases, V = bad_arguments()
+    for change, key in cases:
+        arguments = {"V": V, "m": mass, "k": stiffness, "h": 0.1, **change}
+        with pytest.raises(InputError) as caught:
+            PWRIntegrator(**arguments)
+        assert caught.value.key == key, (change, caught.value)
+        assert key in str(caught.value)
+    integrator = PWRIntegrator(V, mass, stiffness, h=0.1)
+    for T in (-1.0, float("inf")):
+        with pytest.raises(InputError) as caught:
+            integrator.run(T)
+        assert caught.value.key == "T"
