@@ -18,8 +18,8 @@ from petsc4py import PETSc
 from app.errors import SolveError
 from app.results import WaveResult, add_final_errors, report_header
 
-__all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "march_ode", "ode_system", "run_stepped_wave",
-           "semidiscrete_wave"]
+__all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "march_ode", "ode_system",
+           "run_stepped_wave", "semidiscrete_wave"]
 
 
 @dataclass
