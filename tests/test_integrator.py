@@ -58,14 +58,21 @@ def command_line(args):
 
 
 def test_api_on_the_interval_is_the_command_line_tensor_path():
-    """1D P2, Dirichlet ends, a source in x and t, the SFD first element."""
+    """1D P2, Dirichlet ends (one moving: a Constant updated at each time node), a source in
+    x and t, the SFD first element."""
     T, elements, first = 1.3, 40, 0.01
     reference = command_line(["--length", 1, "--nx", 8, "--t-end", T, "--u0", "sin(pi*x)",
-                              "--degree", 2, "--force", "x*(1 - x) + t*t", "--left", 0,
-                              "--right", 0, "--elements", elements, "--dt-first", first])
+                              "--degree", 2, "--force", "x*(1 - x) + t*t", "--left",
+                              "sin(2*t)", "--right", 0, "--elements", elements,
+                              "--dt-first", first])
     V = interval_space(8, 2)
     x = ufl.SpatialCoordinate(V.mesh)
-    integrator = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V)],
+    g = fem.Constant(V.mesh, 0.0)
+    left = fem.dirichletbc(g, fem.locate_dofs_geometrical(V, lambda X: np.isclose(X[0], 0)), V)
+
+    def move(t):
+        g.value = math.sin(2 * t)
+    integrator = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V), (left, move)],
                                f=lambda t, w: (x[0] * (1 - x[0]) + t * t) * w * ufl.dx,
                                u0=lambda X: np.sin(np.pi * X[0]), degree=2,
                                h=(T - first) / (elements - 1), h_first=first)
