@@ -247,12 +247,14 @@ def test_elastic_standing_mode_converges_on_3d_cells(cell, space_degree, meshes,
     assert abs(math.log2(coarse / fine) - (space_degree + 1)) < 0.25
 
 
-def test_example_refuses_an_overdamped_mode():
-    values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, ["--rayleigh-alpha", "100"],
-                                      "test", "", "elastodynamics3d")
-    with pytest.raises(InputError) as caught:
-        elastodynamics3d.BoxMode(values)
-    assert caught.value.key == "rayleigh_alpha"
+@pytest.mark.parametrize("argv, option", [(["--rayleigh-alpha", "100"], "--rayleigh-alpha"),
+                                           (["--lame-lambda", "-1"], "--lame-lambda"),
+                                           (["--space-degree", "3"], "--space-degree")])
+def test_example_refuses_bad_options_in_one_line(argv, option, capsys):
+    """An overdamped mode, no material, a degree it does not offer: exit code 2, one line."""
+    code = elastodynamics3d.run_cli(elastodynamics3d.PROG, elastodynamics3d.main, argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and option in err
 
 
 def bad_arguments():
