@@ -167,7 +167,7 @@ def solve(values, comm):
                                      (integrator.u, integrator.v), mode.factors(integrator.t)):
         difference = function - factor * shape
         form = fem.form(ufl.inner(difference, difference) * ufl.dx(
-            metadata={"quadrature_degree": 2 * values["space_degree"] + 4}))
+            metadata={"quadrature_degree": 2 * values["space_degree"] + 2}))
         errors[key] = math.sqrt(comm.allreduce(fem.assemble_scalar(form)))
     return integrator, errors
 

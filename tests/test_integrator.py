@@ -294,3 +294,26 @@ def test_bad_arguments_give_one_error_each():
         with pytest.raises(InputError) as caught:
             integrator.run(T)
         assert caught.value.key == "T"
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_3d_run():
+    """The 3D example (Q2 hexahedra, rollers, Rayleigh damping) on 2 ranks: the errors at T
+    of the serial run to round-off (another elimination order, MUMPS on both)."""
+    import json
+
+    from tests.conftest import run_module
+
+    argv = ["--cell", "hexahedron", "--space-degree", "2", "--n", "2", "--nz", "2",
+            "--degree", "2", "--elements", "8", "--rayleigh-alpha", "0.5", "--rayleigh-beta",
+            "0.01", "--solver", "mumps"]
+    values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, argv, "test", "",
+                                      "elastodynamics3d")
+    integrator, serial = elastodynamics3d.solve(values, COMM)
+    integrator.destroy()
+    result = run_module("examples.elastodynamics3d", *argv, ranks=2)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["damping"] == "rayleigh" and report["later_elements"] == "diagonalized"
+    for key in ("u_l2_error", "v_l2_error"):
+        assert report[key] == pytest.approx(serial[key], rel=1e-9, abs=0), key
