@@ -18,7 +18,7 @@ from dolfinx import fem
 
 __all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms",
            "component_dirichletbc", "create_mesh", "create_petsc_vector",
-           "function_space", "geometry_nodes", "gmsh_quadrilateral_order",
+           "function_space", "geometry_nodes", "gmsh_quadrilateral_order", "gmsh_vertex_order",
            "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -101,8 +101,9 @@ def create_mesh(comm, cells, points, cell):
                                     np.asarray(points, dtype=float), domain)
 
 
-def gmsh_quadrilateral_order():
-    """gmshio's permutation of a Gmsh quadrilateral's vertices into DOLFINx's order
+def gmsh_vertex_order(cell: str, vertices: int):
+    """gmshio's permutation of a first-order Gmsh cell's vertices ("triangle",
+    "quadrilateral", "tetrahedron", "hexahedron") into DOLFINx's order
     (``dolfinx.io.gmshio`` up to 0.9, ``dolfinx.io.gmsh`` from 0.10)."""
     import numpy as np
 
@@ -110,7 +111,12 @@ def gmsh_quadrilateral_order():
         from dolfinx.io import gmshio
     except ImportError:
         from dolfinx.io import gmsh as gmshio
-    return np.asarray(gmshio.cell_perm_array(dolfinx.mesh.CellType.quadrilateral, 4))
+    return np.asarray(gmshio.cell_perm_array(getattr(dolfinx.mesh.CellType, cell), vertices))
+
+
+def gmsh_quadrilateral_order():
+    """:func:`gmsh_vertex_order` of a quadrilateral."""
+    return gmsh_vertex_order("quadrilateral", 4)
 
 
 def reference_element(cell, degree):

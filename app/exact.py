@@ -122,7 +122,8 @@ def reflected_dalembert(u0, length: float, alpha: float, fixed_ends: bool):
 
 def wave_exact_solution(values: dict):
     """The exact u(x, t) of a wave run as a numpy function of (x, t), or None (in two space
-    dimensions of (x, t, y): :func:`app.results.exact_at` calls it at (x, y) points).
+    dimensions of (x, t, y), in three of (x, t, y, z): :func:`app.results.exact_at` calls
+    it at (x, y (, z)) points).
 
     ``values["exact"]`` is None, "reflections" (:func:`reflected_dalembert`) or an
     :class:`app.expressions.Expression` in x and t.
@@ -133,5 +134,7 @@ def wave_exact_solution(values: dict):
     if exact == "reflections":
         return reflected_dalembert(values["u0"], values["length"], values["alpha"],
                                    fixed_ends=values["left"] != "free")
-    return lambda x, t, y=None: exact.evaluate(x=x, t=t) if y is None else \
-        exact.evaluate(x=x, y=y, t=t)
+    def solution(x, t, y=None, z=None):
+        space = {name: value for name, value in (("y", y), ("z", z)) if value is not None}
+        return exact.evaluate(x=x, t=t, **space)
+    return solution

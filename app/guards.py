@@ -109,12 +109,18 @@ def side_points(values: dict) -> dict:
         from app.spatial_mesh import side_clouds
 
         return side_clouds(values)
+    from app.wave_options import BOX_SIDES
+    from app.wave_problem import SPACE_NAMES
+
     nodes = spatial_nodes(values)
     if len(nodes) == 1:
         return {"left": {"x": nodes[0][0]}, "right": {"x": nodes[0][-1]}}
-    x, y = nodes
-    return {"left": {"x": x[:1], "y": y}, "right": {"x": x[-1:], "y": y},
-            "bottom": {"x": x, "y": y[:1]}, "top": {"x": x, "y": y[-1:]}}
+    points = {}
+    for i, (low, high) in enumerate(zip(BOX_SIDES[:2 * len(nodes):2], BOX_SIDES[1::2])):
+        for side, end in ((low, slice(None, 1)), (high, slice(-1, None))):
+            points[side] = {name: line[end] if j == i else line
+                            for j, (name, line) in enumerate(zip(SPACE_NAMES, nodes))}
+    return points
 
 
 def check_wave_data(values: dict, axis) -> None:
@@ -223,12 +229,14 @@ def wave_budget(values: dict, components: int = 1) -> tuple:
     options alone; ``components`` of the unknown at each node (2 for a plane vector)."""
     k = values["degree"]
     positions, elements = values["nx"] * k + 1, values["elements"]
-    if values.get("mesh") is not None:  # the Q_k nodes of the file's cells
+    if values.get("mesh") is not None:  # the P_k (Q_k) nodes of the file's cells
         from app.spatial_mesh import file_mesh
 
-        positions = len(file_mesh(values).refined(k)[0])
+        positions = len(file_mesh(values).lagrange_nodes(k))
     elif values.get("height") is not None:
         positions *= values["ny"] * k + 1
+        if values.get("depth") is not None:
+            positions *= values["nz"] * k + 1
     positions *= components
     levels = elements * k + 1
     axis_bytes = AXIS_BYTES_PER_LEVEL * levels

@@ -76,7 +76,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(prog, description, options):
-    parser = _Parser(prog=prog, description=description,
+    parser = _Parser(prog=prog, description=description, allow_abbrev=False,  # --de: depth?
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", metavar="NAME|FILE", default=None,
                         help="the name of a shipped scene in scenes/ (a bare name such as "

@@ -62,19 +62,22 @@ def report_header(values: dict, comm, method: str, dofs: int, elements: int,
 
 
 def exact_at(exact, positions: np.ndarray, t):
-    """The exact solution at spatial positions: x values (n,), or (x, y) points (n, 2)."""
+    """The exact solution at spatial positions: x values (n,), or (x, y (, z)) points
+    (n, 2 or 3)."""
     if positions.ndim == 1:
         return exact(positions, t)
-    return exact(positions[:, 0], t, y=positions[:, 1])
+    return exact(positions[:, 0], t, **dict(zip("yz", positions[:, 1:].T)))
 
 
 def vertex_positions(positions: np.ndarray, degree: int) -> np.ndarray:
-    """Which positions of a Q_k grid (x fastest, then y) are element vertices."""
+    """Which positions of a Q_k grid are element vertices: those whose node line in every
+    direction is a multiple of the degree."""
     if positions.ndim == 1:
         return np.arange(len(positions)) % degree == 0
-    across = int(np.count_nonzero(positions[:, 1] == positions[0, 1]))  # positions in x
-    ix, iy = np.divmod(np.arange(len(positions)), across)[::-1]
-    return (ix % degree == 0) & (iy % degree == 0)
+    vertex = np.ones(len(positions), dtype=bool)
+    for column in positions.T:
+        vertex &= np.unique(column, return_inverse=True)[1].ravel() % degree == 0
+    return vertex
 
 
 def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,

@@ -110,13 +110,13 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     """
     from app.compat import DOLFINX_VERSION
     from app.exact import wave_exact_solution
+    from app.spatial_mesh import vertex_mask
     from app.timing import Phases
     from app.wave_problem import spatial_cells
 
     timings = Phases(comm, echo=not values["quiet"])
     t_nodes, k, steps = axis.nodes, values["degree"], axis.elements
-    space = "P" if values.get("height") is None else "Q"
-    timings.say(f"{title}: {space}{k} on {spatial_cells(values)} elements, {steps} steps, "
+    timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, {steps} steps, "
                 f"{comm.size} rank(s)")
     system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
     with timings("assemble"):
@@ -132,9 +132,20 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
                                steps, axis.t_end)
         report.update(steps=steps, **extra)
         if exact is not None:
-            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error)
+            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error,
+                             vertices=vertex_mask(values, x_levels))
         report["dolfinx"] = DOLFINX_VERSION
     return WaveResult(report, timings, x_levels, u_final, v_final, exact)
+
+
+def spatial_space(values) -> str:
+    """"P2" on the interval and on simplices, "Q2" on the rectangle, the box, quadrilaterals
+    and hexahedra."""
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import file_mesh
+
+        return file_mesh(values).space(values["degree"])
+    return f"{'P' if values.get('height') is None else 'Q'}{values['degree']}"
 
 
 def _march(stepper, advance, steps: int, timings, measure, t_nodes) -> float | None:
@@ -165,7 +176,7 @@ def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
     from app.wave_problem import L2Error, spatial_arguments
 
     measure = L2Error(system.V, degree)
-    dimension = system.coordinates.ndim
+    dimension = system.V.mesh.topology.dim
 
     def l2(state, t):
         return measure(state.array_r, lambda X: exact(**spatial_arguments(X, dimension),
@@ -175,41 +186,48 @@ def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
 
 def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
     """(positions, u as one row, v) of the stepper's state on rank 0 (None elsewhere):
-    x increasing in one space dimension, (x, y) points sorted by y, then x, in two."""
+    x increasing in one space dimension, points sorted by their last coordinate first: by
+    y, then x in two, by z, then y, then x in three."""
     parts = comm.gather((system.coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
     if comm.rank != 0:
         return None, None, None
     xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
-    order = np.argsort(xs) if xs.ndim == 1 else np.lexsort((xs[:, 0], xs[:, 1]))
+    if xs.ndim == 1:
+        order = np.argsort(xs)
+    else:  # by keys equal for points apart by round-off (a mesh file's are not snapped)
+        from meshes.mesh_file import point_keys
+
+        order = np.lexsort(point_keys(xs, float(np.ptp(xs, axis=0).max())).T)
     return xs[order], us[order][None, :], vs[order]
 
 
 def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> SemiDiscrete:
     """The semi-discretization in space of a wave run, assembled, its data at t0: P_k on the
-    interval [0, L], or Q_k on the rectangle [0, L] x [0, H] with ``--height``.
+    interval [0, L], Q_k on the rectangle [0, L] x [0, H] (``--height``) or the box
+    [0, L] x [0, H] x [0, D] (``--depth``), P_k or Q_k on the cells of a mesh file.
 
-    ``coordinates`` are the owned DOFs' positions, x (shape (n,)) or (x, y) points (shape
-    (n, 2)), moved onto the exact node lines so that outputs sort and match them as the PWR
-    run's (a mesh's coordinates carry round-off). ``load_degree`` is the load's quadrature
-    degree (None: its integrand's estimate).
+    ``coordinates`` are the owned DOFs' positions, x (shape (n,)) or points (shape (n, d)),
+    on the interval, rectangle and box moved onto the exact node lines so that outputs sort
+    and match them as the PWR run's (a mesh's coordinates carry round-off).
+    ``load_degree`` is the load's quadrature degree (None: its integrand's estimate).
     """
     import dolfinx.fem.petsc
     from dolfinx import fem
 
     from app.compat import compile_forms, function_space, lagrange_element
-    from app.wave_problem import spatial_arguments, spatial_extent
+    from app.spatial_mesh import boundary_data
+    from app.wave_problem import spatial_arguments
 
-    k = values["degree"]
-    extent, cells = spatial_extent(values)
-    dimension = len(extent)
+    k, data = values["degree"], boundary_data(values)
     with timings("mesh"):
-        mesh = _spatial_mesh(comm, extent, cells)
+        mesh, grid = _domain(comm, values)
+        dimension = mesh.topology.dim
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
         time = fem.Constant(mesh, float(t0))
         owned = V.dofmap.index_map.size_local
         first = V.dofmap.index_map.local_range[0]
-        points = V.tabulate_dof_coordinates()[:owned, :dimension].T  # rows x (, y)
-        fixed_local, side_of, sides = _fixed_sides(V, values, extent)
+        points = V.tabulate_dof_coordinates()[:owned, :dimension].T  # rows x (, y (, z))
+        fixed_local, side_of, sides = _fixed_sides(V, _side_dofs(V, values, data, grid))
     with timings("compile"):
         forms = compile_forms(_semidiscrete_forms(values, V, time, dimension, load_degree))
     with timings("assemble"):
@@ -226,24 +244,27 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
         def fixed_values(t):
             g = np.empty(len(fixed_local))
             for key, mask, at in zip(sides, on_side, at_fixed):
-                g[mask] = values[key].evaluate(**at, t=t)
+                g[mask] = data[key].evaluate(**at, t=t)
             return g
 
         at_dofs = spatial_arguments(points, dimension)
         u0, v0 = (values[key].evaluate(**at_dofs) for key in ("u0", "v0"))
     return SemiDiscrete(matrices["m"], matrices["k"], matrices.get("c"), u0, v0, force_at,
                         (first + fixed_local).astype(PETSc.IntType), fixed_values,
-                        "f" in forms, V, _on_node_lines(points, extent, cells, k))
+                        "f" in forms, V, points.T.copy() if grid is None else
+                        _on_node_lines(points, *grid, k))
 
 
-def _spatial_mesh(comm, extent, cells):
-    """The interval [0, L] or the rectangle [0, L] x [0, H] of quadrilaterals."""
-    import dolfinx.mesh
+def _domain(comm, values):
+    """(mesh, (extent, cells) of the interval, rectangle or box; None for a mesh file)."""
+    from app.wave_problem import spatial_extent
 
-    if len(extent) == 1:
-        return dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
-    return dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], list(cells),
-                                         dolfinx.mesh.CellType.quadrilateral)
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import dolfinx_mesh, file_mesh
+
+        return dolfinx_mesh(comm, file_mesh(values)), None
+    extent, cells = spatial_extent(values)
+    return _spatial_mesh(comm, extent, cells), (extent, cells)
 
 
 def _load(V, form, time) -> Callable:
@@ -267,8 +288,8 @@ def _load(V, form, time) -> Callable:
 
 
 def _on_node_lines(points, extent, cells, degree):
-    """DOF positions (rows x (, y)) moved to the nearest exact node of each direction: x
-    (shape (n,)) in one space dimension, (x, y) points (shape (n, 2)) in two."""
+    """DOF positions (rows x (, y (, z))) moved to the nearest exact node of each
+    direction: x (shape (n,)) in one space dimension, points (shape (n, d)) in more."""
     from app.columns import nearest_level
     from meshes.spacetime import spatial_levels
 
@@ -278,26 +299,39 @@ def _on_node_lines(points, extent, cells, degree):
     return exact[:, 0] if exact.shape[1] == 1 else exact
 
 
-def _fixed_sides(V, values, extent):
-    """This rank's owned DOFs on the Dirichlet sides: (sorted local indices, the index into
-    ``sides`` of the side whose data each takes, ``sides``, the option keys of the fixed
-    sides). A corner of two fixed sides takes the later side's data (left, right, bottom,
-    top), as the PWR run's boundary conditions, applied in that order, do."""
+def _side_dofs(V, values, data, grid) -> dict:
+    """name -> this rank's DOFs (local indices) of each side or named part with data: the
+    sides of the interval, rectangle and box (left, right, bottom, top, front, back) by
+    their coordinate, a mesh file's parts by their facets."""
     import dolfinx.fem
 
-    from meshes.tags import SIDES
+    from app.wave_options import BOX_SIDES
 
+    names = [name for name, bc in data.items() if bc != "free"]
+    if grid is None:
+        from app.spatial_mesh import file_mesh, named_facets
+
+        facets = named_facets(V.mesh, file_mesh(values), names)
+        fdim = V.mesh.topology.dim - 1
+        return {name: dolfinx.fem.locate_dofs_topological(V, fdim, facets[name])
+                for name in names}
+    extent = grid[0]
+    places = {side: (i // 2, extent[i // 2] if i % 2 else 0.0)
+              for i, side in enumerate(BOX_SIDES[:2 * len(extent)])}
+    return {key: dolfinx.fem.locate_dofs_geometrical(
+        V, lambda X, axis=places[key][0], at=places[key][1]: np.isclose(X[axis], at))
+        for key in places if key in names}
+
+
+def _fixed_sides(V, found: dict):
+    """This rank's owned DOFs on the Dirichlet sides ``found`` (name -> local DOFs):
+    (sorted local indices, the index into ``sides`` of the side whose data each takes,
+    ``sides``, the names). A corner of two fixed sides takes the later side's data (left,
+    right, bottom, top, front, back; a file's parts in --boundary's order), as the PWR
+    run's boundary conditions, applied in that order, do."""
     owned = V.dofmap.index_map.size_local
-    places = {"left": (0, 0.0), "right": (0, extent[0])}
-    if len(extent) == 2:
-        places.update(bottom=(1, 0.0), top=(1, extent[1]))
-    sides = [key for key in SIDES if key in places and values[key] != "free"]
-    found = []
-    for key in sides:
-        axis, at = places[key]
-        dofs = dolfinx.fem.locate_dofs_geometrical(
-            V, lambda X, axis=axis, at=at: np.isclose(X[axis], at))
-        found.append(dofs[dofs < owned])
+    sides = list(found)
+    found = [dofs[dofs < owned] for dofs in found.values()]
     fixed = np.unique(np.concatenate(found + [np.zeros(0, np.int32)])).astype(np.int32)
     side_of = np.full(len(fixed), -1)
     for i, dofs in enumerate(found):

@@ -19,7 +19,8 @@ __all__ = ["RECTANGLE_SIDES", "boundary_data", "cell_count", "check_mesh_options
            "vertex_mask"]
 
 RECTANGLE_SIDES = ("left", "right", "bottom", "top")
-REPLACED = ("length", "height", "nx", "ny", *RECTANGLE_SIDES)  # what --mesh stands for
+REPLACED = ("length", "height", "depth", "nx", "ny", "nz", *RECTANGLE_SIDES, "front",
+            "back")  # what --mesh stands for
 CHUNK = 4096  # cells per batch of element matrices
 _READ = {}    # (path, mtime, size) -> SpatialMesh
 
@@ -43,11 +44,20 @@ def file_mesh(values):
     return _READ[key]
 
 
+def file_dimension(values) -> int:
+    """The space dimension of the mesh file's cells (reads the file)."""
+    return int(file_mesh(values).points.shape[1])
+
+
 def sides_of(values) -> tuple:
     """The side options of the run's domain: the 1D ends, the rectangle's four, or none
     (a mesh file names its own)."""
+    from app.wave_options import BOX_SIDES
+
     if values.get("mesh") is not None:
         return ()
+    if values.get("depth") is not None:
+        return BOX_SIDES
     return RECTANGLE_SIDES if values["height"] is not None else RECTANGLE_SIDES[:2]
 
 
@@ -74,11 +84,13 @@ def check_mesh_options(values) -> None:
         if values["height"] is None:
             raise InputError("boundary", "names sides in two space dimensions (--height and "
                                          "--ny, or --mesh); in one use --left and --right")
-        unknown = sorted(set(boundary) - set(RECTANGLE_SIDES))
+        sides = sides_of(values)
+        domain = "box" if len(sides) == 6 else "rectangle"
+        unknown = sorted(set(boundary) - set(sides))
         if unknown:
-            raise InputError("boundary", f"the rectangle has no side {unknown[0]!r}; its "
-                                         f"sides are {', '.join(RECTANGLE_SIDES)}")
-        twice = [side for side in RECTANGLE_SIDES if side in boundary and side in given]
+            raise InputError("boundary", f"the {domain} has no side {unknown[0]!r}; its "
+                                         f"sides are {', '.join(sides)}")
+        twice = [side for side in sides if side in boundary and side in given]
         if twice:
             raise InputError("boundary", f"{twice[0]!r} is given twice: by --{twice[0]} and "
                                          "by --boundary; give one")
@@ -112,56 +124,60 @@ def cell_count(values) -> int:
     """The spatial cells of a run: nx (x ny), or the mesh file's."""
     if values.get("mesh") is not None:
         return len(file_mesh(values).cells)
-    return values["nx"] * (values["ny"] or 1)
+    return values["nx"] * (values["ny"] or 1) * (values.get("nz") or 1)
+
+
+def _cloud(points) -> dict:
+    """Points (n x dimension) as keyword arrays {"x": ..., "y": ... (, "z": ...)}."""
+    return dict(zip("xyz", np.asarray(points).T))
 
 
 def node_cloud(values) -> dict:
-    """The Q_k nodes of a mesh file (its spatial positions) as {"x": ..., "y": ...}."""
-    points = file_mesh(values).refined(values["degree"])[0]
-    return {"x": points[:, 0], "y": points[:, 1]}
+    """The P_k (Q_k) nodes of a mesh file (its spatial positions) as {"x": ..., ...}."""
+    return _cloud(file_mesh(values).lagrange_nodes(values["degree"]))
+
+
+def cell_quadrature(cell: str, count: int):
+    """(points, weights) of the reference cell, exact to degree 2 count - 1 (count x count
+    Gauss points on quadrilaterals and hexahedra)."""
+    import basix
+
+    return basix.make_quadrature(getattr(basix.CellType, cell), 2 * count - 1)
 
 
 def gauss_cloud(values, count: int) -> dict:
-    """``count`` x ``count`` Gauss points in every cell of a mesh file (mapped)."""
-    s = (np.polynomial.legendre.leggauss(count)[0] + 1.0) / 2.0
-    points = file_mesh(values).cell_nodes(count - 1, s).reshape(-1, 2)
-    return {"x": points[:, 0], "y": points[:, 1]}
+    """The Gauss points of degree 2 count - 1 in every cell of a mesh file (mapped)."""
+    spatial = file_mesh(values)
+    points = spatial.mapped(spatial.dolfinx_cells, spatial.cell,
+                            cell_quadrature(spatial.cell, count)[0])
+    return _cloud(points.reshape(-1, spatial.points.shape[1]))
 
 
 def side_clouds(values) -> dict:
-    """The Q_k nodes on each named boundary part with data, as {"x": ..., "y": ...}."""
+    """The P_k (Q_k) nodes on each named boundary part with data, as {"x": ..., ...}."""
     spatial = file_mesh(values)
-    clouds = {}
-    for name in (values.get("boundary") or {}):
-        points = spatial.side_nodes(name, values["degree"])
-        clouds[name] = {"x": points[:, 0], "y": points[:, 1]}
-    return clouds
+    return {name: _cloud(spatial.side_nodes(name, values["degree"]))
+            for name in (values.get("boundary") or {})}
 
 
 def vertex_mask(values, positions):
-    """Which spatial positions (n x 2) are vertices of the mesh file (None: no file)."""
+    """Which spatial positions (n x dimension) are vertices of the mesh file (None: no file)."""
     from meshes.mesh_file import point_keys
 
-    if values.get("mesh") is None or positions is None:
+    if values.get("mesh") is None:
         return None
-    spatial = file_mesh(values)
+    spatial = file_mesh(values)  # collective: every rank asks
+    if positions is None:
+        return None
     vertices = set(map(tuple, point_keys(spatial.points, spatial.extent).tolist()))
     return np.array([tuple(k) in vertices for k in
                      point_keys(positions, spatial.extent).tolist()], dtype=bool)
 
 
-def _corner_gradients(points):
-    """d/dxi, d/deta of the bilinear map's four shape functions (counter-clockwise corners
-    (0, 0), (1, 0), (1, 1), (0, 1)) at reference points: shape (2, points, 4)."""
-    xi, eta = points[:, 0], points[:, 1]
-    return np.stack([np.stack([eta - 1, 1 - eta, eta, -eta], -1),
-                     np.stack([xi - 1, -xi, xi, 1 - xi], -1)])
-
-
 def frequency_bound(spatial, degree: int, alpha: float) -> float:
-    """w_max of a^2 lap(u) on Q_k over the cells of a file: a sqrt(max_e lambda_max(K_e,
-    M_e)), the largest element eigenvalue (bilinear cells, 2k + 4 Gauss points a
-    direction).
+    """w_max of a^2 lap(u) on P_k (Q_k) over the cells of a file: a sqrt(max_e
+    lambda_max(K_e, M_e)), the largest element eigenvalue (first-order geometry, quadrature
+    of degree 2k + 4).
 
     An upper bound of the global one (the Rayleigh quotient of the sum of element forms is
     at most the largest element's), exact for a free mesh of equal rectangles and a few
@@ -171,13 +187,16 @@ def frequency_bound(spatial, degree: int, alpha: float) -> float:
 
     from app.compat import reference_element
 
-    points, weights = basix.make_quadrature(basix.CellType.quadrilateral, 2 * degree + 4)
-    table = reference_element("quadrilateral", degree).tabulate(1, points)[..., 0]
-    phi, dphi = table[0], table[1:3]               # (q, n), (2, q, n)
-    corners = _corner_gradients(points)            # (2, q, 4)
+    cell, dimension = spatial.cell, spatial.points.shape[1]
+    points, weights = cell_quadrature(cell, degree + 3)
+    table = reference_element(cell, degree).tabulate(1, points)[..., 0]
+    phi, dphi = table[0], table[1:dimension + 1]          # (q, n), (d, q, n)
+    geometry = basix.create_element(basix.ElementFamily.P, getattr(basix.CellType, cell), 1)
+    corners = geometry.tabulate(1, points)[1:dimension + 1, :, :, 0]   # (d, q, vertices)
+    cells = spatial.dolfinx_cells
     largest = 0.0
-    for start in range(0, len(spatial.cells), CHUNK):
-        X = spatial.points[spatial.cells[start:start + CHUNK]]        # (c, 4, 2)
+    for start in range(0, len(cells), CHUNK):
+        X = spatial.points[cells[start:start + CHUNK]]                 # (c, vertices, d)
         J = np.einsum("jqv,cvi->cqij", corners, X)                     # dx_i / dref_j
         det = np.abs(np.linalg.det(J))
         gradient = np.einsum("jqn,cqji->cqni", dphi, np.linalg.inv(J))
@@ -188,3 +207,32 @@ def frequency_bound(spatial, degree: int, alpha: float) -> float:
         largest = max(largest, float(np.linalg.eigvalsh((A + np.swapaxes(A, 1, 2)) / 2)
                                      .max()))
     return float(alpha * np.sqrt(largest))
+
+
+def dolfinx_mesh(comm, spatial):
+    """The DOLFINx mesh of a file's cells: rank 0's copy goes in, DOLFINx distributes it."""
+    from app.compat import create_mesh
+
+    cells = spatial.dolfinx_cells if comm.rank == 0 else spatial.cells[:0]
+    return create_mesh(comm, cells, spatial.points, spatial.cell)
+
+
+def named_facets(mesh, spatial, names) -> dict:
+    """name -> this rank's boundary facets of the DOLFINx mesh in that named part (a facet
+    is known by its midpoint, that of the file's facet)."""
+    import dolfinx.mesh
+
+    from meshes.mesh_file import point_keys
+
+    fdim = mesh.topology.dim - 1
+    mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+    facets = dolfinx.mesh.locate_entities_boundary(
+        mesh, fdim, lambda x: np.full(x.shape[1], True))
+    middle = dolfinx.mesh.compute_midpoints(mesh, fdim, facets)[:, :spatial.points.shape[1]]
+    keys = [tuple(k) for k in point_keys(middle, spatial.extent).tolist()]
+    found = {}
+    for name in names:
+        named = set(map(tuple, point_keys(spatial.points[spatial.boundaries[name]].mean(axis=1),
+                                          spatial.extent).tolist()))
+        found[name] = facets[np.array([k in named for k in keys], dtype=bool)]
+    return found

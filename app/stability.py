@@ -72,18 +72,16 @@ def spatial_frequency_factor(degree: int) -> float:
     return float(np.sqrt(_pencil_eigenvalues(M, K)[-1]))
 
 
-def wave_frequency_bound(degree: int, alpha: float, h_x: float, h_y: float | None = None
-                         ) -> float:
-    """w_max of the wave operator a^2 u_xx on P_k elements of size h_x: c_k a / h_x.
+def wave_frequency_bound(degree: int, alpha: float, *sizes: float) -> float:
+    """w_max of a^2 lap(u) on P_k elements of size h_x (Q_k rectangles h_x x h_y, boxes
+    h_x x h_y x h_z): c_k a sqrt(h_x^-2 + h_y^-2 + h_z^-2), one term per size given.
 
-    With ``h_y``, of a^2 lap(u) on Q_k rectangles h_x x h_y: c_k a sqrt(h_x^-2 + h_y^-2).
-    That is the element bound (the tensor element's pencil has the eigenvalues of the two
-    1D pencils summed), and the global operator is a tensor product too, so it is exact for
+    That is the element bound (the tensor element's pencil has the eigenvalues of the 1D
+    pencils summed), and the global operator is a tensor product too, so it is exact for
     free sides and slightly above the truth with Dirichlet sides, as in 1D.
     """
-    if h_y is None:
-        return spatial_frequency_factor(degree) * alpha / h_x
-    return spatial_frequency_factor(degree) * alpha * float(np.sqrt(h_x ** -2 + h_y ** -2))
+    return spatial_frequency_factor(degree) * alpha * float(
+        np.sqrt(sum(h ** -2.0 for h in sizes)))
 
 
 def largest_stable_step(w_max: float, degree: int) -> float:

@@ -36,8 +36,6 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
                                    "forms run on --assembly spacetime"),
         (problem not in (None, WaveProblem), "assembly", "tensor runs the scalar wave only: "
                                                          "use --assembly spacetime"),
-        (values["mesh"] is not None, "mesh", "--assembly tensor does not run on a mesh file "
-                                             "yet: use --assembly spacetime"),
         (values["handoff"] != "weak", "handoff", "--assembly tensor hands off weakly: drop "
                                                  "--handoff or use --assembly spacetime"),
         (bool(values["petsc_option"]), "petsc_option", "not with --assembly tensor"),
@@ -51,7 +49,10 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
 def spacetime_load_degrees(values) -> dict:
     """The quadrature degrees FFCx gives the space-time forms ``L`` (the source) and
     ``L_penalty`` (v0) of the run (keys present where the form is): the same UFL of
-    forms/wave.py on a one-cell space-time mesh, through the analysis FFCx runs."""
+    forms/wave.py on a one-cell space-time mesh, through the analysis FFCx runs. None
+    where the run has no space-time mesh (the box, a mesh file other than quadrilaterals):
+    the spatial loads then take their integrands' own estimates, and the source k + 2 Gauss
+    points in t (exact for a source of degree k + 3 in t)."""
     import ufl
     from mpi4py import MPI
     from ufl.algorithms import compute_form_data
@@ -60,7 +61,9 @@ def spacetime_load_degrees(values) -> dict:
     from app.wave_problem import WaveProblem, spatial_extent
     from meshes.spacetime import create_spacetime_mesh
 
-    extent, _ = spatial_extent(values)
+    if not has_spacetime_mesh(values):
+        return None
+    extent = (1.0, 1.0) if values.get("mesh") is not None else spatial_extent(values)[0]
     mesh, tags = create_spacetime_mesh(MPI.COMM_SELF, extent, [1] * len(extent), [0.0, 1.0])
     cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
     V = function_space(mesh, lagrange_element(cell, values["degree"]))
@@ -77,8 +80,19 @@ def spacetime_load_degrees(values) -> dict:
     return degrees
 
 
+def has_spacetime_mesh(values) -> bool:
+    """Whether the run's spatial domain extrudes into a space-time mesh: the interval, the
+    rectangle and a mesh file of quadrilaterals (not the box, triangles or 3D files)."""
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import file_mesh
+
+        return file_mesh(values).cell == "quadrilateral"
+    return values.get("depth") is None
+
+
 def _v0_load(values, V, degree):
-    """``int v v0 dx`` on the spatial space at the given quadrature degree (None: v0 = 0)."""
+    """``int v v0 dx`` on the spatial space at the given quadrature degree ("own": its
+    integrand's estimate; None: v0 = 0)."""
     import dolfinx.fem.petsc
     import ufl
     from petsc4py import PETSc
@@ -92,7 +106,12 @@ def _v0_load(values, V, degree):
     symbols = {name: coordinates[i]
                for i, name in enumerate(SPACE_NAMES[:V.mesh.topology.dim])}
     v = ufl.TestFunction(V)
-    form = compile_forms({"v0": values["v0"].to_ufl(**symbols) * v * ufl.dx(
+    integrand = values["v0"].to_ufl(**symbols) * v
+    if degree == "own":
+        from ufl.algorithms import estimate_total_polynomial_degree
+
+        degree = estimate_total_polynomial_degree(integrand)
+    form = compile_forms({"v0": integrand * ufl.dx(
         metadata={"quadrature_degree": degree})})["v0"]
     vec = dolfinx.fem.petsc.assemble_vector(form)
     vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
@@ -135,6 +154,11 @@ def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
 
     k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
     degrees = spacetime_load_degrees(values)
+    load_points = k + 2
+    if degrees is None:
+        degrees = {} if values["v0"].is_zero() else {"L_penalty": "own"}
+    else:
+        load_points = (degrees.get("L", 0) + 2) // 2
     made = []
 
     def make_stepper(system):
@@ -143,7 +167,7 @@ def run_tensor_wave(values, axis, comm, stability) -> WaveResult:
             damping=values["damping"] or None,
             solver=choose_solver(values["solver"], comm.size, stepping=True),
             v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
-            load_points=(degrees.get("L", 0) + 2) // 2,
+            load_points=load_points,
             error=_spatial_error(values, system.V, wave_exact_solution(values)))
         stepper.start(t_nodes[0])
         made.append((stepper, system))

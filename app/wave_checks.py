@@ -20,7 +20,8 @@ def check(values, axis, comm_size=1, w_max=None):
     ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
     """
     from app.output_checks import check_run_files
-    from app.stability import check_newmark, wave_frequency_bound
+    from app.spatial_mesh import boundary_data
+    from app.stability import check_newmark
     from app.wave_output import output_files
 
     check_sides(values, axis)
@@ -50,32 +51,45 @@ def check(values, axis, comm_size=1, w_max=None):
         raise InputError("stabilization", f"is for the PWR method, not --method "
                                           f"{values['method']}")
     if values["method"] == "newmark":
-        bound = wave_frequency_bound(values["degree"], values["alpha"], *element_sizes(values)) \
-            if w_max is None else w_max(values)
-        fixed = any(values[side] != "free" for side in ("left", "right", "bottom", "top"))
+        bound = spatial_frequency(values, w_max)[0]
+        fixed = any(bc != "free" for bc in boundary_data(values).values())
         check_newmark(values["newmark_beta"], values["newmark_gamma"], bound,
                       float(np.diff(axis.nodes).max()), fixed, values["allow_unstable"],
                       step_key="elements")
-    if stepping:  # Gauss-Legendre is stable for any step, Newmark was checked above
-        return {}
+    if values["method"] in STEPPERS:  # Gauss-Legendre is stable for any step, Newmark was
+        return {}                     # checked above
     return stability_figures(values, axis, w_max)
 
 
 def check_dimension(values):
-    """--height and --ny together, --mesh and --boundary (app/spatial_mesh.py); the sides,
-    methods and outputs of each dimension."""
+    """--height and --ny, --depth and --nz together, --mesh and --boundary
+    (app/spatial_mesh.py); the sides, methods and outputs of each dimension."""
     from app.spatial_mesh import check_mesh_options
 
     check_mesh_options(values)
+    if values["depth"] is None:
+        if values["nz"] is not None:
+            raise InputError("nz", "is for three space dimensions: give --depth too")
+        for key in ("front", "back"):
+            if values[key] != "free":
+                raise InputError(key, "is a side of the box: three space dimensions need "
+                                      "--depth and --nz")
     if values["mesh"] is not None:
-        if values["method"] in STEPPERS:
-            raise InputError("method", f"{values['method']} does not run on a mesh file: "
-                                       "use --method pwr")
+        from app.spatial_mesh import file_mesh
+
+        cell = file_mesh(values).cell
+        if cell != "quadrilateral" and values["method"] == "pwr" and \
+                values["assembly"] != "tensor":
+            raise InputError("mesh", f"{values['mesh']!r} has {cell} cells: the space-time "
+                                     "path extrudes quadrilaterals only; use --assembly "
+                                     "tensor, --method newmark or --method gauss")
         for key in ("vtx", "plot"):
             if values[key] is not None:
                 raise InputError(key, "not yet on a mesh file (--mesh): use --xdmf, "
                                       "--final-csv and --json")
     elif values["height"] is None:
+        if values["depth"] is not None:
+            raise InputError("depth", "three space dimensions need --height and --ny too")
         if values["ny"] is not None:
             raise InputError("ny", "is for two space dimensions: give --height too")
         for key in ("bottom", "top"):
@@ -85,9 +99,15 @@ def check_dimension(values):
         return
     elif values["ny"] is None:
         raise InputError("height", "two space dimensions need --ny (it has no default)")
+    elif values["depth"] is not None and values["nz"] is None:
+        raise InputError("depth", "three space dimensions need --nz (it has no default)")
     if values["exact"] == "reflections":
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")
+    if values["depth"] is not None and values["method"] == "pwr" and \
+            values["assembly"] != "tensor":
+        raise InputError("depth", "the box has no space-time mesh (DOLFINx has no 4D cells): "
+                                  "use --assembly tensor, --method newmark or --method gauss")
 
 
 def check_sides(values, axis):
@@ -100,6 +120,8 @@ def check_sides(values, axis):
         bc = data.get(key, "free")
         if bc == "free":
             continue
+        if len(points) > 1 and values.get("mesh") is None:  # a side's grid of nodes
+            points = dict(zip(points, np.meshgrid(*points.values(), indexing="ij")))
         start, initial = bc.evaluate(t=t0, **points), u0.evaluate(**points)
         worst = int(np.argmax(np.abs(start - initial) / (1.0 + np.abs(initial))))
         if np.abs(start - initial).ravel()[worst] <= 1e-8 * (1.0 + abs(initial.ravel()[worst])):
@@ -108,32 +130,46 @@ def check_sides(values, axis):
             raise InputError(key, f"{bc.text!r} at t = 0 is {float(bc.evaluate(t=0.0)):g} "
                                   f"but u0 at x = {float(points['x']):g} is "
                                   f"{float(initial):g}")
-        x, y = (float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in "xy")
+        at = [float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in points]
         named = key in (values["boundary"] or {})  # --boundary NAME=...: say the name
         raise InputError("boundary" if named else key,
                          f"{key + ': ' if named else ''}{bc.text!r} at t = {t0:g} is "
-                         f"{start.ravel()[worst]:g} but u0 at (x, y) = ({x:g}, {y:g}) is "
-                         f"{initial.ravel()[worst]:g}")
+                         f"{start.ravel()[worst]:g} but u0 at ({', '.join(points)}) = "
+                         f"({', '.join(f'{a:g}' for a in at)}) is {initial.ravel()[worst]:g}")
 
 
-def stability_figures(values, axis, w_max=None):
-    """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
-    from app.stability import check_stability, wave_frequency_bound
+def spatial_frequency(values, w_max=None) -> tuple[float, str]:
+    """(w_max, where it comes from) of the run's spatial operator: ``w_max(values)`` of a
+    custom form, the largest element eigenvalue of a mesh file's cells, or c_k a
+    sqrt(sum h^-2) on the interval, the rectangle and the box (exact for their tensor-product
+    elements)."""
+    from app.stability import wave_frequency_bound
 
     degree = values["degree"]
-    if values["mesh"] is not None:  # the largest element eigenvalue of the file's cells
+    if values["mesh"] is not None:
         from app.spatial_mesh import file_mesh, frequency_bound
 
         spatial = file_mesh(values)
         bound = frequency_bound(spatial, degree, values["alpha"]) if w_max is None \
             else w_max(values)
-        where = f"Q{degree} on the {len(spatial.cells)} cells of {values['mesh']}"
-    else:
-        sizes = element_sizes(values)
-        bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
-            else w_max(values)
-        where = f"P{degree} in x with h_x = {sizes[0]:g}" if len(sizes) == 1 else \
-            f"Q{degree} in (x, y) with h_x = {sizes[0]:g}, h_y = {sizes[1]:g}"
+        return bound, f"{spatial.space(degree)} on the {len(spatial.cells)} cells of " \
+            f"{values['mesh']}"
+    sizes = element_sizes(values)
+    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
+        else w_max(values)
+    names = "xyz"[:len(sizes)]
+    where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
+    space = f"P{degree} in x" if len(sizes) == 1 else \
+        f"Q{degree} in ({', '.join(names)})"
+    return bound, f"{space} with {where}"
+
+
+def stability_figures(values, axis, w_max=None):
+    """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
+    from app.stability import check_stability
+
+    degree = values["degree"]
+    bound, where = spatial_frequency(values, w_max)
     stabilization = values["stabilization"]
     figures = {"stabilization": stabilization, "dt_first": float(axis.nodes[1] - axis.nodes[0]),
                "w_max": bound, "stability_ratio": None}

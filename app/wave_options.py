@@ -10,11 +10,12 @@ from app.options import Option
 
 PROG = "python -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
-# the variables an expression may use: the widest set here (two space dimensions), the set
-# of the run's dimension after the merge (:func:`expression_variables`)
-SPACE, SPACE_TIME = ("x", "y"), ("x", "y", "t")
+# the variables an expression may use: the widest set here (three space dimensions), the
+# set of the run's dimension after the merge (:func:`expression_variables`)
+SPACE, SPACE_TIME = ("x", "y", "z"), ("x", "y", "z", "t")
 VARIABLES_1D = {"u0": ("x",), "v0": ("x",), "force": ("x", "t"), "exact": ("x", "t"),
                 "left": ("t",), "right": ("t",)}
+BOX_SIDES = ("left", "right", "bottom", "top", "front", "back")
 STABILIZATIONS = ("none", "projection")
 DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
 
@@ -27,6 +28,12 @@ OPTIONS = [
            minimum=0.0, smallest=SMALLEST),
     Option("nx", "int", "number of elements in x", 20, minimum=1, exclusive_minimum=False),
     Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
+           exclusive_minimum=False),
+    Option("depth", "float", "depth D: three space dimensions, the box [0, L] x [0, H] x "
+                             "[0, D] of hexahedra (needs --height, --ny and --nz; --method "
+                             "newmark, gauss or --assembly tensor)", minimum=0.0,
+           smallest=SMALLEST),
+    Option("nz", "int", "number of elements in z (with --depth; no default)", minimum=1,
            exclusive_minimum=False),
     Option("degree", "choice", "degree k of the Q_k elements (x and t)", 1, choices=(1, 2, 3)),
     Option("t_end", "float", "final time T", 50.01, minimum=0.0, smallest=SMALLEST),
@@ -53,6 +60,10 @@ OPTIONS = [
     Option("bottom", "bc", "side y = 0 (2D): free, or the displacement in x, y, t", "free",
            variables=SPACE_TIME, metavar="free|EXPR"),
     Option("top", "bc", "side y = H (2D): free, or the displacement in x, y, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("front", "bc", "side z = 0 (3D): free, or the displacement in x, y, z, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("back", "bc", "side z = D (3D): free, or the displacement in x, y, z, t", "free",
            variables=SPACE_TIME, metavar="free|EXPR"),
     Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals: the spatial "
                             "domain in two space dimensions, in place of --length, --height, "
@@ -159,23 +170,34 @@ def build_time_axis(values):
     return TimeAxis(nodes)
 
 
-def two_dimensional(values) -> bool:
-    """Whether the run has two space dimensions: a rectangle (--height) or a mesh file."""
-    return values["height"] is not None or values.get("mesh") is not None
+def space_dimension(values) -> int:
+    """The run's space dimension: 1, 2 (--height), 3 (--depth), or a mesh file's own."""
+    if values.get("mesh") is not None:
+        from app.spatial_mesh import file_dimension
+
+        return file_dimension(values)
+    return 3 if values.get("depth") is not None else 2 if values["height"] is not None else 1
 
 
 def expression_variables(values):
     """The variables each expression option may use in the run's dimension: x (and t) in
-    one space dimension, x, y (and t) in two (the options' own)."""
-    return {} if two_dimensional(values) else VARIABLES_1D
+    one space dimension, x, y (and t) in two, x, y, z (and t) in three (the options' own)."""
+    dimension = space_dimension(values)
+    if dimension == 1:
+        return VARIABLES_1D
+    space = SPACE[:dimension]
+    return {option.key: space + (("t",) if "t" in option.variables else ())
+            for option in OPTIONS if option.variables}
 
 
 def element_sizes(values):
-    """h_x (and h_y in two space dimensions) of the spatial elements."""
+    """h_x (and h_y, h_z in two and three space dimensions) of the spatial elements."""
     sizes = [values["length"] / values["nx"]]
     if values["height"] is not None:
         sizes.append(values["height"] / values["ny"])
-    for key, side, size in zip(("nx", "ny"), ("length", "height"), sizes):
+    if values.get("depth") is not None:
+        sizes.append(values["depth"] / values["nz"])
+    for key, side, size in zip(("nx", "ny", "nz"), ("length", "height", "depth"), sizes):
         if size < SMALLEST:  # the options bound the lengths, not their ratio to --nx/--ny
             raise InputError(key, f"{values[key]} elements make h = {size:g}, below "
                                   f"{SMALLEST:g}: 1/h^2 leaves the double range; use fewer "

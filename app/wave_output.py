@@ -53,11 +53,12 @@ def write_outputs(values, result: WaveResult, comm):
 
 
 def write_final_csv(path, result: WaveResult):
-    """x,u,v (2D: x,y,u,v) at t = T, one row per position; a vector unknown has a column
-    per component (x,y,ux,uy,vx,vy). Positions run x fastest, then y: sorted by y, then x."""
+    """x,u,v (2D: x,y,u,v; 3D: x,y,z,u,v) at t = T, one row per position; a vector unknown
+    has a column per component (x,y,ux,uy,vx,vy). Positions run x fastest, then y, then z:
+    sorted by z, then y, then x."""
     from app.output import write_csv
 
-    space = ["x"] if result.x_levels.ndim == 1 else ["x", "y"]
+    space = ["x"] if result.x_levels.ndim == 1 else list("xyz"[:result.x_levels.shape[1]])
     u = result.u_final[0]
     fields = ["u", "v"] if u.ndim == 1 else \
         [f"{f}{name}" for f in "uv" for name in space[:u.shape[1]]]

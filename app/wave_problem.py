@@ -16,11 +16,15 @@ from app.timing import Phases
 __all__ = ["L2Error", "Variant", "WaveProblem", "build_spacetime", "run_whole_domain",
            "solve_whole_domain", "spatial_arguments"]
 
-SPACE_NAMES = ("x", "y")  # the names of the spatial coordinates in expressions
+SPACE_NAMES = ("x", "y", "z")  # the names of the spatial coordinates in expressions
 
 
 def spatial_extent(values: dict) -> tuple[tuple, tuple]:
-    """(size, cells) of each spatial direction of the run: x, and y with a height."""
+    """(size, cells) of each spatial direction of the run: x, y with a height, z with a
+    depth."""
+    if values.get("depth") is not None:
+        return ((values["length"], values["height"], values["depth"]),
+                (values["nx"], values["ny"], values["nz"]))
     if values.get("height") is not None:
         return (values["length"], values["height"]), (values["nx"], values["ny"])
     return (values["length"],), (values["nx"],)

@@ -1,15 +1,17 @@
-"""Spatial meshes from Gmsh ``.msh`` files: quadrilaterals of a general 2D domain, the names
-of their boundary parts, and the space-time mesh they extrude into along t.
+"""Spatial meshes from Gmsh ``.msh`` files: first-order triangles, quadrilaterals, tetrahedra
+or hexahedra, the names of their boundary parts, and the space-time mesh that quadrilaterals
+extrude into along t.
 
 The file is read with the gmsh Python module on one rank (:func:`read_on_root`), as
 DOLFINx's gmshio does; the names of the boundary parts come from the physical groups of
-dimension 1 through the gmsh API (DOLFINx before 0.10 returns integer tags only). The
+the facets' dimension through the gmsh API (DOLFINx before 0.10 returns integer tags only). The
 spatial mesh is small next to its space-time mesh, so it is broadcast whole: every rank
 checks the same data and refuses the same input. The space-time mesh is made from rank
 0's copy and distributed by DOLFINx (:func:`extrude_file_mesh`).
 
-Cells stay in Gmsh's vertex order (counter-clockwise) here; gmshio's permutation puts them
-in DOLFINx's order when a DOLFINx mesh is made.
+Cells stay in Gmsh's vertex order (counter-clockwise quadrilaterals) here; gmshio's
+permutation of each cell type (:func:`app.compat.gmsh_vertex_order`) puts them in DOLFINx's
+order when a DOLFINx mesh is made (:attr:`SpatialMesh.dolfinx_cells`).
 """
 
 import os
@@ -22,7 +24,16 @@ from meshes.tags import FINAL
 
 __all__ = ["SpatialMesh", "extrude_file_mesh", "point_keys", "read_msh", "read_on_root"]
 
-QUADRILATERAL = 3  # Gmsh's element type of a 4-node quadrilateral
+# Gmsh's element types of the first-order cells read: name, vertices, dimension
+CELL_TYPES = {2: ("triangle", 3, 2), 3: ("quadrilateral", 4, 2), 4: ("tetrahedron", 4, 3),
+              5: ("hexahedron", 8, 3)}
+# each cell's facets as local vertices (Gmsh's order)
+FACETS = {"triangle": [[0, 1], [1, 2], [2, 0]],
+          "quadrilateral": [[0, 1], [1, 2], [2, 3], [3, 0]],
+          "tetrahedron": [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]],
+          "hexahedron": [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5],
+                         [2, 3, 7, 6], [3, 0, 4, 7]]}
+FACET_CELLS = {(2, 2): "interval", (3, 3): "triangle", (3, 4): "quadrilateral"}
 ROUND = 1e-9       # points closer than this fraction of the mesh's extent are one point
 
 
@@ -34,27 +45,60 @@ def point_keys(points, extent: float) -> np.ndarray:
 
 @dataclass
 class SpatialMesh:
-    """A quadrilateral mesh of the plane with named boundary parts.
+    """A mesh of first-order cells of one type with named boundary parts.
 
-    ``points`` (vertices x 2), ``cells`` (quadrilaterals x 4, counter-clockwise vertex
-    indices), ``boundaries`` (name -> edges x 2 vertex indices of its physical group).
+    ``points`` (vertices x dimension), ``cells`` (cells x vertices, Gmsh's vertex order:
+    quadrilaterals counter-clockwise), ``boundaries`` (name -> facets x vertices of its
+    physical group), ``cell`` the cell type's name.
     """
 
     path: str
     points: np.ndarray
     cells: np.ndarray
     boundaries: dict
+    cell: str = "quadrilateral"
     _refined: dict = field(default_factory=dict, repr=False)
 
     @property
     def extent(self) -> float:
         return float(np.ptp(self.points, axis=0).max())
 
+    @property
+    def dolfinx_cells(self) -> np.ndarray:
+        """The cells in DOLFINx's vertex order."""
+        from app.compat import gmsh_vertex_order
+
+        return self.cells[:, gmsh_vertex_order(self.cell, self.cells.shape[1])]
+
+    def space(self, degree: int) -> str:
+        """"P2" on simplices, "Q2" on quadrilaterals and hexahedra."""
+        return f"{'P' if self.cell in ('triangle', 'tetrahedron') else 'Q'}{degree}"
+
     def boundary_edges(self) -> set:
-        """The edges (sorted vertex pairs) that belong to one cell only."""
-        edges = np.sort(self.cells[:, [[0, 1], [1, 2], [2, 3], [3, 0]]].reshape(-1, 2), axis=1)
-        unique, count = np.unique(edges, axis=0, return_counts=True)
+        """The facets (sorted vertex tuples; edges in 2D) that belong to one cell only."""
+        local = np.array(FACETS[self.cell])
+        facets = np.sort(self.cells[:, local].reshape(-1, local.shape[1]), axis=1)
+        unique, count = np.unique(facets, axis=0, return_counts=True)
         return set(map(tuple, unique[count == 1].tolist()))
+
+    def mapped(self, cells, cell: str, reference) -> np.ndarray:
+        """Reference points of a cell type mapped by the first-order geometry of ``cells``
+        (DOLFINx's vertex order): shape (cells, points, dimension)."""
+        import basix
+
+        geometry = basix.create_element(basix.ElementFamily.P, getattr(basix.CellType, cell),
+                                        1)
+        phi = geometry.tabulate(0, np.asarray(reference, dtype=float))[0, :, :, 0]
+        return np.einsum("pv,cvd->cpd", phi, self.points[cells])
+
+    def lagrange_nodes(self, degree: int) -> np.ndarray:
+        """The P_k (Q_k) nodes of the file's cells, each once (points x dimension)."""
+        from app.compat import reference_element
+
+        nodes = self.mapped(self.dolfinx_cells, self.cell,
+                            reference_element(self.cell, degree).points)
+        nodes = nodes.reshape(-1, self.points.shape[1])
+        return nodes[np.unique(point_keys(nodes, self.extent), axis=0, return_index=True)[1]]
 
     def cell_nodes(self, degree: int, points_1d=None) -> np.ndarray:
         """Points of every cell (cells x (n + 1)^2 x 2) at the tensor grid of ``points_1d``
@@ -80,19 +124,23 @@ class SpatialMesh:
         return self._refined[degree]
 
     def side_nodes(self, name: str, degree: int) -> np.ndarray:
-        """The Q_k nodes on the edges of a named boundary part (points x 2)."""
-        edges = self.boundaries[name]
-        s = np.linspace(0.0, 1.0, degree + 1)
-        ends = self.points[edges]
-        return (ends[:, :1] * (1 - s)[None, :, None] + ends[:, 1:] * s[None, :, None]) \
-            .reshape(-1, 2)
+        """The P_k (Q_k) nodes on the facets of a named boundary part (points x dimension)."""
+        from app.compat import gmsh_vertex_order, reference_element
+
+        facets = self.boundaries[name]
+        cell = FACET_CELLS[(self.points.shape[1], facets.shape[1])]
+        order = gmsh_vertex_order(cell, facets.shape[1]) if cell == "quadrilateral" else \
+            slice(None)
+        return self.mapped(facets[:, order], cell, reference_element(cell, degree).points) \
+            .reshape(-1, self.points.shape[1])
 
 
 def read_msh(path: str) -> SpatialMesh:
-    """Read a 2D mesh of first-order quadrilaterals from a Gmsh file (on this rank alone).
+    """Read a mesh of first-order cells of one type (triangles, quadrilaterals, tetrahedra or
+    hexahedra) from a Gmsh file (on this rank alone).
 
-    A file that gmsh cannot read, a mesh that is not planar, and cells that are not
-    first-order quadrilaterals are refused (InputError naming --mesh).
+    A file that gmsh cannot read, a 2D mesh that is not planar, and cells of other types or
+    of several types are refused (InputError naming --mesh).
     """
     import gmsh
 
@@ -112,57 +160,77 @@ def read_msh(path: str) -> SpatialMesh:
         gmsh.finalize()
 
 
+def _cells_of(model, path):
+    """(cell type name, dimension, Gmsh node tags (cells x vertices)) of the model's cells
+    of the highest dimension, refused unless they are first-order and of one type."""
+    dimension = 3 if len(model.mesh.getElements(3)[0]) else 2
+    types, _, nodes = model.mesh.getElements(dimension)
+    if len(types) == 0:
+        raise InputError("mesh", f"{path!r} has no 2D or 3D cells: give a mesh of the "
+                                 "spatial domain")
+    names = [model.mesh.getElementProperties(t)[0] for t in types]
+    if len(types) > 1 or types[0] not in CELL_TYPES:
+        raise InputError("mesh", f"{path!r} has {', '.join(names)} cells: give first-order "
+                                 "cells of one type (triangles, quadrilaterals, tetrahedra or "
+                                 "hexahedra; in gmsh Mesh.ElementOrder = 1)")
+    cell, vertices, _ = CELL_TYPES[types[0]]
+    return cell, dimension, np.asarray(nodes[0], dtype=np.int64).reshape(-1, vertices)
+
+
 def _from_model(model, path) -> SpatialMesh:
-    """The SpatialMesh of the current gmsh model (checked: planar, first-order quads)."""
+    """The SpatialMesh of the current gmsh model (checked: one first-order cell type, a 2D
+    mesh planar)."""
     tags, coordinates, _ = model.mesh.getNodes()
     if len(tags) == 0:
         raise InputError("mesh", f"{path!r} holds no mesh (a .msh file from gmsh -2)")
     coordinates = coordinates.reshape(-1, 3)
-    if len(model.mesh.getElements(3)[0]):
-        raise InputError("mesh", f"{path!r} is a 3D mesh: give a 2D mesh of the spatial "
-                                 "domain (it is extruded in t)")
-    types, _, nodes = model.mesh.getElements(2)
-    if len(types) == 0:
-        raise InputError("mesh", f"{path!r} has no 2D cells: give a 2D mesh of the spatial "
-                                 "domain")
-    others = [model.mesh.getElementProperties(t)[0] for t in types if t != QUADRILATERAL]
-    if others:
-        raise InputError("mesh", f"{path!r} has {', '.join(others)} cells: the space-time "
-                                 "mesh needs first-order quadrilaterals (in gmsh: "
-                                 "Mesh.RecombineAll = 1, Mesh.ElementOrder = 1)")
+    cell, dimension, nodes = _cells_of(model, path)
     z = coordinates[:, 2]
-    if np.ptp(z) > ROUND * max(np.ptp(coordinates[:, :2], axis=0).max(), 1e-300):
+    if dimension == 2 and np.ptp(z) > ROUND * max(np.ptp(coordinates[:, :2], axis=0).max(),
+                                                  1e-300):
         raise InputError("mesh", f"{path!r} is not planar (its z varies): give a mesh of "
                                  "the (x, y) plane")
     lookup = np.zeros(int(tags.max()) + 1, dtype=np.int64)
     lookup[tags] = np.arange(len(tags))
-    cells = lookup[np.asarray(nodes[0], dtype=np.int64).reshape(-1, 4)]
     # keep the vertices of cells only, numbered in order
-    used, cells = np.unique(cells, return_inverse=True)
+    used, cells = np.unique(lookup[nodes], return_inverse=True)
     renumber = np.full(len(tags), -1, dtype=np.int64)
     renumber[used] = np.arange(len(used))
-    points = coordinates[used, :2].copy()
-    cells = cells.reshape(-1, 4)
-    a, b = points[cells[:, 1]] - points[cells[:, 0]], points[cells[:, 3]] - points[cells[:, 0]]
-    area = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    cells[area < 0] = cells[area < 0][:, ::-1]  # counter-clockwise
-    edges = np.linalg.norm(points[cells] - points[np.roll(cells, -1, axis=1)], axis=-1)
-    if edges.min() < SMALLEST or np.abs(points).max() > LARGEST:  # app/errors.py says why
-        raise InputError("mesh", f"{path!r} has cell edges from {edges.min():.3g} and "
+    points = coordinates[used, :dimension].copy()
+    cells = cells.reshape(nodes.shape)
+    if cell == "quadrilateral":
+        a, b = points[cells[:, 1]] - points[cells[:, 0]], \
+            points[cells[:, 3]] - points[cells[:, 0]]
+        area = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        cells[area < 0] = cells[area < 0][:, ::-1]  # counter-clockwise
+    shortest = min(np.linalg.norm(points[cells[:, a]] - points[cells[:, b]], axis=-1).min()
+                   for a in range(cells.shape[1]) for b in range(a))  # edges or diagonals
+    if shortest < SMALLEST or np.abs(points).max() > LARGEST:  # app/errors.py says why
+        raise InputError("mesh", f"{path!r} has cell edges from {shortest:.3g} and "
                                  f"coordinates up to {np.abs(points).max():.3g}: edges below "
                                  f"{SMALLEST:g} or coordinates beyond {LARGEST:g} leave the "
                                  "double range in 1/h^2; use other units")
+    return SpatialMesh(str(path), points, cells, _named_facets(model, dimension - 1, lookup,
+                                                              renumber), cell)
+
+
+def _named_facets(model, dimension, lookup, renumber) -> dict:
+    """name -> the facets (x vertices, renumbered) of each named physical group of the
+    facets' dimension; unnamed groups are free."""
     boundaries = {}
-    for dim, group in model.getPhysicalGroups(1):
+    for dim, group in model.getPhysicalGroups(dimension):
         name = model.getPhysicalName(dim, group)
         if not name:
-            continue  # an unnamed part is free
-        edges = [np.asarray(model.mesh.getElements(1, entity)[2][0], dtype=np.int64)
-                 for entity in model.getEntitiesForPhysicalGroup(dim, group)]
-        edges = renumber[lookup[np.concatenate(edges or [np.zeros(0, np.int64)])]]
-        boundaries.setdefault(name, []).append(edges.reshape(-1, 2))
-    boundaries = {name: np.concatenate(parts) for name, parts in boundaries.items()}
-    return SpatialMesh(str(path), points, cells, boundaries)
+            continue
+        boundaries.setdefault(name, [np.zeros((0, dimension + 1), dtype=np.int64)])
+        for entity in model.getEntitiesForPhysicalGroup(dim, group):
+            types, _, nodes = model.mesh.getElements(dim, entity)
+            for kind, tags in zip(types, nodes):
+                width = model.mesh.getElementProperties(kind)[3]
+                facets = renumber[lookup[np.asarray(tags, dtype=np.int64)]]
+                boundaries.setdefault(name, []).append(facets.reshape(-1, width))
+    return {name: np.concatenate([p for p in parts if len(p)] or parts[:1])
+            for name, parts in boundaries.items()}
 
 
 def read_on_root(path: str, comm, root: int = 0) -> SpatialMesh:
@@ -171,7 +239,7 @@ def read_on_root(path: str, comm, root: int = 0) -> SpatialMesh:
     if comm.rank == root:
         try:
             spatial = read_msh(path)
-            outcome = (spatial.points, spatial.cells, spatial.boundaries)
+            outcome = (spatial.points, spatial.cells, spatial.boundaries, spatial.cell)
         except InputError as err:
             outcome = err.message
     outcome = comm.bcast(outcome, root=root)
