@@ -267,6 +267,20 @@ def _domain(comm, values):
     return _spatial_mesh(comm, extent, cells), (extent, cells)
 
 
+def _spatial_mesh(comm, extent, cells):
+    """The interval [0, L], the rectangle [0, L] x [0, H] of quadrilaterals or the box
+    [0, L] x [0, H] x [0, D] of hexahedra."""
+    import dolfinx.mesh
+
+    if len(extent) == 1:
+        return dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
+    if len(extent) == 2:
+        return dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], list(cells),
+                                             dolfinx.mesh.CellType.quadrilateral)
+    return dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], list(extent)], list(cells),
+                                   dolfinx.mesh.CellType.hexahedron)
+
+
 def _load(V, form, time) -> Callable:
     """f(t) as one PETSc Vec, overwritten by each call (None without a load form)."""
     import dolfinx.fem.petsc

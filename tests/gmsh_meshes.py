@@ -1,0 +1,41 @@
+"""Gmsh meshes of the unit square and the unit cube made with the gmsh API for the tests:
+structured triangles, tetrahedra of a given size, structured hexahedra; the boundary is one
+physical group named "wall"."""
+
+import gmsh
+
+
+def gmsh_unit(path, cell: str, n: int):
+    """The unit square ("triangle": n x n squares cut in two) or the unit cube
+    ("tetrahedron": size 1/n; "hexahedron": n x n x n cubes) written to ``path``."""
+    gmsh.initialize(readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        gmsh.model.add(cell)
+        dimension = 2 if cell == "triangle" else 3
+        if dimension == 2:
+            entity = gmsh.model.occ.addRectangle(0, 0, 0, 1, 1)
+        else:
+            entity = gmsh.model.occ.addBox(0, 0, 0, 1, 1, 1)
+        gmsh.model.occ.synchronize()
+        facets = [t for _, t in gmsh.model.getBoundary([(dimension, entity)], oriented=False)]
+        gmsh.model.setPhysicalName(dimension - 1, gmsh.model.addPhysicalGroup(
+            dimension - 1, facets), "wall")
+        gmsh.model.addPhysicalGroup(dimension, [entity])
+        if cell == "tetrahedron":
+            for option in ("Mesh.MeshSizeMin", "Mesh.MeshSizeMax"):
+                gmsh.option.setNumber(option, 1.0 / n)
+        else:
+            for _, curve in gmsh.model.getEntities(1):
+                gmsh.model.mesh.setTransfiniteCurve(curve, n + 1)
+            for _, surface in gmsh.model.getEntities(2):
+                gmsh.model.mesh.setTransfiniteSurface(surface)
+                if cell == "hexahedron":
+                    gmsh.model.mesh.setRecombine(2, surface)
+            if cell == "hexahedron":
+                gmsh.model.mesh.setTransfiniteVolume(entity)
+        gmsh.model.mesh.generate(dimension)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path

@@ -1,0 +1,233 @@
+"""Any spatial mesh on the tensor path and the baselines (issue 19, item 4): the box
+(--depth, --nz, --front, --back), gmsh files of triangles, tetrahedra and hexahedra, the 3D
+final CSV, the 3D stability guard, argparse without prefix matching, 2 ranks.
+
+Standing modes sin(pi x) sin(pi y) (sin(pi z)) with Dirichlet sides on the unit square or
+cube are the exact solutions; rates are of the space-time L2 error, the mesh and the time
+axis refined together (by 2), against k + 1.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from app.errors import InputError
+from app.options import run_cli
+from app.wave import PROG, execute, main
+from tests.conftest import largest_frequency, run_module
+
+BOX_SIDES = ("left", "right", "bottom", "top", "front", "back")
+LIMITS = {1: 3.4641, 2: 3.1623}  # the critical w h of PWR time elements (tests/test_guard_limits)
+
+
+def mode(dimension):
+    """The standing mode of the unit square or cube (zero on its sides) and its frequency."""
+    return "*".join(f"sin(pi*{c})" for c in "xyz"[:dimension]), np.sqrt(dimension) * np.pi
+
+
+def standing(dimension, elements, t_end=0.5):
+    """The options of the standing mode until t_end in ``elements`` time elements."""
+    shape, omega = mode(dimension)
+    return ["--u0", shape, "--exact", f"{shape}*cos({omega!r}*t)", "--t-end", t_end,
+            "--elements", elements, "--eps", 1e-12, "--quiet"]
+
+
+def box(n, degree, sides=BOX_SIDES, extent=(1.0, 1.0, 1.0), cells=None):
+    """The box's options: n^3 cells of the unit cube (or ``cells``), ``sides`` fixed at 0."""
+    nx, ny, nz = cells or (n, n, n)
+    return ["--length", extent[0], "--height", extent[1], "--depth", extent[2], "--nx", nx,
+            "--ny", ny, "--nz", nz, "--degree", degree,
+            *[word for side in sides for word in (f"--{side}", 0)]]
+
+
+PATHS = {"tensor": ["--assembly", "tensor", "--stabilization", "projection"],
+         "newmark": ["--method", "newmark"]}
+
+
+def report(argv):
+    return execute([str(a) for a in argv])[1].report
+
+
+def rate(reports, refinement=2.0):
+    return np.log2(reports[0]["l2_error"] / reports[1]["l2_error"]) / np.log2(refinement)
+
+
+@pytest.mark.parametrize("path, degree, cells, elements", [
+    ("tensor", 1, (4, 8), (4, 8)), ("tensor", 2, (2, 4), (3, 6)), ("newmark", 1, (4, 8), (4, 8)),
+    ("newmark", 2, (2, 4), (100, 100))])
+def test_standing_mode_in_a_box_converges_at_order_k_plus_1(path, degree, cells, elements):
+    """Q1 and Q2 on the box, Dirichlet on its six sides; Newmark's Q2 at a step small enough
+    for the spatial error to lead (its own order in t is 2)."""
+    reports = [report([*box(n, degree), *standing(3, m), *PATHS[path]])
+               for n, m in zip(cells, elements)]
+    assert abs(rate(reports) - (degree + 1)) < 0.2, [r["l2_error"] for r in reports]
+
+
+@pytest.mark.parametrize("path", ["tensor", "newmark"])
+@pytest.mark.parametrize("degree", [1, 2])
+def test_box_independent_of_y_and_z_is_the_1d_run(path, degree):
+    """u0 = cos(pi x / 2) on [0, 2] x [0, 0.5] x [0, 0.7], sides free: every (y, z) line holds
+    the 1D run's u and v. M and K are exact at their default quadrature on both meshes (and
+    no load is integrated), so the two agree to round-off."""
+    common = ["--u0", "cos(pi*x/2)", "--t-end", 0.6, "--elements", 8, "--quiet",
+              "--length", 2.0, "--nx", 5, "--degree", degree, *PATHS[path]]
+    line = execute([str(a) for a in common])[1]
+    whole = execute([str(a) for a in [*common, "--height", 0.5, "--ny", 2, "--depth", 0.7,
+                                       "--nz", 3]])[1]
+    x = whole.x_levels
+    assert x.shape == (len(line.x_levels) * (2 * degree + 1) * (3 * degree + 1), 3)
+    at = np.searchsorted(line.x_levels, x[:, 0])
+    assert np.abs(line.x_levels[at] - x[:, 0]).max() == 0.0
+    for mine, theirs in ((whole.u_final[0], line.u_final[0]), (whole.v_final, line.v_final)):
+        assert np.abs(mine - theirs[at]).max() < 1e-11 * np.abs(theirs).max()
+
+
+def gmsh_file(tmp_path, cell, n):
+    pytest.importorskip("gmsh")
+    from tests.gmsh_meshes import gmsh_unit
+
+    return gmsh_unit(tmp_path / f"{cell}-{n}.msh", cell, n)
+
+
+@pytest.mark.parametrize("cell, degree, path, cells", [
+    ("triangle", 1, "newmark", (8, 16)), ("triangle", 2, "tensor", (4, 8)),
+    ("tetrahedron", 1, "newmark", (4, 8)), ("tetrahedron", 1, "tensor", (4, 8)),
+    ("hexahedron", 1, "tensor", (4, 8))])
+def test_gmsh_meshes_converge_on_a_standing_mode(cell, degree, path, cells, tmp_path):
+    """P_k on gmsh triangles (structured) and tetrahedra (size 1/n, unstructured), Q1 on
+    gmsh hexahedra, the wall fixed at 0; time elements as many as cells a side."""
+    dimension = 2 if cell == "triangle" else 3
+    reports = [report(["--mesh", gmsh_file(tmp_path, cell, n), "--boundary", "wall=0",
+                       "--degree", degree, *standing(dimension, n), *PATHS[path]])
+               for n in cells]
+    assert abs(rate(reports) - (degree + 1)) < 0.2, [r["l2_error"] for r in reports]
+
+
+@pytest.mark.parametrize("path", ["tensor", "newmark"])
+def test_gmsh_hexahedra_are_the_built_in_box(path, tmp_path):
+    """3 x 3 x 3 structured gmsh hexahedra of the unit cube, the wall fixed, Q2: the final
+    rows (both sorted by z, y, x) and the errors of the built-in box's run, to round-off."""
+    argv = [*standing(3, 4), *PATHS[path]]
+    mine = execute([str(a) for a in ["--mesh", gmsh_file(tmp_path, "hexahedron", 3),
+                                     "--boundary", "wall=0", "--degree", 2, *argv]])[1]
+    theirs = execute([str(a) for a in [*box(3, 2), *argv]])[1]
+    assert np.abs(mine.x_levels - theirs.x_levels).max() < 1e-14
+    for a, b in ((mine.u_final[0], theirs.u_final[0]), (mine.v_final, theirs.v_final)):
+        assert np.abs(a - b).max() < 1e-11 * np.abs(b).max()
+    for key in ("max_error_final", "max_error_final_vertices", "l2_error"):
+        assert mine.report[key] == pytest.approx(theirs.report[key], rel=1e-9), key
+
+
+def test_3d_final_csv_columns_and_order(tmp_path):
+    """x,y,z,u,v with rows sorted by z, then y, then x (the Q2 nodes of 2 x 3 x 2 cells of
+    1 x 1.5 x 0.5, listed here), u and v those of the standing mode at T within its error."""
+    out = tmp_path / "final.csv"
+    shape, omega = mode(3)
+    t_end = 0.3
+    argv = [*box(None, 2, cells=(2, 3, 2), extent=(1.0, 1.5, 0.5)), *standing(3, 6, t_end),
+            "--u0", "sin(pi*x)*sin(2*pi*y/3)*sin(2*pi*z)", "--exact", "none",
+            *PATHS["tensor"], "--final-csv", out]
+    assert main([str(a) for a in argv]) == 0
+    header = out.read_text().splitlines()[0]
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert header == "x,y,z,u,v"
+    x, y, z = (np.linspace(0.0, e, 2 * n + 1) for e, n in ((1.0, 2), (1.5, 3), (0.5, 2)))
+    expected = np.array([(a, b, c) for c in z for b in y for a in x])
+    assert np.abs(rows[:, :3] - expected).max() < 1e-14
+    w = np.pi * np.sqrt(1 + 4 / 9 + 4)
+    space = np.sin(np.pi * x)[None, None, :] * np.sin(2 * np.pi * y / 3)[None, :, None] * \
+        np.sin(2 * np.pi * z)[:, None, None]
+    u, v = space.ravel() * np.cos(w * t_end), -w * space.ravel() * np.sin(w * t_end)
+    assert np.abs(rows[:, 3] - u).max() < 0.05 * np.abs(u).max()
+    assert np.abs(rows[:, 4] - v).max() < 0.05 * np.abs(v).max()
+
+
+def dense_box_frequency(degree, cells, extent):
+    """The largest w of the free box's Q_k pencil, from the dense matrices of DOLFINx."""
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import function_space, lagrange_element
+
+    mesh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0.0, 0.0, 0.0], list(extent)],
+                                   list(cells), dolfinx.mesh.CellType.hexahedron)
+    V = function_space(mesh, lagrange_element("hexahedron", degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    return largest_frequency(u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
+
+
+@pytest.mark.parametrize("path", ["tensor", "spacetime-refused"])
+@pytest.mark.parametrize("factor", [0.99, 1.01])
+@pytest.mark.parametrize("degree", [1, 2])
+def test_3d_stability_guard_at_the_dense_largest_frequency(degree, factor, path, monkeypatch):
+    """2 x 3 x 2 free cells of 0.5 x 0.4 x 0.25: time elements of 0.99 and 1.01 of the limit
+    over the dense largest frequency pass and are refused (--elements), on the tensor path;
+    the space-time path refuses the box itself (--depth)."""
+    import types
+
+    from app import wave
+
+    monkeypatch.setattr(wave, "solve", lambda *args: types.SimpleNamespace(report={}))
+    cells, extent = (2, 3, 2), (1.0, 1.2, 0.5)
+    h = factor * LIMITS[degree] / dense_box_frequency(degree, cells, extent)
+    argv = [*box(None, degree, sides=(), extent=extent, cells=cells), "--u0", "0",
+            "--t-end", 9.5 * h, "--elements", 10, "--dt-first", h / 2, "--quiet"]
+    argv += ["--assembly", "tensor"] if path == "tensor" else []
+    try:
+        execute([str(a) for a in argv])
+        refused = None
+    except InputError as error:
+        refused = error.key
+    expected = "depth" if path != "tensor" else None if factor < 1 else "elements"
+    assert refused == expected
+
+
+def refusal(argv, capsys):
+    assert run_cli(PROG, main, [*map(str, argv), "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--de", 1], "unrecognized arguments: --de"),
+    (["--len", 4], "unrecognized arguments: --len"),
+    (["--depth", 1, "--nz", 2], "--depth: three space dimensions need --height"),
+    (["--height", 1, "--ny", 2, "--depth", 1], "--depth: three space dimensions need --nz"),
+    (["--height", 1, "--ny", 2, "--depth", 1, "--nz", 2], "--depth: the box has no space-time"),
+    (["--nz", 2], "--nz: is for three space dimensions"),
+    (["--front", 0], "--front: is a side of the box"),
+    (["--height", 1, "--ny", 2, "--u0", "z"], "--u0"),
+    (["--height", 1, "--ny", 2, "--depth", 1, "--nz", 2, "--method", "newmark",
+      "--boundary", "side=0"], "the box has no side 'side'"),
+])
+def test_3d_refusals_are_one_line(argv, expected, capsys):
+    line = refusal(argv, capsys)
+    assert expected in line, line
+
+
+def test_a_triangle_file_on_the_space_time_path_is_refused(tmp_path, capsys):
+    mesh = gmsh_file(tmp_path, "triangle", 2)
+    line = refusal(["--mesh", mesh], capsys)
+    assert "--mesh" in line and "triangle cells" in line and "--assembly tensor" in line
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_3d_run(tmp_path):
+    """Q2 on 2 x 2 x 3 cells, Dirichlet and free sides, a source in z: the 2-rank CSV and
+    errors are the serial ones."""
+    argv = [*box(None, 2, sides=("left", "back"), cells=(2, 2, 3)), *standing(3, 5),
+            "--force", "z*cos(t)", "--exact", "none", "--u0", "sin(pi*x)*sin(pi*z)",
+            *PATHS["tensor"]]
+    serial = execute([str(a) for a in argv])[1]
+    out = tmp_path / "final.csv"
+    result = run_module("app.wave", *argv, "--final-csv", out, "--json", tmp_path / "r.json",
+                        ranks=2)
+    assert result.returncode == 0, result.stderr
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert json.loads((tmp_path / "r.json").read_text())["ranks"] == 2
+    assert np.abs(rows[:, :3] - serial.x_levels).max() < 1e-14
+    assert np.abs(rows[:, 3] - serial.u_final[0]).max() < 1e-11 * np.abs(rows[:, 3]).max()
+    assert np.abs(rows[:, 4] - serial.v_final).max() < 1e-11 * np.abs(rows[:, 4]).max()
