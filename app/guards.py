@@ -295,10 +295,10 @@ def check_size(budget: tuple, ranks_here: int, ranks: int, allow: bool) -> None:
 
 
 def check_wave_size(values: dict, components: int, ranks_here: int, ranks: int) -> None:
-    """The size guard of a wave run. It names the spatial option (--nx, --ny or --mesh) and
-    not --elements when one time element alone already does not fit."""
-    key = "mesh" if values.get("mesh") is not None else "ny" \
-        if values.get("height") is not None and values["ny"] > values["nx"] else "nx"
+    """The size guard of a wave run. It names the spatial option (the largest of --nx, --ny,
+    --nz, or --mesh) and not --elements when one time element alone already does not fit."""
+    counts = [key for key in ("nx", "ny", "nz") if values.get(key) is not None]
+    key = "mesh" if values.get("mesh") is not None else max(counts, key=lambda k: values[k])
     one = wave_budget(dict(values, elements=1, slabs=None, slab_length=None), components)
     advice = "a coarser mesh" if key == "mesh" else f"a smaller --{key}"
     check_size((*one[:2], advice, key), ranks_here, ranks, values["allow_large"])

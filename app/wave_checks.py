@@ -24,6 +24,8 @@ def check(values, axis, comm_size=1, w_max=None):
     from app.stability import check_newmark
     from app.wave_output import output_files
 
+    if values["mesh"] is None:
+        element_sizes(values)  # refuses cells too small for 1/h^2 on every path
     check_sides(values, axis)
     if values["exact"] == "reflections":
         plain = values["v0"].is_zero() and values["force"].is_zero() and \

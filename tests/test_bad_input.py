@@ -115,6 +115,16 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--u0", "exp(-x**2)\x1b[2J"], "u0"),
     (lambda d: ["--scene", folder(d)], "scene"),
     (lambda d: ["--mesh", msh(d, 1e-45)], "mesh"),
+    # the box (issue 19)
+    (lambda d: ["--depth", "1", "--nz", "2"], "depth"),
+    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1"], "depth"),
+    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1", "--nz", "2"], "depth"),
+    (lambda d: ["--nz", "2"], "nz"),
+    (lambda d: ["--back", "0"], "back"),
+    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1e-39", "--nz", "100",
+                "--method", "gauss"], "nz"),
+    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1", "--nz", "100000",
+                "--method", "gauss"], "nz"),
     # output and fault classes (issue 18)
     (lambda d: ["--mesh", quad_mesh(d), "--final-csv", d / "quad.msh", "--overwrite"],
      "final-csv"),

@@ -332,8 +332,8 @@ def refusal(argv, capsys):
 BAD = [
     (["--mesh", "{folder}/none.msh"], "--mesh: no file"),
     (["--mesh", "{garbage}"], "--mesh: gmsh cannot read"),
-    (["--mesh", "{triangles}"], "Triangle"),
-    (["--mesh", "{cube}"], "3D mesh"),
+    (["--mesh", "{triangles}"], "--mesh: {triangles!r} has triangle cells: the space-time"),
+    (["--mesh", "{cube}"], "cells: the space-time path extrudes quadrilaterals only"),
     (["--mesh", "{rectangle}", "--boundary", "outer=0"], "has no boundary part 'outer'; its "
                                                           "names: bottom, left, right, top"),
     (["--mesh", "{rectangle}", "--boundary", "left"], "'left' is not NAME=free or NAME=EXPR"),
@@ -344,7 +344,6 @@ BAD = [
     (["--mesh", "{rectangle}", "--nx", 20], "--nx: --mesh gives the spatial domain"),
     (["--mesh", "{rectangle}", "--length", 20], "--length: --mesh gives"),
     (["--mesh", "{rectangle}", "--left", 0], "--left: --mesh gives"),
-    (["--mesh", "{rectangle}", "--method", "newmark"], "--method"),
     (["--mesh", "{rectangle}", "--u0", "1", "--boundary", "top=0"], "--boundary: top: '0'"),
     (["--boundary", "left=0"], "--boundary: names sides in two space dimensions"),
     (["--height", 1, "--ny", 2, "--boundary", "outer=0"], "the rectangle has no side"),
@@ -356,14 +355,14 @@ BAD = [
 def test_bad_input_is_one_line_and_exit_2(argv, expected, meshes, capsys):
     names = {key: str(value) for key, value in meshes.items()}
     line = refusal([str(a).format(**names) for a in argv], capsys)
-    assert expected in line, line
+    assert expected.format(**names) in line, line
 
 
 def test_refusal_comes_from_the_command_line_without_a_traceback(meshes, tmp_path):
     out = tmp_path / "r.json"
     result = run_module("app.wave", "--mesh", meshes["triangles"], "--json", out)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
-    assert "first-order quadrilaterals" in result.stderr and not out.exists()
+    assert "extrudes quadrilaterals only" in result.stderr and not out.exists()
 
 
 def test_boundary_on_the_rectangle_equals_the_side_options(tmp_path):

@@ -246,13 +246,20 @@ def test_tensor_refuses_what_it_cannot_do(option, extra, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_tensor_refuses_a_mesh_file(tmp_path):
+def test_tensor_on_a_quadrilateral_file_is_the_space_time_run(tmp_path):
+    """A gmsh file of 3 x 2 squares, Q2, the walls fixed with data in t, v0 and damping: the
+    tensor path's final u and v are the space-time path's on the same file."""
     from tests.test_mesh_file import gmsh_rectangle
 
     path = gmsh_rectangle(tmp_path / "r.msh", nx=3, ny=2)
-    with pytest.raises(InputError) as caught:
-        execute(["--mesh", str(path), "--assembly", "tensor", "--quiet"])
-    assert caught.value.key == "mesh"
+    argv = ["--mesh", str(path), "--degree", 2, "--elements", 7, "--t-end", 0.4, "--eps", 1e-12,
+            "--u0", "x*(2 - x)", "--v0", "sin(y)", "--damping", 0.3, "--boundary", "left=0",
+            "--boundary", "right=sin(3*t)", "--quiet"]
+    spacetime = execute([*map(str, argv)])[1]
+    tensor = execute([*map(str, argv), "--assembly", "tensor"])[1]
+    assert np.abs(tensor.x_levels - spacetime.x_levels).max() < 1e-12
+    for a, b in ((tensor.u_final[0], spacetime.u_final[0]), (tensor.v_final, spacetime.v_final)):
+        assert np.abs(a - b).max() < 1e-9 * np.abs(b).max()
 
 
 def test_tensor_refuses_a_scripts_own_forms():
