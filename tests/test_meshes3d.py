@@ -65,22 +65,19 @@ def test_standing_mode_in_a_box_converges_at_order_k_plus_1(path, degree, cells,
 
 
 @pytest.mark.parametrize("path", ["tensor", "newmark"])
-@pytest.mark.parametrize("degree", [1, 2])
-def test_box_independent_of_y_and_z_is_the_1d_run(path, degree):
-    """u0 = cos(pi x / 2) on [0, 2] x [0, 0.5] x [0, 0.7], sides free: every (y, z) line holds
-    the 1D run's u and v. M and K are exact at their default quadrature on both meshes (and
-    no load is integrated), so the two agree to round-off."""
-    common = ["--u0", "cos(pi*x/2)", "--t-end", 0.6, "--elements", 8, "--quiet",
-              "--length", 2.0, "--nx", 5, "--degree", degree, *PATHS[path]]
-    line = execute([str(a) for a in common])[1]
-    whole = execute([str(a) for a in [*common, "--height", 0.5, "--ny", 2, "--depth", 0.7,
-                                       "--nz", 3]])[1]
-    x = whole.x_levels
-    assert x.shape == (len(line.x_levels) * (2 * degree + 1) * (3 * degree + 1), 3)
-    at = np.searchsorted(line.x_levels, x[:, 0])
-    assert np.abs(line.x_levels[at] - x[:, 0]).max() == 0.0
-    for mine, theirs in ((whole.u_final[0], line.u_final[0]), (whole.v_final, line.v_final)):
-        assert np.abs(mine - theirs[at]).max() < 1e-11 * np.abs(theirs).max()
+@pytest.mark.parametrize("free", ["front", "back"])
+def test_a_mode_free_at_the_front_or_back_converges(free, path):
+    """sin(pi x) sin(pi y) sin(pi z / 2) (free at the back, z = 1) or cos(pi z / 2) (free at
+    the front, z = 0), zero on the five other sides, Q2 (Newmark at small steps): the sides
+    told apart."""
+    shape = f"sin(pi*x)*sin(pi*y)*{'sin' if free == 'back' else 'cos'}(pi*z/2)"
+    omega = np.pi * np.sqrt(2.25)
+    elements = (3, 6) if path == "tensor" else (100, 100)
+    reports = [report([*box(n, 2, sides=[s for s in BOX_SIDES if s != free]),
+                       *standing(3, m), "--u0", shape, "--exact", f"{shape}*cos({omega!r}*t)",
+                       *PATHS[path]])
+               for n, m in zip((2, 4), elements)]
+    assert abs(rate(reports) - 3) < 0.2, [r["l2_error"] for r in reports]
 
 
 def gmsh_file(tmp_path, cell, n):
@@ -102,6 +99,33 @@ def test_gmsh_meshes_converge_on_a_standing_mode(cell, degree, path, cells, tmp_
                        "--degree", degree, *standing(dimension, n), *PATHS[path]])
                for n in cells]
     assert abs(rate(reports) - (degree + 1)) < 0.2, [r["l2_error"] for r in reports]
+
+
+@pytest.mark.parametrize("cell, n, upper", [("triangle", 3, 1.2), ("tetrahedron", 2, 1.7),
+                                            ("hexahedron", 2, 1.0 + 1e-12)])
+@pytest.mark.parametrize("degree", [1, 2])
+def test_file_frequency_bound_against_the_dense_one(cell, n, upper, degree, tmp_path):
+    """The stability guard's w_max of a file (largest element eigenvalue) is at least the free
+    mesh's dense largest w, and above it by at most ``upper`` (measured: triangles 1.10 and
+    1.07 for P1 and P2, tetrahedra 1.65 and 1.35); on hexahedra it is the box's c_k sqrt(3)/h
+    to round-off."""
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import function_space, lagrange_element
+    from app.spatial_mesh import dolfinx_mesh, frequency_bound
+    from app.stability import wave_frequency_bound
+    from meshes.mesh_file import read_msh
+
+    spatial = read_msh(str(gmsh_file(tmp_path, cell, n)))
+    V = function_space(dolfinx_mesh(MPI.COMM_SELF, spatial), lagrange_element(cell, degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    dense = largest_frequency(u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
+    bound = frequency_bound(spatial, degree, 1.0)
+    assert dense * (1 - 1e-12) <= bound <= upper * dense
+    if cell == "hexahedron":
+        assert bound == pytest.approx(wave_frequency_bound(degree, 1.0, *[1 / n] * 3),
+                                      rel=1e-12)
 
 
 @pytest.mark.parametrize("path", ["tensor", "newmark"])
