@@ -34,6 +34,18 @@ SECONDS_PER_DOF = 1e-5       # whole-domain analysis + factorization + substitut
 # measured in two space dimensions (whole domain, 1.9e5-4.3e5 DOFs): 1.0-1.5e-4 s a DOF;
 # the factorization's work grows faster than its fill, so the rate grows as that does
 SECONDS_PER_DOF_2D = 1.2e-4
+# the tensor path and the baselines (one spatial factor per distinct shift, docs/meshes.md):
+# peak memory beyond the program per spatial position and k^2 (the first element's coupled
+# factor leads), at a reference size, growing as (positions / reference)^growth; measured
+# with --assembly tensor and PETSc's LU in serial, 10 elements: 2D Q1 4.3e3 B at 1.6e5
+# positions (3.7e3 at 4.0e4), Q2 1.8e4 (4.2 k^2 would say 1.7e4); 3D Q1 1.4e4 at 9.3e3
+STEP_BYTES = {1: 9600.0, 2: 4300.0, 3: 14000.0}
+STEP_REFERENCE = {1: 1e5, 2: 1.6e5, 3: 9.3e3}
+STEP_GROWTH = {1: 0.0, 2: 0.11, 3: 0.33}
+# and the time of the run's factorizations and solves per position and k^2, likewise: 2D Q1
+# 3.6e-4 s at 1.6e5 (1.3e-4 at 4.0e4: growth 0.7), Q2 1.2e-3; 3D Q1 2.4e-3 at 9.3e3
+STEP_SECONDS = {1: 1e-5, 2: 3.6e-4, 3: 2.4e-3}
+STEP_SECONDS_GROWTH = {1: 0.0, 2: 0.7, 3: 1.0}
 SECONDS_PER_SLAB = 1e-3      # a later slab's fixed cost
 SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
 # measured (bench/xdmf.py, 101-3201 positions, 4001 levels): the u(x) series of --xdmf
@@ -109,7 +121,7 @@ def side_points(values: dict) -> dict:
         from app.spatial_mesh import side_clouds
 
         return side_clouds(values)
-    from app.wave_options import BOX_SIDES
+    from app.spatial_mesh import BOX_SIDES
     from app.wave_problem import SPACE_NAMES
 
     nodes = spatial_nodes(values)
@@ -240,10 +252,8 @@ def wave_budget(values: dict, components: int = 1) -> tuple:
     positions *= components
     levels = elements * k + 1
     axis_bytes = AXIS_BYTES_PER_LEVEL * levels
-    if values["method"] != "pwr":
-        return (BASE_BYTES + axis_bytes + BYTES_PER_DOF * positions * 4,
-                elements * (SECONDS_PER_STEP + 1e-7 * positions), "fewer --elements",
-                "elements")
+    if values["method"] != "pwr" or values.get("assembly") == "tensor":
+        return stepping_budget(values, positions, axis_bytes)
     slabs = values["slabs"]
     if values["slab_length"] is not None:
         slabs = min(elements, int(np.ceil(values["t_end"] / values["slab_length"])))
@@ -261,6 +271,24 @@ def wave_budget(values: dict, components: int = 1) -> tuple:
     return (BASE_BYTES + axis_bytes + 2 * factor_bytes(slab_dofs, dimension),
             slabs * (SECONDS_PER_SLAB + factor_s / 10) + factor_s + series_s,
             "more slabs (--slabs N) or fewer elements", "elements")
+
+
+def stepping_budget(values: dict, positions: int, axis_bytes: float) -> tuple:
+    """(peak bytes, seconds, advice, option) of a run on the semi-discrete system (the
+    baselines, --assembly tensor): the spatial factors of its shifts, k^2 times one
+    position's bytes (k the degree of PWR or the stages of Gauss-Legendre, 1 for Newmark),
+    and the elements' solves; the rates above."""
+    from app.spatial_mesh import space_dimension
+
+    d = space_dimension(values)
+    k = {"newmark": 1, "gauss": values.get("stages") or values["degree"]}.get(
+        values["method"], values["degree"])
+    scale = positions / STEP_REFERENCE[d]
+    peak = STEP_BYTES[d] * k ** 2 * scale ** STEP_GROWTH[d] * positions
+    seconds = STEP_SECONDS[d] * k ** 2 * scale ** STEP_SECONDS_GROWTH[d] * positions
+    return (BASE_BYTES + axis_bytes + peak,
+            seconds + values["elements"] * (SECONDS_PER_STEP + 1e-7 * k * positions),
+            "fewer --elements", "elements")
 
 
 def ode_budget(values: dict, n: int) -> tuple:

@@ -116,8 +116,8 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
 
     timings = Phases(comm, echo=not values["quiet"])
     t_nodes, k, steps = axis.nodes, values["degree"], axis.elements
-    timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, {steps} steps, "
-                f"{comm.size} rank(s)")
+    timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, "
+                f"{steps} steps, {comm.size} rank(s)")
     system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
     with timings("assemble"):
         stepper, advance = make_stepper(system)
@@ -319,7 +319,7 @@ def _side_dofs(V, values, data, grid) -> dict:
     their coordinate, a mesh file's parts by their facets."""
     import dolfinx.fem
 
-    from app.wave_options import BOX_SIDES
+    from app.spatial_mesh import BOX_SIDES
 
     names = [name for name, bc in data.items() if bc != "free"]
     if grid is None:

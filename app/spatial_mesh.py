@@ -19,6 +19,7 @@ __all__ = ["RECTANGLE_SIDES", "boundary_data", "cell_count", "check_mesh_options
            "vertex_mask"]
 
 RECTANGLE_SIDES = ("left", "right", "bottom", "top")
+BOX_SIDES = (*RECTANGLE_SIDES, "front", "back")  # z = 0, z = D
 REPLACED = ("length", "height", "depth", "nx", "ny", "nz", *RECTANGLE_SIDES, "front",
             "back")  # what --mesh stands for
 CHUNK = 4096  # cells per batch of element matrices
@@ -49,11 +50,16 @@ def file_dimension(values) -> int:
     return int(file_mesh(values).points.shape[1])
 
 
+def space_dimension(values) -> int:
+    """The run's space dimension: 1, 2 (--height), 3 (--depth), or a mesh file's own."""
+    if values.get("mesh") is not None:
+        return file_dimension(values)
+    return 3 if values.get("depth") is not None else 2 if values["height"] is not None else 1
+
+
 def sides_of(values) -> tuple:
     """The side options of the run's domain: the 1D ends, the rectangle's four, or none
     (a mesh file names its own)."""
-    from app.wave_options import BOX_SIDES
-
     if values.get("mesh") is not None:
         return ()
     if values.get("depth") is not None:

@@ -7,6 +7,7 @@ each stays small; scripts with their own forms (examples/) read the element size
 
 from app.errors import SMALLEST, InputError
 from app.options import Option
+from app.spatial_mesh import space_dimension
 
 PROG = "python -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
@@ -15,7 +16,6 @@ STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
 SPACE, SPACE_TIME = ("x", "y", "z"), ("x", "y", "z", "t")
 VARIABLES_1D = {"u0": ("x",), "v0": ("x",), "force": ("x", "t"), "exact": ("x", "t"),
                 "left": ("t",), "right": ("t",)}
-BOX_SIDES = ("left", "right", "bottom", "top", "front", "back")
 STABILIZATIONS = ("none", "projection")
 DT_FIRST = 0.01  # the first time element of the paper's method (its example 5)
 
@@ -168,15 +168,6 @@ def build_time_axis(values):
         if values[key] is not None:
             raise InputError(key, "needs --slabs or --slab-length")
     return TimeAxis(nodes)
-
-
-def space_dimension(values) -> int:
-    """The run's space dimension: 1, 2 (--height), 3 (--depth), or a mesh file's own."""
-    if values.get("mesh") is not None:
-        from app.spatial_mesh import file_dimension
-
-        return file_dimension(values)
-    return 3 if values.get("depth") is not None else 2 if values["height"] is not None else 1
 
 
 def expression_variables(values):
