@@ -65,9 +65,11 @@ OPTIONS = [
            variables=SPACE_TIME, metavar="free|EXPR"),
     Option("back", "bc", "side z = D (3D): free, or the displacement in x, y, z, t", "free",
            variables=SPACE_TIME, metavar="free|EXPR"),
-    Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals: the spatial "
-                            "domain in two space dimensions, in place of --length, --height, "
-                            "--nx, --ny and the sides", metavar="FILE.msh"),
+    Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals (any method), "
+                            "or triangles, tetrahedra or hexahedra (--assembly tensor, "
+                            "--method newmark or gauss): the spatial domain, in place of "
+                            "--length, --height, --depth, --nx, --ny, --nz and the sides",
+           metavar="FILE.msh"),
     Option("boundary", "bcs", "NAME=free|EXPR(x,y,t): the displacement on a named boundary "
                               "part (a physical group of --mesh, or a side of the rectangle: "
                               "left, right, bottom, top), repeatable; parts not named are free",
@@ -87,8 +89,9 @@ OPTIONS = [
            metavar="FILE.xdmf"),
     Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
                             "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
-    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x) at t = T, every "
-                                  "DOF on the final facet",
+    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x; 3D: x,y,z,u,v, "
+                                  "sorted by z, then y, then x) at t = T, every DOF on the "
+                                  "final facet",
            metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
