@@ -7,12 +7,13 @@ each stays small; scripts with their own forms (examples/) read the element size
 
 from app.errors import SMALLEST, InputError
 from app.options import Option
+from app.spatial_mesh import space_dimension
 
 PROG = "python -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
-# the variables an expression may use: the widest set here (two space dimensions), the set
-# of the run's dimension after the merge (:func:`expression_variables`)
-SPACE, SPACE_TIME = ("x", "y"), ("x", "y", "t")
+# the variables an expression may use: the widest set here (three space dimensions), the
+# set of the run's dimension after the merge (:func:`expression_variables`)
+SPACE, SPACE_TIME = ("x", "y", "z"), ("x", "y", "z", "t")
 VARIABLES_1D = {"u0": ("x",), "v0": ("x",), "force": ("x", "t"), "exact": ("x", "t"),
                 "left": ("t",), "right": ("t",)}
 STABILIZATIONS = ("none", "projection")
@@ -27,6 +28,12 @@ OPTIONS = [
            minimum=0.0, smallest=SMALLEST),
     Option("nx", "int", "number of elements in x", 20, minimum=1, exclusive_minimum=False),
     Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
+           exclusive_minimum=False),
+    Option("depth", "float", "depth D: three space dimensions, the box [0, L] x [0, H] x "
+                             "[0, D] of hexahedra (needs --height, --ny and --nz; --method "
+                             "newmark, gauss or --assembly tensor)", minimum=0.0,
+           smallest=SMALLEST),
+    Option("nz", "int", "number of elements in z (with --depth; no default)", minimum=1,
            exclusive_minimum=False),
     Option("degree", "choice", "degree k of the Q_k elements (x and t)", 1, choices=(1, 2, 3)),
     Option("t_end", "float", "final time T", 50.01, minimum=0.0, smallest=SMALLEST),
@@ -54,9 +61,15 @@ OPTIONS = [
            variables=SPACE_TIME, metavar="free|EXPR"),
     Option("top", "bc", "side y = H (2D): free, or the displacement in x, y, t", "free",
            variables=SPACE_TIME, metavar="free|EXPR"),
-    Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals: the spatial "
-                            "domain in two space dimensions, in place of --length, --height, "
-                            "--nx, --ny and the sides", metavar="FILE.msh"),
+    Option("front", "bc", "side z = 0 (3D): free, or the displacement in x, y, z, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("back", "bc", "side z = D (3D): free, or the displacement in x, y, z, t", "free",
+           variables=SPACE_TIME, metavar="free|EXPR"),
+    Option("mesh", "input", "a Gmsh .msh file of first-order quadrilaterals (any method), "
+                            "or triangles, tetrahedra or hexahedra (--assembly tensor, "
+                            "--method newmark or gauss): the spatial domain, in place of "
+                            "--length, --height, --depth, --nx, --ny, --nz and the sides",
+           metavar="FILE.msh"),
     Option("boundary", "bcs", "NAME=free|EXPR(x,y,t): the displacement on a named boundary "
                               "part (a physical group of --mesh, or a side of the rectangle: "
                               "left, right, bottom, top), repeatable; parts not named are free",
@@ -76,8 +89,9 @@ OPTIONS = [
            metavar="FILE.xdmf"),
     Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
                             "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
-    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x) at t = T, every "
-                                  "DOF on the final facet",
+    Option("final_csv", "output", "x,u,v (2D: x,y,u,v, sorted by y, then x; 3D: x,y,z,u,v, "
+                                  "sorted by z, then y, then x) at t = T, every DOF on the "
+                                  "final facet",
            metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
@@ -167,23 +181,25 @@ def build_time_axis(values):
     return TimeAxis(nodes)
 
 
-def two_dimensional(values) -> bool:
-    """Whether the run has two space dimensions: a rectangle (--height) or a mesh file."""
-    return values["height"] is not None or values.get("mesh") is not None
-
-
 def expression_variables(values):
     """The variables each expression option may use in the run's dimension: x (and t) in
-    one space dimension, x, y (and t) in two (the options' own)."""
-    return {} if two_dimensional(values) else VARIABLES_1D
+    one space dimension, x, y (and t) in two, x, y, z (and t) in three (the options' own)."""
+    dimension = space_dimension(values)
+    if dimension == 1:
+        return VARIABLES_1D
+    space = SPACE[:dimension]
+    return {option.key: space + (("t",) if "t" in option.variables else ())
+            for option in OPTIONS if option.variables}
 
 
 def element_sizes(values):
-    """h_x (and h_y in two space dimensions) of the spatial elements."""
+    """h_x (and h_y, h_z in two and three space dimensions) of the spatial elements."""
     sizes = [values["length"] / values["nx"]]
     if values["height"] is not None:
         sizes.append(values["height"] / values["ny"])
-    for key, side, size in zip(("nx", "ny"), ("length", "height"), sizes):
+    if values.get("depth") is not None:
+        sizes.append(values["depth"] / values["nz"])
+    for key, side, size in zip(("nx", "ny", "nz"), ("length", "height", "depth"), sizes):
         if size < SMALLEST:  # the options bound the lengths, not their ratio to --nx/--ny
             raise InputError(key, f"{values[key]} elements make h = {size:g}, below "
                                   f"{SMALLEST:g}: 1/h^2 leaves the double range; use fewer "
