@@ -65,8 +65,8 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--dt-first", "1e-300"], "dt-first"),
     (lambda d: ["--elements", "1000000000000"], "elements"),
     (lambda d: ["--slab-length", "1e-8"], "slab-length"),
-    (lambda d: ["--degree", "3", "--nx", "2000", "--elements", "21000", "--dt-first", "0.001"],
-     "elements"),
+    (lambda d: ["--assembly", "spacetime", "--degree", "3", "--nx", "2000", "--elements",
+                "21000", "--dt-first", "0.001"], "elements"),  # one space-time system: 908 GB
     (lambda d: ["--method", "newmark", "--elements", "10000000000"], "elements"),
     (lambda d: ["--method", "newmark", "--newmark-gamma", "0.3"], "newmark-gamma"),
     (lambda d: ["--method", "newmark", "--newmark-beta", "0", "--left", "0", "--u0", "sin(x)"],
