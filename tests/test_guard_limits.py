@@ -359,7 +359,8 @@ def machine(monkeypatch):
 def test_memory_limit_at_the_edge_of_the_budget(dimension, factor, machine, before_solve):
     """A Q2 run whose documented peak is 0.99 or 1.01 of 90 % of the memory available."""
     nx, elements = 40, 100
-    args = ["--nx", nx, "--length", 40, "--degree", 2, *uniform(0.1, elements)]
+    args = ["--assembly", "spacetime", "--nx", nx, "--length", 40, "--degree", 2,
+            *uniform(0.1, elements)]  # the space-time system's documented rates
     positions = 2 * nx + 1
     if dimension == 2:
         args += ["--height", 10, "--ny", 10]
@@ -444,8 +445,9 @@ def test_time_limit_of_one_hour(factor, machine, before_solve):
     machine(None)  # memory unknown: only the time counts
     levels = 2 * 5000 + 1
     positions = int(round(factor * 3600 / 1e-5 / levels))
-    refused = outcome(lambda: before_solve("--nx", positions, "--length", positions,
-                                           "--degree", 1, *uniform(0.2, 10000)))
+    refused = outcome(lambda: before_solve("--assembly", "spacetime", "--nx", positions,
+                                           "--length", positions, "--degree", 1,
+                                           *uniform(0.2, 10000)))
     assert (refused is None) if factor < 1 else (refused[0] == "elements")
     steps = factor * 3600 / 5e-6
     values = resolve_ode("--t-end", 10, "--newmark-dt", 10 / steps)
