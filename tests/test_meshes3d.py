@@ -29,7 +29,7 @@ def mode(dimension):
 def standing(dimension, elements, t_end=0.5):
     """The options of the standing mode until t_end in ``elements`` time elements."""
     shape, omega = mode(dimension)
-    return ["--u0", shape, "--exact", f"{shape}*cos({omega!r}*t)", "--t-end", t_end,
+    return ["--u0", shape, "--exact", f"{shape}*cos({float(omega)!r}*t)", "--t-end", t_end,
             "--elements", elements, "--eps", 1e-12, "--quiet"]
 
 
@@ -74,8 +74,8 @@ def test_a_mode_free_at_the_front_or_back_converges(free, path):
     omega = np.pi * np.sqrt(2.25)
     elements = (3, 6) if path == "tensor" else (100, 100)
     reports = [report([*box(n, 2, sides=[s for s in BOX_SIDES if s != free]),
-                       *standing(3, m), "--u0", shape, "--exact", f"{shape}*cos({omega!r}*t)",
-                       *PATHS[path]])
+                       *standing(3, m), "--u0", shape,
+                       "--exact", f"{shape}*cos({float(omega)!r}*t)", *PATHS[path]])
                for n, m in zip((2, 4), elements)]
     assert abs(rate(reports) - 3) < 0.2, [r["l2_error"] for r in reports]
 
@@ -101,13 +101,14 @@ def test_gmsh_meshes_converge_on_a_standing_mode(cell, degree, path, cells, tmp_
     assert abs(rate(reports) - (degree + 1)) < 0.2, [r["l2_error"] for r in reports]
 
 
-@pytest.mark.parametrize("cell, n, upper", [("triangle", 3, 1.2), ("tetrahedron", 2, 1.7),
+@pytest.mark.parametrize("cell, n, upper", [("triangle", 3, 1.2), ("tetrahedron", 2, 1.9),
                                             ("hexahedron", 2, 1.0 + 1e-12)])
 @pytest.mark.parametrize("degree", [1, 2])
 def test_file_frequency_bound_against_the_dense_one(cell, n, upper, degree, tmp_path):
     """The stability guard's w_max of a file (largest element eigenvalue) is at least the free
     mesh's dense largest w, and above it by at most ``upper`` (measured: triangles 1.10 and
-    1.07 for P1 and P2, tetrahedra 1.65 and 1.35); on hexahedra it is the box's c_k sqrt(3)/h
+    1.07 for P1 and P2, tetrahedra 1.65 and 1.35 with Debian 12's gmsh, P1 1.74 with Debian
+    13's, whose mesh differs); on hexahedra it is the box's c_k sqrt(3)/h
     to round-off."""
     import ufl
     from mpi4py import MPI

@@ -128,7 +128,8 @@ def test_vtx_writes_the_hexahedral_field(tmp_path):
     if not HAS_VTX:
         pytest.skip("this DOLFINx has no VTXWriter (0.7+; Debian 13)")
     bp = tmp_path / "u.bp"
-    values, result = execute([*map(str, SHORT), "--vtx", str(bp), "--quiet"])
+    values, result = execute([*map(str, SHORT), "--assembly", "spacetime", "--vtx", str(bp),
+                              "--quiet"])  # the space-time solution at its own degree
     write_outputs(values, result, MPI.COMM_WORLD)
     assert (bp / "md.idx").stat().st_size > 0
     data = b"".join(p.read_bytes() for p in sorted(bp.glob("data.*")))
