@@ -93,12 +93,15 @@ def gmsh_file(tmp_path, cell, n):
     ("hexahedron", 1, "tensor", (4, 8))])
 def test_gmsh_meshes_converge_on_a_standing_mode(cell, degree, path, cells, tmp_path):
     """P_k on gmsh triangles (structured) and tetrahedra (size 1/n, unstructured), Q1 on
-    gmsh hexahedra, the wall fixed at 0; time elements as many as cells a side."""
+    gmsh hexahedra, the wall fixed at 0; time elements as many as cells a side. Unstructured
+    tetrahedra are not refined nestedly, so their two-mesh rate strays more: within 0.3
+    (measured 2.21 with Debian 13's gmsh)."""
     dimension = 2 if cell == "triangle" else 3
     reports = [report(["--mesh", gmsh_file(tmp_path, cell, n), "--boundary", "wall=0",
                        "--degree", degree, *standing(dimension, n), *PATHS[path]])
                for n in cells]
-    assert abs(rate(reports) - (degree + 1)) < 0.2, [r["l2_error"] for r in reports]
+    within = 0.3 if cell == "tetrahedron" else 0.2
+    assert abs(rate(reports) - (degree + 1)) < within, [r["l2_error"] for r in reports]
 
 
 @pytest.mark.parametrize("cell, n, upper", [("triangle", 3, 1.2), ("tetrahedron", 2, 1.9),
