@@ -76,6 +76,21 @@ def reports_by_rank(tmp_path, ranks=(1, 2)):
     return [json.loads((tmp_path / f"{r}.json").read_text()) for r in ranks]
 
 
+def serial_and_two_ranks(argv, tmp_path):
+    """A wave run in this process and the same run under ``mpirun -n 2``: (the serial
+    WaveResult, the 2-rank final CSV's rows, the 2-rank JSON report)."""
+    import json
+
+    from app.wave import execute
+
+    argv = [str(a) for a in argv]
+    serial = execute(argv)[1]
+    out, report = tmp_path / "final.csv", tmp_path / "r.json"
+    result = run_module("app.wave", *argv, "--final-csv", out, "--json", report, ranks=2)
+    assert result.returncode == 0, result.stderr
+    return serial, np.loadtxt(out, delimiter=",", skiprows=1), json.loads(report.read_text())
+
+
 def read_series(path):
     """(points, times, values (levels x points)) of a u(x) series' HDF5 file, read with
     h5py: the levels in the order of their dataset names."""

@@ -3,7 +3,6 @@ complex pair's block system, against the direct solvers' answers (the same runs 
 --solver petsc), with PRESB's iteration count bounded under refinement (its spectrum lies
 in [1/2, 1]) and every answer accepted on its relative residual."""
 
-import json
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ from petsc4py import PETSc
 from app.errors import SolveError
 from app.solver import LinearSolver
 from app.wave import execute
-from tests.conftest import run_module
+from tests.conftest import serial_and_two_ranks
 
 # plain PWR beyond its stability limit on purpose (a short run, compared solver against
 # solver, not against the exact solution): the shifts are those of the real runs' elements
@@ -169,13 +168,7 @@ def test_the_default_switches_to_amg_at_the_documented_size():
 def test_two_ranks_give_the_serial_amg_run(tmp_path):
     argv = [*map(str, TWO_D), "--degree", "3", "--assembly", "tensor", "--eps", "1e-12",
             "--solver", "amg", "--solver-rtol", "1e-12", "--quiet"]
-    serial = execute(argv)[1]
-    out = tmp_path / "final.csv"
-    result = run_module("app.wave", *argv, "--final-csv", out, "--json", tmp_path / "r.json",
-                        ranks=2)
-    assert result.returncode == 0, result.stderr
-    parallel = np.loadtxt(out, delimiter=",", skiprows=1)
-    report = json.loads((tmp_path / "r.json").read_text())
+    serial, parallel, report = serial_and_two_ranks(argv, tmp_path)
     assert report["ranks"] == 2 and report["solver_iterations"]["max"] < 30
     for column, reference, bound in ((2, serial.u_final[0], 2e-9), (3, serial.v_final, 1e-7)):
         assert np.abs(parallel[:, column] - reference).max() < \

@@ -2,7 +2,6 @@
 element, against the space-time path (whole domain and slabs), its pencil against an exact
 (rational) computation and Gauss-Legendre, its fallbacks against its own diagonalized path."""
 
-import json
 from fractions import Fraction
 from math import factorial
 
@@ -11,7 +10,7 @@ import pytest
 
 from app.errors import InputError
 from app.wave import execute
-from tests.conftest import run_module
+from tests.conftest import serial_and_two_ranks
 
 ONE_D = ["--length", 1, "--nx", 8, "--t-end", 1.3, "--u0", "sin(pi*x)"]
 TWO_D = ["--length", 2, "--height", 1, "--nx", 4, "--ny", 3, "--t-end", 0.9,
@@ -278,13 +277,7 @@ def test_two_ranks_give_the_serial_tensor_run(tmp_path):
     args, elements, _ = CASES["2d-q2-dirichlet-source"]
     argv = [*map(str, args), "--elements", elements, "--eps", 1e-12, "--damping", 0.3,
             "--assembly", "tensor", "--quiet"]
-    serial = execute([*map(str, argv)])[1]
-    out = tmp_path / "final.csv"
-    result = run_module("app.wave", *argv, "--final-csv", out, "--json", tmp_path / "r.json",
-                        ranks=2)
-    assert result.returncode == 0, result.stderr
-    parallel = np.loadtxt(out, delimiter=",", skiprows=1)
-    report = json.loads((tmp_path / "r.json").read_text())
+    serial, parallel, report = serial_and_two_ranks(argv, tmp_path)
     assert report["ranks"] == 2 and report["later_elements"] == "diagonalized"
     assert np.abs(parallel[:, 2] - serial.u_final[0]).max() < 1e-11 * np.abs(parallel[:, 2]).max()
     assert np.abs(parallel[:, 3] - serial.v_final).max() < 1e-11 * np.abs(parallel[:, 3]).max()
