@@ -186,7 +186,8 @@ class FactorSpy:
         monkeypatch.setattr(LinearSolver, "_factor", spied)
 
 
-@pytest.mark.parametrize("program", ["wave pwr", "wave newmark", "wave gauss", "oscillator"])
+@pytest.mark.parametrize("program", ["wave pwr spacetime", "wave pwr tensor", "wave newmark",
+                                     "wave gauss", "oscillator"])
 def test_solvers_agree_and_the_one_named_runs(program, monkeypatch, tmp_path):
     """``--solver`` mumps, superlu_dist and petsc: the same answer to round-off, each
     computed by the factor package named."""
@@ -199,9 +200,10 @@ def test_solvers_agree_and_the_one_named_runs(program, monkeypatch, tmp_path):
                                         "--solver", solver], tmp_path)
             results[solver] = np.array(report["u_end"] + report["v_end"])
         else:
-            method = program.split()[1]
+            method, *assembly = program.split()[1:]
             x, u, v = final_csv(["--scene", "manufactured", "--degree", 2, "--nx", 6,
                                  "--t-end", 1.0, "--elements", 6, "--method", method,
+                                 *(["--assembly", *assembly] if assembly else []),
                                  "--solver", solver], tmp_path)
             results[solver] = np.concatenate([u, v])
         assert spy.packages and set(spy.packages) == {solver}, (solver, spy.packages)
