@@ -283,14 +283,17 @@ def test_wave_report_keys(wave_runs):
          "slabs_on_level_map": 0}
 
 
-def test_wave_initial_velocity_error(tmp_path):
+@pytest.mark.parametrize("assembly", ["spacetime", "tensor"])
+def test_wave_initial_velocity_error(assembly, tmp_path):
     """v0_error, max |u_h,t(x, 0) - v0(x)|, with v0 = sin(2 pi x) and a weak penalty (eps =
     1e-2: measured 2.5e-3): the slope at t = 0 of the parabola through the first element's
-    three time levels at each node, from the field of every level (the plot's)."""
+    three time levels at each node, from the field of every level (the plot's), on both
+    PWR paths (each computes the figure its own way)."""
     from app.wave import execute
 
     values, result = execute([*map(str, WAVE), "--eps", 1e-2, "--v0", "sin(2*pi*x)",
-                              "--plot", str(tmp_path / "u.png"), "--quiet"])
+                              "--assembly", assembly, "--plot", str(tmp_path / "u.png"),
+                              "--quiet"])
     result.files.discard()
     t, field = result.plot_field
     assert np.allclose(t[:3], [0.0, 0.01, 0.02], rtol=0, atol=1e-14)

@@ -110,9 +110,13 @@ def test_slabs_write_the_whole_domain_series(tmp_path):
 
 
 @pytest.mark.mpi
-def test_two_ranks_write_the_serial_series(tmp_path):
-    serial, _, _, text = series_run(STANDING_2D, tmp_path / "serial")
-    parallel, _, _, parallel_text = series_run(STANDING_2D, tmp_path / "parallel", ranks=2)
+@pytest.mark.parametrize("assembly", ["spacetime", "tensor"])
+def test_two_ranks_write_the_serial_series(assembly, tmp_path):
+    """Both PWR paths gather their levels differently (the space-time grid, the tensor
+    path's levels): the series' file is the same on 1 and 2 ranks."""
+    args = [*STANDING_2D, "--assembly", assembly]
+    serial, _, _, text = series_run(args, tmp_path / "serial")
+    parallel, _, _, parallel_text = series_run(args, tmp_path / "parallel", ranks=2)
     assert np.array_equal(parallel[0], serial[0]) and np.array_equal(parallel[1], serial[1])
     assert_same_to_round_off(serial[2], parallel[2], relative=1e-13)  # measured 8e-15
     assert parallel_text == text  # the same mesh, times and datasets
