@@ -96,8 +96,8 @@ def run_suite(root, tests, hints_only, timeout):
     except subprocess.TimeoutExpired:
         return "timed out", "", time.perf_counter() - start
     seconds = time.perf_counter() - start
-    failed = [line.split()[1] for line in result.stdout.splitlines()
-              if line.startswith(("FAILED ", "ERROR "))]
+    failed = [line.split(" - ")[0].split(" ", 1)[1] for line in result.stdout.splitlines()
+              if line.startswith(("FAILED ", "ERROR "))]  # a test id may hold spaces
     status = {0: "SURVIVED", 1: "caught"}.get(result.returncode,
                                               f"pytest exit {result.returncode}")
     return status, failed[0] if failed else "", seconds
