@@ -16,10 +16,10 @@ import dolfinx.la
 import dolfinx.mesh
 from dolfinx import fem
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "compile_forms",
-           "component_dirichletbc", "create_mesh", "create_petsc_vector", "dirichlet_dofs",
-           "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_quadrilateral_order",
-           "gmsh_vertex_order",
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "compile_forms",
+           "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
+           "dirichlet_dofs",
+           "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_vertex_order",
            "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -118,11 +118,6 @@ def gmsh_vertex_order(cell: str, vertices: int):
     except ImportError:
         from dolfinx.io import gmsh as gmshio
     return np.asarray(gmshio.cell_perm_array(getattr(dolfinx.mesh.CellType, cell), vertices))
-
-
-def gmsh_quadrilateral_order():
-    """:func:`gmsh_vertex_order` of a quadrilateral."""
-    return gmsh_vertex_order("quadrilateral", 4)
 
 
 def reference_element(cell, degree):

@@ -258,14 +258,14 @@ def extrude_file_mesh(comm, spatial: SpatialMesh, t_nodes, names, degree: int = 
     """
     import dolfinx.mesh
 
-    from app.compat import gmsh_quadrilateral_order
+    from app.compat import gmsh_vertex_order
     from meshes.spacetime import extrude, time_coordinate
 
     points, cells = spatial.refined(degree) if degree > 1 else (spatial.points,
                                                                  spatial.cells)
     if comm.rank != 0:
         points, cells = points[:0], cells[:0]
-    mesh, tags = extrude(comm, points, cells[:, gmsh_quadrilateral_order()], t_nodes)
+    mesh, tags = extrude(comm, points, cells[:, gmsh_vertex_order("quadrilateral", 4)], t_nodes)
     if not names:
         return mesh, tags, {}
     side_tags = {name: FINAL + 1 + i for i, name in enumerate(names)}

@@ -234,11 +234,11 @@ def dense_frequency(mesh_file, degree):
     from app.compat import (
         create_mesh,
         function_space,
-        gmsh_quadrilateral_order,
+        gmsh_vertex_order,
         lagrange_element,
     )
 
-    mesh = create_mesh(MPI.COMM_SELF, mesh_file.cells[:, gmsh_quadrilateral_order()],
+    mesh = create_mesh(MPI.COMM_SELF, mesh_file.cells[:, gmsh_vertex_order("quadrilateral", 4)],
                        mesh_file.points, "quadrilateral")
     V = function_space(mesh, lagrange_element("quadrilateral", degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
