@@ -68,9 +68,10 @@ class TensorPWR:
     ``stiffness_damping`` beta ``C = c M + beta K`` (Rayleigh's, folded into M's and K's
     blocks; either given: ``system.C`` is not used); ``v0_load`` is W v0
     (``int v v0 dx`` at the space-time form's facet quadrature; None: W times the nodal v0);
-    ``load_points`` the Gauss points in t of the load; ``error(values, t)`` the spatial L2
-    error of owned values at t (None: no error). ``solver`` names an app.solver solver
-    (``amg``: the later elements iterative to ``rtol``, the first one direct);
+    ``load_points`` the Gauss points in t of the load; ``error(values, times)`` the spatial
+    L2 errors of owned values (one column per time) at those times (None: no error).
+    ``solver`` names an app.solver solver (``amg``: the later elements iterative to
+    ``rtol``, the first one direct);
     ``max_condition`` (None: :data:`MAX_CONDITION`) bounds the eigenbasis's condition.
     """
 
@@ -84,6 +85,7 @@ class TensorPWR:
         self.folded = damping is not None or stiffness_damping is not None
         self.max_condition = MAX_CONDITION if max_condition is None else max_condition
         self.error = error
+        self._error_rule = None  # (times in [0, 1], weights, level table) of l2_squared
         self.load_points = load_points or degree + 1
         M = system.M
         self.comm = M.getComm().tompi4py()
@@ -303,11 +305,12 @@ class TensorPWR:
     def l2_squared(self) -> float:
         """int over the last element of ||u_h - u||^2 dt, at k + 3 Gauss points in t: the
         space-time L2 error measure's rule (quadrature degree 2k + 4)."""
-        s, w = time_quadrature(self.k + 3)
-        values = self.levels @ lagrange_table(self.k, s).T
-        t0 = self.t - self.h
-        return float(sum(self.h * wq * self.error(values[:, q], t0 + sq * self.h) ** 2
-                         for q, (sq, wq) in enumerate(zip(s, w))))
+        if self._error_rule is None:
+            s, w = time_quadrature(self.k + 3)
+            self._error_rule = s, w, lagrange_table(self.k, s).T
+        s, w, table = self._error_rule
+        errors = np.asarray(self.error(self.levels @ table, self.t - self.h + s * self.h))
+        return float(self.h * np.dot(w, errors**2))
 
     def solvers(self) -> list:
         """Every spatial solver made (for app.solver.solver_report)."""

@@ -147,8 +147,9 @@ def _v0_load(values, V, degree):
 
 
 def _spatial_error(values, V, exact):
-    """||u_h - u(t)|| of owned values at t: the exact expression as UFL (quadrature degree
-    2k + 4, the space-time measure's), a numpy solution interpolated (None: no exact)."""
+    """||u_h - u(t)|| of owned values at each of the times (one column of values each): the
+    exact expression as UFL (quadrature degree 2k + 4, the space-time measure's), a numpy
+    solution at the interpolation nodes, at every time in one call (None: no exact)."""
     import ufl
     from dolfinx import fem
 
@@ -159,16 +160,23 @@ def _spatial_error(values, V, exact):
     k, dimension = values["degree"], V.mesh.topology.dim
     if values["exact"] == "reflections":
         measure = L2Error(V, k)
-        return lambda owned, t: measure(owned, lambda X: exact(
-            **spatial_arguments(X, dimension), t=t + 0.0 * X[0]))
+        nodes = spatial_arguments(measure.nodes[:, :, None], dimension)
+
+        def error_of_numpy(columns, times):
+            table = exact(**nodes, t=np.asarray(times)[None, :])
+            return [measure(columns[:, q], table[:, q]) for q in range(len(times))]
+        return error_of_numpy
     time = fem.Constant(V.mesh, 0.0)
     coordinates = ufl.SpatialCoordinate(V.mesh)
     symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
     measure = L2Error(V, k, values["exact"].to_ufl(**symbols, t=time))
 
-    def error(owned, t):
-        time.value = t
-        return measure(owned)
+    def error(columns, times):
+        found = []
+        for q, t in enumerate(times):
+            time.value = t
+            found.append(measure(columns[:, q]))
+        return found
     return error
 
 

@@ -231,7 +231,9 @@ class L2Error:
 
     ``reference`` is the exact solution as a UFL expression of the mesh's coordinates, or
     None: then each call interpolates the exact solution two degrees higher, from a function
-    of the interpolation points (a numpy exact solution, at the time the caller knows).
+    of the interpolation points (a numpy exact solution, at the time the caller knows): the
+    Lagrange nodes' values, set directly (no callback from C++ per call: thousands of time
+    levels, and a Ctrl-C raised inside such a callback is lost).
     """
 
     def __init__(self, V, degree, reference=None):
@@ -248,21 +250,24 @@ class L2Error:
             cell = V.mesh.topology.cell_type.name
             high = function_space(V.mesh, lagrange_element(cell, degree + 2))
             reference = self.interpolated = fem.Function(high)
+            self.nodes = np.ascontiguousarray(high.tabulate_dof_coordinates().T)
         error = self.u - reference
         integrand = ufl.inner(error, error) if error.ufl_shape else error**2
         self.form = compile_forms({"l2": integrand * ufl.dx(
             metadata={"quadrature_degree": 2 * degree + 4})})["l2"]
 
     def __call__(self, owned_values, exact_at=None):
-        """||u_h - u|| for u_h given by its owned DOF values; ``exact_at(X)`` gives the exact
-        values at interpolation points X when there is no UFL reference (collective)."""
+        """||u_h - u|| for u_h given by its owned DOF values; when there is no UFL reference
+        ``exact_at`` is the exact values at :attr:`nodes` (rows x, y, z), or the function of
+        the nodes that gives them (collective)."""
         from dolfinx import fem
         from mpi4py import MPI
 
         self.u.x.array[:self.owned] = owned_values
         self.u.x.scatter_forward()
         if self.interpolated is not None:
-            self.interpolated.interpolate(exact_at)
+            self.interpolated.x.array[:] = exact_at(self.nodes) if callable(exact_at) \
+                else exact_at
         local = fem.assemble_scalar(self.form)
         return float(np.sqrt(self.V.mesh.comm.allreduce(local, op=MPI.SUM)))
 

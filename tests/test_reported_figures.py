@@ -210,9 +210,13 @@ def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
 def wave_runs(tmp_path_factory):
     """The wave case against the true solution, against the true one plus OFFSET (whole
     domain and 3 slabs, both space-time), and refined by 2 in x and t (these two by auto:
-    the tensor path)."""
+    the tensor path), and against the reflections' numpy solution (here the same true one)
+    on both paths."""
     tmp = tmp_path_factory.mktemp("wave")
     return {"true": wave_run(tmp, "true", *WAVE, "--exact", TRUE),
+            **{f"reflections-{path}": wave_run(tmp, f"reflections-{path}", *WAVE, "--exact",
+                                               "reflections", "--assembly", path)
+               for path in ("tensor", "spacetime")},
             "whole": wave_run(tmp, "whole", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
                               "--assembly", "spacetime"),
             "slabs": wave_run(tmp, "slabs", *WAVE, "--exact", f"{TRUE} + {OFFSET}",
@@ -254,6 +258,20 @@ def test_wave_errors_are_taken_where_they_say(wave_runs):
     assert report["l2_error"] == pytest.approx(math.sqrt(norm**2 + true**2), abs=1.5e-5)
     rate = math.log2(true / wave_runs["fine"][0]["l2_error"])
     assert abs(rate - 3) < 0.2, rate
+
+
+def test_numpy_exact_solution_gives_the_expressions_errors(wave_runs):
+    """d'Alembert's reflections of sin(pi x) between fixed ends are the true solution: its
+    errors, interpolated two degrees higher at each quadrature time, are the UFL
+    expression's (measured 1.6e-4 apart relative, the interpolation's; the tensor path's
+    exact solution at one time for all of an element's gives 0.04, at nodes out of order
+    0.12, against 2.1e-4)."""
+    true = wave_runs["true"][0]
+    for path in ("tensor", "spacetime"):
+        report = wave_runs[f"reflections-{path}"][0]
+        assert report["assembly"] == path
+        assert report["l2_error"] == pytest.approx(true["l2_error"], rel=1e-3), path
+        assert report["max_error_final"] == pytest.approx(true["max_error_final"], rel=1e-9)
 
 
 def test_wave_report_keys(wave_runs):
