@@ -194,7 +194,7 @@ def start_long_run(folder, ranks=None):
     """A wave run of about 8 s that writes into ``folder``, returned once its staging
     folder is there (the checks are passed and the solve is starting)."""
     command = [PYTHON, "-m", "app.wave", "--scene", "ex5", "--nx", "50", "--elements",
-               "4000", "--json", folder / "r.json", "--quiet"]
+               "12000", "--json", folder / "r.json", "--quiet"]
     if ranks is not None:
         command = mpirun_prefix(ranks) + command
     run = subprocess.Popen(list(map(str, command)), cwd=REPO, stderr=subprocess.PIPE,
