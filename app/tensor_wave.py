@@ -36,7 +36,8 @@ def _conditions(values, custom_forms, problem) -> list:
          "spacetime"),
         (problem not in (None, WaveProblem), "assembly", "a script's own problem",
          "tensor runs the scalar wave only: use --assembly spacetime"),
-        (values["mesh"] is not None, "mesh", "a mesh file (--mesh)", None),
+        (values["mesh"] is not None and has_spacetime_mesh(values), "mesh",
+         "a mesh file of quadrilaterals (--mesh)", None),
         (values["mesh"] is not None and any(values[key] for key in ("xdmf", "vtx", "plot")),
          "mesh", "a mesh file's XDMF, VTX or plot",
          "--assembly tensor writes no XDMF, VTX or plot on a mesh file yet: use --assembly "
@@ -66,12 +67,25 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
         if asked == "tensor" and refusal is not None:
             raise InputError(key, refusal)
         if asked == "auto":
+            _check_extrudes(values, reason)
             values["assembly"], values["assembly_reason"] = "spacetime", f"auto: {reason}"
             return
     values["assembly"] = "tensor"
     values["assembly_reason"] = "asked for (--assembly tensor)" if asked == "tensor" else \
         "auto: the problem separates (the built-in wave form, coefficients constant in t, " \
         "the weak hand-off)"
+
+
+def _check_extrudes(values, reason) -> None:
+    """Refuse a space-time run on a mesh file that does not extrude (triangles, 3D cells):
+    what made auto choose the space-time path (``reason``) cannot run on it."""
+    if values["method"] == "pwr" and values["mesh"] is not None and \
+            not has_spacetime_mesh(values):
+        from app.spatial_mesh import file_mesh
+
+        raise InputError("mesh", f"{values['mesh']!r} has {file_mesh(values).cell} cells and "
+                                 f"{reason} needs the space-time path, which extrudes "
+                                 "quadrilaterals only")
 
 
 def spacetime_load_degrees(values) -> dict:

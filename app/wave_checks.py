@@ -87,7 +87,7 @@ def check_dimension(values):
 
         cell = file_mesh(values).cell
         if cell != "quadrilateral" and values["method"] == "pwr" and \
-                values["assembly"] != "tensor":
+                values["assembly"] == "spacetime":
             raise InputError("mesh", f"{values['mesh']!r} has {cell} cells: the space-time "
                                      "path extrudes quadrilaterals only; use --assembly "
                                      "tensor, --method newmark or --method gauss")

@@ -1,18 +1,19 @@
 """Gmsh meshes of the unit square and the unit cube made with the gmsh API for the tests:
-structured triangles, tetrahedra of a given size, structured hexahedra; the boundary is one
-physical group named "wall"."""
+structured triangles and quadrilaterals, tetrahedra of a given size, structured hexahedra;
+the boundary is one physical group named "wall"."""
 
 import gmsh
 
 
 def gmsh_unit(path, cell: str, n: int):
-    """The unit square ("triangle": n x n squares cut in two) or the unit cube
-    ("tetrahedron": size 1/n; "hexahedron": n x n x n cubes) written to ``path``."""
+    """The unit square ("triangle": n x n squares cut in two; "quadrilateral": n x n
+    squares) or the unit cube ("tetrahedron": size 1/n; "hexahedron": n x n x n cubes)
+    written to ``path``."""
     gmsh.initialize(readConfigFiles=False)
     gmsh.option.setNumber("General.Terminal", 0)
     try:
         gmsh.model.add(cell)
-        dimension = 2 if cell == "triangle" else 3
+        dimension = 2 if cell in ("triangle", "quadrilateral") else 3
         if dimension == 2:
             entity = gmsh.model.occ.addRectangle(0, 0, 0, 1, 1)
         else:
@@ -30,7 +31,7 @@ def gmsh_unit(path, cell: str, n: int):
                 gmsh.model.mesh.setTransfiniteCurve(curve, n + 1)
             for _, surface in gmsh.model.getEntities(2):
                 gmsh.model.mesh.setTransfiniteSurface(surface)
-                if cell == "hexahedron":
+                if cell in ("quadrilateral", "hexahedron"):
                     gmsh.model.mesh.setRecombine(2, surface)
             if cell == "hexahedron":
                 gmsh.model.mesh.setTransfiniteVolume(entity)

@@ -332,8 +332,10 @@ def refusal(argv, capsys):
 BAD = [
     (["--mesh", "{folder}/none.msh"], "--mesh: no file"),
     (["--mesh", "{garbage}"], "--mesh: gmsh cannot read"),
-    (["--mesh", "{triangles}"], "--mesh: {triangles!r} has triangle cells: the space-time"),
-    (["--mesh", "{cube}"], "cells: the space-time path extrudes quadrilaterals only"),
+    (["--mesh", "{triangles}", "--assembly", "spacetime"],
+     "--mesh: {triangles!r} has triangle cells: the space-time"),
+    (["--mesh", "{cube}", "--assembly", "spacetime"],
+     "cells: the space-time path extrudes quadrilaterals only"),
     (["--mesh", "{rectangle}", "--boundary", "outer=0"], "has no boundary part 'outer'; its "
                                                           "names: bottom, left, right, top"),
     (["--mesh", "{rectangle}", "--boundary", "left"], "'left' is not NAME=free or NAME=EXPR"),
@@ -360,7 +362,8 @@ def test_bad_input_is_one_line_and_exit_2(argv, expected, meshes, capsys):
 
 def test_refusal_comes_from_the_command_line_without_a_traceback(meshes, tmp_path):
     out = tmp_path / "r.json"
-    result = run_module("app.wave", "--mesh", meshes["triangles"], "--json", out)
+    result = run_module("app.wave", "--mesh", meshes["triangles"], "--assembly", "spacetime",
+                        "--json", out)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "extrudes quadrilaterals only" in result.stderr and not out.exists()
 

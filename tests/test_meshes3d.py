@@ -238,8 +238,20 @@ def test_3d_refusals_are_one_line(argv, expected, capsys):
 
 def test_a_triangle_file_on_the_space_time_path_is_refused(tmp_path, capsys):
     mesh = gmsh_file(tmp_path, "triangle", 2)
-    line = refusal(["--mesh", mesh], capsys)
+    line = refusal(["--mesh", mesh, "--assembly", "spacetime"], capsys)
     assert "--mesh" in line and "triangle cells" in line and "--assembly tensor" in line
+    line = refusal(["--mesh", mesh, "--handoff", "residual"], capsys)
+    assert "--mesh" in line and "triangle cells" in line and "--handoff residual" in line
+
+
+@pytest.mark.parametrize("cell, path", [("triangle", "tensor"), ("quadrilateral", "spacetime")])
+def test_auto_runs_a_mesh_file_on_the_path_that_takes_it(cell, path, tmp_path):
+    """auto: a file of quadrilaterals extrudes (the space-time path, the reference), one of
+    triangles does not (the tensor path), and both solve the standing mode."""
+    found = report(["--mesh", gmsh_file(tmp_path, cell, 4), "--boundary", "wall=0",
+                    *standing(2, 8)])
+    assert found["assembly"] == path
+    assert found["l2_error"] < 0.05
 
 
 @pytest.mark.mpi
