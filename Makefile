@@ -14,7 +14,7 @@ CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
-        figures mutate clean
+        figures mutate clean docs
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
@@ -26,6 +26,7 @@ help:
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
+	@echo "make docs           the measured tables of docs/ from bench/results/*.csv"
 
 # The Debian packages, one line (tools/debian-chroot.sh builds its chroot with them).
 packages:
@@ -72,6 +73,10 @@ bench-quick: setup
 
 figures: setup
 	$(PYTHON) -m app.figures
+
+# The tables of docs/performance.md and docs/parallel.md, written from the committed CSVs.
+docs:
+	$(PYTHON) -m bench.docs_tables
 
 mutate: setup
 	$(PYTHON) tools/mutate.py

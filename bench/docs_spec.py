@@ -1,0 +1,139 @@
+"""Which CSV of bench/results/ makes which table of docs/performance.md (or parallel.md) (bench/docs_tables.py).
+
+One entry a table: a new result file is one more entry here and one pair of markers in the
+page.
+"""
+
+from bench.docs_tables import Table
+
+OPENBLAS = "openblas-pthread"  # the BLAS that ``make setup`` installs
+
+
+def precision(name, csv):
+    """The fastest configuration of each method family at each target (work_precision*)."""
+    def best(method):
+        return f"{{{method}[seconds]:.3g}} s: {{{method}[fastest_measured]}}"
+
+    return Table(name, csv, (
+        ("case", "{scenario}"), ("target", "{target:.0e}"),
+        ("best PWR", best("pwr")), ("best Newmark", best("newmark")),
+        ("best Gauss-Legendre", best("gauss")),
+        ("PWR / Newmark", "{pwr[ratio_to_newmark]}", "-"),
+        ("PWR / Gauss", "{pwr[ratio_to_gauss]}", "-"),
+    ), pivot=("scenario", "target"), pivot_by="{method}", missing="not reached")
+
+
+def points(name, csv):
+    """The two measured points each interpolated time of :func:`precision` stands on."""
+    return Table(name, csv, (
+        ("case", "{scenario}"), ("target", "{target:.0e}"), ("method", "{method}"),
+        ("point above the target", "{from_point}"), ("point at or below it", "{to_point}"),
+    ), where={"method": ("pwr", "newmark", "gauss")})
+
+
+def phases(name, csv):
+    """Where the time of each method's fastest run went (work_precision*_phases)."""
+    def ms(column):
+        return f"{{{column}:.1f}}"
+
+    return Table(name, csv, (
+        ("case", "{scenario} ({target:.0e})"), ("run", "{configuration}"),
+        ("time levels", "{time_levels}"), ("work (ms)", "{work_ms:.1f}"),
+        ("mesh", ms("mesh_ms")), ("compile", ms("compile_ms")), ("assemble", ms("assemble_ms")),
+        ("coupling", ms("coupling_ms")), ("solve", ms("solve_ms")),
+        ("first slab (ms)", ms("slab_first_ms")), ("later slab (us)", "{slab_median_us:.0f}"),
+    ), scale={"_s": ("_ms", 1e3), "slab_median_s": ("slab_median_us", 1e6)})
+
+
+TABLES = [
+    Table("startup", "startup.csv", (
+        ("command", "`{command}`"), ("median (s)", "{median_s:.2f}"), ("runs", "{runs}"))),
+    Table("stability-boundary", "stability_boundary.csv", (
+        ("degree", "{degree}"), ("measured blow-up boundary w h", "{measured_boundary:.5f}"),
+        ("the guard's limit", "{guard_critical:.5f}"),
+        ("difference", "{difference_percent:+.4f} %"))),
+    Table("stability-eps", "stability_eps.csv", (
+        ("eps", "{eps:.0e}"), ("error, MUMPS", "{error_direct:.3e}"),
+        ("condition number", "{condition:.1e}"), ("error, GMRES + ILU", "{error_gmres_ilu:.3e}"),
+        ("GMRES + ILU", "{gmres_ilu}"))),
+    Table("stability-cases", "stability_cases.csv", (
+        ("case", "{case}"), ("exit code", "{exit_code}"), ("outcome", "{outcome}"),
+        ("max error", "{max_error:.2e}"), ("v0 error", "{v0_error:.1e}"))),
+    Table("stability-long", "stability_long.csv", (
+        ("method", "{method}"), ("time levels", "{time_levels}"), ("periods", "{periods}"),
+        ("amplitude error", "{amplitude_error:.2e}"), ("period ratio", "{period_ratio:.7f}"),
+        ("phase drift (rad)", "{phase_drift_rad:.3g}"))),
+    Table("handoff", "handoff.csv", (
+        ("case", "{scenario}"), ("degree", "{degree}"), ("nx", "{nx}"),
+        ("elements a slab", "{elements_per_slab}"),
+        ("weak", "{weak[over_whole]:.4g}"), ("residual", "{residual[over_whole]:.3g}"),
+        ("derivative", "{derivative[over_whole]:.3g}"),
+        ("derivative, small last element", "{derivative, small last element[over_whole]:.3g}"),
+    ), pivot=("scenario", "degree", "nx", "elements_per_slab"), pivot_by="{handoff}"),
+    Table("slabs-reuse", "slabs_reuse.csv", (
+        ("mode", "{mode}"), ("slab DOFs", "{slab_dofs}"), ("slabs", "{slabs}"),
+        ("time levels a slab", "{time_levels_per_slab}"),
+        ("first slab (s)", "{first_slab_s:.4f}"), ("a later slab (s)", "{later_slab_s:.4f}"))),
+    Table("slabs-memory", "slabs_memory.csv", (
+        ("slabs", "{slabs}"), ("slab DOFs", "{slab_dofs}"),
+        ("peak RSS after slab 2 (MB)", "{peak_rss_mb_slab2}"),
+        ("at the end (MB)", "{peak_rss_mb_end}"), ("growth", "{growth_percent} %"))),
+    Table("slabs-long", "slabs_long.csv", (
+        ("scene", "{scene}"), ("DOFs", "{dofs:.3g}"), ("slabs", "{slabs}"),
+        ("slab DOFs", "{slab_dofs:.3g}"), ("first slab (s)", "{slab_first_s:.2f}"),
+        ("median slab (s)", "{slab_median_s:.3f}"), ("total (s)", "{total_s:.1f}"),
+        ("peak RSS (MB)", "{peak_rss_mb}"), ("whole domain (GB, estimate)",
+                                            "{whole_domain_estimate_gb}"),
+        ("error at T", "{max_error_final:.2e}"))),
+    Table("slabs-levels", "slabs_levels.csv", (
+        ("mesh", "P{degree}, nx = {nx}"),
+        ("slab, a level", "{slab_us:.3g} / {slab_best_us:.3g}"),
+        ("Newmark, a step", "{newmark_us:.3g} / {newmark_best_us:.3g}"),
+        ("minimal slab loop", "{minimal_slab_us:.3g} / {minimal_slab_best_us:.3g}"),
+        ("minimal Newmark loop", "{minimal_newmark_us:.3g} / {minimal_newmark_best_us:.3g}"),
+        ("slab / Newmark", "{slab_over_newmark:.2f} / {slab_over_newmark_best:.2f}"),
+        ("slab / minimal", "{slab_over_minimal:.2f} / {slab_over_minimal_best:.2f}"),
+        ("Newmark / minimal", "{newmark_over_minimal:.2f} / {newmark_over_minimal_best:.2f}"))),
+    Table("slabs2d", "slabs2d.csv", (
+        ("slab", "Q{degree}, {n} x {n}"), ("DOFs", "{slab_dofs:.2g}"),
+        ("factor (s), 1 / 2 ranks", "{r1[factor_s]:.2f} / {r2[factor_s]:.2f}"),
+        ("a later slab (s), 1 / 2 ranks", "{r1[later_slab_s]:.3f} / {r2[later_slab_s]:.3f}"),
+        ("MUMPS memory (MB), 1 rank; largest rank of 2",
+         "{r1[mumps_mb_largest_rank]}; {r2[mumps_mb_largest_rank]}"),
+        ("factor entries a DOF", "{r1[factor_entries_per_dof]:.0f}"),
+    ), pivot=("degree", "n"), pivot_by="r{ranks}"),
+    Table("parallel", "parallel.csv", (
+        ("DOFs", "{dofs:.2g}"), ("1 rank", "{openblas-pthread-1[total_s]:.2f} s"),
+        ("2 ranks", "{openblas-pthread-2[total_s]:.2f} s"),
+        ("speed-up", "{openblas-pthread-2[speedup]:.2f}"),
+        ("peak memory per rank (MB), 1 rank; 2 ranks",
+         "{openblas-pthread-1[peak_rss_mb_per_rank]}; {openblas-pthread-2[peak_rss_mb_per_rank]}"),
+        ("reference BLAS: 1 rank, 2 ranks (speed-up)",
+         "{blas-1[total_s]:.2f} s, {blas-2[total_s]:.2f} s ({blas-2[speedup]:.2f})"),
+    ), where={"solver": "mumps", "ordering": "auto"}, pivot=("nx",),
+        pivot_by="{blas}-{ranks}", page="parallel.md"),
+    Table("parallel-orderings", "parallel.csv", (
+        ("DOFs", "{dofs:.2g}"), ("solver", "{solver}"), ("ordering", "{ordering}"),
+        ("1 rank (s)", "{r1[total_s]:.2f}"), ("2 ranks (s)", "{r2[total_s]:.2f}"),
+        ("peak memory, 1 rank (MB)", "{r1[peak_rss_mb_per_rank]}"), ("outcome", "{r1[outcome]}"),
+    ), where={"blas": OPENBLAS}, pivot=("nx", "solver", "ordering"), pivot_by="r{ranks}",
+        page="parallel.md"),
+    precision("work-precision", "work_precision_table.csv"),
+    points("work-precision-points", "work_precision_table.csv"),
+    phases("work-precision-phases", "work_precision_phases.csv"),
+    precision("membrane", "work_precision-membrane_table.csv"),
+    phases("membrane-phases", "work_precision-membrane_phases.csv"),
+    Table("xdmf", "xdmf.csv", (
+        ("time levels", "{levels}"), ("positions", "{positions}"),
+        ("series (s)", "{series_s:.3g}"), ("us a level and node", "{us_per_level_and_node}"),
+        ("fitted exponent", "{fitted_exponent}"))),
+    Table("xdmf-long", "xdmf_long.csv", (
+        ("run", "`{run}`"), ("wall (s)", "{wall_s}"), ("solve (s)", "{solve_s}"),
+        ("postprocess (s)", "{postprocess_s}"), ("with / without", "{with_over_without}"))),
+    Table("tensor-step", "tensor_step.csv", (
+        ("case", "{case}"), ("DOFs", "{dofs}"), ("steps", "{steps}"),
+        ("PWR later element (ms)", "{pwr_later_element_ms:.3g}"),
+        ("Gauss step (ms)", "{gauss_step_ms:.3g}"), ("PWR / Gauss", "{ratio:.2f}"),
+        ("PWR set-up (s)", "{pwr_setup_s:.3f}"), ("Gauss set-up (s)", "{gauss_setup_s:.3f}")),
+        scale={"_step_s": ("_step_ms", 1e3), "_element_s": ("_element_ms", 1e3)}),
+]
