@@ -1,4 +1,5 @@
-"""Which CSV of bench/results/ makes which table of docs/performance.md (or parallel.md) (bench/docs_tables.py).
+"""Which CSV of bench/results/ makes which table of docs/performance.md and docs/parallel.md
+(bench/docs_tables.py).
 
 One entry a table: a new result file is one more entry here and one pair of markers in the
 page.

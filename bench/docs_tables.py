@@ -12,11 +12,13 @@ always that of a committed result file; the prose around the markers stays hand-
 (tests/test_docs.py runs the same comparison).
 
 A table is declarative: which CSV, which rows (``where``), and one ``(header, template)``
-pair a column (a third element: the column's own ``missing``), the template a :meth:`str.format` string over the row's fields (numbers
-already numbers: ``{error_final:.2e}``). With ``pivot`` the rows that agree in the key
-columns become one line, each row of the group reachable by its ``pivot_by`` label, e.g.
-``{newmark[seconds]:.3g}``. A field with no value (an empty CSV cell, a group without that
-row) makes its cell ``missing`` ("-"). A new result file is one more entry of TABLES.
+pair a column (a third element: the column's own ``missing``), the template a
+:meth:`str.format` string over the row's fields (numbers already numbers:
+``{error_final:.2e}``); ``scale`` adds fields in other units. With ``pivot`` the rows
+that agree in the key columns become one line, each row of the group reachable by its
+``pivot_by`` label, e.g. ``{newmark[seconds]:.3g}``. A field with no value (an empty
+CSV cell, a group without that row) makes its cell ``missing`` ("-"). A new result file
+is one more entry of TABLES (bench/docs_spec.py).
 """
 
 import csv
@@ -153,8 +155,8 @@ def render(table):
 
 
 def marker_pattern(name):
-    return re.compile(rf"(<!-- table:{re.escape(name)} -->\n)(.*?)(<!-- /table:{re.escape(name)} -->)",
-                      re.DOTALL)
+    name = re.escape(name)
+    return re.compile(rf"(<!-- table:{name} -->\n)(.*?)(<!-- /table:{name} -->)", re.DOTALL)
 
 
 def fill(text, tables):
@@ -168,8 +170,8 @@ def fill(text, tables):
         if len(pattern.findall(text)) != 1:
             raise KeyError(f"docs/{table.page}: the markers of table {table.name!r} "
                            "are not there exactly once")
-        text = pattern.sub(lambda m: m.group(1) + "\n" + render(table) + "\n\n" + m.group(3),
-                           text)
+        found = pattern.search(text)
+        text = text[:found.end(1)] + "\n" + render(table) + "\n\n" + text[found.start(3):]
     return text
 
 
