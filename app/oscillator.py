@@ -123,7 +123,7 @@ def check(values, comm_size=1, ranks_here=1):
     """Everything that can be checked before a mesh is made.
 
     Returns (problem, time nodes, stability ratio: None with --stabilization projection).
-    A stabilized run given no first element gets h^2/T (README, *Stabilization*).
+    A stabilized run given no first element gets h^2/T (docs/method.md).
     """
     from app.guards import check_ode_data, check_ode_dofs, check_size, ode_budget
     from app.output_checks import check_run_files

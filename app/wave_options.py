@@ -150,7 +150,7 @@ def slab_mode(values):
 
 
 def first_element(values):
-    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (README, *Stabilization*).
+    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (docs/method.md).
 
     Without a small first element the stabilized method imposes the initial velocity badly.
     """

@@ -333,7 +333,7 @@ def test_force_resolution_limit(degree, factor, stabilization):
 
 # --- size: memory and time ------------------------------------------------------------------
 
-BASE, PER_DOF, PER_LEVEL = 200e6, 2400.0, 64.0  # README "What is refused": 2.4 kB a DOF
+BASE, PER_DOF, PER_LEVEL = 200e6, 2400.0, 64.0  # docs/reliability.md: 2.4 kB a DOF
 PER_DOF_2D = 9400.0  # 9.4 kB (N / 1e5)^(1/3) a DOF
 
 
@@ -403,7 +403,7 @@ def test_ode_memory_limit(factor, machine):
     assert (refused is None) if factor < 1 else (refused[0] == "elements")
 
 
-# measured whole-domain peaks (one rank): README *Parallel* table, the Q2 pulse (1D: DOFs,
+# measured whole-domain peaks (one rank): docs/parallel.md table, the Q2 pulse (1D: DOFs,
 # bytes); app/guards.py's 2D runs on (x, y, t) hexahedra (degree, nx = ny, elements, bytes)
 MEASURED_1D = [(1.7e6, 3.50e9), (3.5e5, 744e6)]
 MEASURED_2D = [(2, 20, 113, 5.07e9), (3, 10, 149, 5.99e9), (1, 20, 121, 0.75e9)]
@@ -425,7 +425,7 @@ def test_memory_estimate_against_the_measured_peaks():
 
 
 def test_time_estimate_against_the_measured_runs():
-    """1D: the README's 1-rank totals (0.90 s at 1.1e5 DOFs, 3.20 s at 3.5e5, 17.6 s at
+    """1D: the 1-rank totals of docs/parallel.md (0.90 s at 1.1e5 DOFs, 3.20 s at 3.5e5, 17.6 s at
     1.7e6) within 0.8-1.3x; 2D: the measured 1.0-1.5e-4 s a DOF at 1.9e5-4.3e5 DOFs."""
     from app.guards import wave_budget
 

@@ -106,7 +106,7 @@ def test_oscillator_errors_and_end_state(fig7):
             "degree": 3, "eps": 1e-4, "penalty": "identity", "elements": 32, "t_end": 93.0,
             "stabilization": "none"}
     assert report["dt_first"] == pytest.approx(0.3, rel=1e-12)
-    # w = 1, elements of 3 at most, the limit of degree 3: 3.1425 (README, Stability)
+    # w = 1, elements of 3 at most, the limit of degree 3: 3.1425 (docs/method.md, Stability)
     assert report["stability_ratio"] == pytest.approx(3 / 3.1425, rel=2e-5)
     assert report["dolfinx"] == DOLFINX_RELEASE
 
@@ -286,7 +286,7 @@ def test_wave_report_keys(wave_runs):
              "eps": 1e-10, "stabilization": "none"}, name
         assert report["dofs"] == 17 * 61 and report["dt_first"] == pytest.approx(0.02)
         # the element bound of P2 (sqrt(60) / h) and the limit of degree 2, sqrt(10)
-        # (README, Stability), at the longest time element
+        # (docs/method.md, Stability), at the longest time element
         longest = np.diff(time_nodes(1.3, 30, 0.02, None, None)).max()
         assert report["w_max"] == pytest.approx(p2_element_frequency(0.125), rel=1e-10)
         assert report["stability_ratio"] == pytest.approx(

@@ -36,7 +36,7 @@ def manufactured(parts):
 
 # Time-dependent end data for k = 1, 2 (k = 1 tests all but the stiffness term: see the
 # next test). For k = 3 the ends are held (at 1 and 2): with end data that vary in t, their
-# interpolation in t caps the vertex order of Q3 at k + 1 = 4, stabilized or not (README,
+# interpolation in t caps the vertex order of Q3 at k + 1 = 4, stabilized or not (docs/method.md,
 # *Stabilization*).
 CASES = {
     1: [([1.0, 0.5], 1.0, 0.3), ([0.0, -0.4], 2.0, 0.5)],

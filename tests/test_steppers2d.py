@@ -130,7 +130,7 @@ def test_space_rate_against_the_standing_mode(degree, mesh, tmp_path):
                             "--nx", nx, "--ny", ny, *uniform(1.0, 100)], tmp_path)[0])
     final = np.log2(reports[0]["max_error_final"] / reports[1]["max_error_final"])
     l2 = np.log2(reports[0]["l2_error"] / reports[1]["l2_error"])
-    # measured: L2 1.99, 2.99, 3.99; at T 2.11, 3.67, 4.44 (as the PWR run's, README)
+    # measured: L2 1.99, 2.99, 3.99; at T 2.11, 3.67, 4.44 (as the PWR run's, docs/cli.md)
     assert l2 == pytest.approx(degree + 1, abs=0.1), (l2, reports)
     assert degree + 1 - 0.2 <= final <= 2 * degree + 0.5, (final, reports)
 
