@@ -142,7 +142,7 @@ def test_auto_takes_spacetime_for_a_mesh_file(tmp_path):
     path = gmsh_rectangle(tmp_path / "r.msh", nx=3, ny=2)
     _, result = execute(["--mesh", str(path), "--elements", 20, "--t-end", 1, "--quiet"])
     assert result.report["assembly"] == "spacetime"
-    assert result.report["assembly_reason"] == "auto: a mesh file (--mesh)"
+    assert result.report["assembly_reason"] == "auto: a mesh file of quadrilaterals (--mesh)"
 
 
 @pytest.mark.parametrize("script, argv, reason", [
