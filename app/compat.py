@@ -14,9 +14,11 @@ import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.f
 import dolfinx.io
 import dolfinx.la
 import dolfinx.mesh
+import numpy as np
 from dolfinx import fem
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "compile_forms",
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_cells",
+           "compile_forms",
            "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
            "dirichlet_dofs",
            "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_vertex_order",
@@ -198,6 +200,24 @@ def dirichlet_dofs(bc):
         bc._cpp_object.dof_indices()
     indices, owned = found
     return indices[:owned]
+
+
+def colliding_cells(mesh, points):
+    """For each point (rows of 3 coordinates), this rank's cells (local indices, ghosts
+    included) that contain it: BoundingBoxTree and compute_collisions (0.5) or bb_tree and
+    compute_collisions_points (0.7 and newer)."""
+    import dolfinx.geometry as geometry
+
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    dim = mesh.topology.dim
+    if hasattr(geometry, "bb_tree"):
+        tree = geometry.bb_tree(mesh, dim)
+        candidates = geometry.compute_collisions_points(tree, points)
+    else:
+        tree = geometry.BoundingBoxTree(mesh, dim)
+        candidates = geometry.compute_collisions(tree, points)
+    found = geometry.compute_colliding_cells(mesh, candidates, points)
+    return [np.asarray(found.links(i), dtype=np.int32) for i in range(len(points))]
 
 
 def petsc_vec(function):

@@ -39,7 +39,8 @@ class Option:
     "exact" ("reflections" or an expression), "matrix"/"vector" (a number, or in a scene a
     list), "exprs" (an expression or a list of them), "output" (a file to write), "input"
     (a file to read), "flag", "pairs" (repeatable KEY=VALUE), "bcs" (repeatable NAME=free or
-    NAME=expression, or a table: named boundary data).
+    NAME=expression, or a table: named boundary data), "texts" (repeatable text; in a scene
+    a text or a list of texts).
 
     smallest: for a length, time, element size or coefficient (a "float", or a "matrix"'s
     largest entry), the smallest magnitude other than 0 it may have (app.errors.SMALLEST).
@@ -91,7 +92,7 @@ def build_parser(prog, description, options):
         if option.kind == "flag":
             parser.add_argument(option.flag, action="store_const", const=True, default=None,
                                 help=help_text)
-        elif option.kind in ("pairs", "bcs"):
+        elif option.kind in ("pairs", "bcs", "texts"):
             parser.add_argument(option.flag, action="append", default=None,
                                 metavar=option.metavar or "KEY=VALUE", help=help_text)
         else:
@@ -232,6 +233,12 @@ def convert(option, value, from_scene):
         return {str(k).lstrip("-"): str(v) for k, v in items}
     if kind == "bcs":
         return named_boundary_data(option, value)
+    if kind == "texts":
+        texts = [value] if isinstance(value, str) else value
+        if not isinstance(texts, list) or not texts or \
+                not all(isinstance(v, str) and v for v in texts):
+            fail("must be a text or a list of texts")
+        return list(texts)
     if kind == "choice":
         text = str(value)
         if text not in [str(c) for c in option.choices]:

@@ -43,6 +43,11 @@ class WaveResult:
     solution: object = None
     files: object = None  # the run's staged outputs (app.output.RunFiles), set by the CLI
     series_written: bool = False  # the u(x) series already written during the run
+    levels: np.ndarray | None = None  # the time levels the run passed (every rank)
+    monitored: dict | None = None  # app.monitor.LevelMonitor.finish(): probes, energy
+    reaction: np.ndarray | None = None  # PWR's weak hand-off at T, as u_final (rank 0)
+    u: object = None  # u and v at T as DOLFINx Functions on the spatial space
+    v: object = None
 
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,

@@ -16,10 +16,12 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.errors import SolveError
+from app.monitor import function_of, monitor_of, record_step
 from app.results import WaveResult, add_final_errors, report_header
+from app.state_files import initial_state
 
 __all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "march_ode", "ode_system",
-           "run_stepped_wave", "semidiscrete_wave"]
+           "run_stepped_wave", "semidiscrete_wave", "spatial_domain"]
 
 
 @dataclass
@@ -29,7 +31,7 @@ class SemiDiscrete:
     ``fixed`` are the global indices of this rank's Dirichlet DOFs, ``fixed_values(t)``
     their displacements at t; ``force_at(t)`` is f(t) as a PETSc Vec (one Vec, overwritten
     by each call), or None when ``forced`` is false. ``V`` and ``coordinates`` (of the owned
-    DOFs) exist for the wave.
+    DOFs) exist for the wave; ``restart`` for a run continued from a checkpoint.
     """
 
     M: PETSc.Mat
@@ -43,6 +45,7 @@ class SemiDiscrete:
     forced: bool = False
     V: object = None
     coordinates: np.ndarray | None = None
+    restart: dict | None = None  # a --restart's reaction ``r``
 
 
 def eliminate_fixed(E: PETSc.Mat, fixed) -> PETSc.Mat | None:
@@ -98,16 +101,14 @@ def march_ode(stepper, advance: Callable, dt: float, t_end: float):
 def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,
                      extra: dict, system_options: dict | None = None) -> WaveResult:
     """The wave equation by P_k in x (Q_k in x, y) and a time stepper through the vertices of
-    the time axis.
+    the time axis, from the data or the files' states (app/state_files.py), each level
+    handed to the run's monitor (app/monitor.py: probes, energy).
 
     ``make_stepper(system)`` returns (stepper, advance), the stepper started at the first
     time node and ``advance(n)`` taking it from node n to node n + 1. The report is the
     common header, ``steps``, ``extra`` and, with an exact solution, the error block.
-    ``system_options`` go to :func:`semidiscrete_wave`. A stepper with an ``l2_squared()``
-    (the integral of the squared L2 error over its last step, by its own rule in t) gives
-    the space-time L2 error itself; for the others it is the trapezoidal rule over the
-    vertices.
-    """
+    ``system_options`` go to :func:`semidiscrete_wave`. The space-time L2 error is the
+    stepper's ``l2_squared()`` summed (its own rule in t), else the trapezoidal rule."""
     from app.compat import DOLFINX_VERSION
     from app.exact import wave_exact_solution
     from app.spatial_mesh import vertex_mask
@@ -119,15 +120,17 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, "
                 f"{steps} steps, {comm.size} rank(s)")
     system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
+    system.restart = initial_state(values, system, comm)
     with timings("assemble"):
         stepper, advance = make_stepper(system)
+        monitor = monitor_of(values, system, comm)
     exact = wave_exact_solution(values)
     l2_error = _march(stepper, advance, steps, timings, None if exact is None else
-                      lambda: _l2_error_at(system, exact, k), t_nodes)
+                      lambda: _l2_error_at(system, exact, k), t_nodes, monitor)
     if not stepper.finite():
         raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
     with timings("postprocess"):
-        x_levels, u_final, v_final = _final_state(system, stepper, comm)
+        x_levels, u_final, v_final, reaction = _final_state(system, stepper, comm)
         report = report_header(values, comm, method, system.V.dofmap.index_map.size_global,
                                steps, axis.t_end)
         report.update(steps=steps, **extra)
@@ -135,7 +138,10 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error,
                              vertices=vertex_mask(values, x_levels))
         report["dolfinx"] = DOLFINX_VERSION
-    return WaveResult(report, timings, x_levels, u_final, v_final, exact)
+    found, (u, v) = monitor.finish(), (function_of(system.V, w.array_r) for w in
+                                       (stepper.u, stepper.v))
+    return WaveResult(report, timings, x_levels, u_final, v_final, exact, levels=found["times"],
+                      monitored=found, reaction=reaction, u=u, v=v)
 
 
 def spatial_space(values) -> str:
@@ -148,14 +154,17 @@ def spatial_space(values) -> str:
     return f"{'P' if values.get('height') is None else 'Q'}{values['degree']}"
 
 
-def _march(stepper, advance, steps: int, timings, measure, t_nodes) -> float | None:
-    """Take every step; returns the space-time L2 error (None without ``measure``, which
-    makes the spatial error at (state, t)): the stepper's own ``l2_squared()`` summed over
-    the steps, else the trapezoidal rule over the vertices."""
+def _march(stepper, advance, steps: int, timings, measure, t_nodes, monitor) -> float | None:
+    """Take every step, each new level recorded by the monitor; returns the space-time L2
+    error (None without ``measure``, which makes the spatial error at (state, t)): the
+    stepper's own ``l2_squared()`` summed over the steps, else the trapezoidal rule over
+    the vertices."""
+    monitor.record(t_nodes[:1], stepper.u.array_r[:, None], stepper.v.array_r[:, None])
     if measure is None:  # the steps timed as one phase: a timer per step costs a step's time
         with timings("solve"):
             for n in range(steps):
                 advance(n)
+                record_step(stepper, monitor, t_nodes, n)
         return None
     own = getattr(stepper, "l2_squared", None)
     l2 = measure() if own is None else None
@@ -163,6 +172,7 @@ def _march(stepper, advance, steps: int, timings, measure, t_nodes) -> float | N
     for n in range(steps):
         with timings("solve"):
             advance(n)
+            record_step(stepper, monitor, t_nodes, n)
         with timings("postprocess"):
             squares.append(own() if own is not None else l2(stepper.u, t_nodes[n + 1]) ** 2)
     if own is not None:
@@ -185,20 +195,21 @@ def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
 
 
 def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
-    """(positions, u as one row, v) of the stepper's state on rank 0 (None elsewhere):
-    x increasing in one space dimension, points sorted by their last coordinate first: by
-    y, then x in two, by z, then y, then x in three."""
-    parts = comm.gather((system.coordinates, stepper.u.array.copy(), stepper.v.array.copy()))
+    """(positions, u as one row, v, PWR's reaction or None) of the stepper's state on rank 0
+    (None elsewhere): x increasing in 1D, points sorted by y, then x in 2D, by z, y, x in 3D."""
+    reaction = getattr(stepper, "reaction", None)
+    parts = comm.gather((system.coordinates, stepper.u.array.copy(), stepper.v.array.copy(),
+                         np.zeros(0) if reaction is None else reaction))
     if comm.rank != 0:
-        return None, None, None
-    xs, us, vs = (np.concatenate([p[i] for p in parts]) for i in range(3))
+        return None, None, None, None
+    xs, us, vs, rs = (np.concatenate([p[i] for p in parts]) for i in range(4))
     if xs.ndim == 1:
         order = np.argsort(xs)
     else:  # by keys equal for points apart by round-off (a mesh file's are not snapped)
         from meshes.mesh_file import point_keys
 
         order = np.lexsort(point_keys(xs, float(np.ptp(xs, axis=0).max())).T)
-    return xs[order], us[order][None, :], vs[order]
+    return xs[order], us[order][None, :], vs[order], None if reaction is None else rs[order]
 
 
 def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> SemiDiscrete:
@@ -219,7 +230,7 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
 
     k, data = values["degree"], boundary_data(values)
     with timings("mesh"):
-        mesh, grid = _domain(comm, values)
+        mesh, grid = spatial_domain(comm, values)
         dimension = mesh.topology.dim
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
         time = fem.Constant(mesh, float(t0))
@@ -249,7 +260,7 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
                         _on_node_lines(points, *grid, k))
 
 
-def _domain(comm, values):
+def spatial_domain(comm, values):
     """(mesh, (extent, cells) of the interval, rectangle or box; None for a mesh file)."""
     from app.wave_problem import spatial_extent
 

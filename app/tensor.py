@@ -99,6 +99,7 @@ class TensorPWR:
         self._fractions = np.linspace(0.0, 1.0, degree + 1)
         self._u, self._v = M.createVecRight(), M.createVecRight()
         self._slopes = None  # u_t at the end of the last element from its levels
+        self._level_slopes = None  # phi_j'(s) at the nodes s = 1/k..1 (element_levels)
         self.levels = np.zeros((self.n, degree + 1))
         self.reaction = np.zeros(self.n)
         self.t = self.h = 0.0
@@ -301,6 +302,16 @@ class TensorPWR:
         self._v.array[:] = self.system.v0 if self._slopes is None else \
             self.levels @ self._slopes
         return self._v
+
+    def element_levels(self) -> tuple:
+        """(u, v) at the last element's new levels 1..k (owned values, a column each): v
+        the derivative of the element's polynomial there, at the end :attr:`v` itself."""
+        if self._level_slopes is None:
+            nodes = np.linspace(0.0, 1.0, self.k + 1)
+            self._level_slopes = lagrange_table(self.k, nodes[1:], 1).T
+        V = self.levels @ (self._level_slopes / self.h)
+        V[:, -1] = self.v.array_r
+        return self.levels[:, 1:], V
 
     def l2_squared(self) -> float:
         """int over the last element of ||u_h - u||^2 dt, at k + 3 Gauss points in t: the

@@ -225,11 +225,14 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
             load_points=load_points,
             error=_spatial_error(values, system.V, wave_exact_solution(values)))
         stepper.start(t_nodes[0])
+        if system.restart is not None:  # the weak hand-off of the run it continues
+            stepper.reaction = np.array(system.restart["r"])
         outputs = _level_outputs(values, axis, comm, system, series)
         made.append((stepper, system, outputs))
+        penalized = 0 if system.restart is None else -1  # no first element on a restart
 
         def advance(n):  # the last element's solves are checked
-            stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
+            stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == penalized,
                          checked=n == steps - 1)
             if outputs is not None:
                 outputs.add(n, stepper.levels, refined_levels(t_nodes[n:n + 2], k))
@@ -278,7 +281,7 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
 
     positions = system.V.dofmap.index_map.size_global
     rate, v0 = stepper.initial_rate, np.asarray(system.v0)
-    local = float(np.abs(rate - v0).max(initial=0.0))
+    local = float(np.abs(rate - v0).max(initial=0.0)) if rate is not None else None
     report = {"dofs": positions * (axis.elements * values["degree"] + 1),
               **assembly_keys(values),
               "later_elements": stepper.later_path,
@@ -286,7 +289,7 @@ def _tensor_report(values, comm, axis, stepper, system) -> dict:
               "time_pencil_shifts": None if stepper.shifts is None else
               [[float(m.real), float(m.imag)] for m in stepper.shifts],
               "time_pencil_h": stepper.pencil_h,
-              "v0_error": comm.allreduce(local, op=MPI.MAX),
+              "v0_error": None if local is None else comm.allreduce(local, op=MPI.MAX),
               "first_element_s": comm.allreduce(stepper.seconds[0], op=MPI.MAX),
               "later_element_median_s": comm.allreduce(
                   float(np.median(stepper.seconds[1:])), op=MPI.MAX)

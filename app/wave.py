@@ -12,6 +12,7 @@ axis that would blow up is refused before anything is assembled.
 """
 
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from app.options import resolve, run_cli
 from app.wave_checks import check, check_dimension
 from app.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expression_variables
 
-__all__ = ["OPTIONS", "PROG", "build_time_axis", "check", "element_sizes", "execute", "main"]
+__all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
+           "element_sizes", "execute", "main", "solve"]
 
 
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
@@ -36,6 +38,12 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     from app.tensor_wave import check_tensor
 
     check_tensor(values, forms is not None, variant.problem)
+    from app.monitor import check_level_outputs, is_stepped
+    from app.spatial_mesh import space_dimension
+    from app.state_files import check_state_inputs
+
+    check_level_outputs(values, space_dimension(values))
+    check_state_inputs(values, space_dimension(values), is_stepped(values))
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     from app.guards import check_wave_data, check_wave_size
@@ -62,7 +70,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
-        result = solve(values, axis, stability, comm, variant, files)
+        result = _run(values, axis, stability, comm, variant, files)
         if values["method"] == "pwr":
             from app.tensor_wave import assembly_keys
 
@@ -71,7 +79,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     return values, result
 
 
-def solve(values, axis, stability, comm, variant, files):
+def _run(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":
@@ -95,15 +103,56 @@ def solve(values, axis, stability, comm, variant, files):
     return run_slabs_writing_series(values, axis, stability, comm, variant, files)
 
 
-def main(argv=None, forms=None, w_max=None, problem=None, options=()):
-    """The command line; ``forms``, ``w_max``, ``problem`` and ``options`` let a script solve
-    its own UFL variant: its forms (a function of the problem), the largest frequency of its
-    spatial operator (a function of the values), its problem, a subclass of
-    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
-    and its own options (:class:`app.options.Option`, read, checked and reported like the
-    program's, from the command line or a scene)."""
-    values, result = execute(sys.argv[1:] if argv is None else argv, forms, w_max, problem,
-                             options)
+@dataclass
+class Solution:
+    """What :func:`solve` returns: ``u`` and ``v`` at T as DOLFINx Functions on the spatial
+    P_k (Q_k) space (None for a script's vector-valued problem), the ``report`` (the JSON's
+    dict), the time ``levels`` the run passed (PWR: k a time element, the baselines: the
+    vertices), ``probes`` (levels x points, with --probe) and ``energy`` (levels x
+    (kinetic, potential), with --energy) on every rank, the resolved ``values`` and the
+    :class:`app.results.WaveResult` (``result``)."""
+
+    u: object
+    v: object
+    report: dict
+    levels: np.ndarray
+    probes: np.ndarray | None
+    energy: np.ndarray | None
+    values: dict
+    result: object
+
+
+def arguments(argv=None, **keywords) -> list:
+    """Command-line words from ``argv`` and keyword options: ``t_end=2`` is ``--t-end 2``,
+    ``quiet=True`` ``--quiet`` (False or None: left out), a list repeats the option
+    (``probe=["1", "2.5"]``), a tuple inside it is one point (``probe=[(1.0, 0.5)]``)."""
+    table = {option.key for option in OPTIONS} | {"scene"}
+    words = [str(a) for a in (argv or ())]
+    for key, value in keywords.items():
+        if key not in table:
+            import difflib
+
+            close = difflib.get_close_matches(key, sorted(table), n=1)
+            raise InputError(key, "unknown option" + (f"; did you mean {close[0]!r}?"
+                                                      if close else ""))
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            words.append(flag)
+        elif value is not False and value is not None:
+            items = value if isinstance(value, list) else [value]
+            for item in items:
+                text = ",".join(map(str, item)) if isinstance(item, tuple) else str(item)
+                words += [flag, text]
+    return words
+
+
+def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keywords) -> Solution:
+    """Run ``python -m app.wave`` from Python and return its :class:`Solution`: ``argv`` a
+    list of command-line words, ``keywords`` options by key (:func:`arguments`), both
+    together if you like. Outputs asked for are written as the command line writes them;
+    a bad option raises :class:`app.errors.InputError` (a ValueError naming the option).
+    ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
+    values, result = execute(arguments(argv, **keywords), forms, w_max, problem, options)
     from mpi4py import MPI
 
     from app.timing import warn_initial_velocity
@@ -113,12 +162,47 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
         write_outputs(values, result, MPI.COMM_WORLD)
     report, timings = result.report, result.timings
     timings.summary()
-    if "v0_error" in report:
+    if report.get("v0_error") is not None:
         warn_initial_velocity(timings, report["v0_error"], report["eps"],
                               np.abs(result.v_final).max(initial=1.0))
     if "max_error_final" in report:
         timings.say(f"error at t = T {report['max_error_final']:.3e}, "
                     f"space-time L2 {report['l2_error']:.3e}")
+    found = result.monitored or {}
+    if result.u is None:
+        _functions_at_end(values, result, MPI.COMM_WORLD)
+    return Solution(result.u, result.v, report, result.levels, found.get("probes"),
+                    found.get("energy"), values, result)
+
+
+def _functions_at_end(values, result, comm) -> None:
+    """u and v at T of the space-time path as Functions on the spatial space (the final
+    profile put on its DOFs by position); none for a vector-valued problem."""
+    from app.compat import function_space, lagrange_element
+    from app.monitor import function_of
+    from app.semidiscrete import spatial_domain
+    from app.state_files import on_owned
+
+    final = comm.bcast(None if comm.rank else (result.x_levels, result.u_final[0],
+                                               result.v_final))
+    if final[1].ndim > 1:
+        return
+    mesh = spatial_domain(comm, values)[0]
+    V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, values["degree"]))
+    points = V.tabulate_dof_coordinates()[:V.dofmap.index_map.size_local, :mesh.topology.dim]
+    u, v = on_owned("final_csv", "the final state", points, final[0], final[1:], comm)
+    result.u, result.v = function_of(V, u), function_of(V, v)
+
+
+def main(argv=None, forms=None, w_max=None, problem=None, options=()):
+    """The command line (returns the exit code 0; :func:`solve` returns the solution);
+    ``forms``, ``w_max``, ``problem`` and ``options`` let a script solve
+    its own UFL variant: its forms (a function of the problem), the largest frequency of its
+    spatial operator (a function of the values), its problem, a subclass of
+    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
+    and its own options (:class:`app.options.Option`, read, checked and reported like the
+    program's, from the command line or a scene)."""
+    solve(sys.argv[1:] if argv is None else argv, forms, w_max, problem, options)
     return 0
 
 

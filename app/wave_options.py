@@ -93,6 +93,33 @@ OPTIONS = [
                                   "sorted by z, then y, then x) at t = T, every DOF on the "
                                   "final facet",
            metavar="FILE"),
+    Option("probe", "texts", "X[,Y[,Z]]: a point of the domain where u(x0, t) is written at "
+                             "every time level to --probe-csv (repeatable; --assembly tensor, "
+                             "--method newmark or gauss, or the space-time path without slabs)",
+           metavar="X[,Y[,Z]]"),
+    Option("probe_csv", "output", "t and u at each --probe point (a column each, u(x=..)), one "
+                                  "row per time level", metavar="FILE"),
+    Option("energy", "output", "t, kinetic = 1/2 v'Mv, potential = 1/2 u'Ku and energy (their "
+                               "sum), M and K the assembled spatial mass and stiffness (every "
+                               "DOF), at every time level; v is u_h' at the level (PWR: the "
+                               "derivative of the element's polynomial, the element ending "
+                               "there), the stepper's v for newmark and gauss (--assembly "
+                               "tensor, --method newmark or gauss)", metavar="FILE"),
+    Option("checkpoint", "output", "the final state as JSON for --restart: t, and per DOF "
+                                   "position u, v and (PWR) the weak hand-off's reaction r "
+                                   "(--assembly tensor, --method newmark or gauss)",
+           metavar="FILE"),
+    Option("restart", "input", "continue a run from its --checkpoint FILE: from its t to "
+                               "--t-end in --elements elements (equal unless --dt-first, "
+                               "--dt-second, --dt-last say otherwise), the same discrete "
+                               "solution as one run (same method, degree, stabilization)",
+           metavar="FILE"),
+    Option("u0_file", "input", "u0 from the u column of a CSV with the columns of "
+                               "--final-csv, one row per DOF position of the mesh (in place "
+                               "of --u0; --assembly tensor, --method newmark or gauss)",
+           metavar="FILE"),
+    Option("v0_file", "input", "v0 from the v column of such a CSV (in place of --v0)",
+           metavar="FILE"),
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
     Option("plot", "output", "PNG: the (x, t) field and the final profile (2D: snapshots of "
@@ -150,14 +177,15 @@ def slab_mode(values):
 
 
 def first_element(values):
-    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (README, *Stabilization*).
+    """--dt-first, or its default: 0.01, or h^2/T for a stabilized run (README, *Stabilization*);
+    after --restart none (equal elements).
 
     Without a small first element the stabilized method imposes the initial velocity badly.
     """
     from meshes.grading import small_first_element
 
-    if values["dt_first"] is not None:
-        return values["dt_first"]
+    if values["dt_first"] is not None or values.get("restart"):
+        return values["dt_first"]  # a restart has no penalized first element to shorten
     if values["stabilization"] == "projection":
         return small_first_element(values["t_end"], values["elements"], values["dt_second"],
                                    values["dt_last"])
@@ -169,7 +197,7 @@ def build_time_axis(values):
     from meshes.grading import TimeAxis, slab_nodes, time_nodes
 
     nodes = time_nodes(values["t_end"], values["elements"], first_element(values),
-                       values["dt_second"], values["dt_last"])
+                       values["dt_second"], values["dt_last"], values.get("t_start", 0.0))
     if values["slabs"] is not None and values["slab_length"] is not None:
         raise InputError("slab_length", "give --slabs or --slab-length, not both")
     if slab_mode(values):

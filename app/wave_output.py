@@ -11,12 +11,13 @@ import numpy as np
 from app.results import WaveResult, stability_note
 
 __all__ = ["output_files", "refined_field", "run_slabs_writing_series",
-           "run_tensor_writing_series", "write_outputs"]
+           "run_tensor_writing_series", "write_level_files", "write_outputs"]
 
 
 def output_files(values):
     """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
-    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx") if values[key]}
+    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx", "probe_csv",
+                                            "energy", "checkpoint") if values.get(key)}
     if values["xdmf"]:
         stem = values["xdmf"][:-len(".xdmf")]
         series = [stem + "-series.h5", stem + "-series.xdmf"]
@@ -46,6 +47,7 @@ def write_outputs(values, result: WaveResult, comm):
         if comm.rank == 0:
             if values["final_csv"]:
                 write_final_csv(files.stage(values["final_csv"]), result)
+            write_level_files(values, result, files)
             if values["plot"]:
                 plot(values, result, files.stage(values["plot"]))
             if values["json"]:
@@ -66,6 +68,30 @@ def write_final_csv(path, result: WaveResult):
         [f"{f}{name}" for f in "uv" for name in space[:u.shape[1]]]
     rows = np.column_stack([result.x_levels, u, result.v_final])
     write_csv(path, space + fields, rows.tolist())
+
+
+def write_level_files(values, result: WaveResult, files):
+    """--probe-csv (t, then u at each point), --energy (t, kinetic, potential, energy) at
+    every time level, and --checkpoint (the state at T that --restart continues)."""
+    from app.monitor import probe_label
+    from app.output import write_csv, write_json
+
+    found = result.monitored or {}
+    times = found.get("times")
+    if values.get("probe_csv"):
+        header = ["t"] + [probe_label(p) for p in values["probe_points"]]
+        write_csv(files.stage(values["probe_csv"]), header,
+                  np.column_stack([times, found["probes"]]).tolist())
+    if values.get("energy"):
+        energy = found["energy"]
+        write_csv(files.stage(values["energy"]), ["t", "kinetic", "potential", "energy"],
+                  np.column_stack([times, energy, energy.sum(axis=1)]).tolist())
+    if values.get("checkpoint"):
+        from app.state_files import checkpoint_data
+
+        write_json(files.stage(values["checkpoint"]), checkpoint_data(
+            values, result.report["t_end"], result.x_levels, result.u_final[0],
+            result.v_final, result.reaction))
 
 
 def write_xdmf(values, grid, comm, files, series=True):
