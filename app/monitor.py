@@ -16,7 +16,7 @@ from mpi4py import MPI
 from app.errors import InputError
 
 __all__ = ["LevelMonitor", "check_level_outputs", "function_of", "is_stepped", "monitor_of",
-           "probe_label", "probe_points", "probe_weights", "record_step"]
+           "probe_label", "probe_points", "probe_weights", "record_step", "spacetime_probes"]
 
 
 def is_stepped(values) -> bool:
@@ -153,6 +153,28 @@ class LevelMonitor:
             self.comm.Allreduce(MPI.IN_PLACE, local, op=MPI.SUM)
             found["energy"] = local
         return found
+
+
+def spacetime_probes(uh, points, times) -> np.ndarray:
+    """u at each probe point and time of the space-time path's solution ``uh`` (a
+    Function on the (x, t) mesh, t its last coordinate): levels x probes on every rank;
+    each (x0, t) evaluated on the lowest rank that holds it (collective)."""
+    from app.compat import colliding_cells
+
+    comm, d = uh.function_space.mesh.comm, points.shape[1]
+    X = np.zeros((len(times) * len(points), 3))
+    X[:, :d] = np.repeat(points[None, :, :], len(times), axis=0).reshape(-1, d)
+    X[:, d] = np.repeat(times, len(points))
+    cells = colliding_cells(uh.function_space.mesh, X)
+    holder = np.array([comm.rank if len(c) else comm.size for c in cells], dtype=np.int64)
+    comm.Allreduce(MPI.IN_PLACE, holder, op=MPI.MIN)
+    found = np.zeros(len(X))
+    mine = np.flatnonzero(holder == comm.rank)
+    if len(mine):
+        first = np.array([cells[i][0] for i in mine], dtype=np.int32)
+        found[mine] = np.ravel(uh.eval(X[mine], first))
+    comm.Allreduce(MPI.IN_PLACE, found, op=MPI.SUM)
+    return found.reshape(len(times), len(points))
 
 
 def function_of(V, owned):

@@ -71,12 +71,25 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = _run(values, axis, stability, comm, variant, files)
+        _spacetime_levels(values, axis, result)
         if values["method"] == "pwr":
             from app.tensor_wave import assembly_keys
 
             result.report.update(assembly_keys(values))
     result.files = files
     return values, result
+
+
+def _spacetime_levels(values, axis, result) -> None:
+    """The space-time path's time levels and, with --probe, u at the points on each."""
+    if result.levels is not None:
+        return
+    result.levels = axis.levels(values["degree"])
+    if result.solution is not None and len(values["probe_points"]):
+        from app.monitor import spacetime_probes
+
+        result.monitored = {"times": result.levels, "probes": spacetime_probes(
+            result.solution, values["probe_points"], result.levels)}
 
 
 def _run(values, axis, stability, comm, variant, files):

@@ -123,6 +123,8 @@ def check_sides(values, axis):
     from app.guards import side_points
     from app.spatial_mesh import boundary_data
 
+    if values.get("restart") or values.get("u0_file"):
+        return  # u0 from a file: its nodes are the DOFs', whose fixed values the data set
     u0, t0, data = values["u0"], axis.nodes[0], boundary_data(values)
     for key, points in side_points(values).items():
         bc = data.get(key, "free")
