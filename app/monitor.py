@@ -51,9 +51,9 @@ def check_level_outputs(values, dimension: int) -> None:
     --energy and --checkpoint on a stepped run (:func:`is_stepped`), --probe also on the
     space-time path without slabs. Sets ``values["probe_points"]``."""
     if bool(values["probe"]) != bool(values["probe_csv"]):
-        key = "probe" if values["probe_csv"] else "probe_csv"
-        raise InputError(key, "--probe and --probe-csv go together: the points and the file "
-                              "their values are written to")
+        if values["probe"]:
+            raise InputError("probe", "needs --probe-csv FILE, the file its values go to")
+        raise InputError("probe_csv", "needs --probe X[,Y[,Z]], the points it holds")
     in_slabs = values["slabs"] is not None or values["slab_length"] is not None
     if values["probe"] and not is_stepped(values) and in_slabs:
         raise InputError("probe", "not on the space-time path in slabs: drop --slabs or "

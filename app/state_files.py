@@ -126,13 +126,16 @@ def read_checkpoint(path: str, values) -> dict:
         arrays = {name: np.asarray(data[name], dtype=float) for name in ("x", "u", "v")}
         reaction = data.get("r")
         arrays["r"] = None if reaction is None else np.asarray(reaction, dtype=float)
+        arrays["x"] = arrays["x"].reshape(len(arrays["u"]), -1)
+        if {len(a) for a in arrays.values() if a is not None} != {len(arrays["u"])}:
+            raise ValueError("lengths differ")
     except (KeyError, TypeError, ValueError):
         raise InputError("restart", f"{shown(path)} lacks its positions x or its u, v, r "
-                                    "as lists of numbers") from None
+                                    "as lists of numbers of one length") from None
     if data["method"] == "pwr" and arrays["r"] is None:
         raise InputError("restart", f"{shown(path)} has no reaction r: a PWR run continues "
                                     "from its weak hand-off's reaction")
-    return {"t": float(t), "positions": arrays["x"].reshape(len(arrays["u"]), -1),
+    return {"t": float(t), "positions": arrays["x"],
             **{name: arrays[name] for name in ("u", "v", "r")}}
 
 

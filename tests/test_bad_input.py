@@ -9,6 +9,7 @@ import os
 import time
 import tomllib
 
+import numpy as np
 import pytest
 
 from app import oscillator, wave
@@ -42,6 +43,26 @@ def msh(d, scale):
     return text_file(d, "tiny.msh", ("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n"
                                      f"{nodes}$EndNodes\n$Elements\n1\n1 3 2 1 1 1 2 3 4\n"
                                      "$EndElements\n").encode())
+
+
+def nodal_csv(d, nodes=21, shift=0.0):
+    """x,u,v at the P1 nodes of the default interval [0, 20] (20 elements), the last of
+    ``nodes`` rows moved by ``shift``."""
+    x = np.linspace(0.0, 20.0, 21)[:nodes]
+    x[-1] += shift
+    rows = "".join(f"{p!r},0.0,0.0\n" for p in x)
+    return text_file(d, "nodal.csv", f"x,u,v\n{rows}".encode())
+
+
+def checkpoint(d, **changed):
+    """A checkpoint of the default run at t = 1 (P1, 21 nodes), some fields changed."""
+    import json
+
+    x = np.linspace(0.0, 20.0, 21).tolist()
+    data = {"format": "pwr-wave-checkpoint 1", "method": "pwr", "degree": 1,
+            "stabilization": "none", "t": 1.0, "x": x, "u": [0.0] * 21, "v": [0.0] * 21,
+            "r": [0.0] * 21, **changed}
+    return text_file(d, "c.json", json.dumps(data).encode())
 
 
 def system(d, n):
@@ -153,6 +174,32 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--final-csv", dangling(d)], "final-csv"),
     (lambda d: ["--assembly", "tensor", "--method", "gauss"], "method"),
     (lambda d: ["--assembly", "tensor", "--handoff", "residual", "--slabs", 2], "handoff"),
+    # probes, energy, checkpoints and nodal data (issue 22)
+    (lambda d: ["--probe", "21", "--probe-csv", d / "p.csv"], "probe"),  # outside [0, 20]
+    (lambda d: ["--probe", "1,2", "--probe-csv", d / "p.csv"], "probe"),  # 1D: one number
+    (lambda d: ["--probe", "abc", "--probe-csv", d / "p.csv"], "probe"),
+    (lambda d: ["--probe", "1"], "probe"),
+    (lambda d: ["--probe-csv", d / "p.csv"], "probe-csv"),
+    (lambda d: ["--probe", "1", "--probe-csv", d / "p.csv", "--assembly", "spacetime",
+                "--slabs", 2], "probe"),
+    (lambda d: ["--mesh", quad_mesh(d), "--probe", "5,5", "--probe-csv", d / "p.csv",
+                "--assembly", "tensor", "--elements", 4, "--t-end", 0.1], "probe"),
+    (lambda d: ["--energy", d / "e.csv", "--assembly", "spacetime"], "energy"),
+    (lambda d: ["--checkpoint", d / "c.json", "--assembly", "spacetime"], "checkpoint"),
+    (lambda d: ["--restart", text_file(d, "c.json", b"{}")], "restart"),
+    (lambda d: ["--restart", text_file(d, "c.json", b"not json")], "restart"),
+    (lambda d: ["--restart", checkpoint(d, degree=2)], "restart"),
+    (lambda d: ["--restart", checkpoint(d, t=60.0)], "restart"),
+    (lambda d: ["--restart", checkpoint(d, r=None)], "restart"),
+    (lambda d: ["--restart", checkpoint(d, x=[0.0, 1.0])], "restart"),
+    (lambda d: ["--restart", checkpoint(d), "--assembly", "spacetime"], "restart"),
+    (lambda d: ["--restart", checkpoint(d), "--u0-file", nodal_csv(d)], "u0-file"),
+    (lambda d: ["--u0-file", text_file(d, "u0.csv", b"x,u\n0,1\n")], "u0-file"),
+    (lambda d: ["--u0-file", text_file(d, "u0.csv", b"x,u,v\n0,1,nan\n")], "u0-file"),
+    (lambda d: ["--u0-file", text_file(d, "u0.csv", b"x,u,v\n0,one,2\n")], "u0-file"),
+    (lambda d: ["--u0-file", nodal_csv(d, nodes=20)], "u0-file"),  # 20 rows, 21 nodes
+    (lambda d: ["--v0-file", nodal_csv(d, shift=0.5)], "v0-file"),
+    (lambda d: ["--u0-file", nodal_csv(d), "--u0", "x"], "u0-file"),
 ]
 
 OSCILLATOR = [
