@@ -171,7 +171,7 @@ def test_initial_data_from_nodal_csv_files(tmp_path):
     by_expressions = solve(u0="sin(pi*x)", v0="3*x*(1-x)", **base)
     assert np.allclose(by_files.u.x.array, by_expressions.u.x.array, rtol=0, atol=1e-14)
     assert np.allclose(by_files.v.x.array, by_expressions.v.x.array, rtol=0, atol=1e-13)
-    rows[3, 0] += 0.01
+    rows[3, 0] += 1e-4  # a node a ten-thousandth of the length away is another node
     np.savetxt(data, rows, delimiter=",", header="x,u,v", comments="")
     with pytest.raises(InputError, match="match no single row") as err:
         solve(u0_file=data, **base)
