@@ -93,8 +93,8 @@ OPTIONS = [
                                   "sorted by z, then y, then x) at t = T, every DOF on the "
                                   "final facet",
            metavar="FILE"),
-    Option("probe", "texts", "X[,Y[,Z]]: a point of the domain where u(x0, t) is written at "
-                             "every time level to --probe-csv (repeatable; --assembly tensor, "
+    Option("probe", "texts", "a point x0 of the domain where u(x0, t) is written at every "
+                             "time level to --probe-csv (repeatable; --assembly tensor, "
                              "--method newmark or gauss, or the space-time path without slabs)",
            metavar="X[,Y[,Z]]"),
     Option("probe_csv", "output", "t and u at each --probe point (a column each, u(x=..)), one "
