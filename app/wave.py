@@ -165,7 +165,20 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     together if you like. Outputs asked for are written as the command line writes them;
     a bad option raises :class:`app.errors.InputError` (a ValueError naming the option).
     ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
-    values, result = execute(arguments(argv, **keywords), forms, w_max, problem, options)
+    from mpi4py import MPI
+
+    values, result = _run_and_write(arguments(argv, **keywords), forms, w_max, problem,
+                                    options)
+    found = result.monitored or {}
+    if result.u is None:
+        _functions_at_end(values, result, MPI.COMM_WORLD)
+    return Solution(result.u, result.v, result.report, result.levels, found.get("probes"),
+                    found.get("energy"), values, result)
+
+
+def _run_and_write(argv, forms, w_max, problem, options):
+    """The run and its outputs, as the command line makes them: (values, WaveResult)."""
+    values, result = execute(argv, forms, w_max, problem, options)
     from mpi4py import MPI
 
     from app.timing import warn_initial_velocity
@@ -181,11 +194,7 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     if "max_error_final" in report:
         timings.say(f"error at t = T {report['max_error_final']:.3e}, "
                     f"space-time L2 {report['l2_error']:.3e}")
-    found = result.monitored or {}
-    if result.u is None:
-        _functions_at_end(values, result, MPI.COMM_WORLD)
-    return Solution(result.u, result.v, report, result.levels, found.get("probes"),
-                    found.get("energy"), values, result)
+    return values, result
 
 
 def _functions_at_end(values, result, comm) -> None:
@@ -215,7 +224,8 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
     :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
     and its own options (:class:`app.options.Option`, read, checked and reported like the
     program's, from the command line or a scene)."""
-    solve(sys.argv[1:] if argv is None else argv, forms, w_max, problem, options)
+    _run_and_write([str(a) for a in (sys.argv[1:] if argv is None else argv)], forms, w_max,
+                   problem, options)
     return 0
 
 

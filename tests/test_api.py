@@ -77,10 +77,11 @@ def test_probe_follows_the_discrete_standing_mode(path, tmp_path):
                                                                            table[:, 0])
 
 
-def test_solve_returns_functions_and_levels_of_the_run():
+@pytest.mark.parametrize("assembly", ["tensor", "spacetime"])
+def test_solve_returns_functions_and_levels_of_the_run(assembly):
     """u, v at T are Functions on the P2 space, at their nodes the final profile; the levels
     are k a time element; a keyword that is no option is one InputError naming it."""
-    found = solve(t_end=0.5, elements=20, **{**MODE, "degree": 2})
+    found = solve(t_end=0.5, elements=20, assembly=assembly, **{**MODE, "degree": 2})
     x = found.u.function_space.tabulate_dof_coordinates()[:, 0]
     order = np.argsort(x)
     assert np.array_equal(found.u.x.array[order], found.result.u_final[0])
@@ -89,7 +90,7 @@ def test_solve_returns_functions_and_levels_of_the_run():
     assert np.allclose(found.levels[::2], vertices, rtol=0, atol=1e-15)
     assert np.allclose(found.levels[1::2], (vertices[:-1] + vertices[1:]) / 2, rtol=0,
                        atol=1e-15)
-    assert found.report["t_end"] == 0.5 and found.report["assembly"] == "tensor"
+    assert found.report["t_end"] == 0.5 and found.report["assembly"] == assembly
     with pytest.raises(InputError, match="did you mean 't_end'") as err:
         solve(t_ned=1)
     assert err.value.key == "t_ned"
@@ -181,7 +182,7 @@ def test_initial_data_from_nodal_csv_files(tmp_path):
 @pytest.mark.mpi
 def test_two_ranks_probe_and_restart_as_one(tmp_path):
     """Under mpirun -n 2: the probe CSV and a restart from a 2-rank checkpoint give the
-    serial run's numbers to round-off."""
+    serial run's numbers to round-off, and so does the space-time path's probe CSV."""
     args = ["--length", 1, "--nx", 6, "--degree", 2, "--u0", "sin(pi*x)", "--v0", "x",
             "--left", 0, "--right", "sin(t)", "--force", "sin(3*t)*x", "--quiet",
             "--probe", 0.4, "--assembly", "tensor"]
@@ -202,3 +203,9 @@ def test_two_ranks_probe_and_restart_as_one(tmp_path):
                              read_table(tmp_path / "p2.csv")[1][1:]])
     assert np.abs(joined[:, 1] - whole.probes[:, 0]).max() < 1e-12 * size
     assert np.allclose(joined[:, 0], whole.levels, rtol=0, atol=1e-14)
+    spacetime = [*args[:-1], "spacetime", "--t-end", 1.0, "--elements", 30]
+    serial = solve([*map(str, spacetime)], probe_csv=tmp_path / "s.csv", overwrite=True)
+    parallel = run_module("app.wave", *spacetime, "--probe-csv", tmp_path / "s2.csv", ranks=2)
+    assert parallel.returncode == 0, parallel.stderr
+    found = read_table(tmp_path / "s2.csv")[1]
+    assert np.abs(found[:, 1] - serial.probes[:, 0]).max() < 1e-12 * size
