@@ -234,11 +234,12 @@ def convert(option, value, from_scene):
     if kind == "bcs":
         return named_boundary_data(option, value)
     if kind == "texts":
-        texts = [value] if isinstance(value, str) else value
-        if not isinstance(texts, list) or not texts or \
-                not all(isinstance(v, str) and v for v in texts):
+        texts = value if isinstance(value, list) else [value]
+        texts = [repr(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+                 for v in texts]  # a scene's probe = [0.5, 2]
+        if not texts or not all(isinstance(v, str) and v for v in texts):
             fail("must be a text or a list of texts")
-        return list(texts)
+        return texts
     if kind == "choice":
         text = str(value)
         if text not in [str(c) for c in option.choices]:

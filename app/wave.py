@@ -72,6 +72,8 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
         result = _run(values, axis, stability, comm, variant, files)
         _spacetime_levels(values, axis, result)
+        if values["restart"]:
+            result.report["restarted_at"] = values["t_start"]
         if values["method"] == "pwr":
             from app.tensor_wave import assembly_keys
 

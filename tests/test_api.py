@@ -137,7 +137,8 @@ RESTARTED = dict(length=1.0, nx=6, degree=2, u0="sin(pi*x)", v0="x", left=0, rig
                  force="sin(3*t)*x", quiet=True, overwrite=True)
 
 
-@pytest.mark.parametrize("path", [{"assembly": "tensor"}, {"method": "gauss"}])
+@pytest.mark.parametrize("path", [{"assembly": "tensor"}, {"method": "gauss"},
+                                  {"method": "newmark"}])
 def test_a_run_split_in_two_by_restart_is_the_run(path, tmp_path):
     """A source, a moving end, v0: the run to T = 1 in 30 elements against the run to the
     vertex of element 15 with --checkpoint and its --restart to T in 15 equal elements:
@@ -157,6 +158,7 @@ def test_a_run_split_in_two_by_restart_is_the_run(path, tmp_path):
     joined = np.concatenate([first.probes, second.probes[1:]])
     assert np.abs(joined - whole.probes).max() < 1e-12 * size
     assert np.allclose(second.levels, whole.levels[15 * k:], rtol=0, atol=1e-14)
+    assert second.report["restarted_at"] == middle
 
 
 def test_initial_data_from_nodal_csv_files(tmp_path):
