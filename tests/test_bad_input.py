@@ -200,6 +200,10 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--u0-file", nodal_csv(d, nodes=20)], "u0-file"),  # 20 rows, 21 nodes
     (lambda d: ["--v0-file", nodal_csv(d, shift=0.5)], "v0-file"),
     (lambda d: ["--u0-file", nodal_csv(d), "--u0", "x"], "u0-file"),
+    (lambda d: ["--restart", checkpoint(d), "--checkpoint", d / "c.json", "--overwrite"],
+     "checkpoint"),  # the next checkpoint on the one it reads
+    (lambda d: ["--v0-file", nodal_csv(d), "--final-csv", d / "nodal.csv", "--overwrite"],
+     "final-csv"),
 ]
 
 OSCILLATOR = [
