@@ -64,10 +64,12 @@ OPTION = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 
 
 def help_options(command):
+    """The options ``--help`` lists (its invocation lines: a description may name others)."""
     out = subprocess.run([sys.executable, *command, "--help"], cwd=REPO, capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    return set(OPTION.findall(out.stdout)) - {"--help"}
+    invocations = re.findall(r"^  (-\S.*?)(?:  |$)", out.stdout, flags=re.MULTILINE)
+    return set(OPTION.findall(" ".join(invocations))) - {"--help"}
 
 
 def section(text, heading):
