@@ -2,8 +2,10 @@
 its names, its numpy value, and the exponential polynomial f(s) = c . exp(S s) w0 it is.
 
 The tree is made of tuples: ("num", value), ("var", name), ("neg", a), ("sum", signs,
-terms), ("prod", operators, factors), ("pow", base, exponent), ("call", name, argument).
-Sums and products are flat, so a long series is wide, not deep.
+terms), ("prod", operators, factors), ("pow", base, exponent), ("call", name, argument),
+("fn", "min" or "max", arguments), ("if", condition, then, otherwise), and in a condition
+("cmp", operators, operands) (a chain ``a < b <= c``) and ("bool", "and" or "or",
+operands). Sums and products are flat, so a long series is wide, not deep.
 
 The generator S of a sum is block diagonal, that of a product the Kronecker sum of its
 factors'; sin, cos, exp, sinh, cosh of affine functions of s and powers of s are the
@@ -28,9 +30,10 @@ def children(node):
     kind = node[0]
     if kind in ("num", "var"):
         return ()
-    if kind in ("sum", "prod"):
+    if kind in ("sum", "prod", "fn", "cmp", "bool"):
         return node[2]
-    return (node[1],) if kind == "neg" else node[1:] if kind == "pow" else (node[2],)
+    return (node[1],) if kind == "neg" else node[1:] if kind in ("pow", "if") else \
+        (node[2],)
 
 
 def names_in(node):
@@ -39,7 +42,9 @@ def names_in(node):
     return set().union(*(names_in(child) for child in children(node)))
 
 
-_NUMPY = {"+": np.add, "*": np.multiply, "/": np.divide}
+_NUMPY = {"+": np.add, "*": np.multiply, "/": np.divide, "min": np.minimum,
+          "max": np.maximum, "<": np.less, "<=": np.less_equal, ">": np.greater,
+          ">=": np.greater_equal, "and": np.logical_and, "or": np.logical_or}
 
 
 def numpy_value(node, values):
@@ -63,6 +68,20 @@ def numpy_value(node, values):
         return result
     if kind == "pow":
         return np.power(numpy_value(node[1], values), numpy_value(node[2], values))
+    if kind in ("fn", "bool"):  # min, max of any number of arguments; and, or
+        parts = [numpy_value(child, values) for child in node[2]]
+        result = parts[0]
+        for part in parts[1:]:
+            result = _NUMPY[node[1]](result, part)
+        return result
+    if kind == "cmp":  # a chain a < b <= c: every neighbouring pair holds
+        parts = [numpy_value(child, values) for child in node[2]]
+        result = True
+        for op, left, right in zip(node[1], parts[:-1], parts[1:]):
+            result = np.logical_and(result, _NUMPY[op](left, right))
+        return result
+    if kind == "if":  # both branches are computed; the condition picks, point by point
+        return np.where(*(numpy_value(child, values) for child in node[1:]))
     return getattr(np, {"abs": "absolute"}.get(node[1], node[1]))(numpy_value(node[2], values))
 
 

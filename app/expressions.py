@@ -2,9 +2,11 @@
 
 The text is parsed with Python's ``ast`` module and the tree is checked against a whitelist:
 numbers, the variables the caller allows, ``pi`` and ``e``, the functions in ``FUNCTIONS``,
-``+ - * / **`` and parentheses. Nothing is ever evaluated by Python itself: the checked tree
-is walked to give numpy values, a UFL expression, or (for exact solutions) the linear
-generator of an exponential polynomial (app/expression_tree.py).
+``min(a, b, ...)`` and ``max(a, b, ...)``, ``+ - * / **``, parentheses, and the conditional
+``A if COND else B``, COND made of comparisons ``< <= > >=`` (chains ``0 < x < 1`` too),
+``and``, ``or`` (UFL's ``conditional``; numpy's ``where``). Nothing is ever evaluated by
+Python itself: the checked tree is walked to give numpy values, a UFL expression, or (for
+exact solutions) the linear generator of an exponential polynomial (app/expression_tree.py).
 
 This module imports neither DOLFINx nor UFL at import time, so that scenes can be validated
 before the heavy imports.
@@ -21,6 +23,8 @@ import numpy as np
 from app.expression_tree import names_in, numpy_value
 
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "abs", "sinh", "cosh", "tanh")
+EXTREMA = ("min", "max")  # of two or more arguments
+_COMPARE = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">="}
 CONSTANTS = {"pi": math.pi, "e": math.e}
 _SUM, _PRODUCT = (ast.Add, ast.Sub), (ast.Mult, ast.Div)
 _OPERATOR = {ast.Add: 1.0, ast.Sub: -1.0, ast.Mult: "*", ast.Div: "/"}
@@ -132,16 +136,40 @@ def _check(node, text, variables):
                 tuple(_check(operand, text, variables) for _, operand in items))
     if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
         return ("pow", _check(node.left, text, variables), _check(node.right, text, variables))
+    if isinstance(node, ast.IfExp):
+        return ("if", _condition(node.test, text, variables),
+                _check(node.body, text, variables), _check(node.orelse, text, variables))
+    if isinstance(node, (ast.Compare, ast.BoolOp)):
+        raise ExpressionError(f"{ast.unparse(node)!r} in {_short(text)} is a condition: "
+                              "it may only be the COND of 'A if COND else B'")
     if isinstance(node, ast.Call):
         name = node.func.id if isinstance(node.func, ast.Name) else None
+        if name in EXTREMA and len(node.args) >= 2 and not node.keywords:
+            return ("fn", name, tuple(_check(arg, text, variables) for arg in node.args))
+        if name in EXTREMA:
+            raise ExpressionError(f"{name}() takes two or more arguments in {_short(text)}")
         if name not in FUNCTIONS:
             raise ExpressionError(_unknown("function", name or ast.unparse(node.func), text,
-                                           FUNCTIONS))
+                                           FUNCTIONS + EXTREMA))
         if len(node.args) != 1 or node.keywords:
             raise ExpressionError(f"{name}() takes exactly one argument in {_short(text)}")
         return ("call", name, _check(node.args[0], text, variables))
     raise ExpressionError(f"{ast.unparse(node)!r} is not allowed in {_short(text)} "
-                          "(numbers, variables, + - * / **, and math functions only)")
+                          "(numbers, variables, + - * / **, math functions, min, max and "
+                          "'A if COND else B' only)")
+
+
+def _condition(node, text, variables):
+    """The tree of a conditional's COND: comparisons (chains too) joined by and, or."""
+    if isinstance(node, ast.BoolOp):
+        return ("bool", "and" if isinstance(node.op, ast.And) else "or",
+                tuple(_condition(value, text, variables) for value in node.values))
+    if isinstance(node, ast.Compare) and all(type(op) in _COMPARE for op in node.ops):
+        return ("cmp", tuple(_COMPARE[type(op)] for op in node.ops),
+                tuple(_check(operand, text, variables)
+                      for operand in [node.left, *node.comparators]))
+    raise ExpressionError(f"the condition {ast.unparse(node)!r} in {_short(text)} is not a "
+                          "comparison: write it with < <= > >= (and, or between them)")
 
 
 def _unknown(kind, name, text, allowed):
@@ -245,7 +273,38 @@ def _ufl(node, symbols):
             numerator
     if kind == "pow":
         return _ufl(node[1], symbols) ** _ufl(node[2], symbols)
+    if kind == "fn":
+        return _balanced(getattr(ufl, f"{node[1]}_value"),
+                         [_ufl(child, symbols) for child in node[2]])
+    if kind == "if":
+        condition = _ufl_condition(node[1], symbols)
+        if isinstance(condition, bool):  # a condition without variables picks a branch
+            return _ufl(node[2] if condition else node[3], symbols)
+        return ufl.conditional(condition, _ufl(node[2], symbols), _ufl(node[3], symbols))
     return _UFL_FUNCTIONS[node[1]](ufl)(_ufl(node[2], symbols))
+
+
+def _ufl_condition(node, symbols):
+    """A condition as UFL (lt, le, gt, ge joined by And, Or), or a Python bool where it
+    holds or fails without variables (UFL's conditions take no constants)."""
+    import ufl
+
+    if not names_in(node):
+        with np.errstate(all="ignore"):
+            return bool(numpy_value(node, {}))
+    if node[0] == "cmp":
+        operands = [_ufl(child, symbols) for child in node[2]]
+        compare = {"<": ufl.lt, "<=": ufl.le, ">": ufl.gt, ">=": ufl.ge}
+        parts = [compare[op](left, right) for op, left, right
+                 in zip(node[1], operands[:-1], operands[1:])]
+        conjunction = True
+    else:
+        parts = [_ufl_condition(child, symbols) for child in node[2]]
+        conjunction = node[1] == "and"
+    if any(part is (not conjunction) for part in parts):  # False in an and, True in an or
+        return not conjunction
+    parts = [part for part in parts if not isinstance(part, bool)]
+    return _balanced(ufl.And if conjunction else ufl.Or, parts)
 
 
 # the UFL function of each whitelisted name (ufl.log is UFL's logging module, not the

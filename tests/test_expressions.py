@@ -36,7 +36,11 @@ def test_constant_broadcasts_to_the_shape_of_the_points():
     ("sin(t, 1)", "exactly one argument"),
     ("t.real", "not allowed"),
     ("[t]", "not allowed"),
-    ("1 if t else 2", "not allowed"),
+    ("1 if t else 2", "not a comparison"),
+    ("1 if t == 1 else 2", "not a comparison"),
+    ("(t < 1)*2", "is a condition"),
+    ("min(t)", "two or more arguments"),
+    ("maxi(t, 1)", "did you mean 'max'"),
     ("lambda: 1", "not allowed"),
     ("True", "not allowed"),
     ("(t", "does not parse"),
@@ -68,7 +72,8 @@ def test_exponential_polynomials_are_recognised_exactly(text):
     assert np.allclose(values, expression.evaluate(t=t), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("text", ["sqrt(t)", "sin(t**2)", "1/(1 + t)", "abs(t)", "log(t + 1)"])
+@pytest.mark.parametrize("text", ["sqrt(t)", "sin(t**2)", "1/(1 + t)", "abs(t)", "log(t + 1)",
+                                  "max(t, 0)", "1 if t < 1 else t"])
 def test_other_forces_are_not_exponential_polynomials(text):
     assert parse(text, ("t",)).exponential_polynomial("t") is None
 
@@ -205,3 +210,48 @@ def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
 def test_an_expression_may_span_lines():
     """Line breaks and tabs are spaces (a scene's multi-line string), nothing else."""
     assert parse("1 +\n  2*t\t- 3\r\n", ("t",)).evaluate(t=2.0) == 2.0
+
+
+# min, max and the conditional: (text, the same per point in plain Python)
+PIECEWISE = [
+    ("max(0, 1 - abs(t - 1.5))**3", lambda t: max(0.0, 1.0 - abs(t - 1.5)) ** 3),
+    ("min(t, 0.9, 3 - t)", lambda t: min(t, 0.9, 3.0 - t)),
+    ("(2 if t < 1 else -t) + 1", lambda t: (2.0 if t < 1 else -t) + 1.0),
+    ("t if 0.5 <= t <= 2.5 else 0", lambda t: t if 0.5 <= t <= 2.5 else 0.0),
+    ("1 if t < 0.5 or t > 2 and t >= 2.5 else 0",
+     lambda t: 1.0 if t < 0.5 or t > 2 and t >= 2.5 else 0.0),
+    ("1/t if t > 0 else 5", lambda t: 1.0 / t if t > 0 else 5.0),  # 1/0 not taken
+]
+
+
+@pytest.mark.parametrize("text, expected", PIECEWISE)
+def test_min_max_and_conditional_in_numpy(text, expected):
+    """numpy's view point by point against Python's own min, max and ternary."""
+    t = np.linspace(0.0, 3.0, 25)  # every kink and threshold is one of the points
+    values = parse(text, ("t",)).evaluate(t=t)
+    assert np.array_equal(values, [expected(s) for s in t])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("max(0, 1 - abs(t - 0.5)/0.25)", 0.25),                # a hat: area 1/2 * 0.5 * 1
+    ("min(t, 0.3, 1 - t)", 0.21),                           # 0.045 + 0.12 + 0.045
+    ("(1 if t < 0.5 else 3)*t", 1.25),                      # 0.125 + 3 * 0.375
+    ("t if 0.25 <= t <= 0.75 else 0", 0.25),                # (0.75^2 - 0.25^2) / 2
+    ("1 if t < 0.25 or t > 0.75 else 0", 0.5),
+    ("1 if 2 < 1 else t", 0.5),                             # a constant condition
+])
+def test_min_max_and_conditional_compile_in_ufl(text, expected):
+    """The UFL view (min_value, max_value, conditional) compiled by FFCx and integrated on
+    cells whose boundaries hold every kink: exact by hand."""
+    import dolfinx.fem
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import compile_forms
+
+    mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, 40, [0.0, 1.0])
+    expression = parse(text, ("t",))
+    form = compile_forms({"f": expression.to_ufl(t=ufl.SpatialCoordinate(mesh)[0])
+                          * ufl.dx(metadata={"quadrature_degree": 2})})["f"]
+    assert dolfinx.fem.assemble_scalar(form) == pytest.approx(expected, rel=0, abs=1e-14)

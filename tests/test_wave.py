@@ -365,3 +365,22 @@ def test_newmark_on_two_ranks_equals_serial(tmp_path):
 def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):
     code = run_cli(PROG, main, ["--method", "newmark", "--xdmf", str(tmp_path / "u.xdmf")])
     assert code == 2 and "--xdmf" in capsys.readouterr().err
+
+
+# a compactly supported pulse (C^3, support [7, 13]) and its d'Alembert solution while it
+# stays away from the ends: the expression language's max and conditional in a run
+BUMP = "max(0, 1 - (({s})/3)**2)**4"
+COMPACT = ["--u0", BUMP.format(s="x - 10"), "--v0", "0", "--degree", 2,
+           "--exact", f"0.5*({BUMP.format(s='x - t - 10')} + "
+                      f"({BUMP.format(s='x + t - 10')} if abs(x + t - 10) < 3 else 0))",
+           "--eps", 1e-12, *stable_axis(2, 80, 2.0)]
+
+
+@pytest.mark.parametrize("assembly", ["tensor", "spacetime"])
+def test_a_compact_pulse_written_with_max_and_a_conditional(assembly, tmp_path):
+    """The numpy view (u0, the error at T) and the UFL one (the space-time L2 error: the
+    exact solution as UFL on the space-time path, numpy at the tensor path's points)."""
+    report = report_of([*COMPACT, "--assembly", assembly], tmp_path)
+    # measured 3.8e-5 and 1.7e-4 on both paths; a pulse of height 1 whose max were a min,
+    # or whose conditional took the wrong branch, would be off by O(0.1)
+    assert report["max_error_final"] < 1e-4 and report["l2_error"] < 5e-4, report
