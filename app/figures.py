@@ -1,7 +1,7 @@
 """Regenerate the paper's figures from the shipped scenes, with our baseline on the same axes.
 
-    python -m app.figures              # every figure into docs/figures/
-    python -m app.figures fig5 fig7    # some of them, elsewhere with --out DIR
+    /usr/bin/python3 -m app.figures              # every figure into docs/figures/
+    /usr/bin/python3 -m app.figures fig5 fig7    # some of them, elsewhere with --out DIR
 
 Each figure is a PNG and a CSV of every plotted curve in long form
 (``panel,curve,t,u``), so that others can redraw and check it.
@@ -83,7 +83,7 @@ def make(name, out):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m app.figures", description=__doc__,
+    parser = argparse.ArgumentParser(prog="/usr/bin/python3 -m app.figures", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", metavar="NAME", help=", ".join(FIGURES))
     parser.add_argument("--out", default=str(ROOT / "docs" / "figures"),
@@ -104,4 +104,4 @@ def main(argv=None):
 if __name__ == "__main__":
     from app.options import run_cli
 
-    sys.exit(run_cli("python -m app.figures", main, None))
+    sys.exit(run_cli("/usr/bin/python3 -m app.figures", main, None))

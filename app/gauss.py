@@ -228,11 +228,12 @@ class GaussLegendre:
 
 
 def gauss_ode(problem, dt: float, t_end: float, stages: int = 2):
-    """Integrate an :class:`app.ode.Oscillator` on [0, t_end] in steps of dt (the last may
-    overshoot); returns (t, u, v) as app.newmark.newmark_ode does, on every rank alike."""
+    """Integrate an :class:`app.ode.Oscillator` on [0, t_end] in steps of dt (the last
+    shortened to end at t_end); returns (t, u, v) as app.newmark.newmark_ode does, on every
+    rank alike."""
     stepper = GaussLegendre(ode_system(problem), stages)
     stepper.start(0.0, problem.u0, problem.v0)
-    return march_ode(stepper, lambda i: stepper.step((i - 1) * dt, dt), dt, t_end)
+    return march_ode(stepper, lambda t, h: stepper.step(t, h), dt, t_end)
 
 
 def run_gauss_wave(values, axis, comm) -> WaveResult:

@@ -135,7 +135,8 @@ class Newmark:
 
 
 def newmark_ode(problem, dt: float, t_end: float, beta: float = 0.25, gamma: float = 0.5):
-    """Integrate an :class:`app.ode.Oscillator` on [0, t_end]; the last step may overshoot.
+    """Integrate an :class:`app.ode.Oscillator` on [0, t_end] in steps of dt, the last one
+    shortened to end at t_end (:func:`app.semidiscrete.march_ode`).
 
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n). Runs on
     every rank alike (the system is small), so no gathering is needed.
@@ -143,7 +144,7 @@ def newmark_ode(problem, dt: float, t_end: float, beta: float = 0.25, gamma: flo
     system = ode_system(problem)
     stepper = Newmark(system.M, system.K, C=system.C, beta=beta, gamma=gamma)
     stepper.start(0.0, system.u0, system.v0, system.force_at(0.0))
-    return march_ode(stepper, lambda i: stepper.step(dt, system.force_at(i * dt)), dt, t_end)
+    return march_ode(stepper, lambda t, h: stepper.step(h, system.force_at(t + h)), dt, t_end)
 
 
 def hermite(t_steps, u_steps, v_steps, t) -> np.ndarray:

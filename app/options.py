@@ -258,8 +258,12 @@ def convert(option, value, from_scene):
             fail(f"must be a file name, got {value!r}")
         try:  # a name too long, a symlink loop (RuntimeError), a file as a folder
             folder = Path(os.path.abspath(value)).parent
-            if not folder.is_dir():
-                fail(f"the folder {shown(folder)} does not exist")
+            if not folder.is_dir() and (os.path.lexists(folder) or
+                                        not folder.parent.is_dir()):
+                fail(f"the folder {shown(folder)} does not exist, nor the folder above it"
+                     if not os.path.lexists(folder) else f"{shown(folder)} is not a folder")
+            if not folder.is_dir():  # a missing folder is made by the run (app/output.py)
+                folder = folder.parent
         except (OSError, RuntimeError) as err:
             fail(f"{shown(value)} cannot be used: {getattr(err, 'strerror', None) or err}")
         if not os.access(folder, os.W_OK):

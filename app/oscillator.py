@@ -1,10 +1,11 @@
 """PWR time finite elements for ``M u'' + C u' + K u = f(t)``: the paper's examples 1-4.
 
-    python -m app.oscillator --scene fig5-cubic --plot fig5c.png
-    python -m app.oscillator --m 1 --c 0.3 --k 1 --u0 0 --v0 1 --degree 2 \\
+    /usr/bin/python3 -m app.oscillator --scene fig5-cubic --plot fig5c.png
+    /usr/bin/python3 -m app.oscillator --m 1 --c 0.3 --k 1 --u0 0 --v0 1 --degree 2 \\
         --t-end 42.2 --elements 22 --dt-first 0.2 --newmark-dt 1 --gauss-dt 1 --json out.json
 
-The whole time axis is one finite element mesh and one linear solve; the initial velocity
+/usr/bin/python3 is Debian's interpreter, the one that sees DOLFINx. The whole time axis is
+one finite element mesh and one linear solve; the initial velocity
 enters as a penalty at the final time (paper eq. 7).
 """
 
@@ -15,7 +16,7 @@ import numpy as np
 from app.errors import SMALLEST, InputError
 from app.options import Option, resolve, run_cli
 
-PROG = "python -m app.oscillator"
+PROG = "/usr/bin/python3 -m app.oscillator"
 
 OPTIONS = [
     Option("m", "matrix", "mass m (a scene or --system may give a matrix M)", 1.0,
@@ -214,13 +215,8 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
                                      - problem.v0).max()),
         }
         if exact is not None:
-            t_vertex, u_vertex = solution.vertices()
-            report["max_error"] = float(np.abs(u_fine - exact(t_fine)[0]).max())
-            report["max_vertex_error"] = float(np.abs(u_vertex - exact(t_vertex)[0]).max())
-            report["max_node_error"] = float(np.abs(u_node - exact(t_node)[0]).max())
-            exact_end = exact(nodes[-1:])
-            report["u_end_exact"] = _plain(exact_end[0][0])
-            report["v_end_exact"] = _plain(exact_end[1][0])
+            report.update(_errors(solution, exact, (t_fine, u_fine), (t_node, u_node),
+                                  nodes[-1]))
         if period is not None:
             report["period_ratio"] = period_ratio(t_fine, u_fine[:, 0], period)
         if values["newmark_dt"] is not None:
@@ -233,6 +229,25 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     results.update(report=report, exact=exact, fine=(t_fine, u_fine),
                    nodes=(t_node, u_node, v_node))
     return results
+
+
+def _errors(solution, exact, fine, at_nodes, t_end) -> dict:
+    """The errors against the exact solution, absolute, the largest over the components:
+    of u at the fine samples (also relative to the largest |u| there), the vertices and the
+    nodes; u and v = u_h' at T (v a degree lower: the derivative of the degree-k u_h)."""
+    (t_fine, u_fine), (t_node, u_node) = fine, at_nodes
+    t_vertex, u_vertex = solution.vertices()
+    u_end, v_end = solution.end_state()
+    (u_exact,), (v_exact,) = exact(np.array([t_end]))
+    error = float(np.abs(u_fine - exact(t_fine)[0]).max())
+    scale = float(np.abs(exact(t_fine)[0]).max())
+    return {"max_error": error,
+            "max_vertex_error": float(np.abs(u_vertex - exact(t_vertex)[0]).max()),
+            "max_node_error": float(np.abs(u_node - exact(t_node)[0]).max()),
+            "u_end_exact": _plain(u_exact), "v_end_exact": _plain(v_exact),
+            "error_u_end": float(np.abs(u_end - u_exact).max()),
+            "error_v_end": float(np.abs(v_end - v_exact).max()),
+            "relative_max_error": error / scale if scale > 0 else None}
 
 
 def run_baseline(values, method, problem, t_end, exact, period, report):
@@ -258,11 +273,14 @@ def run_baseline(values, method, problem, t_end, exact, period, report):
         from app.errors import SolveError
 
         raise SolveError(f"the {method} solution has NaN or infinite entries")
-    inside = t <= t_end * (1 + 1e-9)
-    summary.update({"steps": len(t) - 1, "t_last": float(t[-1]), "u_last": _plain(u[-1]),
-                    "v_last": _plain(v[-1])})
+    # steps of dt, the last one shortened to end at t_end (app.semidiscrete.march_ode)
+    summary.update({"steps": len(t) - 1, "last_step": float(t[-1] - t[-2]),
+                    "t_last": float(t[-1]), "u_last": _plain(u[-1]), "v_last": _plain(v[-1])})
     if exact is not None:
-        summary["max_step_error"] = float(np.abs(u[inside] - exact(t[inside])[0]).max())
+        u_exact, v_exact = exact(t)
+        summary["max_step_error"] = float(np.abs(u - u_exact).max())
+        summary["error_u_last"] = float(np.abs(u[-1] - u_exact[-1]).max())
+        summary["error_v_last"] = float(np.abs(v[-1] - v_exact[-1]).max())
     if period is not None:
         t_fine = np.linspace(0.0, t[-1], 40 * len(t) + 1)
         summary["period_ratio"] = period_ratio(t_fine, hermite(t, u, v, t_fine)[:, 0], period)
@@ -314,9 +332,7 @@ def plot(values, results, path):
         name = "trapezoidal rule" if trapezoidal else "Newmark"
         t_steps, u_steps, v_steps = results["baseline"]
         curve = np.linspace(0.0, t_fine[-1], 20 * len(t_steps) + 1)
-        inside = t_steps <= t_fine[-1] * (1 + 1e-12)
-        newmark = ((curve, hermite(t_steps, u_steps, v_steps, curve)),
-                   (t_steps[inside], u_steps[inside]),
+        newmark = ((curve, hermite(t_steps, u_steps, v_steps, curve)), (t_steps, u_steps),
                    f"{name}, dt = {values['newmark_dt']:g}")
     t, u, _ = results["nodes"]
     title = (f"{values['scene'] or 'oscillator'}: {results['report']['elements']} elements of "

@@ -11,7 +11,9 @@ means that the whole run is there. Without ``--overwrite`` no name is ever repla
 even one taken after the check. A run that fails or is interrupted leaves nothing; one
 that is killed leaves its staging folder, which the next run removes (only a folder whose
 marker is this program's and whose process is gone). No existing folder is ever replaced
-or deleted.
+or deleted. An output's missing folder is made when the folder above it exists (``--json
+out/run.json`` in a fresh clone makes ``out/``), and removed again if the run leaves nothing
+in it; a deeper missing path is refused, naming the option.
 """
 
 import csv
@@ -47,12 +49,14 @@ class RunFiles:
         self.keys = {str(path): key for key, paths in outputs.items() for path in paths}
         self.finals = list(self.keys)
         self.current = None  # the final name last staged: what a fault is reported on
+        self.made = []  # output folders this run made (rank 0)
         folders, error = {}, None
         if comm.rank == 0:
             try:
                 for path in self.finals:
                     parent = os.path.dirname(os.path.abspath(path))
                     if parent not in folders:
+                        self._make_folder(parent, path)
                         remove_leftovers(parent)
                         folders[parent] = _make_staging(parent)
                     probe = Path(folders[parent]) / Path(path).name
@@ -62,15 +66,40 @@ class RunFiles:
             except OSError as err:
                 error = (self.keys.get(path), f"{shown(path)} cannot be written: "
                                               f"{err.strerror}")
+            except InputError as err:  # every rank raises it, after the broadcast
+                error = (err.key, err.message)
             except BaseException:
                 _remove_all(folders.values())
+                self._remove_made()
                 raise
             if error is not None:
                 _remove_all(folders.values())
+                self._remove_made()
                 folders = {}
         error, self.folders = comm.bcast((error, folders), root=0)
         if error is not None:
             raise InputError(*error)
+
+    def _make_folder(self, parent, path):
+        """Make an output's missing folder when the folder above it exists (rank 0); a
+        deeper missing path is the user's mistake."""
+        if os.path.isdir(parent) or os.path.lexists(parent):
+            return  # there, or not a folder: staging in it says why
+        if not os.path.isdir(os.path.dirname(parent)):
+            raise InputError(self.keys.get(str(path)), f"{shown(path)}: neither its folder "
+                                                       f"{shown(parent)} nor the folder above "
+                                                       "it exists (make them first)")
+        os.mkdir(parent)
+        self.made.append(parent)
+
+    def _remove_made(self):
+        """The output folders this run made, if they stayed empty (rank 0)."""
+        for folder in reversed(self.made):
+            try:
+                os.rmdir(folder)
+            except OSError:
+                pass  # the run's outputs are in it
+        self.made = []
 
     def stage(self, path):
         """Where the file with the final name ``path`` is written until the commit."""
@@ -164,6 +193,7 @@ class RunFiles:
             self.comm.barrier()
         if self.comm.rank == 0:
             _remove_all(self.folders.values())
+            self._remove_made()
         self.folders = {}
 
     @contextmanager

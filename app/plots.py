@@ -4,6 +4,9 @@ import numpy as np
 
 from app.output import atomic_path
 
+EXACT_DASHES = (0, (5, 3))  # the exact curve: dashed, drawn above the discrete one
+EXACT_ZORDER = 3
+
 
 def _pyplot():
     import matplotlib
@@ -23,8 +26,9 @@ def plot_time_history(path, title, pwr, nodes, exact=None, baseline=None, compon
     """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
-    if exact is not None:
-        ax.plot(exact[0], exact[1][:, component], color="0.2", lw=1.0, ls="--", label="exact")
+    if exact is not None:  # dashed and on top: where PWR is right it shows through
+        ax.plot(exact[0], exact[1][:, component], color="black", lw=1.1, ls=EXACT_DASHES,
+                label="exact", zorder=EXACT_ZORDER)
     if baseline is not None:
         (t, u), (t_steps, u_steps), label = baseline
         ax.plot(t, u[:, component], color="tab:red", lw=0.9, label=label)
@@ -49,13 +53,14 @@ def plot_spacetime(path, title, x, t, field, final, final_exact=None):
     limit = max(abs(field.min()), abs(field.max()), 1e-300)
     mesh = ax.pcolormesh(x, t, field, shading="gouraud", cmap="RdBu_r", vmin=-limit,
                          vmax=limit)
-    fig.colorbar(mesh, ax=ax, shrink=0.85, pad=0.02)
+    fig.colorbar(mesh, ax=ax, shrink=0.85, pad=0.02).set_label("u_h(x, t)")
     ax.set_xlabel("x")
     ax.set_ylabel("t")
     ax.set_title(title, fontsize=9)
-    if final_exact is not None:
-        side.plot(x, final_exact, color="0.2", ls="--", lw=1.0, label="exact")
     side.plot(x, final, color="tab:blue", lw=1.3, marker="o", ms=2.5, label="PWR")
+    if final_exact is not None:  # dashed and on top of PWR, which would hide it
+        side.plot(x, final_exact, color="black", ls=EXACT_DASHES, lw=1.1, label="exact",
+                  zorder=EXACT_ZORDER)
     side.set_xlabel("x")
     side.set_ylabel(f"u(x, T = {t[-1]:g})")
     side.set_title("final profile", fontsize=9)
@@ -94,9 +99,11 @@ def plot_panels(path, title, panels):
     plt.close(fig)
 
 
-def plot_snapshots(path, title, x, y, panels, columns=3):
+def plot_snapshots(path, title, x, y, panels, columns=3, shared_label="u(x, y)"):
     """Colour maps of u(x, y), three a row: ``panels`` are (label, values (len(y), len(x)),
-    shared); the shared ones on one symmetric colour scale, each other one on its own."""
+    shared); the shared ones on one symmetric colour scale (its bar labelled
+    ``shared_label``), each other one on its own (labelled by its panel's label up to the
+    first comma)."""
     plt = _pyplot()
     rows = -(-len(panels) // columns)
     width = 10.0
@@ -113,7 +120,8 @@ def plot_snapshots(path, title, x, y, panels, columns=3):
             on_shared.append((mesh, ax))
         else:
             fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.8, aspect=30,
-                         ticks=[-limit, 0.0, limit], format="%.2g")
+                         ticks=[-limit, 0.0, limit], format="%.2g").set_label(
+                label.split(",")[0], fontsize=8)
         ax.set_aspect("equal")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("x", fontsize=8)
@@ -122,7 +130,8 @@ def plot_snapshots(path, title, x, y, panels, columns=3):
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     if on_shared:
-        fig.colorbar(on_shared[0][0], ax=[ax for _, ax in on_shared], shrink=0.85)
+        fig.colorbar(on_shared[0][0], ax=[ax for _, ax in on_shared],
+                     shrink=0.85).set_label(shared_label)
     fig.suptitle(title, fontsize=10)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")

@@ -80,19 +80,19 @@ def ode_system(problem) -> SemiDiscrete:
 
 
 def march_ode(stepper, advance: Callable, dt: float, t_end: float):
-    """Step an ODE state from t = 0 in steps of dt until t_end is reached (the last step may
-    overshoot); ``advance(i)`` takes the state to t = i dt.
+    """Step an ODE state from t = 0 in steps of dt, the last one shortened to end at t_end
+    (a step of dt would step past it); ``advance(t, h)`` takes the state from t to t + h.
 
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n).
     """
-    steps = int(np.ceil(t_end / dt - 1e-9))
-    times, us, vs = [0.0], [stepper.u.array.copy()], [stepper.v.array.copy()]
-    for i in range(1, steps + 1):
-        advance(i)
-        times.append(i * dt)
+    steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    times = np.append(dt * np.arange(steps), t_end)
+    us, vs = [stepper.u.array.copy()], [stepper.v.array.copy()]
+    for t, h in zip(times[:-1], np.diff(times)):
+        advance(t, h)
         us.append(stepper.u.array.copy())
         vs.append(stepper.v.array.copy())
-    return np.array(times), np.array(us), np.array(vs)
+    return times, np.array(us), np.array(vs)
 
 
 def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,

@@ -9,11 +9,12 @@ class Phases:
     """Accumulates seconds per named phase; ``with phases("solve"): ...``.
 
     A phase is echoed the first time it ends (so a long run shows where it is); repeats,
-    as in time steps and slabs, only add to its total (:meth:`summary`).
+    as in time steps and slabs, only add to its total. :meth:`summary` prints the run's
+    total and the totals of the repeated phases only: no figure is printed twice.
     """
 
     def __init__(self, comm=None, echo=False, stream=None):
-        self.seconds = {}
+        self.seconds, self.counts = {}, {}
         self.echo = echo and (comm is None or comm.rank == 0)
         self.stream = stream or sys.stdout
 
@@ -26,6 +27,7 @@ class Phases:
             elapsed = time.perf_counter() - start
             first = name not in self.seconds
             self.seconds[name] = self.seconds.get(name, 0.0) + elapsed
+            self.counts[name] = self.counts.get(name, 0) + 1
             if self.echo and first:
                 print(f"  {name:<12}{elapsed:8.3f} s", file=self.stream, flush=True)
 
@@ -40,9 +42,12 @@ class Phases:
             print(text, file=sys.stderr, flush=True)
 
     def summary(self):
-        """One line with the total of every phase (rank 0, unless quiet)."""
-        self.say("total: " + ", ".join(f"{name} {value:.3f} s"
-                                        for name, value in self.seconds.items()))
+        """One line (rank 0, unless quiet): the sum of every phase and, for the phases that
+        ran more than once (their first run was echoed), their totals."""
+        repeated = ", ".join(f"{name} {self.seconds[name]:.3f} s"
+                             for name, count in self.counts.items() if count > 1)
+        self.say(f"total {sum(self.seconds.values()):.3f} s" +
+                 (f" (with every repeat: {repeated})" if repeated else ""))
 
     def rounded(self):
         """The totals rounded for a JSON report."""

@@ -1,7 +1,12 @@
 """The wave equation ``u_tt + c u_t = a^2 u_xx + f`` on the (x, t) domain: the command line.
 
-    python -m app.wave                      # the paper's example 5
-    mpirun -n 2 python -m app.wave --degree 2 --nx 40 --elements 250 --xdmf out/u.xdmf
+    /usr/bin/python3 -m app.wave                      # the paper's example 5
+    mpirun -n 2 --allow-run-as-root /usr/bin/python3 -m app.wave --degree 2 --nx 40 \\
+        --elements 250 --xdmf out/u.xdmf
+
+/usr/bin/python3 is Debian's interpreter, the one that sees DOLFINx (a python3 first on
+PATH may not); ``make run`` runs the first line, with every output into out/. A missing
+output folder (out/) is made when the folder above it exists.
 
 The options (app/wave_options.py), their check, whole, before any mesh is made
 (app/wave_checks.py), and the run: PWR on the semi-discrete system element by element

@@ -9,7 +9,7 @@ from app.errors import SMALLEST, InputError
 from app.options import Option
 from app.spatial_mesh import space_dimension
 
-PROG = "python -m app.wave"
+PROG = "/usr/bin/python3 -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
 # the variables an expression may use: the widest set here (three space dimensions), the
 # set of the run's dimension after the merge (:func:`expression_variables`)

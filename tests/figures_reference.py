@@ -98,15 +98,18 @@ def zeros_of(pieces):
     return np.unique(np.round(found, 12))
 
 
-def trapezoidal(force, u, v, dt, steps, m=1.0, k=1.0, beta=0.25, gamma=0.5):
-    """Newmark (average acceleration) on m u'' + k u = f(t), in numpy: (t, u, v)."""
+def trapezoidal(force, u, v, dt, steps, m=1.0, k=1.0, beta=0.25, gamma=0.5, t_end=None):
+    """Newmark (average acceleration) on m u'' + k u = f(t), in numpy: (t, u, v); with
+    ``t_end`` the last step is shortened to end there."""
     a = (force(0.0) - k * u) / m
     ts, us, vs = [0.0], [u], [v]
     for i in range(1, steps + 1):
-        up, vp = u + dt * v + (0.5 - beta) * dt**2 * a, v + (1 - gamma) * dt * a
-        a = (force(i * dt) - k * up) / (m + beta * dt**2 * k)
-        u, v = up + beta * dt**2 * a, vp + gamma * dt * a
-        ts.append(i * dt)
+        t = t_end if t_end is not None and i == steps else i * dt
+        h = t - ts[-1]
+        up, vp = u + h * v + (0.5 - beta) * h**2 * a, v + (1 - gamma) * h * a
+        a = (force(t) - k * up) / (m + beta * h**2 * k)
+        u, v = up + beta * h**2 * a, vp + gamma * h * a
+        ts.append(t)
         us.append(u)
         vs.append(v)
     return np.array(ts), np.array(us), np.array(vs)

@@ -305,7 +305,8 @@ def test_refused_under_mpirun_too(module, argv, key, tmp_path):
     result = run_module(module, *argv, ranks=2, cwd=tmp_path, timeout=60)
     assert result.returncode == 2, result.stderr
     # one line of ours (once, not once a rank); the rest is mpirun's own report of the exit
-    ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
+    ours = [line for line in result.stderr.splitlines()
+            if line.startswith("/usr/bin/python3 -m app")]
     assert len(ours) == 1 and f"--{key}" in ours[0] and "Traceback" not in result.stderr
     assert list(tmp_path.iterdir()) == []
 

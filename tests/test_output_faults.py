@@ -184,7 +184,8 @@ def test_a_full_disk_under_mpirun_is_one_line_of_ours(program, argv, key, name, 
     or aborting in a half-closed HDF5 file's destructor; the rest is mpirun's report."""
     result = run_module(program, "--quiet", *argv, small_disk / name, ranks=2, timeout=60)
     assert result.returncode == 1, result.stderr
-    ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
+    ours = [line for line in result.stderr.splitlines()
+            if line.startswith("/usr/bin/python3 -m app")]
     assert len(ours) == 1 and f"--{key}:" in ours[0] and name in ours[0], result.stderr
     assert "Traceback" not in result.stderr and "terminate called" not in result.stderr
     assert list(small_disk.iterdir()) == []
@@ -213,7 +214,7 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
     run.send_signal(signal.SIGINT)
     err = run.communicate(timeout=60)[1]
     assert run.returncode == 130, err
-    assert err.strip() == "python -m app.wave: interrupted"
+    assert err.strip() == "/usr/bin/python3 -m app.wave: interrupted"
     assert list(tmp_path.iterdir()) == []
 
 

@@ -119,11 +119,16 @@ def test_oscillator_baseline_blocks(fig7):
     for name, stepper, extra in (("newmark", trapezoidal, {"beta": 0.25, "gamma": 0.5}),
                                  ("gauss", implicit_midpoint, {"stages": 1})):
         ts, us, vs = stepper(force, -2.0, 0.2, 0.5, 186)
-        assert report[name] == {"dt": 0.5, **extra, "steps": 186, "t_last": 93.0,
+        u_end, v_end = fig7_exact(93.0)
+        assert report[name] == {"dt": 0.5, **extra, "steps": 186, "last_step": 0.5,
+                                "t_last": 93.0,
                                 "u_last": pytest.approx(us[-1], rel=1e-9),
                                 "v_last": pytest.approx(vs[-1], rel=1e-9),
                                 "max_step_error": pytest.approx(
-                                    np.abs(us - fig7_exact(ts)[0]).max(), rel=1e-9)}, name
+                                    np.abs(us - fig7_exact(ts)[0]).max(), rel=1e-9),
+                                "error_u_last": pytest.approx(abs(us[-1] - u_end), rel=1e-7),
+                                "error_v_last": pytest.approx(abs(vs[-1] - v_end), rel=1e-7)
+                                }, name
 
 
 def test_system_columns_and_vector_figures(tmp_path):
@@ -191,7 +196,8 @@ def test_period_ratios_of_pwr_and_the_trapezoidal_rule(tmp_path):
     assert report["period_ratio"] == pytest.approx(2 * np.diff(zeros).mean() / (2 * np.pi),
                                                    abs=5e-6)
     dt = math.pi / 3
-    ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.0, dt, report["newmark"]["steps"])
+    ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.0, dt, report["newmark"]["steps"],
+                             t_end=report["t_end"])  # the last step ends at T
     zeros = zeros_of(hermite_pieces(ts, us, vs))
     # the trapezoidal rule's period is dt w / (2 arctan(dt w / 2)) = 1.0856 of the exact one
     expected = 2 * np.diff(zeros).mean() / (2 * np.pi)

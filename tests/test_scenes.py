@@ -49,7 +49,7 @@ OSCILLATOR_BAD = [
     ("m = [[1.0, 2.0], [3.0]]", "different lengths"),
     ("m = -1.0", "m"),
     ("m = [[1.0, 0.0], [0.0, 1.0]]\nu0 = [1.0, 2.0, 3.0]", "square 3 x 3"),
-    ('csv = "/nonexistent/x.csv"', "does not exist"),
+    ('csv = "/nonexistent/deeper/x.csv"', "does not exist"),
     ('problem = "wave"', "solves 'oscillator'"),
     ("degree = = 2", "not valid TOML"),
     ("newmark_dt = 100.0", "newmark"),
