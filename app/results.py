@@ -82,19 +82,59 @@ def vertex_positions(positions: np.ndarray, degree: int) -> np.ndarray:
     return vertex
 
 
+# what each error key of a report is (the JSON's ``error_notes``; docs/errors.md)
+ERROR_NOTES = {
+    "max_error_final": "absolute: max |u_h - u| at t = T over every spatial node",
+    "max_error_final_vertices": "absolute: max |u_h - u| at t = T over the element vertices",
+    "max_error_final_v": "absolute: max |v_h - v| at t = T over every spatial node, v_h the "
+                         "discrete u_t (a degree lower than u_h), v = u_t of the exact "
+                         "solution (a fourth-order difference in t)",
+    "relative_error_final": "max_error_final / max |u| at t = T over the same nodes",
+    "relative_error_final_v": "max_error_final_v / max |v| at t = T over the same nodes",
+    "l2_error": "absolute: ||u_h - u|| in L2 of the space-time domain (space x [t0, T])",
+}
+V_STEP = 1e-4  # the exact v's difference step in t, relative to max(1, |T|)
+
+
+def exact_rate(exact, positions: np.ndarray, t: float) -> np.ndarray:
+    """u_t of the exact solution at the positions: the fourth-order central difference
+    (error h^4 |u^(5)| / 30 and round-off 1e-16 |u| / h, about 1e-12 relative at h = 1e-4)."""
+    h = V_STEP * max(1.0, abs(t))
+    return (8.0 * (exact_at(exact, positions, t + h) - exact_at(exact, positions, t - h))
+            - (exact_at(exact, positions, t + 2 * h) - exact_at(exact, positions, t - 2 * h))
+            ) / (12.0 * h)
+
+
 def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
-                     degree: int, l2_error: float, vertices=None) -> None:
-    """The error block: max |u_h - u| at T over every node and over the vertices, and the
-    space-time L2 error. ``u_final`` is on rank 0 (collective); ``vertices`` marks the
-    positions that are vertices where they are no tensor grid (a mesh file)."""
+                     degree: int, l2_error: float, vertices=None, v_final=None) -> None:
+    """The error block (:data:`ERROR_NOTES`): max |u_h - u| at T over every node and over
+    the vertices, with ``v_final`` max |v_h - v| at T, each also relative to the exact
+    solution's largest value there, and the space-time L2 error. ``u_final`` and
+    ``v_final`` are on rank 0 (collective); ``vertices`` marks the positions that are
+    vertices where they are no tensor grid (a mesh file)."""
     errors = None
     if comm.rank == 0:
-        error = np.abs(u_final[0] - exact_at(exact, x_levels, t_end))
+        u_exact = exact_at(exact, x_levels, t_end)
+        error = np.abs(u_final[0] - u_exact)
         if vertices is None:
             vertices = vertex_positions(x_levels, degree)
-        errors = (float(error.max()), float(error[vertices].max()))
-    report["max_error_final"], report["max_error_final_vertices"] = comm.bcast(errors)
+        errors = {"max_error_final": float(error.max()),
+                  "max_error_final_vertices": float(error[vertices].max()),
+                  "relative_error_final": _relative(error, u_exact)}
+        if v_final is not None and np.shape(v_final) == np.shape(u_exact):
+            v_exact = exact_rate(exact, x_levels, t_end)
+            v_error = np.abs(v_final - v_exact)
+            errors.update(max_error_final_v=float(v_error.max()),
+                          relative_error_final_v=_relative(v_error, v_exact))
+    report.update(comm.bcast(errors))
     report["l2_error"] = float(l2_error)
+    report["error_notes"] = {key: note for key, note in ERROR_NOTES.items() if key in report}
+
+
+def _relative(error: np.ndarray, exact: np.ndarray) -> float | None:
+    """max error / max |exact| (None where the exact solution is zero there)."""
+    scale = float(np.abs(exact).max(initial=0.0))
+    return float(error.max()) / scale if scale > 0 else None
 
 
 def stability_note(figures: dict) -> str:

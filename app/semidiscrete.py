@@ -133,7 +133,7 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
         report.update(steps=steps, **extra)
         if exact is not None:
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error,
-                             vertices=vertex_mask(values, x_levels))
+                             vertices=vertex_mask(values, x_levels), v_final=v_final)
         report["dolfinx"] = DOLFINX_VERSION
     return WaveResult(report, timings, x_levels, u_final, v_final, exact)
 

@@ -292,7 +292,8 @@ def _slab_result(values, comm, axis, report, timings, grid, shapes, exact, l2_sq
     x_levels = spatial_positions(shapes[0].columns)
     if exact is not None:
         add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
-                         np.sqrt(sum(l2_squares)), vertices=vertex_mask(values, x_levels))
+                         np.sqrt(sum(l2_squares)), vertices=vertex_mask(values, x_levels),
+                         v_final=v_final)
     plot_field = plot.field() if plot is not None and comm.rank == 0 else None
     return WaveResult(report, timings, x_levels, u_final, v_final, exact, plot_field)
 

@@ -122,9 +122,20 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
         warn_initial_velocity(timings, report["v0_error"], report["eps"],
                               np.abs(result.v_final).max(initial=1.0))
     if "max_error_final" in report:
-        timings.say(f"error at t = T {report['max_error_final']:.3e}, "
-                    f"space-time L2 {report['l2_error']:.3e}")
+        timings.say(error_line(report))
     return 0
+
+
+def error_line(report) -> str:
+    """The errors as printed: what each is (absolute, relative; over which points)."""
+    def relative(key):
+        return "" if report.get(key) is None else f" (relative {report[key]:.2e})"
+
+    v = f"; max |v_h - v| {report['max_error_final_v']:.3e}" \
+        f"{relative('relative_error_final_v')}" if "max_error_final_v" in report else ""
+    return (f"at t = T over the nodes: max |u_h - u| {report['max_error_final']:.3e}"
+            f"{relative('relative_error_final')}{v}; space-time L2 ||u_h - u|| "
+            f"{report['l2_error']:.3e} (absolute)")
 
 
 if __name__ == "__main__":

@@ -306,14 +306,15 @@ def run_whole_domain(values, axis, stability, comm, variant=None) -> WaveResult:
         report = report_header(values, comm, "pwr", columns.size, axis.elements, axis.t_end)
         report.update(eps=values["eps"], **stability)
         exact = type(problem).exact_solution(values)
+        v_final = grid.final_rate(k)
         if exact is not None:
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k,
                              spacetime_l2_error(problem, exact)(uh),
-                             vertices=vertex_mask(values, x_levels))
+                             vertices=vertex_mask(values, x_levels), v_final=v_final)
         report["v0_error"] = initial_velocity_error(problem, grid)
         report["peak_rss_mb"] = peak_rss_mb(comm)
         report["dolfinx"] = DOLFINX_VERSION
-        result = WaveResult(report, timings, x_levels, u_final, grid.final_rate(k), exact,
+        result = WaveResult(report, timings, x_levels, u_final, v_final, exact,
                             plot_field(grid) if values["plot"] else None, grid, uh)
     return result
 

@@ -384,3 +384,29 @@ def test_a_compact_pulse_written_with_max_and_a_conditional(assembly, tmp_path):
     # measured 3.8e-5 and 1.7e-4 on both paths; a pulse of height 1 whose max were a min,
     # or whose conditional took the wrong branch, would be off by O(0.1)
     assert report["max_error_final"] < 1e-4 and report["l2_error"] < 5e-4, report
+
+
+def test_v_at_t_has_its_own_error_a_degree_lower(tmp_path):
+    """max |v_h - v| at T and the relative errors against the CSV's columns and the
+    manufactured solution's u and u_t by hand; v_h = (u_h)_t is a polynomial of degree k - 1
+    in t: its error at T falls as h^k (Q1: 1), u's as h^2k at the nodes (Q1: 2). The slab
+    path (its own v_final) gives the figure of the whole domain."""
+    found = []
+    for nx, extra in ((40, []), (80, []), (40, ["--slabs", 2])):
+        out = tmp_path / f"{nx}{len(extra)}.csv"
+        report = report_of([*MANUFACTURED, "--degree", 1, "--eps", 1e-12,
+                            *stable_axis(1, nx, 8.0), "--final-csv", out, *extra], tmp_path)
+        _, (x, u, v) = read_csv(out)[0], read_csv(out)[1].T
+        u_exact, v_exact = np.sin(x) * np.cos(16) + 4 * x, -2 * np.sin(x) * np.sin(16) + x / 2
+        v_error = np.abs(v - v_exact).max()
+        assert report["max_error_final_v"] == pytest.approx(v_error, rel=1e-8)
+        assert report["relative_error_final_v"] == pytest.approx(
+            v_error / np.abs(v_exact).max(), rel=1e-8)
+        assert report["relative_error_final"] == pytest.approx(
+            np.abs(u - u_exact).max() / np.abs(u_exact).max(), rel=1e-8)
+        assert "absolute" in report["error_notes"]["l2_error"]
+        found.append((report["max_error_final"], report["max_error_final_v"]))
+    (u40, v40), (u80, v80), slabs = found
+    # measured: u 1.96, v 0.99 (Q2 and Q3: v 1.6 and 2.3 on these meshes, pre-asymptotic)
+    assert abs(np.log2(u40 / u80) - 2) < 0.2 and abs(np.log2(v40 / v80) - 1) < 0.2
+    assert slabs == pytest.approx((u40, v40), rel=1e-6)
