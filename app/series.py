@@ -12,17 +12,22 @@ of Q_k in a fixed order (x fastest, then y; a mesh file's refined order), rank 0
 each level's values there and writes them with h5py, so one rank and two write the same
 file. One writer serves the whole domain and every slab (:meth:`SeriesWriter.write` takes
 the levels of one grid at a time).
+
+In slabs, where the whole field is never in memory at once, the same writer also writes the
+space-time field of ``--xdmf FILE.xdmf`` (:class:`FieldWriter`), level by level: the series'
+mesh extruded through the time levels (quadrilaterals in (x, t), hexahedra in (x, y, t);
+every Q_k node a vertex, as the whole domain's DOLFINx file), one step at t = 0 with ``u``.
 """
 
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SeriesWriter", "series_mesh"]
+__all__ = ["FieldWriter", "SeriesWriter", "series_mesh"]
 
 DIGITS = 8             # dataset names 00000000, 00000001, ...: sorted as the times
 CHUNK_VALUES = 1 << 20  # values gathered to rank 0 at once
-TOPOLOGY = {2: "Polyline", 4: "Quadrilateral"}  # by vertices a cell (meshio's names)
+TOPOLOGY = {2: "Polyline", 4: "Quadrilateral", 8: "Hexahedron"}  # by vertices a cell
 LEVEL_BYTES = 1024      # HDF5's own bytes a level (its dataset header and link), generously
 SPARE_BYTES = 1 << 20   # room kept for HDF5's metadata flushes and the XDMF text
 
@@ -55,7 +60,7 @@ class SeriesWriter:
     """The u(x) series of one run into ``path`` (its XDMF; the HDF5 file beside it, same
     stem): rank 0 writes both, every rank takes part in gathering the values."""
 
-    def __init__(self, path, values, comm):
+    def __init__(self, path, values, comm, field=None):
         self.path, self.comm = Path(path), comm
         self.h5_path = self.path.with_suffix(".h5")
         self.points, self.cells = series_mesh(values)
@@ -69,6 +74,9 @@ class SeriesWriter:
             self.h5.create_dataset("Mesh/mesh/geometry", data=self.points)
             self.h5.create_dataset("Mesh/mesh/topology", data=self.cells)
             self.group = self.h5.create_group("Function/u")
+        # the space-time field of a slab run, fed the same rows (rank 0)
+        self.field = FieldWriter(field, self.points, self.cells) \
+            if field is not None and comm.rank == 0 else None
 
     def write(self, grid, first_level=0):
         """Append the grid's time levels from ``first_level`` on (collective): gathered to
@@ -85,11 +93,14 @@ class SeriesWriter:
             error = None
             try:
                 if self.h5 is not None:
-                    self.check_room(rows.nbytes + LEVEL_BYTES * len(chunk))
+                    self.check_room((3 if self.field else 1) * rows.nbytes +
+                                    LEVEL_BYTES * len(chunk))
                 for level, row in zip(chunk, rows.reshape(len(chunk), -1)):
                     if self.h5 is not None:
                         self.write_level(row)
                     self.times.append(float(grid.t_levels[level]))
+                if self.field is not None:
+                    self.field.append(rows.reshape(len(chunk), -1), grid.t_levels[chunk])
             except OSError as err:  # rank 0's; every rank stops here, none waits on it
                 error = err
             error = self.comm.bcast(error, root=0)
@@ -127,6 +138,8 @@ class SeriesWriter:
             self.close()
         elif self.h5 is not None:
             self.h5.close()
+            if self.field is not None:
+                self.field.h5.close()
 
     def close(self):
         """The times beside the data, then the XDMF text, written once (rank 0)."""
@@ -135,36 +148,91 @@ class SeriesWriter:
             self.h5.create_dataset("time", data=np.asarray(self.times, dtype=float))
             self.h5.close()
             self.path.write_text(self.xdmf_text())
+            if self.field is not None:
+                self.field.close()
 
     def xdmf_text(self) -> str:
         """The Xdmf3 document of the series (a Temporal collection over one mesh)."""
-        h5, n = self.h5_path.name, len(self.points)
-        mesh = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
-               "self::Geometry])"
-        head = [
-            '<?xml version="1.0"?>',
-            '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
-            "  <Domain>",
-            '    <Grid Name="mesh" GridType="Uniform">',
-            f'      <Topology TopologyType="{TOPOLOGY[self.cells.shape[1]]}" '
-            f'NumberOfElements="{len(self.cells)}" NodesPerElement="{self.cells.shape[1]}">',
-            f'        <DataItem Dimensions="{len(self.cells)} {self.cells.shape[1]}" '
-            f'NumberType="Int" Precision="8" Format="HDF">{h5}:/Mesh/mesh/topology</DataItem>',
-            "      </Topology>",
-            '      <Geometry GeometryType="XY">',
-            f'        <DataItem Dimensions="{n} 2" NumberType="Float" Precision="8" '
-            f'Format="HDF">{h5}:/Mesh/mesh/geometry</DataItem>',
-            "      </Geometry>",
-            "    </Grid>",
-            '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
-        level = (
-            '      <Grid Name="u" GridType="Uniform">\n'
-            f'        <xi:include xpointer="{mesh}" />\n'
-            '        <Time Value="{time!r}" />\n'
-            '        <Attribute Name="u" AttributeType="Scalar" Center="Node">\n'
-            f'          <DataItem Dimensions="{n} 1" NumberType="Float" Precision="8" '
-            f'Format="HDF">{h5}:/Function/u/{{name}}</DataItem>\n'
-            "        </Attribute>\n"
-            "      </Grid>")
-        body = [level.format(time=t, name=f"{i:0{DIGITS}d}") for i, t in enumerate(self.times)]
-        return "\n".join(head + body + ["    </Grid>", "  </Domain>", "</Xdmf>", ""])
+        return xdmf_document(self.h5_path.name, self.cells.shape, self.points.shape,
+                             [(t, f"Function/u/{i:0{DIGITS}d}") for i, t in
+                              enumerate(self.times)])
+
+
+class FieldWriter:
+    """The space-time field of a slab run into ``path`` (its XDMF; the HDF5 file beside it)
+    on rank 0: the series' mesh ``points``, ``cells`` extruded through the levels as they
+    come (:meth:`append`), the values of each level at its points."""
+
+    def __init__(self, path, points, cells):
+        import h5py
+
+        self.path = Path(path)
+        space = points[:, :1] if not np.any(points[:, 1]) and cells.shape[1] == 2 else points
+        self.space, self.cells, self.levels = space, cells, 0
+        self.h5 = h5py.File(self.path.with_suffix(".h5"), "w")
+        width, corners = space.shape[1] + 1, 2 * cells.shape[1]
+        self.sets = [self.h5.create_dataset(name, (0, columns), dtype=kind,
+                                            maxshape=(None, columns), chunks=True)
+                     for name, columns, kind in (("Mesh/mesh/geometry", width, "f8"),
+                                                 ("Mesh/mesh/topology", corners, "i8"),
+                                                 ("Function/u/0", 1, "f8"))]
+
+    def append(self, rows, times):
+        """Levels (rows of values at the points) at ``times``: their points, the cells
+        between each and the level before, their values."""
+        n, first = len(self.space), self.levels
+        geometry = np.column_stack([np.tile(self.space, (len(times), 1)),
+                                    np.repeat(np.asarray(times, dtype=float), n)])
+        below = np.arange(max(first, 1), first + len(times))[:, None, None] - 1
+        # a quadrilateral (a, b) -> (a, b, b', a'); a hexahedron's bottom, then its top
+        lower = self.cells[None] + n * below
+        upper = (lower + n)[..., ::-1] if self.cells.shape[1] == 2 else lower + n
+        topology = np.concatenate([lower, upper], axis=2).reshape(-1, 2 * self.cells.shape[1])
+        for data, block in zip(self.sets, (geometry, topology, np.ravel(rows)[:, None])):
+            data.resize(len(data) + len(block), axis=0)
+            data[len(data) - len(block):] = block
+        self.levels += len(times)
+
+    def close(self):
+        """The XDMF text, written once."""
+        shapes = [data.shape for data in self.sets[:2]]
+        self.h5.close()
+        self.path.write_text(xdmf_document(self.path.with_suffix(".h5").name, shapes[1],
+                                           shapes[0], [(0.0, "Function/u/0")]))
+
+
+def xdmf_document(h5, cells, points, steps) -> str:
+    """The Xdmf3 text of a mesh (``cells`` and ``points``: the shapes of its datasets in
+    the HDF5 file ``h5``) and a Temporal collection of grids over it: one a (time, dataset
+    of its nodal u) of ``steps``."""
+    (count, corners), n = cells, points[0]
+    geometry = {1: "X", 2: "XY", 3: "XYZ"}[points[1]]
+    mesh = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
+           "self::Geometry])"
+    head = [
+        '<?xml version="1.0"?>',
+        '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
+        "  <Domain>",
+        '    <Grid Name="mesh" GridType="Uniform">',
+        f'      <Topology TopologyType="{TOPOLOGY[corners]}" '
+        f'NumberOfElements="{count}" NodesPerElement="{corners}">',
+        f'        <DataItem Dimensions="{count} {corners}" '
+        f'NumberType="Int" Precision="8" Format="HDF">{h5}:/Mesh/mesh/topology</DataItem>',
+        "      </Topology>",
+        f'      <Geometry GeometryType="{geometry}">',
+        f'        <DataItem Dimensions="{n} {points[1]}" NumberType="Float" Precision="8" '
+        f'Format="HDF">{h5}:/Mesh/mesh/geometry</DataItem>',
+        "      </Geometry>",
+        "    </Grid>",
+        '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
+    level = (
+        '      <Grid Name="u" GridType="Uniform">\n'
+        f'        <xi:include xpointer="{mesh}" />\n'
+        '        <Time Value="{time!r}" />\n'
+        '        <Attribute Name="u" AttributeType="Scalar" Center="Node">\n'
+        f'          <DataItem Dimensions="{n} 1" NumberType="Float" Precision="8" '
+        f'Format="HDF">{h5}:/{{name}}</DataItem>\n'
+        "        </Attribute>\n"
+        "      </Grid>")
+    body = [level.format(time=float(t), name=name) for t, name in steps]
+    return "\n".join(head + body + ["    </Grid>", "  </Domain>", "</Xdmf>", ""])

@@ -9,6 +9,7 @@ The outputs take a :class:`app.results.WaveResult`, whichever method made it.
 import numpy as np
 
 from app.results import WaveResult, stability_note
+from app.wave_options import slab_mode
 
 __all__ = ["output_files", "refined_field", "run_slabs_writing_series",
            "run_tensor_writing_series", "write_outputs"]
@@ -17,13 +18,21 @@ __all__ = ["output_files", "refined_field", "run_slabs_writing_series",
 def output_files(values):
     """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
     files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx") if values[key]}
-    if values["xdmf"]:
+    if values["xdmf"]:  # in slabs too: the field written slab by slab (app/series.py)
         stem = values["xdmf"][:-len(".xdmf")]
-        series = [stem + "-series.h5", stem + "-series.xdmf"]
-        # in slabs only the u(x) series: the whole field is never in memory at once
-        in_slabs = values["slabs"] is not None or values["slab_length"] is not None
-        files["xdmf"] = series if in_slabs else [stem + ".h5", values["xdmf"], *series]
+        files["xdmf"] = [stem + ".h5", values["xdmf"], stem + "-series.h5",
+                         stem + "-series.xdmf"]
     return files
+
+
+def series_writer(values, comm, files):
+    """The u(x) series' writer of a run that writes it as it goes, and in slabs (where the
+    whole field is never in memory at once) the space-time field's too (staged)."""
+    from app.series import SeriesWriter
+
+    names = output_files(values)["xdmf"]
+    field = files.stage(names[1]) if slab_mode(values) else None
+    return SeriesWriter(files.stage(names[3]), values, comm, field=field)
 
 
 def write_outputs(values, result: WaveResult, comm):
@@ -165,23 +174,20 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     (staged) through the one series writer."""
     from contextlib import nullcontext
 
-    from app.series import SeriesWriter
     from app.tensor_wave import run_tensor_wave
 
-    writer = SeriesWriter(files.stage(output_files(values)["xdmf"][-1]), values, comm) \
-        if values["xdmf"] else nullcontext()
+    writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
     with writer as series:
         return run_tensor_wave(values, axis, comm, stability, series)
 
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
     """The slab solve (app/slabs.py), its u(x) series written slab by slab (staged)."""
-    from app.series import SeriesWriter
     from app.slabs import run_slabs
 
     if not values["xdmf"]:
         return run_slabs(values, axis, stability, comm, variant)
-    with SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm) as series:
+    with series_writer(values, comm, files) as series:
         # a later slab's first level is the previous slab's last
         return run_slabs(values, axis, stability, comm, variant,
                          on_slab=lambda index, grid:

@@ -137,3 +137,41 @@ def test_the_time_estimate_counts_the_series(ny):
         plain = wave_budget({**values, "slabs": slabs, "xdmf": None})[1]
         with_series = wave_budget({**values, "slabs": slabs, "xdmf": "u.xdmf"})[1]
         assert with_series - plain == pytest.approx(series, rel=1e-9)
+
+
+def field_of(path):
+    """(points, cells, u) of a space-time field's XDMF file, read by meshio, the points
+    (and u with them) sorted by their coordinates, the last first."""
+    from tests.test_wave import read_xdmf_field
+
+    points, cells, u = read_xdmf_field(path)
+    order = np.lexsort(points.T)
+    return points[order], cells, u[order]
+
+
+@pytest.mark.parametrize("args, cell, corners", [(PULSE_1D, "quad", 4),
+                                                 (STANDING_2D, "hexahedron", 8)])
+@pytest.mark.parametrize("assembly", ["spacetime", "tensor"])
+def test_slabs_write_the_named_field_too(args, cell, corners, assembly, tmp_path):
+    """--xdmf FILE.xdmf in slabs writes FILE.xdmf (before: only the series), slab by slab:
+    the whole domain's field (DOLFINx's file of the refined mesh) point for point, on
+    the same number of cells, each cell's corners neighbours in x (and y) and t."""
+    run = [*args, "--assembly", assembly]
+    series_run(run, tmp_path / "whole")
+    series_run([*run, "--slabs", 3], tmp_path / "slabs")
+    whole = field_of(tmp_path / "whole" / "u.xdmf")
+    points, cells, u = field_of(tmp_path / "slabs" / "u.xdmf")
+    assert np.allclose(points, whole[0], rtol=0, atol=1e-13)
+    assert_same_to_round_off(whole[2], u, relative=1e-12)
+    (block,) = cells
+    assert block.type == cell and block.data.shape == (len(whole[1][0].data), corners)
+    # the cells tile the domain: axis-aligned boxes of positive size whose sizes add up
+    # to L T (L H T), the quadrilaterals counter-clockwise in (x, t)
+    from tests.test_wave import read_xdmf_field
+
+    at = read_xdmf_field(tmp_path / "slabs" / "u.xdmf")[0]
+    sizes = np.prod(np.ptp(at[block.data], axis=1), axis=1)
+    domain = np.prod(np.ptp(points, axis=0))
+    assert np.all(sizes > 0) and np.sum(sizes) == pytest.approx(domain, rel=1e-12)
+    if corners == 4:
+        assert np.allclose(quad_areas(at, block.data), sizes, rtol=1e-12, atol=0)

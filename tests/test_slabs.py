@@ -134,8 +134,9 @@ def test_xdmf_series_covers_every_level_of_every_slab(tmp_path):
     args = [*PULSE, "--degree", 2, "--nx", 10, "--t-end", 1.0, "--elements", 10, "--slabs", 5,
             "--xdmf", xdmf]
     report = report_of(args, tmp_path)
+    # the named field too (before: the series only; tests/test_series.py reads it)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "s-series.h5",
-                                                          "s-series.xdmf"]
+                                                          "s-series.xdmf", "s.h5", "s.xdmf"]
     times = read_series(tmp_path / "s-series.h5")[1]
     assert len(times) == 2 * report["elements"] + 1
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.0)

@@ -118,7 +118,7 @@ def read_h5(path):
 
 @pytest.mark.parametrize("slabs", [None, 2])
 def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
-    """The space-time field on refined Q1 hexahedra (whole domain) and u(x, y) at every
+    """The space-time field on refined Q1 hexahedra (whole domain and slabs) and u(x, y) at every
     time level on refined Q1 quadrilaterals: at T both are the final CSV."""
     nx, ny, k = 2, 2, 2
     args = [*STANDING, *axis_2d(k, nx, ny, 0.3), "--xdmf", tmp_path / "u.xdmf"]
@@ -133,14 +133,12 @@ def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
     points, series = read_h5(tmp_path / "u-series.h5")
     assert points.shape[0] == len(final) and len(series) == levels
     assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14, rtol=0)
-    if slabs is None:
-        points, fields = read_h5(tmp_path / "u.h5")
-        (field,) = fields.values()
-        assert len(points) == len(final) * levels
-        top = np.isclose(points[:, 2], 0.3)
-        assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14, rtol=0)
-    else:
-        assert not (tmp_path / "u.h5").exists()
+    # the field (in slabs written slab by slab: app/series.py), at T the final CSV
+    points, fields = read_h5(tmp_path / "u.h5")
+    (field,) = fields.values()
+    assert len(points) == len(final) * levels
+    top = np.isclose(points[:, 2], 0.3)
+    assert np.allclose(at_final(points[top], field[top]), final[:, 2], atol=1e-14, rtol=0)
 
 
 def test_data_independent_of_y_give_the_1d_run(tmp_path):
