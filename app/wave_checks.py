@@ -118,12 +118,18 @@ def check_dimension(values):
                                   "use --assembly tensor, --method newmark or --method gauss")
 
 
+COMPATIBILITY = 1e-4  # u0 and a side's data at t0 may differ by this much of their scale
+
+
 def check_sides(values, axis):
-    """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side."""
+    """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side, to
+    COMPATIBILITY of the data's scale (the largest |u0| at the nodes and |data| on the
+    sides at t0): a smaller mismatch is taken (the side's data hold at its nodes)."""
     from app.guards import side_points
     from app.spatial_mesh import boundary_data
 
     u0, t0, data = values["u0"], axis.nodes[0], boundary_data(values)
+    found, scale = [], data_scale(values)
     for key, points in side_points(values).items():
         bc = data.get(key, "free")
         if bc == "free":
@@ -131,19 +137,42 @@ def check_sides(values, axis):
         if len(points) > 1 and values.get("mesh") is None:  # a side's grid of nodes
             points = dict(zip(points, np.meshgrid(*points.values(), indexing="ij")))
         start, initial = bc.evaluate(t=t0, **points), u0.evaluate(**points)
-        worst = int(np.argmax(np.abs(start - initial) / (1.0 + np.abs(initial))))
-        if np.abs(start - initial).ravel()[worst] <= 1e-8 * (1.0 + abs(initial.ravel()[worst])):
+        scale = max(scale, float(np.abs(start).max(initial=0.0)))
+        found.append((key, bc, points, start, initial))
+    for key, bc, points, start, initial in found:
+        worst = int(np.argmax(np.abs(start - initial)))
+        gap = float(np.abs(start - initial).ravel()[worst])
+        if gap <= COMPATIBILITY * scale:
             continue
+        why = f": they differ by {gap:.3g}, more than {COMPATIBILITY:g} x {scale:.3g} " \
+              "(the data's scale: the largest |u0| at the nodes, |data| on the sides at t0)"
         if len(points) == 1:
             raise InputError(key, f"{bc.text!r} at t = 0 is {float(bc.evaluate(t=0.0)):g} "
                                   f"but u0 at x = {float(points['x']):g} is "
-                                  f"{float(initial):g}")
+                                  f"{float(initial):g}{why}")
         at = [float(np.broadcast_to(points[n], start.shape).ravel()[worst]) for n in points]
         named = key in (values["boundary"] or {})  # --boundary NAME=...: say the name
         raise InputError("boundary" if named else key,
                          f"{key + ': ' if named else ''}{bc.text!r} at t = {t0:g} is "
                          f"{start.ravel()[worst]:g} but u0 at ({', '.join(points)}) = "
-                         f"({', '.join(f'{a:g}' for a in at)}) is {initial.ravel()[worst]:g}")
+                         f"({', '.join(f'{a:g}' for a in at)}) is "
+                         f"{initial.ravel()[worst]:g}{why}")
+
+
+def data_scale(values) -> float:
+    """The largest |u0| at the spatial nodes: a mesh file's nodes, or the grid of node lines
+    of the interval, rectangle or box (one plane of it at a time)."""
+    from app.guards import spatial_samples
+
+    u0, nodes = values["u0"], spatial_samples(values)[0]
+    if "cloud" in nodes:
+        return float(np.abs(u0.evaluate(**nodes["cloud"])).max(initial=0.0))
+    names, lines = list(nodes), list(nodes.values())
+    if len(lines) == 1:
+        return float(np.abs(u0.evaluate(x=lines[0])).max(initial=0.0))
+    inner = np.meshgrid(*lines[:-1], indexing="ij")
+    return max(float(np.abs(u0.evaluate(**dict(zip(names, [*inner, v])))).max())
+               for v in lines[-1])
 
 
 def spatial_frequency(values, w_max=None) -> tuple[float, str]:

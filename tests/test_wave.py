@@ -410,3 +410,29 @@ def test_v_at_t_has_its_own_error_a_degree_lower(tmp_path):
     # measured: u 1.96, v 0.99 (Q2 and Q3: v 1.6 and 2.3 on these meshes, pre-asymptotic)
     assert abs(np.log2(u40 / u80) - 2) < 0.2 and abs(np.log2(v40 / v80) - 1) < 0.2
     assert slabs == pytest.approx((u40, v40), rel=1e-6)
+
+
+PULSE_AT_10 = "exp(-(x - 10)**2/2)"  # 2e-22 at the ends of [0, 20]
+BUMP_2D = "exp(-((x - 10)**2 + (y - 5)**2)/2)"  # on [0, 20] x [0, 10]: 1e-11 on the sides
+RECTANGLE = ["--height", 10, "--ny", 2, "--bottom", 0, "--top", 0]
+
+
+@pytest.mark.parametrize("u0, sides, refused", [
+    (f"{PULSE_AT_10} + 4.5e-5", ["--left", 0], None),     # 4.5e-5 of a scale of 1
+    (f"{PULSE_AT_10} + 2e-4", ["--left", 0], "left"),     # 2e-4 of 1
+    (f"1000*{PULSE_AT_10} + 0.05", ["--left", 0], None),  # 5e-5 of 1000
+    (f"1e-3*{PULSE_AT_10} + 4.5e-5", ["--right", 0], "right"),  # 4.5e-2 of 1e-3
+    (f"{BUMP_2D} + 9e-5*y/10", RECTANGLE, None),          # the top: 9e-5 of 1
+    (f"{BUMP_2D} + 2e-4*y/10", RECTANGLE, "top"),         # the top: 2e-4 of 1
+])
+def test_data_compatibility_is_relative_to_the_data_scale(u0, sides, refused, capsys):
+    """u0 against the Dirichlet data at t = 0 on the side nodes: a mismatch up to 1e-4 of
+    the data's scale (the largest |u0| at the nodes and |data| at t = 0) is taken, a larger
+    one refused naming the side. Before: 1e-8 (1 + |u0|) at each node (4.5e-5 refused)."""
+    argv = [*map(str, ["--u0", u0, *sides, "--nx", 4, "--elements", 2, "--t-end", 1]),
+            "--quiet"]
+    code = run_cli(PROG, main, argv)
+    err = capsys.readouterr().err.strip()
+    assert code == (0 if refused is None else 2), err
+    if refused is not None:
+        assert len(err.splitlines()) == 1 and f"--{refused}:" in err and "differ by" in err
