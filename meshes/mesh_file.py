@@ -166,8 +166,7 @@ def _cells_of(model, path):
     dimension = 3 if len(model.mesh.getElements(3)[0]) else 2
     types, _, nodes = model.mesh.getElements(dimension)
     if len(types) == 0:
-        raise InputError("mesh", f"{path!r} has no 2D or 3D cells: give a mesh of the "
-                                 "spatial domain")
+        raise InputError("mesh", f"{path!r} has no 2D or 3D cells: {_missing_group(model, 2)}")
     names = [model.mesh.getElementProperties(t)[0] for t in types]
     if len(types) > 1 or types[0] not in CELL_TYPES:
         raise InputError("mesh", f"{path!r} has {', '.join(names)} cells: give first-order "
@@ -175,6 +174,20 @@ def _cells_of(model, path):
                                  "hexahedra; in gmsh Mesh.ElementOrder = 1)")
     cell, vertices, _ = CELL_TYPES[types[0]]
     return cell, dimension, np.asarray(nodes[0], dtype=np.int64).reshape(-1, vertices)
+
+
+def _missing_group(model, dimension) -> str:
+    """How to give a file the cells of ``dimension`` it lacks, for its message: with
+    physical groups gmsh writes only their elements, so a file whose groups are all of a
+    lower dimension (the boundary's, for --boundary) holds no cells of the domain."""
+    kind = {2: "surface", 3: "volume"}[dimension]
+    if model.getPhysicalGroups() and not model.getPhysicalGroups(dimension):
+        return (f"its physical groups are all of lower dimension, and gmsh writes only "
+                f"their elements; add a physical {kind} holding the domain (.geo: "
+                f'Physical {kind.title()}("domain") = {{...}}; Python: '
+                f"gmsh.model.addPhysicalGroup({dimension}, tags)) or write every element "
+                f"(Mesh.SaveAll = 1)")
+    return f"mesh the domain's {kind}s (gmsh -{dimension}) and write them"
 
 
 def _from_model(model, path) -> SpatialMesh:
@@ -189,7 +202,8 @@ def _from_model(model, path) -> SpatialMesh:
     if dimension == 2 and np.ptp(z) > ROUND * max(np.ptp(coordinates[:, :2], axis=0).max(),
                                                   1e-300):
         raise InputError("mesh", f"{path!r} is not planar (its z varies): give a mesh of "
-                                 "the (x, y) plane")
+                                 "the (x, y) plane, or of a 3D domain its volume cells: "
+                                 f"{_missing_group(model, 3)}")
     lookup = np.zeros(int(tags.max()) + 1, dtype=np.int64)
     lookup[tags] = np.arange(len(tags))
     # keep the vertices of cells only, numbered in order

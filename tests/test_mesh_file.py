@@ -377,3 +377,32 @@ def test_boundary_on_the_rectangle_equals_the_side_options(tmp_path):
     free = run(axis, tmp_path, "free")[2]
     assert np.abs(free - sides[2]).max() > 1e-3  # the data took effect
     assert json.loads((tmp_path / "named.json").read_text())["ny"] == 2
+
+
+def boundary_only(path, dimension):
+    """The unit square (cube) meshed, with a physical group of its boundary only: gmsh
+    writes only the elements of physical groups, so the file holds no domain cells."""
+    _start("boundary-only")
+    try:
+        entity = gmsh.model.occ.addRectangle(0, 0, 0, 1, 1) if dimension == 2 else \
+            gmsh.model.occ.addBox(0, 0, 0, 1, 1, 1)
+        gmsh.model.occ.synchronize()
+        facets = [t for _, t in gmsh.model.getBoundary([(dimension, entity)], oriented=False)]
+        gmsh.model.setPhysicalName(dimension - 1, gmsh.model.addPhysicalGroup(
+            dimension - 1, facets), "wall")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.5)
+        gmsh.model.mesh.generate(dimension)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path
+
+
+@pytest.mark.parametrize("dimension, kind", [(2, "surface"), (3, "volume")])
+def test_a_file_without_a_physical_domain_says_what_to_add(dimension, kind, tmp_path,
+                                                           capsys):
+    """The refusal names what is missing and how to add it (before: "has no 2D or 3D
+    cells: give a mesh of the spatial domain", and for the cube "is not planar")."""
+    line = refusal(["--mesh", boundary_only(tmp_path / "m.msh", dimension)], capsys)
+    assert "--mesh:" in line and f"add a physical {kind}" in line, line
+    assert f"addPhysicalGroup({dimension}, " in line and "Mesh.SaveAll = 1" in line, line
