@@ -136,3 +136,31 @@ def plot_snapshots(path, title, x, y, panels, columns=3, shared_label="u(x, y)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def plot_triangles(path, title, points, triangles, panels):
+    """Colour maps on a triangulation of the plane (a mesh file's), one a panel in a row:
+    ``panels`` are (label, values at the points), each on its own symmetric scale, its
+    colour bar labelled by the panel's label up to the first comma."""
+    import matplotlib.tri as mtri
+
+    plt = _pyplot()
+    span = np.ptp(points, axis=0)
+    width = 4.2 * len(panels)
+    fig, axes = plt.subplots(1, len(panels), figsize=(width, 4.2 * span[1] / span[0] + 1.2),
+                             constrained_layout=True, squeeze=False)
+    mesh = mtri.Triangulation(points[:, 0], points[:, 1], triangles)
+    for ax, (label, values) in zip(axes[0], panels):
+        limit = max(float(np.abs(values).max()), 1e-300)
+        shaded = ax.tripcolor(mesh, values, shading="gouraud", cmap="RdBu_r", vmin=-limit,
+                              vmax=limit)
+        fig.colorbar(shaded, ax=ax, location="bottom", shrink=0.8).set_label(
+            label.split(",")[0], fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("x", fontsize=8)
+        ax.set_ylabel("y", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

@@ -38,9 +38,9 @@ def _conditions(values, custom_forms, problem) -> list:
          "tensor runs the scalar wave only: use --assembly spacetime"),
         (values["mesh"] is not None and has_spacetime_mesh(values), "mesh",
          "a mesh file of quadrilaterals (--mesh)", None),
-        (values["mesh"] is not None and any(values[key] for key in ("xdmf", "vtx", "plot")),
-         "mesh", "a mesh file's XDMF, VTX or plot",
-         "--assembly tensor writes no XDMF, VTX or plot on a mesh file yet: use --assembly "
+        (values["mesh"] is not None and any(values[key] for key in ("xdmf", "vtx")),
+         "mesh", "a mesh file's XDMF or VTX",
+         "--assembly tensor writes no XDMF or VTX on a mesh file yet: use --assembly "
          "spacetime (quadrilaterals) or drop them"),
         (values["handoff"] != "weak", "handoff", f"--handoff {values['handoff']}",
          "--assembly tensor hands off weakly: drop --handoff or use --assembly spacetime"),
@@ -259,10 +259,10 @@ def _level_outputs(values, axis, comm, system, series):
 
     in_slabs = values["slabs"] is not None or values["slab_length"] is not None
     keep = bool(values["xdmf"] and not in_slabs) or bool(values["vtx"])
-    if series is None and not values["plot"] and not keep:
+    if series is None and not (values["plot"] and values["mesh"] is None) and not keep:
         return None
     plot = PlotSamples(axis.levels(values["degree"]), system.coordinates.ndim) \
-        if values["plot"] else None
+        if values["plot"] and values["mesh"] is None else None  # a file's: u at T only
     return LevelOutputs(system.coordinates, comm, series, plot, keep)
 
 

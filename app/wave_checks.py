@@ -91,10 +91,12 @@ def check_dimension(values):
             raise InputError("mesh", f"{values['mesh']!r} has {cell} cells: the space-time "
                                      "path extrudes quadrilaterals only; use --assembly "
                                      "tensor, --method newmark or --method gauss")
-        for key in ("vtx", "plot"):
-            if values[key] is not None:
-                raise InputError(key, "not yet on a mesh file (--mesh): use --xdmf, "
-                                      "--final-csv and --json")
+        if values["vtx"] is not None:
+            raise InputError("vtx", "not yet on a mesh file (--mesh): use --xdmf, "
+                                    "--final-csv and --json")
+        if values["plot"] is not None and cell not in ("triangle", "quadrilateral"):
+            raise InputError("plot", f"draws a plane mesh: {values['mesh']!r} has {cell} "
+                                     "cells (use --xdmf and ParaView)")
     elif values["height"] is None:
         if values["depth"] is not None:
             raise InputError("depth", "three space dimensions need --height and --ny too")

@@ -134,18 +134,54 @@ def plot(values, result: WaveResult, path):
     from app.plots import plot_snapshots, plot_spacetime
 
     exact, x = result.exact, result.x_levels
-    t, field = result.plot_field
     report = result.report
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
-    cells = " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
-    title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {cells} x "
+    cells = f"{report['cells']} cells" if values["mesh"] is not None else \
+        " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
+    space = f"Q{values['degree']}"
+    if values["mesh"] is not None:
+        from app.spatial_mesh import file_mesh
+
+        space = file_mesh(values).space(values["degree"])
+    title = (f"{values['scene'] or 'wave'}: {space}, {cells} x "
              f"{report['elements']} elements{slabs}, {stability_note(report)}")
+    if values["mesh"] is not None:
+        return plot_mesh_file(values, result, path, title)
+    t, field = result.plot_field
     if x.ndim == 1:
         profile_exact = exact(x, t[-1]) if exact is not None else None
         plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
     else:
         across = int(np.count_nonzero(x[:, 1] == x[0, 1]))
         plot_snapshots(path, title, x[:across, 0], x[::across, 1], snapshot_panels(result))
+
+
+def plot_mesh_file(values, result: WaveResult, path, title):
+    """u_h at T on a plane mesh file, drawn on triangles through its nodes (a
+    quadrilateral's refined Q1 cells cut in two, a triangle's vertices), and with an exact
+    solution u and the error u_h - u at T: the values at those nodes (rank 0)."""
+    from app.plots import plot_triangles
+    from app.results import exact_at
+    from app.spatial_mesh import file_mesh
+    from meshes.mesh_file import point_keys
+
+    spatial, k = file_mesh(values), values["degree"]
+    points, cells = spatial.refined(k) if spatial.cell == "quadrilateral" else \
+        (spatial.points, spatial.cells)
+    triangles = cells if cells.shape[1] == 3 else \
+        np.concatenate([cells[:, [0, 1, 2]], cells[:, [0, 2, 3]]])
+    where = {key: i for i, key in enumerate(map(tuple, point_keys(
+        result.x_levels, spatial.extent).tolist()))}
+    rows = np.array([where[key] for key in map(tuple, point_keys(
+        points, spatial.extent).tolist())])
+    t_end = float(result.report["t_end"])
+    u = np.asarray(result.u_final[0])[rows]
+    panels = [(f"u_h, t = {t_end:.4g}", u)]
+    if result.exact is not None:
+        exact = exact_at(result.exact, result.x_levels[rows], t_end)
+        panels += [(f"exact u, t = {t_end:.4g}", exact),
+                   (f"error u_h - u, t = {t_end:.4g}", u - exact)]
+    plot_triangles(path, title, result.x_levels[rows], triangles, panels)
 
 
 def snapshot_panels(result: WaveResult) -> list:

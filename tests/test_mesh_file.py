@@ -406,3 +406,46 @@ def test_a_file_without_a_physical_domain_says_what_to_add(dimension, kind, tmp_
     line = refusal(["--mesh", boundary_only(tmp_path / "m.msh", dimension)], capsys)
     assert "--mesh:" in line and f"add a physical {kind}" in line, line
     assert f"addPhysicalGroup({dimension}, " in line and "Mesh.SaveAll = 1" in line, line
+
+
+@pytest.mark.parametrize("cell, assembly", [("triangle", "tensor"),
+                                            ("quadrilateral", "spacetime")])
+def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
+                                                       monkeypatch):
+    """--plot on a plane mesh file (before: refused): u_h at T, the exact u and the error,
+    on triangles that tile the file's domain (area 1), the values the final CSV's at the
+    same points, the exact one by hand; every colour bar labelled."""
+    from app import plots
+    from tests.gmsh_meshes import gmsh_unit
+
+    drawn, real = [], plots.plot_triangles
+
+    def keep(path, title, points, triangles, panels):
+        drawn.append((points, triangles, panels))
+        real(path, title, points, triangles, panels)
+
+    figures, plt = [], plots._pyplot()
+    monkeypatch.setattr(plots, "plot_triangles", keep)
+    monkeypatch.setattr(plt, "close", figures.append)
+    mode = "sin(pi*x)*sin(pi*y)"
+    argv = ["--mesh", gmsh_unit(tmp_path / "m.msh", cell, 4), "--u0", mode,
+            "--boundary", "wall=0", "--exact", f"{mode}*cos(pi*sqrt(2)*t)", "--degree", 2,
+            "--t-end", 0.25, "--elements", 10, "--assembly", assembly,
+            "--plot", tmp_path / "u.png", "--final-csv", tmp_path / "u.csv", "--quiet"]
+    assert main([str(a) for a in argv]) == 0
+    (points, triangles, panels), = drawn
+    corners = points[triangles]
+    area = 0.5 * np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    assert np.all(area > 0) and area.sum() == pytest.approx(1.0, rel=1e-12)
+    _, final = read_csv(tmp_path / "u.csv")
+    at = {tuple(np.round(row[:2], 9)): row[2] for row in final}
+    u = np.array([at[tuple(np.round(p, 9))] for p in points])
+    exact = np.sin(np.pi * points[:, 0]) * np.sin(np.pi * points[:, 1]) * \
+        np.cos(np.pi * np.sqrt(2) * 0.25)
+    (_, u_drawn), (_, exact_drawn), (_, error_drawn) = panels
+    assert np.array_equal(u_drawn, u)
+    assert np.allclose(exact_drawn, exact, rtol=0, atol=1e-14)
+    assert np.allclose(error_drawn, u - exact, rtol=0, atol=1e-14)
+    (figure,) = [f for f in figures if not isinstance(f, str)]
+    labels = [ax.get_xlabel() for ax in figure.axes if ax.get_label() == "<colorbar>"]
+    assert labels == ["u_h", "exact u", "error u_h - u"]

@@ -71,11 +71,15 @@ def test_series_and_whole_field_equal_the_space_time_run(tmp_path, name, args, l
 
 
 def test_tensor_slabs_series_equals_the_space_time_slabs(tmp_path):
-    """In slabs (asked for with --assembly tensor) the series alone, no whole field."""
+    """In slabs (asked for with --assembly tensor) the series and the whole field written
+    slab by slab (app/series.py): those of the space-time path's slabs."""
     series, field, _ = files_of(tmp_path, "slabs", CASE_1D, "spacetime", "--slabs", 4)
     series_t, field_t, report = files_of(tmp_path, "slabs", CASE_1D, "tensor", "--slabs", 4)
-    assert field is None and field_t is None and report["slabs"] == 4
+    assert report["slabs"] == 4
     assert_same_series(series, series_t)
+    (points, cells, u), (points_t, cells_t, u_t) = field, field_t
+    assert np.array_equal(points, points_t) and np.array_equal(cells[0].data, cells_t[0].data)
+    assert np.abs(u - u_t).max() <= 1e-9 * np.abs(u).max()
 
 
 @pytest.mark.parametrize("args, drawer", [(CASE_1D, "plot_spacetime"),
