@@ -90,10 +90,12 @@ ERROR_NOTES = {
                          "discrete u_t (a degree lower than u_h), v = u_t of the exact "
                          "solution (a fourth-order difference in t)",
     "relative_error_final": "max_error_final / max |u| at t = T over the same nodes",
-    "relative_error_final_v": "max_error_final_v / max |v| at t = T over the same nodes",
+    "relative_error_final_v": "max_error_final_v / max |v| at t = T over the same nodes "
+                              "(null where max |v| is below 1e-10 max |u|)",
     "l2_error": "absolute: ||u_h - u|| in L2 of the space-time domain (space x [t0, T])",
 }
 V_STEP = 1e-4  # the exact v's difference step in t, relative to max(1, |T|)
+V_FLOOR = 1e-10  # below this much of max |u| at T the exact v has no scale (null)
 
 
 def exact_rate(exact, positions: np.ndarray, t: float) -> np.ndarray:
@@ -124,17 +126,19 @@ def add_final_errors(report: dict, comm, exact, x_levels, u_final, t_end: float,
         if v_final is not None and np.shape(v_final) == np.shape(u_exact):
             v_exact = exact_rate(exact, x_levels, t_end)
             v_error = np.abs(v_final - v_exact)
+            # v has no scale of its own where it vanishes at T (a turning point)
+            floor = V_FLOOR * float(np.abs(u_exact).max(initial=0.0))
             errors.update(max_error_final_v=float(v_error.max()),
-                          relative_error_final_v=_relative(v_error, v_exact))
+                          relative_error_final_v=_relative(v_error, v_exact, floor))
     report.update(comm.bcast(errors))
     report["l2_error"] = float(l2_error)
     report["error_notes"] = {key: note for key, note in ERROR_NOTES.items() if key in report}
 
 
-def _relative(error: np.ndarray, exact: np.ndarray) -> float | None:
-    """max error / max |exact| (None where the exact solution is zero there)."""
+def _relative(error: np.ndarray, exact: np.ndarray, floor: float = 0.0) -> float | None:
+    """max error / max |exact| (None where max |exact| is not above ``floor``)."""
     scale = float(np.abs(exact).max(initial=0.0))
-    return float(error.max()) / scale if scale > 0 else None
+    return float(error.max()) / scale if scale > floor else None
 
 
 def stability_note(figures: dict) -> str:

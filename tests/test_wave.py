@@ -436,3 +436,32 @@ def test_data_compatibility_is_relative_to_the_data_scale(u0, sides, refused, ca
     assert code == (0 if refused is None else 2), err
     if refused is not None:
         assert len(err.splitlines()) == 1 and f"--{refused}:" in err and "differ by" in err
+
+
+@pytest.mark.parametrize("t_end", [0.7, 30.0, np.pi])
+def test_the_exact_v_at_t_and_its_scale(t_end):
+    """The error block's exact v (a difference quotient in t of the exact u) against u_t by
+    hand, to 1e-9 of its size; at a turning point (T = pi: v = 0) no relative figure."""
+    from mpi4py import MPI
+
+    from app.results import add_final_errors
+
+    x = np.linspace(0.0, 1.0, 11)
+
+    def exact(x, t):
+        return np.sin(np.pi * x) * np.cos(t) + 0.2 * x * np.sin(3 * t)
+
+    v_exact = -np.sin(np.pi * x) * np.sin(t_end) + 0.6 * x * np.cos(3 * t_end)
+    if t_end == np.pi:
+        exact = lambda x, t: np.sin(np.pi * x) * np.cos(t)  # noqa: E731
+        v_exact = -np.sin(np.pi * x) * np.sin(t_end)
+    report = {}
+    add_final_errors(report, MPI.COMM_SELF, exact, x, exact(x, t_end)[None, :], t_end, 1,
+                     0.5, v_final=np.zeros_like(x))
+    assert report["max_error_final"] == 0.0 and report["l2_error"] == 0.5
+    assert report["max_error_final_v"] == pytest.approx(np.abs(v_exact).max(), rel=1e-9,
+                                                        abs=1e-12)
+    if t_end == np.pi:
+        assert report["relative_error_final_v"] is None
+    else:
+        assert report["relative_error_final_v"] == pytest.approx(1.0, rel=1e-9)
