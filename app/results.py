@@ -82,7 +82,7 @@ def vertex_positions(positions: np.ndarray, degree: int) -> np.ndarray:
     return vertex
 
 
-# what each error key of a report is (the JSON's ``error_notes``; docs/errors.md)
+# what each error key of a report is (the JSON's ``error_notes``; docs/outputs.md)
 ERROR_NOTES = {
     "max_error_final": "absolute: max |u_h - u| at t = T over every spatial node",
     "max_error_final_vertices": "absolute: max |u_h - u| at t = T over the element vertices",
