@@ -85,7 +85,8 @@ OPTIONS = [
            variables=SPACE_TIME, metavar="EXPR"),
     Option("xdmf", "output", "space-time field (refined Q1) as FILE.xdmf + .h5, and u(x) (2D: "
                              "u(x, y)) "
-                             "over time as FILE-series.xdmf + .h5, for ParaView",
+                             "over time as FILE-series.xdmf + .h5, for ParaView (slabs "
+                             "too: the field written slab by slab)",
            metavar="FILE.xdmf"),
     Option("vtx", "output", "the Q_k field at its own degree as an ADIOS2 FILE.bp folder "
                             "(DOLFINx 0.7 and newer: Debian 13)", metavar="FILE.bp"),
@@ -96,7 +97,8 @@ OPTIONS = [
     Option("json", "output", "summary: dofs, ranks, errors, stability ratio, timings",
            metavar="FILE"),
     Option("plot", "output", "PNG: the (x, t) field and the final profile (2D: snapshots of "
-                             "u(x, y), u and the error at T)", metavar="FILE"),
+                             "u(x, y), u and the error at T; a mesh file: u and the error "
+                             "at T on its cells)", metavar="FILE"),
     Option("solver", "choice", "spatial solver: direct (mumps, superlu_dist, petsc) or amg "
                                "(CG + AMG; PRESB for complex shifts; --method newmark or "
                                "gauss, --assembly tensor). Default: mumps for the "
