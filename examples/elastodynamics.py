@@ -8,7 +8,7 @@ space, the rollers (Dirichlet data on one component each) and the initial data. 
 the penalty, the guard, the solve, slabs, mpirun, ``--final-csv`` (x,y,ux,uy,vx,vy) and
 ``--json`` are those of ``python -m app.wave``::
 
-    python examples/elastodynamics.py --lame-lambda 2 --lame-mu 1 --length 2 --height 1 \\
+    /usr/bin/python3 examples/elastodynamics.py --lame-lambda 2 --lame-mu 1 --length 2 --height 1 \\
         --nx 8 --ny 4 --degree 2 --t-end 1 --elements 30 --final-csv out/el.csv
 
 The data is a standing mode, exact (``--mode``). With a = pi/L, b = pi/H, k^2 = a^2 + b^2
@@ -48,7 +48,7 @@ from app.errors import SMALLEST, InputError  # noqa: E402
 from app.options import Option, run_cli  # noqa: E402
 from app.wave_problem import WaveProblem  # noqa: E402
 
-PROG = "examples/elastodynamics.py"
+PROG = "/usr/bin/python3 examples/elastodynamics.py"
 # the wave's options whose job the example does itself: data, sides, the wave speed
 SET_HERE = ("u0", "v0", "force", "exact", "left", "right", "bottom", "top", "alpha")
 ROLLERS = (("left", 0), ("right", 0), ("bottom", 1), ("top", 1))  # side, fixed component

@@ -7,7 +7,7 @@ damping is Rayleigh's, ``C = alpha rho M + beta K`` (the integrator folds it int
 pencil). Hexahedra Q1/Q2 from dolfinx's create_box, or tetrahedra P1/P2 from create_box
 with CellType.tetrahedron (no .msh file is read)::
 
-    python examples/elastodynamics3d.py --cell hexahedron --space-degree 2 --n 4 \\
+    /usr/bin/python3 examples/elastodynamics3d.py --cell hexahedron --space-degree 2 --n 4 \\
         --degree 2 --t-end 0.5 --elements 20 --mode pressure
 
 It prints one JSON line: the L2 errors of u and v at T against the exact mode, and the
@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from app.errors import SMALLEST, InputError  # noqa: E402
 from app.options import Option, resolve, run_cli  # noqa: E402
 
-PROG = "examples/elastodynamics3d.py"
+PROG = "/usr/bin/python3 examples/elastodynamics3d.py"
 OPTIONS = [
     Option("length", "float", "box length L (x)", 1.0, minimum=0.0, smallest=SMALLEST),
     Option("width", "float", "box width W (y)", 1.0, minimum=0.0, smallest=SMALLEST),

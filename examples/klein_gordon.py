@@ -5,7 +5,7 @@ mesh, the penalty's non-local operator, the boundary conditions, the stability g
 monolithic solve and every output of ``python -m app.wave`` come unchanged; this script
 only adds ``--b`` to its options::
 
-    python examples/klein_gordon.py --b 2 --u0 "cos(pi*x/20)" \\
+    /usr/bin/python3 examples/klein_gordon.py --b 2 --u0 "cos(pi*x/20)" \\
         --exact "cos(pi*x/20)*cos(sqrt((pi/20)**2 + 2)*t)" --json out/kg.json
 
 With free ends, u = cos(pi x / L) cos(w t) and w^2 = a^2 (pi/L)^2 + b solve it exactly.
@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from app import wave  # noqa: E402
 from app.options import Option, run_cli  # noqa: E402
 
-PROG = "examples/klein_gordon.py"
+PROG = "/usr/bin/python3 examples/klein_gordon.py"
 # the example's own option, read like the program's (command line or scene key b)
 OPTIONS = [Option("b", "float", "reaction coefficient b of the term b u v", 1.0)]
 

@@ -23,16 +23,22 @@ def help_text(program, capsys):
     return capsys.readouterr().out
 
 
-@pytest.mark.parametrize("program", [wave, oscillator])
-def test_the_help_names_the_interpreter_that_sees_dolfinx(program, capsys):
+@pytest.mark.parametrize("name", ["app.wave", "app.oscillator", "examples/klein_gordon.py",
+                                  "examples/elastodynamics.py",
+                                  "examples/elastodynamics3d.py"])
+def test_the_help_names_the_interpreter_that_sees_dolfinx(name, capsys):
     """Every command in --help starts with /usr/bin/python3 (or mpirun ... /usr/bin/python3),
     never a bare ``python``, and that interpreter imports DOLFINx."""
     import subprocess
 
+    from tests.test_tensor_outputs import example
+
+    program = {"app.wave": wave, "app.oscillator": oscillator}.get(name) or \
+        example(name.split("/")[1][:-3])
     text = help_text(program, capsys)
-    commands = [line.strip() for line in text.splitlines() if "-m app." in line]
-    assert len(commands) >= 2 and all(re.match(r"(usage: |mpirun .*)?/usr/bin/python3 -m ",
-                                               line) for line in commands), commands
+    commands = [line.strip() for line in text.splitlines() if "python" in line]
+    assert commands and all(re.match(r"(usage: |mpirun .*)?/usr/bin/python3 ", line)
+                            for line in commands), commands
     assert not re.search(r"(^|\s)python(\s|$)", text)
     seen = subprocess.run(["/usr/bin/python3", "-c", "import dolfinx"], capture_output=True)
     assert seen.returncode == 0, seen.stderr
