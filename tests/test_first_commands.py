@@ -28,9 +28,7 @@ def help_text(program, capsys):
                                   "examples/elastodynamics3d.py"])
 def test_the_help_names_the_interpreter_that_sees_dolfinx(name, capsys):
     """Every command in --help starts with /usr/bin/python3 (or mpirun ... /usr/bin/python3),
-    never a bare ``python``, and that interpreter imports DOLFINx."""
-    import subprocess
-
+    never a bare ``python`` (the scripts of examples/ show app.wave's help)."""
     from tests.test_tensor_outputs import example
 
     program = {"app.wave": wave, "app.oscillator": oscillator}.get(name) or \
@@ -40,6 +38,11 @@ def test_the_help_names_the_interpreter_that_sees_dolfinx(name, capsys):
     assert commands and all(re.match(r"(usage: |mpirun .*)?/usr/bin/python3 ", line)
                             for line in commands), commands
     assert not re.search(r"(^|\s)python(\s|$)", text)
+
+
+def test_the_interpreter_named_imports_dolfinx():
+    import subprocess
+
     seen = subprocess.run(["/usr/bin/python3", "-c", "import dolfinx"], capture_output=True)
     assert seen.returncode == 0, seen.stderr
 
