@@ -1,7 +1,12 @@
 """The wave equation ``u_tt + c u_t = a^2 u_xx + f`` on the (x, t) domain: the command line.
 
-    python -m app.wave                      # the paper's example 5
-    mpirun -n 2 python -m app.wave --degree 2 --nx 40 --elements 250 --xdmf out/u.xdmf
+    /usr/bin/python3 -m app.wave                      # the paper's example 5
+    mpirun -n 2 --allow-run-as-root /usr/bin/python3 -m app.wave --degree 2 --nx 40 \\
+        --elements 250 --xdmf out/u.xdmf
+
+/usr/bin/python3 is Debian's interpreter, the one that sees DOLFINx (a python3 first on
+PATH may not); ``make run`` runs the first line, with every output into out/. A missing
+output folder (out/) is made when the folder above it exists.
 
 The options (app/wave_options.py), their check, whole, before any mesh is made
 (app/wave_checks.py), and the run: PWR on the semi-discrete system element by element
@@ -194,8 +199,7 @@ def _run_and_write(argv, forms, w_max, problem, options):
         warn_initial_velocity(timings, report["v0_error"], report["eps"],
                               np.abs(result.v_final).max(initial=1.0))
     if "max_error_final" in report:
-        timings.say(f"error at t = T {report['max_error_final']:.3e}, "
-                    f"space-time L2 {report['l2_error']:.3e}")
+        timings.say(error_line(report))
     return values, result
 
 
@@ -229,6 +233,18 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
     _run_and_write([str(a) for a in (sys.argv[1:] if argv is None else argv)], forms, w_max,
                    problem, options)
     return 0
+
+
+def error_line(report) -> str:
+    """The errors as printed: what each is (absolute, relative; over which points)."""
+    def relative(key):
+        return "" if report.get(key) is None else f" (relative {report[key]:.2e})"
+
+    v = f"; max |v_h - v| {report['max_error_final_v']:.3e}" \
+        f"{relative('relative_error_final_v')}" if "max_error_final_v" in report else ""
+    return (f"at t = T over the nodes: max |u_h - u| {report['max_error_final']:.3e}"
+            f"{relative('relative_error_final')}{v}; space-time L2 ||u_h - u|| "
+            f"{report['l2_error']:.3e} (absolute)")
 
 
 if __name__ == "__main__":

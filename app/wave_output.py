@@ -9,6 +9,7 @@ The outputs take a :class:`app.results.WaveResult`, whichever method made it.
 import numpy as np
 
 from app.results import WaveResult, stability_note
+from app.wave_options import slab_mode
 
 __all__ = ["output_files", "refined_field", "run_slabs_writing_series",
            "run_tensor_writing_series", "write_level_files", "write_outputs"]
@@ -18,13 +19,21 @@ def output_files(values):
     """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
     files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx", "probe_csv",
                                             "energy", "checkpoint") if values.get(key)}
-    if values["xdmf"]:
+    if values["xdmf"]:  # in slabs too: the field written slab by slab (app/series.py)
         stem = values["xdmf"][:-len(".xdmf")]
-        series = [stem + "-series.h5", stem + "-series.xdmf"]
-        # in slabs only the u(x) series: the whole field is never in memory at once
-        in_slabs = values["slabs"] is not None or values["slab_length"] is not None
-        files["xdmf"] = series if in_slabs else [stem + ".h5", values["xdmf"], *series]
+        files["xdmf"] = [stem + ".h5", values["xdmf"], stem + "-series.h5",
+                         stem + "-series.xdmf"]
     return files
+
+
+def series_writer(values, comm, files):
+    """The u(x) series' writer of a run that writes it as it goes, and in slabs (where the
+    whole field is never in memory at once) the space-time field's too (staged)."""
+    from app.series import SeriesWriter
+
+    names = output_files(values)["xdmf"]
+    field = files.stage(names[1]) if slab_mode(values) else None
+    return SeriesWriter(files.stage(names[3]), values, comm, field=field)
 
 
 def write_outputs(values, result: WaveResult, comm):
@@ -151,18 +160,54 @@ def plot(values, result: WaveResult, path):
     from app.plots import plot_snapshots, plot_spacetime
 
     exact, x = result.exact, result.x_levels
-    t, field = result.plot_field
     report = result.report
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
-    cells = " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
-    title = (f"{values['scene'] or 'wave'}: Q{values['degree']}, {cells} x "
+    cells = f"{report['cells']} cells" if values["mesh"] is not None else \
+        " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
+    space = f"Q{values['degree']}"
+    if values["mesh"] is not None:
+        from app.spatial_mesh import file_mesh
+
+        space = file_mesh(values).space(values["degree"])
+    title = (f"{values['scene'] or 'wave'}: {space}, {cells} x "
              f"{report['elements']} elements{slabs}, {stability_note(report)}")
+    if values["mesh"] is not None:
+        return plot_mesh_file(values, result, path, title)
+    t, field = result.plot_field
     if x.ndim == 1:
         profile_exact = exact(x, t[-1]) if exact is not None else None
         plot_spacetime(path, title, x, t, field, result.u_final[0], profile_exact)
     else:
         across = int(np.count_nonzero(x[:, 1] == x[0, 1]))
         plot_snapshots(path, title, x[:across, 0], x[::across, 1], snapshot_panels(result))
+
+
+def plot_mesh_file(values, result: WaveResult, path, title):
+    """u_h at T on a plane mesh file, drawn on triangles through its nodes (a
+    quadrilateral's refined Q1 cells cut in two, a triangle's vertices), and with an exact
+    solution u and the error u_h - u at T: the values at those nodes (rank 0)."""
+    from app.plots import plot_triangles
+    from app.results import exact_at
+    from app.spatial_mesh import file_mesh
+    from meshes.mesh_file import point_keys
+
+    spatial, k = file_mesh(values), values["degree"]
+    points, cells = spatial.refined(k) if spatial.cell == "quadrilateral" else \
+        (spatial.points, spatial.cells)
+    triangles = cells if cells.shape[1] == 3 else \
+        np.concatenate([cells[:, [0, 1, 2]], cells[:, [0, 2, 3]]])
+    where = {key: i for i, key in enumerate(map(tuple, point_keys(
+        result.x_levels, spatial.extent).tolist()))}
+    rows = np.array([where[key] for key in map(tuple, point_keys(
+        points, spatial.extent).tolist())])
+    t_end = float(result.report["t_end"])
+    u = np.asarray(result.u_final[0])[rows]
+    panels = [(f"u_h, t = {t_end:.4g}", u)]
+    if result.exact is not None:
+        exact = exact_at(result.exact, result.x_levels[rows], t_end)
+        panels += [(f"exact u, t = {t_end:.4g}", exact),
+                   (f"error u_h - u, t = {t_end:.4g}", u - exact)]
+    plot_triangles(path, title, result.x_levels[rows], triangles, panels)
 
 
 def snapshot_panels(result: WaveResult) -> list:
@@ -191,23 +236,20 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     (staged) through the one series writer."""
     from contextlib import nullcontext
 
-    from app.series import SeriesWriter
     from app.tensor_wave import run_tensor_wave
 
-    writer = SeriesWriter(files.stage(output_files(values)["xdmf"][-1]), values, comm) \
-        if values["xdmf"] else nullcontext()
+    writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
     with writer as series:
         return run_tensor_wave(values, axis, comm, stability, series)
 
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
     """The slab solve (app/slabs.py), its u(x) series written slab by slab (staged)."""
-    from app.series import SeriesWriter
     from app.slabs import run_slabs
 
     if not values["xdmf"]:
         return run_slabs(values, axis, stability, comm, variant)
-    with SeriesWriter(files.stage(output_files(values)["xdmf"][1]), values, comm) as series:
+    with series_writer(values, comm, files) as series:
         # a later slab's first level is the previous slab's last
         return run_slabs(values, axis, stability, comm, variant,
                          on_slab=lambda index, grid:

@@ -365,3 +365,103 @@ def test_newmark_on_two_ranks_equals_serial(tmp_path):
 def test_newmark_refuses_pwr_only_outputs(tmp_path, capsys):
     code = run_cli(PROG, main, ["--method", "newmark", "--xdmf", str(tmp_path / "u.xdmf")])
     assert code == 2 and "--xdmf" in capsys.readouterr().err
+
+
+# a compactly supported pulse (C^3, support [7, 13]) and its d'Alembert solution while it
+# stays away from the ends: the expression language's max and conditional in a run
+BUMP = "max(0, 1 - (({s})/3)**2)**4"
+COMPACT = ["--u0", BUMP.format(s="x - 10"), "--v0", "0", "--degree", 2,
+           "--exact", f"0.5*({BUMP.format(s='x - t - 10')} + "
+                      f"({BUMP.format(s='x + t - 10')} if abs(x + t - 10) < 3 else 0))",
+           "--eps", 1e-12, *stable_axis(2, 80, 2.0)]
+
+
+@pytest.mark.parametrize("assembly", ["tensor", "spacetime"])
+def test_a_compact_pulse_written_with_max_and_a_conditional(assembly, tmp_path):
+    """The numpy view (u0, the error at T) and the UFL one (the space-time L2 error: the
+    exact solution as UFL on the space-time path, numpy at the tensor path's points)."""
+    report = report_of([*COMPACT, "--assembly", assembly], tmp_path)
+    # measured 3.8e-5 and 1.7e-4 on both paths; a pulse of height 1 whose max were a min,
+    # or whose conditional took the wrong branch, would be off by O(0.1)
+    assert report["max_error_final"] < 1e-4 and report["l2_error"] < 5e-4, report
+
+
+def test_v_at_t_has_its_own_error_a_degree_lower(tmp_path):
+    """max |v_h - v| at T and the relative errors against the CSV's columns and the
+    manufactured solution's u and u_t by hand; v_h = (u_h)_t is a polynomial of degree k - 1
+    in t: its error at T falls as h^k (Q1: 1), u's as h^2k at the nodes (Q1: 2). The slab
+    path (its own v_final) gives the figure of the whole domain."""
+    found = []
+    for nx, extra in ((40, []), (80, []), (40, ["--slabs", 2])):
+        out = tmp_path / f"{nx}{len(extra)}.csv"
+        report = report_of([*MANUFACTURED, "--degree", 1, "--eps", 1e-12,
+                            *stable_axis(1, nx, 8.0), "--final-csv", out, *extra], tmp_path)
+        _, (x, u, v) = read_csv(out)[0], read_csv(out)[1].T
+        u_exact, v_exact = np.sin(x) * np.cos(16) + 4 * x, -2 * np.sin(x) * np.sin(16) + x / 2
+        v_error = np.abs(v - v_exact).max()
+        assert report["max_error_final_v"] == pytest.approx(v_error, rel=1e-8)
+        assert report["relative_error_final_v"] == pytest.approx(
+            v_error / np.abs(v_exact).max(), rel=1e-8)
+        assert report["relative_error_final"] == pytest.approx(
+            np.abs(u - u_exact).max() / np.abs(u_exact).max(), rel=1e-8)
+        assert "absolute" in report["error_notes"]["l2_error"]
+        found.append((report["max_error_final"], report["max_error_final_v"]))
+    (u40, v40), (u80, v80), slabs = found
+    # measured: u 1.96, v 0.99 (Q2 and Q3: v 1.6 and 2.3 on these meshes, pre-asymptotic)
+    assert abs(np.log2(u40 / u80) - 2) < 0.2 and abs(np.log2(v40 / v80) - 1) < 0.2
+    assert slabs == pytest.approx((u40, v40), rel=1e-6)
+
+
+PULSE_AT_10 = "exp(-(x - 10)**2/2)"  # 2e-22 at the ends of [0, 20]
+BUMP_2D = "exp(-((x - 10)**2 + (y - 5)**2)/2)"  # on [0, 20] x [0, 10]: 1e-11 on the sides
+RECTANGLE = ["--height", 10, "--ny", 2, "--bottom", 0, "--top", 0]
+
+
+@pytest.mark.parametrize("u0, sides, refused", [
+    (f"{PULSE_AT_10} + 4.5e-5", ["--left", 0], None),     # 4.5e-5 of a scale of 1
+    (f"{PULSE_AT_10} + 2e-4", ["--left", 0], "left"),     # 2e-4 of 1
+    (f"1000*{PULSE_AT_10} + 0.05", ["--left", 0], None),  # 5e-5 of 1000
+    (f"1e-3*{PULSE_AT_10} + 4.5e-5", ["--right", 0], "right"),  # 4.5e-2 of 1e-3
+    (f"{BUMP_2D} + 9e-5*y/10", RECTANGLE, None),          # the top: 9e-5 of 1
+    (f"{BUMP_2D} + 2e-4*y/10", RECTANGLE, "top"),         # the top: 2e-4 of 1
+])
+def test_data_compatibility_is_relative_to_the_data_scale(u0, sides, refused, capsys):
+    """u0 against the Dirichlet data at t = 0 on the side nodes: a mismatch up to 1e-4 of
+    the data's scale (the largest |u0| at the nodes and |data| at t = 0) is taken, a larger
+    one refused naming the side. Before: 1e-8 (1 + |u0|) at each node (4.5e-5 refused)."""
+    argv = [*map(str, ["--u0", u0, *sides, "--nx", 4, "--elements", 2, "--t-end", 1]),
+            "--quiet"]
+    code = run_cli(PROG, main, argv)
+    err = capsys.readouterr().err.strip()
+    assert code == (0 if refused is None else 2), err
+    if refused is not None:
+        assert len(err.splitlines()) == 1 and f"--{refused}:" in err and "differ by" in err
+
+
+@pytest.mark.parametrize("t_end", [0.7, 30.0, np.pi])
+def test_the_exact_v_at_t_and_its_scale(t_end):
+    """The error block's exact v (a difference quotient in t of the exact u) against u_t by
+    hand, to 1e-9 of its size; at a turning point (T = pi: v = 0) no relative figure."""
+    from mpi4py import MPI
+
+    from app.results import add_final_errors
+
+    x = np.linspace(0.0, 1.0, 11)
+
+    def exact(x, t):
+        return np.sin(np.pi * x) * np.cos(t) + 0.2 * x * np.sin(3 * t)
+
+    v_exact = -np.sin(np.pi * x) * np.sin(t_end) + 0.6 * x * np.cos(3 * t_end)
+    if t_end == np.pi:
+        exact = lambda x, t: np.sin(np.pi * x) * np.cos(t)  # noqa: E731
+        v_exact = -np.sin(np.pi * x) * np.sin(t_end)
+    report = {}
+    add_final_errors(report, MPI.COMM_SELF, exact, x, exact(x, t_end)[None, :], t_end, 1,
+                     0.5, v_final=np.zeros_like(x))
+    assert report["max_error_final"] == 0.0 and report["l2_error"] == 0.5
+    assert report["max_error_final_v"] == pytest.approx(np.abs(v_exact).max(), rel=1e-9,
+                                                        abs=1e-12)
+    if t_end == np.pi:
+        assert report["relative_error_final_v"] is None
+    else:
+        assert report["relative_error_final_v"] == pytest.approx(1.0, rel=1e-9)
