@@ -75,17 +75,19 @@ def quiet_hdf5():
         set_auto(0, None, None)  # H5E_DEFAULT: no automatic printing
 
 
-def lagrange_element(cell, degree, shape=()):
+def lagrange_element(cell, degree, shape=(), discontinuous=False):
     """Continuous Lagrange element with equispaced nodes (the paper's nodes, Fig. 1).
 
     ``cell`` is "interval", "quadrilateral" or "hexahedron"; ``shape`` is () for a scalar,
     (n,) for an n-vector. Equispaced nodes make nodal values the values at the paper's time
-    points; the default variant of basix is GLL-warped for degree 3.
+    points; the default variant of basix is GLL-warped for degree 3. ``discontinuous``
+    gives the broken space of the same element (its matrices are the element matrices).
     """
     if _ELEMENT_FUNCTION:
         return _basix_ufl.element("Lagrange", cell, degree, lagrange_variant=_EQUISPACED,
-                                  shape=tuple(shape) or None)
-    element = _basix_ufl.create_element("Lagrange", cell, degree, _EQUISPACED)
+                                  shape=tuple(shape) or None, discontinuous=discontinuous)
+    element = _basix_ufl.create_element("Lagrange", cell, degree, _EQUISPACED,
+                                        discontinuous=discontinuous)
     return _basix_ufl.VectorElement(element, size=shape[0]) if shape else element
 
 

@@ -193,8 +193,8 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
         spatial = file_mesh(values)
         bound = frequency_bound(spatial, degree, values["alpha"]) if w_max is None \
             else w_max(values)
-        return bound, f"{spatial.space(degree)} on the {len(spatial.cells)} cells of " \
-            f"{values['mesh']}"
+        return bound, f"{_own(w_max)}{spatial.space(degree)} on the {len(spatial.cells)} " \
+            f"cells of {values['mesh']}"
     sizes = element_sizes(values)
     bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
         else w_max(values)
@@ -202,7 +202,13 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
     where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
     space = f"P{degree} in x" if len(sizes) == 1 else \
         f"Q{degree} in ({', '.join(names)})"
-    return bound, f"{space} with {where}"
+    return bound, f"{_own(w_max)}{space} with {where}"
+
+
+def _own(w_max) -> str:
+    """Where a script's w_max comes from, when it says (app.user_forms.FormFrequency)."""
+    where = getattr(w_max, "where", None)
+    return f"{where}, " if where else ""
 
 
 def stability_figures(values, axis, w_max=None):

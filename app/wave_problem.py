@@ -176,11 +176,25 @@ def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None)
     """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
 
     Returns (problem, bcs, columns, UFL forms); ``variant`` is a script's own forms and
-    problem (None: the wave's).
+    problem (None: the wave's). A script's forms are checked (app/user_forms.py), and in
+    every form the mesh's time coordinate is the run's time (a slab mesh stands for later
+    slabs: :func:`app.user_forms.global_time`).
     """
     from app.columns import TimeColumns
-    from app.compat import function_space, lagrange_element
     from meshes.grading import refined_levels
+
+    variant = variant or Variant()
+    problem, node_lines = spacetime_problem(values, comm, t_nodes, variant)
+    bcs = problem.boundary_conditions()
+    columns = TimeColumns(problem.V, refined_levels(t_nodes, values["degree"]), node_lines)
+    return problem, bcs, columns, problem_forms(problem, variant)
+
+
+def spacetime_problem(values: dict, comm, t_nodes, variant: Variant,
+                      discontinuous: bool = False) -> tuple:
+    """(problem, node lines) on the space-time mesh of ``t_nodes``: Q_k of the run's
+    degree, or its broken space with ``discontinuous`` (for element matrices)."""
+    from app.compat import function_space, lagrange_element
     from meshes.spacetime import create_spacetime_mesh, spatial_levels
 
     degree = values["degree"]
@@ -192,13 +206,24 @@ def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None)
         side_tags, node_lines = None, spatial_levels(extent, cells, degree)
     dimension = mesh.topology.dim - 1
     cell = "quadrilateral" if dimension == 1 else "hexahedron"
-    variant = variant or Variant()
     V = function_space(mesh, lagrange_element(cell, degree,
-                                              variant.problem.value_shape(dimension)))
-    problem = variant.problem(values, mesh, facet_tags, V, side_tags)
-    bcs = problem.boundary_conditions()
-    columns = TimeColumns(V, refined_levels(t_nodes, degree), node_lines)
-    return problem, bcs, columns, (variant.forms or type(problem).default_forms)(problem)
+                                              variant.problem.value_shape(dimension),
+                                              discontinuous))
+    return variant.problem(values, mesh, facet_tags, V, side_tags), node_lines
+
+
+def problem_forms(problem: WaveProblem, variant: Variant) -> dict:
+    """The UFL forms of a problem: a script's own (checked) or the problem's default, with
+    the mesh's time coordinate made the run's time."""
+    from app.user_forms import check_forms, global_time
+
+    if variant.forms is None:
+        forms = type(problem).default_forms(problem)
+        if type(problem) is not WaveProblem:  # a script's problem: its forms are its own
+            check_forms(forms)
+    else:
+        forms = check_forms(variant.forms(problem))
+    return global_time(problem, forms)
 
 
 def file_spacetime_mesh(values: dict, comm, t_nodes) -> tuple:
