@@ -105,6 +105,16 @@ def _spacetime_levels(values, axis, result) -> None:
 
 
 def _run(values, axis, stability, comm, variant, files):
+    """The run of the chosen method, its answer checked for growth (app/growth.py: a run
+    that blew up ends with exit 1)."""
+    from app.growth import check_growth
+
+    result = _run_method(values, axis, stability, comm, variant, files)
+    check_growth(values, axis.nodes, result, comm)
+    return result
+
+
+def _run_method(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":

@@ -157,3 +157,17 @@ def _quiet_dolfinx():
     from app.compat import quiet_logging
 
     quiet_logging()
+
+
+def blown_up(prog, main, argv, capsys, out) -> float:
+    """Run a command line that must blow up: exit code 1, one line saying so, no ``out``
+    left; returns the size of the answer the line gives (max |u(T)|)."""
+    import re
+
+    from app.options import run_cli
+
+    assert run_cli(prog, main, [*map(str, argv), "--quiet", "--json", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the answer blew up" in err[0], err
+    assert not out.exists()
+    return float(re.search(r"max \|u\(T\)\| = ([^,;]+)", err[0]).group(1))

@@ -19,6 +19,7 @@ from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,
     assert_same_to_round_off,
+    blown_up,
     dense_matrices,
     reports_by_rank,
     run_module,
@@ -188,8 +189,8 @@ def test_newmark_steps_past_the_2d_limit_are_refused_and_blow_up(tmp_path, capsy
     assert len(err) == 1 and "--elements" in err[0] and "unstable Newmark steps" in err[0], err
     w_max = wave_frequency_bound(1, 1.0, 0.5, 0.5)
     assert f"w_max = {w_max:.4g}" in err[0]
-    _, _, rows = run([*SQUARE, "--allow-unstable"], tmp_path)
-    assert np.abs(rows[:, 2]).max() > 10.0  # the refusal is right: it blows up
+    # the refusal is right: it blows up, and let through it ends with exit 1
+    assert blown_up(PROG, main, [*SQUARE, "--allow-unstable"], capsys, tmp_path / "p.json") > 100
     at = SQUARE.index("--elements")  # 20 % more steps, within the limit: bounded
     _, _, rows = run([*SQUARE[:at], *uniform(30.0, 120)], tmp_path)
     assert np.abs(rows[:, 2]).max() < 1.5

@@ -20,6 +20,7 @@ from tests.conftest import (
     REPO,
     assert_same_figures,
     assert_same_to_round_off,
+    blown_up,
     read_series,
     reports_by_rank,
     run_module,
@@ -128,11 +129,11 @@ def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch)
     assert not out.exists()
 
 
-def test_allow_unstable_runs_and_the_error_is_large(tmp_path):
-    report = report_of(["--degree", 2, "--nx", 20, "--elements", 20, *PULSE,
-                        "--allow-unstable"], tmp_path)
-    assert report["stability_ratio"] > 6
-    assert report["max_error_final"] > 1e3
+def test_allow_unstable_runs_and_its_blow_up_ends_with_exit_1(tmp_path, capsys):
+    """Past the limit the run goes on, and its growth is the answer's end: exit 1."""
+    size = blown_up(PROG, main, ["--degree", 2, "--nx", 20, "--elements", 20, *PULSE,
+                                 "--allow-unstable"], capsys, tmp_path / "r.json")
+    assert size > 1e3  # |u0| <= 1, and the exact solution too
 
 
 def test_paper_example_5_sits_on_the_edge_and_stays_bounded(tmp_path, capsys):

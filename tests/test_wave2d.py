@@ -17,6 +17,7 @@ from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,
     assert_same_to_round_off,
+    blown_up,
     largest_frequency,
     read_series,
     reports_by_rank,
@@ -201,8 +202,8 @@ def test_stabilized_stays_bounded_where_plain_is_refused(tmp_path, capsys):
     assert run_cli(PROG, main, [*map(str, args), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unstable" in err[0] and "--stabilization projection" in err[0]
-    plain = run([*args, "--allow-unstable"], tmp_path, "plain")[2]
-    assert np.abs(plain[:, 2]).max() > 10.0  # the refusal is right: it blows up
+    # the refusal is right: it blows up, and let through it ends with exit 1
+    assert blown_up(PROG, main, [*args, "--allow-unstable"], capsys, tmp_path / "p.json") > 100
     stabilized = run([*args, "--stabilization", "projection"], tmp_path, "stabilized")[2]
     assert np.abs(stabilized[:, 2]).max() < 1.5  # |u0| <= 1, and the energy is kept
 
