@@ -6,7 +6,7 @@ and guarded by their own operator.
 - :func:`global_time`: the mesh's time coordinate ``SpatialCoordinate(mesh)[time]`` is the
   run's time t in every form, also on a slab mesh that stands for later slabs (t = mesh
   time + tau; ``problem.t`` is that already);
-- :func:`form_frequency`: w_max of the form's own spatial operator for the stability guard
+- :func:`element_frequency`: w_max of the form's own spatial operator for the stability guard
   when the script gives no ``w_max``: the element bound ``max_e sqrt(lambda_max(K_e,
   M_e))`` (as for mesh files, app/spatial_mesh.py), with K_e and M_e taken from the
   assembled element matrices of ``a`` on one time element.
@@ -21,8 +21,7 @@ import numpy as np
 
 from app.errors import InputError
 
-__all__ = ["FORM_KEYS", "FormFrequency", "check_forms", "check_w_max", "form_frequency",
-           "global_time"]
+__all__ = ["FORM_KEYS", "check_forms", "check_w_max", "element_frequency", "global_time"]
 
 FORM_KEYS = {"a": 2, "a_final": 2, "a_penalty": 2, "L": 1, "L_penalty": 1}  # key: arity
 MAY_BE_NONE = ("L", "L_penalty")  # no source; v0 = 0
@@ -128,50 +127,28 @@ def check_w_max(w_max) -> None:
                              f"{type(w_max).__name__} (e.g. w_max=lambda values: {w_max!r})")
 
 
-class FormFrequency:
-    """w_max of a script's forms as ``w_max(values)`` for the guard: :func:`form_frequency`
-    on the run's largest time element, computed on the first call (collective)."""
+def element_frequency(problem, form) -> float:
+    """max_e sqrt(lambda_max(K_e, M_e)) of the bilinear UFL ``form`` (a script's ``a``) of
+    a problem on one time element [t0, t0 + h], in the broken space (collective).
 
-    where = "the element bound of the script's form a"
-
-    def __init__(self, variant, t_nodes, comm):
-        self.variant, self.t_nodes, self.comm, self.value = variant, t_nodes, comm, None
-
-    def __call__(self, values) -> float:
-        if self.value is None:
-            h = float(np.diff(self.t_nodes).max())
-            start = float(self.t_nodes[0])
-            self.value = form_frequency(values, self.variant, (start, start + h), self.comm)
-        return self.value
-
-
-def form_frequency(values, variant, t_nodes, comm) -> float:
-    """max_e sqrt(lambda_max(K_e, M_e)) of the form ``a`` on one time element [t0, t0 + h]
-    (collective).
-
-    The form is taken as ``int -v_t m u_t + v c u_t + k(u, v)``: on the broken space of the
-    element its element matrix A_e gives, with u = phi_j, v = phi_i (constant in t),
-    ``h K_e``; with u = phi_j (t - t0), v = phi_i (t - t0 - h/2), ``h^3 K_e / 12 - h M_e``
-    (the damping's ``int (t - t0 - h/2) dt`` is 0). A mass part that is not positive
-    definite has no frequencies: refused.
+    The form is taken as ``int -v_t m u_t + v c u_t + k(u, v)``: its element matrix A_e
+    gives, with u = phi_j, v = phi_i (constant in t), ``h K_e``; with u = phi_j (t - t0),
+    v = phi_i (t - t0 - h/2), ``h^3 K_e / 12 - h M_e`` (the damping's ``int (t - t0 - h/2)
+    dt`` is 0). A mass part that is not positive definite has no frequencies: refused.
     """
     import dolfinx.fem.petsc
     from mpi4py import MPI
 
     from app.compat import compile_forms, quiet_logging
-    from app.wave_problem import problem_forms, spacetime_problem
 
     quiet_logging()
-    problem = spacetime_problem(values, comm, np.asarray(t_nodes, dtype=float), variant,
-                                discontinuous=True)[0]
-    form = compile_forms({"a": problem_forms(problem, variant)["a"]})["a"]
-    A = dolfinx.fem.petsc.assemble_matrix(form)
+    A = dolfinx.fem.petsc.assemble_matrix(compile_forms({"a": form})["a"])
     A.assemble()
     blocks, times = _element_blocks(A, problem.V)
     A.destroy()
     largest = _largest_eigenvalue(blocks, times, problem.V.dofmap.index_map_bs,
-                                  problem.dimension, values["degree"])
-    return float(np.sqrt(max(comm.allreduce(largest, op=MPI.MAX), 0.0)))
+                                  problem.dimension, problem.values["degree"])
+    return float(np.sqrt(max(problem.mesh.comm.allreduce(largest, op=MPI.MAX), 0.0)))
 
 
 def _element_blocks(A, V) -> tuple:

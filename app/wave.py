@@ -33,7 +33,8 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
-    from app.user_forms import FormFrequency, check_w_max
+    from app.user_forms import check_w_max
+    from app.wave_checks import FormFrequency
     from app.wave_problem import Variant, WaveProblem
 
     check_w_max(w_max)

@@ -69,6 +69,29 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 
+class FormFrequency:
+    """w_max of a script's forms as ``w_max(values)``, for the guard when the script gives
+    none: the element bound of its form ``a`` (:func:`app.user_forms.element_frequency`) on
+    the broken space of one time element, the run's largest, computed on the first call
+    (collective)."""
+
+    where = "the element bound of the script's form a"
+
+    def __init__(self, variant, t_nodes, comm):
+        self.variant, self.t_nodes, self.comm, self.value = variant, t_nodes, comm, None
+
+    def __call__(self, values) -> float:
+        if self.value is None:
+            from app.user_forms import element_frequency
+            from app.wave_problem import problem_forms, spacetime_problem
+
+            start, h = float(self.t_nodes[0]), float(np.diff(self.t_nodes).max())
+            problem = spacetime_problem(values, self.comm, np.array([start, start + h]),
+                                        self.variant, discontinuous=True)[0]
+            self.value = element_frequency(problem, problem_forms(problem, self.variant)["a"])
+        return self.value
+
+
 def check_dimension(values):
     """--height and --ny, --depth and --nz together, --mesh and --boundary
     (app/spatial_mesh.py); the sides, methods and outputs of each dimension."""

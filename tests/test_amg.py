@@ -14,11 +14,12 @@ from app.wave import execute
 from tests.conftest import serial_and_two_ranks
 
 # plain PWR beyond its stability limit on purpose (a short run, compared solver against
-# solver, not against the exact solution): the shifts are those of the real runs' elements
+# solver, not against the exact solution): the shifts are those of the real runs' elements;
+# short enough that the growth stays below the growth check's (app/growth.py)
 TWO_D = ["--allow-unstable", "--length", 2, "--height", 1, "--nx", 8, "--ny", 6, "--t-end", 0.9,
          "--u0", "sin(pi*x/2)*cos(pi*y)", "--v0", "y", "--left", "0", "--elements", 12]
-ONE_D = ["--allow-unstable", "--length", 1, "--nx", 16, "--t-end", 1.3, "--u0", "sin(pi*x)",
-         "--v0", "x", "--force", "cos(7*x)*t", "--right", "0", "--elements", 14]
+ONE_D = ["--allow-unstable", "--length", 1, "--nx", 16, "--t-end", 0.65, "--u0", "sin(pi*x)",
+         "--v0", "x", "--force", "cos(7*x)*t", "--right", "0", "--elements", 7]
 GROUPS = {1: 1, 2: 1, 3: 2}  # spatial solves of a later element: real shifts and pairs
 
 

@@ -11,7 +11,7 @@ from app.options import run_cli
 from app.stability import wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import blown_up, largest_frequency, run_module
-from tests.test_wave import MANUFACTURED, PULSE, read_csv, stable_axis
+from tests.test_wave import MANUFACTURED, read_csv, stable_axis
 
 # the case: example 5 (20 P1 cells on [0, 20], T = 50) with the speed
 # a(x) = 1 + 0.5 sin x and --alpha left at 1; 56 elements are 0.909 of the limit of a = 1
@@ -74,15 +74,15 @@ def test_a_form_without_w_max_gets_the_bound_of_its_operator(sizes, degree):
     from mpi4py import MPI
 
     from app.options import resolve
-    from app.user_forms import form_frequency
     from app.wave import OPTIONS, element_sizes
+    from app.wave_checks import FormFrequency
     from app.wave_options import expression_variables
     from app.wave_problem import Variant
 
     values = resolve(OPTIONS, [*map(str, sizes), "--degree", str(degree), "--alpha", "1.7"],
                      PROG, "", "wave", variables=expression_variables)
-    bound = form_frequency(values, Variant(lambda problem: problem.default_forms()),
-                           (0.5, 0.8), MPI.COMM_WORLD)
+    bound = FormFrequency(Variant(lambda problem: problem.default_forms()),
+                          np.array([0.5, 0.8, 0.9]), MPI.COMM_WORLD)(values)
     expected = wave_frequency_bound(degree, 1.7, *element_sizes(values))
     assert bound == pytest.approx(expected, rel=1e-10, abs=0)
 
