@@ -68,10 +68,9 @@ def check_growth(values: dict, t_nodes, result, comm) -> None:
     SolveError with its size against the data's scale."""
     from app.results import exact_at
 
-    verdict = None
+    verdict, scale = None, data_scale(values, t_nodes)  # collective on a mesh file
     if comm.rank == 0:
         u, v = np.asarray(result.u_final, dtype=float), np.asarray(result.v_final, dtype=float)
-        scale = data_scale(values, t_nodes)
         if result.exact is not None and result.x_levels is not None:
             scale += float(np.abs(exact_at(result.exact, result.x_levels, t_nodes[-1])).max())
         size = float(np.abs(u).max(initial=0.0)) if np.isfinite(u).all() else np.inf
