@@ -201,9 +201,11 @@ def test_a_number_as_w_max_is_one_line(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_the_mesh_time_coordinate_is_the_run_time_under_slabs(tmp_path):
-    """A speed and a source written with SpatialCoordinate(mesh)[1] (slab-local on a slab
-    mesh before): slabs give the whole domain's answer, and that of problem.t."""
+@pytest.mark.parametrize("where", ["a", "L"])
+def test_the_mesh_time_coordinate_is_the_run_time_under_slabs(where, tmp_path):
+    """A speed (in a: every slab rebuilt) or a source (in L alone: one slab mesh stands for
+    the later ones, t = mesh time + tau) written with SpatialCoordinate(mesh)[1], slab-local
+    before: 4 slabs give the whole domain's answer, and that of problem.t."""
     def pulsing(use_mesh_time):
         def forms(problem):
             import ufl
@@ -211,19 +213,40 @@ def test_the_mesh_time_coordinate_is_the_run_time_under_slabs(tmp_path):
             made = problem.default_forms()
             t = ufl.SpatialCoordinate(problem.mesh)[1] if use_mesh_time else problem.t
             u, v = ufl.TrialFunction(problem.V), ufl.TestFunction(problem.V)
-            made["a"] += 0.3 * ufl.sin(t) * u.dx(0) * v.dx(0) * ufl.dx
-            made["L"] += 0.1 * t * ufl.cos(problem.x) * v * ufl.dx
+            if where == "a":
+                made["a"] += 0.3 * ufl.sin(t) * u.dx(0) * v.dx(0) * ufl.dx
+            else:
+                made["L"] += 0.1 * t * ufl.cos(problem.x) * v * ufl.dx
             return made
         return forms
 
     base = [*MANUFACTURED, "--degree", 1, "--eps", 1e-12, *stable_axis(1, 12, 2.0, safety=0.5)]
-    finals = {}
+    finals, reports = {}, {}
     for name, extra, use in (("whole", [], True), ("slabs", ["--slabs", 4], True),
                              ("problem_t", ["--slabs", 4], False)):
         out = tmp_path / f"{name}.csv"
-        assert main([*map(str, [*base, *extra]), "--final-csv", str(out), "--quiet"],
-                    forms=pulsing(use)) == 0
+        assert main([*map(str, [*base, *extra]), "--final-csv", str(out), "--json",
+                     str(out.with_suffix(".json")), "--quiet"], forms=pulsing(use)) == 0
         finals[name] = read_csv(out)[1]
+        reports[name] = json.loads(out.with_suffix(".json").read_text())
     scale = np.abs(finals["whole"]).max()
     assert np.abs(finals["slabs"] - finals["whole"]).max() < 1e-11 * scale
     assert np.abs(finals["problem_t"] - finals["whole"]).max() < 1e-11 * scale
+    # a time-dependent matrix is rebuilt for each slab; a source alone keeps the later shape
+    assert reports["slabs"]["slab_shapes"] == (4 if where == "a" else 2)
+
+
+def test_the_data_scale_sums_each_datum_over_the_run():
+    """S = max|u0| + T max|v0| + T^2 max|f| + max|side data| (here each largest at x = 0
+    or at t = T), by hand."""
+    from app.growth import data_scale
+    from app.options import resolve
+    from app.wave import OPTIONS
+    from app.wave_options import expression_variables
+
+    T = 1.5
+    values = resolve(OPTIONS, ["--u0", "2*cos(x)", "--v0", "-3", "--force", "t*cos(x)",
+                               "--left", "2 + t**2", "--t-end", str(T)], PROG, "", "wave",
+                     variables=expression_variables)
+    expected = 2 + 3 * T + T**2 * T + (2 + T**2)
+    assert data_scale(values, np.linspace(0.0, T, 7)) == pytest.approx(expected, rel=1e-12)
