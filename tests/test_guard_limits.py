@@ -62,7 +62,7 @@ def test_numpy_element_frequencies_are_the_known_ones():
 @pytest.fixture
 def before_solve(monkeypatch):
     """A wave run up to its solve, as the command line does it: every check, nothing built."""
-    monkeypatch.setattr(wave, "solve", lambda *args: types.SimpleNamespace(report={}))
+    monkeypatch.setattr(wave, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
 
     def run(*args, w_max=None):
         return wave.execute([str(a) for a in args], w_max=w_max)[0]

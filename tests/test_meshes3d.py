@@ -197,7 +197,7 @@ def test_3d_stability_guard_at_the_dense_largest_frequency(degree, factor, path,
 
     from app import wave
 
-    monkeypatch.setattr(wave, "solve", lambda *args: types.SimpleNamespace(report={}))
+    monkeypatch.setattr(wave, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
     cells, extent = (2, 3, 2), (1.0, 1.2, 0.5)
     h = factor * LIMITS[degree] / dense_box_frequency(degree, cells, extent)
     argv = [*box(None, degree, sides=(), extent=extent, cells=cells), "--u0", "0",
