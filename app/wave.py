@@ -33,11 +33,9 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
-    from app.user_forms import check_w_max
-    from app.wave_checks import FormFrequency
+    from app.wave_checks import guard_frequency
     from app.wave_problem import Variant, WaveProblem
 
-    check_w_max(w_max)
     variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
@@ -62,9 +60,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     components = int(np.prod(variant.problem.value_shape(dimension)))
     check_wave_size(values, components, ranks_on_this_machine(comm), comm.size)
     axis = build_time_axis(values)
-    if w_max is None and (forms is not None or variant.problem is not WaveProblem) and \
-            values["method"] == "pwr" and values["stabilization"] == "none":
-        w_max = FormFrequency(variant, axis.nodes, comm)  # the bound of the script's own form
+    w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
     from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx

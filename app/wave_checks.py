@@ -69,6 +69,20 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 
+def guard_frequency(w_max, variant, values, t_nodes, comm, custom_forms: bool):
+    """The ``w_max`` the guard takes: a script's own (refused unless a function), for a
+    script's forms or problem without one on plain PWR the bound of its own form ``a``
+    (:class:`FormFrequency`; not --alpha's), else None (the built-in form's bound)."""
+    from app.user_forms import check_w_max
+    from app.wave_problem import WaveProblem
+
+    check_w_max(w_max)
+    if w_max is None and (custom_forms or variant.problem is not WaveProblem) and \
+            values["method"] == "pwr" and values["stabilization"] == "none":
+        return FormFrequency(variant, t_nodes, comm)
+    return w_max
+
+
 class FormFrequency:
     """w_max of a script's forms as ``w_max(values)``, for the guard when the script gives
     none: the element bound of its form ``a`` (:func:`app.user_forms.element_frequency`) on
