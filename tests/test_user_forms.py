@@ -134,7 +134,7 @@ def test_a_large_bounded_answer_is_not_growth(tmp_path):
 def test_growth_is_judged_alike_on_two_ranks(tmp_path):
     result = run_module("app.wave", "--elements", 30, "--allow-unstable", "--quiet",
                         "--json", tmp_path / "r.json", ranks=2)
-    ours = [line for line in result.stderr.splitlines() if line.startswith("python -m app")]
+    ours = [line for line in result.stderr.splitlines() if line.startswith(PROG)]
     assert result.returncode == 1 and len(ours) == 1 and "the answer blew up" in ours[0], \
         result.stderr
     assert "Traceback" not in result.stderr
