@@ -33,6 +33,7 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
+    from app.wave_checks import guard_frequency
     from app.wave_problem import Variant, WaveProblem
 
     variant = Variant(forms, problem or WaveProblem)
@@ -59,6 +60,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     components = int(np.prod(variant.problem.value_shape(dimension)))
     check_wave_size(values, components, ranks_on_this_machine(comm), comm.size)
     axis = build_time_axis(values)
+    w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
     from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
@@ -100,6 +102,16 @@ def _spacetime_levels(values, axis, result) -> None:
 
 
 def _run(values, axis, stability, comm, variant, files):
+    """The run of the chosen method, its answer checked for growth (app/growth.py: a run
+    that blew up ends with exit 1)."""
+    from app.growth import check_growth
+
+    result = _run_method(values, axis, stability, comm, variant, files)
+    check_growth(values, axis.nodes, result, comm)
+    return result
+
+
+def _run_method(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":

@@ -69,6 +69,43 @@ def check(values, axis, comm_size=1, w_max=None):
     return stability_figures(values, axis, w_max)
 
 
+def guard_frequency(w_max, variant, values, t_nodes, comm, custom_forms: bool):
+    """The ``w_max`` the guard takes: a script's own (refused unless a function), for a
+    script's forms or problem without one on plain PWR the bound of its own form ``a``
+    (:class:`FormFrequency`; not --alpha's), else None (the built-in form's bound)."""
+    from app.user_forms import check_w_max
+    from app.wave_problem import WaveProblem
+
+    check_w_max(w_max)
+    if w_max is None and (custom_forms or variant.problem is not WaveProblem) and \
+            values["method"] == "pwr" and values["stabilization"] == "none":
+        return FormFrequency(variant, t_nodes, comm)
+    return w_max
+
+
+class FormFrequency:
+    """w_max of a script's forms as ``w_max(values)``, for the guard when the script gives
+    none: the element bound of its form ``a`` (:func:`app.user_forms.element_frequency`) on
+    the broken space of one time element, the run's largest, computed on the first call
+    (collective)."""
+
+    where = "the element bound of the script's form a"
+
+    def __init__(self, variant, t_nodes, comm):
+        self.variant, self.t_nodes, self.comm, self.value = variant, t_nodes, comm, None
+
+    def __call__(self, values) -> float:
+        if self.value is None:
+            from app.user_forms import element_frequency
+            from app.wave_problem import problem_forms, spacetime_problem
+
+            start, h = float(self.t_nodes[0]), float(np.diff(self.t_nodes).max())
+            problem = spacetime_problem(values, self.comm, np.array([start, start + h]),
+                                        self.variant, discontinuous=True)[0]
+            self.value = element_frequency(problem, problem_forms(problem, self.variant)["a"])
+        return self.value
+
+
 def check_dimension(values):
     """--height and --ny, --depth and --nz together, --mesh and --boundary
     (app/spatial_mesh.py); the sides, methods and outputs of each dimension."""
@@ -193,8 +230,8 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
         spatial = file_mesh(values)
         bound = frequency_bound(spatial, degree, values["alpha"]) if w_max is None \
             else w_max(values)
-        return bound, f"{spatial.space(degree)} on the {len(spatial.cells)} cells of " \
-            f"{values['mesh']}"
+        return bound, f"{_own(w_max)}{spatial.space(degree)} on the {len(spatial.cells)} " \
+            f"cells of {values['mesh']}"
     sizes = element_sizes(values)
     bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
         else w_max(values)
@@ -202,7 +239,13 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
     where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
     space = f"P{degree} in x" if len(sizes) == 1 else \
         f"Q{degree} in ({', '.join(names)})"
-    return bound, f"{space} with {where}"
+    return bound, f"{_own(w_max)}{space} with {where}"
+
+
+def _own(w_max) -> str:
+    """Where a script's w_max comes from, when it says (app.user_forms.FormFrequency)."""
+    where = getattr(w_max, "where", None)
+    return f"{where}, " if where else ""
 
 
 def stability_figures(values, axis, w_max=None):
