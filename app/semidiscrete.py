@@ -18,8 +18,8 @@ from petsc4py import PETSc
 from app.errors import SolveError
 from app.results import WaveResult, add_final_errors, report_header
 
-__all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "march_ode", "ode_system",
-           "run_stepped_wave", "semidiscrete_wave"]
+__all__ = ["SemiDiscrete", "assemble_forms", "eliminate_fixed", "final_state", "march_ode",
+           "ode_system", "run_stepped_wave", "semidiscrete_wave"]
 
 
 @dataclass
@@ -127,7 +127,7 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     if not stepper.finite():
         raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
     with timings("postprocess"):
-        x_levels, u_final, v_final = _final_state(system, stepper, comm)
+        x_levels, u_final, v_final = final_state(system, stepper, comm)
         report = report_header(values, comm, method, system.V.dofmap.index_map.size_global,
                                steps, axis.t_end)
         report.update(steps=steps, **extra)
@@ -184,7 +184,7 @@ def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
     return l2
 
 
-def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
+def final_state(system: SemiDiscrete, stepper, comm) -> tuple:
     """(positions, u as one row, v) of the stepper's state on rank 0 (None elsewhere):
     x increasing in one space dimension, points sorted by their last coordinate first: by
     y, then x in two, by z, then y, then x in three."""
@@ -201,7 +201,8 @@ def _final_state(system: SemiDiscrete, stepper, comm) -> tuple:
     return xs[order], us[order][None, :], vs[order]
 
 
-def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> SemiDiscrete:
+def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
+                      mesh=None) -> SemiDiscrete:
     """The semi-discretization in space of a wave run, assembled, its data at t0: P_k on the
     interval [0, L], Q_k on the rectangle [0, L] x [0, H] (``--height``) or the box
     [0, L] x [0, H] x [0, D] (``--depth``), P_k or Q_k on the cells of a mesh file.
@@ -209,7 +210,9 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
     ``coordinates`` are the owned DOFs' positions, x (shape (n,)) or points (shape (n, d)),
     on the interval, rectangle and box moved onto the exact node lines so that outputs sort
     and match them as the PWR run's (a mesh's coordinates carry round-off).
-    ``load_degree`` is the load's quadrature degree (None: its integrand's estimate).
+    ``load_degree`` is the load's quadrature degree (None: its integrand's estimate);
+    ``mesh`` a mesh of the interval of the run's own (app/adapt_mesh.py: a graded one, its
+    coordinates as they are) in place of the uniform one.
     """
     from dolfinx import fem
 
@@ -219,7 +222,7 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
 
     k, data = values["degree"], boundary_data(values)
     with timings("mesh"):
-        mesh, grid = _domain(comm, values)
+        mesh, grid = _domain(comm, values) if mesh is None else (mesh, ((values["length"],),))
         dimension = mesh.topology.dim
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
         time = fem.Constant(mesh, float(t0))
@@ -245,8 +248,18 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None) -> Sem
         u0, v0 = (values[key].evaluate(**at_dofs) for key in ("u0", "v0"))
     return SemiDiscrete(matrices["m"], matrices["k"], matrices.get("c"), u0, v0, force_at,
                         (first + fixed_local).astype(PETSc.IntType), fixed_values,
-                        "f" in forms, V, points.T.copy() if grid is None else
-                        _on_node_lines(points, *grid, k))
+                        "f" in forms, V, _coordinates(points, grid, k))
+
+
+def _coordinates(points, grid, degree):
+    """The owned DOFs' positions: on the node lines of a uniform grid (extent, cells),
+    as they are on a mesh file (grid None, points (n, d)) or a graded interval (grid
+    (extent,), x (n,))."""
+    if grid is None:
+        return points.T.copy()
+    if len(grid) == 1:
+        return points[0].copy()
+    return _on_node_lines(points, *grid, degree)
 
 
 def _domain(comm, values):

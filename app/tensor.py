@@ -190,6 +190,15 @@ class TensorPWR:
             self.levels[self.fixed_local, -1] = self.system.fixed_values(t0)
         self._slopes = None
 
+    def resume(self, t: float, u: np.ndarray, reaction: np.ndarray) -> None:
+        """Continue at t from a state handed over (another mesh's): the displacement u and
+        the reaction of the element before (the next step is a later element); v is then
+        ``system.v0`` until that step."""
+        self.t = t
+        self.levels[:, -1] = u
+        self.reaction = np.array(reaction, dtype=float)
+        self._slopes = None
+
     def _loads(self, element: _Element, t: float) -> np.ndarray:
         """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1), or
         None without a load."""

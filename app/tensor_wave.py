@@ -13,7 +13,8 @@ import numpy as np
 from app.errors import InputError
 from app.results import WaveResult
 
-__all__ = ["assembly_keys", "check_tensor", "run_tensor_wave", "spacetime_load_degrees"]
+__all__ = ["assembly_keys", "check_tensor", "load_degrees", "run_tensor_wave",
+           "spacetime_load_degrees", "tensor_report", "tensor_stepper"]
 
 
 def assembly_keys(values) -> dict:
@@ -46,7 +47,7 @@ def _conditions(values, custom_forms, problem) -> list:
          "--assembly tensor hands off weakly: drop --handoff or use --assembly spacetime"),
         (bool(values["petsc_option"]), "petsc_option", "--petsc-option",
          "not with --assembly tensor"),
-        (in_slabs is not None, in_slabs or "slabs",
+        (in_slabs is not None and not values.get("adapt"), in_slabs or "slabs",
          f"slabs asked (--{(in_slabs or '').replace('_', '-')}): the space-time slab solve",
          None),
     ]
@@ -58,6 +59,11 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     holds; ``tensor`` where a condition holds is refused (one line naming the option),
     except slabs, which the tensor path steps element by element to the same numbers."""
     asked = values["assembly"]
+    if values.get("adapt"):  # graded meshes in x: the tensor path only
+        from app.adapt import check_adapt
+
+        check_adapt(values)
+        asked = "tensor"
     if asked == "spacetime":
         values["assembly_reason"] = "asked for (--assembly spacetime)"
         return
@@ -70,10 +76,11 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
             _check_extrudes(values, reason)
             values["assembly"], values["assembly_reason"] = "spacetime", f"auto: {reason}"
             return
-    values["assembly"] = "tensor"
-    values["assembly_reason"] = "asked for (--assembly tensor)" if asked == "tensor" else \
+    values["assembly_reason"] = "--adapt (graded meshes in x)" if values.get("adapt") else \
+        "asked for (--assembly tensor)" if values["assembly"] == "tensor" else \
         "auto: the problem separates (the built-in wave form, coefficients constant in t, " \
         "the weak hand-off)"
+    values["assembly"] = "tensor"
 
 
 def _check_extrudes(values, reason) -> None:
@@ -194,36 +201,53 @@ def _spatial_error(values, V, exact):
     return error
 
 
+def load_degrees(values) -> dict:
+    """The quadrature degrees of the run's loads (:func:`spacetime_load_degrees`, or "own"
+    for the penalty's data without a space-time mesh) and ``points``, the load's Gauss
+    points in t."""
+    degrees = spacetime_load_degrees(values)
+    if degrees is None:
+        degrees = {} if values["v0"].is_zero() else {"L_penalty": "own"}
+        return {**degrees, "points": values["degree"] + 2}
+    return {**degrees, "points": (degrees.get("L", 0) + 2) // 2}
+
+
+def tensor_stepper(values, comm, system, degrees):
+    """The :class:`app.tensor.TensorPWR` of the run on a semi-discrete system (not yet
+    started), its loads at ``degrees`` (:func:`load_degrees`)."""
+    from app.exact import wave_exact_solution
+    from app.solver import choose_solver
+    from app.tensor import TensorPWR
+
+    return TensorPWR(
+        system, values["degree"], values["eps"], values["stabilization"] == "projection",
+        damping=values["damping"] or None,
+        solver=choose_solver(values["solver"], comm.size, stepping=True,
+                             size=system.M.getSize()[0]),
+        rtol=values["solver_rtol"],
+        v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
+        load_points=degrees["points"],
+        error=_spatial_error(values, system.V, wave_exact_solution(values)))
+
+
 def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
     """The PWR wave on the semi-discrete system: the first element coupled with the
     penalty, every later one decoupled in time; returns the run's WaveResult. Each
     element's levels go to the field outputs (:func:`_level_outputs`): the u(x) series
     (``series``, a :class:`app.series.SeriesWriter`), the plot, the whole field."""
-    from app.exact import wave_exact_solution
     from app.semidiscrete import run_stepped_wave
-    from app.solver import choose_solver
-    from app.tensor import TensorPWR
     from meshes.grading import refined_levels
 
+    if values.get("adapt"):
+        from app.adapt import run_adaptive_wave
+
+        return run_adaptive_wave(values, axis, comm, stability)
     k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
-    degrees = spacetime_load_degrees(values)
-    load_points = k + 2
-    if degrees is None:
-        degrees = {} if values["v0"].is_zero() else {"L_penalty": "own"}
-    else:
-        load_points = (degrees.get("L", 0) + 2) // 2
+    degrees = load_degrees(values)
     made = []
 
     def make_stepper(system):
-        stepper = TensorPWR(
-            system, k, values["eps"], values["stabilization"] == "projection",
-            damping=values["damping"] or None,
-            solver=choose_solver(values["solver"], comm.size, stepping=True,
-                                 size=system.M.getSize()[0]),
-            rtol=values["solver_rtol"],
-            v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
-            load_points=load_points,
-            error=_spatial_error(values, system.V, wave_exact_solution(values)))
+        stepper = tensor_stepper(values, comm, system, degrees)
         stepper.start(t_nodes[0])
         outputs = _level_outputs(values, axis, comm, system, series)
         made.append((stepper, system, outputs))
@@ -245,7 +269,7 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
         result.grid, result.series_written = outputs.whole(), True
         if outputs.plot is not None and comm.rank == 0:
             result.plot_field = outputs.plot.field()
-    result.report.update(_tensor_report(values, comm, axis, stepper, system))
+    result.report.update(tensor_report(values, comm, axis, stepper, system))
     stepper.destroy()
     return result
 
@@ -266,7 +290,7 @@ def _level_outputs(values, axis, comm, system, series):
     return LevelOutputs(system.coordinates, comm, series, plot, keep)
 
 
-def _tensor_report(values, comm, axis, stepper, system) -> dict:
+def tensor_report(values, comm, axis, stepper, system) -> dict:
     """The tensor path's own keys: the path and why, the later elements' solve, the
     pencil's shifts (of the last element length factored, ``time_pencil_h``) and condition,
     v0_error, the space-time DOFs (positions x levels) and the wall time of the first

@@ -120,6 +120,21 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
+    Option("adapt", "flag", "a graded mesh in x of its own for every slab (1D, the tensor "
+                            "path, with --slabs or --slab-length): --nx cells where the wave "
+                            "is, coarse cells elsewhere (docs/adaptive-slabs.md)"),
+    Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells", 8,
+           minimum=1, exclusive_minimum=False),
+    Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a at the slab's "
+                                       "start reaches this fraction of its maximum (0: "
+                                       "everywhere), widened by a x the mesh's duration", 1e-4,
+           minimum=0.0, exclusive_minimum=False),
+    Option("adapt_every", "int", "with --adapt: the slabs one mesh serves", 1, minimum=1,
+           exclusive_minimum=False),
+    Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by interpolation "
+                                       "or L2 projection (exact either way where the new mesh "
+                                       "is the finer)", "interpolate",
+           choices=("interpolate", "project")),
     Option("method", "choice", "pwr, or a baseline, P_k in x (2D: Q_k in x, y) and time steps "
                                "through the vertices of the time axis: newmark, or gauss "
                                "(Gauss-Legendre)",

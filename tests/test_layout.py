@@ -23,7 +23,7 @@ LAYERS = [
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave",
-                  "app.decoupled", "app.integrator"}),
+                  "app.decoupled", "app.integrator", "app.adapt_mesh", "app.adapt"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
                                    "app.wave_output", "app.series", "app.oscillator",
                                    "app.output", "app.output_checks", "app.plots",

@@ -1,0 +1,224 @@
+"""``--adapt``: slabs with graded meshes in x of their own, fine where the wave is (1D).
+
+The paper's answer to problems too large for one system (Figs. 9-10): cut the (x, t)
+domain into slabs and, in each, use fine elements only where the wave is. Every
+``--adapt-every`` slabs a new interval mesh is cut from the fine grid of ``--nx`` cells
+(app/adapt_mesh.py): fine in the blocks of ``--adapt-coarse`` cells where the indicator
+``|u| + |v| / a`` of the incoming state reaches ``--adapt-threshold`` of its maximum,
+widened by the distance a wave travels while the mesh serves (a x its duration), one
+coarse cell a block elsewhere. A mesh equal to the one before is kept, with its factors.
+
+The slabs are stepped by the tensor engine (app/tensor.py) with the weak hand-off. Its
+state at a slab's end is the displacement u and the reaction r (a dual quantity,
+``int phi_i u_t dx``). Onto a new mesh: v = M_old^-1 r (a mass solve), u and v
+interpolated (or L2-projected, ``--adapt-transfer``) onto the new mesh, exact where the
+new mesh is the finer, and the reaction rebuilt, r_new = M_new v_new. The energy norm of
+what the transfer changed is reported per hand-off (``handoff_error``).
+"""
+
+import numpy as np
+
+from app.adapt_mesh import (
+    IntervalFunction,
+    energy_difference,
+    graded_vertices,
+    interval_mesh,
+    mark_blocks,
+)
+from app.errors import InputError
+from app.results import WaveResult, add_final_errors, report_header
+
+__all__ = ["check_adapt", "run_adaptive_wave"]
+
+
+def check_adapt(values) -> None:
+    """Refuse --adapt where it cannot run: in 2D and 3D, on a mesh file, without slabs,
+    with another method, the space-time assembly or the field outputs."""
+    from app.wave_options import slab_mode
+
+    refusals = [
+        (values["height"] is not None or values["mesh"] is not None,
+         "graded meshes are made on the interval only: drop --height and --mesh"),
+        (not slab_mode(values), "needs --slabs or --slab-length (a mesh per slab)"),
+        (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),
+        (values["assembly"] == "spacetime", "runs on the tensor path: drop --assembly "
+                                            "spacetime"),
+        (bool(values["vtx"]), "writes no VTX field (a mesh per slab): drop --vtx"),
+    ]
+    for holds, message in refusals:
+        if holds:
+            raise InputError("adapt", message)
+
+
+class _Mesh:
+    """One graded mesh of the run: its semi-discrete system, the stepper on it and its
+    mass solve."""
+
+    def __init__(self, values, comm, t, timings, degrees, vertices):
+        from app.semidiscrete import semidiscrete_wave
+        from app.solver import LinearSolver
+        from app.tensor_wave import tensor_stepper
+
+        self.vertices, self.k = vertices, values["degree"]
+        with timings("mesh"):
+            mesh = interval_mesh(comm, vertices)
+        self.system = semidiscrete_wave(values, comm, t, timings, degrees.get("L"), mesh=mesh)
+        with timings("assemble"):
+            self.stepper = tensor_stepper(values, comm, self.system, degrees)
+            self.mass = LinearSolver(self.system.M, "petsc" if comm.size == 1 else "mumps")
+        self.positions = self.system.V.dofmap.index_map.size_global
+
+    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """M^-1 rhs of owned values."""
+        b, x = self.system.M.createVecLeft(), self.system.M.createVecRight()
+        b.array[:] = rhs
+        self.mass.solve(b, x)
+        return x.array_r.copy()
+
+    def state(self) -> IntervalFunction:
+        """The stepper's (u, v): v the reaction's velocity M^-1 r, whole on every rank."""
+        u = self.stepper.levels[:, -1]
+        v = self.mass_solve(self.stepper.reaction)
+        return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
+
+    def take_over(self, state: IntervalFunction, t: float, transfer: str, alpha: float):
+        """Start the stepper at t from another mesh's state; returns the energy norm of
+        the difference of the transferred state from it."""
+        V, system = self.system.V, self.system
+        owned = V.dofmap.index_map.size_local
+        if transfer == "interpolate":
+            uv = state(V.tabulate_dof_coordinates()[:owned, 0])
+        else:  # L2 projection: M x = int state phi_i dx, exact on the union of the meshes
+            here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
+            moments = here.owned(V, here.moments(state))
+            uv = np.column_stack([self.mass_solve(moments[:, i]) for i in range(2)])
+        fixed = self.stepper.fixed_local
+        if len(fixed):
+            uv[fixed, 0] = system.fixed_values(t)
+        system.v0 = uv[:, 1]
+        x, y = system.M.createVecRight(), system.M.createVecLeft()
+        x.array[:] = uv[:, 1]
+        system.M.mult(x, y)
+        self.stepper.resume(t, uv[:, 0], y.array_r)
+        return energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
+
+    def destroy(self):
+        self.stepper.destroy()
+        self.mass.destroy()
+
+
+def _groups(axis, every: int) -> list:
+    """(first element, end element, slabs) of each run of ``every`` slabs one mesh serves."""
+    sizes = [len(nodes) - 1 for nodes in axis.slabs]
+    ends = np.cumsum([0] + sizes)
+    return [(int(ends[i]), int(ends[min(i + every, len(sizes))]),
+             sizes[i:i + every]) for i in range(0, len(sizes), every)]
+
+
+def _vertices(values, state, duration: float) -> np.ndarray:
+    """The graded mesh for a state (None: the initial data) that serves ``duration``."""
+    nx, length, alpha = values["nx"], values["length"], values["alpha"]
+    fine = np.linspace(0.0, length, nx + 1)
+    if state is None:
+        u, v = (values[key].evaluate(x=fine) for key in ("u0", "v0"))
+    else:
+        u, v = state(fine).T
+    marked = mark_blocks(np.abs(u) + np.abs(v) / alpha, nx, values["adapt_coarse"],
+                         values["adapt_threshold"], alpha * duration, length)
+    return graded_vertices(marked, nx, values["adapt_coarse"], length)
+
+
+def run_adaptive_wave(values, axis, comm, stability) -> WaveResult:
+    """The PWR wave on graded meshes, one every --adapt-every slabs; its WaveResult."""
+    from app.exact import wave_exact_solution
+    from app.semidiscrete import final_state
+    from app.tensor_wave import load_degrees
+    from app.timing import Phases
+
+    timings = Phases(comm, echo=not values["quiet"])
+    timings.say(f"PWR wave (tensor, adaptive, k = {values['degree']}): up to {values['nx']} "
+                f"elements, {len(axis.slabs)} slabs, {comm.size} rank(s)")
+    degrees, exact, t_nodes = load_degrees(values), wave_exact_solution(values), axis.nodes
+    current, state, record = None, None, _Record(values)
+    for first, end, sizes in _groups(axis, values["adapt_every"]):
+        t = t_nodes[first]
+        vertices = _vertices(values, state, t_nodes[end] - t)
+        if current is None or not np.array_equal(vertices, current.vertices):
+            made = _Mesh(values, comm, t, timings, degrees, vertices)
+            with timings("handoff"):
+                if current is None:
+                    made.stepper.start(t)
+                else:
+                    record.handoff(made.take_over(state, t, values["adapt_transfer"],
+                                                  values["alpha"]))
+                    current.destroy()
+            current = made
+        elif state is not None:
+            record.handoff(0.0)
+        record.mesh(current.positions, sizes)
+        with timings("solve"):
+            for n in range(first, end):
+                current.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
+                                     checked=n == axis.elements - 1)
+                record.step(current.stepper, exact is not None, n == 0, comm, axis)
+        if end < axis.elements:
+            with timings("handoff"):
+                state = current.state()
+    with timings("postprocess"):
+        x_levels, u_final, v_final = final_state(current.system, current.stepper, comm)
+        report = record.report(comm, axis, {"eps": values["eps"], **stability}, current)
+        if exact is not None:
+            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end,
+                             values["degree"], float(np.sqrt(np.sum(record.l2_squares))))
+    current.destroy()
+    return WaveResult(report, timings, x_levels, u_final,
+                      np.zeros(0) if v_final is None else v_final, exact)
+
+
+class _Record:
+    """What the run reports: the spatial DOFs of every slab, the hand-off errors, the
+    squared L2 errors of the elements, the tensor path's keys of the first mesh."""
+
+    def __init__(self, values):
+        self.values, self.dofs_per_slab, self.levels_per_slab = values, [], []
+        self.handoff_error, self.l2_squares, self.seconds, self.first = [], [], [], None
+        self.meshes = 0
+
+    def mesh(self, positions: int, sizes: list) -> None:
+        self.dofs_per_slab += [int(positions)] * len(sizes)
+        self.levels_per_slab += [int(size) * self.values["degree"] for size in sizes]
+
+    def handoff(self, error: float) -> None:
+        self.handoff_error.append(float(error))
+
+    def step(self, stepper, errors: bool, first: bool, comm, axis) -> None:
+        if errors:
+            self.l2_squares.append(stepper.l2_squared())
+        self.seconds.append(stepper.seconds[-1])
+        if first:  # the tensor path's report of the first element (v0_error, its time)
+            from app.tensor_wave import tensor_report
+
+            self.first = tensor_report(self.values, comm, axis, stepper, stepper.system)
+
+    def report(self, comm, axis, extra: dict, last) -> dict:
+        """The JSON of the run: the header, the tensor keys, the adaptive ones."""
+        from mpi4py import MPI
+
+        values = self.values
+        report = report_header(values, comm, "pwr", self.dofs_per_slab[-1], axis.elements,
+                               axis.t_end)
+        report.update(steps=axis.elements, **extra, **self.first)
+        dofs = np.array(self.dofs_per_slab)
+        report.update(
+            dofs=int(dofs[0] + np.dot(dofs, self.levels_per_slab)),
+            slabs=len(axis.slabs), dofs_per_slab=self.dofs_per_slab,
+            slab_dofs=int(np.max(dofs * (np.array(self.levels_per_slab) + 1))),
+            handoff_error=self.handoff_error,
+            later_elements=last.stepper.later_path,
+            later_element_median_s=comm.allreduce(float(np.median(self.seconds[1:])),
+                                                  op=MPI.MAX) if len(self.seconds) > 1
+            else None,
+            adapt={"coarse": values["adapt_coarse"], "threshold": values["adapt_threshold"],
+                   "every": values["adapt_every"], "transfer": values["adapt_transfer"],
+                   "fine_h": values["length"] / values["nx"]})
+        return report
