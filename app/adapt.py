@@ -25,29 +25,9 @@ from app.adapt_mesh import (
     interval_mesh,
     mark_blocks,
 )
-from app.errors import InputError
 from app.results import WaveResult, add_final_errors, report_header
 
-__all__ = ["check_adapt", "run_adaptive_wave"]
-
-
-def check_adapt(values) -> None:
-    """Refuse --adapt where it cannot run: in 2D and 3D, on a mesh file, without slabs,
-    with another method, the space-time assembly or the field outputs."""
-    from app.wave_options import slab_mode
-
-    refusals = [
-        (values["height"] is not None or values["mesh"] is not None,
-         "graded meshes are made on the interval only: drop --height and --mesh"),
-        (not slab_mode(values), "needs --slabs or --slab-length (a mesh per slab)"),
-        (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),
-        (values["assembly"] == "spacetime", "runs on the tensor path: drop --assembly "
-                                            "spacetime"),
-        (bool(values["vtx"]), "writes no VTX field (a mesh per slab): drop --vtx"),
-    ]
-    for holds, message in refusals:
-        if holds:
-            raise InputError("adapt", message)
+__all__ = ["run_adaptive_wave"]
 
 
 class _Mesh:

@@ -211,8 +211,7 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
     on the interval, rectangle and box moved onto the exact node lines so that outputs sort
     and match them as the PWR run's (a mesh's coordinates carry round-off).
     ``load_degree`` is the load's quadrature degree (None: its integrand's estimate);
-    ``mesh`` a mesh of the interval of the run's own (app/adapt_mesh.py: a graded one, its
-    coordinates as they are) in place of the uniform one.
+    ``mesh`` a graded interval (app/adapt_mesh.py) in place of the uniform one.
     """
     from dolfinx import fem
 
@@ -252,9 +251,8 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
 
 
 def _coordinates(points, grid, degree):
-    """The owned DOFs' positions: on the node lines of a uniform grid (extent, cells),
-    as they are on a mesh file (grid None, points (n, d)) or a graded interval (grid
-    (extent,), x (n,))."""
+    """The owned DOFs' positions: on the node lines of a grid (extent, cells), as they are
+    on a mesh file (grid None: (n, d)) or a graded interval (grid (extent,): x (n,))."""
     if grid is None:
         return points.T.copy()
     if len(grid) == 1:

@@ -13,7 +13,7 @@ import numpy as np
 from app.errors import InputError
 from app.results import WaveResult
 
-__all__ = ["assembly_keys", "check_tensor", "load_degrees", "run_tensor_wave",
+__all__ = ["assembly_keys", "check_adapt", "check_tensor", "load_degrees", "run_tensor_wave",
            "spacetime_load_degrees", "tensor_report", "tensor_stepper"]
 
 
@@ -60,8 +60,6 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     except slabs, which the tensor path steps element by element to the same numbers."""
     asked = values["assembly"]
     if values.get("adapt"):  # graded meshes in x: the tensor path only
-        from app.adapt import check_adapt
-
         check_adapt(values)
         asked = "tensor"
     if asked == "spacetime":
@@ -81,6 +79,24 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
         "auto: the problem separates (the built-in wave form, coefficients constant in t, " \
         "the weak hand-off)"
     values["assembly"] = "tensor"
+
+
+def check_adapt(values) -> None:
+    """Refuse --adapt where it cannot run: in 2D and 3D, on a mesh file, without slabs,
+    with another method, the space-time assembly or the field outputs."""
+    refusals = [
+        (values["height"] is not None or values["mesh"] is not None,
+         "graded meshes are made on the interval only: drop --height and --mesh"),
+        (values["slabs"] is None and values["slab_length"] is None,
+         "needs --slabs or --slab-length (a mesh per slab)"),
+        (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),
+        (values["assembly"] == "spacetime", "runs on the tensor path: drop --assembly "
+                                            "spacetime"),
+        (bool(values["vtx"]), "writes no VTX field (a mesh per slab): drop --vtx"),
+    ]
+    for holds, message in refusals:
+        if holds:
+            raise InputError("adapt", message)
 
 
 def _check_extrudes(values, reason) -> None:
@@ -238,10 +254,6 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
     from app.semidiscrete import run_stepped_wave
     from meshes.grading import refined_levels
 
-    if values.get("adapt"):
-        from app.adapt import run_adaptive_wave
-
-        return run_adaptive_wave(values, axis, comm, stability)
     k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
     degrees = load_degrees(values)
     made = []

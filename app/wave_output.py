@@ -168,6 +168,10 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     from app.series import SeriesWriter
     from app.tensor_wave import run_tensor_wave
 
+    if values["adapt"]:
+        from app.adapt import run_adaptive_wave
+
+        return run_adaptive_wave(values, axis, comm, stability)
     writer = SeriesWriter(files.stage(output_files(values)["xdmf"][-1]), values, comm) \
         if values["xdmf"] else nullcontext()
     with writer as series:
