@@ -153,6 +153,10 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--final-csv", dangling(d)], "final-csv"),
     (lambda d: ["--assembly", "tensor", "--method", "gauss"], "method"),
     (lambda d: ["--assembly", "tensor", "--handoff", "residual", "--slabs", 2], "handoff"),
+    (lambda d: ["--adapt"], "adapt"),  # no slabs
+    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2], "adapt"),
+    (lambda d: ["--adapt", "--slabs", 2, "--method", "newmark"], "adapt"),
+    (lambda d: ["--adapt", "--slabs", 2, "--assembly", "spacetime"], "adapt"),
 ]
 
 OSCILLATOR = [

@@ -1,0 +1,180 @@
+"""--adapt: slabs with graded meshes in x of their own (app/adapt.py, app/adapt_mesh.py).
+
+Against independent figures: the blocks and vertices a hand count gives, the hand-off onto
+a nested mesh against the coarse function's own polynomials (numpy's polyfit on each cell),
+the uniform slab run when every block is fine, the exact solution's convergence rates when
+the meshes are refined together, and the serial run under mpirun -n 2.
+"""
+
+import numpy as np
+import pytest
+
+from tests.conftest import serial_and_two_ranks
+
+# a pulse in the middle of a domain twice as long as it travels: coarse blocks at the ends
+LONG = ["--length", 40, "--u0", "exp(-(x - 20)**2/2)", "--exact", "reflections",
+        "--t-end", 6, "--slabs", 6, "--quiet", "--eps", 1e-12]
+
+
+def run(*args):
+    from app.wave import execute
+
+    return execute([str(a) for a in [*LONG, *args]])[1]
+
+
+def test_blocks_and_vertices_by_hand():
+    from app.adapt_mesh import graded_vertices, mark_blocks
+
+    nx, coarse, length = 16, 4, 8.0  # h = 0.5; blocks of vertices 0-4, 4-8, 8-12, 12-16
+    indicator = np.zeros(nx + 1)
+    indicator[9] = 2.0
+    indicator[1] = 0.9  # below half the maximum
+    marked = mark_blocks(indicator, nx, coarse, 0.5, 0.0, length)
+    assert marked.tolist() == [False, False, True, False]
+    assert graded_vertices(marked, nx, coarse, length) * 2 == pytest.approx(
+        [0, 4, 8, 9, 10, 11, 12, 16], rel=0, abs=1e-14)
+    # a margin of 1.5 h reaches into both neighbours of the hot block, not further
+    assert mark_blocks(indicator, nx, coarse, 0.5, 0.75, length).tolist() == \
+        [False, True, True, True]
+    assert mark_blocks(indicator, nx, coarse, 0.4, 0.0, length).tolist() == \
+        [True, False, True, False]
+    assert mark_blocks(indicator, nx, coarse, 0.0, 0.0, length).all()
+    # 18 cells: a last block of two cells, its end a vertex of the coarsest mesh too
+    assert graded_vertices(np.zeros(5, dtype=bool), 18, coarse, 9.0) * 2 == pytest.approx(
+        [0, 4, 8, 12, 16, 18], rel=0, abs=1e-14)
+    indicator[8] = 3.0  # a vertex two blocks share heats both
+    assert mark_blocks(indicator, nx, coarse, 0.9, 0.0, length).tolist() == \
+        [False, True, True, False]
+
+
+def test_energy_norm_of_known_functions():
+    """(u, v) = (x^3, x^3) in P3 on one graded mesh against (0, 0) on another: the energy
+    norm sqrt(int v^2 + a^2 u'^2) = sqrt(L^7/7 + 9 a^2 L^5/5)."""
+    from app.adapt_mesh import IntervalFunction, energy_difference
+
+    def p3(vertices, field):
+        nodes = np.concatenate([np.linspace(a, b, 4)[:-1] for a, b in
+                                zip(vertices[:-1], vertices[1:])] + [vertices[-1:]])
+        return IntervalFunction(nodes, np.column_stack([field(nodes)] * 2),
+                                np.arange(len(nodes)), 3)
+
+    length, alpha = 3.0, 0.7
+    a = p3(np.array([0.0, 0.5, 2.0, 3.0]), lambda x: x**3)
+    b = p3(np.array([0.0, 1.0, 1.25, 3.0]), np.zeros_like)
+    assert energy_difference(a, b, alpha) == pytest.approx(
+        np.sqrt(length**7 / 7 + 9 * alpha**2 * length**5 / 5), rel=1e-13)
+
+
+@pytest.mark.parametrize("degree, transfer", [(1, "interpolate"), (3, "interpolate"),
+                                              (2, "project")])
+def test_handoff_onto_a_nested_mesh_is_exact(degree, transfer):
+    """u and the reaction's velocity of a coarse mesh, random P_k functions, onto a mesh
+    that refines it: u at the new nodes is the coarse cell's polynomial there (numpy's
+    polyfit through the cell's nodes), the new reaction M_new v_new, the reported energy
+    error zero."""
+    from mpi4py import MPI
+
+    from app.adapt import _Mesh
+    from app.adapt_mesh import graded_vertices
+    from app.tensor_wave import load_degrees
+    from app.timing import Phases
+    from app.wave import execute
+
+    values = execute([*map(str, LONG), "--degree", degree, "--nx", 16, "--elements", 12])[0]
+    coarse_marks, fine_marks = [False, True, False, False], [True, True, False, True]
+    meshes = [_Mesh(values, MPI.COMM_WORLD, 1.0, Phases(MPI.COMM_WORLD), load_degrees(values),
+                    graded_vertices(np.array(marks), 16, 4, 40.0))
+              for marks in (coarse_marks, fine_marks)]
+    old, new = meshes
+    rng = np.random.default_rng(3)
+    u_old, v_old = rng.standard_normal((2, old.stepper.n))
+    old.stepper.resume(1.0, u_old, _mass(old.system.M, v_old))
+    error = new.take_over(old.state(), 1.0, transfer, values["alpha"])
+    x_old = old.system.V.tabulate_dof_coordinates()[:old.stepper.n, 0]
+    x_new = new.system.V.tabulate_dof_coordinates()[:new.stepper.n, 0]
+    expected_u, expected_v = (_cellwise(x_old, f, degree, x_new) for f in (u_old, v_old))
+    scale = np.abs(u_old).max()
+    assert np.abs(new.stepper.levels[:, -1] - expected_u).max() < 1e-12 * scale
+    assert np.abs(new.stepper.reaction - _mass(new.system.M, expected_v)).max() < \
+        1e-12 * np.abs(new.stepper.reaction).max()
+    assert error < 1e-12 * scale
+    for mesh in meshes:
+        mesh.destroy()
+
+
+def _mass(M, values):
+    x, y = M.createVecRight(), M.createVecLeft()
+    x.array[:] = values
+    M.mult(x, y)
+    return y.array_r.copy()
+
+
+def _cellwise(x, f, degree, at):
+    """The P_k function of nodes x (one rank: all of them) and values f at the points at,
+    each point by the polynomial fitted through its cell's k + 1 nodes."""
+    order = np.argsort(x)
+    x, f = x[order], f[order]
+    vertices = x[::degree]
+    out = np.empty(len(at))
+    for i, p in enumerate(at):
+        cell = min(np.searchsorted(vertices, p, side="right") - 1, len(vertices) - 2)
+        nodes = slice(cell * degree, cell * degree + degree + 1)
+        a, h = x[nodes][0], x[nodes][-1] - x[nodes][0]  # on [0, 1]: a well-posed fit
+        out[i] = np.polyval(np.polyfit((x[nodes] - a) / h, f[nodes], degree), (p - a) / h)
+    return out
+
+
+def test_every_block_marked_is_the_uniform_slab_run():
+    args = ["--degree", 2, "--nx", 80, "--elements", 60]
+    adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
+    uniform = run(*args, "--assembly", "tensor")
+    scale = np.abs(uniform.u_final).max()
+    assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-13)
+    assert np.abs(adaptive.u_final - uniform.u_final).max() < 1e-12 * scale
+    assert np.abs(adaptive.v_final - uniform.v_final).max() < 1e-12 * np.abs(
+        uniform.v_final).max()
+    report = adaptive.report
+    assert report["dofs_per_slab"] == [161] * 6
+    assert report["dofs"] == 161 * (2 * 60 + 1) == uniform.report["dofs"]
+    assert report["l2_error"] == pytest.approx(uniform.report["l2_error"], rel=1e-10)
+
+
+def test_first_mesh_by_hand():
+    """u0 = exp(-(x - 20)^2/2) reaches 1e-4 for |x - 20| <= 4.29: the fine vertices 15.75 ..
+    24.25 (h = 0.25) lie in the blocks [14, 16] .. [24, 26] (8 cells of 0.25 each); a mesh
+    serving 3 slabs of 1 widens that span by a x 3 = 3 to (11, 29), which the blocks
+    [10, 12] .. [28, 30] cover: 10 fine blocks of 8 cells and 10 coarse cells, 90 cells."""
+    report = run("--degree", 2, "--nx", 160, "--elements", 120, "--adapt",
+                 "--adapt-threshold", 1e-4, "--adapt-every", 3).report
+    assert report["dofs_per_slab"][:3] == [2 * (10 * 8 + 10) + 1] * 3
+
+
+def test_refined_together_the_rates_of_the_method():
+    """Q2: the error at T (vertices) falls as h^4, the space-time L2 error as h^3, while
+    the meshes stay graded (fewer DOFs a slab than the uniform 2 nx + 1)."""
+    found = []
+    for nx in (160, 320):
+        report = run("--degree", 2, "--nx", nx, "--elements", 3 * nx // 4, "--adapt",
+                     "--adapt-threshold", 1e-4).report
+        assert max(report["dofs_per_slab"]) < 0.7 * (2 * nx + 1)
+        found.append((report["max_error_final_vertices"], report["l2_error"]))
+    # and the coarse blocks cost nothing visible: the uniform run's error to 1 %
+    uniform = run("--degree", 2, "--nx", 160, "--elements", 120, "--assembly", "tensor")
+    assert found[0][0] == pytest.approx(uniform.report["max_error_final_vertices"], rel=0.01)
+    (vertex_coarse, l2_coarse), (vertex_fine, l2_fine) = found
+    assert abs(np.log2(vertex_coarse / vertex_fine) - 4.0) < 0.2
+    assert abs(np.log2(l2_coarse / l2_fine) - 3.0) < 0.2
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_run(tmp_path):
+    argv = [*LONG, "--degree", 2, "--nx", 120, "--elements", 90, "--adapt",
+            "--adapt-threshold", 1e-3, "--adapt-every", 2]
+    serial, rows, report = serial_and_two_ranks(argv, tmp_path)
+    scale = np.abs(serial.u_final).max()
+    assert rows[:, 0] == pytest.approx(serial.x_levels, rel=0, abs=1e-12)
+    assert np.abs(rows[:, 1] - serial.u_final[0]).max() < 1e-9 * scale
+    assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
+    assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
+    assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
+                                                    rel=1e-6, abs=1e-9 * scale)
