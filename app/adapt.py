@@ -34,7 +34,7 @@ class _Mesh:
     """One graded mesh of the run: its semi-discrete system, the stepper on it and its
     mass solve."""
 
-    def __init__(self, values, comm, t, timings, degrees, vertices):
+    def __init__(self, values, comm, t, timings, degrees, vertices, series=None):
         from app.semidiscrete import semidiscrete_wave
         from app.solver import LinearSolver
         from app.tensor_wave import tensor_stepper
@@ -47,6 +47,21 @@ class _Mesh:
             self.stepper = tensor_stepper(values, comm, self.system, degrees)
             self.mass = LinearSolver(self.system.M, "petsc" if comm.size == 1 else "mumps")
         self.positions = self.system.V.dofmap.index_map.size_global
+        self.outputs = None
+        if series is not None:  # the u(x) series, from now on on this mesh's nodes
+            from app.level_grid import LevelOutputs
+
+            self.outputs = LevelOutputs(self.system.coordinates, comm, series)
+            series.new_mesh(self.outputs.points[:, 0])
+
+    def step(self, t_nodes, n: int, last: int) -> None:
+        """Element n, its levels into the series."""
+        from meshes.grading import refined_levels
+
+        self.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
+                          checked=n == last)
+        if self.outputs is not None:
+            self.outputs.add(n, self.stepper.levels, refined_levels(t_nodes[n:n + 2], self.k))
 
     def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
         """M^-1 rhs of owned values."""
@@ -108,8 +123,10 @@ def _vertices(values, state, duration: float) -> np.ndarray:
     return graded_vertices(marked, nx, values["adapt_coarse"], length)
 
 
-def run_adaptive_wave(values, axis, comm, stability) -> WaveResult:
-    """The PWR wave on graded meshes, one every --adapt-every slabs; its WaveResult."""
+def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
+    """The PWR wave on graded meshes, one every --adapt-every slabs; its WaveResult, with
+    ``meshes`` (each mesh's start and end time and vertices) for the plot; ``series`` (an
+    :class:`app.series.SeriesWriter`) takes every level on its mesh."""
     from app.exact import wave_exact_solution
     from app.semidiscrete import final_state
     from app.tensor_wave import load_degrees
@@ -124,7 +141,7 @@ def run_adaptive_wave(values, axis, comm, stability) -> WaveResult:
         t = t_nodes[first]
         vertices = _vertices(values, state, t_nodes[end] - t)
         if current is None or not np.array_equal(vertices, current.vertices):
-            made = _Mesh(values, comm, t, timings, degrees, vertices)
+            made = _Mesh(values, comm, t, timings, degrees, vertices, series)
             with timings("handoff"):
                 if current is None:
                     made.stepper.start(t)
@@ -135,11 +152,11 @@ def run_adaptive_wave(values, axis, comm, stability) -> WaveResult:
             current = made
         elif state is not None:
             record.handoff(0.0)
-        record.mesh(current.positions, sizes)
-        with timings("solve"):
-            for n in range(first, end):
-                current.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
-                                     checked=n == axis.elements - 1)
+        record.mesh(current.positions, sizes, (t, t_nodes[end], current.vertices))
+        for n in range(first, end):
+            with timings("solve"):
+                current.step(t_nodes, n, axis.elements - 1)
+            with timings("postprocess"):
                 record.step(current.stepper, exact is not None, n == 0, comm, axis)
         if end < axis.elements:
             with timings("handoff"):
@@ -152,7 +169,8 @@ def run_adaptive_wave(values, axis, comm, stability) -> WaveResult:
                              values["degree"], float(np.sqrt(np.sum(record.l2_squares))))
     current.destroy()
     return WaveResult(report, timings, x_levels, u_final,
-                      np.zeros(0) if v_final is None else v_final, exact)
+                      np.zeros(0) if v_final is None else v_final, exact,
+                      meshes=record.meshes, series_written=series is not None)
 
 
 class _Record:
@@ -162,9 +180,12 @@ class _Record:
     def __init__(self, values):
         self.values, self.dofs_per_slab, self.levels_per_slab = values, [], []
         self.handoff_error, self.l2_squares, self.seconds, self.first = [], [], [], None
-        self.meshes = 0
+        self.meshes = []  # (start, end, vertices) of each mesh's run of slabs
 
-    def mesh(self, positions: int, sizes: list) -> None:
+    def mesh(self, positions: int, sizes: list, span: tuple) -> None:
+        if self.meshes and self.meshes[-1][2] is span[2]:  # the same mesh serves on
+            span = (self.meshes.pop()[0], *span[1:])
+        self.meshes.append(span)
         self.dofs_per_slab += [int(positions)] * len(sizes)
         self.levels_per_slab += [int(size) * self.values["degree"] for size in sizes]
 

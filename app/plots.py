@@ -66,6 +66,34 @@ def plot_spacetime(path, title, x, t, field, final, final_exact=None):
     plt.close(fig)
 
 
+def plot_mesh_density(path, title, meshes, x, final, final_exact=None):
+    """The cells a unit length (1/h) of each graded mesh over the (x, t) band it served
+    (``meshes``: (start, end, vertices)), and u(x, T)."""
+    plt = _pyplot()
+    fig, (ax, side) = plt.subplots(1, 2, figsize=(10, 5.2), constrained_layout=True,
+                                   gridspec_kw={"width_ratios": [1.6, 1]})
+    density = [1.0 / np.diff(vertices) for _, _, vertices in meshes]
+    low, high = min(d.min() for d in density), max(d.max() for d in density)
+    for (start, end, vertices), rows in zip(meshes, density):
+        shown = ax.pcolormesh(vertices, [start, end], rows[None, :], cmap="viridis",
+                              vmin=low, vmax=max(high, low * (1 + 1e-9)), shading="flat")
+    fig.colorbar(shown, ax=ax, shrink=0.85, pad=0.02, label="cells a unit length (1/h)")
+    ax.set_xlabel("x")
+    ax.set_ylabel("t")
+    ax.set_title(f"{title}: {len(meshes)} meshes", fontsize=9)
+    if final_exact is not None:
+        side.plot(x, final_exact, color="0.2", ls="--", lw=1.0, label="exact")
+    side.plot(x, final, color="tab:blue", lw=1.3, marker="o", ms=2.5, label="PWR")
+    side.set_xlabel("x")
+    side.set_ylabel(f"u(x, T = {meshes[-1][1]:g})")
+    side.set_title("final profile (last mesh's nodes)", fontsize=9)
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
 def plot_panels(path, title, panels):
     """Stacked time histories; each panel a list of (label, t, u, style) curves.
 

@@ -43,6 +43,7 @@ class WaveResult:
     solution: object = None
     files: object = None  # the run's staged outputs (app.output.RunFiles), set by the CLI
     series_written: bool = False  # the u(x) series already written during the run
+    meshes: list | None = None  # --adapt: (start, end, vertices) of each graded mesh
 
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,

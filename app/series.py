@@ -59,7 +59,8 @@ class SeriesWriter:
         self.path, self.comm = Path(path), comm
         self.h5_path = self.path.with_suffix(".h5")
         self.points, self.cells = series_mesh(values)
-        self.times = []
+        self.times, self.level_mesh = [], []  # each level's time and index in meshes
+        self.meshes = [("mesh", len(self.points), len(self.cells))]  # (name, points, cells)
         self.order = None  # the grid position of each series vertex (rank 0)
         self.h5 = None
         if comm.rank == 0:
@@ -69,6 +70,23 @@ class SeriesWriter:
             self.h5.create_dataset("Mesh/mesh/geometry", data=self.points)
             self.h5.create_dataset("Mesh/mesh/topology", data=self.cells)
             self.group = self.h5.create_group("Function/u")
+
+    def new_mesh(self, x):
+        """The levels written from now on lie on the interval mesh of the nodes x (sorted,
+        a vertex at each; app/adapt.py): its own HDF5 group, ``Mesh/meshN`` (before any
+        level, it replaces the first mesh)."""
+        first = np.arange(len(x) - 1)
+        self.points = np.column_stack([x, np.zeros_like(x)])
+        self.cells, self.order = np.column_stack([first, first + 1]).astype(np.int64), None
+        if not self.times:
+            self.meshes = []
+        name = f"mesh{len(self.meshes) or ''}"
+        self.meshes.append((name, len(self.points), len(self.cells)))
+        if self.h5 is not None:
+            if name in self.h5["Mesh"]:
+                del self.h5["Mesh"][name]
+            self.h5.create_dataset(f"Mesh/{name}/geometry", data=self.points)
+            self.h5.create_dataset(f"Mesh/{name}/topology", data=self.cells)
 
     def write(self, grid, first_level=0):
         """Append the grid's time levels from ``first_level`` on (collective): gathered to
@@ -90,6 +108,7 @@ class SeriesWriter:
                     if self.h5 is not None:
                         self.write_level(row)
                     self.times.append(float(grid.t_levels[level]))
+                    self.level_mesh.append(len(self.meshes) - 1)
             except OSError as err:  # rank 0's; every rank stops here, none waits on it
                 error = err
             error = self.comm.bcast(error, root=0)
@@ -137,34 +156,42 @@ class SeriesWriter:
             self.path.write_text(self.xdmf_text())
 
     def xdmf_text(self) -> str:
-        """The Xdmf3 document of the series (a Temporal collection over one mesh)."""
-        h5, n = self.h5_path.name, len(self.points)
-        mesh = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
-               "self::Geometry])"
-        head = [
-            '<?xml version="1.0"?>',
-            '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
-            "  <Domain>",
-            '    <Grid Name="mesh" GridType="Uniform">',
-            f'      <Topology TopologyType="{TOPOLOGY[self.cells.shape[1]]}" '
-            f'NumberOfElements="{len(self.cells)}" NodesPerElement="{self.cells.shape[1]}">',
-            f'        <DataItem Dimensions="{len(self.cells)} {self.cells.shape[1]}" '
-            f'NumberType="Int" Precision="8" Format="HDF">{h5}:/Mesh/mesh/topology</DataItem>',
-            "      </Topology>",
-            '      <Geometry GeometryType="XY">',
-            f'        <DataItem Dimensions="{n} 2" NumberType="Float" Precision="8" '
-            f'Format="HDF">{h5}:/Mesh/mesh/geometry</DataItem>',
-            "      </Geometry>",
-            "    </Grid>",
-            '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
-        level = (
-            '      <Grid Name="u" GridType="Uniform">\n'
-            f'        <xi:include xpointer="{mesh}" />\n'
-            '        <Time Value="{time!r}" />\n'
-            '        <Attribute Name="u" AttributeType="Scalar" Center="Node">\n'
-            f'          <DataItem Dimensions="{n} 1" NumberType="Float" Precision="8" '
-            f'Format="HDF">{h5}:/Function/u/{{name}}</DataItem>\n'
-            "        </Attribute>\n"
-            "      </Grid>")
-        body = [level.format(time=t, name=f"{i:0{DIGITS}d}") for i, t in enumerate(self.times)]
+        """The Xdmf3 document of the series: a Temporal collection over one mesh (each
+        level a reference to it), or, where the mesh changed, each level with its own."""
+        h5 = self.h5_path.name
+        head = ['<?xml version="1.0"?>',
+                '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
+                "  <Domain>",
+                '    <Grid Name="mesh" GridType="Uniform">',
+                *self._mesh_items(0, "      "),
+                "    </Grid>",
+                '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
+        pointer = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
+                  "self::Geometry])"
+        body = []
+        for i, (t, mesh) in enumerate(zip(self.times, self.level_mesh)):
+            where = [f'        <xi:include xpointer="{pointer}" />'] if len(self.meshes) == 1 \
+                else self._mesh_items(mesh, "        ")
+            body += ['      <Grid Name="u" GridType="Uniform">', *where,
+                     f'        <Time Value="{t!r}" />',
+                     '        <Attribute Name="u" AttributeType="Scalar" Center="Node">',
+                     f'          <DataItem Dimensions="{self.meshes[mesh][1]} 1" '
+                     f'NumberType="Float" Precision="8" '
+                     f'Format="HDF">{h5}:/Function/u/{i:0{DIGITS}d}</DataItem>',
+                     "        </Attribute>",
+                     "      </Grid>"]
         return "\n".join(head + body + ["    </Grid>", "  </Domain>", "</Xdmf>", ""])
+
+    def _mesh_items(self, index, indent) -> list:
+        """The Topology and Geometry lines of mesh ``index`` of the series."""
+        h5, (name, n, cells) = self.h5_path.name, self.meshes[index]
+        corners = 2 if len(self.meshes) > 1 else self.cells.shape[1]
+        return [f'{indent}<Topology TopologyType="{TOPOLOGY[corners]}" '
+                f'NumberOfElements="{cells}" NodesPerElement="{corners}">',
+                f'{indent}  <DataItem Dimensions="{cells} {corners}" NumberType="Int" '
+                f'Precision="8" Format="HDF">{h5}:/Mesh/{name}/topology</DataItem>',
+                f"{indent}</Topology>",
+                f'{indent}<Geometry GeometryType="XY">',
+                f'{indent}  <DataItem Dimensions="{n} 2" NumberType="Float" Precision="8" '
+                f'Format="HDF">{h5}:/Mesh/{name}/geometry</DataItem>',
+                f"{indent}</Geometry>"]

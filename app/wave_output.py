@@ -125,6 +125,13 @@ def plot(values, result: WaveResult, path):
     from app.plots import plot_snapshots, plot_spacetime
 
     exact, x = result.exact, result.x_levels
+    if result.meshes is not None:  # --adapt: the mesh density over (x, t)
+        from app.plots import plot_mesh_density
+
+        plot_mesh_density(path, f"{values['scene'] or 'wave'}: Q{values['degree']}, graded "
+                                f"slabs", result.meshes, x, result.u_final[0],
+                          exact(x, values["t_end"]) if exact is not None else None)
+        return
     t, field = result.plot_field
     report = result.report
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
@@ -168,13 +175,13 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     from app.series import SeriesWriter
     from app.tensor_wave import run_tensor_wave
 
-    if values["adapt"]:
-        from app.adapt import run_adaptive_wave
-
-        return run_adaptive_wave(values, axis, comm, stability)
     writer = SeriesWriter(files.stage(output_files(values)["xdmf"][-1]), values, comm) \
         if values["xdmf"] else nullcontext()
     with writer as series:
+        if values["adapt"]:
+            from app.adapt import run_adaptive_wave
+
+            return run_adaptive_wave(values, axis, comm, stability, series)
         return run_tensor_wave(values, axis, comm, stability, series)
 
 

@@ -178,3 +178,43 @@ def test_two_ranks_give_the_serial_run(tmp_path):
     assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
     assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
                                                     rel=1e-6, abs=1e-9 * scale)
+
+
+def test_series_has_a_mesh_per_graded_slab(tmp_path):
+    """The u(x) series on changing meshes: each level on the mesh its XDMF names (h5py),
+    near the exact solution there at its time; meshio reads every level; the last level
+    is the final CSV, on the last mesh's nodes; the plot is drawn."""
+    import xml.etree.ElementTree as ET
+
+    import h5py
+    import meshio
+
+    from app.wave import main
+    from tests.conftest import png_pixels
+
+    main([*map(str, LONG), "--degree", 2, "--nx", 160, "--elements", 120, "--adapt",
+          "--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
+          "--plot", tmp_path / "u.png"])
+    def exact(x, t):  # d'Alembert: by t = 6 the pulse is far from the ends
+        return 0.5 * (np.exp(-(x - t - 20) ** 2 / 2) + np.exp(-(x + t - 20) ** 2 / 2))
+
+    levels = ET.parse(tmp_path / "u-series.xdmf").getroot().findall(".//Grid/Grid")
+    assert len(levels) == 2 * 120 + 1
+    worst, sizes = 0.0, set()
+    with h5py.File(tmp_path / "u-series.h5") as h5:
+        assert len(h5["Mesh"]) >= 2
+        for level in levels:
+            items = [item.text.split(":")[1] for item in level.iter("DataItem")]
+            x = h5[items[1]][:, 0]  # Topology, Geometry, Attribute
+            u = h5[items[2]][:, 0]
+            sizes.add(len(x))
+            worst = max(worst, np.abs(u - exact(x, float(level.find("Time").get("Value")))).max())
+    assert len(sizes) == len(h5py.File(tmp_path / "u-series.h5")["Mesh"]) and worst < 1e-3
+    rows = np.loadtxt(tmp_path / "u.csv", delimiter=",", skiprows=1)
+    with meshio.xdmf.TimeSeriesReader(tmp_path / "u-series.xdmf") as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == len(levels)
+        t, data, _ = reader.read_data(reader.num_steps - 1)
+    assert t == 6.0 and len(data["u"]) == len(rows)
+    assert np.abs(data["u"][:, 0] - rows[:, 1]).max() == 0.0
+    png_pixels(tmp_path / "u.png", 1100, 572)
