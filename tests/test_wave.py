@@ -223,9 +223,10 @@ def scene_dofs(scene):
     return (table.get("nx", 20) * k + 1) * (table.get("elements", 51) * k + 1)
 
 
-# the error at T of each wave scene (measured: 1.24e-3, 2.90e-2, 1.85e-3, 2.23e-3, 2.58e-3)
-SCENE_ERROR = {"ex5": 1.3e-3, "fig10": 3.0e-2, "pulse": 2.0e-3, "manufactured": 2.4e-3,
-               "long-pulse": 2.7e-3}
+# the error at T of each wave scene (measured: 1.24e-3, 2.90e-2, 2.90e-2, 1.85e-3, 2.23e-3,
+# 2.58e-3)
+SCENE_ERROR = {"ex5": 1.3e-3, "fig10": 3.0e-2, "fig10-graded": 3.0e-2, "pulse": 2.0e-3,
+               "manufactured": 2.4e-3, "long-pulse": 2.7e-3}
 
 
 @pytest.mark.parametrize("scene", [
