@@ -14,6 +14,7 @@ CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
+        bench-adaptive \
         figures mutate clean
 
 help:
@@ -23,6 +24,7 @@ help:
 	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
 	@echo "make bench          all benchmarks into bench/results/ (about an hour)"
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
+	@echo "make bench-adaptive adaptive against uniform slabs (bench/results/adaptive*)"
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
@@ -69,6 +71,10 @@ bench: setup
 
 bench-quick: setup
 	PWR_BENCH_QUICK=1 $(PYTHON) -m bench
+
+# adaptive against uniform slabs alone (bench/adaptive.py, docs/adaptive-slabs.md)
+bench-adaptive: setup
+	$(PYTHON) -m bench adaptive
 
 figures: setup
 	$(PYTHON) -m app.figures

@@ -1,0 +1,188 @@
+"""Adaptive slabs (``--adapt``) against uniform slabs: DOF-levels, time and memory at an error.
+
+Scenarios of bench/work_precision.py, tuned on nothing here: ``pulse`` (scenes/pulse.toml,
+L = 20, T = 16) and ``narrow`` (u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, T = 20: the
+long-domain case, a pulse of width 0.8 in a domain 75 times as long). Both methods run
+the tensor path, plain PWR at 80 % of its stability limit (the fine cells' limit), the
+first element h^2/T, degrees 2 and 3 on the work-precision meshes:
+- ``uniform``: every element on the uniform mesh of --nx cells (no slabs: on the tensor
+  path slabs change nothing but the report);
+- ``adaptive``: --adapt, a mesh every slab, the slab (and so the margin a x its length)
+  about two coarse cells of travel, for coarse cells of 4 and 16 fine ones and indicator
+  thresholds 1e-3, 1e-5, 1e-7.
+
+Work time is bench.common.work_seconds (mesh, compile, assemble, solve; the adaptive
+hand-offs too), the median of 3 runs after a warm one, timed with ``--exact none``; the
+error at T is the max over the final nodes against the exact solution (d'Alembert with
+reflections). DOF-levels are the report's ``dofs``: spatial DOFs times time levels,
+summed over the slabs. Peak memory is the peak RSS of a fresh process running the
+configuration once.
+
+Writes bench/results/adaptive.csv (every configuration), adaptive_table.csv (per scenario
+and target error 1e-4, 1e-5, 1e-6: each method's fastest run at or below it, its
+DOF-levels, time and peak RSS, the fewest DOF-levels any of its runs needs there, and the
+ratios uniform / adaptive) and adaptive.png (error against time and against DOF-levels).
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import QUICK, RUNS, figure, work_seconds, write_rows
+from bench.work_precision import SCENARIOS, exact_solution
+
+CASES = ("pulse", "narrow")
+TARGETS = (1e-4, 1e-5, 1e-6)
+DEGREES = (2, 3)
+COARSE = (4, 16)
+THRESHOLDS = (1e-3, 1e-5, 1e-7)
+
+
+def configurations(scenario, k, nx):
+    """(name, row fields, arguments) of the uniform run and the adaptive ones on a mesh."""
+    from app.stability import largest_stable_step, wave_frequency_bound
+
+    spec = SCENARIOS[scenario]
+    t_end, alpha, length = spec["t_end"], spec["alpha"], spec["length"]
+    h_x = length / nx
+    n = int(np.ceil(t_end / (0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x),
+                                                       k)) - 1e-9))
+    base = [*spec["data"], "--t-end", t_end, "--nx", nx, "--degree", k, "--assembly",
+            "tensor", "--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
+    row = {"scenario": scenario, "degree": k, "nx": nx, "elements": n + 1}
+    out = [(f"uniform k={k} nx={nx}", {**row, "method": "uniform"}, base)]
+    for coarse in COARSE:
+        if coarse * 4 > nx:
+            continue
+        slabs = min(n + 1, max(1, int(np.ceil(t_end * alpha / (2 * coarse * h_x)))))
+        for threshold in THRESHOLDS:
+            out.append((f"adaptive k={k} nx={nx} C={coarse} theta={threshold:g}",
+                        {**row, "method": "adaptive", "coarse": coarse,
+                         "threshold": threshold, "slabs": slabs},
+                        [*base, "--adapt", "--adapt-coarse", coarse, "--adapt-threshold",
+                         threshold, "--slabs", slabs]))
+    return out
+
+
+def run(args, exact, t_end):
+    """(work seconds, error at T, report) of one in-process run."""
+    from app import wave
+    from app.results import exact_at
+
+    _, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12", "--exact",
+                              "none"])
+    report = result.report
+    report["timings_s"] = result.timings.rounded()
+    seconds = work_seconds(report, ("mesh", "compile", "assemble", "handoff", "solve"))
+    error = float(np.abs(result.u_final[0] - exact_at(exact, result.x_levels, t_end)).max())
+    return seconds, error, report
+
+
+def peak_rss_mb(args) -> float:
+    """The peak RSS of a fresh interpreter that runs the configuration once."""
+    code = ("import resource, sys; from app import wave; "
+            f"wave.execute({[str(a) for a in args]!r} + ['--quiet', '--eps', '1e-12', "
+            "'--exact', 'none']); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, cwd=Path(__file__).resolve().parent.parent)
+    return float(done.stdout.split()[-1])
+
+
+def measure(scenario):
+    """Every configuration's row: error, DOF-levels, median work time."""
+    spec = SCENARIOS[scenario]
+    exact, t_end = exact_solution(scenario), spec["t_end"]
+    rows = []
+    for k in DEGREES:
+        meshes = spec["grids"][k][:2] if QUICK else spec["grids"][k]
+        for nx in meshes:
+            for name, fields, args in configurations(scenario, k, nx):
+                run(args, exact, t_end)  # warm: the JIT cache, the imports
+                times, (error, report) = [], (None, None)
+                for _ in range(1 if QUICK else RUNS):
+                    seconds, error, report = run(args, exact, t_end)
+                    times.append(seconds)
+                rows.append({**fields, "error_final": error, "dof_levels": report["dofs"],
+                             "max_slab_positions": max(report.get("dofs_per_slab") or
+                                                       [report["dofs"] // (fields["elements"]
+                                                                           * k + 1)]),
+                             "wall_s": round(float(np.median(times)), 6),
+                             "runs": len(times), "args": json.dumps(list(map(str, args)))})
+                print(name, f"error {error:.3e}, {report['dofs']} DOF-levels, "
+                            f"{rows[-1]['wall_s']} s", file=sys.stderr, flush=True)
+    return rows
+
+
+def summary(rows):
+    """Per scenario, target and method: the fastest run at or below the target (its
+    DOF-levels, time, peak RSS), the fewest DOF-levels at or below it, and the ratios."""
+    out = []
+    for scenario in dict.fromkeys(row["scenario"] for row in rows):
+        for target in TARGETS:
+            best = {}
+            for method in ("uniform", "adaptive"):
+                fits = [r for r in rows if r["scenario"] == scenario and
+                        r["method"] == method and r["error_final"] <= target]
+                if not fits:
+                    continue
+                fastest = min(fits, key=lambda r: r["wall_s"])
+                best[method] = {"target": target, "scenario": scenario, "method": method,
+                                "fastest_s": fastest["wall_s"],
+                                "fastest_dof_levels": fastest["dof_levels"],
+                                "fastest_error": fastest["error_final"],
+                                "fastest_peak_rss_mb": peak_rss_mb(json.loads(fastest["args"])),
+                                "fastest_config": _label(fastest),
+                                "fewest_dof_levels": min(r["dof_levels"] for r in fits)}
+            if len(best) == 2:
+                u, a = best["uniform"], best["adaptive"]
+                a["time_ratio_uniform_over_adaptive"] = u["fastest_s"] / a["fastest_s"]
+                a["dof_level_ratio_uniform_over_adaptive"] = \
+                    u["fewest_dof_levels"] / a["fewest_dof_levels"]
+                a["goal_met"] = bool(a["time_ratio_uniform_over_adaptive"] >= 2 and
+                                     a["dof_level_ratio_uniform_over_adaptive"] >= 3)
+            out += list(best.values())
+    return out
+
+
+def _label(row):
+    extra = "" if row["method"] == "uniform" else \
+        f" C={row['coarse']} theta={row['threshold']:g} slabs={row['slabs']}"
+    return f"P{row['degree']} nx={row['nx']} {row['elements']} elements{extra}"
+
+
+def draw(rows):
+    """Error at T against work time and against DOF-levels, a row of panels a scenario."""
+    scenarios = list(dict.fromkeys(row["scenario"] for row in rows))
+
+    def paint(axes):
+        for line, scenario in zip(axes, scenarios):
+            for method, colour in (("uniform", "tab:blue"), ("adaptive", "tab:red")):
+                mine = [r for r in rows if r["scenario"] == scenario and r["method"] == method]
+                for ax, key in zip(line, ("wall_s", "dof_levels")):
+                    ax.loglog([r[key] for r in mine], [r["error_final"] for r in mine], "o",
+                              color=colour, ms=3.5, alpha=0.8, label=method)
+            for ax, name in zip(line, ("work time (s)", "DOF-levels")):
+                ax.set_xlabel(name)
+                ax.set_ylabel(f"{scenario}: max error at T")
+                ax.grid(alpha=0.3, which="both")
+                for target in TARGETS:
+                    ax.axhline(target, color="0.6", lw=0.6, ls=":")
+                ax.legend(fontsize=7)
+
+    figure("adaptive", "adaptive slabs (--adapt) against uniform, tensor path", paint,
+           shape=(len(scenarios), 2), size=(10, 4 * len(scenarios)))
+
+
+def main():
+    rows = [row for scenario in CASES for row in measure(scenario)]
+    write_rows("adaptive", rows)
+    write_rows("adaptive_table", summary(rows))
+    draw(rows)
+
+
+if __name__ == "__main__":
+    main()
