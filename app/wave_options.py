@@ -131,10 +131,10 @@ OPTIONS = [
            minimum=0.0, exclusive_minimum=False),
     Option("adapt_every", "int", "with --adapt: the slabs one mesh serves", 1, minimum=1,
            exclusive_minimum=False),
-    Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by interpolation "
-                                       "or L2 projection (exact either way where the new mesh "
-                                       "is the finer)", "interpolate",
-           choices=("interpolate", "project")),
+    Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by L2 "
+                                       "projection (measured the better) or interpolation; "
+                                       "exact either way where the new mesh is the finer",
+           "project", choices=("project", "interpolate")),
     Option("method", "choice", "pwr, or a baseline, P_k in x (2D: Q_k in x, y) and time steps "
                                "through the vertices of the time axis: newmark, or gauss "
                                "(Gauss-Legendre)",

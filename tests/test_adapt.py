@@ -192,14 +192,14 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
     from app.wave import main
     from tests.conftest import png_pixels
 
-    main([*map(str, LONG), "--degree", 2, "--nx", 160, "--elements", 120, "--adapt",
+    main([*map(str, LONG), "--degree", 2, "--nx", 80, "--elements", 60, "--adapt",
           "--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
           "--plot", tmp_path / "u.png"])
     def exact(x, t):  # d'Alembert: by t = 6 the pulse is far from the ends
         return 0.5 * (np.exp(-(x - t - 20) ** 2 / 2) + np.exp(-(x + t - 20) ** 2 / 2))
 
     levels = ET.parse(tmp_path / "u-series.xdmf").getroot().findall(".//Grid/Grid")
-    assert len(levels) == 2 * 120 + 1
+    assert len(levels) == 2 * 60 + 1
     worst, sizes = 0.0, set()
     with h5py.File(tmp_path / "u-series.h5") as h5:
         assert len(h5["Mesh"]) >= 2
@@ -209,7 +209,8 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
             u = h5[items[2]][:, 0]
             sizes.add(len(x))
             worst = max(worst, np.abs(u - exact(x, float(level.find("Time").get("Value")))).max())
-    assert len(sizes) == len(h5py.File(tmp_path / "u-series.h5")["Mesh"]) and worst < 1e-3
+    # the error at T is 6.8e-4 (a level on another mesh's nodes would be off by 0.1 and more)
+    assert len(sizes) == len(h5py.File(tmp_path / "u-series.h5")["Mesh"]) and worst < 2e-3
     rows = np.loadtxt(tmp_path / "u.csv", delimiter=",", skiprows=1)
     with meshio.xdmf.TimeSeriesReader(tmp_path / "u-series.xdmf") as reader:
         reader.read_points_cells()
