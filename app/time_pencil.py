@@ -24,6 +24,7 @@ system ``[[M + a K, b K], [-b K, M + a K]]`` for each pair, ``z = ((P T)^-1 (x) 
 (:class:`LaterPencil`). The shifts scale with h^2; for h = 1 they are DESIGN.md section 7's.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -56,17 +57,22 @@ def time_quadrature(points: int) -> tuple[np.ndarray, np.ndarray]:
     return (s + 1.0) / 2.0, w / 2.0
 
 
+@functools.lru_cache(maxsize=None)
 def reference_matrices(degree: int) -> dict:
     """The element integrals on [0, 1], exact (k + 1 Gauss points): ``stiff`` = int phi_i'
     phi_j', ``mass`` = int phi_i phi_j, ``convect`` = int phi_i phi_j', ``top`` = int
-    phi_i^(k) phi_j^(k), and the slopes phi_j'(0), phi_j'(1) (``start``, ``end``)."""
+    phi_i^(k) phi_j^(k), and the slopes phi_j'(0), phi_j'(1) (``start``, ``end``). Made once
+    a degree (a stepper per mesh of --adapt asks again), read-only."""
     s, w = time_quadrature(degree + 1)
     phi, dphi = lagrange_table(degree, s), lagrange_table(degree, s, 1)
     dk = lagrange_table(degree, s, degree)
-    return {"stiff": dphi.T @ (w[:, None] * dphi), "mass": phi.T @ (w[:, None] * phi),
-            "convect": phi.T @ (w[:, None] * dphi), "top": dk.T @ (w[:, None] * dk),
-            "start": lagrange_table(degree, [0.0], 1)[0],
-            "end": lagrange_table(degree, [1.0], 1)[0]}
+    found = {"stiff": dphi.T @ (w[:, None] * dphi), "mass": phi.T @ (w[:, None] * phi),
+             "convect": phi.T @ (w[:, None] * dphi), "top": dk.T @ (w[:, None] * dk),
+             "start": lagrange_table(degree, [0.0], 1)[0],
+             "end": lagrange_table(degree, [1.0], 1)[0]}
+    for array in found.values():
+        array.setflags(write=False)
+    return found
 
 
 class ElementBlocks:
