@@ -9,10 +9,10 @@ first element h^2/T, degrees 2 and 3 on the work-precision meshes:
   path slabs change nothing but the report);
 - ``adaptive``: --adapt, a mesh every slab, the slab (and so the margin a x its length)
   about two coarse cells of travel, for coarse cells of 4 and 16 fine ones and indicator
-  thresholds 1e-3, 1e-5, 1e-7.
+  thresholds 1e-3 and 1e-6.
 
 Work time is bench.common.work_seconds (mesh, compile, assemble, solve; the adaptive
-hand-offs too), the median of 3 runs after a warm one, timed with ``--exact none``; the
+hand-offs too), of one run after a warm one (``TIMED``), timed with ``--exact none``; the
 error at T is the max over the final nodes against the exact solution (d'Alembert with
 reflections). DOF-levels are the report's ``dofs``: spatial DOFs times time levels,
 summed over the slabs. Peak memory is the peak RSS of a fresh process running the
@@ -31,14 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import QUICK, RUNS, figure, work_seconds, write_rows
+from bench.common import QUICK, figure, work_seconds, write_rows
 from bench.work_precision import SCENARIOS, exact_solution
 
 CASES = ("pulse", "narrow")
 TARGETS = (1e-4, 1e-5, 1e-6)
 DEGREES = (2, 3)
 COARSE = (4, 16)
-THRESHOLDS = (1e-3, 1e-5, 1e-7)
+THRESHOLDS = (1e-3, 1e-6)
+TIMED = 1  # timed runs after the warm one (2 cores shared with other work: few, said so)
 
 
 def configurations(scenario, k, nx):
@@ -103,7 +104,7 @@ def measure(scenario):
             for name, fields, args in configurations(scenario, k, nx):
                 run(args, exact, t_end)  # warm: the JIT cache, the imports
                 times, (error, report) = [], (None, None)
-                for _ in range(1 if QUICK else RUNS):
+                for _ in range(TIMED):
                     seconds, error, report = run(args, exact, t_end)
                     times.append(seconds)
                 rows.append({**fields, "error_final": error, "dof_levels": report["dofs"],
