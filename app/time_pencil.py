@@ -57,7 +57,7 @@ def time_quadrature(points: int) -> tuple[np.ndarray, np.ndarray]:
     return (s + 1.0) / 2.0, w / 2.0
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def reference_matrices(degree: int) -> dict:
     """The element integrals on [0, 1], exact (k + 1 Gauss points): ``stiff`` = int phi_i'
     phi_j', ``mass`` = int phi_i phi_j, ``convect`` = int phi_i phi_j', ``top`` = int
