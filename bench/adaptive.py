@@ -12,7 +12,7 @@ first element h^2/T, degrees 2 and 3 on the work-precision meshes:
   thresholds 1e-3 and 1e-6.
 
 Work time is bench.common.work_seconds (mesh, compile, assemble, solve; the adaptive
-hand-offs too), of one run after a warm one (``TIMED``), timed with ``--exact none``; the
+hand-offs too), the median of 3 runs after a warm one, timed with ``--exact none``; the
 error at T is the max over the final nodes against the exact solution (d'Alembert with
 reflections). DOF-levels are the report's ``dofs``: spatial DOFs times time levels,
 summed over the slabs. Peak memory is the peak RSS of a fresh process running the
@@ -39,7 +39,7 @@ TARGETS = (1e-4, 1e-5, 1e-6)
 DEGREES = (2, 3)
 COARSE = (4, 16)
 THRESHOLDS = (1e-3, 1e-6)
-TIMED = 1  # timed runs after the warm one (2 cores shared with other work: few, said so)
+TIMED = 3  # timed runs after the warm one, their median (the CSV's ``runs``)
 
 
 def configurations(scenario, k, nx):
@@ -84,10 +84,9 @@ def run(args, exact, t_end):
 
 def peak_rss_mb(args) -> float:
     """The peak RSS of a fresh interpreter that runs the configuration once."""
-    code = ("import resource, sys; from app import wave; "
+    code = ("from app import wave; from app.timing import peak_rss_mb; "
             f"wave.execute({[str(a) for a in args]!r} + ['--quiet', '--eps', '1e-12', "
-            "'--exact', 'none']); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+            "'--exact', 'none']); print(peak_rss_mb())")  # VmHWM: not the parent's peak
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True, cwd=Path(__file__).resolve().parent.parent)
     return float(done.stdout.split()[-1])
@@ -178,9 +177,31 @@ def draw(rows):
            shape=(len(scenarios), 2), size=(10, 4 * len(scenarios)))
 
 
+def read_rows():
+    """The rows of bench/results/adaptive.csv, numbers as numbers."""
+    import csv
+
+    from bench.common import RESULTS
+
+    numbers = {"error_final": float, "wall_s": float, "dof_levels": int, "degree": int,
+               "nx": int, "elements": int, "coarse": int, "threshold": float, "slabs": int}
+    with open(RESULTS / "adaptive.csv") as stream:
+        return [{key: numbers[key](value) if key in numbers and value != "" else value
+                 for key, value in row.items()} for row in csv.DictReader(stream)]
+
+
 def main():
-    rows = [row for scenario in CASES for row in measure(scenario)]
-    write_rows("adaptive", rows)
+    """Measure, then the table and the figure. ``python -m bench.adaptive table`` makes
+    only the table and the figure, from the CSV (peak RSS measured again);
+    ``python -m bench.adaptive pulse`` measures that scenario again, the CSV's other rows
+    kept."""
+    names = sys.argv[1:]
+    if names == ["table"]:
+        rows = read_rows()
+    else:
+        kept = [row for row in read_rows() if row["scenario"] not in names] if names else []
+        rows = kept + [row for scenario in names or CASES for row in measure(scenario)]
+        write_rows("adaptive", rows)
     write_rows("adaptive_table", summary(rows))
     draw(rows)
 
