@@ -166,6 +166,18 @@ def test_refined_together_the_rates_of_the_method():
     assert abs(np.log2(l2_coarse / l2_fine) - 3.0) < 0.2
 
 
+def test_fig9_graded_slabs_against_the_uniform_ones():
+    """scenes/fig10-graded.toml (the paper's Fig. 9) against Fig. 10's uniform slabs: the
+    error at T within 0.2 % (measured 0.04 %) for under 80 % of the DOF-levels (74 %)."""
+    from app.wave import execute
+
+    graded = execute(["--scene", "fig10-graded", "--quiet"])[1].report
+    uniform = execute(["--scene", "fig10", "--assembly", "tensor", "--quiet"])[1].report
+    assert graded["max_error_final"] == pytest.approx(uniform["max_error_final"], rel=2e-3)
+    assert graded["dofs"] < 0.8 * uniform["dofs"]
+    assert max(graded["dofs_per_slab"]) < 134 == uniform["nx"] + 1
+
+
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_run(tmp_path):
     argv = [*LONG, "--degree", 2, "--nx", 120, "--elements", 90, "--adapt",
