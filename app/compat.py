@@ -39,6 +39,10 @@ _EQUISPACED = basix.LagrangeVariant.equispaced
 _JIT_KEYWORD = "jit_options" if "jit_options" in inspect.signature(fem.form).parameters \
     else "jit_params"
 HAS_VTX = hasattr(dolfinx.io, "VTXWriter")  # ADIOS2 output: DOLFINx 0.7+ (Debian 13)
+# 0.5's create_mesh tries the C++ call with the cells array, which fails, and pybind11's
+# message prints every argument (20-40 ms a mesh) before it retries with an AdjacencyList:
+# where it does that, the AdjacencyList is handed over at once (0.9 takes the array)
+_CELLS_AS_ADJACENCY = "AdjacencyList_int64" in inspect.getsource(dolfinx.mesh.create_mesh)
 
 
 def quiet_logging():
@@ -92,8 +96,10 @@ def create_mesh(comm, cells, points, cell):
     coordinates and cells in DOLFINx's vertex order; one rank may hold them all."""
     import numpy as np
 
-    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, dtype=np.int64),
-                                    np.asarray(points, dtype=float),
+    cells = np.asarray(cells, dtype=np.int64)
+    if _CELLS_AS_ADJACENCY:
+        cells = dolfinx.cpp.graph.AdjacencyList_int64(cells)
+    return dolfinx.mesh.create_mesh(comm, cells, np.asarray(points, dtype=float),
                                     coordinate_domain(cell, points.shape[1]))
 
 
