@@ -168,7 +168,7 @@ def test_refined_together_the_rates_of_the_method():
 
 def test_fig9_graded_slabs_against_the_uniform_ones():
     """scenes/fig10-graded.toml (the paper's Fig. 9) against Fig. 10's uniform slabs: the
-    error at T within 0.2 % (measured 0.04 %) for under 80 % of the DOF-levels (74 %)."""
+    error at T within 0.2 % (measured 0.003 %) for under 80 % of the DOF-levels (74 %)."""
     from app.wave import execute
 
     graded = execute(["--scene", "fig10-graded", "--quiet"])[1].report
