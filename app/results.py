@@ -48,6 +48,7 @@ class WaveResult:
     reaction: np.ndarray | None = None  # PWR's weak hand-off at T, as u_final (rank 0)
     u: object = None  # u and v at T as DOLFINx Functions on the spatial space
     v: object = None
+    meshes: list | None = None  # --adapt: (start, end, vertices) of each graded mesh
 
 
 def report_header(values: dict, comm, method: str, dofs: int, elements: int,

@@ -64,7 +64,9 @@ class SeriesWriter:
         self.path, self.comm = Path(path), comm
         self.h5_path = self.path.with_suffix(".h5")
         self.points, self.cells = series_mesh(values)
-        self.times = []
+        self.times, self.level_mesh = [], []  # each level's time and index in meshes
+        # (name, geometry shape, topology shape) of each mesh in the HDF5 file
+        self.meshes = [("mesh", self.points.shape, self.cells.shape)]
         self.order = None  # the grid position of each series vertex (rank 0)
         self.h5 = None
         if comm.rank == 0:
@@ -77,6 +79,23 @@ class SeriesWriter:
         # the space-time field of a slab run, fed the same rows (rank 0)
         self.field = FieldWriter(field, self.points, self.cells) \
             if field is not None and comm.rank == 0 else None
+
+    def new_mesh(self, x):
+        """The levels written from now on lie on the interval mesh of the nodes x (sorted,
+        a vertex at each; app/adapt.py): its own HDF5 group, ``Mesh/meshN`` (before any
+        level, it replaces the first mesh)."""
+        first = np.arange(len(x) - 1)
+        self.points = np.column_stack([x, np.zeros_like(x)])
+        self.cells, self.order = np.column_stack([first, first + 1]).astype(np.int64), None
+        if not self.times:
+            self.meshes = []
+        name = f"mesh{len(self.meshes) or ''}"
+        self.meshes.append((name, self.points.shape, self.cells.shape))
+        if self.h5 is not None:
+            if name in self.h5["Mesh"]:
+                del self.h5["Mesh"][name]
+            self.h5.create_dataset(f"Mesh/{name}/geometry", data=self.points)
+            self.h5.create_dataset(f"Mesh/{name}/topology", data=self.cells)
 
     def write(self, grid, first_level=0):
         """Append the grid's time levels from ``first_level`` on (collective): gathered to
@@ -99,6 +118,7 @@ class SeriesWriter:
                     if self.h5 is not None:
                         self.write_level(row)
                     self.times.append(float(grid.t_levels[level]))
+                    self.level_mesh.append(len(self.meshes) - 1)
                 if self.field is not None:
                     self.field.append(rows.reshape(len(chunk), -1), grid.t_levels[chunk])
             except OSError as err:  # rank 0's; every rank stops here, none waits on it
@@ -152,10 +172,11 @@ class SeriesWriter:
                 self.field.close()
 
     def xdmf_text(self) -> str:
-        """The Xdmf3 document of the series (a Temporal collection over one mesh)."""
-        return xdmf_document(self.h5_path.name, self.cells.shape, self.points.shape,
-                             [(t, f"Function/u/{i:0{DIGITS}d}") for i, t in
-                              enumerate(self.times)])
+        """The Xdmf3 document of the series: a Temporal collection over one mesh, or, where
+        the mesh changed (--adapt), each level on its own."""
+        return xdmf_document(self.h5_path.name, self.meshes,
+                             [(t, f"Function/u/{i:0{DIGITS}d}", mesh) for i, (t, mesh) in
+                              enumerate(zip(self.times, self.level_mesh))])
 
 
 class FieldWriter:
@@ -197,42 +218,47 @@ class FieldWriter:
         """The XDMF text, written once."""
         shapes = [data.shape for data in self.sets[:2]]
         self.h5.close()
-        self.path.write_text(xdmf_document(self.path.with_suffix(".h5").name, shapes[1],
-                                           shapes[0], [(0.0, "Function/u/0")]))
+        self.path.write_text(xdmf_document(self.path.with_suffix(".h5").name,
+                                           [("mesh", shapes[0], shapes[1])],
+                                           [(0.0, "Function/u/0", 0)]))
 
 
-def xdmf_document(h5, cells, points, steps) -> str:
-    """The Xdmf3 text of a mesh (``cells`` and ``points``: the shapes of its datasets in
-    the HDF5 file ``h5``) and a Temporal collection of grids over it: one a (time, dataset
-    of its nodal u) of ``steps``."""
-    (count, corners), n = cells, points[0]
-    geometry = {1: "X", 2: "XY", 3: "XYZ"}[points[1]]
-    mesh = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
-           "self::Geometry])"
-    head = [
-        '<?xml version="1.0"?>',
-        '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
-        "  <Domain>",
-        '    <Grid Name="mesh" GridType="Uniform">',
-        f'      <Topology TopologyType="{TOPOLOGY[corners]}" '
-        f'NumberOfElements="{count}" NodesPerElement="{corners}">',
-        f'        <DataItem Dimensions="{count} {corners}" '
-        f'NumberType="Int" Precision="8" Format="HDF">{h5}:/Mesh/mesh/topology</DataItem>',
-        "      </Topology>",
-        f'      <Geometry GeometryType="{geometry}">',
-        f'        <DataItem Dimensions="{n} {points[1]}" NumberType="Float" Precision="8" '
-        f'Format="HDF">{h5}:/Mesh/mesh/geometry</DataItem>',
-        "      </Geometry>",
-        "    </Grid>",
-        '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
-    level = (
-        '      <Grid Name="u" GridType="Uniform">\n'
-        f'        <xi:include xpointer="{mesh}" />\n'
-        '        <Time Value="{time!r}" />\n'
-        '        <Attribute Name="u" AttributeType="Scalar" Center="Node">\n'
-        f'          <DataItem Dimensions="{n} 1" NumberType="Float" Precision="8" '
-        f'Format="HDF">{h5}:/{{name}}</DataItem>\n'
-        "        </Attribute>\n"
-        "      </Grid>")
-    body = [level.format(time=float(t), name=name) for t, name in steps]
+def xdmf_document(h5, meshes, steps) -> str:
+    """The Xdmf3 text of a Temporal collection of grids in the HDF5 file ``h5``: ``meshes``
+    (their group under /Mesh, the shapes of their geometry and topology datasets) and
+    ``steps`` (time, dataset of its nodal u, index of its mesh). Over one mesh each step
+    refers to it; over several each step holds its own."""
+    def mesh_items(index, indent):
+        name, (n, width), (count, corners) = meshes[index]
+        geometry = {1: "X", 2: "XY", 3: "XYZ"}[width]
+        return [f'{indent}<Topology TopologyType="{TOPOLOGY[corners]}" '
+                f'NumberOfElements="{count}" NodesPerElement="{corners}">',
+                f'{indent}  <DataItem Dimensions="{count} {corners}" NumberType="Int" '
+                f'Precision="8" Format="HDF">{h5}:/Mesh/{name}/topology</DataItem>',
+                f"{indent}</Topology>",
+                f'{indent}<Geometry GeometryType="{geometry}">',
+                f'{indent}  <DataItem Dimensions="{n} {width}" NumberType="Float" '
+                f'Precision="8" Format="HDF">{h5}:/Mesh/{name}/geometry</DataItem>',
+                f"{indent}</Geometry>"]
+
+    pointer = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
+              "self::Geometry])"
+    head = ['<?xml version="1.0"?>',
+            '<Xdmf Version="3.0" xmlns:xi="http://www.w3.org/2001/XInclude">',
+            "  <Domain>",
+            '    <Grid Name="mesh" GridType="Uniform">',
+            *mesh_items(0, "      "),
+            "    </Grid>",
+            '    <Grid Name="u" GridType="Collection" CollectionType="Temporal">']
+    body = []
+    for t, name, mesh in steps:
+        where = [f'        <xi:include xpointer="{pointer}" />'] if len(meshes) == 1 \
+            else mesh_items(mesh, "        ")
+        body += ['      <Grid Name="u" GridType="Uniform">', *where,
+                 f'        <Time Value="{float(t)!r}" />',
+                 '        <Attribute Name="u" AttributeType="Scalar" Center="Node">',
+                 f'          <DataItem Dimensions="{meshes[mesh][1][0]} 1" '
+                 f'NumberType="Float" Precision="8" Format="HDF">{h5}:/{name}</DataItem>',
+                 "        </Attribute>",
+                 "      </Grid>"]
     return "\n".join(head + body + ["    </Grid>", "  </Domain>", "</Xdmf>", ""])

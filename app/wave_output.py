@@ -21,17 +21,20 @@ def output_files(values):
                                             "energy", "checkpoint") if values.get(key)}
     if values["xdmf"]:  # in slabs too: the field written slab by slab (app/series.py)
         stem = values["xdmf"][:-len(".xdmf")]
-        files["xdmf"] = [stem + ".h5", values["xdmf"], stem + "-series.h5",
-                         stem + "-series.xdmf"]
+        files["xdmf"] = [stem + ".h5", values["xdmf"]] if values.get("adapt") else \
+            [stem + ".h5", values["xdmf"], stem + "-series.h5", stem + "-series.xdmf"]
     return files
 
 
 def series_writer(values, comm, files):
     """The u(x) series' writer of a run that writes it as it goes, and in slabs (where the
-    whole field is never in memory at once) the space-time field's too (staged)."""
+    whole field is never in memory at once) the space-time field's too (staged); with
+    --adapt the series on its changing meshes is FILE.xdmf itself."""
     from app.series import SeriesWriter
 
     names = output_files(values)["xdmf"]
+    if values.get("adapt"):  # FILE.xdmf is the series, a mesh per graded slab
+        return SeriesWriter(files.stage(names[1]), values, comm)
     field = files.stage(names[1]) if slab_mode(values) else None
     return SeriesWriter(files.stage(names[3]), values, comm, field=field)
 
@@ -160,6 +163,13 @@ def plot(values, result: WaveResult, path):
     from app.plots import plot_snapshots, plot_spacetime
 
     exact, x = result.exact, result.x_levels
+    if result.meshes is not None:  # --adapt: the mesh density over (x, t)
+        from app.plots import plot_mesh_density
+
+        plot_mesh_density(path, f"{values['scene'] or 'wave'}: Q{values['degree']}, graded "
+                                f"slabs", result.meshes, x, result.u_final[0],
+                          exact(x, values["t_end"]) if exact is not None else None)
+        return
     report = result.report
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""
     cells = f"{report['cells']} cells" if values["mesh"] is not None else \
@@ -240,6 +250,10 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
 
     writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
     with writer as series:
+        if values["adapt"]:
+            from app.adapt import run_adaptive_wave
+
+            return run_adaptive_wave(values, axis, comm, stability, series)
         return run_tensor_wave(values, axis, comm, stability, series)
 
 

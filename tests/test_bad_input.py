@@ -204,6 +204,11 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
      "checkpoint"),  # the next checkpoint on the one it reads
     (lambda d: ["--v0-file", nodal_csv(d), "--final-csv", d / "nodal.csv", "--overwrite"],
      "final-csv"),
+    # --adapt (issue 20)
+    (lambda d: ["--adapt"], "adapt"),  # no slabs
+    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2], "adapt"),
+    (lambda d: ["--adapt", "--slabs", 2, "--method", "newmark"], "adapt"),
+    (lambda d: ["--adapt", "--slabs", 2, "--assembly", "spacetime"], "adapt"),
 ]
 
 OSCILLATOR = [

@@ -24,7 +24,7 @@ LAYERS = [
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave",
                   "app.decoupled", "app.integrator", "app.monitor", "app.state_files",
-                  "app.user_forms", "app.growth"}),
+                  "app.user_forms", "app.growth", "app.adapt_mesh", "app.adapt"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
                                    "app.wave_output", "app.series", "app.oscillator",
                                    "app.output", "app.output_checks", "app.plots",
