@@ -274,14 +274,13 @@ def _coordinates(points, grid, degree):
 
 def spatial_domain(comm, values):
     """(mesh, (extent, cells) of the interval, rectangle or box; None for a mesh file)."""
+    from app.spatial_mesh import built_in_mesh, dolfinx_mesh, file_mesh
     from app.wave_problem import spatial_extent
 
     if values.get("mesh") is not None:
-        from app.spatial_mesh import dolfinx_mesh, file_mesh
-
         return dolfinx_mesh(comm, file_mesh(values)), None
     extent, cells = spatial_extent(values)
-    return _spatial_mesh(comm, extent, cells), (extent, cells)
+    return built_in_mesh(comm, extent, cells), (extent, cells)
 
 
 def assemble_forms(forms, V, time) -> tuple[dict, Callable]:
@@ -296,20 +295,6 @@ def assemble_forms(forms, V, time) -> tuple[dict, Callable]:
             matrices[key] = dolfinx.fem.petsc.assemble_matrix(forms[key])
             matrices[key].assemble()
     return matrices, _load(V, forms.get("f"), time)
-
-
-def _spatial_mesh(comm, extent, cells):
-    """The interval [0, L], the rectangle [0, L] x [0, H] of quadrilaterals or the box
-    [0, L] x [0, H] x [0, D] of hexahedra."""
-    import dolfinx.mesh
-
-    if len(extent) == 1:
-        return dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
-    if len(extent) == 2:
-        return dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], list(cells),
-                                             dolfinx.mesh.CellType.quadrilateral)
-    return dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], list(extent)], list(cells),
-                                   dolfinx.mesh.CellType.hexahedron)
 
 
 def _load(V, form, time) -> Callable:

@@ -14,9 +14,9 @@ import numpy as np
 
 from app.errors import InputError
 
-__all__ = ["RECTANGLE_SIDES", "boundary_data", "cell_count", "check_mesh_options",
-           "file_mesh", "frequency_bound", "gauss_cloud", "node_cloud", "side_clouds",
-           "vertex_mask"]
+__all__ = ["RECTANGLE_SIDES", "boundary_data", "built_in_mesh", "cell_count",
+           "check_mesh_options", "file_mesh", "frequency_bound", "gauss_cloud", "node_cloud",
+           "side_clouds", "vertex_mask"]
 
 RECTANGLE_SIDES = ("left", "right", "bottom", "top")
 BOX_SIDES = (*RECTANGLE_SIDES, "front", "back")  # z = 0, z = D
@@ -242,3 +242,17 @@ def named_facets(mesh, spatial, names) -> dict:
                                           spatial.extent).tolist()))
         found[name] = facets[np.array([k in named for k in keys], dtype=bool)]
     return found
+
+
+def built_in_mesh(comm, extent, cells):
+    """The interval [0, L], the rectangle [0, L] x [0, H] of quadrilaterals or the box
+    [0, L] x [0, H] x [0, D] of hexahedra."""
+    import dolfinx.mesh
+
+    if len(extent) == 1:
+        return dolfinx.mesh.create_interval(comm, cells[0], [0.0, extent[0]])
+    if len(extent) == 2:
+        return dolfinx.mesh.create_rectangle(comm, [[0.0, 0.0], list(extent)], list(cells),
+                                             dolfinx.mesh.CellType.quadrilateral)
+    return dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], list(extent)], list(cells),
+                                   dolfinx.mesh.CellType.hexahedron)

@@ -25,9 +25,9 @@ def q1_matrices(n):
     import ufl
 
     from app.compat import compile_forms, function_space, lagrange_element
-    from app.semidiscrete import _spatial_mesh
+    from app.spatial_mesh import built_in_mesh
 
-    mesh = _spatial_mesh(MPI.COMM_SELF, [1.0, 1.0], [n, n])
+    mesh = built_in_mesh(MPI.COMM_SELF, [1.0, 1.0], [n, n])
     V = function_space(mesh, lagrange_element("quadrilateral", 1))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     forms = compile_forms({"m": u * v * ufl.dx, "k": ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx})
