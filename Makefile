@@ -15,6 +15,7 @@ OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
         figures mutate clean
+.PHONY: bench-tensor bench-scaling
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
@@ -23,6 +24,8 @@ help:
 	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
 	@echo "make bench          all benchmarks into bench/results/ (about an hour)"
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
+	@echo "make bench-tensor   work-precision and goals of the tensor path (docs/benchmarks-tensor.md)"
+	@echo "make bench-scaling  the largest problems within SCALING_GB (6) and SCALING_MINUTES (3)"
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
@@ -69,6 +72,16 @@ bench: setup
 
 bench-quick: setup
 	PWR_BENCH_QUICK=1 $(PYTHON) -m bench
+
+# issue 19: both are in `make bench` too (at 6 GB / 3 minutes); rerun the scaling with other
+# caps as `make bench-scaling SCALING_GB=24 SCALING_MINUTES=10` (rows labelled with the caps)
+SCALING_GB ?= 6
+SCALING_MINUTES ?= 3
+bench-tensor: setup
+	PWR_BENCH_QUICK=0 $(PYTHON) -m bench tensor_precision
+
+bench-scaling: setup
+	$(PYTHON) -m bench.scaling --memory-gb $(SCALING_GB) --minutes $(SCALING_MINUTES)
 
 figures: setup
 	$(PYTHON) -m app.figures

@@ -109,8 +109,8 @@ def wave_run(args, exact, t_end):
     return work_seconds(report), error, report
 
 
-def interleaved(configs, run):
-    """Warm every config, then RUNS rounds over all of them; {name: (median s, result)}."""
+def interleaved(configs, run, runs=RUNS):
+    """Warm every config, then ``runs`` rounds over all of them; {name: (median s, result)}."""
     results, seconds = {}, {}
     for name, job in configs:
         try:
@@ -119,7 +119,7 @@ def interleaved(configs, run):
             print(f"skipped {name}: {str(error).splitlines()[0][:160]}")
             continue
         seconds[name] = []
-    for _ in range(RUNS):
+    for _ in range(runs):
         for name, job in configs:
             if name in seconds:
                 elapsed, *rest = run(job)

@@ -1,0 +1,119 @@
+"""The tensor benchmark's own figures (bench/tensor_precision.py, bench/tensor_goals.py,
+bench/one_run.py, bench/scaling.py, bench/exact_modes.py), on synthetic tables and hand
+computations; no timing is asserted."""
+
+import sys
+
+import numpy as np
+import pytest
+
+from bench.exact_modes import box_mode, pulse_series, sine_coefficients
+from bench.one_run import phases
+from bench.scaling import _dofs, case_args, watched
+from bench.tensor_goals import best_pwr_ratio, goal_rows
+from bench.tensor_precision import best_configs, paired_ratio
+
+
+def _row(method, seconds, error, name=None):
+    return {"scenario": "s", "method": method, "work_s": str(seconds),
+            "error_final": str(error), "name": name or f"{method} {seconds}"}
+
+
+def test_best_configs_picks_the_cheapest_run_reaching_each_target():
+    rows = [_row("gauss", 1.0, 5e-5), _row("gauss", 0.5, 2e-4), _row("gauss", 3.0, 5e-7),
+            _row("gauss", 2.0, 1e-5), _row("newmark", 0.1, 2e-4)]
+    best = best_configs(rows, targets=(1e-4, 1e-5, 1e-6), methods=("gauss", "newmark"))
+    assert best[("s", 1e-4, "gauss")]["name"] == "gauss 1.0"  # not 0.5 (2e-4 > 1e-4)
+    assert best[("s", 1e-5, "gauss")]["name"] == "gauss 2.0"  # error equal to the target
+    assert best[("s", 1e-6, "gauss")]["name"] == "gauss 3.0"
+    assert ("s", 1e-4, "newmark") not in best  # never reaches 1e-4
+
+
+def test_phases_split_the_set_up_out_of_the_steps():
+    timings = {"mesh": 0.1, "compile": 0.2, "assemble": 0.5, "solve": 1.0,
+               "postprocess": 0.05}
+    log = {"setup": [0.15, 0.3, 0.05], "steps": [(0.5, 0.3), (0.1, 0.0), (0.4, 0.05)]}
+    got = phases(timings, {}, log)
+    expected = {"mesh_s": 0.1, "assembly_s": 0.7 - 0.15, "setup_s": 0.5,
+                "first_slab_s": 0.2, "later_slabs_s": 0.1 + 0.35, "postprocess_s": 0.05,
+                "work_s": 1.8}
+    assert got.keys() == expected.keys()
+    for key, value in expected.items():
+        assert got[key] == pytest.approx(value, abs=1e-12), key
+
+
+def test_phases_of_a_spacetime_run_in_slabs():
+    got = phases({"mesh": 0.1, "assemble": 0.4, "coupling": 0.1, "solve": 2.0},
+                 {"slab_first_s": 0.8}, {"setup": [0.6], "steps": []})
+    assert got["first_slab_s"] == pytest.approx(0.8, abs=1e-12)
+    assert got["later_slabs_s"] == pytest.approx(1.2, abs=1e-12)
+    assert got["assembly_s"] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_ratios_pair_the_rounds():
+    runs = [{"label": "a", "round": 0, "work_s": 2.0}, {"label": "b", "round": 0, "work_s": 1.0},
+            {"label": "a", "round": 1, "work_s": 3.0}, {"label": "b", "round": 1, "work_s": 6.0},
+            {"label": "a", "round": 2, "work_s": 1.0}, {"label": "b", "round": 2, "work_s": 4.0},
+            {"label": "a", "round": 3, "work_s": 9.0}]  # round 3 has no b: left out
+    median, each = paired_ratio(runs, "a", "b")
+    assert each == [2.0, 0.5, 0.25] and median == 0.5  # not the ratio of medians (1.0)
+    runs += [{"label": "c", "round": n, "work_s": w} for n, w in ((0, 1.5), (1, 1.0), (2, 2.0))]
+    median, each = best_pwr_ratio(runs, ["a", "c"], "b")
+    assert each == [1.5, 1.0 / 6.0, 0.25] and median == 0.25
+
+
+def test_goal_rows_per_level_and_fixed_cost():
+    jobs = [("p", "s", []), ("g", "s", [])]
+    runs = [{"label": label, "round": n, "time_levels": 11, "later_slabs_s": later,
+             "work_s": work, "peak_rss_mb": 100.0, "error_final": 1e-5, "loadavg_1min": 2.0}
+            for n in range(3) for label, later, work in (("p", 1.0, 3.0), ("g", 2.0, 3.5))]
+    entry, = goal_rows("s", jobs, runs)
+    assert entry["pwr_later_per_level_s"] == pytest.approx(0.1, abs=1e-12)
+    assert entry["ratio_later_per_level_s"] == pytest.approx(0.5, abs=1e-12)
+    assert entry["ratio_fixed_s"] == pytest.approx(2.0 / 1.5, abs=1e-3)
+    assert entry["goal_later_per_level_s_met"] and not entry["goal_fixed_s_met"]
+
+
+def test_sine_coefficients_of_a_mode_and_the_pulse_at_rest():
+    b = sine_coefficients(lambda x: np.sin(3 * np.pi * x / 2.5), 2.5, 6)
+    assert np.allclose(b, [0, 0, 1, 0, 0, 0], rtol=0, atol=1e-13)
+    exact = pulse_series(2.4, 1.8, (1.0, 0.85), 0.15)
+    x, y = np.random.default_rng(1).uniform((0, 0), (2.4, 1.8), (200, 2)).T
+    gauss = np.exp(-((x - 1.0) ** 2 + (y - 0.85) ** 2) / 0.15 ** 2)
+    assert np.abs(exact(x, 0.0, y) - gauss).max() < 1e-12
+
+
+def test_the_pulse_series_solves_the_wave_equation():
+    exact, h = pulse_series(2.4, 1.8, (1.0, 0.85), 0.15), 1e-3
+    x, y, t = np.array([0.8, 1.3]), np.array([0.7, 1.1]), 0.4
+    u_tt = (exact(x, t + h, y) - 2 * exact(x, t, y) + exact(x, t - h, y)) / h ** 2
+    lap = (exact(x + h, t, y) + exact(x - h, t, y) + exact(x, t, y + h) + exact(x, t, y - h)
+           - 4 * exact(x, t, y)) / h ** 2
+    assert np.abs(u_tt - lap).max() < 1e-3 * np.abs(lap).max()
+    assert np.abs(exact(np.array([0.0, 2.4]), 0.9, np.array([0.5, 0.5]))).max() < 1e-12
+
+
+def test_box_mode_solves_the_wave_equation():
+    exact, h = box_mode(1.0, 1.0, 1.0), 1e-3
+    p = (0.3, 0.6, 0.45)
+    u = exact(p[0], 0.2, p[1], p[2])
+    u_tt = (exact(p[0], 0.2 + h, p[1], p[2]) - 2 * u + exact(p[0], 0.2 - h, p[1], p[2])) / h ** 2
+    assert u_tt == pytest.approx(-3 * np.pi ** 2 * u, rel=1e-5)
+
+
+def test_scaling_dofs_are_positions_times_levels():
+    # nx = 16 in 2D: a 16 x 8 Q2 grid, 33 x 17 positions; h_t = 2 h_x = 0.25: 8 elements and
+    # the first one, 19 levels
+    assert _dofs(2, 16) == 33 * 17 * 19
+    args = case_args(2, 16, "amg")
+    assert args[args.index("--elements") + 1] == 9
+    assert _dofs(3, 6) == 13 ** 3 * (2 * 5 + 1)  # 6^3 Q2; h_t = 2/6: 3 -> at least 4, + 1
+
+
+def test_watchdog_ends_a_run_at_either_cap():
+    grow = [sys.executable, "-c", "import time; x = bytearray(300 * 2**20); time.sleep(20)"]
+    status, figures, wall, _ = watched(grow, memory_mb=150, seconds=20)
+    assert status == "memory cap" and figures is None and wall < 10
+    status, _, wall, _ = watched([sys.executable, "-c", "import time; time.sleep(20)"],
+                                 memory_mb=1000, seconds=0.5)
+    assert status == "time cap" and wall < 10
