@@ -32,6 +32,7 @@ TARGETS = (1e-4, 1e-5, 1e-6)
 METHODS = ("pwr-tensor", "pwr-spacetime", "newmark", "gauss")
 STEP_CAP = 20000
 WHOLE_LIMIT = {1: 3e5, 2: 3e4}  # space-time DOFs of a whole-domain solve (work_precision.py)
+SPACETIME_AXES = ("plain 0.8 limit", "stab h_t=1h/a", "stab h_t=2h/a")
 BASE = {  # the scenarios of bench/work_precision.py, fewer meshes each
     "pulse": {1: (160, 320), 2: (40, 80, 160), 3: (20, 40, 80)},
     "manufactured": {1: (160, 320), 2: (40, 80), 3: (20, 40, 80)},
@@ -109,13 +110,15 @@ def configs(scenario, k, nx):
                    *(["--stabilization", "projection"] if stabilized else [])]
 
     limit = largest_stable_step(wave_frequency_bound(k, alpha, *sizes), k)
-    axes = [("plain 0.8 limit", *pwr_axis(0.8 * limit, False))]
+    axes = [(f"plain {f:g} limit", *pwr_axis(f * limit, False)) for f in (0.8, 0.4)]
     axes += [(f"stab h_t={c:g}h/a", *pwr_axis(c * sizes[0] / alpha, True))
-             for c in ((1, 2) if QUICK else (1, 2, 4))]
+             for c in ((1, 2) if QUICK else (0.5, 1, 2, 4))]
     for variant, n, axis in axes:
         if n > STEP_CAP:
             continue
         add("pwr-tensor", variant, ["--assembly", "tensor", *axis])
+        if variant not in SPACETIME_AXES:  # the space-time runs are slow: fewer of them
+            continue
         if dim < 3 and positions * (n * k + 1) < WHOLE_LIMIT[dim]:
             add("pwr-spacetime", variant + " whole", ["--assembly", "spacetime", *axis])
         elif dim < 3 and n >= 20:

@@ -112,7 +112,7 @@ def test_scaling_dofs_are_positions_times_levels():
 
 def test_watchdog_ends_a_run_at_either_cap():
     grow = [sys.executable, "-c", "import time; x = bytearray(300 * 2**20); time.sleep(20)"]
-    status, figures, wall, _ = watched(grow, memory_mb=150, seconds=20)
+    status, figures, wall, _ = watched(grow, memory_mb=200, seconds=8)
     assert status == "memory cap" and figures is None and wall < 10
     status, _, wall, _ = watched([sys.executable, "-c", "import time; time.sleep(20)"],
                                  memory_mb=1000, seconds=0.5)
