@@ -172,19 +172,22 @@ def main(argv=None):
     parser.add_argument("--minutes", type=float, default=0.5 if QUICK else 3.0)
     parser.add_argument("--dims", type=int, nargs="+", default=[2, 3])
     parser.add_argument("--solvers", nargs="+", default=["mumps", "amg"])
+    parser.add_argument("--nx", type=int, nargs="+", default=None,
+                        help="these sizes only (one a dimension), no 2-rank run")
+    parser.add_argument("--label", default="", help="appended to the file name")
     options = parser.parse_args(argv)
     caps = (options.memory_gb, options.minutes)
-    name = f"scaling-{caps[0]:g}gb-{caps[1]:g}min"
+    name = f"scaling-{caps[0]:g}gb-{caps[1]:g}min{options.label}"
     rows = []
-    for dim in options.dims:
+    for i, dim in enumerate(options.dims):
         for solver in options.solvers:
-            rows += series(dim, solver, caps)
+            rows += series(dim, solver, caps, sizes=options.nx and [options.nx[i]])
             top = largest(rows).get((dim, solver, 1))
             if top is not None:  # goal 4: Newmark's one factor or hierarchy, same mesh
                 rows += series(dim, solver, caps, sizes=[top["nx"]], method="newmark")
             write_rows(name, rows)
     top = largest(rows).get((2, "mumps", 1))
-    if top is not None:  # 1 against 2 ranks at the largest 2D size, then 1 rank again
+    if top is not None and options.nx is None:  # 1 against 2 ranks at the largest 2D size
         for ranks in (2, 1):
             rows += series(2, "mumps", caps, ranks=ranks, sizes=[top["nx"]])
     write_rows(name, rows)
