@@ -8,7 +8,8 @@ error at T is taken afterwards from the final row against the scenario's exact s
 (bench/tensor_precision.py), as bench/work_precision.py does. The phases
 (:func:`phases`): mesh; assembly (compile, assemble, coupling) less any solver set-up in it;
 the solver set-up (every app.solver.LinearSolver made: factorizations, AMG hierarchies);
-the first slab or step and the later ones, each less the set-up made inside it;
+the first slab or step less the set-up made inside it; the later ones: the rest of the
+stepping loop (a load assembled between steps included) less the set-up made there;
 postprocess. On the space-time path in slabs the first slab is the report's
 ``slab_first_s``; a whole-domain run is one slab.
 """
@@ -56,7 +57,8 @@ def phases(timings, report, log):
     built = sum(timings.get(key, 0.0) for key in ("compile", "assemble", "coupling"))
     if log["steps"]:
         first = log["steps"][0][0] - log["steps"][0][1]
-        later = sum(seconds - inside for seconds, inside in log["steps"][1:])
+        # the rest of the stepping loop, a load assembled outside a step included
+        later = solve - log["steps"][0][0] - sum(inside for _, inside in log["steps"][1:])
         assembly = built - (setup - in_steps)
     else:  # the space-time path: its set-up is inside its slabs
         first = report.get("slab_first_s") or solve

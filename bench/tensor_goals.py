@@ -32,6 +32,15 @@ PHASES = ("mesh_s", "assembly_s", "setup_s", "first_slab_s", "later_slabs_s",
           "postprocess_s", "work_s", "peak_rss_mb", "vmhwm_mb")
 
 
+def later_of(run):
+    """A stepped run's later slabs: its work less every other phase (the whole stepping
+    loop but the first step; rows written before one_run counted the loop so)."""
+    if run.get("assembly") == "spacetime":
+        return float(run["later_slabs_s"])
+    return float(run["work_s"]) - sum(float(run[key]) for key in
+                                      ("mesh_s", "assembly_s", "setup_s", "first_slab_s"))
+
+
 def best_pwr_ratio(runs, pwr_labels, other_label):
     """Median over rounds of min(PWR labels' work_s) / other's work_s, with the ratios."""
     rounds = sorted({r["round"] for r in runs})
@@ -52,7 +61,8 @@ def best_rows(scenario, best, runs):
         for method, row in chosen.items():
             entry = {"scenario": scenario, "target": target, "method": method,
                      "configuration": None if row is None else row["name"]}
-            mine = [] if row is None else [r for r in runs if r["label"] == row["name"]]
+            mine = [] if row is None else [{**r, "later_slabs_s": later_of(r)} for r in runs
+                                           if r["label"] == row["name"]]
             for key in ("error_final", "dofs", "positions", "time_levels"):
                 entry[key] = mine[0][key] if mine else None
             for key in PHASES:
@@ -95,8 +105,8 @@ def goal_rows(scenario, jobs, runs):
     (pwr, *_), (gauss, *_) = jobs
     for r in runs:
         levels = max(1, int(r["time_levels"]) - 1)
-        r["later_per_level_s"] = float(r["later_slabs_s"]) / levels
-        r["fixed_s"] = float(r["work_s"]) - float(r["later_slabs_s"])
+        r["later_per_level_s"] = later_of(r) / levels
+        r["fixed_s"] = float(r["work_s"]) - later_of(r)
     entry = {"scenario": scenario, "pwr": pwr, "gauss": gauss}
     for key in ("later_per_level_s", "fixed_s", "work_s", "peak_rss_mb", "error_final"):
         for name, label in (("pwr", pwr), ("gauss", gauss)):

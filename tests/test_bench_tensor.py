@@ -30,13 +30,13 @@ def test_best_configs_picks_the_cheapest_run_reaching_each_target():
 
 
 def test_phases_split_the_set_up_out_of_the_steps():
-    timings = {"mesh": 0.1, "compile": 0.2, "assemble": 0.5, "solve": 1.0,
-               "postprocess": 0.05}
+    timings = {"mesh": 0.1, "compile": 0.2, "assemble": 0.5, "solve": 1.2,
+               "postprocess": 0.05}  # the steps take 1.0 of the loop's 1.2 s
     log = {"setup": [0.15, 0.3, 0.05], "steps": [(0.5, 0.3), (0.1, 0.0), (0.4, 0.05)]}
     got = phases(timings, {}, log)
     expected = {"mesh_s": 0.1, "assembly_s": 0.7 - 0.15, "setup_s": 0.5,
-                "first_slab_s": 0.2, "later_slabs_s": 0.1 + 0.35, "postprocess_s": 0.05,
-                "work_s": 1.8}
+                "first_slab_s": 0.2, "later_slabs_s": 1.2 - 0.5 - 0.05,
+                "postprocess_s": 0.05, "work_s": 2.0}
     assert got.keys() == expected.keys()
     for key, value in expected.items():
         assert got[key] == pytest.approx(value, abs=1e-12), key
@@ -64,9 +64,12 @@ def test_ratios_pair_the_rounds():
 
 def test_goal_rows_per_level_and_fixed_cost():
     jobs = [("p", "s", []), ("g", "s", [])]
-    runs = [{"label": label, "round": n, "time_levels": 11, "later_slabs_s": later,
-             "work_s": work, "peak_rss_mb": 100.0, "error_final": 1e-5, "loadavg_1min": 2.0}
-            for n in range(3) for label, later, work in (("p", 1.0, 3.0), ("g", 2.0, 3.5))]
+    # later slabs = work - mesh - assembly - set-up - first: 1.0 (PWR) and 2.0 (GL)
+    runs = [{"label": label, "round": n, "time_levels": 11, "later_slabs_s": 9.0,
+             "work_s": work, "mesh_s": 0.5, "assembly_s": 0.5, "setup_s": part,
+             "first_slab_s": part, "peak_rss_mb": 100.0, "error_final": 1e-5,
+             "loadavg_1min": 2.0}
+            for n in range(3) for label, part, work in (("p", 0.5, 3.0), ("g", 0.25, 3.5))]
     entry, = goal_rows("s", jobs, runs)
     assert entry["pwr_later_per_level_s"] == pytest.approx(0.1, abs=1e-12)
     assert entry["ratio_later_per_level_s"] == pytest.approx(0.5, abs=1e-12)
