@@ -8,7 +8,8 @@ and round, with the load average), ..._best.csv (per target and method: the best
 configuration, its median phases and peak memory, and the paired ratios of the best PWR to
 the best Newmark and Gauss-Legendre) and ..._goals.csv (PWR against Gauss-Legendre on one
 time axis, mesh and solver: per element and fixed cost). Then :func:`summary` gathers every
-scenario's files present into tensor_precision_best.csv, tensor_goals.csv and their PNGs.
+scenario's files present into tensor_precision_best.csv, tensor_goals.csv and their PNGs
+(``python -m bench.tensor_precision summary`` derives them again from _search and _runs).
 """
 
 import csv
@@ -134,10 +135,21 @@ def run_scenario(scenario):
             {row["name"]: row for row in best.values()}.values()]
     runs = rerun(jobs)
     pairs = goal_jobs(scenario, best)
-    pair_runs = rerun(pairs)
-    write_rows(stem + "_runs", runs + pair_runs)
-    write_rows(stem + "_best", best_rows(scenario, best, runs))
-    write_rows(stem + "_goals", goal_rows(scenario, pairs, pair_runs))
+    write_rows(stem + "_runs", runs + rerun(pairs))
+    derive(scenario)
+
+
+def derive(scenario):
+    """A scenario's _best and _goals files from its _search and _runs files."""
+    stem = f"tensor_precision-{scenario}"
+    best = best_configs(_read(stem + "_search"))
+    runs = [{**r, "round": int(r["round"])} for r in _read(stem + "_runs")]
+    pairs = goal_jobs(scenario, best)
+    labels = {label for label, *_ in pairs}
+    write_rows(stem + "_best", best_rows(scenario, best,
+                                         [r for r in runs if r["label"] not in labels]))
+    write_rows(stem + "_goals", goal_rows(scenario, pairs,
+                                          [r for r in runs if r["label"] in labels]))
 
 
 def search_file(scenario):
@@ -158,6 +170,8 @@ def summary():
     """Every scenario's _best and _goals files present, gathered, with their figures."""
     best, goals, search_rows = [], [], {}
     for name in SCENARIO_NAMES:
+        if _read(f"tensor_precision-{name}_runs"):
+            derive(name)
         best += _read(f"tensor_precision-{name}_best")
         goals += _read(f"tensor_precision-{name}_goals")
         search_rows[name] = _read(f"tensor_precision-{name}_search")

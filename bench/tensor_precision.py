@@ -44,7 +44,7 @@ NEW = {
                          "--u0", "exp(-((x - 1.0)**2 + (y - 0.85)**2)/0.15**2)",
                          "--left", 0, "--right", 0, "--bottom", 0, "--top", 0],
                 "t_end": 1.3, "length": 2.4, "height": 1.8, "alpha": 1.0,
-                "grids": {1: (48, 96), 2: (24, 48, 72), 3: (16, 24, 36)}},
+                "grids": {1: (48,), 2: (24, 48), 3: (16, 24, 36)}},
     "box": {"data": ["--length", 1.0, "--height", 1.0, "--depth", 1.0,
                      "--u0", "sin(pi*x)*sin(pi*y)*sin(pi*z)", "--left", 0, "--right", 0,
                      "--bottom", 0, "--top", 0, "--front", 0, "--back", 0],
