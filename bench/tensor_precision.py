@@ -49,7 +49,7 @@ NEW = {
                      "--u0", "sin(pi*x)*sin(pi*y)*sin(pi*z)", "--left", 0, "--right", 0,
                      "--bottom", 0, "--top", 0, "--front", 0, "--back", 0],
             "t_end": 1.0, "length": 1.0, "height": 1.0, "depth": 1.0, "alpha": 1.0,
-            "grids": {1: (8, 16), 2: (4, 8, 12), 3: (4, 6, 8)}},
+            "grids": {1: (8,), 2: (4, 8, 12), 3: (4, 6, 8)}},
 }
 SCENARIO_NAMES = (*BASE, *NEW)
 
@@ -146,12 +146,23 @@ def search(scenario):
 
     spec, exact = scenario_spec(scenario), exact_solution(scenario)
     rows = []
+
+    def timed(args):
+        """In this process; in 3D in a process of its own (what a run of this one leaves
+        behind would add up to gigabytes), timed once and not warmed again."""
+        if spec.get("depth") is None:
+            return wave_run(args, exact, spec["t_end"])
+        figures = one_run(scenario, args)
+        if figures is None:
+            raise RuntimeError("the run failed")
+        return figures["work_s"], figures["error_final"], {"dofs": figures["dofs"]}
+
     for k, meshes in spec["grids"].items():
         for nx in meshes[:2] if QUICK else meshes:
             found = configs(scenario, k, nx)
             fields = {name: (row, args) for name, row, args in found}
-            measured = interleaved([(name, args) for name, _, args in found],
-                                   lambda args: wave_run(args, exact, spec["t_end"]), runs=1)
+            measured = interleaved([(name, args) for name, _, args in found], timed, runs=1,
+                                   warm=spec.get("depth") is None)
             for name, (seconds, (error, report)) in measured.items():
                 rows.append({**fields[name][0], "name": name, "dofs": report["dofs"],
                              "error_final": error, "work_s": round(seconds, 6),

@@ -109,16 +109,20 @@ def wave_run(args, exact, t_end):
     return work_seconds(report), error, report
 
 
-def interleaved(configs, run, runs=RUNS):
-    """Warm every config, then ``runs`` rounds over all of them; {name: (median s, result)}."""
+def interleaved(configs, run, runs=RUNS, warm=True):
+    """Warm every config, then ``runs`` rounds over all of them; {name: (median s, result)}.
+    Without ``warm`` the first run is the one timed (a refused configuration is said)."""
     results, seconds = {}, {}
     for name, job in configs:
         try:
-            run(job)
+            if warm:
+                run(job)
         except Exception as error:  # a refused or failed configuration is left out, said
             print(f"skipped {name}: {str(error).splitlines()[0][:160]}")
             continue
         seconds[name] = []
+    if not warm:
+        return _timed_once(configs, run)
     for _ in range(runs):
         for name, job in configs:
             if name in seconds:
@@ -126,6 +130,19 @@ def interleaved(configs, run, runs=RUNS):
                 seconds[name].append(elapsed)
                 results[name] = rest
     return {name: (float(np.median(seconds[name])), results[name]) for name in seconds}
+
+
+def _timed_once(configs, run):
+    """Each config run and timed once (a failed one left out, said)."""
+    out = {}
+    for name, job in configs:
+        try:
+            elapsed, *rest = run(job)
+        except Exception as error:
+            print(f"skipped {name}: {str(error).splitlines()[0][:160]}")
+            continue
+        out[name] = (float(elapsed), rest)
+    return out
 
 
 def wave_configs(scenario, k, nx):
