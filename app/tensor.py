@@ -170,6 +170,22 @@ class TensorPWR:
         self._cache[key] = element
         return element
 
+    def _release(self, element: _Element) -> None:
+        """Free a coupled element's factor, operators and work vectors, and forget it (a
+        later request builds it anew)."""
+        for cache in (self._cache, self._by_length):
+            for key in [key for key, found in cache.items() if found is element]:
+                del cache[key]
+        matrices = (element.coupled.A, element.known, element.react)
+        for key in [key for key in self._vecs if key[0] in map(id, (element.coupled,
+                                                                    *matrices))]:
+            self._vecs.pop(key).destroy()
+        element.coupled.destroy()
+        for matrix in matrices:
+            if matrix is not None:
+                matrix.destroy()
+        element.coupled = None
+
     def _eliminate(self, A: PETSc.Mat, size: int) -> None:
         """Identity rows and columns of A at the fixed DOFs' ``size`` interleaved entries."""
         eliminate_interleaved(A, self.fixed, size)
@@ -225,6 +241,8 @@ class TensorPWR:
         if first:
             self.initial_rate = U @ element.blocks.slopes(end=False)  # u_h'(t0)
         self._finish(element, U, loads, t + h)
+        if first:  # once a run: its k N factor goes before a later element's is made
+            self._release(element)
         self.seconds.append(time.perf_counter() - start)
 
     def _apply(self, A: PETSc.Mat | None, x: np.ndarray) -> np.ndarray:
