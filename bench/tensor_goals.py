@@ -23,6 +23,7 @@ from bench.tensor_precision import (
     METHODS,
     SCENARIO_NAMES,
     TARGETS,
+    args_of,
     best_configs,
     paired_ratio,
     rerun,
@@ -88,7 +89,7 @@ def goal_jobs(scenario, best):
                 if (scenario, t, "pwr-tensor") in best), None)
     if row is None:
         return []
-    args = row["args"].split(" ")
+    args = args_of(row)
     i = args.index("--assembly")
     base = args[:i] + args[i + 2:]
     if "--stabilization" in base:
@@ -122,16 +123,19 @@ def goal_rows(scenario, jobs, runs):
     return [entry]
 
 
-def run_scenario(scenario):
-    """Search, best reruns and goal pair of one scenario, into its four files."""
+def run_scenario(scenario, reuse=False):
+    """Search (``reuse``: the search file there), best reruns and goal pair of one
+    scenario, into its four files."""
     stem = f"tensor_precision-{scenario}"
     # the search in a process of its own: this one stays small, so that the ru_maxrss its
     # children inherit at their start (Linux keeps the larger of the parent's) is its ~40 MB
-    subprocess.run([sys.executable, "-c", "from bench.tensor_goals import search_file; "
-                    f"search_file({scenario!r})"], cwd=RESULTS.parent.parent, check=True)
+    if not (reuse and _read(stem + "_search")):
+        subprocess.run([sys.executable, "-c", "from bench.tensor_goals import search_file; "
+                        f"search_file({scenario!r})"], cwd=RESULTS.parent.parent,
+                       check=True)
     rows = _read(stem + "_search")
     best = best_configs(rows)
-    jobs = [(row["name"], scenario, row["args"].split(" ")) for row in
+    jobs = [(row["name"], scenario, args_of(row)) for row in
             {row["name"]: row for row in best.values()}.values()]
     runs = rerun(jobs)
     pairs = goal_jobs(scenario, best)
@@ -235,10 +239,12 @@ def main(argv):
     if argv == ["summary"]:
         summary()
         return
+    reuse = "--reuse-search" in argv  # rerun the best runs of a search already made
+    argv = [a for a in argv if a != "--reuse-search"]
     unknown = set(argv) - set(SCENARIO_NAMES)
     if unknown:
         raise SystemExit(f"unknown scenario {sorted(unknown)[0]!r} "
                          f"(known: {', '.join(SCENARIO_NAMES)})")
     for scenario in argv or SCENARIO_NAMES:
-        run_scenario(scenario)
+        run_scenario(scenario, reuse)
     summary()  # matplotlib only now: the runs' processes start from a small one

@@ -185,6 +185,15 @@ def best_configs(rows, targets=TARGETS, methods=METHODS):
     return best
 
 
+def args_of(row):
+    """The app.wave arguments of a search row, made again from its degree and mesh (the
+    CSV's ``args`` column joins them with spaces, which an expression may hold)."""
+    for name, _, args in configs(row["scenario"], int(row["degree"]), int(row["nx"])):
+        if name == row["name"]:
+            return [str(a) for a in args]
+    raise KeyError(row["name"])
+
+
 def one_run(scenario, args):
     """A run in its own process (bench/one_run.py): its figures, or None if it failed."""
     done = subprocess.run([sys.executable, "-m", "bench.one_run", scenario, *map(str, args)],
