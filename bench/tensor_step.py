@@ -20,6 +20,8 @@ CASES = [  # (name, options, degree)
                "--ny", 20 if QUICK else 60], 2),
     ("2d-Q3", ["--length", 1, "--height", 1, "--nx", 12 if QUICK else 40,
                "--ny", 12 if QUICK else 40], 3),
+    ("3d-Q2", ["--length", 1, "--height", 1, "--depth", 1, "--nx", 4 if QUICK else 10,
+               "--ny", 4 if QUICK else 10, "--nz", 4 if QUICK else 10], 2),
 ]
 STEPS = 30 if QUICK else 200
 
