@@ -13,6 +13,7 @@ scenario's files present into tensor_precision_best.csv, tensor_goals.csv and th
 """
 
 import csv
+import os
 import subprocess
 import sys
 
@@ -135,8 +136,14 @@ def run_scenario(scenario, reuse=False):
                        check=True)
     rows = _read(stem + "_search")
     best = best_configs(rows)
-    jobs = [(row["name"], scenario, args_of(row)) for row in
-            {row["name"]: row for row in best.values()}.values()]
+    # PWR_BENCH_RERUN_MAX_S: leave out best runs whose search run took longer (said)
+    longest = float(os.environ.get("PWR_BENCH_RERUN_MAX_S", "inf"))
+    chosen = {row["name"]: row for row in best.values()}.values()
+    for row in chosen:
+        if float(row["work_s"]) > longest:
+            print(f"not rerun ({row['work_s']} s in the search): {row['name']}", flush=True)
+    jobs = [(row["name"], scenario, args_of(row)) for row in chosen
+            if float(row["work_s"]) <= longest]
     runs = rerun(jobs)
     pairs = goal_jobs(scenario, best)
     write_rows(stem + "_runs", runs + rerun(pairs))
