@@ -126,7 +126,12 @@ def interleaved(configs, run, runs=RUNS, warm=True):
     for _ in range(runs):
         for name, job in configs:
             if name in seconds:
-                elapsed, *rest = run(job)
+                try:
+                    elapsed, *rest = run(job)
+                except Exception as error:  # e.g. the size guard, as free memory varies
+                    print(f"skipped {name}: {str(error).splitlines()[0][:160]}")
+                    seconds.pop(name)
+                    continue
                 seconds[name].append(elapsed)
                 results[name] = rest
     return {name: (float(np.median(seconds[name])), results[name]) for name in seconds}
