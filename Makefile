@@ -16,15 +16,18 @@ OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
         bench-adaptive \
         figures mutate clean docs
+.PHONY: bench-tensor bench-scaling
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
 	@echo "make test           set up, then run the test suite (serial and mpirun -n 2)"
 	@echo "make test-all       the test suite with the slow cases"
 	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
-	@echo "make bench          all benchmarks into bench/results/ (about an hour)"
+	@echo "make bench          all benchmarks into bench/results/ (about three hours on 2 cores)"
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
 	@echo "make bench-adaptive adaptive against uniform slabs (bench/results/adaptive*)"
+	@echo "make bench-tensor   work-precision and goals of the tensor path (docs/benchmarks-tensor.md)"
+	@echo "make bench-scaling  the largest problems within SCALING_GB (6) and SCALING_MINUTES (3)"
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
@@ -76,6 +79,15 @@ bench-quick: setup
 # adaptive against uniform slabs alone (bench/adaptive.py, docs/adaptive-slabs.md)
 bench-adaptive: setup
 	$(PYTHON) -m bench adaptive
+# issue 19: both are in `make bench` too (at 6 GB / 3 minutes); rerun the scaling with other
+# caps as `make bench-scaling SCALING_GB=24 SCALING_MINUTES=10` (rows labelled with the caps)
+SCALING_GB ?= 6
+SCALING_MINUTES ?= 3
+bench-tensor: setup
+	PWR_BENCH_QUICK=0 $(PYTHON) -m bench tensor_precision
+
+bench-scaling: setup
+	$(PYTHON) -m bench.scaling --memory-gb $(SCALING_GB) --minutes $(SCALING_MINUTES)
 
 figures: setup
 	$(PYTHON) -m app.figures
