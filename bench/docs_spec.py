@@ -138,3 +138,35 @@ TABLES = [
         ("PWR set-up (s)", "{pwr_setup_s:.3f}"), ("Gauss set-up (s)", "{gauss_setup_s:.3f}")),
         scale={"_step_s": ("_step_ms", 1e3), "_element_s": ("_element_ms", 1e3)}),
 ]
+
+# docs/benchmarks-tensor.md and docs/adaptive-slabs.md (issue 19's benchmarks)
+TABLES += [
+    Table("tensor-best", "tensor_precision_best.csv", (
+        ("scenario", "{scenario}"), ("target", "{target}"), ("method", "{method}"),
+        ("best configuration", "{configuration}", "not reached"),
+        ("error", "{error_final:.2g}"), ("work s", "{work_s:.3g}"), ("mesh", "{mesh_s:.2g}"),
+        ("assembly", "{assembly_s:.2g}"), ("set-up", "{setup_s:.2g}"),
+        ("first", "{first_slab_s:.2g}"), ("later", "{later_slabs_s:.2g}"),
+        ("post", "{postprocess_s:.2g}"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}"),
+        ("best PWR / Newmark", "{best_pwr_over_newmark:.3g}", "-"),
+        ("best PWR / GL", "{best_pwr_over_gauss:.3g}", "-"),
+    ), page="benchmarks-tensor.md", missing=""),
+    Table("scaling-6gb-3min", "scaling-6gb-3min.csv", (
+        ("dim", "{dim}D"), ("solver", "{solver}"), ("method", "{method}"), ("ranks", "{ranks}"),
+        ("nx", "{nx}"), ("status", "{status}"), ("positions", "{positions}"),
+        ("levels", "{time_levels}"), ("DOFs x levels", "{dofs}"),
+        ("work s", "{work_s:.3g}", "-"), ("set-up s", "{setup_s:.3g}", "-"),
+        ("first s", "{first_slab_s:.3g}", "-"), ("later s", "{later_slabs_s:.3g}", "-"),
+        ("process s", "{wall_s:.3g}", "-"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}", "-"),
+        ("error at T", "{error_final:.2g}", "-"), ("load", "{loadavg_1min}"),
+    ), page="benchmarks-tensor.md", missing=""),
+    Table("adaptive", "adaptive_table.csv", (
+        ("scenario", "{scenario}"), ("target", "{target:.0e}"), ("method", "{method}"),
+        ("fastest run at or below the target", "{fastest_config}"),
+        ("its error at T", "{fastest_error:.2e}"), ("its DOF-levels", "{fastest_dof_levels:.2e}"),
+        ("time (s)", "{fastest_s:.3f}"), ("peak RSS (MB)", "{fastest_peak_rss_mb:.0f}"),
+        ("fewest DOF-levels there", "{fewest_dof_levels:.2e}"),
+        ("uniform / adaptive: time, fewest DOF-levels",
+         "{time_ratio_uniform_over_adaptive:.2f}, {dof_level_ratio_uniform_over_adaptive:.2f}"),
+    ), page="adaptive-slabs.md", missing=""),
+]
