@@ -1,5 +1,5 @@
-"""Which CSV of bench/results/ makes which table of docs/performance.md and docs/parallel.md
-(bench/docs_tables.py).
+"""Which CSV of bench/results/ makes which table of docs/performance.md, docs/parallel.md,
+docs/benchmarks-tensor.md and docs/adaptive-slabs.md (bench/docs_tables.py).
 
 One entry a table: a new result file is one more entry here and one pair of markers in the
 page.
@@ -139,6 +139,24 @@ TABLES = [
         scale={"_step_s": ("_step_ms", 1e3), "_element_s": ("_element_ms", 1e3)}),
 ]
 
+
+
+def verdict(goal, ratio):
+    """ "met (1.19)" from a goals row's True/False column ``goal`` and its median ``ratio``."""
+    return lambda row: (f"{'met' if row[goal] == 'True' else 'not met'} "
+                        f"({row[ratio]:.2f})")
+
+
+def against(ratio):
+    """A best PWR / baseline ratio of a pwr-tensor row; where the CSV has none, whether PWR
+    or only the baseline missed the target."""
+    def text(row):
+        if row[ratio] is not None:
+            return f"{row[ratio]:.2f}"
+        return "-" if row["configuration"] is not None else "PWR (tensor) not reached"
+    return text
+
+
 # docs/benchmarks-tensor.md and docs/adaptive-slabs.md (issue 19's benchmarks)
 TABLES += [
     Table("tensor-best", "tensor_precision_best.csv", (
@@ -169,4 +187,23 @@ TABLES += [
         ("uniform / adaptive: time, fewest DOF-levels",
          "{time_ratio_uniform_over_adaptive:.2f}, {dof_level_ratio_uniform_over_adaptive:.2f}"),
     ), page="adaptive-slabs.md", missing=""),
+]
+
+TABLES += [
+    Table("tensor-goals", "tensor_goals.csv", (
+        ("scenario", "{scenario}"),
+        ("goal 1: later element / GL step (<= 1)", "{goal1}"),
+        ("goal 2: fixed cost / GL's (<= 1.2)", "{goal2}"),
+    ), derive={"goal1": verdict("goal_later_per_level_s_met", "ratio_later_per_level_s"),
+               "goal2": verdict("goal_fixed_s_met", "ratio_fixed_s")},
+        page="benchmarks-tensor.md"),
+    Table("tensor-goal3", "tensor_precision_best.csv", (
+        ("scenario", "{scenario}"),
+        ("1e-5: best PWR / best Newmark", "{t1e-05[newmark]}"),
+        ("1e-5: best PWR / best GL", "{t1e-05[gauss]}"),
+        ("1e-6: / Newmark", "{t1e-06[newmark]}"), ("1e-6: / GL", "{t1e-06[gauss]}"),
+    ), where={"method": "pwr-tensor", "target": ("1e-05", "1e-06")}, pivot=("scenario",),
+        pivot_by="t{target:.0e}", page="benchmarks-tensor.md",
+        derive={"newmark": against("best_pwr_over_newmark"),
+                "gauss": against("best_pwr_over_gauss")}),
 ]

@@ -14,11 +14,12 @@ always that of a committed result file; the prose around the markers stays hand-
 A table is declarative: which CSV, which rows (``where``), and one ``(header, template)``
 pair a column (a third element: the column's own ``missing``), the template a
 :meth:`str.format` string over the row's fields (numbers already numbers:
-``{error_final:.2e}``); ``scale`` adds fields in other units. With ``pivot`` the rows
-that agree in the key columns become one line, each row of the group reachable by its
-``pivot_by`` label, e.g. ``{newmark[seconds]:.3g}``. A field with no value (an empty
-CSV cell, a group without that row) makes its cell ``missing`` ("-"). A new result file
-is one more entry of TABLES (bench/docs_spec.py).
+``{error_final:.2e}``); ``scale`` adds fields in other units, ``derive`` fields
+computed from a row's (a verdict the CSV does not hold; None gives ``missing``). With
+``pivot`` the rows that agree in the key columns become one line, each row of the group
+reachable by its ``pivot_by`` label, e.g. ``{newmark[seconds]:.3g}``. A field with no
+value (an empty CSV cell, a group without that row) makes its cell ``missing`` ("-"). A
+new result file is one more entry of TABLES (bench/docs_spec.py).
 """
 
 import csv
@@ -46,6 +47,7 @@ class Table:
     page: str = "performance.md"
     missing: str = "-"
     scale: dict = field(default_factory=dict)  # column or suffix -> (new one, factor): units
+    derive: dict = field(default_factory=dict)  # new field -> function of the (scaled) row
 
 
 class _Missing(Exception):
@@ -88,8 +90,11 @@ def selected(table):
         text = "" if row[column] is None else str(row[column])
         return text in values
 
-    return [scaled(row, table.scale) for row in read_rows(table.csv)
+    rows = [scaled(row, table.scale) for row in read_rows(table.csv)
             if all(allowed(row, column, values) for column, values in table.where.items())]
+    for row in rows:
+        row.update({name: rule(row) for name, rule in table.derive.items()})
+    return rows
 
 
 def scaled(row, scale):

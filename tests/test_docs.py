@@ -51,6 +51,28 @@ def test_a_table_is_written_from_its_csv(tmp_path, monkeypatch):
         docs_tables.fill("no markers", [table])
 
 
+
+def test_a_derived_field_is_written_from_its_row(tmp_path, monkeypatch):
+    """``derive``: a field computed from each row (after ``scale``), before the pivot; None
+    gives the missing text; against the Markdown written here by hand."""
+    import bench.docs_tables as docs_tables
+
+    (tmp_path / "g.csv").write_text("case,target,ratio_s,met\n"
+                                    "a,1,2.5,False\na,2,0.5,True\nb,1,,False\n")
+    monkeypatch.setattr(docs_tables, "RESULTS", tmp_path)
+    table = docs_tables.Table(
+        "g", "g.csv", (("case", "{case}"), ("at 1", "{t1[verdict]}"),
+                       ("at 2", "{t2[verdict]}"), ("ms at 1", "{t1[twice_ms]:.0f}")),
+        pivot=("case",), pivot_by="t{target}", scale={"_s": ("_ms", 1e3)},
+        derive={"verdict": lambda r: None if r["ratio_s"] is None else
+                f"{'met' if r['met'] == 'True' else 'not met'} ({r['ratio_s']:.2f})",
+                "twice_ms": lambda r: None if r["ratio_ms"] is None else 2 * r["ratio_ms"]})
+    assert docs_tables.render(table) == (
+        "| case | at 1 | at 2 | ms at 1 |\n"
+        "| --- | --- | --- | --- |\n"
+        "| a | not met (2.50) | met (0.50) | 5000 |\n"
+        "| b | - | - | - |")
+
 # the programs with options: (how it is started, its section of docs/cli.md, whether it
 # takes every option of python -m app.wave as well)
 PROGRAMS = [
