@@ -1,5 +1,5 @@
-"""Which CSV of bench/results/ makes which table of docs/performance.md and docs/parallel.md
-(bench/docs_tables.py).
+"""Which CSV of bench/results/ makes which table of docs/performance.md, docs/parallel.md,
+docs/benchmarks-tensor.md and docs/adaptive-slabs.md (bench/docs_tables.py).
 
 One entry a table: a new result file is one more entry here and one pair of markers in the
 page.
@@ -137,4 +137,73 @@ TABLES = [
         ("Gauss step (ms)", "{gauss_step_ms:.3g}"), ("PWR / Gauss", "{ratio:.2f}"),
         ("PWR set-up (s)", "{pwr_setup_s:.3f}"), ("Gauss set-up (s)", "{gauss_setup_s:.3f}")),
         scale={"_step_s": ("_step_ms", 1e3), "_element_s": ("_element_ms", 1e3)}),
+]
+
+
+
+def verdict(goal, ratio):
+    """ "met (1.19)" from a goals row's True/False column ``goal`` and its median ``ratio``."""
+    return lambda row: (f"{'met' if row[goal] == 'True' else 'not met'} "
+                        f"({row[ratio]:.2f})")
+
+
+def against(ratio):
+    """A best PWR / baseline ratio of a pwr-tensor row; where the CSV has none, whether PWR
+    or only the baseline missed the target."""
+    def text(row):
+        if row[ratio] is not None:
+            return f"{row[ratio]:.2f}"
+        return "-" if row["configuration"] is not None else "PWR (tensor) not reached"
+    return text
+
+
+# docs/benchmarks-tensor.md and docs/adaptive-slabs.md (issue 19's benchmarks)
+TABLES += [
+    Table("tensor-best", "tensor_precision_best.csv", (
+        ("scenario", "{scenario}"), ("target", "{target}"), ("method", "{method}"),
+        ("best configuration", "{configuration}", "not reached"),
+        ("error", "{error_final:.2g}"), ("work s", "{work_s:.3g}"), ("mesh", "{mesh_s:.2g}"),
+        ("assembly", "{assembly_s:.2g}"), ("set-up", "{setup_s:.2g}"),
+        ("first", "{first_slab_s:.2g}"), ("later", "{later_slabs_s:.2g}"),
+        ("post", "{postprocess_s:.2g}"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}"),
+        ("best PWR / Newmark", "{best_pwr_over_newmark:.3g}", "-"),
+        ("best PWR / GL", "{best_pwr_over_gauss:.3g}", "-"),
+    ), page="benchmarks-tensor.md", missing=""),
+    Table("scaling-6gb-3min", "scaling-6gb-3min.csv", (
+        ("dim", "{dim}D"), ("solver", "{solver}"), ("method", "{method}"), ("ranks", "{ranks}"),
+        ("nx", "{nx}"), ("status", "{status}"), ("positions", "{positions}"),
+        ("levels", "{time_levels}"), ("DOFs x levels", "{dofs}"),
+        ("work s", "{work_s:.3g}", "-"), ("set-up s", "{setup_s:.3g}", "-"),
+        ("first s", "{first_slab_s:.3g}", "-"), ("later s", "{later_slabs_s:.3g}", "-"),
+        ("process s", "{wall_s:.3g}", "-"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}", "-"),
+        ("error at T", "{error_final:.2g}", "-"), ("load", "{loadavg_1min}"),
+    ), page="benchmarks-tensor.md", missing=""),
+    Table("adaptive", "adaptive_table.csv", (
+        ("scenario", "{scenario}"), ("target", "{target:.0e}"), ("method", "{method}"),
+        ("fastest run at or below the target", "{fastest_config}"),
+        ("its error at T", "{fastest_error:.2e}"), ("its DOF-levels", "{fastest_dof_levels:.2e}"),
+        ("time (s)", "{fastest_s:.3f}"), ("peak RSS (MB)", "{fastest_peak_rss_mb:.0f}"),
+        ("fewest DOF-levels there", "{fewest_dof_levels:.2e}"),
+        ("uniform / adaptive: time, fewest DOF-levels",
+         "{time_ratio_uniform_over_adaptive:.2f}, {dof_level_ratio_uniform_over_adaptive:.2f}"),
+    ), page="adaptive-slabs.md", missing=""),
+]
+
+TABLES += [
+    Table("tensor-goals", "tensor_goals.csv", (
+        ("scenario", "{scenario}"),
+        ("goal 1: later element / GL step (<= 1)", "{goal1}"),
+        ("goal 2: fixed cost / GL's (<= 1.2)", "{goal2}"),
+    ), derive={"goal1": verdict("goal_later_per_level_s_met", "ratio_later_per_level_s"),
+               "goal2": verdict("goal_fixed_s_met", "ratio_fixed_s")},
+        page="benchmarks-tensor.md"),
+    Table("tensor-goal3", "tensor_precision_best.csv", (
+        ("scenario", "{scenario}"),
+        ("1e-5: best PWR / best Newmark", "{t1e-05[newmark]}"),
+        ("1e-5: best PWR / best GL", "{t1e-05[gauss]}"),
+        ("1e-6: / Newmark", "{t1e-06[newmark]}"), ("1e-6: / GL", "{t1e-06[gauss]}"),
+    ), where={"method": "pwr-tensor", "target": ("1e-05", "1e-06")}, pivot=("scenario",),
+        pivot_by="t{target:.0e}", page="benchmarks-tensor.md",
+        derive={"newmark": against("best_pwr_over_newmark"),
+                "gauss": against("best_pwr_over_gauss")}),
 ]
