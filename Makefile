@@ -92,7 +92,7 @@ bench-scaling: setup
 figures: setup
 	$(PYTHON) -m app.figures
 
-# The tables of docs/performance.md and docs/parallel.md, written from the committed CSVs.
+# The measured tables of docs/ (bench/docs_spec.py names the pages), written from the committed CSVs.
 docs:
 	$(PYTHON) -m bench.docs_tables
 
