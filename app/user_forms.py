@@ -61,6 +61,7 @@ def _check_arity(key: str, form, arity: int) -> None:
     u), with the reason UFL gives."""
     import ufl
     from ufl.algorithms import compute_form_data
+    from ufl.algorithms.check_arities import ArityMismatch  # a BaseException in UFL 2024
 
     kind = "bilinear form a(u, v)" if arity == 2 else "linear form L(v)"
     if not isinstance(form, ufl.Form):
@@ -73,7 +74,7 @@ def _check_arity(key: str, form, arity: int) -> None:
         _refuse(f"{key!r} has {len(numbers)} argument(s): a {kind} has {names}")
     try:
         compute_form_data(form)  # UFL's own checks, the first FFCx runs (linearity)
-    except Exception as err:  # noqa: BLE001 (UFL's errors have no common type)
+    except (Exception, ArityMismatch) as err:  # noqa: BLE001 (UFL's have no common type)
         reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         _refuse(f"{key!r} is not a {kind}: {reason}")
 

@@ -147,7 +147,7 @@ def test_a_run_split_in_two_by_restart_is_the_run(path, tmp_path):
                   **RESTARTED, **path)
     k = 2 if path.get("assembly") else 1
     middle = whole.levels[15 * k]
-    first = solve(t_end=repr(middle), elements=15, checkpoint=tmp_path / "c.json",
+    first = solve(t_end=repr(float(middle)), elements=15, checkpoint=tmp_path / "c.json",
                   probe=[0.4], probe_csv=tmp_path / "p1.csv", **RESTARTED, **path)
     second = solve(t_end=1.0, elements=15, restart=tmp_path / "c.json", probe=[0.4],
                    probe_csv=tmp_path / "p2.csv", **RESTARTED, **path)
@@ -189,7 +189,7 @@ def test_two_ranks_probe_and_restart_as_one(tmp_path):
             "--left", 0, "--right", "sin(t)", "--force", "sin(3*t)*x", "--quiet",
             "--probe", 0.4, "--assembly", "tensor"]
     whole = solve([*map(str, args)], t_end=1.0, elements=30, probe_csv=tmp_path / "p.csv")
-    middle = repr(whole.levels[30])
+    middle = repr(float(whole.levels[30]))
     first = run_module("app.wave", *args, "--t-end", middle, "--elements", 15,
                        "--checkpoint", tmp_path / "c.json", "--probe-csv",
                        tmp_path / "p1.csv", ranks=2)

@@ -50,7 +50,7 @@ def nodal_csv(d, nodes=21, shift=0.0):
     ``nodes`` rows moved by ``shift``."""
     x = np.linspace(0.0, 20.0, 21)[:nodes]
     x[-1] += shift
-    rows = "".join(f"{p!r},0.0,0.0\n" for p in x)
+    rows = "".join(f"{float(p)!r},0.0,0.0\n" for p in x)
     return text_file(d, "nodal.csv", f"x,u,v\n{rows}".encode())
 
 
