@@ -131,8 +131,14 @@ class LevelMonitor:
             found.append(0.5 * float(np.dot(self._y.array_r, column)))
         return found
 
-    def record(self, times, U: np.ndarray, V: np.ndarray) -> None:
-        """The levels at ``times``: owned u values ``U`` and v values ``V``, a column each."""
+    @property
+    def wants_values(self) -> bool:
+        """Whether probes or the energy need the levels' values (else only their times)."""
+        return self.weights is not None or self.M is not None
+
+    def record(self, times, U: np.ndarray = None, V: np.ndarray = None) -> None:
+        """The levels at ``times``: owned u values ``U`` and v values ``V``, a column each
+        (None where :attr:`wants_values` is false)."""
         self.times.extend(float(t) for t in times)
         if self.weights is not None:
             self.probes.append(self.weights.T @ U)
@@ -203,6 +209,10 @@ def record_step(stepper, monitor, t_nodes, n: int) -> None:
     from meshes.grading import refined_levels
 
     own = getattr(stepper, "element_levels", None)
+    times = refined_levels(t_nodes[n:n + 2], 1 if own is None else stepper.k)[1:]
+    if not monitor.wants_values:  # the times alone: no level values made per step
+        monitor.record(times)
+        return
     U, V = own() if own is not None else (stepper.u.array_r[:, None],
                                           stepper.v.array_r[:, None])
-    monitor.record(refined_levels(t_nodes[n:n + 2], U.shape[1])[1:], U, V)
+    monitor.record(times, U, V)

@@ -57,18 +57,23 @@ def plot_spacetime(path, title, x, t, field, final, final_exact=None):
     ax.set_xlabel("x")
     ax.set_ylabel("t")
     ax.set_title(title, fontsize=9)
+    _final_profile(side, x, final, final_exact, t[-1], "final profile")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def _final_profile(side, x, final, final_exact, t_end, title):
+    """u_h(x, T) beside a space-time picture, the exact profile dashed on top of it."""
     side.plot(x, final, color="tab:blue", lw=1.3, marker="o", ms=2.5, label="PWR")
     if final_exact is not None:  # dashed and on top of PWR, which would hide it
         side.plot(x, final_exact, color="black", ls=EXACT_DASHES, lw=1.1, label="exact",
                   zorder=EXACT_ZORDER)
     side.set_xlabel("x")
-    side.set_ylabel(f"u(x, T = {t[-1]:g})")
-    side.set_title("final profile", fontsize=9)
+    side.set_ylabel(f"u(x, T = {t_end:g})")
+    side.set_title(title, fontsize=9)
     side.grid(alpha=0.3)
     side.legend(fontsize=8)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
 
 
 def plot_mesh_density(path, title, meshes, x, final, final_exact=None):
@@ -86,14 +91,8 @@ def plot_mesh_density(path, title, meshes, x, final, final_exact=None):
     ax.set_xlabel("x")
     ax.set_ylabel("t")
     ax.set_title(f"{title}: {len(meshes)} meshes", fontsize=9)
-    if final_exact is not None:
-        side.plot(x, final_exact, color="0.2", ls="--", lw=1.0, label="exact")
-    side.plot(x, final, color="tab:blue", lw=1.3, marker="o", ms=2.5, label="PWR")
-    side.set_xlabel("x")
-    side.set_ylabel(f"u(x, T = {meshes[-1][1]:g})")
-    side.set_title("final profile (last mesh's nodes)", fontsize=9)
-    side.grid(alpha=0.3)
-    side.legend(fontsize=8)
+    _final_profile(side, x, final, final_exact, meshes[-1][1],
+                   "final profile (last mesh's nodes)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
