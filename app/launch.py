@@ -4,8 +4,9 @@ and how to end them all when one stops."""
 import os
 import shutil
 import sys
+import time
 
-__all__ = ["end_other_ranks", "mpirun_prefix", "ranks_on_this_machine"]
+__all__ = ["end_other_ranks", "leave_after_rank_0", "mpirun_prefix", "ranks_on_this_machine"]
 
 
 def mpirun_prefix(ranks: int) -> list[str]:
@@ -47,3 +48,22 @@ def end_other_ranks(code, after_rank_0=False):
         if world.rank != 0:
             world.barrier()  # never completes: rank 0's abort ends this rank
     world.Abort(code)
+
+
+def leave_after_rank_0(seconds=10.0):
+    """Under mpirun, hold a rank that ends with an error every rank meets (a bad option, a
+    failed solve) until rank 0 has written the one message: mpirun ends the job at the first
+    rank that exits non-zero, and would cut rank 0's line. A rank left waiting alone gives
+    up after ``seconds``. Nothing to do in a serial run."""
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is None:
+        if int(os.environ.get("OMPI_COMM_WORLD_SIZE", os.environ.get("PMI_SIZE", "1"))) == 1:
+            return
+        from mpi4py import MPI as mpi
+    if mpi.COMM_WORLD.size == 1:
+        return
+    sys.stderr.flush()
+    arrived = mpi.COMM_WORLD.Ibarrier()
+    deadline = time.monotonic() + seconds
+    while not arrived.Test() and time.monotonic() < deadline:
+        time.sleep(0.002)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.errors import InputError, OutputError, SolveError, shown
-from app.launch import end_other_ranks
+from app.launch import end_other_ranks, leave_after_rank_0
 from app.option_values import (
     check_characters,
     check_minimum,
@@ -313,9 +313,11 @@ def run_cli(prog, main, argv):
         return main(argv)
     except InputError as err:
         _say_once(f"{prog}: error: {err.as_option()}")
+        leave_after_rank_0()
         return 2
     except SolveError as err:
         _say_once(f"{prog}: solve failed: {err}")
+        leave_after_rank_0()
         return 1
     except OutputError as err:  # a parallel HDF5 file left half closed aborts in its
         alone = getattr(err, "alone", False)  # destructor: every rank ends here instead

@@ -6,6 +6,7 @@ left in the folder (no staging folder either), and the refusal comes in under 10
 """
 
 import os
+import subprocess
 import time
 import tomllib
 
@@ -15,7 +16,7 @@ import pytest
 from app import oscillator, wave
 from app.errors import InputError, SolveError
 from app.options import run_cli
-from tests.conftest import REPO, run_module
+from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
 
 BIG = "1" + "0" * 400
 
@@ -365,6 +366,22 @@ def test_refused_under_mpirun_too(module, argv, key, tmp_path):
             if line.startswith("/usr/bin/python3 -m app")]
     assert len(ours) == 1 and f"--{key}" in ours[0] and "Traceback" not in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("kind, code, words", [("input", 2, "error: --length: rank 0 came"),
+                                               ("solve", 1, "solve failed: rank 0 came")])
+def test_the_line_is_out_when_rank_0_meets_the_mistake_last(kind, code, words):
+    # mpirun (Open MPI 5) ends the job at the first rank that exits non-zero: the others
+    # wait for rank 0's line
+    command = [*mpirun_prefix(2), PYTHON, str(REPO / "tests" / "scripts" / "late_rank_0.py"),
+               kind]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=60,
+                            env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert result.returncode == code, result.stderr
+    ours = [line for line in result.stderr.splitlines() if line.startswith("/usr/bin/python3")]
+    assert ours == [f"/usr/bin/python3 -m app.late: {words} last"], result.stderr
+    assert "left before rank 0" not in result.stderr
 
 
 @pytest.mark.parametrize("option", ["mat_mumps_icntl_7=0", "ksp_converged_reason=",

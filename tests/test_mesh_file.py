@@ -435,7 +435,8 @@ def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
     assert main([str(a) for a in argv]) == 0
     (points, triangles, panels), = drawn
     corners = points[triangles]
-    area = 0.5 * np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    (ax, ay), (bx, by) = (corners[:, 1] - corners[:, 0]).T, (corners[:, 2] - corners[:, 0]).T
+    area = 0.5 * (ax * by - ay * bx)
     assert np.all(area > 0) and area.sum() == pytest.approx(1.0, rel=1e-12)
     _, final = read_csv(tmp_path / "u.csv")
     at = {tuple(np.round(row[:2], 9)): row[2] for row in final}
