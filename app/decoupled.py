@@ -77,37 +77,40 @@ class DecoupledSolve:
     the global Dirichlet DOFs, whose rows and columns become identities."""
 
     def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10):
-        self.n, self.groups = M.getLocalSize()[0], []
+        self.groups = []
         for group in pencil.blocks:
             size, block = len(group), pencil.block(group)
             A = kron_matrix([(M, np.eye(size)), (K, block)], M)
             eliminate_interleaved(A, fixed, size)
             presb = PRESB(M, K, block, fixed) if solver == "amg" and size == 2 else None
             linear = LinearSolver(A, solver, checked=False, rtol=rtol, presb=presb)
-            self.groups.append((size, linear, linear.bare(), A.createVecLeft(),
-                                A.createVecRight(),
-                                np.ascontiguousarray(pencil.S[list(group)].T),
-                                np.ascontiguousarray(pencil.T[:, list(group)].T)))
+            # z = ((P T)^-1 (x) I) rhs and U = (T (x) I) Y, for this group's columns
+            to_group = kron_matrix([(None, pencil.S[list(group)])], M)
+            from_group = kron_matrix([(None, pencil.T[:, list(group)])], M)
+            self.groups.append((linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
+                                to_group, from_group))
 
     @property
     def solvers(self) -> list:
-        return [group[1] for group in self.groups]
+        return [group[0] for group in self.groups]
 
-    def solve(self, rhs: np.ndarray, checked: bool = False) -> np.ndarray:
-        """U (n x k) for rhs (n x k, zero at the fixed DOFs, as U is there); ``checked``
-        checks each spatial answer (app.solver.LinearSolver.solve)."""
-        free = np.zeros_like(rhs)
-        for size, solver, bare, b, x, to_b, from_x in self.groups:
-            np.matmul(rhs, to_b, out=b.array.reshape(self.n, size))  # z = ((P T)^-1 (x) I) rhs
+    def solve(self, rhs: PETSc.Vec, out: PETSc.Vec, checked: bool = False) -> None:
+        """out = U for rhs (both k N, interleaved; rhs zero at the fixed DOFs, as U is
+        there); ``checked`` checks each spatial answer (app.solver.LinearSolver.solve)."""
+        for i, (solver, bare, b, x, to_group, from_group) in enumerate(self.groups):
+            to_group.mult(rhs, b)
             if checked:
                 solver.checked = True
                 solver.solve(b, x)
             else:
                 bare(b, x)
-            free += x.array_r.reshape(self.n, size) @ from_x        # U = (T (x) I) Y
-        return free
+            if i == 0:
+                from_group.mult(x, out)
+            else:
+                from_group.multAdd(x, out, out)
 
     def destroy(self) -> None:
-        for group in self.groups:
-            solver, b, x = group[1], group[3], group[4]
-            solver.destroy(), solver.A.destroy(), b.destroy(), x.destroy()
+        for solver, _, b, x, to_group, from_group in self.groups:
+            solver.destroy(), solver.A.destroy()
+            for item in (b, x, to_group, from_group):
+                item.destroy()

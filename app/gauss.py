@@ -213,12 +213,10 @@ class GaussLegendre:
             solver.checked = checked
             solver.solve(rhs, z)
             return
-        stages = rhs.array_r.reshape(-1, self.s).copy()
-        known = stages[self._fixed_local].copy()
-        stages[self._fixed_local] = 0.0
-        increments = solver.solve(stages, checked)
-        increments[self._fixed_local] = known
-        z.array[:] = increments.ravel()
+        known = rhs.array_r[self._stage_fixed_local].copy()
+        rhs.array[self._stage_fixed_local] = 0.0
+        solver.solve(rhs, z, checked)
+        z.array[self._stage_fixed_local] = known
 
     def finite(self):
         """Whether the state is finite on every rank (collective)."""

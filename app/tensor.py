@@ -21,7 +21,7 @@ app/gauss.py, whose :func:`app.decoupled.kron_matrix` builds every block operato
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from mpi4py import MPI
@@ -39,25 +39,25 @@ MAX_CONDITION = 1e6  # above this eigenvector condition number a later element i
 
 @dataclass
 class _Element:
-    """The operators of one element kind (first or later) and length: its ``terms``
-    (spatial matrix, time block), the test ``rows``, the load's Gauss points and weights,
-    the right-hand side's matrix ``known`` of the known levels (the first, and every
-    level's Dirichlet values where there are some), the reaction: ``react`` (the
-    cell form's last test level, the first element) or ``balance`` (the column sums of
-    the cell blocks, later elements), and the solve: ``coupled`` (one LinearSolver) or
-    ``decoupled`` (the pencil's solves, app.time_pencil.DecoupledSolve)."""
+    """The operators of one element kind (first or later) and length: the test ``rows``,
+    the load's Gauss points and weights, ``known`` (minus the rows applied to the known
+    levels: level 0, and every level's Dirichlet values where there are some), the new
+    reaction's parts ``react0`` from level 0 and ``react_new`` from the new levels (minus
+    the cell form's last test level for the first element, minus its column sums for a
+    later one), and the solve: ``coupled`` (one LinearSolver) or ``decoupled`` (the
+    pencil's solves, app.decoupled.DecoupledSolve)."""
 
     blocks: ElementBlocks
-    terms: list
     rows: list
     load: tuple
     path: str
     known: PETSc.Mat = None
-    react: PETSc.Mat | None = None
-    balance: list = field(default_factory=list)
+    react0: PETSc.Mat = None
+    react_new: PETSc.Mat = None
     coupled: LinearSolver | None = None
     decoupled: DecoupledSolve | None = None
     pencil: LaterPencil | None = None
+    end_slopes: np.ndarray = None
 
 
 class TensorPWR:
@@ -73,6 +73,9 @@ class TensorPWR:
     ``solver`` names an app.solver solver (``amg``: the later elements iterative to
     ``rtol``, the first one direct);
     ``max_condition`` (None: :data:`MAX_CONDITION`) bounds the eigenbasis's condition.
+
+    A step works on PETSc vectors only (level 0, the new levels, the reaction: a few
+    mat-vecs and the solves, as a Gauss-Legendre step); :attr:`levels` is made on request.
     """
 
     def __init__(self, system: SemiDiscrete, degree: int, eps: float, stabilized=False,
@@ -95,13 +98,17 @@ class TensorPWR:
         self.any_fixed = self.comm.allreduce(len(self.fixed)) > 0
         self.n = M.getLocalSize()[0]
         self.v0_load = v0_load
-        self._cache, self._by_length, self._vecs, self._x, self._y = {}, {}, {}, None, None
+        self._cache, self._by_length = {}, {}
         self._fractions = np.linspace(0.0, 1.0, degree + 1)
+        # level 0 of the last element, its end (the current u), the reaction; the new levels
+        # 1..k and the right-hand side (interleaved, made with the first element), the
+        # known levels under Dirichlet data
+        self._start, self._end, self._r = (M.createVecRight() for _ in range(3))
+        self._new = self._rhs = self._known = None
         self._u, self._v = M.createVecRight(), M.createVecRight()
+        self._stepped = False
         self._slopes = None  # u_t at the end of the last element from its levels
         self._level_slopes = None  # phi_j'(s) at the nodes s = 1/k..1 (element_levels)
-        self.levels = np.zeros((self.n, degree + 1))
-        self.reaction = np.zeros(self.n)
         self.t = self.h = 0.0
         self.later_path, self.condition, self.shifts = None, None, None
         self.initial_rate, self.pencil_h, self.seconds = None, None, []
@@ -140,16 +147,12 @@ class TensorPWR:
         # the row of test level m settles level m + 1, the penalty's row level 1: positive
         # diagonal blocks for the solvers that do not pivot (app/penalty.py: time_shift)
         rows = [k] + list(range(1, k)) if first else list(range(k))
-        element = _Element(blocks, terms, rows, blocks.load_weights(self.load_points),
-                           "penalized" if first else "coupled")
+        element = _Element(blocks, rows, blocks.load_weights(self.load_points),
+                           "penalized" if first else "coupled",
+                           end_slopes=blocks.slopes(end=True))
         known = slice(None) if self.any_fixed else slice(0, 1)
-        element.known = kron_matrix([(A, block[rows, known]) for A, block in terms], M)
-        cell = self._terms(blocks, False)
-        if first:
-            element.react = kron_matrix([(A, block[k:k + 1, :]) for A, block in cell], M)
-        else:  # sum_i a(u, phi_i) = a(u, 1): one mat-vec a term whose columns do not cancel
-            element.balance = [(A, block.sum(axis=0)) for A, block in cell
-                               if np.abs(block.sum(axis=0)).max() > 1e-12 * np.abs(block).max()]
+        element.known = kron_matrix([(A, -block[rows, known]) for A, block in terms], M)
+        self._reaction_operators(element, first)
         pencil = None if first or (self.system.C is not None and not self.folded) \
             else LaterPencil(blocks)
         if pencil is not None and pencil.condition <= self.max_condition:
@@ -163,6 +166,8 @@ class TensorPWR:
             direct = self.solver if self.solver != "amg" else \
                 ("mumps" if self.comm.size > 1 else "petsc")
             element.coupled = LinearSolver(A, direct, checked=first)
+        if self._new is None:
+            self._vectors(element)
         if not first:
             self.later_path = element.path
             self.condition = None if pencil is None else pencil.condition
@@ -171,50 +176,71 @@ class TensorPWR:
         self._cache[key] = element
         return element
 
+    def _vectors(self, element: _Element) -> None:
+        """The work vectors of every element, and the maps between N and k N vectors: into
+        the first row's entries, out of the last level's."""
+        k, M = self.k, self.system.M
+        self._rhs, self._new = element.known.createVecLeft(), element.known.createVecLeft()
+        if self.any_fixed:  # levels 1..k are zero but at the fixed DOFs
+            self._known = element.known.createVecRight()
+            self._known.zeroEntries()
+        self._into_row0 = kron_matrix([(None, np.eye(k, 1))], M)
+        self._last_level = kron_matrix([(None, np.eye(1, k, k - 1))], M)
+
+    def _reaction_operators(self, element: _Element, first: bool) -> None:
+        """``react0`` and ``react_new`` of the reaction ``L(phi_k) - a(u_h, phi_k)``. After a
+        later element, whose rows 0..k-1 hold (the first completed by the earlier reaction),
+        it is the element's balance ``int f dt + reaction - a(u_h, 1)`` (sum_i phi_i = 1):
+        only the terms whose columns do not cancel (undamped, the M block's sum to zero)."""
+        k, M = self.k, self.system.M
+        cell = self._terms(element.blocks, False)
+        weights = [(A, block[k] if first else block.sum(axis=0), np.abs(block).max())
+                   for A, block in cell]
+        weights = [(A, w) for A, w, scale in weights if np.abs(w).max() > 1e-12 * scale]
+        element.react0 = kron_matrix([(A, -w[None, :1]) for A, w in weights], M)
+        element.react_new = kron_matrix([(A, -w[None, 1:]) for A, w in weights], M)
+
     def _release(self, element: _Element) -> None:
-        """Free a coupled element's factor, operators and work vectors, and forget it (a
-        later request builds it anew)."""
+        """Free a coupled element's factor and operators, and forget it (a later request
+        builds it anew)."""
         for cache in (self._cache, self._by_length):
             for key in [key for key, found in cache.items() if found is element]:
                 del cache[key]
-        matrices = (element.coupled.A, element.known, element.react)
-        for key in [key for key in self._vecs if key[0] in map(id, (element.coupled,
-                                                                    *matrices))]:
-            self._vecs.pop(key).destroy()
         element.coupled.destroy()
-        for matrix in matrices:
-            if matrix is not None:
-                matrix.destroy()
+        for matrix in (element.coupled.A, element.known, element.react0, element.react_new):
+            matrix.destroy()
         element.coupled = None
 
     def _eliminate(self, A: PETSc.Mat, size: int) -> None:
         """Identity rows and columns of A at the fixed DOFs' ``size`` interleaved entries."""
         eliminate_interleaved(A, self.fixed, size)
 
-    def _vec(self, key, matrix: PETSc.Mat, right: bool) -> PETSc.Vec:
-        """A work vector of a matrix's layout, made once per (key, side)."""
-        if (key, right) not in self._vecs:
-            self._vecs[key, right] = matrix.createVecRight() if right \
-                else matrix.createVecLeft()
-        return self._vecs[key, right]
-
     def start(self, t0: float) -> None:
         """The initial state: u0 (the Dirichlet data at t0 on fixed DOFs, as the space-time
         path's boundary conditions give them there) and v0."""
         self.t = t0
-        self.levels[:, -1] = self.system.u0
+        self._end.array[:] = self.system.u0
         if len(self.fixed_local):
-            self.levels[self.fixed_local, -1] = self.system.fixed_values(t0)
-        self._slopes = None
+            self._end.array[self.fixed_local] = self.system.fixed_values(t0)
+        self._slopes, self._stepped = None, False
 
     def resume(self, t: float, u: np.ndarray, reaction: np.ndarray) -> None:
         """Continue at t from a state handed over (another mesh's): the displacement u and
         the reaction of the element before (the next step is a later element); v is then
         ``system.v0`` until that step."""
         self.t = t
-        self.levels[:, -1] = u
-        self.reaction = np.array(reaction, dtype=float)
-        self._slopes = None
+        self._end.array[:] = u
+        self.reaction = reaction
+        self._slopes, self._stepped = None, False
+
+    @property
+    def reaction(self) -> np.ndarray:
+        """The weak hand-off's reaction of the last element (owned values, a copy)."""
+        return self._r.array_r.copy()
+
+    @reaction.setter
+    def reaction(self, values) -> None:
+        self._r.array[:] = values
 
     def _loads(self, element: _Element, t: float) -> np.ndarray:
         """``L_i = int phi_i f dt`` over the element's test levels: shape (n, k + 1), or
@@ -230,97 +256,84 @@ class TensorPWR:
         """Advance from t to t + h by one element (the penalized first one with ``first``);
         ``checked`` checks this element's spatial solves (backward error). Its wall time,
         factorizations included, is appended to ``seconds``."""
-        start = time.perf_counter()
-        element, k = self._element(h, first), self.k
-        U = np.zeros((self.n, k + 1))
-        U[:, 0] = self.levels[:, -1]
-        if len(self.fixed_local):
+        clock = time.perf_counter()
+        element, k, n = self._element(h, first), self.k, self.n
+        self._start, self._end = self._end, self._start  # level 0: the last element's end
+        rhs, new = self._rhs, self._new
+        if self.any_fixed:
+            known = self._known.array.reshape(n, k + 1)
+            known[:, 0] = self._start.array_r
             nodes = t * (1.0 - self._fractions) + (t + h) * self._fractions
             for j in range(1, k + 1):
-                U[self.fixed_local, j] = self.system.fixed_values(nodes[j])
-        loads = self._loads(element, t)
-        rhs = -self._known_terms(element, U)
-        if loads is not None:
-            rhs += loads[:, element.rows]
-        if first:
-            rhs[:, 0] += self._penalty_data()  # the penalty's row, test level k
+                known[self.fixed_local, j] = self.system.fixed_values(nodes[j])
+            element.known.mult(self._known, rhs)
         else:
-            rhs[:, 0] += self.reaction
-        rhs[self.fixed_local] = 0.0
-        U[:, 1:] += self._solve(element, rhs, checked)
-        if first:
-            self.initial_rate = U @ element.blocks.slopes(end=False)  # u_h'(t0)
-        self._finish(element, U, loads, t + h)
+            element.known.mult(self._start, rhs)
+        loads = self._loads(element, t)
+        if loads is not None:
+            rhs.array[:] += loads[:, element.rows].ravel()
+        self._into_row0.multAdd(self._penalty_data() if first else self._r, rhs, rhs)
+        if len(self.fixed_local):
+            rhs.array.reshape(n, k)[self.fixed_local] = 0.0
+        self._solve(element, checked)
+        if self.any_fixed:
+            new.array.reshape(n, k)[self.fixed_local] = known[self.fixed_local, 1:]
+        self._finish(element, loads, first, t + h)
         if first:  # once a run: its k N factor goes before a later element's is made
+            self.initial_rate = self.levels @ element.blocks.slopes(end=False)  # u_h'(t0)
             self._release(element)
-        self.seconds.append(time.perf_counter() - start)
+        self.seconds.append(time.perf_counter() - clock)
 
-    def _apply(self, A: PETSc.Mat | None, x: np.ndarray) -> np.ndarray:
-        """A x for owned values x (A None: the identity)."""
-        if A is None:
-            return x.copy()
-        if self._x is None:
-            self._x, self._y = A.createVecRight(), A.createVecLeft()
-        self._x.array[:] = x
-        A.mult(self._x, self._y)
-        return self._y.array_r.copy()
-
-    def _known_terms(self, element: _Element, U: np.ndarray) -> np.ndarray:
-        """The element's rows applied to the known values (n x k): level 0, and the
-        Dirichlet values of every level where there are some (one mat-vec)."""
-        known = self._vec(id(element.known), element.known, True)
-        known.array[:] = (U if self.any_fixed else U[:, 0]).ravel()
-        lifted = self._vec(id(element.known), element.known, False)
-        element.known.mult(known, lifted)
-        return lifted.array_r.reshape(self.n, self.k)
-
-    def _penalty_data(self) -> np.ndarray:
+    def _penalty_data(self) -> PETSc.Vec:
         """(1/eps) W v0 on the owned DOFs."""
         if self.v0_load is None and self.penalty == "mass":
             self.v0_load = self.system.M.createVecLeft()
             v0 = self.system.M.createVecRight()
             v0.array[:] = self.system.v0
             self.system.M.mult(v0, self.v0_load)
-        data = self.system.v0 if self.v0_load is None else self.v0_load.array_r
-        return np.asarray(data) / self.eps
+        data = self.system.M.createVecRight()
+        data.array[:] = np.asarray(self.system.v0 if self.v0_load is None
+                                   else self.v0_load.array_r) / self.eps
+        return data
 
-    def _solve(self, element: _Element, rhs: np.ndarray, checked: bool) -> np.ndarray:
-        """The free part of U_1..U_k (n x k; zero at fixed DOFs) for the element's rows."""
+    def _solve(self, element: _Element, checked: bool) -> None:
+        """The new levels (zero at fixed DOFs) for the element's rows."""
         if element.coupled is not None:
-            b, x = self._vec(id(element.coupled), element.coupled.A, False), \
-                self._vec(id(element.coupled), element.coupled.A, True)
-            b.array[:] = rhs.ravel()
             element.coupled.checked = checked or element.path == "penalized"
-            element.coupled.solve(b, x)
-            return x.array_r.reshape(self.n, self.k).copy()
-        return element.decoupled.solve(rhs, checked)
-
-    def _finish(self, element: _Element, U: np.ndarray, loads: np.ndarray, t: float):
-        """Keep the element's levels, its reaction for the next element, u and v at t.
-
-        The reaction is ``L(phi_k) - a(u_h, phi_k)``. After a later element, whose rows
-        0..k-1 hold (the first completed by the earlier reaction), it is the element's
-        balance ``int f dt + reaction - a(u_h, 1)`` (sum_i phi_i = 1): one K mat-vec
-        undamped, as the columns of the M block sum to zero."""
-        if element.react is None:
-            self.reaction = self.reaction - sum(self._apply(A, U @ weights)
-                                                for A, weights in element.balance)
-            if loads is not None:
-                self.reaction += loads.sum(axis=1)
+            element.coupled.solve(self._rhs, self._new)
         else:
-            react = element.react
-            levels = self._vec(id(react), react, True)
-            levels.array[:] = U.ravel()
-            out = self._vec(id(react), react, False)
-            react.mult(levels, out)
-            self.reaction = -out.array_r if loads is None else loads[:, -1] - out.array_r
-        self.levels, self.h, self.t = U, element.blocks.h, t
-        self._slopes = element.blocks.slopes(end=True)
+            element.decoupled.solve(self._rhs, self._new, checked)
+
+    def _finish(self, element: _Element, loads: np.ndarray, first: bool, t: float):
+        """The element's reaction for the next element (the first one's replaces the
+        state's, a later one's adds to it), u at t."""
+        r = self._r
+        if first:
+            r.zeroEntries()
+        element.react0.multAdd(self._start, r, r)
+        element.react_new.multAdd(self._new, r, r)
+        if loads is not None:
+            r.array[:] += loads[:, -1] if first else loads.sum(axis=1)
+        self._last_level.mult(self._new, self._end)
+        self.h, self.t, self._stepped = element.blocks.h, t, True
+        self._slopes = element.end_slopes
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The last element's levels 0..k (owned values, a column each; before a step
+        only the last column, u, is set)."""
+        U = np.zeros((self.n, self.k + 1))
+        if self._stepped:
+            U[:, 0] = self._start.array_r
+            U[:, 1:] = self._new.array_r.reshape(self.n, self.k)
+        else:
+            U[:, -1] = self._end.array_r
+        return U
 
     @property
     def u(self) -> PETSc.Vec:
-        """u at the current time (a Vec filled on request: a step does not need it)."""
-        self._u.array[:] = self.levels[:, -1]
+        """u at the current time (a Vec of its own: the caller may keep or change it)."""
+        self._end.copy(self._u)
         return self._u
 
     @property
@@ -336,9 +349,10 @@ class TensorPWR:
         if self._level_slopes is None:
             nodes = np.linspace(0.0, 1.0, self.k + 1)
             self._level_slopes = lagrange_table(self.k, nodes[1:], 1).T
-        V = self.levels @ (self._level_slopes / self.h)
+        levels = self.levels
+        V = levels @ (self._level_slopes / self.h)
         V[:, -1] = self.v.array_r
-        return self.levels[:, 1:], V
+        return levels[:, 1:], V
 
     def l2_squared(self) -> float:
         """int over the last element of ||u_h - u||^2 dt, at k + 3 Gauss points in t: the
@@ -357,7 +371,9 @@ class TensorPWR:
 
     def finite(self) -> bool:
         """Whether the state is finite on every rank (collective)."""
-        return self.comm.allreduce(bool(np.all(np.isfinite(self.levels))), op=MPI.LAND)
+        vectors = [self._end, self._r] + ([self._start, self._new] if self._stepped else [])
+        return self.comm.allreduce(all(bool(np.all(np.isfinite(w.array_r))) for w in vectors),
+                                   op=MPI.LAND)
 
     def destroy(self) -> None:
         """Free the factors and the block operators."""
@@ -366,6 +382,7 @@ class TensorPWR:
                 element.coupled.destroy()
             if element.decoupled is not None:
                 element.decoupled.destroy()
-            for matrix in (element.known, element.react):
-                if matrix is not None:
-                    matrix.destroy()
+            for matrix in (element.known, element.react0, element.react_new):
+                matrix.destroy()
+        if self._new is not None:
+            self._into_row0.destroy(), self._last_level.destroy()
