@@ -6,7 +6,8 @@ import shutil
 import sys
 import time
 
-__all__ = ["end_other_ranks", "leave_after_rank_0", "mpirun_prefix", "ranks_on_this_machine"]
+__all__ = ["end_other_ranks", "launch_environment", "leave_after_rank_0", "mpirun_prefix",
+           "ranks_on_this_machine"]
 
 
 def mpirun_prefix(ranks: int) -> list[str]:
@@ -22,6 +23,14 @@ def mpirun_prefix(ranks: int) -> list[str]:
     if os.geteuid() == 0:
         words.append("--allow-run-as-root")
     return words
+
+
+def launch_environment(**extra) -> dict:
+    """The environment for a child mpirun: this process's own as it started (``os.environ``,
+    with ``extra``), not the C-level one. Once this process has started MPI (an Open MPI
+    singleton), the C-level environment holds its OMPI_/PMIX_ variables, and a child mpirun
+    that inherits them fails at once with no message."""
+    return dict(os.environ, **extra)
 
 
 def ranks_on_this_machine(comm) -> int:

@@ -158,6 +158,15 @@ def against(ratio):
 
 
 # docs/benchmarks-tensor.md and docs/adaptive-slabs.md (issue 19's benchmarks)
+SCALING_COLUMNS = (  # bench/scaling.py's rows, one table for each pair of caps
+    ("dim", "{dim}D"), ("solver", "{solver}"), ("method", "{method}"), ("ranks", "{ranks}"),
+    ("nx", "{nx}"), ("status", "{status}"), ("positions", "{positions}"),
+    ("levels", "{time_levels}"), ("DOFs x levels", "{dofs}"),
+    ("work s", "{work_s:.3g}", "-"), ("set-up s", "{setup_s:.3g}", "-"),
+    ("first s", "{first_slab_s:.3g}", "-"), ("later s", "{later_slabs_s:.3g}", "-"),
+    ("process s", "{wall_s:.3g}", "-"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}", "-"),
+    ("error at T", "{error_final:.2g}", "-"), ("load", "{loadavg_1min}"),
+)
 TABLES += [
     Table("tensor-best", "tensor_precision_best.csv", (
         ("scenario", "{scenario}"), ("target", "{target}"), ("method", "{method}"),
@@ -169,15 +178,8 @@ TABLES += [
         ("best PWR / Newmark", "{best_pwr_over_newmark:.3g}", "-"),
         ("best PWR / GL", "{best_pwr_over_gauss:.3g}", "-"),
     ), page="benchmarks-tensor.md", missing=""),
-    Table("scaling-6gb-3min", "scaling-6gb-3min.csv", (
-        ("dim", "{dim}D"), ("solver", "{solver}"), ("method", "{method}"), ("ranks", "{ranks}"),
-        ("nx", "{nx}"), ("status", "{status}"), ("positions", "{positions}"),
-        ("levels", "{time_levels}"), ("DOFs x levels", "{dofs}"),
-        ("work s", "{work_s:.3g}", "-"), ("set-up s", "{setup_s:.3g}", "-"),
-        ("first s", "{first_slab_s:.3g}", "-"), ("later s", "{later_slabs_s:.3g}", "-"),
-        ("process s", "{wall_s:.3g}", "-"), ("peak MB (ru_maxrss)", "{peak_rss_mb:.4g}", "-"),
-        ("error at T", "{error_final:.2g}", "-"), ("load", "{loadavg_1min}"),
-    ), page="benchmarks-tensor.md", missing=""),
+    *(Table(f"scaling-{caps}", f"scaling-{caps}.csv", SCALING_COLUMNS,
+            page="benchmarks-tensor.md", missing="") for caps in ("6gb-3min", "24gb-10min")),
     Table("adaptive", "adaptive_table.csv", (
         ("scenario", "{scenario}"), ("target", "{target:.0e}"), ("method", "{method}"),
         ("fastest run at or below the target", "{fastest_config}"),

@@ -8,14 +8,13 @@ Debian's reference BLAS and LAPACK in place of the alternative `make setup` sele
 """
 
 import json
-import os
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from app.launch import mpirun_prefix
+from app.launch import launch_environment, mpirun_prefix
 from bench.common import LIBRARIES, QUICK, blas, figure, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,7 +46,7 @@ def run(args, ranks, runs=3, library_path=None):
                    "--overwrite"]
         if ranks > 1:
             command = mpirun_prefix(ranks) + command
-        env = dict(os.environ, **({"LD_LIBRARY_PATH": library_path} if library_path else {}))
+        env = launch_environment(**({"LD_LIBRARY_PATH": library_path} if library_path else {}))
         for i in range(runs + 1):
             result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)
             if result.returncode:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.launch import mpirun_prefix
+from app.launch import launch_environment, mpirun_prefix
 from bench.common import QUICK, RESULTS, figure, write_rows
 
 SERIES = {2: [int(round(32 * 2 ** (i / 2))) for i in range(14)],
@@ -76,7 +76,8 @@ def watched(command, memory_mb, seconds):
     tree RSS seen in MB). status: ok, time cap, memory cap or failed."""
     start, largest = time.perf_counter(), 0.0
     child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, start_new_session=True, cwd=RESULTS.parent.parent)
+                             text=True, start_new_session=True, cwd=RESULTS.parent.parent,
+                             env=launch_environment())
     status = None
     while child.poll() is None:
         largest = max(largest, tree_rss_mb(child.pid))

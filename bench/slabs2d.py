@@ -90,12 +90,13 @@ def probe(degree: int, n: int) -> None:
 
 def run_case(degree: int, n: int, ranks: int) -> dict:
     """:func:`probe` in a fresh interpreter on ``ranks`` ranks."""
-    from app.launch import mpirun_prefix
+    from app.launch import launch_environment, mpirun_prefix
 
     command = [sys.executable, "-c", f"from bench.slabs2d import probe; probe({degree}, {n})"]
     if ranks > 1:
         command = mpirun_prefix(ranks) + command
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True,
+                            env=launch_environment())
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 

@@ -1,12 +1,13 @@
 """Shared helpers: running the command-line programs (serial or under mpirun) as a user would."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from app.launch import launch_environment
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
@@ -27,7 +28,7 @@ def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
     command = [PYTHON, "-m", module, *map(str, args)]
     if ranks is not None:
         command = mpirun_prefix(ranks) + command
-    env = dict(os.environ, PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
+    env = launch_environment(PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
     return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
                           env=env)
 

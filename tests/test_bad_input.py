@@ -15,6 +15,7 @@ import pytest
 
 from app import oscillator, wave
 from app.errors import InputError, SolveError
+from app.launch import launch_environment
 from app.options import run_cli
 from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
 
@@ -377,7 +378,7 @@ def test_the_line_is_out_when_rank_0_meets_the_mistake_last(kind, code, words):
     command = [*mpirun_prefix(2), PYTHON, str(REPO / "tests" / "scripts" / "late_rank_0.py"),
                kind]
     result = subprocess.run(command, capture_output=True, text=True, timeout=60,
-                            env=dict(os.environ, PYTHONPATH=str(REPO)))
+                            env=launch_environment(PYTHONPATH=str(REPO)))
     assert result.returncode == code, result.stderr
     ours = [line for line in result.stderr.splitlines() if line.startswith("/usr/bin/python3")]
     assert ours == [f"/usr/bin/python3 -m app.late: {words} last"], result.stderr
