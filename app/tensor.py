@@ -351,7 +351,7 @@ class TensorPWR:
             self._level_slopes = lagrange_table(self.k, nodes[1:], 1).T
         levels = self.levels
         V = levels @ (self._level_slopes / self.h)
-        V[:, -1] = self.v.array_r
+        V[:, -1] = levels @ self._slopes  # the end slope, as :attr:`v` (after a step)
         return levels[:, 1:], V
 
     def l2_squared(self) -> float:
