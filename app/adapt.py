@@ -1,4 +1,4 @@
-"""``--adapt``: slabs with graded meshes in x of their own, fine where the wave is (1D).
+"""``--adapt``: slabs with graded spatial meshes of their own, fine where the wave is.
 
 The paper's answer to problems too large for one system (Figs. 9-10): cut the (x, t)
 domain into slabs and, in each, use fine elements only where the wave is. Every
@@ -6,14 +6,19 @@ domain into slabs and, in each, use fine elements only where the wave is. Every
 (app/adapt_mesh.py): fine in the blocks of ``--adapt-coarse`` cells where the indicator
 ``|u| + |v| / a`` of the incoming state reaches ``--adapt-threshold`` of its maximum,
 widened by the distance a wave travels while the mesh serves (a x its duration), one
-coarse cell a block elsewhere. A mesh equal to the one before is kept, with its factors.
+coarse cell a block elsewhere. On the rectangle (2D) the blocks are squares of
+``--adapt-coarse`` x ``--adapt-coarse`` fine cells and the graded mesh is of triangles, the
+marked blocks' refined (app/adapt_triangles.py). A mesh equal to the one before is kept,
+with its factors.
 
 The slabs are stepped by the tensor engine (app/tensor.py) with the weak hand-off. Its
 state at a slab's end is the displacement u and the reaction r (a dual quantity,
 ``int phi_i u_t dx``). Onto a new mesh: v = M_old^-1 r (a mass solve), u and v
 interpolated (or L2-projected, ``--adapt-transfer``) onto the new mesh, exact where the
 new mesh is the finer, and the reaction rebuilt, r_new = M_new v_new. The energy norm of
-what the transfer changed is reported per hand-off (``handoff_error``).
+what the transfer changed is reported per hand-off (``handoff_error``). In 2D the transfer
+is interpolation (the meshes are not nested in their transition cells, where an L2
+projection would need the two meshes' intersections).
 """
 
 import numpy as np
@@ -32,16 +37,23 @@ __all__ = ["run_adaptive_wave"]
 
 class _Mesh:
     """One graded mesh of the run: its semi-discrete system, the stepper on it and its
-    mass solve."""
+    mass solve; ``layout`` says which mesh it is (the vertices in 1D, the marked blocks in
+    2D)."""
 
-    def __init__(self, values, comm, t, timings, degrees, vertices, series=None):
+    def __init__(self, values, comm, t, timings, degrees, layout, series=None):
         from app.semidiscrete import semidiscrete_wave
         from app.solver import LinearSolver
         from app.tensor_wave import tensor_stepper
 
-        self.vertices, self.k = vertices, values["degree"]
+        self.layout, self.k = layout, values["degree"]
+        self.planar = values["height"] is not None
         with timings("mesh"):
-            mesh = interval_mesh(comm, vertices)
+            if self.planar:
+                from app.adapt_triangles import refined_rectangle
+
+                mesh = refined_rectangle(comm, values, layout)
+            else:
+                mesh = interval_mesh(comm, layout)
         self.system = semidiscrete_wave(values, comm, t, timings, degrees.get("L"), mesh=mesh)
         with timings("assemble"):
             self.stepper = tensor_stepper(values, comm, self.system, degrees)
@@ -70,18 +82,25 @@ class _Mesh:
         self.mass.solve(b, x)
         return x.array_r.copy()
 
-    def state(self) -> IntervalFunction:
-        """The stepper's (u, v): v the reaction's velocity M^-1 r, whole on every rank."""
+    def state(self):
+        """The stepper's (u, v), v the reaction's velocity M^-1 r: an IntervalFunction whole
+        on every rank (1D), a :class:`app.adapt_triangles.TriangleState` (2D)."""
         u = self.stepper.levels[:, -1]
         v = self.mass_solve(self.stepper.reaction)
+        if self.planar:
+            from app.adapt_triangles import TriangleState
+
+            return TriangleState(self.system, u, v)
         return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
 
-    def take_over(self, state: IntervalFunction, t: float, transfer: str, alpha: float):
+    def take_over(self, state, t: float, transfer: str, alpha: float):
         """Start the stepper at t from another mesh's state; returns the energy norm of
         the difference of the transferred state from it."""
         V, system = self.system.V, self.system
         owned = V.dofmap.index_map.size_local
-        if transfer == "interpolate":
+        if self.planar:  # interpolation (check_adapt allows no other in 2D)
+            uv = state.at_dofs_of(V)
+        elif transfer == "interpolate":
             uv = state(V.tabulate_dof_coordinates()[:owned, 0])
         else:  # L2 projection: M x = int state phi_i dx, exact on the union of the meshes
             here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
@@ -95,6 +114,8 @@ class _Mesh:
         x.array[:] = uv[:, 1]
         system.M.mult(x, y)
         self.stepper.resume(t, uv[:, 0], y.array_r)
+        if self.planar:
+            return state.energy_difference(V, uv)
         return energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
 
     def destroy(self):
@@ -110,17 +131,38 @@ def _groups(axis, every: int) -> list:
              sizes[i:i + every]) for i in range(0, len(sizes), every)]
 
 
-def _vertices(values, state, duration: float) -> np.ndarray:
-    """The graded mesh for a state (None: the initial data) that serves ``duration``."""
+def _layout(values, state, duration: float) -> np.ndarray:
+    """The graded mesh for a state (None: the initial data) that serves ``duration``: its
+    vertices (1D) or its marked blocks (2D)."""
     nx, length, alpha = values["nx"], values["length"], values["alpha"]
+    margin = alpha * duration
+    if values["height"] is not None:
+        return _marked_blocks(values, state, margin)
     fine = np.linspace(0.0, length, nx + 1)
     if state is None:
         u, v = (values[key].evaluate(x=fine) for key in ("u0", "v0"))
     else:
         u, v = state(fine).T
     marked = mark_blocks(np.abs(u) + np.abs(v) / alpha, nx, values["adapt_coarse"],
-                         values["adapt_threshold"], alpha * duration, length)
+                         values["adapt_threshold"], margin, length)
     return graded_vertices(marked, nx, values["adapt_coarse"], length)
+
+
+def _marked_blocks(values, state, margin: float) -> np.ndarray:
+    """The blocks of the rectangle fine for a state (None: the initial data, at the fine
+    grid's vertices; else at the old mesh's DOFs)."""
+    from app.adapt_triangles import block_grid, mark_blocks_2d
+
+    if state is None:
+        x, y = (np.linspace(0.0, values[key], values[n] + 1)
+                for key, n in (("length", "nx"), ("height", "ny")))
+        points = np.column_stack([a.ravel() for a in np.meshgrid(x, y)])
+        u, v = (values[key].evaluate(x=points[:, 0], y=points[:, 1]) for key in ("u0", "v0"))
+        indicator = np.abs(u) + np.abs(v) / values["alpha"]
+    else:
+        points, indicator = state.indicator(values["alpha"])
+    return mark_blocks_2d(points, indicator, block_grid(values), values["adapt_threshold"],
+                          margin)
 
 
 def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
@@ -139,9 +181,9 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
     current, state, record = None, None, _Record(values)
     for first, end, sizes in _groups(axis, values["adapt_every"]):
         t = t_nodes[first]
-        vertices = _vertices(values, state, t_nodes[end] - t)
-        if current is None or not np.array_equal(vertices, current.vertices):
-            made = _Mesh(values, comm, t, timings, degrees, vertices, series)
+        layout = _layout(values, state, t_nodes[end] - t)
+        if current is None or not np.array_equal(layout, current.layout):
+            made = _Mesh(values, comm, t, timings, degrees, layout, series)
             with timings("handoff"):
                 if current is None:
                     made.stepper.start(t)
@@ -152,7 +194,7 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
             current = made
         elif state is not None:
             record.handoff(0.0)
-        record.mesh(current.positions, sizes, (t, t_nodes[end], current.vertices))
+        record.mesh(current.positions, sizes, (t, t_nodes[end], current.layout))
         for n in range(first, end):
             with timings("solve"):
                 current.step(t_nodes, n, axis.elements - 1)
@@ -165,8 +207,14 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
         x_levels, u_final, v_final, _ = final_state(current.system, current.stepper, comm)
         report = record.report(comm, axis, {"eps": values["eps"], **stability}, current)
         if exact is not None:
+            vertices = None
+            if current.planar:  # the last mesh's: no tensor grid
+                from app.adapt_triangles import vertex_mask
+
+                vertices = vertex_mask(values, current.system.V.mesh, x_levels)
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end,
-                             values["degree"], float(np.sqrt(np.sum(record.l2_squares))))
+                             values["degree"], float(np.sqrt(np.sum(record.l2_squares))),
+                             vertices=vertices)
     current.destroy()
     return WaveResult(report, timings, x_levels, u_final,
                       np.zeros(0) if v_final is None else v_final, exact,

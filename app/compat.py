@@ -210,10 +210,10 @@ def dirichlet_dofs(bc):
     return indices[:owned]
 
 
-def colliding_cells(mesh, points):
-    """For each point (rows of 3 coordinates), this rank's cells (local indices, ghosts
-    included) that contain it: BoundingBoxTree and compute_collisions (0.5) or bb_tree and
-    compute_collisions_points (0.7 and newer)."""
+def _collisions(mesh, points):
+    """The AdjacencyList of this rank's cells (local indices, ghosts included) that contain
+    each point (rows of 3 coordinates): BoundingBoxTree and compute_collisions (0.5) or
+    bb_tree and compute_collisions_points (0.7 and newer)."""
     import dolfinx.geometry as geometry
 
     points = np.ascontiguousarray(points, dtype=np.float64)
@@ -224,8 +224,40 @@ def colliding_cells(mesh, points):
     else:
         tree = geometry.BoundingBoxTree(mesh, dim)
         candidates = geometry.compute_collisions(tree, points)
-    found = geometry.compute_colliding_cells(mesh, candidates, points)
+    return geometry.compute_colliding_cells(mesh, candidates, points)
+
+
+def colliding_cells(mesh, points):
+    """For each point (rows of 3 coordinates), this rank's cells (local indices, ghosts
+    included) that contain it."""
+    found = _collisions(mesh, points)
     return [np.asarray(found.links(i), dtype=np.int32) for i in range(len(points))]
+
+
+def first_colliding_cells(mesh, points) -> np.ndarray:
+    """For each point (rows of 3 coordinates), the first of this rank's owned cells that
+    contains it (-1: none)."""
+    found = _collisions(mesh, points)
+    offsets, cells = np.asarray(found.offsets), np.asarray(found.array, dtype=np.int32)
+    owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    first = np.full(len(offsets) - 1, -1, dtype=np.int32)
+    keep = cells < owned  # a ghost cell is another rank's to evaluate in
+    rows = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))[keep]
+    hit, at = np.unique(rows, return_index=True)
+    first[hit] = cells[keep][at]
+    return first
+
+
+def refine_marked(mesh, edges):
+    """The mesh refined at the given edges (local indices), redistributed over its
+    communicator: refine(mesh, edges, redistribute) (0.5) or refine(mesh, edges) and its
+    (mesh, parent cells, parent facets) (0.9)."""
+    import dolfinx.mesh
+
+    edges = np.asarray(edges, dtype=np.int32)
+    if "redistribute" in inspect.signature(dolfinx.mesh.refine).parameters:
+        return dolfinx.mesh.refine(mesh, edges, redistribute=True)
+    return dolfinx.mesh.refine(mesh, edges)[0]
 
 
 def petsc_vec(function):

@@ -76,22 +76,25 @@ def _final_profile(side, x, final, final_exact, t_end, title):
     side.legend(fontsize=8)
 
 
-def plot_mesh_density(path, title, meshes, x, final, final_exact=None):
-    """The cells a unit length (1/h) of each graded mesh over the (x, t) band it served
-    (``meshes``: (start, end, vertices)), and u(x, T)."""
+def plot_mesh_density(path, title, bands, label, x, final, final_exact=None):
+    """A measure of each graded mesh's fineness over the (x, t) band it served (``bands``:
+    (start, end, x edges, a value between each two), its colour bar ``label``), and
+    u(x, T) (on a rectangle every node's u against its x)."""
     plt = _pyplot()
     fig, (ax, side) = plt.subplots(1, 2, figsize=(10, 5.2), constrained_layout=True,
                                    gridspec_kw={"width_ratios": [1.6, 1]})
-    density = [1.0 / np.diff(vertices) for _, _, vertices in meshes]
-    low, high = min(d.min() for d in density), max(d.max() for d in density)
-    for (start, end, vertices), rows in zip(meshes, density):
-        shown = ax.pcolormesh(vertices, [start, end], rows[None, :], cmap="viridis",
+    low = min(rows.min() for *_, rows in bands)
+    high = max(rows.max() for *_, rows in bands)
+    for start, end, edges, rows in bands:
+        shown = ax.pcolormesh(edges, [start, end], rows[None, :], cmap="viridis",
                               vmin=low, vmax=max(high, low * (1 + 1e-9)), shading="flat")
-    fig.colorbar(shown, ax=ax, shrink=0.85, pad=0.02, label="cells a unit length (1/h)")
+    fig.colorbar(shown, ax=ax, shrink=0.85, pad=0.02, label=label)
     ax.set_xlabel("x")
     ax.set_ylabel("t")
-    ax.set_title(f"{title}: {len(meshes)} meshes", fontsize=9)
-    _final_profile(side, x, final, final_exact, meshes[-1][1],
+    ax.set_title(f"{title}: {len(bands)} meshes", fontsize=9)
+    order = np.argsort(x if x.ndim == 1 else x[:, 0], kind="stable")
+    _final_profile(side, (x if x.ndim == 1 else x[:, 0])[order], final[order],
+                   None if final_exact is None else final_exact[order], bands[-1][1],
                    "final profile (last mesh's nodes)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")

@@ -222,7 +222,8 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
     on the interval, rectangle and box moved onto the exact node lines so that outputs sort
     and match them as the PWR run's (a mesh's coordinates carry round-off).
     ``load_degree`` is the load's quadrature degree (None: its integrand's estimate);
-    ``mesh`` a graded interval (app/adapt_mesh.py) in place of the uniform one.
+    ``mesh`` a graded interval or rectangle (app/adapt_mesh.py, app/adapt_triangles.py) in
+    place of the uniform one: its nodes lie on the uniform one's Q_k node lines.
     """
     from dolfinx import fem
 
@@ -232,8 +233,12 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
 
     k, data = values["degree"], boundary_data(values)
     with timings("mesh"):
-        mesh, grid = spatial_domain(comm, values) if mesh is None else \
-            (mesh, ((values["length"],),))
+        if mesh is None:
+            mesh, grid = spatial_domain(comm, values)
+        else:
+            from app.wave_problem import spatial_extent
+
+            grid = spatial_extent(values)
         dimension = mesh.topology.dim
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
         time = fem.Constant(mesh, float(t0))
@@ -264,11 +269,9 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
 
 def _coordinates(points, grid, degree):
     """The owned DOFs' positions: on the node lines of a grid (extent, cells), as they are
-    on a mesh file (grid None: (n, d)) or a graded interval (grid (extent,): x (n,))."""
+    on a mesh file (grid None: (n, d))."""
     if grid is None:
         return points.T.copy()
-    if len(grid) == 1:
-        return points[0].copy()
     return _on_node_lines(points, *grid, degree)
 
 

@@ -82,11 +82,25 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
 
 
 def check_adapt(values) -> None:
-    """Refuse --adapt where it cannot run: in 2D and 3D, on a mesh file, without slabs,
-    with another method, the space-time assembly or the field outputs."""
+    """Refuse --adapt where it cannot run: in 3D, on a mesh file, without slabs, with
+    another method, the space-time assembly or the field outputs; in 2D with blocks that
+    do not refine into the fine grid, an L2 transfer or the series. Settle the transfer
+    (``--adapt-transfer``: L2 projection in 1D, interpolation in 2D unless asked)."""
+    from app.adapt_triangles import check_triangle_blocks
+
+    planar = values["height"] is not None and values["depth"] is None and \
+        values["mesh"] is None
+    blocks = check_triangle_blocks(values) if planar else None
+    if values["adapt_transfer"] is None:
+        values["adapt_transfer"] = "interpolate" if planar else "project"
     refusals = [
-        (values["height"] is not None or values["mesh"] is not None,
-         "graded meshes are made on the interval only: drop --height and --mesh"),
+        (values["depth"] is not None or values["mesh"] is not None,
+         "graded meshes are made on the interval and the rectangle only: drop --depth and "
+         "--mesh"),
+        (planar and values["adapt_transfer"] == "project",
+         "in 2D u and v move between meshes by interpolation: drop --adapt-transfer project"),
+        (planar and bool(values["xdmf"]), "writes no XDMF series in 2D yet: drop --xdmf"),
+        (blocks is not None, blocks),
         (values["slabs"] is None and values["slab_length"] is None,
          "needs --slabs or --slab-length (a mesh per slab)"),
         (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),

@@ -149,10 +149,12 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
-    Option("adapt", "flag", "a graded mesh in x of its own for every slab (1D, the tensor "
-                            "path, with --slabs or --slab-length): --nx cells where the wave "
-                            "is, coarse cells elsewhere (docs/adaptive-slabs.md)"),
-    Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells", 8,
+    Option("adapt", "flag", "a graded mesh of its own for every slab (the interval, or the "
+                            "rectangle in triangles; the tensor path, with --slabs or "
+                            "--slab-length): --nx (--ny) cells where the wave is, coarse "
+                            "cells elsewhere (docs/adaptive-slabs.md)"),
+    Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells "
+                                   "(in 2D a power of two dividing --nx and --ny)", 8,
            minimum=1, exclusive_minimum=False),
     Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a at the slab's "
                                        "start reaches this fraction of its maximum (0: "
@@ -161,9 +163,10 @@ OPTIONS = [
     Option("adapt_every", "int", "with --adapt: the slabs one mesh serves", 1, minimum=1,
            exclusive_minimum=False),
     Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by L2 "
-                                       "projection (measured the better) or interpolation; "
-                                       "exact either way where the new mesh is the finer",
-           "project", choices=("project", "interpolate")),
+                                       "projection (1D's default, measured the better) or "
+                                       "interpolation (2D's only); exact either way where "
+                                       "the new mesh is the finer",
+           None, choices=("project", "interpolate")),
     Option("method", "choice", "pwr, or a baseline, P_k in x (2D: Q_k in x, y) and time steps "
                                "through the vertices of the time axis: newmark, or gauss "
                                "(Gauss-Legendre)",

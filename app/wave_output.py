@@ -165,10 +165,22 @@ def plot(values, result: WaveResult, path):
     exact, x = result.exact, result.x_levels
     if result.meshes is not None:  # --adapt: the mesh density over (x, t)
         from app.plots import plot_mesh_density
+        from app.results import exact_at
 
-        plot_mesh_density(path, f"{values['scene'] or 'wave'}: Q{values['degree']}, graded "
-                                f"slabs", result.meshes, x, result.u_final[0],
-                          exact(x, values["t_end"]) if exact is not None else None)
+        if x.ndim == 1:
+            label = "cells a unit length (1/h)"
+            bands = [(start, end, vertices, 1.0 / np.diff(vertices))
+                     for start, end, vertices in result.meshes]
+        else:  # the blocks' columns: how much of the height is fine
+            from app.adapt_triangles import block_grid
+
+            label, edges = "fine share of the height (fine blocks / blocks)", \
+                block_grid(values)[0]
+            bands = [(start, end, edges, marked.mean(axis=0))
+                     for start, end, marked in result.meshes]
+        plot_mesh_density(path, f"{values['scene'] or 'wave'}: P{values['degree']}, graded "
+                                "slabs", bands, label, x, result.u_final[0],
+                          exact_at(exact, x, values["t_end"]) if exact is not None else None)
         return
     report = result.report
     slabs = f", {report['slabs']} slabs" if report.get("slabs") else ""

@@ -40,3 +40,28 @@ def gmsh_unit(path, cell: str, n: int):
     finally:
         gmsh.finalize()
     return path
+
+
+def gmsh_rectangle_triangles(path, length: float, height: float, nx: int, ny: int):
+    """[0, L] x [0, H] in nx x ny squares, each cut in two triangles along diagonals that
+    alternate as DOLFINx's DiagonalType.left_right does (Gmsh's AlternateLeft), written
+    to ``path``; the boundary is one physical group named "wall"."""
+    gmsh.initialize(readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        gmsh.model.add("rectangle")
+        entity = gmsh.model.occ.addRectangle(0, 0, 0, length, height)
+        gmsh.model.occ.synchronize()
+        facets = [t for _, t in gmsh.model.getBoundary([(2, entity)], oriented=False)]
+        gmsh.model.setPhysicalName(1, gmsh.model.addPhysicalGroup(1, facets), "wall")
+        gmsh.model.addPhysicalGroup(2, [entity])
+        for curve in facets:
+            x0, _, _, x1, _, _ = gmsh.model.getBoundingBox(1, curve)
+            along_x = abs(x1 - x0) > 1e-3 * length
+            gmsh.model.mesh.setTransfiniteCurve(curve, (nx if along_x else ny) + 1)
+        gmsh.model.mesh.setTransfiniteSurface(entity, arrangement="AlternateLeft")
+        gmsh.model.mesh.generate(2)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path

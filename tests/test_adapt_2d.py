@@ -1,0 +1,216 @@
+"""--adapt on the rectangle: graded triangle meshes of their own a slab (app/adapt.py,
+app/adapt_triangles.py).
+
+Against independent figures: the blocks a hand count marks, DOLFINx's own uniform
+triangle mesh for a wholly marked rectangle, the refined cells' areas, polynomials the
+transfers must carry exactly and a hat function's energy by hand, the uniform run on a
+Gmsh file of the same triangles when every block is fine, d'Alembert's solution's L2 rate
+when the meshes are refined together, and the serial run under mpirun -n 2.
+"""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from tests.conftest import serial_and_two_ranks
+
+# a plane pulse across a strip four times as long as it travels by T
+PULSE = ["--u0", "exp(-(x - 20)**2/2)",
+         "--exact", "0.5*(exp(-(x - t - 20)**2/2) + exp(-(x + t - 20)**2/2))",
+         "--t-end", 6, "--slabs", 6, "--quiet", "--eps", 1e-12]
+STRIP = ["--length", 40, "--height", 2, *PULSE, "--adapt-coarse", 4]
+
+
+def run(*args, domain=True):
+    from app.wave import execute
+
+    return execute([str(a) for a in [*(STRIP if domain else PULSE), *args]])[1]
+
+
+def strip_values(**changes):
+    """The values the mesh functions read, of an 8 x 2 strip of 32 x 8 cells in blocks of 4."""
+    values = {"length": 8.0, "height": 2.0, "nx": 32, "ny": 8, "adapt_coarse": 4,
+              "degree": 2}
+    values.update(changes)
+    return values
+
+
+def test_blocks_by_hand():
+    """Blocks of 1 x 1 on [0, 4] x [0, 2]: a hot point inside one block, a point on the
+    border of four, the threshold, the margin in x and in y."""
+    from app.adapt_triangles import mark_blocks_2d
+
+    edges = (np.linspace(0.0, 4.0, 5), np.linspace(0.0, 2.0, 3))
+    points = np.array([[2.5, 0.5], [1.0, 1.0], [3.5, 1.5]])
+    indicator = np.array([1.0, 0.6, 0.1])
+    marked = mark_blocks_2d(points, indicator, edges, 0.5, 0.0)
+    expected = np.zeros((2, 4), dtype=bool)
+    expected[0, 2] = True                  # (2.5, 0.5)
+    expected[0:2, 0:2] = True              # (1, 1) touches four blocks
+    assert marked.tolist() == expected.tolist()
+    assert mark_blocks_2d(points, indicator, edges, 0.7, 0.0).sum() == 1
+    # a margin of 0.5 reaches the neighbours of the one hot block, diagonal ones too
+    near = mark_blocks_2d(points, indicator, edges, 0.7, 0.5)
+    assert near.tolist() == [[False, True, True, True], [False, True, True, True]]
+    assert mark_blocks_2d(points, indicator, edges, 0.0, 0.0).all()
+
+
+def _triangles(mesh):
+    """The mesh's owned triangles, each as its sorted corners, on every rank, sorted."""
+    from app.compat import geometry_nodes
+
+    owned = mesh.topology.index_map(2).size_local
+    corners = mesh.geometry.x[:, :2][geometry_nodes(mesh)[:owned]]
+    mine = [tuple(sorted(map(tuple, np.round(c, 10).tolist()))) for c in corners]
+    return sorted(sum(mesh.comm.allgather(mine), []))
+
+
+def test_every_block_refined_is_the_fine_grid():
+    """All blocks marked: DOLFINx's own triangle mesh of the fine grid, left_right
+    diagonals (made directly, no refinement)."""
+    import dolfinx.mesh
+
+    from app.adapt_triangles import refined_rectangle
+
+    values = strip_values()
+    mesh = refined_rectangle(MPI.COMM_WORLD, values, np.ones((2, 8), dtype=bool))
+    fine = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [8, 2]], [32, 8],
+                                         dolfinx.mesh.CellType.triangle,
+                                         diagonal=dolfinx.mesh.DiagonalType.left_right)
+    assert _triangles(mesh) == _triangles(fine)
+
+
+def test_one_block_refined():
+    """One block of 4 x 4 fine squares (h = 0.25) marked: inside it the 32 triangles of
+    area h^2 / 2, away from it (beyond one coarse cell) only coarse triangles of area
+    (4 h)^2 / 2, and the areas sum to the rectangle's."""
+    from app.adapt_triangles import refined_rectangle
+
+    marked = np.zeros((2, 8), dtype=bool)
+    marked[1, 3] = True  # [3, 4] x [1, 2]
+    corners = np.array(_triangles(refined_rectangle(MPI.COMM_WORLD, strip_values(), marked)))
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    (bx, by), (cx, cy) = (b - a).T, (c - a).T
+    area = 0.5 * np.abs(bx * cy - by * cx)
+    middle = corners.mean(axis=1)
+    inside = (middle[:, 0] > 3) & (middle[:, 0] < 4) & (middle[:, 1] > 1)
+    away = (middle[:, 0] < 2) | (middle[:, 0] > 5)
+    assert inside.sum() == 32 and area[inside] == pytest.approx(0.03125, rel=1e-12)
+    assert area[away] == pytest.approx(0.5, rel=1e-12)
+    assert area.sum() == pytest.approx(16.0, rel=1e-12)
+
+
+def _meshes(marks, degree):
+    """Two _Mesh objects of the strip (8 x 2, blocks of 4 x 4 cells of 0.25) for the
+    marked blocks of each of ``marks``."""
+    from app.adapt import _Mesh
+    from app.tensor_wave import load_degrees
+    from app.timing import Phases
+    from app.wave import execute
+
+    values = execute([*map(str, STRIP), "--length", 8, "--nx", 32, "--ny", 8,
+                      "--degree", degree, "--elements", 12, "--adapt",
+                      "--stabilization", "projection", "--exact", "none"])[0]
+    return values, [_Mesh(values, MPI.COMM_WORLD, 1.0, Phases(MPI.COMM_WORLD),
+                          load_degrees(values), np.array(m)) for m in marks]
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_handoff_carries_polynomials_of_the_degree(degree):
+    """u = p(x, y), v = q(x, y) of degree k, in both spaces: onto another graded mesh
+    (neither refines the other) u at the new nodes is p there, the new reaction M_new q,
+    the reported energy error zero."""
+    coarse = [[False, True, False, False, True, False, False, False],
+              [False, False, False, False, False, False, True, True]]
+    fine = [[True, True, True, False, False, False, False, True],
+            [False, False, True, True, False, False, False, False]]
+    values, (old, new) = _meshes([coarse, fine], degree)
+    p = lambda x: (x[0] - 2 * x[1]) ** degree + 0.5 * x[0] - 1.0  # noqa: E731
+    q = lambda x: (0.5 * x[0] + x[1]) ** degree - x[1]  # noqa: E731
+    owned = old.stepper.n
+    at_old = old.system.V.tabulate_dof_coordinates()[:owned].T
+    old.stepper.resume(1.0, p(at_old), _mass(old.system.M, q(at_old)))
+    error = new.take_over(old.state(), 1.0, "interpolate", values["alpha"])
+    at_new = new.system.V.tabulate_dof_coordinates()[:new.stepper.n].T
+    scale = np.abs(p(at_new)).max()
+    assert np.abs(new.stepper.levels[:, -1] - p(at_new)).max() < 1e-11 * scale
+    assert np.abs(new.stepper.reaction - _mass(new.system.M, q(at_new))).max() < \
+        1e-11 * np.abs(new.stepper.reaction).max()
+    assert error < 1e-11 * scale
+    for mesh in (old, new):
+        mesh.destroy()
+
+
+def test_handoff_error_of_a_hat_by_hand():
+    """P1, u = 0 and v the hat of a fine vertex that no coarse mesh has, onto the mesh of no
+    marked block: v is lost, and the energy error is its L2 norm, sqrt(sum |T| / 6) over
+    the triangles of area h^2 / 2 (h = 0.25) that have the vertex as a corner."""
+    marks = [np.ones((2, 8), dtype=bool), np.zeros((2, 8), dtype=bool)]
+    values, (old, new) = _meshes(marks, 1)
+    around = sum((2.25, 0.75) in corners for corners in _triangles(old.system.V.mesh))
+    assert around in (4, 8)  # left_right: a vertex where diagonals meet, or none
+    at_old = old.system.V.tabulate_dof_coordinates()[:old.stepper.n]
+    hat = (np.abs(at_old[:, 0] - 2.25) < 1e-12) & (np.abs(at_old[:, 1] - 0.75) < 1e-12)
+    hat = MPI.COMM_WORLD.allreduce(int(hat.sum())) and hat.astype(float)
+    old.stepper.resume(1.0, np.zeros(old.stepper.n), _mass(old.system.M, hat))
+    error = new.take_over(old.state(), 1.0, "interpolate", values["alpha"])
+    assert error == pytest.approx(np.sqrt(around * 0.25 ** 2 / 2 / 6), rel=1e-10)
+    assert np.abs(new.stepper.reaction).max() == pytest.approx(0.0, abs=1e-13)
+    for mesh in (old, new):
+        mesh.destroy()
+
+
+def _mass(M, values):
+    x, y = M.createVecRight(), M.createVecLeft()
+    x.array[:] = values
+    M.mult(x, y)
+    return y.array_r.copy()
+
+
+def test_every_block_marked_is_the_uniform_run_on_those_triangles(tmp_path):
+    """--adapt-threshold 0 refines every block to the fine grid and keeps that one mesh:
+    the uniform tensor run on a Gmsh file of the same triangles, to round-off (measured
+    2e-12: the file's coordinates carry Gmsh's round-off, and the DOFs are numbered
+    otherwise)."""
+    from tests.gmsh_meshes import gmsh_rectangle_triangles
+
+    path = gmsh_rectangle_triangles(tmp_path / "strip.msh", 40.0, 2.0, 80, 4)
+    args = ["--degree", 2, "--elements", 60]
+    adaptive = run(*args, "--nx", 80, "--ny", 4, "--adapt", "--adapt-threshold", 0)
+    uniform = run(*args, "--mesh", path, "--assembly", "tensor", domain=False)
+    assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-12)
+    for mine, theirs in ((adaptive.u_final, uniform.u_final),
+                         (adaptive.v_final, uniform.v_final)):
+        assert np.abs(mine - theirs).max() < 1e-10 * np.abs(theirs).max()
+    report = adaptive.report
+    assert report["dofs_per_slab"] == [161 * 9] * 6 and report["handoff_error"] == [0.0] * 5
+    assert report["l2_error"] == pytest.approx(uniform.report["l2_error"], rel=1e-10)
+    assert report["max_error_final_vertices"] == pytest.approx(
+        uniform.report["max_error_final_vertices"], rel=1e-10)
+
+
+def test_refined_together_the_rate_of_the_method():
+    """P2: the space-time L2 error falls as h^3 (measured 3.11) while the meshes stay
+    graded (at most 80 % of the uniform (2 nx + 1)(2 ny + 1) DOFs a slab)."""
+    found = []
+    for nx in (80, 160):
+        report = run("--degree", 2, "--nx", nx, "--ny", nx // 20, "--elements", 3 * nx // 4,
+                     "--adapt", "--adapt-threshold", 1e-4).report
+        assert max(report["dofs_per_slab"]) < 0.8 * (2 * nx + 1) * (nx // 10 + 1)
+        assert max(report["handoff_error"]) < 1e-3 * report["l2_error"]
+        found.append(report["l2_error"])
+    assert abs(np.log2(found[0] / found[1]) - 3.0) < 0.2
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_run(tmp_path):
+    argv = [*STRIP, "--degree", 2, "--nx", 80, "--ny", 4, "--elements", 60, "--adapt",
+            "--adapt-threshold", 1e-3]
+    serial, rows, report = serial_and_two_ranks(argv, tmp_path)
+    scale = np.abs(serial.u_final).max()
+    assert rows[:, :2] == pytest.approx(serial.x_levels, rel=0, abs=1e-12)
+    assert np.abs(rows[:, 2] - serial.u_final[0]).max() < 1e-9 * scale
+    assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
+    assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
+    assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
+                                                    rel=1e-6, abs=1e-9 * scale)
