@@ -233,10 +233,19 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
         return bound, f"{_own(w_max)}{spatial.space(degree)} on the {len(spatial.cells)} " \
             f"cells of {values['mesh']}"
     sizes = element_sizes(values)
-    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
-        else w_max(values)
     names = "xyz"[:len(sizes)]
     where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
+    if values.get("adapt") and len(sizes) == 2 and w_max is None:
+        from app.spatial_mesh import frequency_bound
+        from meshes.mesh_file import SpatialMesh
+
+        # the graded meshes' triangles are right triangles of the fine grid's legs or larger
+        fine = SpatialMesh("", np.array([[0.0, 0.0], [sizes[0], 0.0], sizes, [0.0, sizes[1]]]),
+                           np.array([[0, 1, 2], [0, 2, 3]]), {}, "triangle")
+        return frequency_bound(fine, degree, values["alpha"]), \
+            f"P{degree} on the fine grid's triangles with {where}"
+    bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
+        else w_max(values)
     space = f"P{degree} in x" if len(sizes) == 1 else \
         f"Q{degree} in ({', '.join(names)})"
     return bound, f"{_own(w_max)}{space} with {where}"

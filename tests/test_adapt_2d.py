@@ -214,3 +214,38 @@ def test_two_ranks_give_the_serial_run(tmp_path):
     assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
     assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
                                                     rel=1e-6, abs=1e-9 * scale)
+
+
+def test_the_stability_guard_takes_the_triangles_rate():
+    """P1 triangles of legs h = 0.25 reach w_max = 24 (the uniform triangle mesh's
+    generalized eigenproblem, numpy), above Q1's 19.6: a time element of 0.158 that Q1
+    squares allow is refused with --adapt, and the guard's largest element is 2 sqrt(3) /
+    24 = 0.1443 (plain PWR of degree 1 is stable for w h up to 2 sqrt(3))."""
+    import re
+
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    import ufl
+
+    from app.compat import function_space, lagrange_element
+    from app.errors import InputError
+
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [8, 4],
+                                         dolfinx.mesh.CellType.triangle,
+                                         diagonal=dolfinx.mesh.DiagonalType.left_right)
+    V = function_space(mesh, lagrange_element("triangle", 1))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
+            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
+    M.assemble()
+    K.assemble()
+    L = np.linalg.inv(np.linalg.cholesky(M.convert("dense").getDenseArray()))
+    w_max = np.sqrt(np.linalg.eigvalsh(L @ K.convert("dense").getDenseArray() @ L.T)[-1])
+    assert w_max == pytest.approx(24.0, rel=1e-9)
+    args = ["--degree", 1, "--nx", 160, "--ny", 8, "--elements", 38]
+    run(*args)  # uniform Q1: 0.158 < 2 sqrt(3) / 19.6 = 0.177
+    with pytest.raises(InputError) as refused:
+        run(*args, "--adapt")
+    assert refused.value.key == "elements"
+    limit = float(re.search(r"must be at most ([0-9.e-]+)", str(refused.value)).group(1))
+    assert limit == pytest.approx(2 * np.sqrt(3) / w_max, rel=1e-3)
