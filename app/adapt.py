@@ -64,7 +64,13 @@ class _Mesh:
             from app.level_grid import LevelOutputs
 
             self.outputs = LevelOutputs(self.system.coordinates, comm, series)
-            series.new_mesh(self.outputs.points[:, 0])
+            if self.planar:
+                from app.adapt_triangles import lattice_triangles
+
+                series.new_mesh(self.outputs.points, lattice_triangles(
+                    values, self.system.V, self.outputs.points))
+            else:
+                series.new_mesh(self.outputs.points[:, 0])
 
     def step(self, t_nodes, n: int, last: int) -> None:
         """Element n, its levels into the series."""

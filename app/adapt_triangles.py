@@ -197,18 +197,56 @@ def _own_rows(V) -> slice:
     return slice(start, start + counts[V.mesh.comm.rank])
 
 
+def node_keys(values, points) -> np.ndarray:
+    """An integer for each point (rows x, y) on the fine grid's Q_k node lines: its line
+    in x times the lines in y, plus its line in y."""
+    k = values["degree"]
+    steps = np.array([values["length"] / (values["nx"] * k),
+                      values["height"] / (values["ny"] * k)])
+    index = np.rint(np.asarray(points)[:, :2] / steps).astype(np.int64)
+    return index[:, 0] * (values["ny"] * k + 1) + index[:, 1]
+
+
 def vertex_mask(values, mesh, positions) -> np.ndarray | None:
     """Which positions (rows x, y on the fine Q_k node lines; rank 0) are vertices of the
     mesh (collective; None off rank 0)."""
-    k = values["degree"]
-    steps = np.array([values["length"] / (values["nx"] * k), values["height"] / (values["ny"]
-                                                                                  * k)])
     vertices = mesh.comm.gather(mesh.geometry.x[:, :2])
     if mesh.comm.rank != 0:
         return None
-    width = values["ny"] * k + 1
+    return np.isin(node_keys(values, positions),
+                   node_keys(values, np.concatenate(vertices)))
 
-    def keys(points):
-        index = np.rint(np.asarray(points) / steps).astype(np.int64)
-        return index[:, 0] * width + index[:, 1]
-    return np.isin(keys(positions), keys(np.concatenate(vertices)))
+
+def lattice_triangles(values, V, points) -> np.ndarray | None:
+    """The triangles of the series on V's mesh (rank 0; None elsewhere): every P_k cell
+    cut into k^2 triangles through its nodes, each node given by its row in ``points``
+    (every DOF's position on the fine node lines, in any order; rank 0's). Collective."""
+    from app.compat import cell_dofs, geometry_nodes
+
+    k, mesh = values["degree"], V.mesh
+    owned = mesh.topology.index_map(2).size_local
+    corners = mesh.geometry.x[geometry_nodes(mesh)[:owned], :2]          # (c, 3, 2)
+    dofs = cell_dofs(V)[:owned]                                          # (c, n)
+    X = V.tabulate_dof_coordinates()[:, :2][dofs]                        # (c, n, 2)
+    J = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=2)
+    st = np.einsum("cij,cnj->cni", np.linalg.inv(J), X - corners[:, None, 0])
+    i, j = (np.rint(k * st[..., m]).astype(np.int64) for m in range(2))
+    slot = np.full((len(dofs), (k + 1) ** 2), -1, dtype=np.int64)
+    np.put_along_axis(slot, i + (k + 1) * j, np.arange(dofs.shape[1])[None, :], axis=1)
+    local = []
+    for b in range(k):
+        for a in range(k - b):
+            local.append([(a, b), (a + 1, b), (a, b + 1)])
+            if a + b < k - 1:
+                local.append([(a + 1, b), (a + 1, b + 1), (a, b + 1)])
+    codes = np.array([[a + (k + 1) * b for a, b in tri] for tri in local])  # (k^2, 3)
+    node = np.take_along_axis(slot, codes.reshape(1, -1).repeat(len(dofs), 0), axis=1)
+    keys = node_keys(values, np.take_along_axis(
+        X, node[..., None].repeat(2, axis=2), axis=1).reshape(-1, 2))
+    parts = mesh.comm.gather(keys)
+    if mesh.comm.rank != 0:
+        return None
+    sorted_keys = node_keys(values, points)
+    order = np.argsort(sorted_keys)
+    found = order[np.searchsorted(sorted_keys[order], np.concatenate(parts))]
+    return found.reshape(-1, 3)

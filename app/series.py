@@ -27,7 +27,7 @@ __all__ = ["FieldWriter", "SeriesWriter", "series_mesh"]
 
 DIGITS = 8             # dataset names 00000000, 00000001, ...: sorted as the times
 CHUNK_VALUES = 1 << 20  # values gathered to rank 0 at once
-TOPOLOGY = {2: "Polyline", 4: "Quadrilateral", 8: "Hexahedron"}  # by vertices a cell
+TOPOLOGY = {2: "Polyline", 3: "Triangle", 4: "Quadrilateral", 8: "Hexahedron"}  # by vertices
 LEVEL_BYTES = 1024      # HDF5's own bytes a level (its dataset header and link), generously
 SPARE_BYTES = 1 << 20   # room kept for HDF5's metadata flushes and the XDMF text
 
@@ -80,13 +80,19 @@ class SeriesWriter:
         self.field = FieldWriter(field, self.points, self.cells) \
             if field is not None and comm.rank == 0 else None
 
-    def new_mesh(self, x):
+    def new_mesh(self, x, cells=None):
         """The levels written from now on lie on the interval mesh of the nodes x (sorted,
-        a vertex at each; app/adapt.py): its own HDF5 group, ``Mesh/meshN`` (before any
-        level, it replaces the first mesh)."""
-        first = np.arange(len(x) - 1)
-        self.points = np.column_stack([x, np.zeros_like(x)])
-        self.cells, self.order = np.column_stack([first, first + 1]).astype(np.int64), None
+        a vertex at each), or on the triangles ``cells`` (rank 0) of the points x (rows
+        x, y: the grid's own positions, in its order; app/adapt.py): its own HDF5 group,
+        ``Mesh/meshN`` (before any level, it replaces the first mesh)."""
+        if cells is None:
+            first = np.arange(len(x) - 1)
+            self.points = np.column_stack([x, np.zeros_like(x)])
+            self.cells, self.order = np.column_stack([first, first + 1]).astype(np.int64), None
+        else:
+            self.points, self.cells = np.asarray(x, dtype=float), np.asarray(cells, np.int64)
+            self.order = np.arange(len(x)) if self.comm.rank == 0 else \
+                np.zeros(0, dtype=np.int64)
         if not self.times:
             self.meshes = []
         name = f"mesh{len(self.meshes) or ''}"

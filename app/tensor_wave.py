@@ -83,8 +83,8 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
 
 def check_adapt(values) -> None:
     """Refuse --adapt where it cannot run: in 3D, on a mesh file, without slabs, with
-    another method, the space-time assembly or the field outputs; in 2D with blocks that
-    do not refine into the fine grid, an L2 transfer or the series. Settle the transfer
+    another method, the space-time assembly or VTX; in 2D with blocks that do not refine
+    into the fine grid or an L2 transfer. Settle the transfer
     (``--adapt-transfer``: L2 projection in 1D, interpolation in 2D unless asked)."""
     from app.adapt_triangles import check_triangle_blocks
 
@@ -99,7 +99,6 @@ def check_adapt(values) -> None:
          "--mesh"),
         (planar and values["adapt_transfer"] == "project",
          "in 2D u and v move between meshes by interpolation: drop --adapt-transfer project"),
-        (planar and bool(values["xdmf"]), "writes no XDMF series in 2D yet: drop --xdmf"),
         (blocks is not None, blocks),
         (values["slabs"] is None and values["slab_length"] is None,
          "needs --slabs or --slab-length (a mesh per slab)"),

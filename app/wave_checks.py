@@ -236,19 +236,25 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
     names = "xyz"[:len(sizes)]
     where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
     if values.get("adapt") and len(sizes) == 2 and w_max is None:
-        from app.spatial_mesh import frequency_bound
-        from meshes.mesh_file import SpatialMesh
-
-        # the graded meshes' triangles are right triangles of the fine grid's legs or larger
-        fine = SpatialMesh("", np.array([[0.0, 0.0], [sizes[0], 0.0], sizes, [0.0, sizes[1]]]),
-                           np.array([[0, 1, 2], [0, 2, 3]]), {}, "triangle")
-        return frequency_bound(fine, degree, values["alpha"]), \
+        return fine_triangles_frequency(degree, values["alpha"], *sizes), \
             f"P{degree} on the fine grid's triangles with {where}"
     bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \
         else w_max(values)
     space = f"P{degree} in x" if len(sizes) == 1 else \
         f"Q{degree} in ({', '.join(names)})"
     return bound, f"{_own(w_max)}{space} with {where}"
+
+
+def fine_triangles_frequency(degree: int, alpha: float, h_x: float, h_y: float) -> float:
+    """w_max of P_k on the triangles of --adapt's graded meshes: the element bound of the
+    fine grid's right triangles (legs h_x, h_y), which every graded triangle is, or larger
+    (app/adapt_triangles.py); 8-22 % above Q_k's on the same grid."""
+    from app.spatial_mesh import frequency_bound
+    from meshes.mesh_file import SpatialMesh
+
+    fine = SpatialMesh("", np.array([[0.0, 0.0], [h_x, 0.0], [h_x, h_y], [0.0, h_y]]),
+                       np.array([[0, 1, 2], [0, 2, 3]]), {}, "triangle")
+    return frequency_bound(fine, degree, alpha)
 
 
 def _own(w_max) -> str:

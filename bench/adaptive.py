@@ -2,17 +2,24 @@
 
 Scenarios of bench/work_precision.py, tuned on nothing here: ``pulse`` (scenes/pulse.toml,
 L = 20, T = 16) and ``narrow`` (u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, T = 20: the
-long-domain case, a pulse of width 0.8 in a domain 75 times as long). Both methods run
-the tensor path, plain PWR at 80 % of its stability limit (the fine cells' limit), the
-first element h^2/T, degrees 2 and 3 on the work-precision meshes:
-- ``uniform``: every element on the uniform mesh of --nx cells (no slabs: on the tensor
-  path slabs change nothing but the report);
+long-domain case, a pulse of width 0.8 in a domain 75 times as long); and ``strip``, the
+2D long-domain case: a plane pulse u0 = exp(-(x - 10)^2) moving right (v0 = -u0') along
+the rectangle [0, 60] x [0, 1], free sides, T = 20, exact u = u0(x - t) (it stays 30 away
+from the right end). Both methods run the tensor path, plain PWR at 80 % of its
+stability limit (the fine cells' limit), the first element h^2/T, degrees 2 and 3 on the
+work-precision meshes:
+- ``uniform``: every element on the uniform mesh of --nx (x --ny) cells (no slabs: on the
+  tensor path slabs change nothing but the report); in 2D Q_k on squares, the best uniform
+  configuration (P_k triangles of the same grid have fewer DOFs' worth of accuracy and a
+  stability limit 8-22 % shorter);
 - ``adaptive``: --adapt, a mesh every slab, the slab (and so the margin a x its length)
-  about two coarse cells of travel, for coarse cells of 4 and 16 fine ones and indicator
-  thresholds 1e-3 and 1e-6.
+  about two coarse cells of travel, for coarse cells of 4 and 16 fine ones (2D: 4 and 8
+  where they divide --ny) and indicator thresholds 1e-3 and 1e-6; in 2D P_k triangles at
+  80 % of their own limit.
 
 Work time is bench.common.work_seconds (mesh, compile, assemble, solve; the adaptive
-hand-offs too), the median of 3 runs after a warm one, timed with ``--exact none``; the
+hand-offs too), the median of 3 runs after a warm one (``strip``: one, after a warm one; its
+runs take up to a minute), timed with ``--exact none``; the
 error at T is the max over the final nodes against the exact solution (d'Alembert with
 reflections). DOF-levels are the report's ``dofs``: spatial DOFs times time levels,
 summed over the slabs. Peak memory is the peak RSS of a fresh process running the
@@ -34,7 +41,11 @@ import numpy as np
 from bench.common import QUICK, figure, work_seconds, write_rows
 from bench.work_precision import SCENARIOS, exact_solution
 
-CASES = ("pulse", "narrow")
+CASES = ("pulse", "narrow", "strip")
+STRIP = {"data": ["--length", 60, "--height", 1, "--u0", "exp(-(x - 10)**2)",
+                  "--v0", "2*(x - 10)*exp(-(x - 10)**2)"],
+         "t_end": 20.0, "length": 60.0, "height": 1.0, "alpha": 1.0,
+         "grids": {2: (240, 480), 3: (240, 480)}, "coarse": (4, 8), "timed": 1}
 TARGETS = (1e-4, 1e-5, 1e-6)
 DEGREES = (2, 3)
 COARSE = (4, 16)
@@ -42,28 +53,47 @@ THRESHOLDS = (1e-3, 1e-6)
 TIMED = 3  # timed runs after the warm one, their median (the CSV's ``runs``)
 
 
+def scenario_spec(scenario) -> dict:
+    return STRIP if scenario == "strip" else SCENARIOS[scenario]
+
+
+def _elements(spec, k, h_x, triangles=False):
+    """Time elements at 80 % of the stability limit (the fine cells', 2D: h_y = h_x)."""
+    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.wave_checks import fine_triangles_frequency
+
+    sizes = (h_x,) if "height" not in spec else (h_x, h_x)
+    w_max = fine_triangles_frequency(k, spec["alpha"], *sizes) if triangles else \
+        wave_frequency_bound(k, spec["alpha"], *sizes)
+    return int(np.ceil(spec["t_end"] / (0.8 * largest_stable_step(w_max, k)) - 1e-9))
+
+
 def configurations(scenario, k, nx):
     """(name, row fields, arguments) of the uniform run and the adaptive ones on a mesh."""
-    from app.stability import largest_stable_step, wave_frequency_bound
-
-    spec = SCENARIOS[scenario]
+    spec = scenario_spec(scenario)
     t_end, alpha, length = spec["t_end"], spec["alpha"], spec["length"]
     h_x = length / nx
-    n = int(np.ceil(t_end / (0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x),
-                                                       k)) - 1e-9))
-    base = [*spec["data"], "--t-end", t_end, "--nx", nx, "--degree", k, "--assembly",
-            "tensor", "--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
+    ny = None if "height" not in spec else int(round(spec["height"] / h_x))
+
+    def base(triangles=False):
+        n = _elements(spec, k, h_x, triangles)
+        return n, [*spec["data"], "--t-end", t_end, "--nx", nx,
+                   *([] if ny is None else ["--ny", ny]), "--degree", k, "--assembly",
+                   "tensor", "--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end]
+
+    n, args = base()
     row = {"scenario": scenario, "degree": k, "nx": nx, "elements": n + 1}
-    out = [(f"uniform k={k} nx={nx}", {**row, "method": "uniform"}, base)]
-    for coarse in COARSE:
-        if coarse * 4 > nx:
+    out = [(f"uniform k={k} nx={nx}", {**row, "method": "uniform"}, args)]
+    n, args = base(triangles=ny is not None)
+    for coarse in spec.get("coarse", COARSE):
+        if coarse * 4 > nx or (ny is not None and ny % coarse):
             continue
         slabs = min(n + 1, max(1, int(np.ceil(t_end * alpha / (2 * coarse * h_x)))))
         for threshold in THRESHOLDS:
             out.append((f"adaptive k={k} nx={nx} C={coarse} theta={threshold:g}",
-                        {**row, "method": "adaptive", "coarse": coarse,
+                        {**row, "elements": n + 1, "method": "adaptive", "coarse": coarse,
                          "threshold": threshold, "slabs": slabs},
-                        [*base, "--adapt", "--adapt-coarse", coarse, "--adapt-threshold",
+                        [*args, "--adapt", "--adapt-coarse", coarse, "--adapt-threshold",
                          threshold, "--slabs", slabs]))
     return out
 
@@ -94,8 +124,10 @@ def peak_rss_mb(args) -> float:
 
 def measure(scenario):
     """Every configuration's row: error, DOF-levels, median work time."""
-    spec = SCENARIOS[scenario]
-    exact, t_end = exact_solution(scenario), spec["t_end"]
+    spec = scenario_spec(scenario)
+    exact = (lambda x, t, y=None: np.exp(-(x - t - 10) ** 2)) if scenario == "strip" else \
+        exact_solution(scenario)
+    t_end = spec["t_end"]
     rows = []
     for k in DEGREES:
         meshes = spec["grids"][k][:2] if QUICK else spec["grids"][k]
@@ -103,7 +135,7 @@ def measure(scenario):
             for name, fields, args in configurations(scenario, k, nx):
                 run(args, exact, t_end)  # warm: the JIT cache, the imports
                 times, (error, report) = [], (None, None)
-                for _ in range(TIMED):
+                for _ in range(spec.get("timed", TIMED)):
                     seconds, error, report = run(args, exact, t_end)
                     times.append(seconds)
                 rows.append({**fields, "error_final": error, "dof_levels": report["dofs"],

@@ -249,3 +249,48 @@ def test_the_stability_guard_takes_the_triangles_rate():
     assert refused.value.key == "elements"
     limit = float(re.search(r"must be at most ([0-9.e-]+)", str(refused.value)).group(1))
     assert limit == pytest.approx(2 * np.sqrt(3) / w_max, rel=1e-3)
+
+
+def test_series_and_plot_on_the_graded_triangles(tmp_path):
+    """The u(x, y) series of a P2 run: every level on the triangles its XDMF names (h5py),
+    through every P2 node, covering the strip (their areas sum to 80); each level near
+    d'Alembert's solution at its time; meshio reads every level, the last the final CSV;
+    the plot is drawn."""
+    import xml.etree.ElementTree as ET
+
+    import h5py
+    import meshio
+
+    from app.wave import main
+    from tests.conftest import png_pixels
+
+    main([*map(str, STRIP), "--degree", 2, "--nx", 80, "--ny", 4, "--elements", 60,
+          "--adapt", "--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
+          "--plot", tmp_path / "u.png"])
+
+    def exact(x, t):
+        return 0.5 * (np.exp(-(x - t - 20) ** 2 / 2) + np.exp(-(x + t - 20) ** 2 / 2))
+
+    levels = ET.parse(tmp_path / "u.xdmf").getroot().findall(".//Grid/Grid")
+    assert len(levels) == 2 * 60 + 1
+    worst, meshes = 0.0, set()
+    with h5py.File(tmp_path / "u.h5") as h5:
+        for level in levels:
+            assert level.find("Topology").get("TopologyType") == "Triangle"
+            items = [item.text.split(":")[1] for item in level.iter("DataItem")]
+            cells, points, u = (h5[name][:] for name in items)  # Topology, Geometry, u
+            assert np.array_equal(np.unique(cells), np.arange(len(points)))
+            a, b, c = (points[cells[:, i], :2] for i in range(3))
+            (bx, by), (cx, cy) = (b - a).T, (c - a).T
+            assert np.sum(0.5 * np.abs(bx * cy - by * cx)) == pytest.approx(80.0, rel=1e-12)
+            meshes.add(items[0])
+            t = float(level.find("Time").get("Value"))
+            worst = max(worst, np.abs(u[:, 0] - exact(points[:, 0], t)).max())
+    assert len(meshes) > 1 and worst < 3e-3  # the error at T is 1.0e-3
+    rows = np.loadtxt(tmp_path / "u.csv", delimiter=",", skiprows=1)
+    with meshio.xdmf.TimeSeriesReader(tmp_path / "u.xdmf") as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == len(levels)
+        t, data, _ = reader.read_data(reader.num_steps - 1)
+    assert t == 6.0 and np.abs(np.sort(data["u"][:, 0]) - np.sort(rows[:, 2])).max() == 0.0
+    png_pixels(tmp_path / "u.png", 1100, 572)

@@ -213,8 +213,6 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
                 "--adapt-coarse", 6], "adapt"),  # blocks refined in halves
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 8, "--nx", 16,
                 "--adapt-transfer", "project"], "adapt"),  # 2D interpolates
-    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 8, "--nx", 16,
-                "--xdmf", d / "u.xdmf"], "adapt"),
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2, "--depth", 1, "--nz", 2,
                 "--assembly", "tensor"], "adapt"),
     (lambda d: ["--adapt", "--slabs", 2, "--method", "newmark"], "adapt"),
