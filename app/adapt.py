@@ -8,7 +8,8 @@ domain into slabs and, in each, use fine elements only where the wave is. Every
 widened by the distance a wave travels while the mesh serves (a x its duration), one
 coarse cell a block elsewhere. A mesh equal to the one before is kept, with its factors.
 
-The slabs are stepped by the tensor engine (app/tensor.py) with the weak hand-off. Its
+The slabs are stepped by the tensor engine (app/tensor.py) with the weak hand-off, or with
+``--assembly spacetime`` solved as space-time slabs (app/adapt_slabs.py). Its
 state at a slab's end is the displacement u and the reaction r (a dual quantity,
 ``int phi_i u_t dx``). Onto a new mesh: v = M_old^-1 r (a mass solve), u and v
 interpolated (or L2-projected, ``--adapt-transfer``) onto the new mesh, exact where the
@@ -18,35 +19,22 @@ what the transfer changed is reported per hand-off (``handoff_error``).
 
 import numpy as np
 
-from app.adapt_mesh import (
-    IntervalFunction,
-    energy_difference,
-    graded_vertices,
-    interval_mesh,
-    mark_blocks,
-)
+from app.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices, mark_blocks
 from app.results import WaveResult, add_final_errors, report_header
 
 __all__ = ["run_adaptive_wave"]
 
 
-class _Mesh:
-    """One graded mesh of the run: its semi-discrete system, the stepper on it and its
-    mass solve."""
+class _Mesh(GradedSpace):
+    """One graded mesh of the tensor run: its space and the stepper on it."""
 
     def __init__(self, values, comm, t, timings, degrees, vertices, series=None):
-        from app.semidiscrete import semidiscrete_wave
-        from app.solver import LinearSolver
         from app.tensor_wave import tensor_stepper
 
-        self.vertices, self.k = vertices, values["degree"]
-        with timings("mesh"):
-            mesh = interval_mesh(comm, vertices)
-        self.system = semidiscrete_wave(values, comm, t, timings, degrees.get("L"), mesh=mesh)
+        super().__init__(values, comm, t, timings, degrees.get("L"), vertices)
+        self.values = values
         with timings("assemble"):
             self.stepper = tensor_stepper(values, comm, self.system, degrees)
-            self.mass = LinearSolver(self.system.M, "petsc" if comm.size == 1 else "mumps")
-        self.positions = self.system.V.dofmap.index_map.size_global
         self.outputs = None
         if series is not None:  # the u(x) series, from now on on this mesh's nodes
             from app.level_grid import LevelOutputs
@@ -54,52 +42,52 @@ class _Mesh:
             self.outputs = LevelOutputs(self.system.coordinates, comm, series)
             series.new_mesh(self.outputs.points[:, 0])
 
-    def step(self, t_nodes, n: int, last: int) -> None:
-        """Element n, its levels into the series."""
+    def begin(self, t: float) -> None:
+        self.stepper.start(t)
+
+    def advance(self, axis, first: int, end: int, slab: int, record, timings) -> None:
+        """Elements first .. end - 1 (slabs from ``slab`` on), their figures into
+        ``record``."""
         from meshes.grading import refined_levels
 
-        self.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
-                          checked=n == last)
-        if self.outputs is not None:
-            self.outputs.add(n, self.stepper.levels, refined_levels(t_nodes[n:n + 2], self.k))
-
-    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
-        """M^-1 rhs of owned values."""
-        b, x = self.system.M.createVecLeft(), self.system.M.createVecRight()
-        b.array[:] = rhs
-        self.mass.solve(b, x)
-        return x.array_r.copy()
+        t_nodes, last = axis.nodes, axis.elements - 1
+        for n in range(first, end):
+            with timings("solve"):
+                self.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
+                                  checked=n == last)
+                if self.outputs is not None:
+                    self.outputs.add(n, self.stepper.levels,
+                                     refined_levels(t_nodes[n:n + 2], self.k))
+            with timings("postprocess"):
+                record.step(self.stepper, n == 0, axis)
 
     def state(self) -> IntervalFunction:
         """The stepper's (u, v): v the reaction's velocity M^-1 r, whole on every rank."""
-        u = self.stepper.levels[:, -1]
-        v = self.mass_solve(self.stepper.reaction)
-        return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
+        return self.state_of(self.stepper.levels[:, -1], self.stepper.reaction)
 
     def take_over(self, state: IntervalFunction, t: float, transfer: str, alpha: float):
         """Start the stepper at t from another mesh's state; returns the energy norm of
         the difference of the transferred state from it."""
-        V, system = self.system.V, self.system
-        owned = V.dofmap.index_map.size_local
-        if transfer == "interpolate":
-            uv = state(V.tabulate_dof_coordinates()[:owned, 0])
-        else:  # L2 projection: M x = int state phi_i dx, exact on the union of the meshes
-            here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
-            moments = here.owned(V, here.moments(state))
-            uv = np.column_stack([self.mass_solve(moments[:, i]) for i in range(2)])
-        fixed = self.stepper.fixed_local
-        if len(fixed):
-            uv[fixed, 0] = system.fixed_values(t)
-        system.v0 = uv[:, 1]
-        x, y = system.M.createVecRight(), system.M.createVecLeft()
-        x.array[:] = uv[:, 1]
-        system.M.mult(x, y)
-        self.stepper.resume(t, uv[:, 0], y.array_r)
-        return energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
+        u, v, reaction, error = self.transfer(state, t, transfer, self.stepper.fixed_local,
+                                              alpha)
+        self.system.v0 = v
+        self.stepper.resume(t, u, reaction)
+        return error
+
+    def finish(self, record, comm, axis, stability) -> tuple:
+        """(x, u, v at T on rank 0; the run's report)."""
+        from app.semidiscrete import final_state
+
+        x_levels, u_final, v_final, _ = final_state(self.system, self.stepper, comm)
+        report = record.report(comm, axis, {"eps": self.values["eps"], **stability,
+                                            **record.first})
+        report.update(later_elements=self.stepper.later_path,
+                      later_element_median_s=record.median_seconds(comm))
+        return x_levels, u_final, np.zeros(0) if v_final is None else v_final, report
 
     def destroy(self):
         self.stepper.destroy()
-        self.mass.destroy()
+        super().destroy()
 
 
 def _groups(axis, every: int) -> list:
@@ -124,27 +112,28 @@ def _vertices(values, state, duration: float) -> np.ndarray:
 
 
 def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
-    """The PWR wave on graded meshes, one every --adapt-every slabs; its WaveResult, with
-    ``meshes`` (each mesh's start and end time and vertices) for the plot; ``series`` (an
+    """The PWR wave on graded meshes, one every --adapt-every slabs, on the tensor engine
+    or (``--assembly spacetime``) in space-time slabs; its WaveResult, with ``meshes``
+    (each mesh's start and end time and vertices) for the plot; ``series`` (an
     :class:`app.series.SeriesWriter`) takes every level on its mesh."""
     from app.exact import wave_exact_solution
-    from app.semidiscrete import final_state
-    from app.tensor_wave import load_degrees
     from app.timing import Phases
 
     timings = Phases(comm, echo=not values["quiet"])
-    timings.say(f"PWR wave (tensor, adaptive, k = {values['degree']}): up to {values['nx']} "
-                f"elements, {len(axis.slabs)} slabs, {comm.size} rank(s)")
-    degrees, exact, t_nodes = load_degrees(values), wave_exact_solution(values), axis.nodes
-    current, state, record = None, None, _Record(values)
-    for first, end, sizes in _groups(axis, values["adapt_every"]):
+    engine = "space-time slabs" if values["assembly"] == "spacetime" else "tensor"
+    timings.say(f"PWR wave ({engine}, adaptive, k = {values['degree']}): up to "
+                f"{values['nx']} elements, {len(axis.slabs)} slabs, {comm.size} rank(s)")
+    exact, t_nodes = wave_exact_solution(values), axis.nodes
+    make = _engine(values, comm, timings, exact, series)
+    current, state, record = None, None, _Record(values, comm, exact is not None)
+    for group, (first, end, sizes) in enumerate(_groups(axis, values["adapt_every"])):
         t = t_nodes[first]
         vertices = _vertices(values, state, t_nodes[end] - t)
         if current is None or not np.array_equal(vertices, current.vertices):
-            made = _Mesh(values, comm, t, timings, degrees, vertices, series)
+            made = make(t, vertices)
             with timings("handoff"):
                 if current is None:
-                    made.stepper.start(t)
+                    made.begin(t)
                 else:
                     record.handoff(made.take_over(state, t, values["adapt_transfer"],
                                                   values["alpha"]))
@@ -153,32 +142,41 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
         elif state is not None:
             record.handoff(0.0)
         record.mesh(current.positions, sizes, (t, t_nodes[end], current.vertices))
-        for n in range(first, end):
-            with timings("solve"):
-                current.step(t_nodes, n, axis.elements - 1)
-            with timings("postprocess"):
-                record.step(current.stepper, exact is not None, n == 0, comm, axis)
+        current.advance(axis, first, end, group * values["adapt_every"], record, timings)
         if end < axis.elements:
             with timings("handoff"):
                 state = current.state()
     with timings("postprocess"):
-        x_levels, u_final, v_final, _ = final_state(current.system, current.stepper, comm)
-        report = record.report(comm, axis, {"eps": values["eps"], **stability}, current)
+        x_levels, u_final, v_final, report = current.finish(record, comm, axis, stability)
         if exact is not None:
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end,
                              values["degree"], float(np.sqrt(np.sum(record.l2_squares))))
     current.destroy()
-    return WaveResult(report, timings, x_levels, u_final,
-                      np.zeros(0) if v_final is None else v_final, exact,
+    return WaveResult(report, timings, x_levels, u_final, v_final, exact,
                       meshes=record.meshes, series_written=series is not None)
+
+
+def _engine(values, comm, timings, exact, series):
+    """The maker of a graded mesh at time t: ``make(t, vertices)``, a tensor stepper's or
+    the space-time slabs' (app/adapt_slabs.py)."""
+    if values["assembly"] == "spacetime":
+        from app.adapt_slabs import SlabMesh
+
+        return lambda t, vertices: SlabMesh(values, comm, t, timings, vertices, exact, series)
+    from app.tensor_wave import load_degrees
+
+    degrees = load_degrees(values)
+    return lambda t, vertices: _Mesh(values, comm, t, timings, degrees, vertices, series)
 
 
 class _Record:
     """What the run reports: the spatial DOFs of every slab, the hand-off errors, the
-    squared L2 errors of the elements, the tensor path's keys of the first mesh."""
+    squared L2 errors of the elements (or slabs), their times, the tensor path's keys of
+    the first mesh."""
 
-    def __init__(self, values):
-        self.values, self.dofs_per_slab, self.levels_per_slab = values, [], []
+    def __init__(self, values, comm, errors: bool):
+        self.values, self.comm, self.errors = values, comm, errors
+        self.dofs_per_slab, self.levels_per_slab = [], []
         self.handoff_error, self.l2_squares, self.seconds, self.first = [], [], [], None
         self.meshes = []  # (start, end, vertices) of each mesh's run of slabs
 
@@ -192,33 +190,36 @@ class _Record:
     def handoff(self, error: float) -> None:
         self.handoff_error.append(float(error))
 
-    def step(self, stepper, errors: bool, first: bool, comm, axis) -> None:
-        if errors:
+    def step(self, stepper, first: bool, axis) -> None:
+        """A tensor element's figures."""
+        if self.errors:
             self.l2_squares.append(stepper.l2_squared())
         self.seconds.append(stepper.seconds[-1])
         if first:  # the tensor path's report of the first element (v0_error, its time)
             from app.tensor_wave import tensor_report
 
-            self.first = tensor_report(self.values, comm, axis, stepper, stepper.system)
+            self.first = tensor_report(self.values, self.comm, axis, stepper, stepper.system)
 
-    def report(self, comm, axis, extra: dict, last) -> dict:
-        """The JSON of the run: the header, the tensor keys, the adaptive ones."""
+    def median_seconds(self, comm) -> float | None:
+        """The median time of the elements (slabs) after the first, the slowest rank's."""
         from mpi4py import MPI
 
+        if len(self.seconds) < 2:
+            return None
+        return comm.allreduce(float(np.median(self.seconds[1:])), op=MPI.MAX)
+
+    def report(self, comm, axis, extra: dict) -> dict:
+        """The JSON of the run: the header and the adaptive keys (either engine's)."""
         values = self.values
         report = report_header(values, comm, "pwr", self.dofs_per_slab[-1], axis.elements,
                                axis.t_end)
-        report.update(steps=axis.elements, **extra, **self.first)
+        report.update(steps=axis.elements, **extra)
         dofs = np.array(self.dofs_per_slab)
         report.update(
             dofs=int(dofs[0] + np.dot(dofs, self.levels_per_slab)),
             slabs=len(axis.slabs), dofs_per_slab=self.dofs_per_slab,
             slab_dofs=int(np.max(dofs * (np.array(self.levels_per_slab) + 1))),
             handoff_error=self.handoff_error,
-            later_elements=last.stepper.later_path,
-            later_element_median_s=comm.allreduce(float(np.median(self.seconds[1:])),
-                                                  op=MPI.MAX) if len(self.seconds) > 1
-            else None,
             adapt={"coarse": values["adapt_coarse"], "threshold": values["adapt_threshold"],
                    "every": values["adapt_every"], "transfer": values["adapt_transfer"],
                    "fine_h": values["length"] / values["nx"]})

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["IntervalFunction", "energy_difference", "graded_vertices", "interval_mesh",
-           "mark_blocks"]
+__all__ = ["GradedSpace", "IntervalFunction", "energy_difference", "graded_vertices",
+           "interval_mesh", "mark_blocks"]
 
 
 def mark_blocks(indicator: np.ndarray, nx: int, coarse: int, threshold: float,
@@ -162,3 +162,61 @@ def energy_difference(a: IntervalFunction, b: IntervalFunction, alpha: float) ->
     dv = a(x)[:, 1] - b(x)[:, 1]
     du = a(x, slope=True)[:, 0] - b(x, slope=True)[:, 0]
     return float(np.sqrt(np.dot(w, dv**2 + alpha**2 * du**2)))
+
+
+class GradedSpace:
+    """One graded mesh's P_k space in x, its semi-discrete system, its mass solve and the
+    transfers onto it: what a graded mesh of either engine has (the tensor stepper's of
+    app/adapt.py, the space-time slabs' of app/adapt_slabs.py)."""
+
+    def __init__(self, values, comm, t, timings, load_degree, vertices):
+        from app.semidiscrete import semidiscrete_wave
+        from app.solver import LinearSolver
+
+        self.vertices, self.k = vertices, values["degree"]
+        with timings("mesh"):
+            mesh = interval_mesh(comm, vertices)
+        self.system = semidiscrete_wave(values, comm, t, timings, load_degree, mesh=mesh)
+        with timings("assemble"):
+            self.mass = LinearSolver(self.system.M, "petsc" if comm.size == 1 else "mumps")
+        self.positions = self.system.V.dofmap.index_map.size_global
+
+    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """M^-1 rhs of owned values."""
+        b, x = self.system.M.createVecLeft(), self.system.M.createVecRight()
+        b.array[:] = rhs
+        self.mass.solve(b, x)
+        return x.array_r.copy()
+
+    def mass_times(self, values: np.ndarray) -> np.ndarray:
+        """M values of owned values."""
+        x, y = self.system.M.createVecRight(), self.system.M.createVecLeft()
+        x.array[:] = values
+        self.system.M.mult(x, y)
+        return y.array_r.copy()
+
+    def state_of(self, u: np.ndarray, reaction: np.ndarray) -> IntervalFunction:
+        """(u, v) of owned u and reaction, v = M^-1 r, whole on every rank."""
+        v = self.mass_solve(reaction)
+        return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
+
+    def transfer(self, state: IntervalFunction, t: float, transfer: str, fixed,
+                 alpha: float) -> tuple:
+        """Another mesh's state onto this one at t, the owned DOFs ``fixed`` given their
+        Dirichlet values: (u, v, the reaction M v) owned, and the energy norm of the
+        difference of the transferred state from the given one."""
+        V, system = self.system.V, self.system
+        owned = V.dofmap.index_map.size_local
+        if transfer == "interpolate":
+            uv = state(V.tabulate_dof_coordinates()[:owned, 0])
+        else:  # L2 projection: M x = int state phi_i dx, exact on the union of the meshes
+            here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
+            moments = here.owned(V, here.moments(state))
+            uv = np.column_stack([self.mass_solve(moments[:, i]) for i in range(2)])
+        if len(fixed):
+            uv[fixed, 0] = system.fixed_values(t)
+        error = energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
+        return uv[:, 0], uv[:, 1], self.mass_times(uv[:, 1]), error
+
+    def destroy(self):
+        self.mass.destroy()

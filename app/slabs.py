@@ -47,9 +47,12 @@ class SlabShape:
 
     With ``continuation`` (later slabs of the weak hand-off) the system continues an earlier
     slab (:class:`app.system.PWRSystem`); otherwise it is the penalized system of the paper.
+    ``x_nodes`` are graded vertices in x (1D, --adapt: app/adapt_slabs.py) in place of the
+    uniform ones of ``--nx``.
     """
 
-    def __init__(self, values, nodes, comm, timings, variant, continuation=False, exact=None):
+    def __init__(self, values, nodes, comm, timings, variant, continuation=False, exact=None,
+                 x_nodes=None):
         import dolfinx.fem.petsc
         import ufl
         from ufl.algorithms.analysis import extract_constants
@@ -65,7 +68,7 @@ class SlabShape:
         handoff = values["handoff"]
         with timings("mesh"):
             self.problem, self.bcs, self.columns, ufl_forms = build_spacetime(
-                values, comm, nodes, variant)
+                values, comm, nodes, variant, x_nodes)
         problem, V = self.problem, self.problem.V
         with timings("compile"):
             # a matrix that depends on t cannot stand for later slabs: rebuild those
@@ -306,9 +309,11 @@ def _progress(timings, seconds, done, count, t):
                     f"about {left:.1f} s left")
 
 
-def _shape_for(shapes, last, index, nodes, same, values, comm, timings, variant, exact):
+def _shape_for(shapes, last, index, nodes, same, values, comm, timings, variant, exact,
+               x_nodes=None):
     """The shape of slab ``index``: the last one's when the slab is the same as the one
-    before, else a fitting one of ``shapes``, else a new one (appended)."""
+    before, else a fitting one of ``shapes``, else a new one (appended; on the graded
+    vertices ``x_nodes`` where they are given)."""
     continuation = index > 0 and values["handoff"] == "weak"
     if values["slab_rebuild"]:
         shape = None
@@ -318,7 +323,8 @@ def _shape_for(shapes, last, index, nodes, same, values, comm, timings, variant,
     else:
         shape = next((s for s in shapes if s.fits(nodes, continuation)), None)
     if shape is None:
-        shapes.append(SlabShape(values, nodes, comm, timings, variant, continuation, exact))
+        shapes.append(SlabShape(values, nodes, comm, timings, variant, continuation, exact,
+                                x_nodes))
         shape = shapes[-1]
     return shape
 

@@ -59,8 +59,12 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     holds; ``tensor`` where a condition holds is refused (one line naming the option),
     except slabs, which the tensor path steps element by element to the same numbers."""
     asked = values["assembly"]
-    if values.get("adapt"):  # graded meshes in x: the tensor path only
-        check_adapt(values)
+    if values.get("adapt"):  # graded meshes in x: the tensor path unless spacetime is asked
+        check_adapt(values, custom_forms, problem)
+        if asked == "spacetime":
+            values["assembly_reason"] = "--adapt --assembly spacetime (graded meshes in x, " \
+                                        "space-time slabs)"
+            return
         asked = "tensor"
     if asked == "spacetime":
         values["assembly_reason"] = "asked for (--assembly spacetime)"
@@ -81,17 +85,23 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     values["assembly"] = "tensor"
 
 
-def check_adapt(values) -> None:
+def check_adapt(values, custom_forms=False, problem=None) -> None:
     """Refuse --adapt where it cannot run: in 2D and 3D, on a mesh file, without slabs,
-    with another method, the space-time assembly or the field outputs."""
+    with another method, the field outputs; on the space-time path with a script's own
+    forms or problem or a hand-off other than the weak one."""
+    from app.wave_problem import WaveProblem
+
+    spacetime = values["assembly"] == "spacetime"
     refusals = [
         (values["height"] is not None or values["mesh"] is not None,
          "graded meshes are made on the interval only: drop --height and --mesh"),
         (values["slabs"] is None and values["slab_length"] is None,
          "needs --slabs or --slab-length (a mesh per slab)"),
         (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),
-        (values["assembly"] == "spacetime", "runs on the tensor path: drop --assembly "
-                                            "spacetime"),
+        (spacetime and (custom_forms or problem not in (None, WaveProblem)),
+         "runs the built-in wave form only"),
+        (spacetime and values["handoff"] != "weak", "hands off weakly between meshes: drop "
+                                                    "--handoff"),
         (bool(values["vtx"]), "writes no VTX field (a mesh per slab): drop --vtx"),
     ]
     for holds, message in refusals:

@@ -122,7 +122,7 @@ def _run_method(values, axis, stability, comm, variant, files):
         from app.gauss import run_gauss_wave
 
         return run_gauss_wave(values, axis, comm)
-    if values["assembly"] == "tensor":
+    if values["assembly"] == "tensor" or values.get("adapt"):  # --adapt: either engine
         from app.wave_output import run_tensor_writing_series
 
         return run_tensor_writing_series(values, axis, stability, comm, files)

@@ -242,8 +242,9 @@ def snapshot_panels(result: WaveResult) -> list:
 
 
 def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResult:
-    """The tensor run (app/tensor_wave.py), its u(x) series written element by element
-    (staged) through the one series writer."""
+    """The tensor run (app/tensor_wave.py) or an adaptive run on either engine
+    (app/adapt.py), its u(x) series written element by element (slab by slab) (staged)
+    through the one series writer."""
     from contextlib import nullcontext
 
     from app.tensor_wave import run_tensor_wave

@@ -172,28 +172,31 @@ class Variant:
     problem: type = WaveProblem
 
 
-def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None) -> tuple:
+def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None,
+                    x_nodes=None) -> tuple:
     """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
 
     Returns (problem, bcs, columns, UFL forms); ``variant`` is a script's own forms and
-    problem (None: the wave's). A script's forms are checked (app/user_forms.py), and in
-    every form the mesh's time coordinate is the run's time (a slab mesh stands for later
-    slabs: :func:`app.user_forms.global_time`).
+    problem (None: the wave's); ``x_nodes`` graded vertices in x (1D, --adapt). A
+    script's forms are checked (app/user_forms.py), and in every form the mesh's time
+    coordinate is the run's time (a slab mesh stands for later slabs:
+    :func:`app.user_forms.global_time`).
     """
     from app.columns import TimeColumns
     from meshes.grading import refined_levels
 
     variant = variant or Variant()
-    problem, node_lines = spacetime_problem(values, comm, t_nodes, variant)
+    problem, node_lines = spacetime_problem(values, comm, t_nodes, variant, x_nodes=x_nodes)
     bcs = problem.boundary_conditions()
     columns = TimeColumns(problem.V, refined_levels(t_nodes, values["degree"]), node_lines)
     return problem, bcs, columns, problem_forms(problem, variant)
 
 
 def spacetime_problem(values: dict, comm, t_nodes, variant: Variant,
-                      discontinuous: bool = False) -> tuple:
+                      discontinuous: bool = False, x_nodes=None) -> tuple:
     """(problem, node lines) on the space-time mesh of ``t_nodes``: Q_k of the run's
-    degree, or its broken space with ``discontinuous`` (for element matrices)."""
+    degree, or its broken space with ``discontinuous`` (for element matrices); on the
+    graded vertices ``x_nodes`` in x where they are given (1D)."""
     from app.compat import function_space, lagrange_element
     from meshes.spacetime import create_spacetime_mesh, spatial_levels
 
@@ -202,8 +205,10 @@ def spacetime_problem(values: dict, comm, t_nodes, variant: Variant,
         mesh, facet_tags, side_tags, node_lines = file_spacetime_mesh(values, comm, t_nodes)
     else:
         extent, cells = spatial_extent(values)
-        mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes)
-        side_tags, node_lines = None, spatial_levels(extent, cells, degree)
+        if x_nodes is not None:
+            cells = (len(x_nodes) - 1, *cells[1:])
+        mesh, facet_tags = create_spacetime_mesh(comm, extent, cells, t_nodes, x_nodes)
+        side_tags, node_lines = None, spatial_levels(extent, cells, degree, x_nodes)
     dimension = mesh.topology.dim - 1
     cell = "quadrilateral" if dimension == 1 else "hexahedron"
     V = function_space(mesh, lagrange_element(cell, degree,

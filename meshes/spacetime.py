@@ -25,13 +25,15 @@ def time_coordinate(mesh) -> int:
     return mesh.geometry.dim - 1
 
 
-def create_spacetime_mesh(comm, extent, cells, t_nodes):
+def create_spacetime_mesh(comm, extent, cells, t_nodes, x_nodes=None):
     """Prismatic mesh of [0, extent[0]] (x [0, extent[1]]) x [t_nodes[0], t_nodes[-1]].
 
     ``extent`` and ``cells`` give the size and the number of cells of each spatial
-    direction (one or two). Returns (mesh, facet tags): INITIAL at t = t0, FINAL at t = T,
-    LEFT/RIGHT at x = 0 and x = L, and in 2D BOTTOM/TOP at y = 0 and y = H. DOLFINx
-    partitions it over the ranks of ``comm``.
+    direction (one or two); ``x_nodes`` (increasing, from 0 to extent[0]) are graded
+    vertices in x in place of the uniform ones (--adapt: ``cells[0]`` is then their cells,
+    moved onto them as the time levels are). Returns (mesh, facet tags): INITIAL at
+    t = t0, FINAL at t = T, LEFT/RIGHT at x = 0 and x = L, and in 2D BOTTOM/TOP at y = 0
+    and y = H. DOLFINx partitions it over the ranks of ``comm``.
     """
     import dolfinx.mesh
 
@@ -50,6 +52,8 @@ def create_spacetime_mesh(comm, extent, cells, t_nodes):
         raise ValueError(f"one or two space dimensions, not {len(extent)}")
     time = len(extent)
     grade_axis(mesh, axis=time, nodes=t_nodes)
+    if x_nodes is not None:
+        grade_axis(mesh, axis=0, nodes=np.asarray(x_nodes, dtype=float))
     tol_t = 1e-10 * (t1 - t0)
     markers = {INITIAL: lambda x: np.abs(x[time] - t0) < tol_t,
                FINAL: lambda x: np.abs(x[time] - t1) < tol_t}
@@ -90,8 +94,15 @@ def extrude(comm, points, cells, t_nodes, side_markers=None):
     return mesh, tag_boundary_facets(mesh, markers)
 
 
-def spatial_levels(extent, cells, degree):
+def spatial_levels(extent, cells, degree, x_nodes=None):
     """The node coordinates of equispaced Q_k along each spatial direction (exact, not
-    read back from the mesh, whose coordinates carry round-off)."""
-    return [np.linspace(0.0, float(length), int(n) * degree + 1)
-            for length, n in zip(extent, cells)]
+    read back from the mesh, whose coordinates carry round-off); along x on the cells of
+    the graded vertices ``x_nodes`` where they are given."""
+    lines = [np.linspace(0.0, float(length), int(n) * degree + 1)
+             for length, n in zip(extent, cells)]
+    if x_nodes is not None:
+        x_nodes = np.asarray(x_nodes, dtype=float)
+        steps = np.arange(degree) / degree
+        inner = x_nodes[:-1, None] + np.diff(x_nodes)[:, None] * steps
+        lines[0] = np.append(inner.ravel(), x_nodes[-1])
+    return lines

@@ -210,7 +210,8 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     (lambda d: ["--adapt"], "adapt"),  # no slabs
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2], "adapt"),
     (lambda d: ["--adapt", "--slabs", 2, "--method", "newmark"], "adapt"),
-    (lambda d: ["--adapt", "--slabs", 2, "--assembly", "spacetime"], "adapt"),
+    (lambda d: ["--adapt", "--slabs", 2, "--assembly", "spacetime", "--handoff", "residual"],
+     "adapt"),  # the space-time variant hands off weakly between meshes
 ]
 
 OSCILLATOR = [
