@@ -233,3 +233,110 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
     assert t == 6.0 and len(data["u"]) == len(rows)
     assert np.abs(data["u"][:, 0] - rows[:, 1]).max() == 0.0
     png_pixels(tmp_path / "u.png", 1100, 572)
+
+
+# --adapt --assembly spacetime (app/adapt_slabs.py): the graded meshes as space-time slabs.
+# A pulse moving right (v0 = -u0'), so that the meshes coarsen behind it: the hand-offs
+# onto a coarser mesh are not exact, and the two engines must lose the same.
+MOVING = ["--length", 40, "--u0", "exp(-(x - 12)**2/2)", "--v0", "(x - 12)*exp(-(x - 12)**2/2)",
+          "--t-end", 12, "--slabs", 6, "--quiet", "--eps", 1e-12, "--degree", 2, "--nx", 80,
+          "--elements", 80, "--adapt", "--adapt-coarse", 4, "--adapt-threshold", 1e-2]
+
+
+def moving(*args):
+    from app.wave import execute
+
+    return execute([str(a) for a in [*MOVING, *args]])[1]
+
+
+def test_spacetime_every_block_marked_is_the_uniform_spacetime_slab_run():
+    """Every block fine: one mesh, the uniform one, and the space-time slab run's numbers
+    (u, v at T to 1e-12), its DOFs, its L2 error; every hand-off the slabs' own (0.0)."""
+    args = ["--degree", 2, "--nx", 80, "--elements", 60, "--assembly", "spacetime"]
+    adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
+    uniform = run(*args)
+    scale = np.abs(uniform.u_final).max()
+    assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-13)
+    assert np.abs(adaptive.u_final - uniform.u_final).max() < 1e-12 * scale
+    assert np.abs(adaptive.v_final - uniform.v_final).max() < 1e-12 * np.abs(
+        uniform.v_final).max()
+    report = adaptive.report
+    assert report["assembly"] == "spacetime" == uniform.report["assembly"]
+    assert report["dofs_per_slab"] == [161] * 6 and report["handoff_error"] == [0.0] * 5
+    assert report["dofs"] == 161 * (2 * 60 + 1) == uniform.report["dofs"]
+    assert report["slab_dofs"] == 161 * (2 * 10 + 1) == uniform.report["slab_dofs"]
+    assert report["l2_error"] == pytest.approx(uniform.report["l2_error"], rel=1e-10)
+
+
+@pytest.mark.parametrize("transfer", ["project", "interpolate"])
+def test_spacetime_adaptive_is_the_tensor_adaptive_run(transfer):
+    """The same graded meshes, hand-off errors and u, v at T (to 1e-9 of their largest)
+    on the space-time slabs as on the tensor engine, with meshes that coarsen (hand-off
+    errors of 5e-4, measured) and refine."""
+    spacetime = moving("--adapt-transfer", transfer, "--assembly", "spacetime")
+    tensor = moving("--adapt-transfer", transfer, "--assembly", "tensor")
+    ours, theirs = spacetime.report, tensor.report
+    assert (ours["assembly"], theirs["assembly"]) == ("spacetime", "tensor")
+    assert ours["dofs_per_slab"] == theirs["dofs_per_slab"]
+    assert len(set(ours["dofs_per_slab"])) > 1 and max(ours["handoff_error"]) > 1e-4
+    assert ours["handoff_error"] == pytest.approx(theirs["handoff_error"], rel=1e-6,
+                                                  abs=1e-12)
+    assert (ours["dofs"], ours["slab_dofs"]) == (theirs["dofs"], theirs["slab_dofs"])
+    assert spacetime.x_levels == pytest.approx(tensor.x_levels, rel=0, abs=1e-12)
+    for ours_at_t, theirs_at_t in ((spacetime.u_final, tensor.u_final),
+                                   (spacetime.v_final, tensor.v_final)):
+        assert np.abs(ours_at_t - theirs_at_t).max() < 1e-9 * np.abs(theirs_at_t).max()
+
+
+def test_spacetime_series_is_the_tensor_series(tmp_path):
+    """The u(x) series of the space-time variant, a mesh per graded slab: every level on
+    the tensor run's mesh, with its values (to 1e-9) and time."""
+    import xml.etree.ElementTree as ET
+
+    import h5py
+
+    from app.wave import main
+
+    def levels(assembly):
+        path = tmp_path / f"{assembly}.xdmf"
+        main([*map(str, MOVING), "--assembly", assembly, "--xdmf", path])
+        found = []
+        with h5py.File(path.with_suffix(".h5")) as h5:
+            for level in ET.parse(path).getroot().findall(".//Grid/Grid"):
+                items = [item.text.split(":")[1] for item in level.iter("DataItem")]
+                found.append((float(level.find("Time").get("Value")), h5[items[1]][:, 0],
+                              h5[items[2]][:, 0]))
+        return found
+
+    ours, theirs = levels("spacetime"), levels("tensor")
+    assert len(ours) == len(theirs) == 2 * 80 + 1
+    assert len({len(x) for _, x, _ in ours}) > 1  # the mesh changed on the way
+    for (t, x, u), (t_ref, x_ref, u_ref) in zip(ours, theirs):
+        assert t == pytest.approx(t_ref, rel=0, abs=1e-12)
+        assert x == pytest.approx(x_ref, rel=0, abs=1e-12)
+        assert np.abs(u - u_ref).max() < 1e-9
+
+
+def test_spacetime_refuses_a_scripts_forms():
+    """A script's own forms are not the graded slabs' (they would be dropped silently)."""
+    from app.errors import InputError
+    from app.wave import execute
+
+    with pytest.raises(InputError) as refused:
+        execute([*map(str, MOVING), "--assembly", "spacetime"],
+                forms=lambda problem: problem.default_forms())
+    assert refused.value.key == "adapt"
+
+
+@pytest.mark.mpi
+def test_spacetime_two_ranks_give_the_serial_run(tmp_path):
+    serial, rows, report = serial_and_two_ranks([*MOVING, "--assembly", "spacetime"], tmp_path)
+    scale = np.abs(serial.u_final).max()
+    assert report["assembly"] == "spacetime" and report["ranks"] == 2
+    assert rows[:, 0] == pytest.approx(serial.x_levels, rel=0, abs=1e-12)
+    assert np.abs(rows[:, 1] - serial.u_final[0]).max() < 1e-9 * scale
+    assert np.abs(rows[:, 2] - serial.v_final).max() < 1e-9 * np.abs(serial.v_final).max()
+    assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
+    assert len(set(report["dofs_per_slab"])) > 1
+    assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
+                                                    rel=1e-6, abs=1e-9 * scale)
