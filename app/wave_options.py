@@ -150,8 +150,9 @@ OPTIONS = [
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
     Option("adapt", "flag", "a graded mesh in x of its own for every slab (1D, the tensor "
-                            "path, with --slabs or --slab-length): --nx cells where the wave "
-                            "is, coarse cells elsewhere (docs/adaptive-slabs.md)"),
+                            "path or --assembly spacetime, with --slabs or --slab-length): "
+                            "--nx cells where the wave is, coarse cells elsewhere "
+                            "(docs/adaptive-slabs.md)"),
     Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells", 8,
            minimum=1, exclusive_minimum=False),
     Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a at the slab's "
