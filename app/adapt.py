@@ -61,15 +61,14 @@ class _Mesh(GradedSpace):
             with timings("postprocess"):
                 record.step(self.stepper, n == 0, axis)
 
-    def state(self) -> IntervalFunction:
-        """The stepper's (u, v): v the reaction's velocity M^-1 r, whole on every rank."""
-        return self.state_of(self.stepper.levels[:, -1], self.stepper.reaction)
+    def state(self, t: float) -> IntervalFunction:
+        """The stepper's (u, v) at t: v the reaction's velocity, whole on every rank."""
+        return self.state_of(self.stepper.levels[:, -1], self.stepper.reaction, t)
 
     def take_over(self, state: IntervalFunction, t: float, transfer: str, alpha: float):
         """Start the stepper at t from another mesh's state; returns the energy norm of
         the difference of the transferred state from it."""
-        u, v, reaction, error = self.transfer(state, t, transfer, self.stepper.fixed_local,
-                                              alpha)
+        u, v, reaction, error = self.transfer(state, t, transfer, alpha)
         self.system.v0 = v
         self.stepper.resume(t, u, reaction)
         return error
@@ -145,7 +144,7 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
         current.advance(axis, first, end, group * values["adapt_every"], record, timings)
         if end < axis.elements:
             with timings("handoff"):
-                state = current.state()
+                state = current.state(t_nodes[end])
     with timings("postprocess"):
         x_levels, u_final, v_final, report = current.finish(record, comm, axis, stability)
         if exact is not None:

@@ -176,16 +176,25 @@ class GradedSpace:
         self.vertices, self.k = vertices, values["degree"]
         with timings("mesh"):
             mesh = interval_mesh(comm, vertices)
-        self.system = semidiscrete_wave(values, comm, t, timings, load_degree, mesh=mesh)
+        self.system = system = semidiscrete_wave(values, comm, t, timings, load_degree,
+                                                 mesh=mesh)
+        solver = "petsc" if comm.size == 1 else "mumps"
+        # the owned Dirichlet DOFs: there the reaction is the end's force, not a moment of v
+        self.fixed = (system.fixed - system.V.dofmap.index_map.local_range[0]).astype(np.int32)
         with timings("assemble"):
-            self.mass = LinearSolver(self.system.M, "petsc" if comm.size == 1 else "mumps")
-        self.positions = self.system.V.dofmap.index_map.size_global
+            self.mass = LinearSolver(system.M, solver)
+            self.constrained = None
+            if comm.allreduce(len(self.fixed)):  # M with identity rows and columns there
+                M = system.M.copy()
+                M.zeroRowsColumns(system.fixed, diag=1.0)
+                self.constrained = LinearSolver(M, solver)
+        self.positions = system.V.dofmap.index_map.size_global
 
-    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
-        """M^-1 rhs of owned values."""
+    def mass_solve(self, rhs: np.ndarray, solver=None) -> np.ndarray:
+        """M^-1 rhs of owned values (or ``solver``'s matrix)."""
         b, x = self.system.M.createVecLeft(), self.system.M.createVecRight()
         b.array[:] = rhs
-        self.mass.solve(b, x)
+        (solver or self.mass).solve(b, x)
         return x.array_r.copy()
 
     def mass_times(self, values: np.ndarray) -> np.ndarray:
@@ -195,16 +204,32 @@ class GradedSpace:
         self.system.M.mult(x, y)
         return y.array_r.copy()
 
-    def state_of(self, u: np.ndarray, reaction: np.ndarray) -> IntervalFunction:
-        """(u, v) of owned u and reaction, v = M^-1 r, whole on every rank."""
-        v = self.mass_solve(reaction)
+    def end_rate(self, t: float) -> np.ndarray:
+        """d/dt of the Dirichlet data at t on the fixed DOFs (fourth-order central
+        differences, as :func:`app.results.exact_rate`)."""
+        from app.results import exact_rate
+
+        return exact_rate(lambda _, time: self.system.fixed_values(time),
+                          np.zeros(len(self.fixed)), t)
+
+    def state_of(self, u: np.ndarray, reaction: np.ndarray, t: float) -> IntervalFunction:
+        """(u, v) at t of owned u and reaction, whole on every rank: M v = r on the free
+        DOFs, v the Dirichlet data's rate at the fixed ones."""
+        if self.constrained is None:
+            v = self.mass_solve(reaction)
+        else:
+            known = np.zeros_like(reaction)
+            known[self.fixed] = self.end_rate(t)
+            rhs = reaction - self.mass_times(known)
+            rhs[self.fixed] = known[self.fixed]
+            v = self.mass_solve(rhs, self.constrained)
         return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
 
-    def transfer(self, state: IntervalFunction, t: float, transfer: str, fixed,
+    def transfer(self, state: IntervalFunction, t: float, transfer: str,
                  alpha: float) -> tuple:
-        """Another mesh's state onto this one at t, the owned DOFs ``fixed`` given their
-        Dirichlet values: (u, v, the reaction M v) owned, and the energy norm of the
-        difference of the transferred state from the given one."""
+        """Another mesh's state onto this one at t, the Dirichlet DOFs given their data
+        and its rate: (u, v, the reaction M v) owned, and the energy norm of the difference
+        of the transferred state from the given one."""
         V, system = self.system.V, self.system
         owned = V.dofmap.index_map.size_local
         if transfer == "interpolate":
@@ -213,10 +238,14 @@ class GradedSpace:
             here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
             moments = here.owned(V, here.moments(state))
             uv = np.column_stack([self.mass_solve(moments[:, i]) for i in range(2)])
-        if len(fixed):
-            uv[fixed, 0] = system.fixed_values(t)
+        if len(self.fixed):
+            uv[self.fixed, 0] = system.fixed_values(t)
+            uv[self.fixed, 1] = self.end_rate(t)
         error = energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
         return uv[:, 0], uv[:, 1], self.mass_times(uv[:, 1]), error
 
     def destroy(self):
         self.mass.destroy()
+        if self.constrained is not None:
+            self.constrained.destroy()
+            self.constrained.A.destroy()

@@ -36,7 +36,6 @@ class SlabMesh(GradedSpace):
         self.values, self.comm, self.timings, self.exact = values, comm, timings, exact
         owned = V.dofmap.index_map.size_local
         self.sorted = IntervalFunction.gather(V, np.zeros((owned, 0)), self.k)
-        self.fixed = (self.system.fixed - V.dofmap.index_map.local_range[0]).astype(np.int32)
         self.shapes, self.shape, self.handoff, self.grid = [], None, None, None
         self.series = series
         if series is not None:  # the u(x) series, from now on on this mesh's nodes
@@ -49,19 +48,20 @@ class SlabMesh(GradedSpace):
     def take_over(self, state: IntervalFunction, t: float, transfer: str, alpha: float):
         """The next slab's hand-off from another mesh's state; returns the energy norm of
         the difference of the transferred state from it."""
-        u, _, reaction, error = self.transfer(state, t, transfer, self.fixed, alpha)
+        u, _, reaction, error = self.transfer(state, t, transfer, alpha)
         moved = IntervalFunction.gather(self.system.V, np.column_stack([u, reaction]), self.k)
         self.handoff = (moved.values[:, :1], moved.values[:, 1:])
         return error
 
-    def state(self) -> IntervalFunction:
-        """The last slab's (u, v): v the reaction's velocity M^-1 r, whole on every rank."""
+    def state(self, t: float) -> IntervalFunction:
+        """The last slab's (u, v) at its end t: v the reaction's velocity, whole on every
+        rank."""
         from app.level_map import LevelMap
 
         handoff = self.handoff.state() if isinstance(self.handoff, LevelMap) else self.handoff
         V = self.system.V
         u, reaction = (self.sorted.owned(V, column[:, 0]) for column in handoff)
-        return self.state_of(u, reaction)
+        return self.state_of(u, reaction, t)
 
     def advance(self, axis, first: int, end: int, slab: int, record, timings) -> None:
         """The slabs from ``slab`` on that make up elements first .. end - 1, their times

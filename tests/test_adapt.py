@@ -89,7 +89,7 @@ def test_handoff_onto_a_nested_mesh_is_exact(degree, transfer):
     rng = np.random.default_rng(3)
     u_old, v_old = rng.standard_normal((2, old.stepper.n))
     old.stepper.resume(1.0, u_old, _mass(old.system.M, v_old))
-    error = new.take_over(old.state(), 1.0, transfer, values["alpha"])
+    error = new.take_over(old.state(1.0), 1.0, transfer, values["alpha"])
     x_old = old.system.V.tabulate_dof_coordinates()[:old.stepper.n, 0]
     x_new = new.system.V.tabulate_dof_coordinates()[:new.stepper.n, 0]
     expected_u, expected_v = (_cellwise(x_old, f, degree, x_new) for f in (u_old, v_old))
@@ -100,6 +100,30 @@ def test_handoff_onto_a_nested_mesh_is_exact(degree, transfer):
     assert error < 1e-12 * scale
     for mesh in meshes:
         mesh.destroy()
+
+
+def test_velocity_at_a_moving_dirichlet_end():
+    """At a Dirichlet DOF the reaction holds the end's force (the boundary term of
+    a(u_h, phi)), no moment of v: a velocity w with w(0) = g'(t) is recovered from M w on
+    the free DOFs (to 1e-9; g' by differences), whatever that entry holds."""
+    from mpi4py import MPI
+
+    from app.adapt_mesh import GradedSpace, graded_vertices
+    from app.timing import Phases
+    from app.wave import execute
+
+    values = execute([*map(str, MOVING[:MOVING.index("--degree")]), "--degree", 2, "--nx",
+                      16, "--elements", 24, "--left", "0.1*sin(t)"])[0]
+    space = GradedSpace(values, MPI.COMM_WORLD, 0.0, Phases(MPI.COMM_WORLD), None,
+                        graded_vertices(np.array([True, False, True, False]), 16, 4, 40.0))
+    owned = space.system.V.dofmap.index_map.size_local
+    x, t = space.system.V.tabulate_dof_coordinates()[:owned, 0], 1.3
+    w = 0.1 * np.cos(t) + 1e-3 * x * (40 - x) * np.sin(x / 3)
+    reaction = space.mass_times(w)
+    reaction[space.fixed] = 123.0
+    state = space.state_of(np.zeros(owned), reaction, t)
+    assert len(space.fixed) == 1 and np.abs(state(x)[:, 1] - w).max() < 1e-9
+    space.destroy()
 
 
 def _mass(M, values):
@@ -268,13 +292,16 @@ def test_spacetime_every_block_marked_is_the_uniform_spacetime_slab_run():
     assert report["l2_error"] == pytest.approx(uniform.report["l2_error"], rel=1e-10)
 
 
-@pytest.mark.parametrize("transfer", ["project", "interpolate"])
-def test_spacetime_adaptive_is_the_tensor_adaptive_run(transfer):
+@pytest.mark.parametrize("transfer, extra", [
+    ("project", []), ("interpolate", []),
+    # a moving Dirichlet end (its reaction is the end's force, no moment of v) and a source
+    ("project", ["--right", "0.05*sin(2*t)", "--force", "0.1*exp(-(x - 30)**2)*sin(t)"])])
+def test_spacetime_adaptive_is_the_tensor_adaptive_run(transfer, extra):
     """The same graded meshes, hand-off errors and u, v at T (to 1e-9 of their largest)
     on the space-time slabs as on the tensor engine, with meshes that coarsen (hand-off
     errors of 5e-4, measured) and refine."""
-    spacetime = moving("--adapt-transfer", transfer, "--assembly", "spacetime")
-    tensor = moving("--adapt-transfer", transfer, "--assembly", "tensor")
+    spacetime = moving("--adapt-transfer", transfer, *extra, "--assembly", "spacetime")
+    tensor = moving("--adapt-transfer", transfer, *extra, "--assembly", "tensor")
     ours, theirs = spacetime.report, tensor.report
     assert (ours["assembly"], theirs["assembly"]) == ("spacetime", "tensor")
     assert ours["dofs_per_slab"] == theirs["dofs_per_slab"]
