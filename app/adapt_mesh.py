@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["IntervalFunction", "energy_difference", "graded_vertices", "interval_mesh",
-           "mark_blocks"]
+__all__ = ["GradedSpace", "IntervalFunction", "energy_difference", "graded_vertices",
+           "interval_mesh", "mark_blocks"]
 
 
 def mark_blocks(indicator: np.ndarray, nx: int, coarse: int, threshold: float,
@@ -162,3 +162,103 @@ def energy_difference(a: IntervalFunction, b: IntervalFunction, alpha: float) ->
     dv = a(x)[:, 1] - b(x)[:, 1]
     du = a(x, slope=True)[:, 0] - b(x, slope=True)[:, 0]
     return float(np.sqrt(np.dot(w, dv**2 + alpha**2 * du**2)))
+
+
+class GradedSpace:
+    """One graded mesh's P_k space in x, its semi-discrete system, its mass solve and the
+    transfers onto it: what a graded mesh of either engine has (the tensor stepper's of
+    app/adapt.py, the space-time slabs' of app/adapt_slabs.py)."""
+
+    def __init__(self, values, comm, t, timings, load_degree, layout):
+        from app.semidiscrete import semidiscrete_wave
+        from app.solver import LinearSolver
+
+        self.layout, self.k = layout, values["degree"]
+        self.planar = values["height"] is not None  # graded triangles of the rectangle
+        with timings("mesh"):
+            if self.planar:
+                from app.adapt_triangles import refined_rectangle
+
+                mesh = refined_rectangle(comm, values, layout)
+            else:
+                mesh = interval_mesh(comm, layout)
+        self.system = system = semidiscrete_wave(values, comm, t, timings, load_degree,
+                                                 mesh=mesh)
+        solver = "petsc" if comm.size == 1 else "mumps"
+        # the owned Dirichlet DOFs: there the reaction is the end's force, not a moment of v
+        self.fixed = (system.fixed - system.V.dofmap.index_map.local_range[0]).astype(np.int32)
+        with timings("assemble"):
+            self.mass = LinearSolver(system.M, solver)
+            self.constrained = None
+            if comm.allreduce(len(self.fixed)):  # M with identity rows and columns there
+                M = system.M.copy()
+                M.zeroRowsColumns(system.fixed, diag=1.0)
+                self.constrained = LinearSolver(M, solver)
+        self.positions = system.V.dofmap.index_map.size_global
+
+    def mass_solve(self, rhs: np.ndarray, solver=None) -> np.ndarray:
+        """M^-1 rhs of owned values (or ``solver``'s matrix)."""
+        b, x = self.system.M.createVecLeft(), self.system.M.createVecRight()
+        b.array[:] = rhs
+        (solver or self.mass).solve(b, x)
+        return x.array_r.copy()
+
+    def mass_times(self, values: np.ndarray) -> np.ndarray:
+        """M values of owned values."""
+        x, y = self.system.M.createVecRight(), self.system.M.createVecLeft()
+        x.array[:] = values
+        self.system.M.mult(x, y)
+        return y.array_r.copy()
+
+    def end_rate(self, t: float) -> np.ndarray:
+        """d/dt of the Dirichlet data at t on the fixed DOFs (fourth-order central
+        differences, as :func:`app.results.exact_rate`)."""
+        from app.results import exact_rate
+
+        return exact_rate(lambda _, time: self.system.fixed_values(time),
+                          np.zeros(len(self.fixed)), t)
+
+    def state_of(self, u: np.ndarray, reaction: np.ndarray, t: float):
+        """(u, v) at t of owned u and reaction, M v = r on the free DOFs and v the Dirichlet
+        data's rate at the fixed ones: an IntervalFunction whole on every rank (1D), a
+        :class:`app.adapt_triangles.TriangleState` (2D)."""
+        if self.constrained is None:
+            v = self.mass_solve(reaction)
+        else:
+            known = np.zeros_like(reaction)
+            known[self.fixed] = self.end_rate(t)
+            rhs = reaction - self.mass_times(known)
+            rhs[self.fixed] = known[self.fixed]
+            v = self.mass_solve(rhs, self.constrained)
+        if self.planar:
+            from app.adapt_triangles import TriangleState
+
+            return TriangleState(self.system, u, v)
+        return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
+
+    def transfer(self, state, t: float, transfer: str, alpha: float) -> tuple:
+        """Another mesh's state onto this one at t, the Dirichlet DOFs given their data
+        and its rate: (u, v, the reaction M v) owned, and the energy norm of the difference
+        of the transferred state from the given one (2D: interpolation only)."""
+        V, system = self.system.V, self.system
+        owned = V.dofmap.index_map.size_local
+        if self.planar:
+            uv = state.at_dofs_of(V)
+        elif transfer == "interpolate":
+            uv = state(V.tabulate_dof_coordinates()[:owned, 0])
+        else:  # L2 projection: M x = int state phi_i dx, exact on the union of the meshes
+            here = IntervalFunction.gather(V, np.zeros((owned, 2)), self.k)
+            moments = here.owned(V, here.moments(state))
+            uv = np.column_stack([self.mass_solve(moments[:, i]) for i in range(2)])
+        if len(self.fixed):
+            uv[self.fixed, 0] = system.fixed_values(t)
+            uv[self.fixed, 1] = self.end_rate(t)
+        error = state.energy_difference(V, uv) if self.planar else \
+            energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
+        return uv[:, 0], uv[:, 1], self.mass_times(uv[:, 1]), error
+
+    def destroy(self):
+        self.mass.destroy()
+        if self.constrained is not None:
+            self.constrained.destroy()
+            self.constrained.A.destroy()

@@ -59,8 +59,12 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     holds; ``tensor`` where a condition holds is refused (one line naming the option),
     except slabs, which the tensor path steps element by element to the same numbers."""
     asked = values["assembly"]
-    if values.get("adapt"):  # graded meshes in x: the tensor path only
-        check_adapt(values)
+    if values.get("adapt"):  # graded meshes in x: the tensor path unless spacetime is asked
+        check_adapt(values, custom_forms, problem)
+        if asked == "spacetime":
+            values["assembly_reason"] = "--adapt --assembly spacetime (graded meshes in x, " \
+                                        "space-time slabs)"
+            return
         asked = "tensor"
     if asked == "spacetime":
         values["assembly_reason"] = "asked for (--assembly spacetime)"
@@ -81,13 +85,16 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     values["assembly"] = "tensor"
 
 
-def check_adapt(values) -> None:
+def check_adapt(values, custom_forms=False, problem=None) -> None:
     """Refuse --adapt where it cannot run: in 3D, on a mesh file, without slabs, with
-    another method, the space-time assembly or VTX; in 2D with blocks that do not refine
-    into the fine grid or an L2 transfer. Settle the transfer
+    another method or VTX; in 2D with blocks that do not refine into the fine grid, an L2
+    transfer or the space-time path; on the space-time path with a script's own forms or
+    problem or a hand-off other than the weak one. Settle the transfer
     (``--adapt-transfer``: L2 projection in 1D, interpolation in 2D unless asked)."""
     from app.adapt_triangles import check_triangle_blocks
+    from app.wave_problem import WaveProblem
 
+    spacetime = values["assembly"] == "spacetime"
     planar = values["height"] is not None and values["depth"] is None and \
         values["mesh"] is None
     blocks = check_triangle_blocks(values) if planar else None
@@ -100,11 +107,15 @@ def check_adapt(values) -> None:
         (planar and values["adapt_transfer"] == "project",
          "in 2D u and v move between meshes by interpolation: drop --adapt-transfer project"),
         (blocks is not None, blocks),
+        (planar and spacetime, "in 2D the graded meshes are triangles, which the space-time "
+                               "path does not extrude: drop --assembly spacetime"),
         (values["slabs"] is None and values["slab_length"] is None,
          "needs --slabs or --slab-length (a mesh per slab)"),
         (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),
-        (values["assembly"] == "spacetime", "runs on the tensor path: drop --assembly "
-                                            "spacetime"),
+        (spacetime and (custom_forms or problem not in (None, WaveProblem)),
+         "runs the built-in wave form only"),
+        (spacetime and values["handoff"] != "weak", "hands off weakly between meshes: drop "
+                                                    "--handoff"),
         (bool(values["vtx"]), "writes no VTX field (a mesh per slab): drop --vtx"),
     ]
     for holds, message in refusals:

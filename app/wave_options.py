@@ -150,9 +150,10 @@ OPTIONS = [
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
     Option("adapt", "flag", "a graded mesh of its own for every slab (the interval, or the "
-                            "rectangle in triangles; the tensor path, with --slabs or "
-                            "--slab-length): --nx (--ny) cells where the wave is, coarse "
-                            "cells elsewhere (docs/adaptive-slabs.md)"),
+                            "rectangle in triangles; the tensor path, or in 1D also "
+                            "--assembly spacetime; with --slabs or --slab-length): --nx (--ny) "
+                            "cells where the wave is, coarse cells elsewhere "
+                            "(docs/adaptive-slabs.md)"),
     Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells "
                                    "(in 2D a power of two dividing --nx and --ny)", 8,
            minimum=1, exclusive_minimum=False),

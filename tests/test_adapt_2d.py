@@ -130,7 +130,7 @@ def test_handoff_carries_polynomials_of_the_degree(degree):
     owned = old.stepper.n
     at_old = old.system.V.tabulate_dof_coordinates()[:owned].T
     old.stepper.resume(1.0, p(at_old), _mass(old.system.M, q(at_old)))
-    error = new.take_over(old.state(), 1.0, "interpolate", values["alpha"])
+    error = new.take_over(old.state(1.0), 1.0, "interpolate", values["alpha"])
     at_new = new.system.V.tabulate_dof_coordinates()[:new.stepper.n].T
     scale = np.abs(p(at_new)).max()
     assert np.abs(new.stepper.levels[:, -1] - p(at_new)).max() < 1e-11 * scale
@@ -153,7 +153,7 @@ def test_handoff_error_of_a_hat_by_hand():
     hat = (np.abs(at_old[:, 0] - 2.25) < 1e-12) & (np.abs(at_old[:, 1] - 0.75) < 1e-12)
     hat = MPI.COMM_WORLD.allreduce(int(hat.sum())) and hat.astype(float)
     old.stepper.resume(1.0, np.zeros(old.stepper.n), _mass(old.system.M, hat))
-    error = new.take_over(old.state(), 1.0, "interpolate", values["alpha"])
+    error = new.take_over(old.state(1.0), 1.0, "interpolate", values["alpha"])
     assert error == pytest.approx(np.sqrt(around * 0.25 ** 2 / 2 / 6), rel=1e-10)
     assert np.abs(new.stepper.reaction).max() == pytest.approx(0.0, abs=1e-13)
     for mesh in (old, new):

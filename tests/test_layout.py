@@ -25,7 +25,7 @@ LAYERS = [
                   "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave",
                   "app.decoupled", "app.integrator", "app.monitor", "app.state_files",
                   "app.user_forms", "app.growth", "app.adapt_mesh", "app.adapt_triangles",
-                  "app.adapt"}),
+                  "app.adapt", "app.adapt_slabs"}),
     ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
                                    "app.wave_output", "app.series", "app.oscillator",
                                    "app.output", "app.output_checks", "app.plots",
