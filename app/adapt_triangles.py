@@ -19,7 +19,8 @@ tree, every rank searching its own cells), exact where the new mesh refines the 
 import numpy as np
 
 __all__ = ["TriangleState", "block_grid", "check_triangle_blocks", "evaluate_at",
-           "mark_blocks_2d", "refined_rectangle"]
+           "lattice_triangles", "mark_blocks_2d", "node_keys", "refined_rectangle",
+           "vertex_mask"]
 
 
 def block_grid(values) -> tuple[np.ndarray, np.ndarray]:

@@ -45,7 +45,7 @@ CASES = ("pulse", "narrow", "strip")
 STRIP = {"data": ["--length", 60, "--height", 1, "--u0", "exp(-(x - 10)**2)",
                   "--v0", "2*(x - 10)*exp(-(x - 10)**2)"],
          "t_end": 20.0, "length": 60.0, "height": 1.0, "alpha": 1.0,
-         "grids": {2: (240, 480), 3: (240, 480)}, "coarse": (4, 8), "timed": 1}
+         "grids": {2: (240, 360, 480), 3: (240, 360, 480)}, "coarse": (4, 8), "timed": 1}
 TARGETS = (1e-4, 1e-5, 1e-6)
 DEGREES = (2, 3)
 COARSE = (4, 16)
@@ -183,7 +183,8 @@ def summary(rows):
 def _label(row):
     extra = "" if row["method"] == "uniform" else \
         f" C={row['coarse']} theta={row['threshold']:g} slabs={row['slabs']}"
-    return f"P{row['degree']} nx={row['nx']} {row['elements']} elements{extra}"
+    space = "Q" if row["scenario"] == "strip" and row["method"] == "uniform" else "P"
+    return f"{space}{row['degree']} nx={row['nx']} {row['elements']} elements{extra}"
 
 
 def draw(rows):

@@ -117,9 +117,9 @@ def _meshes(marks, degree):
 
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_handoff_carries_polynomials_of_the_degree(degree):
-    """u = p(x, y), v = q(x, y) of degree k, in both spaces: onto another graded mesh
-    (neither refines the other) u at the new nodes is p there, the new reaction M_new q,
-    the reported energy error zero."""
+    """u = p(x, y), v = q(x, y) of degree k, in both spaces: the indicator |p| + |q|/a at
+    the old DOFs; onto another graded mesh (neither refines the other) u at the new nodes
+    is p there, the new reaction M_new q, the reported energy error zero."""
     coarse = [[False, True, False, False, True, False, False, False],
               [False, False, False, False, False, False, True, True]]
     fine = [[True, True, True, False, False, False, False, True],
@@ -130,7 +130,11 @@ def test_handoff_carries_polynomials_of_the_degree(degree):
     owned = old.stepper.n
     at_old = old.system.V.tabulate_dof_coordinates()[:owned].T
     old.stepper.resume(1.0, p(at_old), _mass(old.system.M, q(at_old)))
-    error = new.take_over(old.state(1.0), 1.0, "interpolate", values["alpha"])
+    state = old.state(1.0)
+    points, indicator = state.indicator(values["alpha"])  # (here: one rank's or all)
+    assert indicator == pytest.approx(np.abs(p(points.T)) + np.abs(q(points.T)) /
+                                      values["alpha"], rel=1e-10, abs=1e-10)
+    error = new.take_over(state, 1.0, "interpolate", values["alpha"])
     at_new = new.system.V.tabulate_dof_coordinates()[:new.stepper.n].T
     scale = np.abs(p(at_new)).max()
     assert np.abs(new.stepper.levels[:, -1] - p(at_new)).max() < 1e-11 * scale
