@@ -57,8 +57,15 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     """Decide the path (``values["assembly"]``: tensor or spacetime) and why
     (``values["assembly_reason"]``): ``auto`` takes the tensor path unless a condition
     holds; ``tensor`` where a condition holds is refused (one line naming the option),
-    except slabs, which the tensor path steps element by element to the same numbers."""
+    except slabs, which the tensor path steps element by element to the same numbers. A
+    baseline (``--method newmark|gauss``) with a script's own forms or problem is refused:
+    it would solve the built-in wave instead."""
+    from app.wave_problem import WaveProblem
+
     asked = values["assembly"]
+    if values["method"] != "pwr" and (custom_forms or problem not in (None, WaveProblem)):
+        raise InputError("method", f"--method {values['method']} steps the built-in scalar "
+                                   "wave: a script's own forms or problem run on --method pwr")
     if values.get("adapt"):  # graded meshes in x: the tensor path unless spacetime is asked
         check_adapt(values, custom_forms, problem)
         if asked == "spacetime":

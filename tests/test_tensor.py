@@ -283,3 +283,12 @@ def test_two_ranks_give_the_serial_tensor_run(tmp_path):
     assert np.abs(parallel[:, 3] - serial.v_final).max() < 1e-11 * np.abs(parallel[:, 3]).max()
     for key in ("max_error_final", "l2_error", "v0_error", "time_pencil_condition"):
         assert report[key] == pytest.approx(serial.report[key], rel=1e-9, abs=1e-13), key
+
+
+@pytest.mark.parametrize("method", ["newmark", "gauss"])
+def test_a_baseline_refuses_a_scripts_own_forms(method):
+    """A baseline steps the built-in wave: given a script's forms it would solve another
+    problem than the script's, so it says so (the key it names: --method)."""
+    with pytest.raises(InputError) as caught:
+        execute(["--method", method, "--quiet"], forms=lambda problem: problem.default_forms())
+    assert caught.value.key == "method"
