@@ -39,7 +39,13 @@ def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
 
 def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
     """The sum of ``A (x) block`` over the (A, block) pairs (blocks of one shape p x q, A of
-    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix."""
+    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix. Where every A
+    shares one sparsity pattern (the M, K and C of one space do; the identity sits on its
+    diagonal) the blocks are laid out straight from it (:func:`_kron_on_pattern`), else
+    the entries are merged by sorting."""
+    found = _kron_on_pattern(terms, layout)
+    if found is not None:
+        return found
     parts = [_block_coo(matrix, block, layout) for matrix, block in terms]
     rows, columns, values = (np.concatenate([part[i] for part in parts]) for i in range(3))
     order = np.lexsort((columns, rows))
@@ -56,6 +62,55 @@ def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
                               comm=layout.getComm(),
                               csr=(indptr.astype(PETSc.IntType),
                                    columns.astype(PETSc.IntType), values))
+    B.assemble()
+    return B
+
+
+def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
+    """:func:`kron_matrix` where every A (None: the identity) has the sparsity pattern of
+    the first given A, its columns sorted in each row; None where they do not. Row p r + i
+    of the result holds, for each entry (r, c) of row r, the columns q c .. q c + q - 1:
+    its values are placed by a formula, not found by a sort."""
+    given = [matrix for matrix, _ in terms if matrix is not None]
+    if not given:
+        return None
+    indptr, columns, _ = given[0].getValuesCSR()
+    first = layout.getOwnershipRange()[0]
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    if np.any((np.diff(columns) <= 0) & (np.diff(rows) == 0)):
+        return None  # columns not sorted within a row
+    p, q = terms[0][1].shape
+    values = np.zeros((len(columns), p, q))
+    diagonal = None
+    for matrix, block in terms:
+        if matrix is None:
+            if diagonal is None:
+                diagonal = np.flatnonzero(columns == rows + first)
+                if len(diagonal) != len(indptr) - 1:
+                    return None  # a row without its diagonal entry
+            values[diagonal] += block
+            continue
+        mine, its_columns, its_values = matrix.getValuesCSR()
+        if not (np.array_equal(mine, indptr) and np.array_equal(its_columns, columns)):
+            return None
+        values += its_values[:, None, None] * block[None, :, :]
+    counts = np.diff(indptr)[rows]                      # the length of each entry's row
+    start = indptr[:-1][rows]                           # where each entry's row starts
+    place = (start * p * q)[:, None, None] + \
+        (np.arange(p) * q)[None, :, None] * counts[:, None, None] + \
+        ((np.arange(len(columns)) - start) * q)[:, None, None] + np.arange(q)[None, None, :]
+    out_values, out_columns = np.empty(values.size), np.empty(values.size, dtype=np.int64)
+    out_values[place.ravel()] = values.ravel()
+    out_columns[place.ravel()] = np.broadcast_to(
+        columns[:, None, None] * q + np.arange(q)[None, None, :], values.shape).ravel()
+    row_starts = (indptr[:-1, None] * p * q + np.arange(p)[None, :] * np.diff(indptr)[:, None]
+                  * q).ravel()
+    out_indptr = np.concatenate([row_starts, [values.size]])
+    (local, size), (local_columns, columns_size) = layout.getSizes()
+    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
+                              comm=layout.getComm(),
+                              csr=(out_indptr.astype(PETSc.IntType),
+                                   out_columns.astype(PETSc.IntType), out_values))
     B.assemble()
     return B
 

@@ -249,11 +249,15 @@ def fine_triangles_frequency(degree: int, alpha: float, h_x: float, h_y: float) 
     """w_max of P_k on the triangles of --adapt's graded meshes: the element bound of the
     fine grid's right triangles (legs h_x, h_y), which every graded triangle is, or larger
     (app/adapt_triangles.py); 8-22 % above Q_k's on the same grid."""
-    from app.spatial_mesh import frequency_bound
-    from meshes.mesh_file import SpatialMesh
+    from types import SimpleNamespace
 
-    fine = SpatialMesh("", np.array([[0.0, 0.0], [h_x, 0.0], [h_x, h_y], [0.0, h_y]]),
-                       np.array([[0, 1, 2], [0, 2, 3]]), {}, "triangle")
+    from app.spatial_mesh import frequency_bound
+
+    # what frequency_bound reads of a mesh file, the cells in DOLFINx's order already (a
+    # SpatialMesh would import gmsh for the order: 0.8 s)
+    fine = SimpleNamespace(cell="triangle", points=np.array([[0.0, 0.0], [h_x, 0.0],
+                                                             [h_x, h_y], [0.0, h_y]]),
+                           dolfinx_cells=np.array([[0, 1, 2], [0, 2, 3]]))
     return frequency_bound(fine, degree, alpha)
 
 

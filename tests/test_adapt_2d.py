@@ -53,6 +53,9 @@ def test_blocks_by_hand():
     near = mark_blocks_2d(points, indicator, edges, 0.7, 0.5)
     assert near.tolist() == [[False, True, True, True], [False, True, True, True]]
     assert mark_blocks_2d(points, indicator, edges, 0.0, 0.0).all()
+    # a hot block in the top row widens down and left as well
+    corner = mark_blocks_2d(np.array([[0.5, 1.5]]), np.ones(1), edges, 0.5, 0.5)
+    assert corner.tolist() == [[True, True, False, False], [True, True, False, False]]
 
 
 def _triangles(mesh):
@@ -145,10 +148,13 @@ def test_handoff_carries_polynomials_of_the_degree(degree):
         mesh.destroy()
 
 
-def test_handoff_error_of_a_hat_by_hand():
-    """P1, u = 0 and v the hat of a fine vertex that no coarse mesh has, onto the mesh of no
-    marked block: v is lost, and the energy error is its L2 norm, sqrt(sum |T| / 6) over
-    the triangles of area h^2 / 2 (h = 0.25) that have the vertex as a corner."""
+@pytest.mark.parametrize("field", ["v", "u"])
+def test_handoff_error_of_a_hat_by_hand(field):
+    """P1, the hat of a fine vertex that no coarse mesh has as v (u = 0) or as u (v = 0),
+    onto the mesh of no marked block: it is lost, and the energy error is its L2 norm
+    sqrt(sum |T| / 6) over the triangles of area h^2 / 2 (h = 0.25) that have the vertex
+    as a corner, or a times its gradient's, sqrt(4): 8 corners of 45 degrees add 1/2 each
+    to the stiffness' diagonal, or 4 right corners 1 each."""
     marks = [np.ones((2, 8), dtype=bool), np.zeros((2, 8), dtype=bool)]
     values, (old, new) = _meshes(marks, 1)
     around = sum((2.25, 0.75) in corners for corners in _triangles(old.system.V.mesh))
@@ -156,12 +162,37 @@ def test_handoff_error_of_a_hat_by_hand():
     at_old = old.system.V.tabulate_dof_coordinates()[:old.stepper.n]
     hat = (np.abs(at_old[:, 0] - 2.25) < 1e-12) & (np.abs(at_old[:, 1] - 0.75) < 1e-12)
     hat = MPI.COMM_WORLD.allreduce(int(hat.sum())) and hat.astype(float)
-    old.stepper.resume(1.0, np.zeros(old.stepper.n), _mass(old.system.M, hat))
+    zero = np.zeros(old.stepper.n)
+    u, v = (zero, hat) if field == "v" else (hat, zero)
+    old.stepper.resume(1.0, u, _mass(old.system.M, v))
     error = new.take_over(old.state(1.0), 1.0, "interpolate", values["alpha"])
-    assert error == pytest.approx(np.sqrt(around * 0.25 ** 2 / 2 / 6), rel=1e-10)
+    expected = np.sqrt(around * 0.25 ** 2 / 2 / 6) if field == "v" else \
+        values["alpha"] * np.sqrt(4.0)
+    assert error == pytest.approx(expected, rel=1e-10)
+    assert np.abs(new.stepper.levels[:, -1]).max() == pytest.approx(0.0, abs=1e-13)
     assert np.abs(new.stepper.reaction).max() == pytest.approx(0.0, abs=1e-13)
     for mesh in (old, new):
         mesh.destroy()
+
+
+def test_error_at_the_vertices_of_the_last_graded_mesh():
+    """The report's error at the vertices is over the last mesh's own vertices (DOLFINx's
+    refinement of its marked blocks, made again here): not the every-k-th node lines of a
+    tensor grid, which a graded mesh is not."""
+    from app.adapt_triangles import refined_rectangle
+    from app.wave import execute
+
+    values, result = execute([*map(str, STRIP), "--degree", 2, "--nx", 80, "--ny", 4,
+                              "--elements", 60, "--adapt", "--adapt-threshold", 1e-3])
+    vertices = refined_rectangle(MPI.COMM_SELF, values, result.meshes[-1][2]).geometry.x
+    keys = {tuple(p) for p in np.round(vertices[:, :2], 9).tolist()}
+    mine = np.array([tuple(p) in keys for p in np.round(result.x_levels, 9).tolist()])
+    exact = 0.5 * (np.exp(-(result.x_levels[:, 0] - 26) ** 2 / 2) +
+                   np.exp(-(result.x_levels[:, 0] - 14) ** 2 / 2))
+    error = np.abs(result.u_final[0] - exact)
+    assert 0 < mine.sum() < len(mine) and len(set(result.report["dofs_per_slab"])) > 1
+    assert result.report["max_error_final_vertices"] == pytest.approx(error[mine].max(),
+                                                                      rel=1e-9)
 
 
 def _mass(M, values):

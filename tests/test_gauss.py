@@ -242,3 +242,49 @@ def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
     assert cos_pwr == pytest.approx(cos_gl, abs=1e-12)
     for invariant in (invariant_pwr, invariant_gl):
         assert np.ptp(invariant) < 1e-12 * np.abs(invariant).max()  # measured <= 5.5e-14
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (3, 1), (1, 3)])
+def test_kron_matrix_is_numpys_kron(shape):
+    """The block operators of the tensor and Gauss steps: sum A (x) B over M, K and the
+    identity (one sparsity pattern: laid out by formula), over M and a diagonal-only
+    matrix, and over M and one with M's row lengths but other columns (two patterns:
+    merged by sorting), against numpy's kron of the dense matrices."""
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from app.compat import function_space, lagrange_element
+    from app.decoupled import _kron_on_pattern, kron_matrix
+
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [1, 1]], [3, 2],
+                                         dolfinx.mesh.CellType.triangle)
+    V = function_space(mesh, lagrange_element("triangle", 2))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
+            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
+    M.assemble()
+    K.assemble()
+    n = M.getSize()[0]
+    D = PETSc.Mat().createAIJ((n, n), nnz=1, comm=MPI.COMM_SELF)
+    D.setDiagonal(M.getDiagonal())
+    D.assemble()
+    rng = np.random.default_rng(5)
+    indptr, columns, _ = M.getValuesCSR()  # E: M's row lengths, the first columns instead
+    counts = np.diff(indptr)
+    shifted = np.concatenate([np.arange(c) for c in counts]).astype(PETSc.IntType)
+    E = PETSc.Mat().createAIJ((n, n), csr=(indptr, shifted, rng.standard_normal(len(shifted))),
+                              comm=MPI.COMM_SELF)
+    E.assemble()
+    blocks = [rng.standard_normal(shape) for _ in range(3)]
+    dense = {id(A): A.copy().convert("dense").getDenseArray() for A in (M, K, E)}  # in place
+    dense[id(D)] = np.diag(M.getDiagonal().array)
+    for terms, by_formula in (([(M, blocks[0]), (K, blocks[1]), (None, blocks[2])], True),
+                              ([(M, blocks[0]), (D, blocks[1])], False),
+                              ([(M, blocks[0]), (E, blocks[1])], False)):
+        assert (_kron_on_pattern(terms, M) is not None) == by_formula
+        expected = sum(np.kron(np.eye(n) if A is None else dense[id(A)], B) for A, B in terms)
+        found = kron_matrix(terms, M).convert("dense").getDenseArray()
+        assert np.abs(found - expected).max() < 1e-14 * np.abs(expected).max()
