@@ -14,6 +14,10 @@ the sorted nodes k c .. k c + k whatever the numbering and the partition. Evalua
 Lagrange form on the cell's own nodes (exact for the P_k function, and the same numbers on
 every rank); in one dimension this takes the place of the bounding-box search between
 meshes that DOLFINx 0.5.2 would need.
+
+:class:`GradedSpace` is one graded mesh of a run, in 1D or (its mesh and transfers from
+app/adapt_triangles.py) the rectangle's triangles in 2D: its system, mass solve and the
+hand-off onto it.
 """
 
 from dataclasses import dataclass

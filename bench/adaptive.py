@@ -4,8 +4,8 @@ Scenarios of bench/work_precision.py, tuned on nothing here: ``pulse`` (scenes/p
 L = 20, T = 16) and ``narrow`` (u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, T = 20: the
 long-domain case, a pulse of width 0.8 in a domain 75 times as long); and ``strip``, the
 2D long-domain case: a plane pulse u0 = exp(-(x - 10)^2) moving right (v0 = -u0') along
-the rectangle [0, 60] x [0, 1], free sides, T = 20, exact u = u0(x - t) (it stays 30 away
-from the right end). Both methods run the tensor path, plain PWR at 80 % of its
+the rectangle [0, 60] x [0, 2], free sides, T = 20, exact u = u0(x - t) (it stays 30 away
+from the right end; a height of 2 so that blocks of 4 divide --ny at every mesh). Both methods run the tensor path, plain PWR at 80 % of its
 stability limit (the fine cells' limit), the first element h^2/T, degrees 2 and 3 on the
 work-precision meshes:
 - ``uniform``: every element on the uniform mesh of --nx (x --ny) cells (no slabs: on the
@@ -42,9 +42,9 @@ from bench.common import QUICK, figure, work_seconds, write_rows
 from bench.work_precision import SCENARIOS, exact_solution
 
 CASES = ("pulse", "narrow", "strip")
-STRIP = {"data": ["--length", 60, "--height", 1, "--u0", "exp(-(x - 10)**2)",
+STRIP = {"data": ["--length", 60, "--height", 2, "--u0", "exp(-(x - 10)**2)",
                   "--v0", "2*(x - 10)*exp(-(x - 10)**2)"],
-         "t_end": 20.0, "length": 60.0, "height": 1.0, "alpha": 1.0,
+         "t_end": 20.0, "length": 60.0, "height": 2.0, "alpha": 1.0,
          "grids": {2: (240, 360, 480), 3: (240, 360, 480)}, "coarse": (4, 8), "timed": 1}
 TARGETS = (1e-4, 1e-5, 1e-6)
 DEGREES = (2, 3)
