@@ -274,8 +274,9 @@ def test_the_stability_guard_takes_the_triangles_rate():
             (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
     M.assemble()
     K.assemble()
-    L = np.linalg.inv(np.linalg.cholesky(M.convert("dense").getDenseArray()))
-    w_max = np.sqrt(np.linalg.eigvalsh(L @ K.convert("dense").getDenseArray() @ L.T)[-1])
+    n = M.getSize()[0]  # getValues: PETSc 3.22's convert("dense") can lose entries
+    L = np.linalg.inv(np.linalg.cholesky(M.getValues(range(n), range(n))))
+    w_max = np.sqrt(np.linalg.eigvalsh(L @ K.getValues(range(n), range(n)) @ L.T)[-1])
     assert w_max == pytest.approx(24.0, rel=1e-9)
     args = ["--degree", 1, "--nx", 160, "--ny", 8, "--elements", 38]
     run(*args)  # uniform Q1: 0.158 < 2 sqrt(3) / 19.6 = 0.177

@@ -279,12 +279,17 @@ def test_kron_matrix_is_numpys_kron(shape):
                               comm=MPI.COMM_SELF)
     E.assemble()
     blocks = [rng.standard_normal(shape) for _ in range(3)]
-    dense = {id(A): A.copy().convert("dense").getDenseArray() for A in (M, K, E)}  # in place
-    dense[id(D)] = np.diag(M.getDiagonal().array)
+    def dense(A):  # getValues: PETSc 3.22's convert("dense") of a copy loses entries
+        rows, columns = A.getSize()
+        return A.getValues(range(rows), range(columns))
+
+    dense_of = {id(A): dense(A) for A in (M, K, E)}
+    dense_of[id(D)] = np.diag(M.getDiagonal().array)
     for terms, by_formula in (([(M, blocks[0]), (K, blocks[1]), (None, blocks[2])], True),
                               ([(M, blocks[0]), (D, blocks[1])], False),
                               ([(M, blocks[0]), (E, blocks[1])], False)):
         assert (_kron_on_pattern(terms, M) is not None) == by_formula
-        expected = sum(np.kron(np.eye(n) if A is None else dense[id(A)], B) for A, B in terms)
-        found = kron_matrix(terms, M).convert("dense").getDenseArray()
+        expected = sum(np.kron(np.eye(n) if A is None else dense_of[id(A)], B)
+                       for A, B in terms)
+        found = dense(kron_matrix(terms, M))
         assert np.abs(found - expected).max() < 1e-14 * np.abs(expected).max()
