@@ -179,7 +179,8 @@ TABLES += [
         ("best PWR / GL", "{best_pwr_over_gauss:.3g}", "-"),
     ), page="benchmarks-tensor.md", missing=""),
     *(Table(f"scaling-{caps}", f"scaling-{caps}.csv", SCALING_COLUMNS,
-            page="benchmarks-tensor.md", missing="") for caps in ("6gb-3min", "24gb-10min")),
+            page="benchmarks-tensor.md", missing="")
+      for caps in ("6gb-3min", "24gb-10min", "24gb-10min-amg")),
     Table("adaptive", "adaptive_table.csv", (
         ("scenario", "{scenario}"), ("target", "{target:.0e}"), ("method", "{method}"),
         ("fastest run at or below the target", "{fastest_config}"),
