@@ -244,6 +244,9 @@ class LinearSolver:
         return self.comm.allreduce(ratio.max(initial=0.0), op=MPI.MAX)
 
     def destroy(self) -> None:
+        if self._factored is not None:  # bare()'s reference to the factor: else it stays
+            self._factored.destroy()
+            self._factored = None
         self.ksp.destroy()
         if self.presb is not None:
             self.presb.release()

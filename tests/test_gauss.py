@@ -293,3 +293,43 @@ def test_kron_matrix_is_numpys_kron(shape):
                        for A, B in terms)
         found = dense(kron_matrix(terms, M))
         assert np.abs(found - expected).max() < 1e-14 * np.abs(expected).max()
+
+
+def test_a_destroyed_decoupled_solve_gives_its_factors_back():
+    """Made and destroyed eight times, the decoupled solve of a Q2 rectangle (a factor of
+    about 16 MB each) leaves the resident memory within 40 MB of where it was: the bare
+    solve's reference to the LU factor used to keep every factor alive (128 MB here, and
+    gigabytes over the runs of a benchmark in one process)."""
+    import ctypes
+    import gc
+
+    import dolfinx.fem.petsc
+    import dolfinx.mesh
+    import ufl
+    from mpi4py import MPI
+
+    from app.compat import function_space, lagrange_element
+    from app.decoupled import DecoupledSolve
+    from app.tensor import ElementBlocks
+    from app.time_pencil import LaterPencil
+
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [60, 2]], [240, 8],
+                                         dolfinx.mesh.CellType.quadrilateral)
+    V = function_space(mesh, lagrange_element("quadrilateral", 2))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
+            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
+    M.assemble()
+    K.assemble()
+    pencil = LaterPencil(ElementBlocks(2, 0.05, False, None, None))
+
+    def resident_mb():
+        gc.collect()
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+        return int(open("/proc/self/statm").read().split()[1]) * 4096 / 1e6
+
+    DecoupledSolve(pencil, M, K, [], "petsc").destroy()  # the first one's lasting buffers
+    before = resident_mb()
+    for _ in range(8):
+        DecoupledSolve(pencil, M, K, [], "petsc").destroy()
+    assert resident_mb() - before < 40
