@@ -127,6 +127,17 @@ class Newmark:
         self.a, self._a_next = a_new, a
         self.t += dt
 
+    def destroy(self) -> None:
+        """Free the effective matrices' factors and lifts: a dropped solver's factor is
+        not given back otherwise."""
+        for solver, lift in self._effective.values():
+            solver.destroy()
+            solver.A.destroy()
+            if lift is not None:
+                lift.destroy()
+        self._effective, self._by_dt = {}, {}
+        self._minus_K.destroy()
+
     def finite(self) -> bool:
         """Whether the state is finite on every rank (collective)."""
         comm = self.M.getComm().tompi4py()
@@ -188,4 +199,5 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
     result = run_stepped_wave(values, axis, comm, "newmark", title, make_stepper,
                               {"beta": values["newmark_beta"], "gamma": values["newmark_gamma"]})
     result.report.update(solver_report(made[0].solvers()))
+    made[0].destroy()
     return result

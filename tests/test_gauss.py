@@ -333,3 +333,28 @@ def test_a_destroyed_decoupled_solve_gives_its_factors_back():
     for _ in range(8):
         DecoupledSolve(pencil, M, K, [], "petsc").destroy()
     assert resident_mb() - before < 40
+
+
+def test_runs_in_one_process_give_their_factors_back():
+    """Five Gauss-Legendre runs of 4753 Q2 positions in one process (a benchmark's, a
+    script's) leave the resident memory within 60 MB of where the first left it: each used
+    to keep its stage factors, 44 MB a run."""
+    import ctypes
+    import gc
+
+    from app.wave import execute
+
+    argv = ["--length", 4, "--height", 2, "--u0", "exp(-(x - 2)**2)", "--t-end", 2,
+            "--nx", 48, "--ny", 24, "--degree", 2, "--elements", 120, "--quiet",
+            "--exact", "none", "--method", "gauss"]
+
+    def resident_mb():
+        gc.collect()
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+        return int(open("/proc/self/statm").read().split()[1]) * 4096 / 1e6
+
+    execute([str(a) for a in argv])
+    before = resident_mb()
+    for _ in range(5):
+        execute([str(a) for a in argv])
+    assert resident_mb() - before < 60
