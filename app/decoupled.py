@@ -56,12 +56,19 @@ def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
     values = np.add.reduceat(values, first) if len(first) else values
     rows, columns = rows[first], columns[first]
     p, q = terms[0][1].shape
-    (local, size), (local_columns, columns_size) = layout.getSizes()
+    local = layout.getSizes()[0][0]
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local * p))])
+    return _block_aij(layout, p, q, indptr, columns, values)
+
+
+def _block_aij(layout: PETSc.Mat, p: int, q: int, indptr, columns, values) -> PETSc.Mat:
+    """The assembled AIJ matrix of the given local CSR (global columns), its rows and
+    columns ``layout``'s times p and q."""
+    (local, size), (local_columns, columns_size) = layout.getSizes()
     B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
                               comm=layout.getComm(),
-                              csr=(indptr.astype(PETSc.IntType),
-                                   columns.astype(PETSc.IntType), values))
+                              csr=(np.asarray(indptr).astype(PETSc.IntType),
+                                   np.asarray(columns).astype(PETSc.IntType), values))
     B.assemble()
     return B
 
@@ -74,7 +81,7 @@ def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
     given = [matrix for matrix, _ in terms if matrix is not None]
     if not given:
         return None
-    indptr, columns, _ = given[0].getValuesCSR()
+    indptr, columns, _ = pattern = given[0].getValuesCSR()
     first = layout.getOwnershipRange()[0]
     rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
     if np.any((np.diff(columns) <= 0) & (np.diff(rows) == 0)):
@@ -90,7 +97,8 @@ def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
                     return None  # a row without its diagonal entry
             values[diagonal] += block
             continue
-        mine, its_columns, its_values = matrix.getValuesCSR()
+        mine, its_columns, its_values = pattern if matrix is given[0] else \
+            matrix.getValuesCSR()
         if not (np.array_equal(mine, indptr) and np.array_equal(its_columns, columns)):
             return None
         values += its_values[:, None, None] * block[None, :, :]
@@ -105,14 +113,8 @@ def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
         columns[:, None, None] * q + np.arange(q)[None, None, :], values.shape).ravel()
     row_starts = (indptr[:-1, None] * p * q + np.arange(p)[None, :] * np.diff(indptr)[:, None]
                   * q).ravel()
-    out_indptr = np.concatenate([row_starts, [values.size]])
-    (local, size), (local_columns, columns_size) = layout.getSizes()
-    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
-                              comm=layout.getComm(),
-                              csr=(out_indptr.astype(PETSc.IntType),
-                                   out_columns.astype(PETSc.IntType), out_values))
-    B.assemble()
-    return B
+    return _block_aij(layout, p, q, np.concatenate([row_starts, [values.size]]),
+                      out_columns, out_values)
 
 
 def eliminate_interleaved(A, fixed, size: int) -> None:

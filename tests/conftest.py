@@ -172,3 +172,31 @@ def blown_up(prog, main, argv, capsys, out) -> float:
     assert len(err) == 1 and "the answer blew up" in err[0], err
     assert not out.exists()
     return float(re.search(r"max \|u\(T\)\| = ([^,;]+)", err[0]).group(1))
+
+
+def mass_and_stiffness(mesh, cell: str, degree: int):
+    """The assembled P_k (Q_k) mass and stiffness matrices of a mesh, no boundary
+    conditions: what the tests of the spatial solvers and guards build their systems from."""
+    import dolfinx.fem.petsc
+    import ufl
+
+    from app.compat import function_space, lagrange_element
+
+    V = function_space(mesh, lagrange_element(cell, degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    matrices = [dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
+                (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)]
+    for matrix in matrices:
+        matrix.assemble()
+    return tuple(matrices)
+
+
+def resident_mb() -> float:
+    """This process's resident memory (MB) once Python and malloc have given back what
+    they can: for the tests that a run lets its memory go."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    ctypes.CDLL("libc.so.6").malloc_trim(0)
+    return int(open("/proc/self/statm").read().split()[1]) * 4096 / 1e6

@@ -258,22 +258,15 @@ def test_the_stability_guard_takes_the_triangles_rate():
     24 = 0.1443 (plain PWR of degree 1 is stable for w h up to 2 sqrt(3))."""
     import re
 
-    import dolfinx.fem.petsc
     import dolfinx.mesh
-    import ufl
 
-    from app.compat import function_space, lagrange_element
     from app.errors import InputError
+    from tests.conftest import mass_and_stiffness
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [8, 4],
                                          dolfinx.mesh.CellType.triangle,
                                          diagonal=dolfinx.mesh.DiagonalType.left_right)
-    V = function_space(mesh, lagrange_element("triangle", 1))
-    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
-            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
-    M.assemble()
-    K.assemble()
+    M, K = mass_and_stiffness(mesh, "triangle", 1)
     n = M.getSize()[0]  # getValues: PETSc 3.22's convert("dense") can lose entries
     L = np.linalg.inv(np.linalg.cholesky(M.getValues(range(n), range(n))))
     w_max = np.sqrt(np.linalg.eigvalsh(L @ K.getValues(range(n), range(n)) @ L.T)[-1])

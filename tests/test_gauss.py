@@ -250,23 +250,16 @@ def test_kron_matrix_is_numpys_kron(shape):
     identity (one sparsity pattern: laid out by formula), over M and a diagonal-only
     matrix, and over M and one with M's row lengths but other columns (two patterns:
     merged by sorting), against numpy's kron of the dense matrices."""
-    import dolfinx.fem.petsc
     import dolfinx.mesh
-    import ufl
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from app.compat import function_space, lagrange_element
     from app.decoupled import _kron_on_pattern, kron_matrix
+    from tests.conftest import mass_and_stiffness
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [1, 1]], [3, 2],
                                          dolfinx.mesh.CellType.triangle)
-    V = function_space(mesh, lagrange_element("triangle", 2))
-    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
-            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
-    M.assemble()
-    K.assemble()
+    M, K = mass_and_stiffness(mesh, "triangle", 2)
     n = M.getSize()[0]
     D = PETSc.Mat().createAIJ((n, n), nnz=1, comm=MPI.COMM_SELF)
     D.setDiagonal(M.getDiagonal())
@@ -300,33 +293,18 @@ def test_a_destroyed_decoupled_solve_gives_its_factors_back():
     about 16 MB each) leaves the resident memory within 40 MB of where it was: the bare
     solve's reference to the LU factor used to keep every factor alive (128 MB here, and
     gigabytes over the runs of a benchmark in one process)."""
-    import ctypes
-    import gc
-
-    import dolfinx.fem.petsc
     import dolfinx.mesh
-    import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
     from app.decoupled import DecoupledSolve
     from app.tensor import ElementBlocks
     from app.time_pencil import LaterPencil
+    from tests.conftest import mass_and_stiffness, resident_mb
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [60, 2]], [240, 8],
                                          dolfinx.mesh.CellType.quadrilateral)
-    V = function_space(mesh, lagrange_element("quadrilateral", 2))
-    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    M, K = (dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)) for a in
-            (u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx))
-    M.assemble()
-    K.assemble()
+    M, K = mass_and_stiffness(mesh, "quadrilateral", 2)
     pencil = LaterPencil(ElementBlocks(2, 0.05, False, None, None))
-
-    def resident_mb():
-        gc.collect()
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-        return int(open("/proc/self/statm").read().split()[1]) * 4096 / 1e6
 
     DecoupledSolve(pencil, M, K, [], "petsc").destroy()  # the first one's lasting buffers
     before = resident_mb()
@@ -339,19 +317,12 @@ def test_runs_in_one_process_give_their_factors_back():
     """Five Gauss-Legendre runs of 4753 Q2 positions in one process (a benchmark's, a
     script's) leave the resident memory within 60 MB of where the first left it: each used
     to keep its stage factors, 44 MB a run."""
-    import ctypes
-    import gc
-
     from app.wave import execute
+    from tests.conftest import resident_mb
 
     argv = ["--length", 4, "--height", 2, "--u0", "exp(-(x - 2)**2)", "--t-end", 2,
             "--nx", 48, "--ny", 24, "--degree", 2, "--elements", 120, "--quiet",
             "--exact", "none", "--method", "gauss"]
-
-    def resident_mb():
-        gc.collect()
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-        return int(open("/proc/self/statm").read().split()[1]) * 4096 / 1e6
 
     execute([str(a) for a in argv])
     before = resident_mb()
