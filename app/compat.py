@@ -7,15 +7,21 @@ number, so a release between or after the two tested ones takes whichever path i
 
 import inspect
 import logging
+import os
+import time
+from pathlib import Path
 
 import basix
 import dolfinx
+import dolfinx.jit
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
 import dolfinx.io
 import dolfinx.la
 import dolfinx.mesh
 import numpy as np
 from dolfinx import fem
+
+from app.interrupts import cleaned_on_signal
 
 __all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_cells",
            "compile_forms",
@@ -153,8 +159,27 @@ def compile_forms(forms, jit_options=None):
     for form in forms.values():
         if form is not None:
             form.signature()
-    return {name: None if form is None else _compile(form, jit_options or {})
-            for name, form in forms.items()}
+    compiled = {}
+    for name, form in forms.items():
+        with cleaned_on_signal(_unfinished_entries_failed(jit_options or {})):
+            compiled[name] = None if form is None else _compile(form, jit_options or {})
+    return compiled
+
+
+def _unfinished_entries_failed(jit_options):
+    """What a signal during a compile leaves in the JIT cache undone: the C files begun
+    since this compile started and not finished become ``.c.failed``, as FFCx marks its own
+    failures, so that the next run compiles them again instead of waiting for them."""
+    start = time.time() - 1.0  # a file system's times may be coarse
+
+    def mark_failed():
+        getter = getattr(dolfinx.jit, "get_options", None) or dolfinx.jit.get_parameters
+        cache = Path(getter(dict(jit_options))["cache_dir"])
+        for source in cache.glob("*.c"):
+            if source.stat().st_mtime >= start and \
+                    not source.with_suffix(".c.cached").exists():
+                os.replace(source, source.with_suffix(".c.failed"))
+    return mark_failed
 
 
 def _compile(form, jit_options):

@@ -102,6 +102,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from app.options import run_cli
+    from app.options import run_program
 
-    sys.exit(run_cli("/usr/bin/python3 -m app.figures", main, None))
+    sys.exit(run_program("/usr/bin/python3 -m app.figures", main))

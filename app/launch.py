@@ -6,6 +6,8 @@ import shutil
 import sys
 import time
 
+from app.interrupts import leave_abort_note
+
 __all__ = ["end_other_ranks", "launch_environment", "leave_after_rank_0", "mpirun_prefix",
            "ranks_on_this_machine"]
 
@@ -52,6 +54,7 @@ def end_other_ranks(code, after_rank_0=False):
         return
     sys.stderr.flush()
     world = mpi.COMM_WORLD
+    leave_abort_note()  # the ranks it ends were not interrupted by the user
     if after_rank_0:
         world.barrier()
         if world.rank != 0:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.errors import InputError, OutputError, SolveError, shown
+from app.interrupts import as_program, farewell, leave_abort_note
 from app.launch import end_other_ranks, leave_after_rank_0
 from app.option_values import (
     check_characters,
@@ -312,26 +313,31 @@ def run_cli(prog, main, argv):
     try:
         return main(argv)
     except InputError as err:
+        farewell()  # the run ends by itself: no "interrupted" when mpirun ends the others
         _say_once(f"{prog}: error: {err.as_option()}")
         leave_after_rank_0()
         return 2
     except SolveError as err:
+        farewell()
         _say_once(f"{prog}: solve failed: {err}")
         leave_after_rank_0()
         return 1
     except OutputError as err:  # a parallel HDF5 file left half closed aborts in its
-        alone = getattr(err, "alone", False)  # destructor: every rank ends here instead
+        farewell()  # destructor: every rank ends here instead
+        alone = getattr(err, "alone", False)
         if alone:
             print(f"{prog}: error: {err}", file=sys.stderr)
         else:
             _say_once(f"{prog}: error: {err}")
         end_other_ranks(1, after_rank_0=not alone)
         return 1
-    except KeyboardInterrupt:  # Ctrl-C: the run removed its staging folders on the way out
+    except KeyboardInterrupt:  # Ctrl-C in a user's own process (a program ends at once:
+        farewell()  # app/interrupts.py): the run removed its staging folders on the way out
         _say_once(f"{prog}: interrupted")
         end_other_ranks(130)  # they may be waiting in a collective call
         return 130
     except Exception:
+        farewell()
         mpi = sys.modules.get("mpi4py.MPI")
         if mpi is None or mpi.COMM_WORLD.size == 1:
             raise
@@ -339,7 +345,15 @@ def run_cli(prog, main, argv):
 
         traceback.print_exc()
         sys.stderr.flush()
+        leave_abort_note()
         mpi.COMM_WORLD.Abort(1)
+
+
+def run_program(prog, main, argv=None):
+    """:func:`run_cli` as the program ``prog`` (a command line's ``__main__``): a signal
+    ends it at once and what it began is removed (app/interrupts.py)."""
+    as_program(prog)
+    return run_cli(prog, main, argv)
 
 
 def one_line(text):

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from app.errors import SMALLEST, InputError
-from app.options import Option, resolve, run_cli
+from app.options import Option, resolve, run_program
 
 PROG = "/usr/bin/python3 -m app.oscillator"
 
@@ -390,4 +390,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli(PROG, main, None))
+    sys.exit(run_program(PROG, main))

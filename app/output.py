@@ -9,8 +9,9 @@ first (no old XDMF ever points at a new HDF5), then the data files (HDF5, CSV, P
 and the JSON, and the XDMF files (what a user opens) last: an XDMF under its final name
 means that the whole run is there. Without ``--overwrite`` no name is ever replaced, not
 even one taken after the check. A run that fails or is interrupted leaves nothing; one
-that is killed leaves its staging folder, which the next run removes (only a folder whose
-marker is this program's and whose process is gone). No existing folder is ever replaced
+ended by a signal leaves nothing either (app/interrupts.py: its sweeper removes the staging
+folders); one killed with its sweeper leaves its staging folder, which the next run
+removes (only a folder whose marker is this program's and whose process is gone). No existing folder is ever replaced
 or deleted. An output's missing folder is made when the folder above it exists (``--json
 out/run.json`` in a fresh clone makes ``out/``), and removed again if the run leaves nothing
 in it; a deeper missing path is refused, naming the option.
@@ -29,6 +30,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from app.errors import InputError, OutputError, SolveError, shown
+from app.interrupts import done_with, held, sweep_if_ended
 
 __all__ = ["RunFiles", "atomic_path", "write_csv", "write_json", "write_report"]
 
@@ -90,6 +92,7 @@ class RunFiles:
                                                        f"{shown(parent)} nor the folder above "
                                                        "it exists (make them first)")
         os.mkdir(parent)
+        sweep_if_ended(parent, tree=False)
         self.made.append(parent)
 
     def _remove_made(self):
@@ -99,6 +102,7 @@ class RunFiles:
                 os.rmdir(folder)
             except OSError:
                 pass  # the run's outputs are in it
+            done_with(folder)
         self.made = []
 
     def stage(self, path):
@@ -145,7 +149,8 @@ class RunFiles:
         error = None
         if self.comm.rank == 0:
             try:
-                self._commit_on_root()
+                with held():  # a signal now would leave some outputs new and some old
+                    self._commit_on_root()
             except FileExistsError as err:
                 error = ("input", self.keys.get(err.filename), f"{shown(err.filename)} appeared "
                          "while the run went on: nothing of the run was put in place (pass "
@@ -274,6 +279,7 @@ def _remove(path):
 def _remove_all(folders):
     for folder in folders:
         shutil.rmtree(folder, ignore_errors=True)
+        done_with(folder)
 
 
 def _marker_text(pid, token):
@@ -286,6 +292,7 @@ def _make_staging(parent):
     token = secrets.token_hex(8)
     folder = Path(parent) / f"{STAGING}{os.getpid()}-{token}"
     folder.mkdir(mode=0o700)
+    sweep_if_ended(folder)  # a signal from here on: the sweeper removes it
     try:
         (folder / MARKER).write_text(_marker_text(os.getpid(), token))
     except BaseException:

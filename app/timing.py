@@ -1,8 +1,15 @@
 """Wall time per phase of a run, echoed on rank 0 as each phase ends; the run's warnings."""
 
+import os
 import sys
 import time
 from contextlib import contextmanager
+
+# "PHASE:FILE[:SECONDS]" (tests/test_signals.py): the run makes FILE the first time it enters
+# PHASE and waits there SECONDS (60), so that a test can send a signal in a phase of its
+# choosing (with 0, in the phase's own work).
+PAUSE = "PWR_PAUSE_IN"
+_paused = set()
 
 
 class Phases:
@@ -20,6 +27,7 @@ class Phases:
 
     @contextmanager
     def __call__(self, name):
+        _pause_if_asked(name)
         start = time.perf_counter()
         try:
             yield
@@ -52,6 +60,18 @@ class Phases:
     def rounded(self):
         """The totals rounded for a JSON report."""
         return {name: round(value, 6) for name, value in self.seconds.items()}
+
+
+def _pause_if_asked(name):
+    """The test hook of :data:`PAUSE`, at the first entry into the phase ``name``."""
+    phase, _, rest = os.environ.get(PAUSE, "").partition(":")
+    if phase != name or name in _paused or not rest:
+        return
+    flag, _, seconds = rest.partition(":")
+    _paused.add(name)
+    with open(flag, "w") as stream:
+        stream.write(f"{os.getpid()}\n")
+    time.sleep(float(seconds or 60))
 
 
 def peak_rss_mb():

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.errors import InputError
-from app.options import resolve, run_cli
+from app.options import resolve, run_program
 from app.wave_checks import check, check_dimension
 from app.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expression_variables
 
@@ -260,4 +260,4 @@ def error_line(report) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli(PROG, main, None))
+    sys.exit(run_program(PROG, main))

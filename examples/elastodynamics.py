@@ -45,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
 from app.errors import SMALLEST, InputError  # noqa: E402
-from app.options import Option, run_cli  # noqa: E402
+from app.options import Option, run_program  # noqa: E402
 from app.wave_problem import WaveProblem  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/elastodynamics.py"
@@ -267,4 +267,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli(PROG, main, sys.argv[1:]))
+    sys.exit(run_program(PROG, main, sys.argv[1:]))

@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.errors import SMALLEST, InputError  # noqa: E402
-from app.options import Option, resolve, run_cli  # noqa: E402
+from app.options import Option, resolve, run_program  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/elastodynamics3d.py"
 OPTIONS = [
@@ -190,4 +190,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli(PROG, main, sys.argv[1:]))
+    sys.exit(run_program(PROG, main, sys.argv[1:]))

@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
-from app.options import Option, run_cli  # noqa: E402
+from app.options import Option, run_program  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/klein_gordon.py"
 # the example's own option, read like the program's (command line or scene key b)
@@ -48,4 +48,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    sys.exit(run_cli(PROG, main, sys.argv[1:]))
+    sys.exit(run_program(PROG, main, sys.argv[1:]))

@@ -16,6 +16,7 @@ PACKAGES = ("app", "forms", "meshes")
 # bottom to top
 LAYERS = [
     ("foundation", {"app.errors", "app.compat", "app.expression_tree", "app.expressions",
+                    "app.interrupts",
                     "app.option_values", "app.options", "app.timing", "app.launch"}),
     ("meshes and forms", {"meshes.*", "forms.*"}),
     ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid",

@@ -213,25 +213,54 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
     time.sleep(0.5)
     run.send_signal(signal.SIGINT)
     err = run.communicate(timeout=60)[1]
-    assert run.returncode == 130, err
+    assert run.returncode == -signal.SIGINT, err  # ended by the signal: a shell's 130
     assert err.strip() == "/usr/bin/python3 -m app.wave: interrupted"
     assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.mpi
-def test_ctrl_c_under_mpirun_ends_every_rank_and_the_next_run_clears_up(tmp_path):
-    """mpirun ends its ranks on SIGINT (no rank may wait forever for another); a staging
-    folder left by a killed rank is the next run's to remove (its marker, its pid gone)."""
+def test_ctrl_c_under_mpirun_ends_every_rank_and_leaves_nothing(tmp_path):
+    """mpirun ends its ranks on SIGINT (no rank may wait forever for another); the staging
+    folder goes with them (app/interrupts.py's sweeper), and the next run finds the
+    folder empty."""
     run = start_long_run(tmp_path, ranks=2)
     time.sleep(0.5)
     run.send_signal(signal.SIGINT)
-    run.communicate(timeout=60)
+    err = run.communicate(timeout=60)[1]
     assert run.returncode != 0
-    for left in tmp_path.iterdir():  # a rank outlives mpirun for a moment
+    assert err.strip() == "/usr/bin/python3 -m app.wave: interrupted"
+    assert list(tmp_path.iterdir()) == []
+    assert run_cli(oscillator.PROG, oscillator.main,
+                   ["--scene", "ex1", "--quiet", "--json", str(tmp_path / "o.json")]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["o.json"]
+
+
+def test_a_killed_run_leaves_its_staging_folder_to_the_next_run(tmp_path):
+    """SIGKILL to the run and its sweeper (nothing can clean up after that): the next run
+    removes the staging folder (its marker, its pid gone)."""
+    run = start_long_run(tmp_path)
+    for child in children(run.pid):
+        os.kill(child, signal.SIGKILL)
+    run.kill()
+    run.communicate(timeout=60)
+    assert [p.name[:5] for p in tmp_path.iterdir()] == [".pwr-"]
+    for left in tmp_path.iterdir():
         gone_by(int(left.name.split("-")[1]), time.monotonic() + 30)
     assert run_cli(oscillator.PROG, oscillator.main,
                    ["--scene", "ex1", "--quiet", "--json", str(tmp_path / "o.json")]) == 0
     assert [p.name for p in tmp_path.iterdir()] == ["o.json"]
+
+
+def children(pid):
+    """The processes whose parent is ``pid`` (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(stat.parent.name))
+        except (OSError, ValueError):
+            pass
+    return found
 
 
 def gone_by(pid, deadline):

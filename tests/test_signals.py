@@ -1,0 +1,261 @@
+"""Ctrl-C and SIGTERM end a run at once in every phase of every path, serial and under
+mpirun, and leave nothing behind (app/interrupts.py).
+
+Each run is stopped where a test can reach it reliably: the hook ``PWR_PAUSE_IN``
+(app/timing.py) makes a flag file when the run enters the phase and waits there. The
+run's previous output (a JSON of the same name, replaced with ``--overwrite``) must come
+through untouched, the folder must hold nothing else, stderr must be the program's one
+line, and every process of the run (its ranks and its sweeper) must be gone.
+"""
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import PYTHON, REPO, mpirun_prefix
+
+from app.launch import launch_environment
+
+SMALL_WAVE = ["--scene", "ex5", "--t-end", "10.01", "--elements", "11"]
+WAVE_PATHS = {  # the options of each path of app.wave
+    "tensor": ["--assembly", "tensor"],
+    "spacetime": ["--assembly", "spacetime"],
+    "slabs": ["--assembly", "spacetime", "--slabs", "4"],
+    "newmark": ["--method", "newmark"],
+    "gauss": ["--method", "gauss"],
+    "adapt": ["--adapt", "--slabs", "4"],
+    "adapt-spacetime": ["--adapt", "--slabs", "4", "--assembly", "spacetime"],
+}
+PHASES = ["mesh", "compile", "assemble", "solve", "postprocess", "output"]
+# Within 2 s of the signal (the issue's bound). A serial run is ended by the kernel at once;
+# mpirun sends its ranks SIGTERM one second after the signal (Open MPI 4: SIGCONT, then
+# SIGTERM 1 s later, SIGKILL 2 s later), so the ranks' end is measured from that second.
+SECONDS = 2.0
+
+
+def descendants(pid):
+    """Every process whose chain of parents leads to ``pid`` (from /proc)."""
+    parents = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def interrupt(tmp_path, command, phase, sig=signal.SIGINT, ranks=None, wait=60, env=()):
+    """Start ``command`` (a program's words, its JSON into ``tmp_path``), signal it once it
+    is in ``phase``; returns (exit code, seconds to end, stderr, what the folder holds)."""
+    report = tmp_path / "r.json"
+    report.write_text('{"old": true}\n')
+    flag = tmp_path.parent / f"{tmp_path.name}.flag"
+    words = [PYTHON, "-m", *command, "--json", str(report), "--overwrite"]
+    if ranks is not None:
+        words = mpirun_prefix(ranks) + words
+    env = launch_environment(PYTHONPATH=str(REPO), PWR_PAUSE_IN=f"{phase}:{flag}:{wait}",
+                             OMPI_MCA_rmaps_base_oversubscribe="1", **dict(env))
+    run = subprocess.Popen(words, cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not flag.exists():
+        if run.poll() is not None:
+            pytest.fail(f"ended before {phase}: {run.returncode} {run.stderr.read()}")
+        assert time.monotonic() < deadline, f"never reached {phase}"
+        time.sleep(0.02)
+    time.sleep(0.05 if wait else 0.3)  # in the pause, or 0.3 s into the phase's own work
+    processes = descendants(run.pid)
+    start = time.monotonic()
+    run.send_signal(sig)
+    try:
+        err = run.communicate(timeout=30)[1]
+    except subprocess.TimeoutExpired:
+        os.killpg(run.pid, signal.SIGKILL)
+        pytest.fail(f"still running 30 s after {sig.name} in {phase}")
+    seconds = time.monotonic() - start
+    flag.unlink()
+    left = [p for p in processes if alive(p)]
+    end = time.monotonic() + SECONDS
+    while left and time.monotonic() < end:
+        time.sleep(0.05)
+        left = [p for p in left if alive(p)]
+    assert not left, f"processes left after {sig.name} in {phase}: {left}"
+    return run.returncode, seconds, err, sorted(p.name for p in tmp_path.iterdir())
+
+
+def assert_clean_end(result, sig, prog, ranks=None):
+    code, seconds, err, left = result
+    if ranks is None:
+        assert code == -sig, (code, err)  # the shell's 128 + n: 130 or 143
+        assert seconds < SECONDS, seconds
+    else:
+        assert code != 0, err  # Open MPI's mpirun answers a signal with its own 1
+        assert seconds < 1.0 + SECONDS, seconds
+    assert err.splitlines() == [f"/usr/bin/python3 -m {prog}: interrupted"], err
+    assert left == ["r.json"], left
+
+
+@pytest.mark.parametrize("path,phase", [
+    *[("tensor", phase) for phase in PHASES],
+    *[("spacetime", phase) for phase in ["mesh", "compile", "assemble", "coupling", "solve",
+                                        "output"]],
+    ("slabs", "solve"), ("slabs", "output"),
+    ("newmark", "solve"), ("gauss", "assemble"), ("gauss", "solve"),
+    ("adapt", "mesh"), ("adapt", "solve"), ("adapt", "output"),
+    ("adapt-spacetime", "solve"),
+])
+def test_ctrl_c_ends_every_phase_of_every_wave_path_at_once(tmp_path, path, phase):
+    result = interrupt(tmp_path, ["app.wave", *SMALL_WAVE, *WAVE_PATHS[path]], phase)
+    assert_clean_end(result, signal.SIGINT, "app.wave")
+    assert (tmp_path / "r.json").read_text() == '{"old": true}\n'
+
+
+@pytest.mark.parametrize("phase", ["mesh", "compile", "assemble", "solve", "output"])
+def test_sigterm_ends_the_ode_program_at_once(tmp_path, phase):
+    result = interrupt(tmp_path, ["app.oscillator", "--scene", "ex1"], phase,
+                       sig=signal.SIGTERM)
+    assert_clean_end(result, signal.SIGTERM, "app.oscillator")
+    assert (tmp_path / "r.json").read_text() == '{"old": true}\n'
+
+
+@pytest.mark.parametrize("path,phase", [("tensor", "compile"), ("spacetime", "output")])
+def test_sigterm_ends_a_wave_run_at_once(tmp_path, path, phase):
+    result = interrupt(tmp_path, ["app.wave", *SMALL_WAVE, *WAVE_PATHS[path]], phase,
+                       sig=signal.SIGTERM)
+    assert_clean_end(result, signal.SIGTERM, "app.wave")
+
+
+def test_a_long_factorization_does_not_swallow_ctrl_c(tmp_path):
+    """The report's case: 0.3 s into the whole-domain solve, inside MUMPS (a solve of
+    several seconds), the run ends at once; Python's own handler waited for the factor."""
+    long_solve = ["app.wave", "--scene", "ex5", "--nx", "300", "--degree", "2", "--elements",
+                  "300", "--t-end", "20", "--assembly", "spacetime", "--stabilization",
+                  "projection"]
+    result = interrupt(tmp_path, long_solve, "solve", wait=0)
+    assert_clean_end(result, signal.SIGINT, "app.wave")
+
+
+def test_a_signal_inside_a_compile_leaves_the_jit_cache_usable(tmp_path):
+    """Ended 0.3 s into a cold FFCx compile (of a private cache), the run's next start
+    compiles and runs as usual: no unfinished cache entry for it to wait on."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    command = ["app.wave", *SMALL_WAVE, "--assembly", "spacetime", "--degree", "3",
+               "--stabilization", "projection"]
+    env = {"XDG_CACHE_HOME": str(cache)}
+    result = interrupt(out, command, "compile", wait=0, env=env)
+    assert_clean_end(result, signal.SIGINT, "app.wave")
+    start = time.monotonic()
+    again = subprocess.run([PYTHON, "-m", *command, "--quiet"], cwd=REPO, text=True,
+                           capture_output=True, timeout=120,
+                           env=launch_environment(PYTHONPATH=str(REPO), **env))
+    assert again.returncode == 0 and again.stderr == "", again.stderr
+    assert time.monotonic() - start < 60
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("command,phase,sig", [
+    (["app.wave", *SMALL_WAVE, "--assembly", "tensor"], "solve", signal.SIGINT),
+    (["app.wave", *SMALL_WAVE, "--assembly", "spacetime"], "compile", signal.SIGTERM),
+    (["app.wave", *SMALL_WAVE, "--assembly", "spacetime", "--slabs", "4"], "output",
+     signal.SIGINT),
+    (["app.oscillator", "--scene", "ex1", "--elements", "40"], "solve", signal.SIGINT),
+], ids=["tensor-solve", "spacetime-compile", "slabs-output", "ode-solve"])
+def test_a_signal_to_mpirun_ends_every_rank_and_leaves_nothing(tmp_path, command, phase, sig):
+    result = interrupt(tmp_path, command, phase, sig=sig, ranks=2)
+    assert_clean_end(result, sig, command[0], ranks=2)
+    assert (tmp_path / "r.json").read_text() == '{"old": true}\n'
+
+
+def test_ctrl_c_in_a_users_own_process_is_a_keyboard_interrupt_that_leaves_nothing(
+        tmp_path, monkeypatch, capsys):
+    """As a library (run_cli in someone's process, not a program), Ctrl-C stays Python's
+    KeyboardInterrupt: the run removes its staging folder on the way out and returns 130."""
+    import app.timing
+    from app import wave
+    from app.options import run_cli
+
+    def ctrl_c_in_solve(name):
+        if name == "solve":
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(app.timing, "_pause_if_asked", ctrl_c_in_solve)
+    argv = [*SMALL_WAVE, "--json", str(tmp_path / "r.json"), "--quiet"]
+    assert run_cli(wave.PROG, wave.main, argv) == 130
+    assert capsys.readouterr().err == "/usr/bin/python3 -m app.wave: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # left as it was
+
+
+def test_a_new_output_folder_goes_with_the_run(tmp_path):
+    """An output folder the run made (``--json new/r.json``) is removed with its staging
+    folder when a signal ends the run."""
+    flag = tmp_path / "flag"
+    run = subprocess.Popen([PYTHON, "-m", "app.wave", *SMALL_WAVE, "--json",
+                            str(tmp_path / "new" / "r.json")], cwd=REPO,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                           env=launch_environment(PYTHONPATH=str(REPO),
+                                                  PWR_PAUSE_IN=f"solve:{flag}"))
+    deadline = time.monotonic() + 60
+    while not flag.exists():
+        assert run.poll() is None and time.monotonic() < deadline, run.stderr.read()
+        time.sleep(0.02)
+    assert (tmp_path / "new").is_dir()
+    run.send_signal(signal.SIGTERM)
+    run.communicate(timeout=30)
+    assert run.returncode == -signal.SIGTERM
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["flag"]
+
+
+# A program that commits three outputs and sends itself SIGINT during the first move.
+COMMIT_CUT = """
+import os, signal, sys
+from mpi4py import MPI
+import app.output as output
+from app.interrupts import as_program
+as_program("commit")
+files = output.RunFiles({"a": [sys.argv[1]], "b": [sys.argv[2]], "c": [sys.argv[3]]},
+                        MPI.COMM_WORLD)
+for path in sys.argv[1:]:
+    files.stage(path).write_text("new")
+move = output._move
+def move_and_signal(source, target, overwrite):
+    move(source, target, overwrite)
+    os.kill(os.getpid(), signal.SIGINT)
+output._move = move_and_signal
+files.commit()
+print("not reached", file=sys.stderr)
+"""
+
+
+def test_a_signal_during_the_commit_waits_for_its_end(tmp_path):
+    """SIGINT during the moves into place ends the run once every output is there: all of
+    them new, none missing, no staging folder, and the process ended by the signal."""
+    names = [str(tmp_path / f"{key}.csv") for key in "abc"]
+    run = subprocess.run([PYTHON, "-c", COMMIT_CUT, *names], cwd=REPO, text=True,
+                         capture_output=True, timeout=60,
+                         env=launch_environment(PYTHONPATH=str(REPO)))
+    assert run.returncode == -signal.SIGINT, run.stderr
+    assert "not reached" not in run.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.csv", "c.csv"]
+    assert all(Path(name).read_text() == "new" for name in names)
