@@ -152,9 +152,10 @@ def check_dimension(values):
         raise InputError("exact", "'reflections' is d'Alembert's solution in one space "
                                   "dimension: give the exact solution as an expression")
     if values["depth"] is not None and values["method"] == "pwr" and \
-            values["assembly"] != "tensor":
+            values["assembly"] == "spacetime":
         raise InputError("depth", "the box has no space-time mesh (DOLFINx has no 4D cells): "
-                                  "use --assembly tensor, --method newmark or --method gauss")
+                                  "use --assembly auto or tensor, --method newmark or "
+                                  "--method gauss")
 
 
 COMPATIBILITY = 1e-4  # u0 and a side's data at t0 may differ by this much of their scale

@@ -30,8 +30,8 @@ OPTIONS = [
     Option("ny", "int", "number of elements in y (with --height; no default)", minimum=1,
            exclusive_minimum=False),
     Option("depth", "float", "depth D: three space dimensions, the box [0, L] x [0, H] x "
-                             "[0, D] of hexahedra (needs --height, --ny and --nz; --method "
-                             "newmark, gauss or --assembly tensor)", minimum=0.0,
+                             "[0, D] of hexahedra (needs --height, --ny and --nz; the tensor "
+                             "path, auto's, or --method newmark or gauss)", minimum=0.0,
            smallest=SMALLEST),
     Option("nz", "int", "number of elements in z (with --depth; no default)", minimum=1,
            exclusive_minimum=False),
@@ -175,8 +175,11 @@ OPTIONS = [
     Option("assembly", "choice", "how PWR is assembled: spacetime (the (x, t) mesh), tensor "
                                  "(the semi-discrete system, one time element after another, "
                                  "decoupled in time), or auto: tensor wherever the problem "
-                                 "separates (the built-in form, no --mesh, --slabs, "
-                                 "--petsc-option, or --handoff other than weak)", "auto",
+                                 "separates (the built-in form, no --mesh of quadrilaterals, "
+                                 "--slabs, --petsc-option, or --handoff other than weak) or "
+                                 "only the tensor path runs the rest (the box, other mesh "
+                                 "files, --energy, --checkpoint, --restart, --solver amg, ...)",
+           "auto",
            choices=("auto", "spacetime", "tensor")),
     Option("stages", "choice", "stages s of --method gauss (order 2s; default: the degree)",
            choices=(1, 2, 3)),

@@ -144,7 +144,8 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
     # the box (issue 19)
     (lambda d: ["--depth", "1", "--nz", "2"], "depth"),
     (lambda d: ["--height", "1", "--ny", "2", "--depth", "1"], "depth"),
-    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1", "--nz", "2"], "depth"),
+    (lambda d: ["--height", "1", "--ny", "2", "--depth", "1", "--nz", "2", "--assembly",
+                "spacetime"], "depth"),  # auto takes the tensor path (issue 28)
     (lambda d: ["--nz", "2"], "nz"),
     (lambda d: ["--back", "0"], "back"),
     (lambda d: ["--height", "1", "--ny", "2", "--depth", "1e-39", "--nz", "100",

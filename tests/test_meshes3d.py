@@ -186,13 +186,13 @@ def dense_box_frequency(degree, cells, extent):
     return largest_frequency(u * v * ufl.dx, ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
 
 
-@pytest.mark.parametrize("path", ["tensor", "spacetime-refused"])
+@pytest.mark.parametrize("path", ["tensor", "auto", "spacetime-refused"])
 @pytest.mark.parametrize("factor", [0.99, 1.01])
 @pytest.mark.parametrize("degree", [1, 2])
 def test_3d_stability_guard_at_the_dense_largest_frequency(degree, factor, path, monkeypatch):
     """2 x 3 x 2 free cells of 0.5 x 0.4 x 0.25: time elements of 0.99 and 1.01 of the limit
-    over the dense largest frequency pass and are refused (--elements), on the tensor path;
-    the space-time path refuses the box itself (--depth)."""
+    over the dense largest frequency pass and are refused (--elements), on the tensor path
+    (asked for, or auto's); the space-time path refuses the box itself (--depth)."""
     import types
 
     from app import wave
@@ -202,13 +202,13 @@ def test_3d_stability_guard_at_the_dense_largest_frequency(degree, factor, path,
     h = factor * LIMITS[degree] / dense_box_frequency(degree, cells, extent)
     argv = [*box(None, degree, sides=(), extent=extent, cells=cells), "--u0", "0",
             "--t-end", 9.5 * h, "--elements", 10, "--dt-first", h / 2, "--quiet"]
-    argv += ["--assembly", "tensor"] if path == "tensor" else []
+    argv += ["--assembly", path.partition("-")[0]]
     try:
         execute([str(a) for a in argv])
         refused = None
     except InputError as error:
         refused = error.key
-    expected = "depth" if path != "tensor" else None if factor < 1 else "elements"
+    expected = "depth" if path == "spacetime-refused" else None if factor < 1 else "elements"
     assert refused == expected
 
 
@@ -224,7 +224,8 @@ def refusal(argv, capsys):
     (["--len", 4], "unrecognized arguments: --len"),
     (["--depth", 1, "--nz", 2], "--depth: three space dimensions need --height"),
     (["--height", 1, "--ny", 2, "--depth", 1], "--depth: three space dimensions need --nz"),
-    (["--height", 1, "--ny", 2, "--depth", 1, "--nz", 2], "--depth: the box has no space-time"),
+    (["--height", 1, "--ny", 2, "--depth", 1, "--nz", 2, "--assembly", "spacetime"],
+     "--depth: the box has no space-time"),
     (["--nz", 2], "--nz: is for three space dimensions"),
     (["--front", 0], "--front: is a side of the box"),
     (["--height", 1, "--ny", 2, "--u0", "z"], "--u0"),
@@ -241,6 +242,7 @@ def test_a_triangle_file_on_the_space_time_path_is_refused(tmp_path, capsys):
     line = refusal(["--mesh", mesh, "--assembly", "spacetime"], capsys)
     assert "--mesh" in line and "triangle cells" in line and "--assembly tensor" in line
     line = refusal(["--mesh", mesh, "--handoff", "residual"], capsys)
+    assert line.partition(": error: ")[2].startswith("--handoff: needs the space-time path")
     assert "--mesh" in line and "triangle cells" in line and "--handoff residual" in line
 
 

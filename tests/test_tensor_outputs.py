@@ -146,13 +146,15 @@ def test_auto_takes_spacetime_for_a_mesh_file(tmp_path):
     path = gmsh_rectangle(tmp_path / "r.msh", nx=3, ny=2)
     _, result = execute(["--mesh", str(path), "--elements", 20, "--t-end", 1, "--quiet"])
     assert result.report["assembly"] == "spacetime"
-    assert result.report["assembly_reason"] == "auto: a mesh file of quadrilaterals (--mesh)"
+    assert result.report["assembly_reason"] == "auto: a mesh file of quadrilaterals (--mesh); " \
+                                               f"2D, the quadrilateral cells of {path}"
 
 
 @pytest.mark.parametrize("script, argv, reason", [
-    ("klein_gordon", FAST, "auto: a script's own space-time forms"),
+    ("klein_gordon", FAST, "auto: a script's own space-time forms; 1D, a uniform mesh in x"),
     ("elastodynamics", ["--nx", 2, "--ny", 2, "--height", 1, "--elements", 10, "--t-end",
-                        0.5, "--quiet"], "auto: a script's own problem"),
+                        0.5, "--quiet"], "auto: a script's own problem; 2D, a uniform mesh in "
+                                         "(x, y)"),
 ])
 def test_auto_takes_spacetime_for_a_scripts_forms_or_problem(tmp_path, script, argv, reason):
     path = tmp_path / "r.json"
