@@ -172,8 +172,9 @@ def _decide(values, assembly, reason) -> None:
 def _refuse_both(hard, only) -> None:
     """One line naming the option that needs the space-time path (``hard``: key, reason)
     and the part of the run (``only``) that needs the tensor path."""
-    raise InputError(hard[0], f"needs the space-time path ({hard[1]}), but {only[1]}: no "
-                              "path runs both; drop one")
+    said = "" if hard[1] == f"--{hard[0].replace('_', '-')}" else f" ({hard[1]})"
+    raise InputError(hard[0], f"needs the space-time path{said}, but {only[1]}: no path "
+                              "runs both; drop one")
 
 
 def check_adapt(values, custom_forms=False, problem=None) -> None:
