@@ -143,10 +143,12 @@ def reference_element(cell, degree):
 
 
 def function_space(mesh, element):
-    """A DOLFINx function space on ``mesh`` for a UFL element."""
-    if hasattr(fem, "functionspace"):  # 0.7 and newer
-        return fem.functionspace(mesh, element)
-    return fem.FunctionSpace(mesh, element)
+    """A DOLFINx function space on ``mesh`` for a UFL element (0.5 compiles its element and
+    DOF layout with FFCx: a signal then leaves the JIT cache as :func:`compile_forms` does)."""
+    with cleaned_on_signal(_unfinished_entries_failed({})):
+        if hasattr(fem, "functionspace"):  # 0.7 and newer
+            return fem.functionspace(mesh, element)
+        return fem.FunctionSpace(mesh, element)
 
 
 def compile_forms(forms, jit_options=None):

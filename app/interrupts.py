@@ -50,6 +50,8 @@ watched = [0] + ([wake] if wake >= 0 else [])
 
 
 def speak():
+    if not line or (note and os.path.exists(note)):
+        return  # no line on this rank, or another rank aborted the run on purpose
     try:
         print(line, file=sys.stderr, flush=True)
     except OSError:
@@ -68,7 +70,7 @@ while True:
         if not data:
             watched.remove(wake)
         elif signal.SIGTERM in data and deadline is None and not ended:
-            if line and not spoken:
+            if not spoken:
                 speak()
                 spoken = True
             deadline = time.monotonic() + grace
@@ -85,8 +87,7 @@ while True:
                 paths.pop(path[0], None)
             else:
                 paths[path[0]] = word
-aborted = bool(note) and os.path.exists(note)
-if not ended and line and not aborted and not spoken:
+if not ended and not spoken:
     speak()  # first: mpirun exits a moment after its ranks, and its stderr with it
 for path, kind in reversed(list(paths.items())):
     if kind == "+tree":
@@ -96,7 +97,7 @@ for path, kind in reversed(list(paths.items())):
             os.rmdir(path)
         except OSError:
             pass
-if aborted:
+if note:
     try:
         os.unlink(note)
     except OSError:

@@ -154,23 +154,38 @@ def test_a_long_factorization_does_not_swallow_ctrl_c(tmp_path):
 
 
 def test_a_signal_inside_a_compile_leaves_the_jit_cache_usable(tmp_path):
-    """Ended 0.3 s into a cold FFCx compile (of a private cache), the run's next start
+    """Ended while the C compiler runs (a stand-in that waits, as CC: the compile of a
+    cold private cache), the run ends at once, its compiler with it, and the next start
     compiles and runs as usual: no unfinished cache entry for it to wait on."""
-    cache = tmp_path / "cache"
+    cache, out = tmp_path / "cache", tmp_path / "out"
     cache.mkdir()
-    out = tmp_path / "out"
     out.mkdir()
-    command = ["app.wave", *SMALL_WAVE, "--assembly", "spacetime", "--degree", "3",
-               "--stabilization", "projection"]
-    env = {"XDG_CACHE_HOME": str(cache)}
-    result = interrupt(out, command, "compile", wait=0, env=env)
-    assert_clean_end(result, signal.SIGINT, "app.wave")
+    started = tmp_path / "cc.pid"
+    compiler = tmp_path / "slow-cc"
+    compiler.write_text(f"#!/bin/sh\necho $$ > {started}\nexec sleep 60\n")
+    compiler.chmod(0o755)
+    command = [PYTHON, "-m", "app.wave", *SMALL_WAVE, "--assembly", "spacetime", "--json",
+               str(out / "r.json")]
+    run = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True,
+                           env=launch_environment(PYTHONPATH=str(REPO), CC=str(compiler),
+                                                  XDG_CACHE_HOME=str(cache)))
+    deadline = time.monotonic() + 120
+    while not started.exists() or not started.read_text().strip():
+        assert run.poll() is None and time.monotonic() < deadline, run.stderr.read()
+        time.sleep(0.02)
     start = time.monotonic()
-    again = subprocess.run([PYTHON, "-m", *command, "--quiet"], cwd=REPO, text=True,
+    run.send_signal(signal.SIGINT)
+    err = run.communicate(timeout=30)[1]
+    assert run.returncode == -signal.SIGINT and time.monotonic() - start < SECONDS, err
+    assert err.splitlines() == ["/usr/bin/python3 -m app.wave: interrupted"], err
+    assert not alive(int(started.read_text())), "the compiler outlived the run"
+    assert list(out.iterdir()) == []
+    again = subprocess.run(command[:-2] + ["--quiet"], cwd=REPO, text=True,
                            capture_output=True, timeout=120,
-                           env=launch_environment(PYTHONPATH=str(REPO), **env))
+                           env=launch_environment(PYTHONPATH=str(REPO),
+                                                  XDG_CACHE_HOME=str(cache)))
     assert again.returncode == 0 and again.stderr == "", again.stderr
-    assert time.monotonic() - start < 60
 
 
 @pytest.mark.mpi
@@ -259,3 +274,35 @@ def test_a_signal_during_the_commit_waits_for_its_end(tmp_path):
     assert "not reached" not in run.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.csv", "c.csv"]
     assert all(Path(name).read_text() == "new" for name in names)
+
+
+# Rank 1 fails on its own while rank 0 waits for it: run_cli aborts the job from rank 1.
+ONE_RANK_FAILS = """
+import sys
+from mpi4py import MPI
+from app.options import run_program
+
+def main(argv):
+    if MPI.COMM_WORLD.rank == 1:
+        raise RuntimeError("rank 1 alone")
+    MPI.COMM_WORLD.barrier()
+
+sys.exit(run_program("one-rank-fails", main, []))
+"""
+
+
+@pytest.mark.mpi
+def test_ranks_ended_by_another_ranks_abort_are_not_called_interrupted(tmp_path):
+    """Rank 0, ended by mpirun after rank 1's MPI_Abort, was not interrupted by anyone:
+    its sweeper prints no line (rank 1 left a note before aborting), and the note goes."""
+    run = subprocess.run(mpirun_prefix(2) + [PYTHON, "-c", ONE_RANK_FAILS], cwd=REPO,
+                         text=True, capture_output=True, timeout=120,
+                         env=launch_environment(PYTHONPATH=str(REPO), TMPDIR=str(tmp_path),
+                                                OMPI_MCA_rmaps_base_oversubscribe="1"))
+    assert run.returncode != 0
+    assert "RuntimeError: rank 1 alone" in run.stderr
+    assert "interrupted" not in run.stderr, run.stderr
+    deadline = time.monotonic() + 5  # the sweeper removes the note once rank 0 has ended
+    while list(tmp_path.glob("pwr-abort-*")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert list(tmp_path.glob("pwr-abort-*")) == []
