@@ -1,5 +1,6 @@
 """Shared helpers: running the command-line programs (serial or under mpirun) as a user would."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,20 @@ from app.launch import launch_environment
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
+# A child's module path: the repository, then this run's own PYTHONPATH (tools/ulp_jitter under
+# `make test-jitter`, so that the programs the tests start are jittered too).
+CHILD_PYTHONPATH = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+
+# Round-off units for tolerances that must hold on any CPU (docs/development.md, "Tests on any
+# CPU"). EPS: the spacing of doubles at 1, so one ulp of y is at most EPS * |y|. NUMPY_ULP:
+# how far numpy's float64 transcendental functions may be from the true value on any of its
+# SIMD paths: numpy's own accuracy test allows 4 ulp for sin, cos, tan and 2-3 for exp, log,
+# arcsin, ... (numpy/core/tests/data/umath-validation-set-*.csv, column ulperrortol).
+# LIBM_ULP: glibc's sin, exp, log, pow (math.*, Python's **, FFCx's compiled kernels) are
+# within 1 ulp. So numpy and libm agree to NUMPY_ULP + LIBM_ULP = 5 ulp per call.
+EPS = float(np.finfo(float).eps)
+NUMPY_ULP = 4
+LIBM_ULP = 1
 
 
 def mpirun_prefix(ranks):
@@ -28,7 +43,7 @@ def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
     command = [PYTHON, "-m", module, *map(str, args)]
     if ranks is not None:
         command = mpirun_prefix(ranks) + command
-    env = launch_environment(PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
+    env = launch_environment(PYTHONPATH=CHILD_PYTHONPATH, OMPI_MCA_rmaps_base_oversubscribe="1")
     return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
                           env=env)
 

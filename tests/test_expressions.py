@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from app.expressions import FUNCTIONS, ExpressionError, parse
+from tests.conftest import EPS, LIBM_ULP, NUMPY_ULP
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -18,6 +19,9 @@ from app.expressions import FUNCTIONS, ExpressionError, parse
 ])
 def test_numpy_values_match_the_formula(text, expected):
     t = np.linspace(0.0, 3.0, 13)
+    # Both sides call the same numpy functions (same bits on any CPU); only the order of the
+    # at most 8 roundings between them may differ, on terms up to cosh(3) = 10 in size:
+    # 8 * 10 * EPS / 2 = 9e-15 absolute.
     assert np.allclose(parse(text, ("t",)).evaluate(t=t), expected(t), rtol=1e-14, atol=1e-14)
 
 
@@ -143,13 +147,17 @@ def test_a_long_fourier_series_in_every_view():
     from app.expression_tree import GeneratorTooLarge
 
     t = np.linspace(0.0, 3.0, 7)
+    # Sums of the 2000 terms in another order (and UFL's with math.sin, not numpy's): at most
+    # 2000 roundings of partial sums and 5 ulp per sin, each relative to sum 1/k^2 = pi^2/6.
+    # Far under the effect: one term dropped or doubled moves the sum by 1/2000^2 = 2.5e-7.
+    bound = (FOURIER + NUMPY_ULP + LIBM_ULP) * EPS * np.pi**2 / 6  # 7e-13
     series = parse(fourier("t"), ("t",))
-    assert np.allclose(series.evaluate(t=t), fourier_numpy(t), rtol=0, atol=1e-14)
+    assert np.allclose(series.evaluate(t=t), fourier_numpy(t), rtol=0, atol=bound)
     folded = parse(fourier("0.7"), ()).constant_value()
-    assert folded == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
+    assert folded == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=bound)
     domain = coordinate_domain("interval", 1)
     value = series.to_ufl(t=ufl.SpatialCoordinate(domain)[0])((0.7,))
-    assert value == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=1e-14)
+    assert value == pytest.approx(fourier_numpy(0.7)[0], rel=0, abs=bound)
     assert series.frequency("t") == FOURIER
     with pytest.raises(GeneratorTooLarge, match=f"{2 * FOURIER} dimensions"):
         series.exponential_polynomial("t")
@@ -177,11 +185,18 @@ def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
     for _ in range(MAX_DEPTH - 1):
         expected = np.array([math.sin(value) for value in expected])
     deepest = parse(nested(MAX_DEPTH), ("t",))
-    assert np.allclose(deepest.evaluate(t=points), expected, rtol=1e-15, atol=0)
+    # numpy's sin against libm's: 5 ulp apart per call, and d(log sin x)/d(log x) = x cot x
+    # <= 1, so relative errors add along the chain: rtol = 5 n EPS (1.1e-13 at n = 100). The
+    # effect (one level more or less) is 1/(2n) = 5e-3 relative.
+    chain = (NUMPY_ULP + LIBM_ULP) * MAX_DEPTH * EPS
+    assert np.allclose(deepest.evaluate(t=points), expected, rtol=chain, atol=0)
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, 1, [0.0, 1.0])
     form = compile_forms({"f": deepest.to_ufl(t=ufl.SpatialCoordinate(mesh)[0])
                           * ufl.dx(metadata={"quadrature_degree": 4})})["f"]
-    assert dolfinx.fem.assemble_scalar(form) == pytest.approx(weights @ expected, rel=1e-14)
+    # FFCx's kernel calls libm's sin, as math.sin does, but another compiler or glibc may
+    # round differently: the chain's bound, plus the 3-point quadrature sum (a few EPS).
+    assert dolfinx.fem.assemble_scalar(form) == pytest.approx(weights @ expected,
+                                                              rel=chain + 8 * EPS)
     for text in (nested(MAX_DEPTH + 1), "-" * 1000 + "t", "t" + "**t" * 3000):
         with pytest.raises(ExpressionError) as info:
             parse(text, ("t",))
@@ -199,11 +214,16 @@ def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
 
     assert parse("sqrt(t)*sin(t)", ("t",)).frequency("t") is None
     expression = parse(text, ("t",))
+    # the tree's figure: sums and maxima of the decimal coefficients, no transcendental
+    # function; a handful of roundings, well under 1e-14 on any CPU
     assert expression.frequency("t") == pytest.approx(omega, rel=1e-14)
     try:
         S = expression.exponential_polynomial("t")[0]
     except GeneratorTooLarge:  # sin(t)**8*cos(2*t)**8: 65536 rows, only the tree's figure
         return
+    # LAPACK's eigenvalues of a generator of at most ~100 rows, norm ~ omega <= 24: backward
+    # error ~ n ||S|| EPS = 5e-13 whatever the BLAS; these S are normal (rotations), so the
+    # eigenvalues are as well conditioned as that
     assert np.abs(np.linalg.eigvals(S).imag).max() == pytest.approx(omega, abs=1e-12)
 
 
@@ -229,7 +249,10 @@ def test_min_max_and_conditional_in_numpy(text, expected):
     """numpy's view point by point against Python's own min, max and ternary."""
     t = np.linspace(0.0, 3.0, 25)  # every kink and threshold is one of the points
     values = parse(text, ("t",)).evaluate(t=t)
-    assert np.array_equal(values, [expected(s) for s in t])
+    # The same IEEE operations in the same order: exact, except the first case's **3, which is
+    # numpy's power against libm's pow: 5 ulp. A wrong branch or kink is O(0.1).
+    assert np.allclose(values, [expected(s) for s in t], rtol=(NUMPY_ULP + LIBM_ULP) * EPS,
+                       atol=0)
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -254,4 +277,5 @@ def test_min_max_and_conditional_compile_in_ufl(text, expected):
     expression = parse(text, ("t",))
     form = compile_forms({"f": expression.to_ufl(t=ufl.SpatialCoordinate(mesh)[0])
                           * ufl.dx(metadata={"quadrature_degree": 2})})["f"]
+    # exact quadrature; 40 cells' contributions summed: 40 roundings of at most 1 -> 9e-15
     assert dolfinx.fem.assemble_scalar(form) == pytest.approx(expected, rel=0, abs=1e-14)
