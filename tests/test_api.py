@@ -17,7 +17,7 @@ import pytest
 
 from app.errors import InputError
 from app.wave import solve
-from tests.conftest import run_module
+from tests.conftest import EPS, run_module
 
 L, NX, ALPHA = 1.0, 8, 1.5
 MODE = dict(length=L, nx=NX, degree=1, alpha=ALPHA, u0="sin(pi*x)", left=0, right=0,
@@ -70,9 +70,12 @@ def test_probe_follows_the_discrete_standing_mode(path, tmp_path):
                   **MODE, **path)
     header, table = read_table(out)
     assert header == ["t", "u(x=0.3)", "u(x=0.5)"]
+    # the axis by the test's arithmetic and the app's: a few roundings of levels <= 1 apart
+    # (one ulp 2.2e-16), no transcendental function; the effect (a shifted axis) is >= 1e-5
     assert np.allclose(table[:, 0], axis_levels(1.0, 400, 1e-5), rtol=0, atol=1e-14)
     error = np.abs(table[:, 1] - mode_at_probe(table[:, 0])).max()
     assert error < 1e-4
+    # exact by construction: the CSV holds repr() of the same doubles (it round-trips)
     assert np.array_equal(found.probes, table[:, 1:]) and np.array_equal(found.levels,
                                                                            table[:, 0])
 
@@ -84,9 +87,11 @@ def test_solve_returns_functions_and_levels_of_the_run(assembly):
     found = solve(t_end=0.5, elements=20, assembly=assembly, **{**MODE, "degree": 2})
     x = found.u.function_space.tabulate_dof_coordinates()[:, 0]
     order = np.argsort(x)
+    # exact by construction: the Functions hold copies of the final arrays (no arithmetic)
     assert np.array_equal(found.u.x.array[order], found.result.u_final[0])
     assert np.array_equal(found.v.x.array[order], found.result.v_final)
     vertices = axis_levels(0.5, 20)
+    # levels <= 0.5 by a different sequence of at most ~8 roundings (ulp 1.1e-16 there)
     assert np.allclose(found.levels[::2], vertices, rtol=0, atol=1e-15)
     assert np.allclose(found.levels[1::2], (vertices[:-1] + vertices[1:]) / 2, rtol=0,
                        atol=1e-15)
@@ -114,8 +119,13 @@ def test_energy_is_the_numpy_energy_of_the_state(path, conserved, tmp_path):
     _, state = read_table(final)
     for row, (u, v) in ((0, (u0, v0)), (-1, (state[:, 1], state[:, 2]))):
         expected = [v @ M @ v / 2, u @ K @ u / 2]
+        # dolfinx's M, K (FFCx quadrature, a few ulp per entry) and its sums against numpy's:
+        # ~30 roundings each, relative to sum |u_i K_ij u_j| <= 26 u'Ku for sin(pi x) on 8
+        # cells (4 / (pi h)^2): 30 * 26 * EPS = 2e-13 worst case; any BLAS
         assert np.allclose(table[row, 1:3], expected, rtol=1e-12, atol=0)
-    assert np.allclose(table[:, 3], table[:, 1] + table[:, 2], rtol=1e-15, atol=0)
+    # energy = kinetic + potential is one addition, correctly rounded in any order (<= EPS/2);
+    # a missing 1/2 or a term dropped is O(1)
+    assert np.allclose(table[:, 3], table[:, 1] + table[:, 2], rtol=EPS, atol=0)
     if conserved is not None:
         assert np.ptp(table[:, 3]) < conserved * table[0, 3]
 
@@ -130,7 +140,8 @@ def test_pwr_energy_stays_within_its_stated_bound(stabilization, tmp_path):
                   stabilization=stabilization, **{**MODE, "degree": 2})
     total = read_table(energy)[1][:, 3]
     assert len(total) == 401 and np.ptp(total) < 1e-3 * total[0]
-    assert np.allclose(found.energy.sum(axis=1), total, rtol=1e-15, atol=0)
+    # the same two columns summed again (one rounded addition, in whatever order numpy takes)
+    assert np.allclose(found.energy.sum(axis=1), total, rtol=EPS, atol=0)
 
 
 RESTARTED = dict(length=1.0, nx=6, degree=2, u0="sin(pi*x)", v0="x", left=0, right="sin(t)",
@@ -157,6 +168,7 @@ def test_a_run_split_in_two_by_restart_is_the_run(path, tmp_path):
         whole.v.x.array).max()
     joined = np.concatenate([first.probes, second.probes[1:]])
     assert np.abs(joined - whole.probes).max() < 1e-12 * size
+    # the restarted axis from the checkpoint's time: a few roundings of levels <= 1
     assert np.allclose(second.levels, whole.levels[15 * k:], rtol=0, atol=1e-14)
     assert second.report["restarted_at"] == middle
 
@@ -172,6 +184,9 @@ def test_initial_data_from_nodal_csv_files(tmp_path):
     base.pop("u0")
     by_files = solve(u0_file=data, v0_file=data, **base)
     by_expressions = solve(u0="sin(pi*x)", v0="3*x*(1-x)", **base)
+    # The data differ by numpy's sin against the app's evaluation (5 ulp of |u0| <= 1, 1e-15);
+    # 50 steps of the stable, energy-conserving Gauss solve carry that to u as it is, and to
+    # v times the largest frequency a sqrt(12)/h = 42: 5e-14. The CSV (%.18e) round-trips.
     assert np.allclose(by_files.u.x.array, by_expressions.u.x.array, rtol=0, atol=1e-14)
     assert np.allclose(by_files.v.x.array, by_expressions.v.x.array, rtol=0, atol=1e-13)
     rows[3, 0] += 1e-4  # a node a ten-thousandth of the length away is another node
