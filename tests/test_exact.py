@@ -19,18 +19,23 @@ def test_expm_of_a_rotation_generator_is_the_rotation():
     for s in (0.1, 3.0, 60.0):
         R = expm((A * s)[None])[0]
         expected = np.array([[np.cos(w * s), -np.sin(w * s)], [np.sin(w * s), np.cos(w * s)]])
+        # expm by scaling and squaring of ||A s|| <= 102: ~ ||A s|| x 7 squarings x EPS =
+        # 1.6e-13, numpy's cos, sin 4 ulp (measured 4e-15); a wrong angle is O(1)
         assert np.allclose(R, expected, atol=1e-12, rtol=0)
 
 
 def test_expm_of_a_nilpotent_matrix_is_its_finite_series():
     N = np.diag([1.0, 2.0, 3.0], k=1)
     expected = np.eye(4) + N + N @ N / 2 + N @ N @ N / 6
+    # entries <= 3, no transcendental function: ~15 roundings of them (1e-14); a term of the
+    # series dropped is >= 1
     assert np.allclose(expm(N[None])[0], expected, atol=1e-14, rtol=0)
 
 
 def test_free_fall_eq14():
     g, u0, v0 = 9.81, 10.0, 5.0
     u, v = linear_ode_solution(1.0, 0.0, 0.0, u0, v0, [force("-9.81")])(t)
+    # polynomials up to 7850 at t = 40: 1e-10 is 60 EPS of that, rtol 1e-13 450 EPS
     assert np.allclose(u[:, 0], -0.5 * g * t**2 + v0 * t + u0, rtol=1e-13, atol=1e-10)
     assert np.allclose(v[:, 0], -g * t + v0, rtol=1e-13, atol=1e-10)
 
@@ -39,6 +44,7 @@ def test_free_oscillation_eq19():
     m, k, u0, v0 = 2.0, 3.0, 0.7, -0.4
     w = np.sqrt(k / m)
     u, _ = linear_ode_solution(m, 0.0, k, u0, v0, [None])(t)
+    # phases up to w t = 49: expm's ~ 49 x 7 x EPS = 8e-14 and numpy's 4 ulp (measured 6e-15)
     assert np.allclose(u[:, 0], u0 * np.cos(w * t) + v0 / w * np.sin(w * t), atol=1e-12, rtol=0)
 
 
@@ -48,6 +54,8 @@ def test_damped_oscillation_eq21():
     zeta = c / (2 * m * wn)
     wd = wn * np.sqrt(1 - zeta**2)
     u, _ = linear_ode_solution(m, c, k, 0.0, v0, [None])(t)
+    # |u| <= 1 decaying: expm's ~ ||A t|| x EPS x e^(-zeta t) plus numpy's exp, sin (4 ulp):
+    # measured 5e-16; 1e-13 is far under a wrong zeta (O(1e-2))
     assert np.allclose(u[:, 0], v0 / wd * np.exp(-zeta * wn * t) * np.sin(wd * t), rtol=0,
                        atol=1e-13)
 
@@ -102,6 +110,7 @@ def test_the_generator_is_built_up_to_its_cap_and_refused_beyond():
     assert len(w0) == MAX_GENERATOR == 32
     t = np.linspace(0.0, 3.0, 7)
     values = np.array([c @ expm((S * s)[None])[0] @ w0 for s in t])
+    # a 32-row generator's expm at ||S t|| <= 15 and numpy's sin (4 ulp): measured 3.5e-16
     assert np.allclose(values, np.sin(t) ** 5, rtol=0, atol=1e-13)
     with pytest.raises(GeneratorTooLarge, match="64 dimensions"):
         linear_ode_solution(1.0, 0.0, 1.0, 0.0, 0.0, [force("sin(t)**3*cos(t)**3")])

@@ -40,12 +40,24 @@ def run(args, eps=1e-12, **extra):
     return execute(argv)
 
 
+# Two solvers of one discrete problem differ by round-off carried through 7-40 elements of
+# stable stepping and a whole-domain LU (MUMPS's condition estimate for 2d-q3: 2e4). Measured
+# spread of u over one-ulp perturbations of numpy's functions (tools/ulp_jitter, three seeds,
+# and the issue's jitter) at most 6e-11 of max|u| (2d-q3), 5e-12 elsewhere: 1e-9 is 17x over
+# it on any CPU. v is u's levels differentiated in time (a factor ~ k / dt against u's scale),
+# its spread 4-10x u's in every case (2d-q3: 5e-10 here, 8.4e-10 and 1.2e-9 jittered), so it
+# gets 10x u's. A wrong path (a level, a sign, a load weight) moves them by the time error,
+# >= 1e-6.
+STATE_RTOL = {"u_final": 1e-9, "v_final": 1e-8}
+
+
 def assert_same_state(reference, result):
-    """Final u and v to 1e-9 of max|u|, max|v|; the errors to 1e-6 relative (1e-12 abs)."""
+    """Final u and v to STATE_RTOL of max|u|, max|v|; the errors to 1e-6 relative (1e-12
+    abs)."""
     for key in ("u_final", "v_final"):
         a, b = getattr(reference, key), getattr(result, key)
         assert a.shape == b.shape
-        assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max(), key
+        assert np.abs(a - b).max() <= STATE_RTOL[key] * np.abs(a).max(), key
     for key in ("max_error_final", "max_error_final_vertices", "l2_error"):
         if key in reference.report:
             assert result.report[key] == pytest.approx(reference.report[key], rel=1e-6,

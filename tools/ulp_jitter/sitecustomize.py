@@ -16,6 +16,7 @@ Only attribute look-ups are affected: ``np.sin(x)`` and ``getattr(np, "sin")`` (
 app/expression_tree.py evaluates user expressions) are; ``x ** 3`` (the operator calls the
 power ufunc directly), math.sin and compiled code (UFL/FFCx kernels, PETSc) are not.
 
+PWR_ULP_JITTER_SEED=n (an integer, default 0) picks another quarter: another machine.
 Set PWR_ULP_JITTER=0 to switch it off with the folder still on the path, PWR_ULP_JITTER_VERBOSE=1
 to print a line to stderr when it is installed.  Python's own sitecustomize (Debian's, which
 this one shadows) is run afterwards.
@@ -30,11 +31,12 @@ JITTERED = ("sin", "cos", "tan", "exp", "expm1", "exp2", "log", "log1p", "log2",
             "arccosh", "arctanh", "power", "cbrt")
 _EXACT_EXPONENTS = (0.0, 1.0, 2.0, 0.5)
 _UINT = {2: "uint16", 4: "uint32", 8: "uint64"}
+_SEED = None  # PWR_ULP_JITTER_SEED: another choice of the quarter (another "CPU"); set by install
 
 
 def _selected(y, np):
     """Which outputs move (a quarter of the finite, non-trivial ones) and in which direction."""
-    bits = np.ascontiguousarray(y).view(_UINT[y.dtype.itemsize]).astype(np.uint64)
+    bits = np.ascontiguousarray(y).view(_UINT[y.dtype.itemsize]).astype(np.uint64) ^ _SEED
     with np.errstate(over="ignore"):
         mixed = (bits ^ (bits >> np.uint64(29))) * np.uint64(0x9E3779B97F4A7C15)
     pick = (mixed >> np.uint64(62)) == np.uint64(0)          # top two bits 00: one in four
@@ -96,6 +98,9 @@ class JitteredUfunc:
 
 def install():
     import numpy as np
+    global _SEED
+    _SEED = np.uint64(int(os.environ.get("PWR_ULP_JITTER_SEED", "0")) * 0x5851F42D4C957F2D
+                      % 2**64)
     for name in JITTERED:
         original = getattr(np, name, None)
         if isinstance(original, np.ufunc):
