@@ -14,6 +14,7 @@ CODENAME := $(shell . /etc/os-release 2>/dev/null && echo $$VERSION_CODENAME)
 OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
 
 .PHONY: help packages setup run test test-all test-other test-debian12 test-debian13 bench bench-quick \
+        test-simd test-jitter \
         bench-adaptive \
         figures mutate clean docs
 .PHONY: bench-tensor bench-scaling
@@ -23,6 +24,8 @@ help:
 	@echo "make test           set up, then run the test suite (serial and mpirun -n 2)"
 	@echo "make test-all       the test suite with the slow cases"
 	@echo "make test-other     the test suite in a chroot of the other Debian release ($(OTHER))"
+	@echo "make test-simd      the tests against other implementations with numpy's AVX-512 (or AVX2) off"
+	@echo "make test-jitter    the same tests with numpy's sin, exp, log, ... an ulp off (tools/ulp_jitter)"
 	@echo "make bench          all benchmarks into bench/results/ (about three hours on 2 cores)"
 	@echo "make bench-quick    the benchmarks at reduced sizes (a few minutes)"
 	@echo "make bench-adaptive adaptive against uniform slabs (bench/results/adaptive*)"
@@ -60,6 +63,21 @@ test: setup
 
 test-all: setup
 	$(PYTEST)
+
+# Issue 28: the tests that compare numpy with another implementation (libm, UFL, FFCx's
+# kernels, LAPACK, MUMPS) or hold tolerances near round-off, run with numpy on its other SIMD
+# path (test-simd: NPY_DISABLE_CPU_FEATURES from tools/simd_features.py, the AVX-512 features
+# this machine has, else the AVX2 ones, else none) or with its functions an ulp off
+# (test-jitter). docs/development.md, "Tests on any CPU". Under a minute each.
+CPU_TESTS := tests/test_expressions.py tests/test_api.py tests/test_exact.py tests/test_tensor.py
+test-simd: setup
+	@off="$$($(PYTHON) tools/simd_features.py)"; \
+	echo "test-simd: NPY_DISABLE_CPU_FEATURES=\"$$off\""; \
+	NPY_DISABLE_CPU_FEATURES="$$off" $(PYTHON) tools/simd_features.py --check && \
+	NPY_DISABLE_CPU_FEATURES="$$off" $(PYTEST) -q -m "not slow" $(CPU_TESTS)
+
+test-jitter: setup
+	PYTHONPATH=$(CURDIR)/tools/ulp_jitter PWR_ULP_JITTER_VERBOSE=1 $(PYTEST) -q -m "not slow" $(CPU_TESTS)
 
 test-other:
 	tools/debian-chroot.sh $(OTHER) make test

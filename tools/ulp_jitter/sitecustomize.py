@@ -10,8 +10,9 @@ and they disagree in the last bit for some inputs.  The choice is a hash of the 
 so the same input always gets the same answer in a run, as on a real machine.
 
 Outputs that every implementation returns exactly are left alone: 0, +-1 (sin 0, cos 0, exp 0,
-log 1, ...), inf and nan; numpy.power also with the exponents 0, 1, 2 and 0.5 (numpy's own fast
-paths for ``**``).  sqrt is correctly rounded everywhere (IEEE 754), so it is not jittered.
+log 1, ...), inf and nan.  numpy.power is jittered at every exponent: SVML's pow (AVX-512)
+differs from x*x for 28 % of np.power(x, 2.0), glibc's for 0.1 %.  sqrt is correctly rounded
+everywhere (IEEE 754), so it is not jittered.
 Only attribute look-ups are affected: ``np.sin(x)`` and ``getattr(np, "sin")`` (how
 app/expression_tree.py evaluates user expressions) are; ``x ** 3`` (the operator calls the
 power ufunc directly), math.sin and compiled code (UFL/FFCx kernels, PETSc) are not.
@@ -29,7 +30,6 @@ import sys
 JITTERED = ("sin", "cos", "tan", "exp", "expm1", "exp2", "log", "log1p", "log2", "log10",
             "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh", "arcsinh",
             "arccosh", "arctanh", "power", "cbrt")
-_EXACT_EXPONENTS = (0.0, 1.0, 2.0, 0.5)
 _UINT = {2: "uint16", 4: "uint32", 8: "uint64"}
 _SEED = None  # PWR_ULP_JITTER_SEED: another choice of the quarter (another "CPU"); set by install
 
@@ -79,10 +79,6 @@ class JitteredUfunc:
     def __call__(self, *args, **kwargs):
         result = self.__wrapped__(*args, **kwargs)
         np = self._np
-        if self.__name__ == "power" and len(args) > 1:
-            exponent = np.asarray(args[1])
-            if exponent.dtype.kind in "iuf" and np.isin(exponent, _EXACT_EXPONENTS).all():
-                return result
         where = kwargs.get("where")
         mask = None if where is None or where is True else where
         if isinstance(result, tuple):
