@@ -160,6 +160,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
         assert result.returncode == 0, (command, result.stdout, result.stderr)
         finals.append(read_csv(out)[1])
     serial, parallel = finals
+    # the coordinates are the mesh's geometry, copied to the ranks: the same bits
     assert np.array_equal(serial[:, :2], parallel[:, :2])
     # eps = 1e-12 (condition number ~1e12): measured 7.0e-11 (u) and 2.1e-10 (v, a
     # difference quotient over the last element) of their sizes

@@ -79,6 +79,9 @@ def test_the_oscillator_help_example_runs_as_printed(tmp_path, capsys):
         up, vp = u + h * v + 0.25 * h * h * a, v + 0.5 * h * a
         a = (-up - 0.3 * vp) / (1 + 0.3 * 0.5 * h + 0.25 * h * h)
         u, v = up + 0.25 * h * h * a, vp + 0.5 * h * a
+    # the recurrence in Python against the app's: 43 steps of a stable 2x2 update, each a
+    # few roundings (~1e-15); 1e-9 leaves the regrouped solves room and is far under a wrong
+    # coefficient (O(1e-2))
     assert report["newmark"]["u_last"] == pytest.approx(u, rel=1e-9, abs=1e-14)
     assert report["newmark"]["v_last"] == pytest.approx(v, rel=1e-9, abs=1e-14)
     assert report["error_u_end"] == pytest.approx(abs(report["u_end"] - u_end), rel=1e-9)
@@ -92,7 +95,7 @@ def test_a_whole_number_of_steps_is_unchanged():
 
     t, u, v = newmark_ode(Oscillator(1.0, 0.0, 1.0, 1.0, 0.5), 0.25, 10.0)
     ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.5, 0.25, 40)
-    assert np.array_equal(t, ts)
+    assert np.array_equal(t, ts)  # i * 0.25 in both: products of small integers, exact
     assert np.allclose(u[:, 0], us, rtol=0, atol=1e-14)
 
 

@@ -444,7 +444,9 @@ def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
     exact = np.sin(np.pi * points[:, 0]) * np.sin(np.pi * points[:, 1]) * \
         np.cos(np.pi * np.sqrt(2) * 0.25)
     (_, u_drawn), (_, exact_drawn), (_, error_drawn) = panels
-    assert np.array_equal(u_drawn, u)
+    assert np.array_equal(u_drawn, u)  # the CSV's doubles, drawn as they are
+    # the exact solution by the app's numpy and the test's, sin of the same points; values
+    # <= 1, a few roundings in another order: 1e-14 (the effect, u - exact, is ~1e-3)
     assert np.allclose(exact_drawn, exact, rtol=0, atol=1e-14)
     assert np.allclose(error_drawn, u - exact, rtol=0, atol=1e-14)
     (figure,) = [f for f in figures if not isinstance(f, str)]

@@ -70,7 +70,8 @@ def test_panels_are_oriented_and_the_error_map_is_the_final_error(tmp_path):
     u0 = np.sin(np.pi * x[None, :] / 2) * np.sin(np.pi * y[:, None])
     assert np.abs(first - u0).max() < 1e-14  # u0 is imposed at the nodes
     error = panels[-1][1]
-    assert np.array_equal(error, panels[5][1] - panels[-2][1])  # u_h(T) - u(T)
+    # u_h(T) - u(T): the same subtraction of the same arrays, so the same bits
+    assert np.array_equal(error, panels[5][1] - panels[-2][1])
     assert np.abs(error).max() == pytest.approx(result.report["max_error_final"], rel=1e-12)
     omega = np.pi * np.sqrt(5) / 2
     assert np.abs(panels[-2][1] - u0 * np.cos(omega * 0.6)).max() < 1e-14

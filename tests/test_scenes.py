@@ -292,7 +292,8 @@ def test_figures_are_drawn_from_the_scenes(tmp_path):
         return (extended(s + 1e-6) - extended(s - 1e-6)) / 2e-6
 
     T = 50.01
-    assert np.array_equal(x, np.linspace(0.0, 20.0, 21))
+    # the mesh's nodes against numpy's: a few roundings of numbers <= 20 (ulp 3.6e-15)
+    assert np.allclose(x, np.linspace(0.0, 20.0, 21), rtol=0, atol=1e-13)
     # measured 1.24e-3 and 0.056 (Q1 with h = 1 on the stability limit)
     assert np.abs(u - (extended(x - T) + extended(x + T)) / 2).max() < 3e-3
     assert np.abs(v - (derivative(x + T) - derivative(x - T)) / 2).max() < 0.12

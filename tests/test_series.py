@@ -50,7 +50,8 @@ def series_run(args, folder, ranks=None):
 
 
 def assert_same_in_both_readers(h5, xdmf):
-    """meshio (through the XDMF text) reads what h5py reads (the HDF5 datasets in order)."""
+    """meshio (through the XDMF text) reads what h5py reads (the HDF5 datasets in order):
+    equal, since both return the doubles the file holds."""
     (points, times, values), (mesh_points, _, steps) = h5, xdmf
     assert np.array_equal(mesh_points, points)
     assert len(steps) == len(times)
@@ -62,6 +63,7 @@ def test_1d_series_holds_every_level_in_order(tmp_path):
     h5, xdmf, final, _ = series_run(PULSE_1D, tmp_path / "whole")
     points, times, values = h5
     assert_same_in_both_readers(h5, xdmf)
+    # levels <= 1 by the app's and the test's arithmetic (a few roundings, ulp 2.2e-16)
     assert np.allclose(times, LEVELS_1D, rtol=0, atol=1e-14)  # measured 2e-16
     x = points[:, 0]
     assert np.allclose(np.sort(x), np.linspace(0.0, 20.0, 21), rtol=0, atol=1e-13)
@@ -71,6 +73,7 @@ def test_1d_series_holds_every_level_in_order(tmp_path):
     assert block.type == "line" and len(block.data) == 20
     assert np.allclose(np.abs(np.diff(x[block.data], axis=1)), 1.0, rtol=0, atol=1e-13)
     order = np.argsort(x)
+    # the last level and the final CSV are the same doubles (repr() round-trips)
     assert np.array_equal(values[-1][order], final[:, 1])
     # the initial displacement at the nodes (measured: exactly)
     assert np.abs(values[0] - np.exp(-(x - 10) ** 2 / 2)).max() < 1e-14
@@ -103,7 +106,8 @@ def test_slabs_write_the_whole_domain_series(tmp_path):
     whole = series_run(PULSE_1D, tmp_path / "whole")[0]
     sliced, _, final, _ = series_run([*PULSE_1D, "--slabs", 3], tmp_path / "slabs")
     assert np.array_equal(sliced[0], whole[0])
-    # a slab's times are its mesh's plus its offset: the same levels to round-off
+    # a slab's times are its mesh's plus its offset: a few roundings of levels <= 1 (ulp
+    # 2.2e-16) apart from the whole run's, no transcendental function
     assert np.allclose(sliced[1], whole[1], rtol=0, atol=1e-15)
     assert_same_to_round_off(whole[2], sliced[2], relative=1e-13)  # measured 6e-15
     assert np.array_equal(sliced[2][-1][np.argsort(sliced[0][:, 0])], final[:, 1])
@@ -117,6 +121,7 @@ def test_two_ranks_write_the_serial_series(assembly, tmp_path):
     args = [*STANDING_2D, "--assembly", assembly]
     serial, _, _, text = series_run(args, tmp_path / "serial")
     parallel, _, _, parallel_text = series_run(args, tmp_path / "parallel", ranks=2)
+    # points and times are copies (geometry, the level axis): the same bits on 1 and 2 ranks
     assert np.array_equal(parallel[0], serial[0]) and np.array_equal(parallel[1], serial[1])
     assert_same_to_round_off(serial[2], parallel[2], relative=1e-13)  # measured 8e-15
     assert parallel_text == text  # the same mesh, times and datasets

@@ -106,6 +106,7 @@ def test_time_rate_against_the_semidiscrete_solution(method, tmp_path):
     for steps in STEPS[method]:
         rows = interior(run([*STANDING, *option, "--degree", degree, "--nx", nx, "--ny", ny,
                              *uniform(t_end, steps)], tmp_path)[2])
+        # coordinates <= 2 by the mesh and by numpy: a few roundings (ulp 4.4e-16)
         assert np.allclose(rows[:, 0], X, rtol=0, atol=1e-14) and \
             np.allclose(rows[:, 1], Y, rtol=0, atol=1e-14)
         errors.append(max(np.abs(rows[:, 2] - u_T).max(), np.abs(rows[:, 3] - v_T).max()))
@@ -149,7 +150,10 @@ def test_data_independent_of_y_give_the_1d_run(method, tmp_path):
     rows = rect.reshape(-1, len(line), 4)  # by y, then x
     assert rows.shape[0] == 3 * 2 + 1
     for y, row in zip(np.linspace(0.0, 2.0, 7), rows):
-        assert np.array_equal(row[:, 0], line[:, 0]) and np.all(row[:, 1] == y)
+        # node coordinates of two meshes (interval, rectangle) built by different code: a few
+        # roundings of numbers <= 2 (ulp 4.4e-16), not the same bits by construction
+        assert np.allclose(row[:, 0], line[:, 0], rtol=0, atol=1e-14) and \
+            np.allclose(row[:, 1], y, rtol=0, atol=1e-14)
         # measured: 2.7e-15 (Newmark), 9.3e-15 (Gauss) in u; 2.1e-14 in v
         assert_same_to_round_off(line[:, 1], row[:, 2], relative=1e-12)
         assert_same_to_round_off(line[:, 2], row[:, 3], relative=1e-12)
@@ -169,6 +173,7 @@ def test_two_ranks_give_the_serial_final_state(method, tmp_path):
         with open(out) as stream:
             finals.append(np.array(list(csv.reader(stream))[1:], dtype=float))
     serial, parallel = finals
+    # the coordinates are the mesh's geometry, copied to the ranks: the same bits
     assert np.array_equal(serial[:, :2], parallel[:, :2])
     # measured: 4.6e-15 (Newmark), 1.5e-14 (Gauss) of the size
     assert_same_to_round_off(serial[:, 2:], parallel[:, 2:], relative=1e-12)
@@ -228,5 +233,6 @@ def test_boundary_option_fixes_the_sides_of_every_method(method, tmp_path):
                     "options")
     by_name = run([*common, *named], tmp_path, "names")
     free = run(common, tmp_path, "free")
+    # the same boundary conditions by two spellings: one code path, the same bits
     np.testing.assert_array_equal(by_name[2], by_option[2])
     assert by_name[0]["max_error_final"] < 1e-3 < free[0]["max_error_final"]

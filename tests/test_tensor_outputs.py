@@ -40,6 +40,7 @@ def files_of(tmp_path, name, args, assembly, *extra):
 def assert_same_series(reference, result):
     """The same points and times (to round-off) and values to 1e-9 of max|u|."""
     (points, times, rows), (points_b, times_b, rows_b) = reference, result
+    # one mesh written by both paths' one writer: the same coordinates, bit for bit
     assert points.shape == points_b.shape and np.array_equal(points, points_b)
     assert times.shape == times_b.shape and len(rows_b) == len(times_b)
     assert np.allclose(times, times_b, rtol=0, atol=1e-12 * times[-1])

@@ -128,6 +128,8 @@ def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
 
     def at_final(points, u):  # the values at the points of the final CSV's rows
         order = np.lexsort((points[:, 0], points[:, 1]))
+        # the same nodes written by two writers (HDF5, CSV); the values below likewise: equal
+        # but for the refined mesh's coordinates, a few roundings of numbers <= 2
         assert np.allclose(points[order, :2], final[:, :2], atol=1e-14, rtol=0)
         return u[order]
 
@@ -156,7 +158,8 @@ def test_data_independent_of_y_give_the_1d_run(tmp_path):
     rows = rect.reshape(-1, len(line), 4)  # by y, then x
     assert rows.shape[0] == 3 * 2 + 1
     for row in rows:  # v, a difference quotient over the last element, amplifies round-off
-        assert np.array_equal(row[:, 0], line[:, 0])
+        # node x of two meshes (interval, rectangle) built by different code: a few roundings
+        assert np.allclose(row[:, 0], line[:, 0], rtol=0, atol=1e-14)
         assert_same_to_round_off(line[:, 1], row[:, 2], relative=1e-10)  # measured 1.1e-11
         assert_same_to_round_off(line[:, 2], row[:, 3], relative=1e-9)  # measured 1.7e-10
 
@@ -171,6 +174,7 @@ def test_two_ranks_give_the_serial_final_state(tmp_path):
         assert result.returncode == 0, result.stderr
         finals.append(read_csv(out)[1])
     serial, parallel = finals
+    # the coordinates are the mesh's geometry, copied to the ranks: the same bits
     assert np.array_equal(serial[:, :2], parallel[:, :2])
     # eps = 1e-12 makes the system's condition number ~1e12: measured 4.9e-11 (u, whose
     # largest value at T is 0.17) and 2.6e-11 (v) of their sizes
