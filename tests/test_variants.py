@@ -105,8 +105,13 @@ def test_oscillator_penalty_and_stabilization_options(penalty, stabilization, tm
     v_end = (u[-1] - u[-2]) / (nodes[-1] - nodes[-2])
     defect = np.abs((u[1] - u[0]) / (nodes[1] - nodes[0]) - V0).max()
     assert report["penalty"] == penalty and report["stabilization"] == stabilization
+    # LAPACK's dense solve here against the app's sparse LU of the same 26-row system: its
+    # 2-norm condition number is 89-120 (np.linalg.cond, eps = 1), so u agrees to about
+    # kappa EPS = 2.7e-14 (measured 8e-15 to 2.7e-14); v_end is a difference of two levels
+    # over h = 0.5: up to 4 kappa EPS = 1.1e-13 (measured 1e-15). Both get a safety factor
+    # ~10 over the bound; a wrong K term or penalty weight moves them by O(h^2) = O(0.1).
     assert np.allclose(report["u_end"], u[-1], rtol=1e-12, atol=0)
-    assert np.allclose(report["v_end"], v_end, rtol=1e-13, atol=0)
+    assert np.allclose(report["v_end"], v_end, rtol=1e-12, atol=0)
     assert report["v0_error"] == pytest.approx(defect, rel=1e-12)
     assert defect > 1e-3  # eps = 1 leaves a defect the weight shapes
 
@@ -342,6 +347,8 @@ def test_cubic_nodes_are_equispaced(method, tmp_path):
     x, u, _ = final_csv(["--length", length, "--nx", nx, "--degree", 3, "--left", 0,
                          "--right", 0, "--u0", f"sin(pi*x/{length})", "--method", method,
                          "--t-end", 0.1, "--elements", 4, "--dt-first", 0.025], tmp_path)
+    # nodes <= 2 by dolfinx and by numpy: a few roundings (ulp 4.4e-16); a warped node
+    # sits 0.02 h = 0.01 off
     assert np.allclose(x, np.linspace(0.0, length, 3 * nx + 1), rtol=0, atol=1e-14)
     mode = np.sin(np.pi * x / length) * np.cos(np.pi / length * 0.1)
     assert np.abs(u - mode).max() < 2e-4  # measured 6.1e-5 (pwr), 6.3e-5 (newmark)
