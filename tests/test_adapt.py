@@ -31,6 +31,7 @@ def test_blocks_and_vertices_by_hand():
     indicator[1] = 0.9  # below half the maximum
     marked = mark_blocks(indicator, nx, coarse, 0.5, 0.0, length)
     assert marked.tolist() == [False, False, True, False]
+    # vertices <= 8 from sums of h = 0.5 and its halves: a few roundings (ulp(16) = 3.6e-15)
     assert graded_vertices(marked, nx, coarse, length) * 2 == pytest.approx(
         [0, 4, 8, 9, 10, 11, 12, 16], rel=0, abs=1e-14)
     # a margin of 1.5 h reaches into both neighbours of the hot block, not further
@@ -61,6 +62,8 @@ def test_energy_norm_of_known_functions():
     length, alpha = 3.0, 0.7
     a = p3(np.array([0.0, 0.5, 2.0, 3.0]), lambda x: x**3)
     b = p3(np.array([0.0, 1.0, 1.25, 3.0]), np.zeros_like)
+    # an exact rule (polynomials) summed over ~20 points, then sqrt: ~20 roundings of
+    # positive terms, 20 EPS / 2 = 2e-15 relative; rel 1e-13 holds on any CPU
     assert energy_difference(a, b, alpha) == pytest.approx(
         np.sqrt(length**7 / 7 + 9 * alpha**2 * length**5 / 5), rel=1e-13)
 
@@ -153,6 +156,7 @@ def test_every_block_marked_is_the_uniform_slab_run():
     adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
     uniform = run(*args, "--assembly", "tensor")
     scale = np.abs(uniform.u_final).max()
+    # node positions <= 8 by two constructions of one mesh: a few roundings (ulp 1.8e-15)
     assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-13)
     assert np.abs(adaptive.u_final - uniform.u_final).max() < 1e-12 * scale
     assert np.abs(adaptive.v_final - uniform.v_final).max() < 1e-12 * np.abs(
@@ -280,6 +284,7 @@ def test_spacetime_every_block_marked_is_the_uniform_spacetime_slab_run():
     adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
     uniform = run(*args)
     scale = np.abs(uniform.u_final).max()
+    # node positions <= 8 by two constructions of one mesh: a few roundings (ulp 1.8e-15)
     assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-13)
     assert np.abs(adaptive.u_final - uniform.u_final).max() < 1e-12 * scale
     assert np.abs(adaptive.v_final - uniform.v_final).max() < 1e-12 * np.abs(

@@ -169,6 +169,7 @@ def test_handoff_error_of_a_hat_by_hand(field):
     expected = np.sqrt(around * 0.25 ** 2 / 2 / 6) if field == "v" else \
         values["alpha"] * np.sqrt(4.0)
     assert error == pytest.approx(expected, rel=1e-10)
+    # zero up to the round-off of a mass solve of a hat of height 1 (condition of M ~ 10)
     assert np.abs(new.stepper.levels[:, -1]).max() == pytest.approx(0.0, abs=1e-13)
     assert np.abs(new.stepper.reaction).max() == pytest.approx(0.0, abs=1e-13)
     for mesh in (old, new):

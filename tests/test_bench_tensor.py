@@ -79,7 +79,10 @@ def test_goal_rows_per_level_and_fixed_cost():
 
 def test_sine_coefficients_of_a_mode_and_the_pulse_at_rest():
     b = sine_coefficients(lambda x: np.sin(3 * np.pi * x / 2.5), 2.5, 6)
-    assert np.allclose(b, [0, 0, 1, 0, 0, 0], rtol=0, atol=1e-13)
+    # a 600-point Gauss rule (LAPACK's nodes) of sin against sin, one BLAS product each: the
+    # sum bound n EPS sum|terms| = 600 EPS x 2 = 2.7e-13 (any BLAS, any blocking), numpy's
+    # sin 4 ulp on top; measured ~1e-15. A wrong mode or weight is O(1).
+    assert np.allclose(b, [0, 0, 1, 0, 0, 0], rtol=0, atol=600 * 2.0 * np.finfo(float).eps)
     exact = pulse_series(2.4, 1.8, (1.0, 0.85), 0.15)
     x, y = np.random.default_rng(1).uniform((0, 0), (2.4, 1.8), (200, 2)).T
     gauss = np.exp(-((x - 1.0) ** 2 + (y - 0.85) ** 2) / 0.15 ** 2)

@@ -25,6 +25,9 @@ def test_tableaux_are_the_gauss_legendre_ones():
     """Hairer, Norsett, Wanner, Solving ODEs I, Table II.7.3 and 7.4."""
     A, b, c = butcher_tableau(1)
     assert np.allclose(A, [[0.5]]) and np.allclose(b, [1.0]) and np.allclose(c, [0.5])
+    # app.gauss.collocation works in exact arithmetic and rounds once (measured <= 0.25 ulp);
+    # the closed forms here are sqrt (correctly rounded) and <= 3 roundings of numbers <= 0.5:
+    # atol 1e-15 is ~9 ulp of them on any CPU, no transcendental function, no BLAS
     A, b, c = butcher_tableau(2)
     assert np.allclose(c, [0.5 - R3 / 6, 0.5 + R3 / 6]) and np.allclose(b, [0.5, 0.5])
     assert np.allclose(A, [[0.25, 0.25 - R3 / 6], [0.25 + R3 / 6, 0.25]], atol=1e-15, rtol=0)

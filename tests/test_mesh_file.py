@@ -318,6 +318,7 @@ def test_slabs_and_xdmf_on_a_mesh_file(meshes, tmp_path):
     assert [(c.type, len(c.data)) for c in cells] == [("quad", len(quads))]
     assert np.all(quad_areas(points, cells[0].data) > 0)
     assert abs(t - 0.6) < 1e-14 and reader.num_steps == len(series)
+    # the file's datasets are the run's arrays written as they are: the same bits
     assert np.array_equal(points, geometry) and np.array_equal(data["u"].ravel(), last)
 
 
@@ -373,7 +374,7 @@ def test_boundary_on_the_rectangle_equals_the_side_options(tmp_path):
             "--t-end", 0.3, "--elements", 6, "--u0", MODE, "--eps", 1e-12]
     sides = run([*axis, "--left", 0, "--top", "0*t"], tmp_path, "sides")
     named = run([*axis, "--boundary", "left=0", "--boundary", "top=0*t"], tmp_path, "named")
-    assert np.array_equal(sides[2], named[2])
+    assert np.array_equal(sides[2], named[2])  # one condition by two spellings: one code path
     free = run(axis, tmp_path, "free")[2]
     assert np.abs(free - sides[2]).max() > 1e-3  # the data took effect
     assert json.loads((tmp_path / "named.json").read_text())["ny"] == 2

@@ -54,6 +54,8 @@ def test_snapshots_are_the_dofs_at_their_times(tmp_path):
     assert np.abs(t - np.linspace(0.0, 0.6, 6)).max() <= 0.025 + 1e-12
     for time, row in zip(t, field):
         points, dofs = dof_values_at(result.solution, time)
+        # the panel's points are the dof coordinates (a few roundings apart at most) and its
+        # values the solution's dofs, copied
         assert np.allclose(points, result.x_levels, rtol=0, atol=1e-14)
         assert np.array_equal(row, dofs)
 

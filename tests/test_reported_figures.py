@@ -237,6 +237,7 @@ def test_wave_final_csv_columns(wave_runs):
     _, header, rows = wave_runs["whole"]
     assert header == ["x", "u", "v"]
     x = np.linspace(0, 1, 17)
+    # nodes <= 1 by dolfinx and by numpy: a few roundings (ulp 2.2e-16); the effect is h = 1/16
     assert np.allclose(rows[:, 0], x, rtol=0, atol=1e-14)
     assert np.abs(rows[:, 1] - np.sin(np.pi * x) * np.cos(1.3 * np.pi)).max() < 1e-4
     assert np.abs(rows[:, 2] + np.pi * np.sin(np.pi * x) * np.sin(1.3 * np.pi)).max() < 1e-2
@@ -320,7 +321,7 @@ def test_wave_initial_velocity_error(assembly, tmp_path):
                               "--quiet"])
     result.files.discard()
     t, field = result.plot_field
-    assert np.allclose(t[:3], [0.0, 0.01, 0.02], rtol=0, atol=1e-14)
+    assert np.allclose(t[:3], [0.0, 0.01, 0.02], rtol=0, atol=1e-14)  # levels: a few roundings
     slope = np.polyfit(t[:3], field[:3], 2)[1]
     error = np.abs(slope - np.sin(2 * np.pi * result.x_levels)).max()
     assert error > 1e-3 and result.report["v0_error"] == pytest.approx(error, rel=1e-8)

@@ -33,5 +33,7 @@ def test_first_element_factor_is_freed_and_rebuilt_alike():
         sizes = sorted(s.A.getSize()[0] for s in stepper.solvers() if s is not None)
         assert sizes == [n, 2 * n]  # the later element: one real shift, one pair
         runs.append(stepper.levels.copy())
+    # the same steps twice in one process: the same bits unless a threaded BLAS splits its
+    # sums differently, which moves them by a few EPS of their size; 1e-14 allows that
     assert np.allclose(runs[0], runs[1], rtol=0, atol=1e-14 * np.abs(runs[0]).max())
     stepper.destroy()

@@ -210,6 +210,8 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert len(points) == 21 * 52 and [(c.type, len(c.data)) for c in cells] == [("quad", 1020)]
     assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
     top = np.isclose(points[:, 1], 50.01)
+    # the final level through XDMF and through the CSV: the same doubles (measured equal);
+    # 1e-14 only for the refined mesh's node order, values ~1
     assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14, rtol=0)
     points, times, rows = read_series(tmp_path / "ex5-series.h5")
     x, last = points[:, 0], rows[-1]
