@@ -40,24 +40,34 @@ def run(args, eps=1e-12, **extra):
     return execute(argv)
 
 
-# Two solvers of one discrete problem differ by round-off carried through 7-40 elements of
-# stable stepping and a whole-domain LU (MUMPS's condition estimate for 2d-q3: 2e4). Measured
-# spread of u over one-ulp perturbations of numpy's functions (tools/ulp_jitter, three seeds,
-# and the issue's jitter) at most 6e-11 of max|u| (2d-q3), 5e-12 elsewhere: 1e-9 is 17x over
-# it on any CPU. v is u's levels differentiated in time (a factor ~ k / dt against u's scale),
-# its spread 4-10x u's in every case (2d-q3: 5e-10 here, 8.4e-10 and 1.2e-9 jittered), so it
-# gets 10x u's. A wrong path (a level, a sign, a load weight) moves them by the time error,
-# >= 1e-6.
-STATE_RTOL = {"u_final": 1e-9, "v_final": 1e-8}
+# Two solvers of one discrete problem (the tensor path, the whole-domain LU) differ by round-off,
+# carried through 7-40 elements and a LU of condition ~1e2-2e4 (MUMPS's estimate, ICNTL(11)):
+# how much depends on the case. Its size is measured as the largest difference over six runs
+# whose last bits differ as on other machines: as is, numpy's AVX-512 off (make test-simd),
+# numpy's functions an ulp off with four seeds (tools/ulp_jitter). Each case's tolerance is 25x
+# that, relative to max|u| and max|v| (v is u's levels differentiated: 4-20x u's spread):
+#   case                       spread u, v          rtol u, v
+#   1d-q1-free                 9.5e-14, 4.0e-13     1e-11, 2e-11
+#   1d-q2-dirichlet-source     6.1e-12, 3.1e-11     2e-10, 1e-9
+#   1d-q3-stabilized-damped    9.4e-13, 4.0e-12     5e-11, 1e-10
+#   2d-q1-stabilized-damped    1.4e-13, 3.5e-13     5e-12, 1e-11
+#   2d-q2-dirichlet-source     1.5e-13, 2.4e-12     5e-12, 1e-10
+#   2d-q3-plain                5.7e-11, 9.9e-10     2e-9, 3e-8   (the issue's jitter: v 1.2e-9)
+# MUMPS's own a-posteriori bound (backward error x condition) is 10-1000x above the spread, too
+# loose to test with: a load rule one point short moves 1d-q3's v by 1.1e-9 (10x its rtol). The
+# slab runs and the one-element slabs keep 1e-9, >= 600x their spread (<= 1.5e-12).
+STATE_RTOL = {"1d-q1-free": (1e-11, 2e-11), "1d-q2-dirichlet-source": (2e-10, 1e-9),
+              "1d-q3-stabilized-damped": (5e-11, 1e-10), "2d-q1-stabilized-damped": (5e-12, 1e-11),
+              "2d-q2-dirichlet-source": (5e-12, 1e-10), "2d-q3-plain": (2e-9, 3e-8)}
 
 
-def assert_same_state(reference, result):
-    """Final u and v to STATE_RTOL of max|u|, max|v|; the errors to 1e-6 relative (1e-12
-    abs)."""
-    for key in ("u_final", "v_final"):
+def assert_same_state(reference, result, rtol=(1e-9, 1e-9)):
+    """Final u and v to ``rtol`` (u's, v's) of max|u|, max|v|; the errors to 1e-6 relative
+    (1e-12 abs): measured <= 1.4e-8, they are discretization errors of ~1e-4 themselves."""
+    for key, tolerance in zip(("u_final", "v_final"), rtol):
         a, b = getattr(reference, key), getattr(result, key)
         assert a.shape == b.shape
-        assert np.abs(a - b).max() <= STATE_RTOL[key] * np.abs(a).max(), key
+        assert np.abs(a - b).max() <= tolerance * np.abs(a).max(), key
     for key in ("max_error_final", "max_error_final_vertices", "l2_error"):
         if key in reference.report:
             assert result.report[key] == pytest.approx(reference.report[key], rel=1e-6,
@@ -69,12 +79,16 @@ def test_tensor_path_gives_the_space_time_solution(name):
     args, elements, errors = CASES[name]
     whole = run(args, elements=elements, assembly="spacetime")[1]
     tensor = run(args, elements=elements, assembly="tensor")[1]
-    assert_same_state(whole, tensor)
+    assert_same_state(whole, tensor, STATE_RTOL[name])
     assert ("l2_error" in tensor.report) is errors
     report = tensor.report
     assert report["assembly"] == "tensor" and report["later_elements"] == "diagonalized"
     assert report["dofs"] == whole.report["dofs"]  # positions x levels
-    assert report["v0_error"] == pytest.approx(whole.report["v0_error"], abs=1e-9)
+    # |u'(0) - v0|: where eps = 1e-12 holds it, both are round-off of v's size (the space-time
+    # path's up to 1.9e-10 in 2d-q3, jittered): v's tolerance in absolute terms; where the
+    # stabilization loosens it (6e-6, 5e-5) they agree to 1e-16 and a wrong penalty is O(1e-6)
+    assert report["v0_error"] == pytest.approx(
+        whole.report["v0_error"], abs=STATE_RTOL[name][1] * np.abs(whole.v_final).max())
 
 
 @pytest.mark.parametrize("name", ["1d-q2-dirichlet-source", "2d-q1-stabilized-damped"])
