@@ -69,7 +69,10 @@ test-all: setup
 # path (test-simd: NPY_DISABLE_CPU_FEATURES from tools/simd_features.py, the AVX-512 features
 # this machine has, else the AVX2 ones, else none) or with its functions an ulp off
 # (test-jitter). docs/development.md, "Tests on any CPU". Under a minute each.
-CPU_TESTS := tests/test_expressions.py tests/test_api.py tests/test_exact.py tests/test_tensor.py
+CPU_TESTS := tests/test_expressions.py tests/test_api.py tests/test_exact.py tests/test_tensor.py \
+             tests/test_variants.py::test_oscillator_penalty_and_stabilization_options \
+             tests/test_bench_tensor.py::test_sine_coefficients_of_a_mode_and_the_pulse_at_rest \
+             tests/test_cpu_tools.py
 test-simd: setup
 	@off="$$($(PYTHON) tools/simd_features.py)"; \
 	echo "test-simd: NPY_DISABLE_CPU_FEATURES=\"$$off\""; \

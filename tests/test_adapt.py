@@ -259,7 +259,7 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
         assert reader.num_steps == len(levels)
         t, data, _ = reader.read_data(reader.num_steps - 1)
     assert t == 6.0 and len(data["u"]) == len(rows)
-    assert np.abs(data["u"][:, 0] - rows[:, 1]).max() == 0.0
+    assert np.abs(data["u"][:, 0] - rows[:, 1]).max() == 0.0  # one array, two files: exact
     png_pixels(tmp_path / "u.png", 1100, 572)
 
 

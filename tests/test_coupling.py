@@ -31,6 +31,6 @@ def test_moved_rows_equal_their_source_rows(kind, degree, ranks):
     report = coupling_report(kind, degree, ranks)
     assert report["ranks"] == ranks
     assert report["B_norm"] > 0 and report["moved_nonzero_rows"] > 0
-    assert report["mismatch"] == 0.0
+    assert report["mismatch"] == 0.0  # moved rows are copies of their source rows: exact
     assert report["other_rows_max"] == 0.0
     assert report["shift_is_permutation"] and report["shift_wrong_rows"] == 0

@@ -308,6 +308,8 @@ def test_two_ranks_give_the_serial_tensor_run(tmp_path):
     assert np.abs(parallel[:, 2] - serial.u_final[0]).max() < 1e-11 * np.abs(parallel[:, 2]).max()
     assert np.abs(parallel[:, 3] - serial.v_final).max() < 1e-11 * np.abs(parallel[:, 3]).max()
     for key in ("max_error_final", "l2_error", "v0_error", "time_pencil_condition"):
+        # 1 and 2 ranks eliminate in different orders: round-off of the figures, which the
+        # space-time comparison above bounds by 1e-9 relative at most (1d-q2's v)
         assert report[key] == pytest.approx(serial.report[key], rel=1e-9, abs=1e-13), key
 
 

@@ -462,6 +462,7 @@ def test_the_exact_v_at_t_and_its_scale(t_end):
     report = {}
     add_final_errors(report, MPI.COMM_SELF, exact, x, exact(x, t_end)[None, :], t_end, 1,
                      0.5, v_final=np.zeros_like(x))
+    # u is exact(x, t_end) itself: the same numpy call twice gives the same bits, so 0.0
     assert report["max_error_final"] == 0.0 and report["l2_error"] == 0.5
     assert report["max_error_final_v"] == pytest.approx(np.abs(v_exact).max(), rel=1e-9,
                                                         abs=1e-12)
