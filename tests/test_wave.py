@@ -210,6 +210,8 @@ def test_default_scene_files_open_in_meshio_and_h5py(tmp_path):
     assert len(points) == 21 * 52 and [(c.type, len(c.data)) for c in cells] == [("quad", 1020)]
     assert u.shape == (21 * 52,) and np.all(np.isfinite(u))
     top = np.isclose(points[:, 1], 50.01)
+    # the final level through XDMF and through the CSV: the same doubles (measured equal);
+    # 1e-14 only for the refined mesh's node order, values ~1
     assert np.allclose(u[top][np.argsort(points[top, 0])], final_u, atol=1e-14, rtol=0)
     points, times, rows = read_series(tmp_path / "ex5-series.h5")
     x, last = points[:, 0], rows[-1]
@@ -460,6 +462,7 @@ def test_the_exact_v_at_t_and_its_scale(t_end):
     report = {}
     add_final_errors(report, MPI.COMM_SELF, exact, x, exact(x, t_end)[None, :], t_end, 1,
                      0.5, v_final=np.zeros_like(x))
+    # u is exact(x, t_end) itself: the same numpy call twice gives the same bits, so 0.0
     assert report["max_error_final"] == 0.0 and report["l2_error"] == 0.5
     assert report["max_error_final_v"] == pytest.approx(np.abs(v_exact).max(), rel=1e-9,
                                                         abs=1e-12)
