@@ -38,6 +38,15 @@ def mpirun_prefix(ranks):
         pytest.fail(str(err))
 
 
+def mpirun_forwards_output_after_a_signal():
+    """Whether mpirun still forwards its ranks' stderr once it got SIGINT or SIGTERM: Open
+    MPI 4 does (it sends the ranks SIGTERM a second later, and their lines get out), Open
+    MPI 5 does not (its IOF stops at once: nothing a rank writes then is shown)."""
+    version = subprocess.run(mpirun_prefix(1)[:1] + ["--version"], capture_output=True,
+                             text=True).stdout
+    return "Open MPI) 4." in version
+
+
 def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
     """Run ``python -m module args`` (under mpirun when ranks is given); returns the result."""
     command = [PYTHON, "-m", module, *map(str, args)]

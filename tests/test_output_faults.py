@@ -17,7 +17,7 @@ import pytest
 
 from app import oscillator
 from app.options import run_cli
-from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
+from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix, run_module
 
 OTHER = b"the other run's file\n"
 
@@ -228,7 +228,8 @@ def test_ctrl_c_under_mpirun_ends_every_rank_and_leaves_nothing(tmp_path):
     run.send_signal(signal.SIGINT)
     err = run.communicate(timeout=60)[1]
     assert run.returncode != 0
-    assert err.strip() == "/usr/bin/python3 -m app.wave: interrupted"
+    shown = ["/usr/bin/python3 -m app.wave: interrupted"]  # Open MPI 5 shows no rank's
+    assert err.strip() in shown + ([] if mpirun_forwards_output_after_a_signal() else [""])
     assert list(tmp_path.iterdir()) == []
     assert run_cli(oscillator.PROG, oscillator.main,
                    ["--scene", "ex1", "--quiet", "--json", str(tmp_path / "o.json")]) == 0

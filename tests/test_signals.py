@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import PYTHON, REPO, mpirun_prefix
+from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix
 
 from app.launch import launch_environment
 
@@ -32,8 +32,8 @@ WAVE_PATHS = {  # the options of each path of app.wave
 }
 PHASES = ["mesh", "compile", "assemble", "solve", "postprocess", "output"]
 # Within 2 s of the signal (the issue's bound). A serial run is ended by the kernel at once;
-# mpirun sends its ranks SIGTERM one second after the signal (Open MPI 4: SIGCONT, then
-# SIGTERM 1 s later, SIGKILL 2 s later), so the ranks' end is measured from that second.
+# mpirun sends its ranks SIGCONT, then SIGTERM (Open MPI 4: 1 s later, SIGKILL 2 s later;
+# Open MPI 5: 0.25 s later, SIGKILL at 0.5 s), and ends when they have.
 SECONDS = 2.0
 
 
@@ -109,7 +109,11 @@ def assert_clean_end(result, sig, prog, ranks=None):
     else:
         assert code != 0, err  # Open MPI's mpirun answers a signal with its own 1
         assert seconds < 1.0 + SECONDS, seconds
-    assert err.splitlines() == [f"/usr/bin/python3 -m {prog}: interrupted"], err
+    line = f"/usr/bin/python3 -m {prog}: interrupted"
+    if ranks is None or mpirun_forwards_output_after_a_signal():
+        assert err.splitlines() == [line], err
+    else:  # Open MPI 5 shows nothing its ranks write once it got the signal
+        assert err.splitlines() in ([line], []), err
     assert left == ["r.json"], left
 
 
