@@ -8,7 +8,8 @@ t = 1/2 (g(1/2) != g(0)); and the integrator API (app/integrator.py) started at 
 with u0 = 0, whose start state is the data g(t0) on the fixed DOFs and u0 elsewhere, and
 with the wave's own u0 converging to it. Errors converge at the method's rates when x and
 t are refined together (the L2 error in space-time at order k + 1, the error at T at
-order above k + 1/2: measured 2.0 and 3.0-3.3); a start state with the wrong boundary
+order above k + 1/2; measured for k = 1, 2: L2 2.0 and 3.0, at T 1.9 and 3.3, after a
+restart 2.6 and 4.0); a start state with the wrong boundary
 values puts an O(1) spike at the end, which no refinement removes.
 """
 
@@ -63,7 +64,7 @@ def test_a_restart_on_a_moving_end_takes_the_data_at_its_time(degree, tmp_path):
                                       "--json", report]]) == 0
         errors.append(json.loads(report.read_text())["max_error_final"])
     assert rate(*errors) > degree + 0.5
-    assert errors[1] < 3e-4
+    assert errors[1] < 3e-4  # measured 1.6e-4 (k = 1), 2.4e-7 (k = 2)
 
 
 def _integrator(nx, t0, u0, h, degree=2):
@@ -107,5 +108,5 @@ def test_integrator_from_t0_with_a_moving_end_converges():
         x = V.tabulate_dof_coordinates()[:, 0]
         errors.append(np.abs(integrator.u.x.array - np.cos(x - T)).max())
         integrator.destroy()
-    assert rate(*errors) > 2.5  # degree 2: above k + 1/2, as the command line's
-    assert errors[1] < 1e-5
+    assert rate(*errors) > 2.5  # degree 2: above k + 1/2, as the command line's (3.0)
+    assert errors[1] < 1e-5  # measured 1.0e-6
