@@ -11,9 +11,15 @@ where the new mesh is the finer, and in its coarse blocks the pulse is below 1 %
 peak; a wrong end value or rate at a hand-off puts an error of the size of g or h g' there.
 """
 
+import numpy as np
 import pytest
+from mpi4py import MPI
 
-from app.wave import execute
+from app.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices
+from app.options import resolve
+from app.timing import Phases
+from app.wave import OPTIONS, PROG, execute
+from app.wave_options import expression_variables
 
 F = "exp(-({s} - 3)**2)"
 PULSE = ["--length", 20, "--nx", 80, "--degree", 2, "--u0", F.format(s="x"),
@@ -54,15 +60,6 @@ def test_transfer_gives_the_end_its_data_and_rate_whatever_the_state_holds(trans
     moved onto a finer mesh at t = 0.9: the end DOF takes g(t) and g'(t) = 2 cos 2t (to
     1e-9: g' by fourth-order differences of step 1e-4, error below 1e-12); the reaction
     is M v of that v (the free DOFs' transfer: tests/test_adapt.py, on nested meshes)."""
-    import numpy as np
-    from mpi4py import MPI
-
-    from app.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices
-    from app.options import resolve
-    from app.timing import Phases
-    from app.wave import OPTIONS, PROG
-    from app.wave_options import expression_variables
-
     comm = MPI.COMM_WORLD
     values = resolve(OPTIONS, ["--length", "8", "--nx", "16", "--degree", "2", "--u0", "0.5",
                                "--left", "0.5 + sin(2*t)", "--quiet"], PROG, "", "wave",
