@@ -22,6 +22,7 @@ __all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_
            "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
            "dirichlet_dofs",
            "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_vertex_order",
+           "jit_cache_dir",
            "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -157,10 +158,20 @@ def compile_forms(forms, jit_options=None):
             for name, form in forms.items()}
 
 
+def jit_cache_dir():
+    """The JIT cache folder set by $PWR_JIT_CACHE, or None: DOLFINx's own
+    ($XDG_CACHE_HOME/fenics, default ~/.cache/fenics)."""
+    import os
+
+    return os.environ.get("PWR_JIT_CACHE") or None
+
+
 def _compile(form, jit_options):
     """fem.form, and once more in a private cache folder when the shared JIT cache holds an
     unfinished entry (a run killed while compiling leaves one: DOLFINx then waits for it and
-    raises TimeoutError)."""
+    raises TimeoutError). $PWR_JIT_CACHE, when set, is the cache folder (a test's own)."""
+    if jit_cache_dir() and "cache_dir" not in jit_options:
+        jit_options = {**jit_options, "cache_dir": jit_cache_dir()}
     try:
         return fem.form(form, **{_JIT_KEYWORD: jit_options})
     except TimeoutError:
@@ -169,9 +180,10 @@ def _compile(form, jit_options):
         import tempfile
 
         private = tempfile.mkdtemp(prefix="pwr-jit-")
+        shared = jit_options.get("cache_dir") or "~/.cache/fenics"
         print("warning: the JIT cache holds an unfinished entry (a run killed while "
               "compiling?); compiling in a private folder instead. Removing the FEniCS JIT "
-              "cache (~/.cache/fenics) cleans it.", file=sys.stderr, flush=True)
+              f"cache ({shared}) cleans it.", file=sys.stderr, flush=True)
         try:
             return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
         finally:

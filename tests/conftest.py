@@ -23,14 +23,23 @@ def mpirun_prefix(ranks):
         pytest.fail(str(err))
 
 
-def run_module(module, *args, ranks=None, cwd=REPO, timeout=600):
-    """Run ``python -m module args`` (under mpirun when ranks is given); returns the result."""
+def run_module(module, *args, ranks=None, cwd=REPO, timeout=600, jit_cache=None):
+    """Run ``python -m module args`` (under mpirun when ranks is given); returns the result.
+    ``jit_cache``: a JIT cache folder of the run's own (PWR_JIT_CACHE), for a test that
+    counts what the run compiles (the shared one also fills with other processes' forms)."""
     command = [PYTHON, "-m", module, *map(str, args)]
     if ranks is not None:
         command = mpirun_prefix(ranks) + command
-    env = launch_environment(PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1")
+    extra = {} if jit_cache is None else {"PWR_JIT_CACHE": str(jit_cache)}
+    env = launch_environment(PYTHONPATH=str(REPO), OMPI_MCA_rmaps_base_oversubscribe="1",
+                             **extra)
     return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
                           env=env)
+
+
+def jit_modules(cache):
+    """The compiled forms in a JIT cache folder: one C file each."""
+    return {p.name for p in Path(cache).rglob("*.c")}
 
 
 def assert_same_to_round_off(a, b, relative=1e-11):

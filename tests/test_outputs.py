@@ -111,6 +111,7 @@ def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
     from app import oscillator
 
     real = app.compat.fem.form
+    monkeypatch.delenv("PWR_JIT_CACHE", raising=False)  # the shared cache is the poisoned one
 
     def poisoned(form, **options):
         if "cache_dir" not in next(iter(options.values())):

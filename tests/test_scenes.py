@@ -6,14 +6,13 @@ import os
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from app import oscillator, wave
 from app.options import load_scene, run_cli, shipped_scenes
-from tests.conftest import PYTHON, REPO, run_module
+from tests.conftest import PYTHON, REPO, jit_modules, run_module
 
 
 @pytest.mark.parametrize("scene", shipped_scenes())
@@ -180,34 +179,32 @@ def test_no_damping_or_force_forms_unless_asked(monkeypatch, tmp_path):
     assert len(constants_of(damped["a_system"])) == 3 and damped["L_penalty"] is not None
 
 
-def jit_cache_files():
-    """The files of DOLFINx's JIT cache: $XDG_CACHE_HOME/fenics (default ~/.cache/fenics)."""
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fenics"
-    return {p for p in cache.rglob("*") if p.is_file()} if cache.exists() else set()
-
-
 def test_a_second_run_compiles_nothing(tmp_path):
-    """The forms of a repeated run come from the JIT cache (stable form signatures)."""
+    """The forms of a repeated run come from the JIT cache (stable form signatures). The
+    runs have a cache of their own: another process's compiles do not count as theirs."""
     args = ["--degree", "3", "--nx", "8", "--t-end", "0.4", "--elements", "4",
             "--force", "exp(-t)*sin(x)", "--damping", "0.25", "--quiet"]
-    first = run_module("app.wave", *args)
+    cache = tmp_path / "jit"
+    first = run_module("app.wave", *args, jit_cache=cache)
     assert first.returncode == 0, first.stderr
-    before = jit_cache_files()
-    second = run_module("app.wave", *args)
+    before = jit_modules(cache)
+    assert before  # the first run compiled into its own folder
+    second = run_module("app.wave", *args, jit_cache=cache)
     assert second.returncode == 0, second.stderr
-    assert jit_cache_files() == before
+    assert jit_modules(cache) == before
 
 
 def test_compiling_prints_no_info_lines(tmp_path):
-    """A force nobody compiled before: FFCx and the C compiler run, and stay quiet."""
-    fresh = f"{time.time_ns() % 10**9}e-9"
-    result = run_module("app.oscillator", "--force", f"sin({fresh}*t + 1)", "--t-end", "1",
-                        "--elements", "2", "--csv", tmp_path / "u.csv")
+    """An empty JIT cache of the run's own: FFCx and the C compiler run, and stay quiet."""
+    cache = tmp_path / "jit"
+    result = run_module("app.oscillator", "--force", "sin(0.5*t + 1)", "--t-end", "1",
+                        "--elements", "2", "--csv", tmp_path / "u.csv", jit_cache=cache)
     assert result.returncode == 0, result.stderr
+    assert jit_modules(cache)  # it did compile
     assert "INFO" not in result.stdout + result.stderr
     assert "mesh" in result.stdout and "solve" in result.stdout  # the phases are shown
-    quiet = run_module("app.oscillator", "--force", f"sin({fresh}*t + 1)", "--t-end", "1",
-                       "--elements", "2", "--quiet")
+    quiet = run_module("app.oscillator", "--force", "sin(0.5*t + 1)", "--t-end", "1",
+                       "--elements", "2", "--quiet", jit_cache=tmp_path / "jit-quiet")
     assert quiet.stdout == "" and quiet.stderr == ""
 
 
