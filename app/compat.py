@@ -5,6 +5,7 @@ shim asks for the feature it needs (a module, a function, a keyword), not for a 
 number, so a release between or after the two tested ones takes whichever path it has.
 """
 
+import contextlib
 import inspect
 import logging
 
@@ -145,17 +146,31 @@ def function_space(mesh, element):
 
 
 def compile_forms(forms, jit_options=None):
-    """Compile a dict of UFL forms (None entries pass through) with one JIT setting.
-
-    FFCx 0.5 alters the mesh's coordinate element during the first compile of a process,
-    which changes the signatures of forms compiled after it and so misses the JIT cache in
-    the next run. Computing every signature before the first compile keeps them stable.
-    """
-    for form in forms.values():
-        if form is not None:
-            form.signature()
+    """Compile a dict of UFL forms (None entries pass through) with one JIT setting."""
     return {name: None if form is None else _compile(form, jit_options or {})
             for name, form in forms.items()}
+
+
+@contextlib.contextmanager
+def _coordinate_elements_kept(form):
+    """The coordinate elements of the meshes ``form`` lives on as they were before it compiled.
+
+    FFCx 0.5 swaps a mesh's coordinate element for its equispaced variant when it compiles a
+    form on it (a cache miss; a hit does not), which changed the signatures of the mesh's
+    forms compiled after it: a run on a fresh cache and one on a warm cache asked for
+    different modules (one more a run, each form compiled under two signatures). The
+    element is put back after each compile: a signature no longer depends on what the
+    cache held. The code FFCx generates is the same (it swaps again on every compile).
+    """
+    functions = form.arguments() + form.coefficients()
+    domains = {id(d): d for d in (*form.ufl_domains(),
+                                  *(f.ufl_function_space().ufl_domain() for f in functions))}
+    kept = [(d, d._ufl_coordinate_element) for d in domains.values()]
+    try:
+        yield
+    finally:
+        for domain, element in kept:
+            domain._ufl_coordinate_element = element
 
 
 def jit_cache_dir():
@@ -173,7 +188,8 @@ def _compile(form, jit_options):
     if jit_cache_dir() and "cache_dir" not in jit_options:
         jit_options = {**jit_options, "cache_dir": jit_cache_dir()}
     try:
-        return fem.form(form, **{_JIT_KEYWORD: jit_options})
+        with _coordinate_elements_kept(form):
+            return fem.form(form, **{_JIT_KEYWORD: jit_options})
     except TimeoutError:
         import shutil
         import sys
@@ -185,7 +201,8 @@ def _compile(form, jit_options):
               "compiling?); compiling in a private folder instead. Removing the FEniCS JIT "
               f"cache ({shared}) cleans it.", file=sys.stderr, flush=True)
         try:
-            return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
+            with _coordinate_elements_kept(form):
+                return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
         finally:
             shutil.rmtree(private, ignore_errors=True)  # the library stays loaded
 
