@@ -194,6 +194,27 @@ def test_a_second_run_compiles_nothing(tmp_path):
     assert jit_modules(cache) == before
 
 
+def test_runs_of_several_meshes_compile_each_form_once(tmp_path):
+    """A run of four slabs (a mesh each) compiles the modules a run of one slab of another
+    size does, no more; a form compiled after the first compile of a run (ex5's error
+    integral) has one signature on a fresh cache and on a warm one (FFCx 0.5 swaps the
+    mesh's coordinate element when it compiles, which gave it two)."""
+    slabs = ["--scene", "ex5", "--assembly", "spacetime", "--t-end", "2", "--quiet"]
+    one, four = tmp_path / "one", tmp_path / "four"
+    for cache, more in ((one, ["--slabs", 1, "--elements", 4, "--nx", 10]),
+                        (four, ["--slabs", 4, "--elements", 8, "--nx", 20])):
+        result = run_module("app.wave", *slabs, *more, jit_cache=cache)
+        assert result.returncode == 0, result.stderr
+    assert jit_modules(one) and jit_modules(four) == jit_modules(one)
+    tensor = ["--scene", "ex5", "--elements", 20, "--t-end", 4, "--quiet"]
+    first = run_module("app.wave", *tensor, jit_cache=tmp_path / "tensor")
+    assert first.returncode == 0, first.stderr
+    modules = jit_modules(tmp_path / "tensor")
+    second = run_module("app.wave", *tensor, jit_cache=tmp_path / "tensor")
+    assert second.returncode == 0, second.stderr
+    assert len(modules) >= 3 and jit_modules(tmp_path / "tensor") == modules
+
+
 def test_compiling_prints_no_info_lines(tmp_path):
     """An empty JIT cache of the run's own: FFCx and the C compiler run, and stay quiet."""
     cache = tmp_path / "jit"
