@@ -381,15 +381,19 @@ def _semidiscrete_forms(values, V, time, dimension, load_degree=None):
     a source independent of y would not be the interval's (measured 1e-5 apart at T).
     """
     import ufl
+    from dolfinx import fem
     from ufl.algorithms import estimate_total_polynomial_degree
 
     from app.wave_problem import SPACE_NAMES
 
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    # the speed and the damping as Constants: a literal would be part of the form's
+    # signature, and every other value would compile the form anew
+    alpha = fem.Constant(V.mesh, float(values["alpha"]))
     forms = {"m": u * v * ufl.dx,
-             "k": values["alpha"] ** 2 * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx}
+             "k": alpha**2 * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx}
     if values["damping"]:
-        forms["c"] = values["damping"] * u * v * ufl.dx
+        forms["c"] = fem.Constant(V.mesh, float(values["damping"])) * u * v * ufl.dx
     if not values["force"].is_zero():
         coordinates = ufl.SpatialCoordinate(V.mesh)
         symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
