@@ -8,6 +8,7 @@ number, so a release between or after the two tested ones takes whichever path i
 import contextlib
 import inspect
 import logging
+import os
 
 import basix
 import dolfinx
@@ -176,8 +177,6 @@ def _coordinate_elements_kept(form):
 def jit_cache_dir():
     """The JIT cache folder set by $PWR_JIT_CACHE, or None: DOLFINx's own
     ($XDG_CACHE_HOME/fenics, default ~/.cache/fenics)."""
-    import os
-
     return os.environ.get("PWR_JIT_CACHE") or None
 
 
