@@ -387,18 +387,14 @@ def _semidiscrete_forms(values, V, time, dimension, load_degree=None):
     from app.wave_problem import SPACE_NAMES
 
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    # the speed and the damping as Constants: a literal would be part of the form's
-    # signature, and every other value would compile the form anew
-    alpha = fem.Constant(V.mesh, float(values["alpha"]))
-    forms = {"m": u * v * ufl.dx,
-             "k": alpha**2 * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx}
-    if values["damping"]:
-        forms["c"] = fem.Constant(V.mesh, float(values["damping"])) * u * v * ufl.dx
+    alpha, damping = (fem.Constant(V.mesh, float(values[key])) for key in ("alpha", "damping"))
+    forms = {"m": u * v * ufl.dx, "k": alpha**2 * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx}
+    if values["damping"]:  # Constants, not literals: a literal is part of the signature
+        forms["c"] = damping * u * v * ufl.dx
     if not values["force"].is_zero():
         coordinates = ufl.SpatialCoordinate(V.mesh)
         symbols = {name: coordinates[i] for i, name in enumerate(SPACE_NAMES[:dimension])}
         load = values["force"].to_ufl(**symbols, t=time) * v
-        forms["f"] = load * ufl.dx(metadata={"quadrature_degree": load_degree if load_degree
-                                             is not None else
-                                             estimate_total_polynomial_degree(load)})
+        degree = estimate_total_polynomial_degree(load) if load_degree is None else load_degree
+        forms["f"] = load * ufl.dx(metadata={"quadrature_degree": degree})
     return forms
