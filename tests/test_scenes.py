@@ -215,6 +215,18 @@ def test_runs_of_several_meshes_compile_each_form_once(tmp_path):
     assert len(modules) >= 3 and jit_modules(tmp_path / "tensor") == modules
 
 
+def test_the_speed_and_the_damping_are_no_part_of_a_signature(tmp_path):
+    """Two tensor runs of other --alpha and --damping compile the same modules."""
+    caches = [tmp_path / "slow", tmp_path / "fast"]
+    for cache, alpha, damping in zip(caches, (1, 2.5), (0.1, 0.3)):
+        result = run_module("app.wave", "--scene", "pulse", "--nx", 20, "--elements", 40,
+                            "--t-end", 2, "--alpha", alpha, "--damping", damping,
+                            "--exact", "none", "--assembly", "tensor", "--quiet",
+                            jit_cache=cache)
+        assert result.returncode == 0, result.stderr
+    assert jit_modules(caches[0]) and jit_modules(caches[1]) == jit_modules(caches[0])
+
+
 def test_compiling_prints_no_info_lines(tmp_path):
     """An empty JIT cache of the run's own: FFCx and the C compiler run, and stay quiet."""
     cache = tmp_path / "jit"
