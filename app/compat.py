@@ -5,6 +5,7 @@ shim asks for the feature it needs (a module, a function, a keyword), not for a 
 number, so a release between or after the two tested ones takes whichever path it has.
 """
 
+import contextlib
 import inspect
 import logging
 import os
@@ -28,6 +29,7 @@ __all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_
            "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
            "dirichlet_dofs",
            "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_vertex_order",
+           "jit_cache_dir",
            "lagrange_element", "petsc_vec",
            "quiet_logging", "reference_element", "write_vtx"]
 
@@ -152,15 +154,7 @@ def function_space(mesh, element):
 
 
 def compile_forms(forms, jit_options=None):
-    """Compile a dict of UFL forms (None entries pass through) with one JIT setting.
-
-    FFCx 0.5 alters the mesh's coordinate element during the first compile of a process,
-    which changes the signatures of forms compiled after it and so misses the JIT cache in
-    the next run. Computing every signature before the first compile keeps them stable.
-    """
-    for form in forms.values():
-        if form is not None:
-            form.signature()
+    """Compile a dict of UFL forms (None entries pass through) with one JIT setting."""
     compiled = {}
     for name, form in forms.items():
         with cleaned_on_signal(_unfinished_entries_failed(jit_options or {})):
@@ -175,8 +169,11 @@ def _unfinished_entries_failed(jit_options):
     start = time.time() - 1.0  # a file system's times may be coarse
 
     def mark_failed():
+        options = dict(jit_options)
+        if jit_cache_dir() and "cache_dir" not in options:
+            options["cache_dir"] = jit_cache_dir()
         getter = getattr(dolfinx.jit, "get_options", None) or dolfinx.jit.get_parameters
-        cache = Path(getter(dict(jit_options))["cache_dir"])
+        cache = Path(getter(options)["cache_dir"])
         for source in cache.glob("*.c"):
             if source.stat().st_mtime >= start and \
                     not source.with_suffix(".c.cached").exists():
@@ -184,23 +181,56 @@ def _unfinished_entries_failed(jit_options):
     return mark_failed
 
 
+@contextlib.contextmanager
+def _coordinate_elements_kept(form):
+    """The coordinate elements of the meshes ``form`` lives on as they were before it compiled.
+
+    FFCx 0.5 swaps a mesh's coordinate element for its equispaced variant when it compiles a
+    form on it (a cache miss; a hit does not), which changed the signatures of the mesh's
+    forms compiled after it: a run on a fresh cache and one on a warm cache asked for
+    different modules (one more a run, each form compiled under two signatures). The
+    element is put back after each compile: a signature no longer depends on what the
+    cache held. The code FFCx generates is the same (it swaps again on every compile).
+    """
+    functions = form.arguments() + form.coefficients()
+    domains = {id(d): d for d in (*form.ufl_domains(),
+                                  *(f.ufl_function_space().ufl_domain() for f in functions))}
+    kept = [(d, d._ufl_coordinate_element) for d in domains.values()]
+    try:
+        yield
+    finally:
+        for domain, element in kept:
+            domain._ufl_coordinate_element = element
+
+
+def jit_cache_dir():
+    """The JIT cache folder set by $PWR_JIT_CACHE, or None: DOLFINx's own
+    ($XDG_CACHE_HOME/fenics, default ~/.cache/fenics)."""
+    return os.environ.get("PWR_JIT_CACHE") or None
+
+
 def _compile(form, jit_options):
     """fem.form, and once more in a private cache folder when the shared JIT cache holds an
     unfinished entry (a run killed while compiling leaves one: DOLFINx then waits for it and
-    raises TimeoutError)."""
+    raises TimeoutError). $PWR_JIT_CACHE, when set, is the cache folder (a test's own)."""
+    if jit_cache_dir() and "cache_dir" not in jit_options:
+        jit_options = {**jit_options, "cache_dir": jit_cache_dir()}
     try:
-        return fem.form(form, **{_JIT_KEYWORD: jit_options})
+        with _coordinate_elements_kept(form):
+            return fem.form(form, **{_JIT_KEYWORD: jit_options})
     except TimeoutError:
         import shutil
         import sys
         import tempfile
 
         private = tempfile.mkdtemp(prefix="pwr-jit-")
+        shared = jit_options.get("cache_dir") or "~/.cache/fenics"
         print("warning: the JIT cache holds an unfinished entry (a run killed while "
               "compiling?); compiling in a private folder instead. Removing the FEniCS JIT "
-              "cache (~/.cache/fenics) cleans it.", file=sys.stderr, flush=True)
+              f"cache ({shared}) cleans it.", file=sys.stderr, flush=True)
         try:
-            return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
+            with _coordinate_elements_kept(form):
+                return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
         finally:
             shutil.rmtree(private, ignore_errors=True)  # the library stays loaded
 
