@@ -14,9 +14,9 @@ from pathlib import Path
 
 import basix
 import dolfinx
-import dolfinx.jit
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
 import dolfinx.io
+import dolfinx.jit
 import dolfinx.la
 import dolfinx.mesh
 import numpy as np

@@ -23,6 +23,8 @@ the system (:func:`ode_growth_cause`: a negative stiffness, a negative damping, 
 elements past the stability limit).
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from app.errors import SolveError
@@ -147,3 +149,13 @@ def ode_growth_cause(problem, degree: int, stability_ratio) -> str:
         causes.append("a force that resonates with the system or time elements too long for "
                       "its frequencies: use more --elements")
     return "likely " + "; and ".join(causes)
+
+
+def check_ode_growth(values: dict, t_nodes, problem, degree: int, stability_ratio,
+                     end_state, comm) -> None:
+    """:func:`check_growth` of an ODE run from its u and v at T (``end_state``), with the
+    ODE's data scale and likely cause."""
+    u_final, v_final = end_state
+    check_growth(values, t_nodes, SimpleNamespace(u_final=u_final, v_final=v_final), comm,
+                 scale=ode_data_scale(problem, t_nodes),
+                 cause=ode_growth_cause(problem, degree, stability_ratio))

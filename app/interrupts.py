@@ -44,7 +44,8 @@ SWEEPER = r"""
 import json, os, select, shutil, signal, sys, time
 for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
     signal.signal(s, signal.SIG_IGN)  # it outlives the run by a moment, to clean up
-line, note, wake, pid, grace = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+line, note = sys.argv[1], sys.argv[2]
+wake, pid, grace = int(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
 paths, ended, spoken, pending, deadline = {}, False, False, b"", None
 watched = [0] + ([wake] if wake >= 0 else [])
 

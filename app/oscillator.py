@@ -10,7 +10,6 @@ enters as a penalty at the final time (paper eq. 7).
 """
 
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -193,11 +192,10 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     solution = solve_oscillator(problem, nodes, degree, eps, values["penalty"], comm,
                                 values["solver"], values["petsc_option"], timings,
                                 values["stabilization"])
-    from app.growth import check_growth, ode_data_scale, ode_growth_cause
+    from app.growth import check_ode_growth
 
-    check_growth(values, nodes, _FinalState(*solution.end_state()), comm,
-                 scale=ode_data_scale(problem, nodes),
-                 cause=ode_growth_cause(problem, degree, stability_ratio))
+    check_ode_growth(values, nodes, problem, degree, stability_ratio, solution.end_state(),
+                     comm)
     results = {"solution": solution, "timings": timings, "baseline": None}
     with timings("postprocess"):
         try:
@@ -235,14 +233,6 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     results.update(report=report, exact=exact, fine=(t_fine, u_fine),
                    nodes=(t_node, u_node, v_node))
     return results
-
-
-@dataclass
-class _FinalState:
-    """What :func:`app.growth.check_growth` reads of a run: u and v at T."""
-
-    u_final: np.ndarray
-    v_final: np.ndarray
 
 
 def _errors(solution, exact, fine, at_nodes, t_end) -> dict:

@@ -41,7 +41,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
                      variables=expression_variables)
     check_dimension(values)
     variant.problem.check(values)
-    from app.tensor_wave import check_tensor
+    from app.assembly_choice import check_tensor
 
     check_tensor(values, forms is not None, variant.problem)
     from app.monitor import check_level_outputs, is_stepped
@@ -82,7 +82,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
         if values["restart"]:
             result.report["restarted_at"] = values["t_start"]
         if values["method"] == "pwr":
-            from app.tensor_wave import assembly_keys
+            from app.assembly_choice import assembly_keys
 
             result.report.update(assembly_keys(values))
     result.files = files

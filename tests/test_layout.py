@@ -24,6 +24,7 @@ LAYERS = [
     ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
                   "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
                   "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave",
+                  "app.assembly_choice",
                   "app.decoupled", "app.integrator", "app.monitor", "app.state_files",
                   "app.user_forms", "app.growth", "app.adapt_mesh", "app.adapt_triangles",
                   "app.adapt", "app.adapt_slabs"}),

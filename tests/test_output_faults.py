@@ -17,7 +17,13 @@ import pytest
 
 from app import oscillator
 from app.options import run_cli
-from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix, run_module
+from tests.conftest import (
+    PYTHON,
+    REPO,
+    mpirun_forwards_output_after_a_signal,
+    mpirun_prefix,
+    run_module,
+)
 
 OTHER = b"the other run's file\n"
 

@@ -16,9 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix
-
 from app.launch import launch_environment
+from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix
 
 SMALL_WAVE = ["--scene", "ex5", "--t-end", "10.01", "--elements", "11"]
 WAVE_PATHS = {  # the options of each path of app.wave
