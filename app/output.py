@@ -12,9 +12,10 @@ even one taken after the check. A run that fails or is interrupted leaves nothin
 ended by a signal leaves nothing either (app/interrupts.py: its sweeper removes the staging
 folders); one killed with its sweeper leaves its staging folder, which the next run
 removes (only a folder whose marker is this program's and whose process is gone). No
-existing folder is ever replaced or deleted. An output's missing folder is made when the folder above it exists (``--json
-out/run.json`` in a fresh clone makes ``out/``), and removed again if the run leaves nothing
-in it; a deeper missing path is refused, naming the option.
+existing folder is ever replaced or deleted. An output's missing folder is made when the
+folder above it exists (``--json out/run.json`` in a fresh clone makes ``out/``), and
+removed again if the run leaves nothing in it; a deeper missing path is refused, naming the
+option.
 """
 
 import csv
