@@ -17,6 +17,7 @@ from mpi4py import MPI
 from app.compat import function_space, lagrange_element
 from app.errors import InputError
 from app.integrator import PWRIntegrator
+from app.options import run_cli
 from app.wave import execute
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
@@ -252,7 +253,7 @@ def test_elastic_standing_mode_converges_on_3d_cells(cell, space_degree, meshes,
                                            (["--space-degree", "3"], "--space-degree")])
 def test_example_refuses_bad_options_in_one_line(argv, option, capsys):
     """An overdamped mode, no material, a degree it does not offer: exit code 2, one line."""
-    code = elastodynamics3d.run_cli(elastodynamics3d.PROG, elastodynamics3d.main, argv)
+    code = run_cli(elastodynamics3d.PROG, elastodynamics3d.main, argv)
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and option in err
 

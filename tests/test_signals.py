@@ -286,6 +286,7 @@ from mpi4py import MPI
 from app.options import run_program
 
 def main(argv):
+    MPI.COMM_WORLD.barrier()  # both ranks have started: rank 0 has its sweeper
     if MPI.COMM_WORLD.rank == 1:
         raise RuntimeError("rank 1 alone")
     MPI.COMM_WORLD.barrier()
