@@ -14,6 +14,7 @@ permutation of each cell type (:func:`app.compat.gmsh_vertex_order`) puts them i
 order when a DOLFINx mesh is made (:attr:`SpatialMesh.dolfinx_cells`).
 """
 
+import inspect
 import os
 from dataclasses import dataclass, field
 
@@ -148,7 +149,11 @@ def read_msh(path: str) -> SpatialMesh:
         raise InputError("mesh", f"no file {path!r}")
     if not os.access(path, os.R_OK):
         raise InputError("mesh", f"{path!r} is not readable")
-    gmsh.initialize(readConfigFiles=False)
+    # gmsh 4.13 (Debian 13) sets SIGINT to its default action unless asked not to: the
+    # caller's own Ctrl-C handling (a Python session's, a program's: app/interrupts.py) stays
+    keep = {"interruptible": False} if "interruptible" in \
+        inspect.signature(gmsh.initialize).parameters else {}
+    gmsh.initialize(readConfigFiles=False, **keep)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         try:

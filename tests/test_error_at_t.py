@@ -37,10 +37,11 @@ def test_error_at_t_counts_the_boundary_positions(assembly, dimension, degree, t
     # position of the final CSV (x,u,v or x,y,u,v)
     table = np.loadtxt(tmp_path / "final.csv", delimiter=",", skiprows=1)
     assert len(table) == (6 * degree + 1) * ((5 * degree + 1) if dimension == 2 else 1)
-    assert np.abs(table[:, dimension] - 1.0).max() < 1e-9
+    # 1e-6: above the round-off of u_h = 1 (measured up to 8e-9, 2D Q2 space-time, on
+    # Debian 13's PETSc 3.22 and MUMPS; 4e-10 on Debian 12), far below the gap to the bump's
+    # next-largest value (1/2 cos^2(pi h / 2) <= 0.49 at the nearest other position)
+    assert np.abs(table[:, dimension] - 1.0).max() < 1e-6
     assert report["assembly"] == assembly
-    # 1e-8: above the round-off of u_h = 1, far below the gap to the bump's next-largest
-    # value (1/2 cos^2(pi h / 2) <= 0.49 at the nearest other position)
-    assert report["max_error_final"] == pytest.approx(0.5, abs=1e-8)
-    assert report["max_error_final_vertices"] == pytest.approx(0.5, abs=1e-8)
-    assert report["relative_error_final"] == pytest.approx(1 / 3, abs=1e-8)
+    assert report["max_error_final"] == pytest.approx(0.5, abs=1e-6)
+    assert report["max_error_final_vertices"] == pytest.approx(0.5, abs=1e-6)
+    assert report["relative_error_final"] == pytest.approx(1 / 3, abs=1e-6)

@@ -219,10 +219,11 @@ def test_ctrl_c_in_a_users_own_process_is_a_keyboard_interrupt_that_leaves_nothi
 
     monkeypatch.setattr(app.timing, "_pause_if_asked", ctrl_c_in_solve)
     argv = [*SMALL_WAVE, "--json", str(tmp_path / "r.json"), "--quiet"]
+    before = signal.getsignal(signal.SIGINT)  # Python's, or SIG_DFL once gmsh 4.13 has run
     assert run_cli(wave.PROG, wave.main, argv) == 130
     assert capsys.readouterr().err == "/usr/bin/python3 -m app.wave: interrupted\n"
     assert list(tmp_path.iterdir()) == []
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # left as it was
+    assert signal.getsignal(signal.SIGINT) is before  # left as it was
 
 
 def test_a_new_output_folder_goes_with_the_run(tmp_path):
@@ -310,3 +311,19 @@ def test_ranks_ended_by_another_ranks_abort_are_not_called_interrupted(tmp_path)
     while list(tmp_path.glob("pwr-abort-*")) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert list(tmp_path.glob("pwr-abort-*")) == []
+
+
+def test_reading_a_mesh_file_keeps_the_callers_ctrl_c(tmp_path):
+    """gmsh 4.13 (Debian 13) gives SIGINT its default action when it starts unless told
+    not to: a mesh file read in someone's Python session must leave their handler."""
+    from meshes.mesh_file import read_msh
+    from tests.test_mesh_file import gmsh_rectangle
+
+    path = tmp_path / "r.msh"
+    gmsh_rectangle(path, nx=2, ny=2)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        read_msh(str(path))
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, previous)
