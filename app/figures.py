@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import InputError
+from app.common.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,7 +42,7 @@ FIGURES = {
 def oscillator_panel(panel):
     """Curves of one panel: each scene's PWR solution, then exact and baseline once."""
     from app import oscillator
-    from app.newmark import hermite
+    from app.baselines.newmark import hermite
 
     curves = []
     for scene, label in panel:
@@ -65,8 +65,8 @@ def oscillator_panel(panel):
 
 def make(name, out):
     """Write out/NAME.png and out/NAME.csv."""
-    from app.output import write_csv
-    from app.plots import plot_panels
+    from app.io.output import write_csv
+    from app.io.plots import plot_panels
 
     title, panels = FIGURES[name]
     if isinstance(panels, str):  # a wave scene: its own picture and final profile
@@ -102,6 +102,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from app.options import run_program
+    from app.inputs.options import run_program
 
     sys.exit(run_program("/usr/bin/python3 -m app.figures", main))

@@ -8,11 +8,11 @@
 PATH may not); ``make run`` runs the first line, with every output into out/. A missing
 output folder (out/) is made when the folder above it exists.
 
-The options (app/wave_options.py), their check, whole, before any mesh is made
-(app/wave_checks.py), and the run: PWR on the semi-discrete system element by element
-(app/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
-(x, t) domain at once (app/wave_problem.py), in slabs (app/slabs.py), or a time-stepping
-baseline (app/newmark.py, app/gauss.py), then the outputs (app/wave_output.py). A time
+The options (app/cli/wave_options.py), their check, whole, before any mesh is made
+(app/cli/wave_checks.py), and the run: PWR on the semi-discrete system element by element
+(app/tensor/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
+(x, t) domain at once (app/problems/wave_problem.py), in slabs (app/spacetime/slabs.py), or a time-stepping
+baseline (app/baselines/newmark.py, app/baselines/gauss.py), then the outputs (app/cli/wave_output.py). A time
 axis that would blow up is refused before anything is assembled.
 """
 
@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import InputError
-from app.options import resolve, run_program
-from app.wave_checks import check, check_dimension
-from app.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expression_variables
+from app.common.errors import InputError
+from app.inputs.options import resolve, run_program
+from app.cli.wave_checks import check, check_dimension
+from app.cli.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expression_variables
 
 __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
            "element_sizes", "execute", "main", "solve"]
@@ -33,27 +33,27 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
-    from app.wave_checks import guard_frequency
-    from app.wave_problem import Variant, WaveProblem
+    from app.cli.wave_checks import guard_frequency
+    from app.problems.wave_problem import Variant, WaveProblem
 
     variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
     check_dimension(values)
     variant.problem.check(values)
-    from app.assembly_choice import check_tensor
+    from app.cli.assembly_choice import check_tensor
 
     check_tensor(values, forms is not None, variant.problem)
-    from app.monitor import check_level_outputs, is_stepped
-    from app.spatial_mesh import space_dimension
-    from app.state_files import check_state_inputs
+    from app.problems.monitor import check_level_outputs, is_stepped
+    from app.problems.spatial_mesh import space_dimension
+    from app.io.state_files import check_state_inputs
 
     check_level_outputs(values, space_dimension(values))
     check_state_inputs(values, space_dimension(values), is_stepped(values))
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
-    from app.guards import check_wave_data, check_wave_size
-    from app.launch import ranks_on_this_machine
+    from app.checks.guards import check_wave_data, check_wave_size
+    from app.common.launch import ranks_on_this_machine
 
     comm = MPI.COMM_WORLD
     dimension = 1 if values["height"] is None and values["mesh"] is None else 2
@@ -63,17 +63,17 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
-    from app.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
+    from app.common.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
 
     quiet_logging()
-    from app.system import release_petsc_garbage
+    from app.spacetime.system import release_petsc_garbage
 
     release_petsc_garbage(comm)  # what earlier runs in this process left
     if values["vtx"] and not HAS_VTX:
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
-    from app.output import RunFiles
-    from app.wave_output import output_files
+    from app.io.output import RunFiles
+    from app.cli.wave_output import output_files
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
@@ -82,7 +82,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
         if values["restart"]:
             result.report["restarted_at"] = values["t_start"]
         if values["method"] == "pwr":
-            from app.assembly_choice import assembly_keys
+            from app.tensor.tensor_wave import assembly_keys
 
             result.report.update(assembly_keys(values))
     result.files = files
@@ -95,16 +95,16 @@ def _spacetime_levels(values, axis, result) -> None:
         return
     result.levels = axis.levels(values["degree"])
     if result.solution is not None and len(values["probe_points"]):
-        from app.monitor import spacetime_probes
+        from app.problems.monitor import spacetime_probes
 
         result.monitored = {"times": result.levels, "probes": spacetime_probes(
             result.solution, values["probe_points"], result.levels)}
 
 
 def _run(values, axis, stability, comm, variant, files):
-    """The run of the chosen method, its answer checked for growth (app/growth.py: a run
+    """The run of the chosen method, its answer checked for growth (app/checks/growth.py: a run
     that blew up ends with exit 1)."""
-    from app.growth import check_growth
+    from app.checks.growth import check_growth
 
     result = _run_method(values, axis, stability, comm, variant, files)
     check_growth(values, axis.nodes, result, comm)
@@ -115,22 +115,22 @@ def _run_method(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":
-        from app.newmark import run_newmark_wave
+        from app.baselines.newmark import run_newmark_wave
 
         return run_newmark_wave(values, axis, comm)
     if values["method"] == "gauss":
-        from app.gauss import run_gauss_wave
+        from app.baselines.gauss import run_gauss_wave
 
         return run_gauss_wave(values, axis, comm)
     if values["assembly"] == "tensor" or values.get("adapt"):  # --adapt: either engine
-        from app.wave_output import run_tensor_writing_series
+        from app.cli.wave_output import run_tensor_writing_series
 
         return run_tensor_writing_series(values, axis, stability, comm, files)
     if axis.slabs is None:
-        from app.wave_problem import run_whole_domain
+        from app.spacetime.whole_domain import run_whole_domain
 
         return run_whole_domain(values, axis, stability, comm, variant)
-    from app.wave_output import run_slabs_writing_series
+    from app.cli.wave_output import run_slabs_writing_series
 
     return run_slabs_writing_series(values, axis, stability, comm, variant, files)
 
@@ -142,7 +142,7 @@ class Solution:
     dict), the time ``levels`` the run passed (PWR: k a time element, the baselines: the
     vertices), ``probes`` (levels x points, with --probe) and ``energy`` (levels x
     (kinetic, potential), with --energy) on every rank, the resolved ``values`` and the
-    :class:`app.results.WaveResult` (``result``)."""
+    :class:`app.problems.results.WaveResult` (``result``)."""
 
     u: object
     v: object
@@ -182,7 +182,7 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     """Run ``python -m app.wave`` from Python and return its :class:`Solution`: ``argv`` a
     list of command-line words, ``keywords`` options by key (:func:`arguments`), both
     together if you like. Outputs asked for are written as the command line writes them;
-    a bad option raises :class:`app.errors.InputError` (a ValueError naming the option).
+    a bad option raises :class:`app.common.errors.InputError` (a ValueError naming the option).
     ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
     from mpi4py import MPI
 
@@ -200,8 +200,8 @@ def _run_and_write(argv, forms, w_max, problem, options):
     values, result = execute(argv, forms, w_max, problem, options)
     from mpi4py import MPI
 
-    from app.timing import warn_initial_velocity
-    from app.wave_output import write_outputs
+    from app.common.timing import warn_initial_velocity
+    from app.cli.wave_output import write_outputs
 
     with result.files.removed_on_failure(), result.files.writing():
         write_outputs(values, result, MPI.COMM_WORLD)
@@ -218,10 +218,10 @@ def _run_and_write(argv, forms, w_max, problem, options):
 def _functions_at_end(values, result, comm) -> None:
     """u and v at T of the space-time path as Functions on the spatial space (the final
     profile put on its DOFs by position); none for a vector-valued problem."""
-    from app.compat import function_space, lagrange_element
-    from app.monitor import function_of
-    from app.semidiscrete import spatial_domain
-    from app.state_files import on_owned
+    from app.common.compat import function_space, lagrange_element
+    from app.problems.monitor import function_of
+    from app.problems.semidiscrete import spatial_domain
+    from app.io.state_files import on_owned
 
     final = comm.bcast(None if comm.rank else (result.x_levels, result.u_final[0],
                                                result.v_final))
@@ -239,8 +239,8 @@ def main(argv=None, forms=None, w_max=None, problem=None, options=()):
     ``forms``, ``w_max``, ``problem`` and ``options`` let a script solve
     its own UFL variant: its forms (a function of the problem), the largest frequency of its
     spatial operator (a function of the values), its problem, a subclass of
-    :class:`app.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
-    and its own options (:class:`app.options.Option`, read, checked and reported like the
+    :class:`app.problems.wave_problem.WaveProblem` (its space, boundary conditions, data, checks),
+    and its own options (:class:`app.inputs.options.Option`, read, checked and reported like the
     program's, from the command line or a scene)."""
     _run_and_write([str(a) for a in (sys.argv[1:] if argv is None else argv)], forms, w_max,
                    problem, options)

@@ -59,8 +59,8 @@ def scenario_spec(scenario) -> dict:
 
 def _elements(spec, k, h_x, triangles=False):
     """Time elements at 80 % of the stability limit (the fine cells', 2D: h_y = h_x)."""
-    from app.stability import largest_stable_step, wave_frequency_bound
-    from app.wave_checks import fine_triangles_frequency
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
+    from app.cli.wave_checks import fine_triangles_frequency
 
     sizes = (h_x,) if "height" not in spec else (h_x, h_x)
     w_max = fine_triangles_frequency(k, spec["alpha"], *sizes) if triangles else \
@@ -101,7 +101,7 @@ def configurations(scenario, k, nx):
 def run(args, exact, t_end):
     """(work seconds, error at T, report) of one in-process run."""
     from app import wave
-    from app.results import exact_at
+    from app.problems.results import exact_at
 
     _, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12", "--exact",
                               "none"])
@@ -114,7 +114,7 @@ def run(args, exact, t_end):
 
 def peak_rss_mb(args) -> float:
     """The peak RSS of a fresh interpreter that runs the configuration once."""
-    code = ("from app import wave; from app.timing import peak_rss_mb; "
+    code = ("from app import wave; from app.common.timing import peak_rss_mb; "
             f"wave.execute({[str(a) for a in args]!r} + ['--quiet', '--eps', '1e-12', "
             "'--exact', 'none']); print(peak_rss_mb())")  # VmHWM: not the parent's peak
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

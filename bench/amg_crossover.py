@@ -1,7 +1,7 @@
 """Where CG + AMG starts to beat a direct solve per time step: the 2D Q1 Newmark matrix
 M + beta dt^2 K (beta = 1/4, dt = the mesh size, a step near the CFL size of explicit
 schemes) on the unit square with n x n cells, one rank. Times: the set-up (factorization or
-AMG hierarchy) and the median of 10 solves of one right-hand side (app.solver's LinearSolver,
+AMG hierarchy) and the median of 10 solves of one right-hand side (app.algebra.solver's LinearSolver,
 bare solves as the steppers use them; amg to relative residual 1e-10).
 
     /usr/bin/python3 bench/amg_crossover.py 64 128 256 512
@@ -16,7 +16,7 @@ import numpy as np
 from mpi4py import MPI
 
 sys.path.insert(0, ".")
-from app.solver import LinearSolver  # noqa: E402
+from app.algebra.solver import LinearSolver  # noqa: E402
 
 
 def q1_matrices(n):
@@ -24,8 +24,8 @@ def q1_matrices(n):
     import dolfinx.fem.petsc
     import ufl
 
-    from app.compat import compile_forms, function_space, lagrange_element
-    from app.spatial_mesh import built_in_mesh
+    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.problems.spatial_mesh import built_in_mesh
 
     mesh = built_in_mesh(MPI.COMM_SELF, [1.0, 1.0], [n, n])
     V = function_space(mesh, lagrange_element("quadrilateral", 1))

@@ -49,7 +49,7 @@ def blas(library_path=None):
 
 
 def dolfinx_version():
-    from app.compat import DOLFINX_VERSION
+    from app.common.compat import DOLFINX_VERSION
 
     return DOLFINX_VERSION
 
@@ -109,6 +109,6 @@ def figure(name, title, draw, shape=(1, 1), size=(9, 5)):
 
 
 def quiet():
-    from app.compat import quiet_logging
+    from app.common.compat import quiet_logging
 
     quiet_logging()

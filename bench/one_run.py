@@ -7,7 +7,7 @@ A process of its own, so that the peak memory (``resource.getrusage``'s ru_maxrs
 error at T is taken afterwards from the final row against the scenario's exact solution
 (bench/tensor_precision.py), as bench/work_precision.py does. The phases
 (:func:`phases`): mesh; assembly (compile, assemble, coupling) less any solver set-up in it;
-the solver set-up (every app.solver.LinearSolver made: factorizations, AMG hierarchies);
+the solver set-up (every app.algebra.solver.LinearSolver made: factorizations, AMG hierarchies);
 the first slab or step less the set-up made inside it; the later ones: the rest of the
 stepping loop (a load assembled between steps included) less the set-up made there;
 postprocess. On the space-time path in slabs the first slab is the report's
@@ -19,8 +19,8 @@ import resource
 import sys
 import time
 
-STEPPERS = (("app.tensor", "TensorPWR"), ("app.gauss", "GaussLegendre"),
-            ("app.newmark", "Newmark"))
+STEPPERS = (("app.tensor.tensor", "TensorPWR"), ("app.baselines.gauss", "GaussLegendre"),
+            ("app.baselines.newmark", "Newmark"))
 
 
 def instrument():
@@ -28,7 +28,7 @@ def instrument():
     the log: {"setup": [seconds, ...], "steps": [(seconds, set-up seconds inside), ...]}."""
     import importlib
 
-    from app.solver import LinearSolver
+    from app.algebra.solver import LinearSolver
 
     log = {"setup": [], "steps": []}
     made = LinearSolver.__init__
@@ -71,7 +71,7 @@ def phases(timings, report, log):
 
 def peak_mb():
     """(ru_maxrss, VmHWM) of this process in MB."""
-    from app.timing import peak_rss_mb
+    from app.common.timing import peak_rss_mb
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, peak_rss_mb()
 
@@ -80,8 +80,8 @@ def main(argv):
     import numpy as np
 
     from app import wave
-    from app.compat import quiet_logging
-    from app.results import exact_at
+    from app.common.compat import quiet_logging
+    from app.problems.results import exact_at
     from bench.tensor_precision import exact_solution, scenario_spec
 
     quiet_logging()

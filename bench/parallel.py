@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from app.launch import launch_environment, mpirun_prefix
+from app.common.launch import launch_environment, mpirun_prefix
 from bench.common import LIBRARIES, QUICK, blas, figure, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,7 +24,7 @@ PHASES = ("mesh", "compile", "assemble", "coupling", "solve")
 
 def case(nx):
     """Q2 Gaussian pulse at 90 % of the stability limit: (args, label)."""
-    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
 
     h_t = 0.9 * largest_stable_step(wave_frequency_bound(2, 1.0, 20 / nx), 2)
     elements = int(20.0 / h_t) + 1

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.launch import launch_environment, mpirun_prefix
+from app.common.launch import launch_environment, mpirun_prefix
 from bench.common import QUICK, RESULTS, figure, write_rows
 
 SERIES = {2: [int(round(32 * 2 ** (i / 2))) for i in range(14)],

@@ -104,7 +104,7 @@ def memory():
 
 def handoffs():
     """Error at T of every hand-off against the whole domain, for slab sizes and meshes."""
-    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
 
     rows = []
     meshes = {1: (40, 80), 2: (20, 40), 3: (20, 40)}
@@ -187,11 +187,11 @@ def levels(meshes=LEVEL_MESHES, steps=400 if QUICK else 2000, rounds=3 if QUICK 
 
     Slab: its slab_median_s / k; Newmark: its solve phase / steps (its factorization
     included); floors: one MatMult + one KSPSolve a slab (the product's own matrices B, G of
-    app/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four are
+    app/spacetime/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four are
     interleaved, ``rounds`` times; the medians and the best of the rounds are written (on a
     busy machine the best is the uncontended figure), ratios of the same run.
     """
-    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
 
     rows = []
     for k, nx in meshes:
@@ -235,9 +235,9 @@ def _minimal_loops(k, nx, h, steps):
     from petsc4py import PETSc
 
     from app import wave
-    from app.level_map import LevelMap
-    from app.slabs import SlabShape
-    from app.timing import Phases
+    from app.spacetime.level_map import LevelMap
+    from app.spacetime.slabs import SlabShape
+    from app.common.timing import Phases
 
     values = wave.resolve(wave.OPTIONS, [str(a) for a in ["--degree", k, "--nx", nx,
                                                             "--quiet"]], wave.PROG,
@@ -299,7 +299,7 @@ def _mass_and_stiffness(k, nx):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import compile_forms, function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, nx, [0.0, 20.0])
     V = function_space(mesh, lagrange_element("interval", k))

@@ -31,10 +31,10 @@ def probe(degree: int, n: int) -> None:
     from mpi4py import MPI
 
     from app import wave
-    from app.stability import largest_stable_step, wave_frequency_bound
-    from app.system import PWRSystem, compile_pwr_forms
-    from app.timing import Phases, peak_rss_mb
-    from app.wave_problem import build_spacetime
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
+    from app.spacetime.system import PWRSystem, compile_pwr_forms
+    from app.common.timing import Phases, peak_rss_mb
+    from app.spacetime.whole_domain import build_spacetime
     from bench.common import quiet
 
     quiet()
@@ -90,7 +90,7 @@ def probe(degree: int, n: int) -> None:
 
 def run_case(degree: int, n: int, ranks: int) -> dict:
     """:func:`probe` in a fresh interpreter on ``ranks`` ranks."""
-    from app.launch import launch_environment, mpirun_prefix
+    from app.common.launch import launch_environment, mpirun_prefix
 
     command = [sys.executable, "-c", f"from bench.slabs2d import probe; probe({degree}, {n})"]
     if ranks > 1:

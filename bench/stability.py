@@ -19,7 +19,7 @@ from bench.common import QUICK, figure, quiet, write_rows
 
 def amplitude_growth(degree, omega_h, elements):
     """Mean growth factor per element of u'' + w^2 u = 0 with w h = omega_h (h = 1)."""
-    from app.ode import Oscillator, solve_oscillator
+    from app.spacetime.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     problem = Oscillator(1.0, 0.0, omega_h**2, 1.0, 0.0)
@@ -32,7 +32,7 @@ def amplitude_growth(degree, omega_h, elements):
 
 
 def growth():
-    from app.stability import critical_omega, first_stop_band
+    from app.checks.stability import critical_omega, first_stop_band
 
     elements = 200 if QUICK else 400
     rows, boundaries = [], []
@@ -75,9 +75,9 @@ def growth():
 
 
 def eps_sweep():
-    from app.errors import SolveError
-    from app.exact import linear_ode_solution
-    from app.ode import Oscillator, solve_oscillator
+    from app.common.errors import SolveError
+    from app.problems.exact import linear_ode_solution
+    from app.spacetime.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     problem = Oscillator(1.0, 0.0, 1.0, 1.0, 0.0)
@@ -129,9 +129,9 @@ def condition_number(problem, nodes, eps):
     """2-norm condition number of the assembled PWR matrix (small: dense)."""
     from mpi4py import MPI
 
-    from app.ode import pwr_setup
-    from app.system import PWRSystem
-    from app.timing import Phases
+    from app.spacetime.ode import pwr_setup
+    from app.spacetime.system import PWRSystem
+    from app.common.timing import Phases
 
     V, forms, bcs, columns = pwr_setup(problem, nodes, 3, eps, comm=MPI.COMM_SELF)
     system = PWRSystem(V, forms, bcs, columns, Phases())
@@ -142,8 +142,8 @@ def condition_number(problem, nodes, eps):
 
 def long_runs():
     """1000 periods of u'' + u = 0: PWR against the trapezoidal rule, same time levels."""
-    from app.newmark import hermite, newmark_ode
-    from app.ode import Oscillator, solve_oscillator
+    from app.baselines.newmark import hermite, newmark_ode
+    from app.spacetime.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     periods = 100 if QUICK else 1000
@@ -170,7 +170,7 @@ def long_runs():
 def drift_row(label, t, u, levels, periods):
     """Amplitude error over the last period, and the phase drift accumulated by the mean
     period error (unwrapped, unlike the phase of the last crossing)."""
-    from app.ode import period_ratio
+    from app.spacetime.ode import period_ratio
 
     ratio = period_ratio(t, u, 2 * np.pi)
     last = t > t[-1] - 2 * np.pi
@@ -187,7 +187,7 @@ def cases():
     from pathlib import Path
 
     from app import oscillator, wave
-    from app.options import run_cli
+    from app.inputs.options import run_cli
 
     table = [
         ("tiny first element (1e-6 of the rest)", oscillator,

@@ -89,7 +89,7 @@ def space_options(spec, nx):
 
 def configs(scenario, k, nx):
     """(name, row fields, app.wave arguments) of every method on one mesh and degree."""
-    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
 
     spec = scenario_spec(scenario)
     t_end, alpha = spec["t_end"], spec["alpha"]

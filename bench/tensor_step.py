@@ -1,12 +1,12 @@
 """One later PWR element of the tensor path against one Gauss-Legendre step (docs/tensor.md).
 
-The same semi-discrete system (app/semidiscrete.py), the same step length, the same spatial
+The same semi-discrete system (app/problems/semidiscrete.py), the same step length, the same spatial
 solver (PETSc's LU, one rank); degree k against s = k stages. Each figure is the median
 over ``STEPS`` steps of a stepper already factored (the factorizations are timed apart:
 ``setup_s``, the first step), in one process; the two steppers step in turn, so that a
 machine shared with other work slows both alike. The PWR later element
 is k decoupled spatial solves (real 2N x 2N blocks for complex shifts) and a few
-mat-vecs; the Gauss step is one sN x sN coupled solve (app/gauss.py).
+mat-vecs; the Gauss step is one sN x sN coupled solve (app/baselines/gauss.py).
 """
 
 import statistics
@@ -27,9 +27,9 @@ STEPS = 30 if QUICK else 200
 
 
 def _values(options, degree):
-    from app.options import resolve
+    from app.inputs.options import resolve
     from app.wave import PROG
-    from app.wave_options import OPTIONS, expression_variables
+    from app.cli.wave_options import OPTIONS, expression_variables
 
     argv = [str(a) for a in options] + ["--degree", str(degree), "--quiet",
                                         "--u0", "sin(pi*x)", "--eps", "1e-12"]
@@ -56,10 +56,10 @@ def measure(name, options, degree):
     """The row of one case: N, median seconds of a PWR later element and a Gauss step."""
     from mpi4py import MPI
 
-    from app.gauss import GaussLegendre
-    from app.semidiscrete import semidiscrete_wave
-    from app.tensor import TensorPWR
-    from app.timing import Phases
+    from app.baselines.gauss import GaussLegendre
+    from app.problems.semidiscrete import semidiscrete_wave
+    from app.tensor.tensor import TensorPWR
+    from app.common.timing import Phases
 
     values = _values(options, degree)
     system = semidiscrete_wave(values, MPI.COMM_WORLD, 0.0, Phases())

@@ -82,8 +82,8 @@ def spatial_mesh(spec, nx):
 
 def exact_solution(scenario):
     """u(x, t) of a wave scenario as a numpy function."""
-    from app.exact import reflected_dalembert
-    from app.expressions import parse
+    from app.problems.exact import reflected_dalembert
+    from app.inputs.expressions import parse
 
     if scenario == "manufactured":
         expression = parse("sin(x)*cos(2*t) + 0.5*x*t", ("x", "t"))
@@ -99,7 +99,7 @@ def exact_solution(scenario):
 def wave_run(args, exact, t_end):
     """(work seconds, error at T, report) of one in-process app.wave run."""
     from app import wave
-    from app.results import exact_at
+    from app.problems.results import exact_at
 
     values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12",
                                    "--exact", "none"])
@@ -166,7 +166,7 @@ def wave_configs(scenario, k, nx):
                            **({} if h_y is None else {"ny": space[-1]}), **fields},
                     [*base, *args]))
 
-    from app.stability import largest_stable_step, wave_frequency_bound
+    from app.checks.stability import largest_stable_step, wave_frequency_bound
 
     # plain PWR: 80 % of the stability limit (the 2D bound on a rectangle), first element h^2/T
     h_t = 0.8 * largest_stable_step(wave_frequency_bound(k, alpha, h_x, h_y), k)
@@ -235,13 +235,13 @@ def wave_rows(scenario):
 def forced_rows():
     """The paper's example 4 as an ODE: plain and stabilized PWR k = 1, 2, 3, the
     trapezoidal rule and Gauss-Legendre s = 1, 2, 3; the error of u at T."""
-    from app.exact import linear_ode_solution
-    from app.expressions import parse
-    from app.gauss import gauss_ode
-    from app.newmark import newmark_ode
-    from app.ode import Oscillator, solve_oscillator
-    from app.stability import largest_stable_step
-    from app.timing import Phases
+    from app.problems.exact import linear_ode_solution
+    from app.inputs.expressions import parse
+    from app.baselines.gauss import gauss_ode
+    from app.baselines.newmark import newmark_ode
+    from app.spacetime.ode import Oscillator, solve_oscillator
+    from app.checks.stability import largest_stable_step
+    from app.common.timing import Phases
     from meshes.grading import time_nodes
 
     t_end = 93.0

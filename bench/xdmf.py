@@ -1,6 +1,6 @@
 """The u(x) XDMF series: its write time linear in the time levels, its share of a long run.
 
-Writes bench/results/xdmf.csv (the series' write time, app/series.py, at 1k, 4k and 16k
+Writes bench/results/xdmf.csv (the series' write time, app/io/series.py, at 1k, 4k and 16k
 time levels on long-pulse's spatial grid, Q2 with 801 positions, written slab by slab as a
 slab run writes it: grids of 251 levels, the first level of each later one skipped; and the
 exponent of a log-log fit, at most 1.1 for a linear cost), xdmf_long.csv (``--scene
@@ -34,9 +34,9 @@ def slab_grid():
     from dolfinx import fem
     from mpi4py import MPI
 
-    from app.columns import TimeColumns
-    from app.compat import function_space, lagrange_element
-    from app.grid import NodalGrid
+    from app.spacetime.columns import TimeColumns
+    from app.common.compat import function_space, lagrange_element
+    from app.spacetime.grid import NodalGrid
     from meshes.spacetime import create_spacetime_mesh, spatial_levels
 
     t = np.linspace(0.0, 1.0, SLAB + 1)
@@ -51,11 +51,13 @@ def series_seconds(grid, levels, folder):
     """Wall time of a series of ``levels`` levels: open, every slab's write, close."""
     from mpi4py import MPI
 
-    from app.series import SeriesWriter
+    from app.cli.wave_output import series_mesh
+    from app.io.series import SeriesWriter
 
     t = grid.t_levels.copy()
     start = time.perf_counter()
-    with SeriesWriter(Path(folder) / "s-series.xdmf", VALUES, MPI.COMM_WORLD) as series:
+    with SeriesWriter(Path(folder) / "s-series.xdmf", series_mesh(VALUES),
+                      MPI.COMM_WORLD) as series:
         for index in range((levels - 1) // SLAB):
             grid.t_levels = t + index * t[-1]
             series.write(grid, first_level=0 if index == 0 else 1)

@@ -3,7 +3,7 @@
 ``rho (u_tt + c u_t) = div sigma(u)``, plane strain, ``sigma = 2 mu eps(u) + lambda tr(eps(u))
 I``, on [0, L] x [0, H] with roller sides (u_x = 0 on x = 0, L; u_y = 0 on y = 0, H; no
 tangential traction). The weak form is forms/elasticity.py; the problem below
-(:class:`ElasticProblem`, a :class:`app.wave_problem.WaveProblem`) gives the vector Q_k
+(:class:`ElasticProblem`, a :class:`app.problems.wave_problem.WaveProblem`) gives the vector Q_k
 space, the rollers (Dirichlet data on one component each) and the initial data. The mesh,
 the penalty, the guard, the solve, slabs, mpirun, ``--final-csv`` (x,y,ux,uy,vx,vy) and
 ``--json`` are those of ``python -m app.wave``::
@@ -44,9 +44,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
-from app.errors import SMALLEST, InputError  # noqa: E402
-from app.options import Option, run_program  # noqa: E402
-from app.wave_problem import WaveProblem  # noqa: E402
+from app.common.errors import SMALLEST, InputError  # noqa: E402
+from app.inputs.options import Option, run_program  # noqa: E402
+from app.problems.wave_problem import WaveProblem  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/elastodynamics.py"
 # the wave's options whose job the example does itself: data, sides, the wave speed
@@ -216,7 +216,7 @@ class ElasticProblem(WaveProblem):
         """u0 on t = 0 (both components) and a roller on each side (one component)."""
         from dolfinx import fem
 
-        from app.compat import component_dirichletbc
+        from app.common.compat import component_dirichletbc
         from meshes.tags import INITIAL, SIDES
 
         fdim = self.mesh.topology.dim - 1
@@ -250,7 +250,7 @@ class ElasticProblem(WaveProblem):
 def w_max(material: Material):
     """The guard's frequency bound: the wave's bound of Q_k with the P-wave speed (none
     under --stabilization projection, which projects every stiffness term)."""
-    from app.stability import wave_frequency_bound
+    from app.checks.stability import wave_frequency_bound
 
     def bound(values):
         if values["stabilization"] == "projection":

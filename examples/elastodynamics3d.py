@@ -34,8 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from app.errors import SMALLEST, InputError  # noqa: E402
-from app.options import Option, resolve, run_program  # noqa: E402
+from app.common.errors import SMALLEST, InputError  # noqa: E402
+from app.inputs.options import Option, resolve, run_program  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/elastodynamics3d.py"
 OPTIONS = [
@@ -106,7 +106,7 @@ def box_space(values, comm):
     """The box mesh of the run's cells and the vector P_k / Q_k space on it."""
     import dolfinx.mesh
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     cell = getattr(dolfinx.mesh.CellType, values["cell"])
     mesh = dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], [values["length"], values["width"],
@@ -121,7 +121,7 @@ def rollers(V, values):
     axis i (one DirichletBC a face)."""
     import dolfinx.mesh
 
-    from app.compat import component_dirichletbc
+    from app.common.compat import component_dirichletbc
 
     mesh, fdim = V.mesh, V.mesh.topology.dim - 1
     bcs = []

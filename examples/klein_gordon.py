@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import wave  # noqa: E402
-from app.options import Option, run_program  # noqa: E402
+from app.inputs.options import Option, run_program  # noqa: E402
 
 PROG = "/usr/bin/python3 examples/klein_gordon.py"
 # the example's own option, read like the program's (command line or scene key b)
@@ -38,7 +38,7 @@ def main(argv):
     def w_max(values):
         """The reaction term lifts every frequency: w^2 = w_max,wave^2 + b (the wave's
         c_k a / h_x, on a rectangle c_k a sqrt(h_x^-2 + h_y^-2))."""
-        from app.stability import wave_frequency_bound
+        from app.checks.stability import wave_frequency_bound
 
         wave_bound = wave_frequency_bound(values["degree"], values["alpha"],
                                           *wave.element_sizes(values))

@@ -9,7 +9,7 @@ The forms come apart as the paper's eq. 10 sorts the terms: ``a`` (the integral)
 ``a_final`` (du(tf).M u'(tf)), ``a_penalty`` (the penalty's trial part), ``L`` (the force)
 and ``L_penalty`` (the penalty's data part, v0). The penalty is non-local: its trial part
 lives at t0, its test part at tf. ``a_penalty`` writes it as (1/eps) du.W u' at t0, whose
-rows :class:`app.penalty.FinalTimePenalty` moves to tf.
+rows :class:`app.spacetime.penalty.FinalTimePenalty` moves to tf.
 
 Stabilized (``projection=k``): the K term is ``(K P u, P du)``, P the L2 projection onto
 degree k - 1 on each element, i.e. ``du.K u - beta_k h^(2k) d^k du.K d^k u``

@@ -12,7 +12,7 @@ This is paper eq. 7 with the semi-discrete M, C, K of space and the penalty weig
 the L2 product on the end facet. Free sides are natural (zero flux); Dirichlet sides and
 u(x, 0) = u0 are boundary conditions. The terms come apart as in forms/ode.py: ``a`` (the
 integral over Q), ``a_final`` (int v u_t at t = T), ``a_penalty`` (the penalty's trial part,
-as the same integrand on t = 0, whose rows :class:`app.penalty.FinalTimePenalty` moves to
+as the same integrand on t = 0, whose rows :class:`app.spacetime.penalty.FinalTimePenalty` moves to
 t = T), ``L`` (the source) and ``L_penalty`` (the penalty's data part, v0). The same
 UFL serves one and two space dimensions.
 

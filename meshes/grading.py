@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import SMALLEST, InputError
+from app.common.errors import SMALLEST, InputError
 
 __all__ = ["TimeAxis", "refined_levels", "slab_nodes", "small_first_element", "time_nodes"]
 

@@ -10,7 +10,7 @@ checks the same data and refuses the same input. The space-time mesh is made fro
 0's copy and distributed by DOLFINx (:func:`extrude_file_mesh`).
 
 Cells stay in Gmsh's vertex order (counter-clockwise quadrilaterals) here; gmshio's
-permutation of each cell type (:func:`app.compat.gmsh_vertex_order`) puts them in DOLFINx's
+permutation of each cell type (:func:`app.common.compat.gmsh_vertex_order`) puts them in DOLFINx's
 order when a DOLFINx mesh is made (:attr:`SpatialMesh.dolfinx_cells`).
 """
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from app.errors import LARGEST, SMALLEST, InputError
+from app.common.errors import LARGEST, SMALLEST, InputError
 from meshes.tags import FINAL
 
 __all__ = ["SpatialMesh", "extrude_file_mesh", "point_keys", "read_msh", "read_on_root"]
@@ -67,7 +67,7 @@ class SpatialMesh:
     @property
     def dolfinx_cells(self) -> np.ndarray:
         """The cells in DOLFINx's vertex order."""
-        from app.compat import gmsh_vertex_order
+        from app.common.compat import gmsh_vertex_order
 
         return self.cells[:, gmsh_vertex_order(self.cell, self.cells.shape[1])]
 
@@ -94,7 +94,7 @@ class SpatialMesh:
 
     def lagrange_nodes(self, degree: int) -> np.ndarray:
         """The P_k (Q_k) nodes of the file's cells, each once (points x dimension)."""
-        from app.compat import reference_element
+        from app.common.compat import reference_element
 
         nodes = self.mapped(self.dolfinx_cells, self.cell,
                             reference_element(self.cell, degree).points)
@@ -126,7 +126,7 @@ class SpatialMesh:
 
     def side_nodes(self, name: str, degree: int) -> np.ndarray:
         """The P_k (Q_k) nodes on the facets of a named boundary part (points x dimension)."""
-        from app.compat import gmsh_vertex_order, reference_element
+        from app.common.compat import gmsh_vertex_order, reference_element
 
         facets = self.boundaries[name]
         cell = FACET_CELLS[(self.points.shape[1], facets.shape[1])]
@@ -150,7 +150,7 @@ def read_msh(path: str) -> SpatialMesh:
     if not os.access(path, os.R_OK):
         raise InputError("mesh", f"{path!r} is not readable")
     # gmsh 4.13 (Debian 13) sets SIGINT to its default action unless asked not to: the
-    # caller's own Ctrl-C handling (a Python session's, a program's: app/interrupts.py) stays
+    # caller's own Ctrl-C handling (a Python session's, a program's: app/common/interrupts.py) stays
     keep = {"interruptible": False} if "interruptible" in \
         inspect.signature(gmsh.initialize).parameters else {}
     gmsh.initialize(readConfigFiles=False, **keep)
@@ -224,7 +224,7 @@ def _from_model(model, path) -> SpatialMesh:
         cells[area < 0] = cells[area < 0][:, ::-1]  # counter-clockwise
     shortest = min(np.linalg.norm(points[cells[:, a]] - points[cells[:, b]], axis=-1).min()
                    for a in range(cells.shape[1]) for b in range(a))  # edges or diagonals
-    if shortest < SMALLEST or np.abs(points).max() > LARGEST:  # app/errors.py says why
+    if shortest < SMALLEST or np.abs(points).max() > LARGEST:  # app/common/errors.py says why
         raise InputError("mesh", f"{path!r} has cell edges from {shortest:.3g} and "
                                  f"coordinates up to {np.abs(points).max():.3g}: edges below "
                                  f"{SMALLEST:g} or coordinates beyond {LARGEST:g} leave the "
@@ -277,7 +277,7 @@ def extrude_file_mesh(comm, spatial: SpatialMesh, t_nodes, names, degree: int = 
     """
     import dolfinx.mesh
 
-    from app.compat import gmsh_vertex_order
+    from app.common.compat import gmsh_vertex_order
     from meshes.spacetime import extrude, time_coordinate
 
     points, cells = spatial.refined(degree) if degree > 1 else (spatial.points,

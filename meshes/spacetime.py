@@ -15,7 +15,8 @@ import numpy as np
 from meshes.tags import BOTTOM, FINAL, INITIAL, LEFT, RIGHT, TOP, tag_boundary_facets
 from meshes.time_mesh import grade_axis
 
-__all__ = ["create_spacetime_mesh", "extrude", "spatial_levels", "time_coordinate"]
+__all__ = ["create_spacetime_mesh", "extrude", "nearest_level", "spatial_levels",
+           "time_coordinate"]
 
 _SIDES = ((LEFT, RIGHT), (BOTTOM, TOP))  # the two sides of each spatial direction
 
@@ -76,7 +77,7 @@ def extrude(comm, points, cells, t_nodes, side_markers=None):
     tensor-product order. Returns (mesh, facet tags): INITIAL, FINAL, and each tag of
     ``side_markers`` (tag -> function of the coordinates) on the boundary facets it marks.
     """
-    from app.compat import create_mesh
+    from app.common.compat import create_mesh
 
     points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)
     t_nodes = np.asarray(t_nodes, dtype=float)
@@ -106,3 +107,24 @@ def spatial_levels(extent, cells, degree, x_nodes=None):
         inner = x_nodes[:-1, None] + np.diff(x_nodes)[:, None] * steps
         lines[0] = np.append(inner.ravel(), x_nodes[-1])
     return lines
+
+
+def nearest_level(values, levels, what: str) -> np.ndarray:
+    """Index of the nearest of the sorted ``levels`` for each value.
+
+    A value further than a quarter of the smallest spacing from every level is not on the
+    grid, and the mesh is not prismatic: an error names ``what``.
+    """
+    values, levels = np.asarray(values, dtype=float), np.asarray(levels, dtype=float)
+    if len(levels) == 1:
+        index = np.zeros(len(values), dtype=np.int64)
+        tol = 1e-9 * max(abs(levels[0]), 1.0)
+    else:
+        position = np.clip(np.searchsorted(levels, values), 1, len(levels) - 1)
+        left, right = levels[position - 1], levels[position]
+        index = np.where(np.abs(values - left) <= np.abs(values - right), position - 1,
+                         position)
+        tol = 0.25 * np.diff(levels).min()
+    if len(values) and np.abs(levels[index] - values).max() > tol:
+        raise RuntimeError(f"DOFs off the {what} levels: the mesh is not prismatic in time")
+    return index.astype(np.int64)

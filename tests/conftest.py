@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.launch import launch_environment
+from app.common.launch import launch_environment
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
@@ -29,8 +29,8 @@ LIBM_ULP = 1
 
 
 def mpirun_prefix(ranks):
-    """The mpirun words for ``ranks`` processes (app.launch), a failure when it is missing."""
-    from app.launch import mpirun_prefix as words
+    """The mpirun words for ``ranks`` processes (app.common.launch), a failure when it is missing."""
+    from app.common.launch import mpirun_prefix as words
 
     try:
         return words(ranks)
@@ -140,7 +140,7 @@ def dense_matrices(ufl_forms: dict) -> dict:
     """The assembled bilinear forms (by key) as dense arrays: small reference computations."""
     import dolfinx.fem.petsc
 
-    from app.compat import compile_forms
+    from app.common.compat import compile_forms
 
     dense = {}
     for key, form in compile_forms(ufl_forms).items():
@@ -179,7 +179,7 @@ def pixels_of(rgb, colour, tolerance=0.04) -> int:
 
 
 def pytest_report_header(config):
-    from app.compat import DOLFINX_VERSION
+    from app.common.compat import DOLFINX_VERSION
 
     release = Path("/etc/debian_version")
     debian = release.read_text().strip() if release.exists() else "not Debian"
@@ -188,7 +188,7 @@ def pytest_report_header(config):
 
 @pytest.fixture(scope="session", autouse=True)
 def _quiet_dolfinx():
-    from app.compat import quiet_logging
+    from app.common.compat import quiet_logging
 
     quiet_logging()
 
@@ -198,7 +198,7 @@ def blown_up(prog, main, argv, capsys, out) -> float:
     left; returns the size of the answer the line gives (max |u(T)|)."""
     import re
 
-    from app.options import run_cli
+    from app.inputs.options import run_cli
 
     assert run_cli(prog, main, [*map(str, argv), "--quiet", "--json", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -213,7 +213,7 @@ def mass_and_stiffness(mesh, cell: str, degree: int):
     import dolfinx.fem.petsc
     import ufl
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     V = function_space(mesh, lagrange_element(cell, degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)

@@ -1,4 +1,4 @@
-"""--adapt: slabs with graded meshes in x of their own (app/adapt.py, app/adapt_mesh.py).
+"""--adapt: slabs with graded meshes in x of their own (app/adapt/adapt.py, app/adapt/adapt_mesh.py).
 
 Against independent figures: the blocks and vertices a hand count gives, the hand-off onto
 a nested mesh against the coarse function's own polynomials (numpy's polyfit on each cell),
@@ -23,7 +23,7 @@ def run(*args):
 
 
 def test_blocks_and_vertices_by_hand():
-    from app.adapt_mesh import graded_vertices, mark_blocks
+    from app.adapt.adapt_mesh import graded_vertices, mark_blocks
 
     nx, coarse, length = 16, 4, 8.0  # h = 0.5; blocks of vertices 0-4, 4-8, 8-12, 12-16
     indicator = np.zeros(nx + 1)
@@ -51,7 +51,7 @@ def test_blocks_and_vertices_by_hand():
 def test_energy_norm_of_known_functions():
     """(u, v) = (x^3, x^3) in P3 on one graded mesh against (0, 0) on another: the energy
     norm sqrt(int v^2 + a^2 u'^2) = sqrt(L^7/7 + 9 a^2 L^5/5)."""
-    from app.adapt_mesh import IntervalFunction, energy_difference
+    from app.adapt.adapt_mesh import IntervalFunction, energy_difference
 
     def p3(vertices, field):
         nodes = np.concatenate([np.linspace(a, b, 4)[:-1] for a, b in
@@ -77,10 +77,10 @@ def test_handoff_onto_a_nested_mesh_is_exact(degree, transfer):
     error zero."""
     from mpi4py import MPI
 
-    from app.adapt import _Mesh
-    from app.adapt_mesh import graded_vertices
-    from app.tensor_wave import load_degrees
-    from app.timing import Phases
+    from app.adapt.adapt import _Mesh
+    from app.adapt.adapt_mesh import graded_vertices
+    from app.tensor.tensor_wave import load_degrees
+    from app.common.timing import Phases
     from app.wave import execute
 
     values = execute([*map(str, LONG), "--degree", degree, "--nx", 16, "--elements", 12])[0]
@@ -111,8 +111,8 @@ def test_velocity_at_a_moving_dirichlet_end():
     the free DOFs (to 1e-9; g' by differences), whatever that entry holds."""
     from mpi4py import MPI
 
-    from app.adapt_mesh import GradedSpace, graded_vertices
-    from app.timing import Phases
+    from app.adapt.adapt_mesh import GradedSpace, graded_vertices
+    from app.common.timing import Phases
     from app.wave import execute
 
     values = execute([*map(str, MOVING[:MOVING.index("--degree")]), "--degree", 2, "--nx",
@@ -263,7 +263,7 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
     png_pixels(tmp_path / "u.png", 1100, 572)
 
 
-# --adapt --assembly spacetime (app/adapt_slabs.py): the graded meshes as space-time slabs.
+# --adapt --assembly spacetime (app/adapt/adapt_slabs.py): the graded meshes as space-time slabs.
 # A pulse moving right (v0 = -u0'), so that the meshes coarsen behind it: the hand-offs
 # onto a coarser mesh are not exact, and the two engines must lose the same.
 MOVING = ["--length", 40, "--u0", "exp(-(x - 12)**2/2)", "--v0", "(x - 12)*exp(-(x - 12)**2/2)",
@@ -351,7 +351,7 @@ def test_spacetime_series_is_the_tensor_series(tmp_path):
 
 def test_spacetime_refuses_a_scripts_forms():
     """A script's own forms are not the graded slabs' (they would be dropped silently)."""
-    from app.errors import InputError
+    from app.common.errors import InputError
     from app.wave import execute
 
     with pytest.raises(InputError) as refused:

@@ -1,5 +1,5 @@
-"""--adapt on the rectangle: graded triangle meshes of their own a slab (app/adapt.py,
-app/adapt_triangles.py).
+"""--adapt on the rectangle: graded triangle meshes of their own a slab (app/adapt/adapt.py,
+app/adapt/adapt_triangles.py).
 
 Against independent figures: the blocks a hand count marks, DOLFINx's own uniform
 triangle mesh for a wholly marked rectangle, the refined cells' areas, polynomials the
@@ -38,7 +38,7 @@ def strip_values(**changes):
 def test_blocks_by_hand():
     """Blocks of 1 x 1 on [0, 4] x [0, 2]: a hot point inside one block, a point on the
     border of four, the threshold, the margin in x and in y."""
-    from app.adapt_triangles import mark_blocks_2d
+    from app.adapt.adapt_triangles import mark_blocks_2d
 
     edges = (np.linspace(0.0, 4.0, 5), np.linspace(0.0, 2.0, 3))
     points = np.array([[2.5, 0.5], [1.0, 1.0], [3.5, 1.5]])
@@ -60,7 +60,7 @@ def test_blocks_by_hand():
 
 def _triangles(mesh):
     """The mesh's owned triangles, each as its sorted corners, on every rank, sorted."""
-    from app.compat import geometry_nodes
+    from app.common.compat import geometry_nodes
 
     owned = mesh.topology.index_map(2).size_local
     corners = mesh.geometry.x[:, :2][geometry_nodes(mesh)[:owned]]
@@ -73,7 +73,7 @@ def test_every_block_refined_is_the_fine_grid():
     diagonals (made directly, no refinement)."""
     import dolfinx.mesh
 
-    from app.adapt_triangles import refined_rectangle
+    from app.adapt.adapt_triangles import refined_rectangle
 
     values = strip_values()
     mesh = refined_rectangle(MPI.COMM_WORLD, values, np.ones((2, 8), dtype=bool))
@@ -87,7 +87,7 @@ def test_one_block_refined():
     """One block of 4 x 4 fine squares (h = 0.25) marked: inside it the 32 triangles of
     area h^2 / 2, away from it (beyond one coarse cell) only coarse triangles of area
     (4 h)^2 / 2, and the areas sum to the rectangle's."""
-    from app.adapt_triangles import refined_rectangle
+    from app.adapt.adapt_triangles import refined_rectangle
 
     marked = np.zeros((2, 8), dtype=bool)
     marked[1, 3] = True  # [3, 4] x [1, 2]
@@ -106,9 +106,9 @@ def test_one_block_refined():
 def _meshes(marks, degree):
     """Two _Mesh objects of the strip (8 x 2, blocks of 4 x 4 cells of 0.25) for the
     marked blocks of each of ``marks``."""
-    from app.adapt import _Mesh
-    from app.tensor_wave import load_degrees
-    from app.timing import Phases
+    from app.adapt.adapt import _Mesh
+    from app.tensor.tensor_wave import load_degrees
+    from app.common.timing import Phases
     from app.wave import execute
 
     values = execute([*map(str, STRIP), "--length", 8, "--nx", 32, "--ny", 8,
@@ -180,7 +180,7 @@ def test_error_at_the_vertices_of_the_last_graded_mesh():
     """The report's error at the vertices is over the last mesh's own vertices (DOLFINx's
     refinement of its marked blocks, made again here): not the every-k-th node lines of a
     tensor grid, which a graded mesh is not."""
-    from app.adapt_triangles import refined_rectangle
+    from app.adapt.adapt_triangles import refined_rectangle
     from app.wave import execute
 
     values, result = execute([*map(str, STRIP), "--degree", 2, "--nx", 80, "--ny", 4,
@@ -261,7 +261,7 @@ def test_the_stability_guard_takes_the_triangles_rate():
 
     import dolfinx.mesh
 
-    from app.errors import InputError
+    from app.common.errors import InputError
     from tests.conftest import mass_and_stiffness
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [8, 4],

@@ -1,5 +1,5 @@
 """--adapt with a moving Dirichlet end carrying the wave through the hand-offs
-(app/adapt_mesh.py: GradedSpace.transfer and state_of give the new mesh's end DOF the
+(app/adapt/adapt_mesh.py: GradedSpace.transfer and state_of give the new mesh's end DOF the
 data g(t) and the velocity g'(t) at the hand-off time).
 
 The pulse u = f(x + t), f(s) = exp(-(s - 3)^2), travels left out of [0, 20] through
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from app.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices
-from app.options import resolve
-from app.timing import Phases
+from app.adapt.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices
+from app.inputs.options import resolve
+from app.common.timing import Phases
 from app.wave import OPTIONS, PROG, execute
-from app.wave_options import expression_variables
+from app.cli.wave_options import expression_variables
 
 F = "exp(-({s} - 3)**2)"
 PULSE = ["--length", 20, "--nx", 80, "--degree", 2, "--u0", F.format(s="x"),

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from app.errors import SolveError
-from app.solver import LinearSolver
+from app.common.errors import SolveError
+from app.algebra.solver import LinearSolver
 from app.wave import execute
 from tests.conftest import serial_and_two_ranks
 
 # plain PWR beyond its stability limit on purpose (a short run, compared solver against
 # solver, not against the exact solution): the shifts are those of the real runs' elements;
-# short enough that the growth stays below the growth check's (app/growth.py)
+# short enough that the growth stays below the growth check's (app/checks/growth.py)
 TWO_D = ["--allow-unstable", "--length", 2, "--height", 1, "--nx", 8, "--ny", 6, "--t-end", 0.9,
          "--u0", "sin(pi*x/2)*cos(pi*y)", "--v0", "y", "--left", "0", "--elements", 12]
 ONE_D = ["--allow-unstable", "--length", 1, "--nx", 16, "--t-end", 0.65, "--u0", "sin(pi*x)",
@@ -109,7 +109,7 @@ def laplacian(n):
 def test_presb_applies_the_inverse_of_its_block_preconditioner(b):
     """y = PRESB(x) solves [[A, s E], [-s E, A + 2E]] y = x (interleaved), A = M + a K,
     E = |b| K, s the sign of b: checked with dense numpy blocks, both signs."""
-    from app.amg import PRESB
+    from app.algebra.amg import PRESB
 
     n, a = 50, 0.05
     K = laplacian(n)
@@ -151,8 +151,8 @@ def test_an_iteration_stopped_short_is_refused():
 
 def test_the_default_switches_to_amg_at_the_documented_size():
     """choose_solver against the threshold that --help and docs/solvers.md state."""
-    from app.solver import AMG_FROM, choose_solver
-    from app.wave_options import OPTIONS
+    from app.algebra.solver import AMG_FROM, choose_solver
+    from app.cli.wave_options import OPTIONS
     from tests.conftest import REPO
 
     text = next(option.help for option in OPTIONS if option.key == "solver")

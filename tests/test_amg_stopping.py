@@ -1,4 +1,4 @@
-"""The stopping test of --solver amg (app/amg.py, app/solver.py): each Krylov solve stops
+"""The stopping test of --solver amg (app/algebra/amg.py, app/algebra/solver.py): each Krylov solve stops
 on the true relative residual ||b - A x|| / ||b|| at rtol (default 1e-10, docs/solvers.md),
 with no absolute floor, within its iteration limit, and one stopped short (its converged
 reason negative) is an error even where the answers are not checked.
@@ -14,11 +14,11 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.amg import PRESB, amg_ksp
-from app.compat import function_space, lagrange_element
-from app.errors import SolveError
-from app.integrator import PWRIntegrator
-from app.solver import LinearSolver
+from app.algebra.amg import PRESB, amg_ksp
+from app.common.compat import function_space, lagrange_element
+from app.common.errors import SolveError
+from app.tensor.integrator import PWRIntegrator
+from app.algebra.solver import LinearSolver
 from tests.test_amg import TWO_D, difference, run
 
 

@@ -15,7 +15,7 @@ import csv
 import numpy as np
 import pytest
 
-from app.errors import InputError
+from app.common.errors import InputError
 from app.wave import solve
 from tests.conftest import EPS, run_module
 

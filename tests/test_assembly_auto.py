@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import app.wave
-from app.errors import InputError
+from app.common.errors import InputError
 from app.wave import execute
 from tests.conftest import REPO, run_module
 from tests.test_bad_input import checkpoint, nodal_csv

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
-from app.errors import InputError, SolveError
-from app.launch import launch_environment
-from app.options import run_cli
+from app.common.errors import InputError, SolveError
+from app.common.launch import launch_environment
+from app.inputs.options import run_cli
 from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
 
 BIG = "1" + "0" * 400
@@ -318,7 +318,7 @@ def test_the_oscillator_refuses(row, tmp_path, capsys):
 
 @pytest.mark.parametrize("row", range(len(EXAMPLES)))
 def test_the_examples_refuse_the_same_way(row, tmp_path, capsys):
-    """The examples' own options go through the programs' checks (app/options.py)."""
+    """The examples' own options go through the programs' checks (app/inputs/options.py)."""
     import importlib.util
 
     name, argv, key = EXAMPLES[row]
@@ -331,7 +331,7 @@ def test_the_examples_refuse_the_same_way(row, tmp_path, capsys):
 def test_a_bare_scene_name_is_the_shipped_scene(tmp_path, monkeypatch):
     """A folder or file named like a shipped scene does not hide it; ./NAME reads the local
     one (here a folder: refused as such)."""
-    from app.options import load_scene, scene_file
+    from app.inputs.options import load_scene, scene_file
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "ex5").mkdir()

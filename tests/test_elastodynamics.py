@@ -14,8 +14,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from app.options import run_cli
-from app.stability import largest_stable_step, wave_frequency_bound
+from app.inputs.options import run_cli
+from app.checks.stability import largest_stable_step, wave_frequency_bound
 from tests.conftest import (
     PYTHON,
     REPO,
@@ -116,7 +116,7 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)

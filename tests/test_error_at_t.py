@@ -1,5 +1,5 @@
 """The reported error at T is over every spatial position, the boundary's included
-(app/results.py: max_error_final, max_error_final_vertices, relative_error_final), on the
+(app/problems/results.py: max_error_final, max_error_final_vertices, relative_error_final), on the
 space-time path and the tensor path, in 1D and 2D.
 
 The run is u = 1 (u0 = 1, v0 = 0, no force, free ends), which every path reproduces to

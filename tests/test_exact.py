@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from app.exact import expm, free_vibration_period, linear_ode_solution
-from app.expressions import parse
+from app.problems.exact import expm, free_vibration_period, linear_ode_solution
+from app.inputs.expressions import parse
 
 t = np.linspace(0.0, 40.0, 161)
 
@@ -104,7 +104,7 @@ def test_period_only_for_undamped_free_single_dof():
 def test_the_generator_is_built_up_to_its_cap_and_refused_beyond():
     """sin(t)**5 has a generator of 32 rows (the cap): built, it reproduces the force;
     sin(t)**3*cos(t)**3 (64 rows) is refused before anything of that size is made."""
-    from app.expression_tree import MAX_GENERATOR, GeneratorTooLarge
+    from app.inputs.expression_tree import MAX_GENERATOR, GeneratorTooLarge
 
     S, c, w0 = force("sin(t)**5").exponential_polynomial("t")
     assert len(w0) == MAX_GENERATOR == 32

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from app.expressions import FUNCTIONS, ExpressionError, parse
+from app.inputs.expressions import FUNCTIONS, ExpressionError, parse
 from tests.conftest import EPS, LIBM_ULP, NUMPY_ULP
 
 
@@ -69,7 +69,7 @@ def test_exponential_polynomials_are_recognised_exactly(text):
     expression = parse(text, ("t",))
     S, c, w0 = expression.exponential_polynomial("t")
     # integrate w' = S w by the exact exponential of a diagonalisable-or-not matrix
-    from app.exact import expm
+    from app.problems.exact import expm
 
     t = np.linspace(0.0, 4.0, 9)
     values = np.array([c @ expm((S * s)[None])[0] @ w0 for s in t])
@@ -104,7 +104,7 @@ def test_every_whitelisted_function_compiles_and_evaluates_in_ufl(name):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms
+    from app.common.compat import compile_forms
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 40, [0.1, 0.9])
     t = ufl.SpatialCoordinate(mesh)[0]
@@ -143,8 +143,8 @@ def test_a_long_fourier_series_in_every_view():
     size (4000 rows) before it is built."""
     import ufl
 
-    from app.compat import coordinate_domain
-    from app.expression_tree import GeneratorTooLarge
+    from app.common.compat import coordinate_domain
+    from app.inputs.expression_tree import GeneratorTooLarge
 
     t = np.linspace(0.0, 3.0, 7)
     # Sums of the 2000 terms in another order (and UFL's with math.sin, not numpy's): at most
@@ -176,8 +176,8 @@ def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms
-    from app.expressions import MAX_DEPTH
+    from app.common.compat import compile_forms
+    from app.inputs.expressions import MAX_DEPTH
 
     points, weights = np.polynomial.legendre.leggauss(3)  # FFCx's rule of degree 4
     points, weights = (points + 1) / 2, weights / 2
@@ -210,7 +210,7 @@ def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
 def test_the_frequency_of_a_force_is_read_from_its_tree(text, omega):
     """The force-resolution guard's figure: by hand (products add, sums take the largest),
     and where the generator is small enough, its eigenvalues' largest imaginary part."""
-    from app.expression_tree import GeneratorTooLarge
+    from app.inputs.expression_tree import GeneratorTooLarge
 
     assert parse("sqrt(t)*sin(t)", ("t",)).frequency("t") is None
     expression = parse(text, ("t",))
@@ -271,7 +271,7 @@ def test_min_max_and_conditional_compile_in_ufl(text, expected):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms
+    from app.common.compat import compile_forms
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, 40, [0.0, 1.0])
     expression = parse(text, ("t",))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
-from app.options import run_cli
+from app.inputs.options import run_cli
 from tests.conftest import run_module
 from tests.figures_reference import trapezoidal
 
@@ -90,8 +90,8 @@ def test_the_oscillator_help_example_runs_as_printed(tmp_path, capsys):
 
 def test_a_whole_number_of_steps_is_unchanged():
     """T / dt whole: the steps are dt exactly (the trapezoidal rule in numpy)."""
-    from app.newmark import newmark_ode
-    from app.ode import Oscillator
+    from app.baselines.newmark import newmark_ode
+    from app.spacetime.ode import Oscillator
 
     t, u, v = newmark_ode(Oscillator(1.0, 0.0, 1.0, 1.0, 0.5), 0.25, 10.0)
     ts, us, vs = trapezoidal(lambda s: 0.0, 1.0, 0.5, 0.25, 40)
@@ -110,7 +110,7 @@ def test_a_missing_output_folder_is_made_and_a_deeper_one_refused(tmp_path, caps
     assert run_cli(oscillator.PROG, oscillator.main, [*argv, "--json", "a/b/r.json"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--json" in err and "a/b" in err, err
-    from app.output import RunFiles
+    from app.io.output import RunFiles
 
     def interrupted(self):
         raise KeyboardInterrupt
@@ -123,7 +123,7 @@ def test_a_missing_output_folder_is_made_and_a_deeper_one_refused(tmp_path, caps
 def test_timings_are_printed_once():
     """A phase run once is echoed once (when it ends) and not again in the summary; the
     summary gives the run's total and the totals of the repeated phases."""
-    from app.timing import Phases
+    from app.common.timing import Phases
 
     stream = io.StringIO()
     phases = Phases(echo=True, stream=stream)
@@ -144,7 +144,7 @@ def test_timings_are_printed_once():
 
 def captured_figures(monkeypatch):
     """The matplotlib figures the plots close (kept open here for a look at their artists)."""
-    from app import plots
+    from app.io import plots
 
     figures, plt = [], plots._pyplot()
     monkeypatch.setattr(plt, "close", figures.append)

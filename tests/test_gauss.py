@@ -1,6 +1,6 @@
 """The Gauss-Legendre baseline: its tableau, order 2s, energy, the matrix exponential, MPI.
 
-Expected values come from the literature (the tableaux), from app/exact.py's matrix
+Expected values come from the literature (the tableaux), from app/problems/exact.py's matrix
 exponential of the ODE, or from the semi-discrete wave system assembled here, in the test,
 and solved exactly by that exponential: never from the stepper itself.
 """
@@ -11,10 +11,10 @@ import json
 import numpy as np
 import pytest
 
-from app.exact import LinearODESolution, linear_ode_solution
-from app.expressions import parse
-from app.gauss import butcher_tableau, collocation, gauss_ode
-from app.ode import Oscillator
+from app.problems.exact import LinearODESolution, linear_ode_solution
+from app.inputs.expressions import parse
+from app.baselines.gauss import butcher_tableau, collocation, gauss_ode
+from app.spacetime.ode import Oscillator
 from app.wave import main
 from tests.conftest import assert_same_to_round_off, run_module
 
@@ -25,7 +25,7 @@ def test_tableaux_are_the_gauss_legendre_ones():
     """Hairer, Norsett, Wanner, Solving ODEs I, Table II.7.3 and 7.4."""
     A, b, c = butcher_tableau(1)
     assert np.allclose(A, [[0.5]]) and np.allclose(b, [1.0]) and np.allclose(c, [0.5])
-    # app.gauss.collocation works in exact arithmetic and rounds once (measured <= 0.25 ulp);
+    # app.baselines.gauss.collocation works in exact arithmetic and rounds once (measured <= 0.25 ulp);
     # the closed forms here are sqrt (correctly rounded) and <= 3 roundings of numbers <= 0.5:
     # atol 1e-15 is ~9 ulp of them on any CPU, no transcendental function, no BLAS
     A, b, c = butcher_tableau(2)
@@ -104,7 +104,7 @@ def semidiscrete(nx, degree, length, dirichlet):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import compile_forms, function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, nx, [0.0, length])
     V = function_space(mesh, lagrange_element("interval", degree))
@@ -222,9 +222,9 @@ def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
     (PWR after its first element of 0.01): the same phase per element, cos(theta) of the
     three-term recurrence u_{n+1} + u_{n-1} = 2 cos(theta) u_n, and the same conserved
     amplitude, u_n^2 - 2 cos(theta) u_n u_{n-1} + u_{n-1}^2 (its invariant)."""
-    from app.expressions import parse
-    from app.gauss import gauss_ode
-    from app.ode import Oscillator, solve_oscillator
+    from app.inputs.expressions import parse
+    from app.baselines.gauss import gauss_ode
+    from app.spacetime.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     problem = Oscillator([[1.0]], [[0.0]], [[1.0]], [1.0], [0.0], [parse("0", ("t",))])
@@ -257,7 +257,7 @@ def test_kron_matrix_is_numpys_kron(shape):
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from app.decoupled import _kron_on_pattern, kron_matrix
+    from app.algebra.decoupled import _kron_on_pattern, kron_matrix
     from tests.conftest import mass_and_stiffness
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [1, 1]], [3, 2],
@@ -299,9 +299,9 @@ def test_a_destroyed_decoupled_solve_gives_its_factors_back():
     import dolfinx.mesh
     from mpi4py import MPI
 
-    from app.decoupled import DecoupledSolve
-    from app.tensor import ElementBlocks
-    from app.time_pencil import LaterPencil
+    from app.algebra.decoupled import DecoupledSolve
+    from app.tensor.tensor import ElementBlocks
+    from app.tensor.time_pencil import LaterPencil
     from tests.conftest import mass_and_stiffness, resident_mb
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [60, 2]], [240, 8],

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from app.errors import InputError
+from app.common.errors import InputError
 from meshes.grading import time_nodes
 
 pi = np.pi

@@ -1,4 +1,4 @@
-"""The growth check's threshold (app/growth.py) at its edge: a final displacement up to
+"""The growth check's threshold (app/checks/growth.py) at its edge: a final displacement up to
 100 times the data's scale S passes and anything beyond it is refused (docs: "beyond 100
 S"); a velocity that is not finite is refused whatever u is; the exact solution's size
 at T is part of S. The results are made by hand, S by hand from the data (u0 = 1: S = 1,
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from app.errors import SolveError
-from app.growth import check_growth
-from app.options import resolve
+from app.common.errors import SolveError
+from app.checks.growth import check_growth
+from app.inputs.options import resolve
 from app.wave import OPTIONS, PROG
-from app.wave_options import expression_variables
+from app.cli.wave_options import expression_variables
 
 T_NODES = np.linspace(0.0, 1.0, 5)
 DOCUMENTED = 100.0  # the factor docs/ and the check's message state

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
-from app.errors import InputError
+from app.common.errors import InputError
 
 # DESIGN.md section 2: w h beyond which PWR elements of degree k grow without bound
 LIMITS = {1: 3.4641, 2: 3.1623, 3: 3.1425}
@@ -71,15 +71,15 @@ def before_solve(monkeypatch):
 
 
 def resolve_ode(*args):
-    from app.options import resolve
+    from app.inputs.options import resolve
 
     return resolve(oscillator.OPTIONS, [str(a) for a in args], oscillator.PROG, "",
                    "oscillator")
 
 
 def wave_values(*args):
-    from app.options import resolve
-    from app.wave_options import OPTIONS, PROG, expression_variables
+    from app.inputs.options import resolve
+    from app.cli.wave_options import OPTIONS, PROG, expression_variables
 
     return resolve(OPTIONS, [str(a) for a in args], PROG, "", "wave",
                    variables=expression_variables)
@@ -213,7 +213,7 @@ def test_wave_stability_limit_on_a_mesh_file(factor, tmp_path, before_solve):
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_2d_frequency_bound_is_the_dense_largest_eigenvalue(degree):
     """A free 3 x 2 Q_k grid of 0.5 x 0.8 cells, a = 2: the Kronecker pencil's largest w."""
-    from app.stability import wave_frequency_bound
+    from app.checks.stability import wave_frequency_bound
 
     (Mx, Kx), (My, Ky) = free_mesh(degree, 3, 0.5), free_mesh(degree, 2, 0.8)
     w = 2.0 * np.sqrt(largest_eigenvalue(np.kron(Mx, My), np.kron(Kx, My) + np.kron(Mx, Ky)))
@@ -264,7 +264,7 @@ NEWMARK = [(0.0, 0.5, 2.0), (1 / 12, 0.5, 6 ** 0.5), (1 / 6, 0.5, 12 ** 0.5),
 def test_newmark_limit_is_where_the_step_grows(beta, gamma, limit):
     """The theory's limits against a dense eigenvalue computation of the step, and the guard
     at 0.99 and 1.01 of them."""
-    from app.stability import check_newmark
+    from app.checks.stability import check_newmark
 
     assert newmark_radius(beta, gamma, INSIDE * limit) <= 1.0 + 1e-12
     assert newmark_radius(beta, gamma, OUTSIDE * limit) > 1.0 + 1e-3
@@ -275,7 +275,7 @@ def test_newmark_limit_is_where_the_step_grows(beta, gamma, limit):
 
 def test_newmark_unconditional_and_refused_parameters():
     """2 beta >= gamma >= 1/2 passes at any step; gamma just below 1/2 is refused."""
-    from app.stability import check_newmark
+    from app.checks.stability import check_newmark
 
     assert newmark_radius(0.25, 0.5, 1e3) <= 1.0 + 1e-12
     assert check_newmark(0.25, 0.5, 1.0, 1e3) == 0.0
@@ -346,10 +346,10 @@ def documented_peak(dofs, levels, dimension=1):
 @pytest.fixture
 def machine(monkeypatch):
     """Set the memory this machine has available (bytes, or None: unknown)."""
-    import app.guards
+    import app.checks.guards
 
     def have(bytes_available):
-        monkeypatch.setattr(app.guards, "available_bytes", lambda: bytes_available)
+        monkeypatch.setattr(app.checks.guards, "available_bytes", lambda: bytes_available)
 
     return have
 
@@ -378,7 +378,7 @@ def test_memory_limit_at_the_edge_of_the_budget(dimension, factor, machine, befo
 def test_memory_of_slabs_and_ranks(machine):
     """Slabs keep two factored shapes of one slab; two ranks on one machine each hold the
     program and half of the rest, one rank of two on this machine only its half."""
-    from app.guards import check_size, wave_budget
+    from app.checks.guards import check_size, wave_budget
 
     values = wave_values("--nx", 40, "--degree", 2, *uniform(0.1, 100), "--slabs", 10)
     slab = documented_peak(81 * 21, 0) - BASE
@@ -404,7 +404,7 @@ def test_ode_memory_limit(factor, machine):
 
 
 # measured whole-domain peaks (one rank): docs/parallel.md table, the Q2 pulse (1D: DOFs,
-# bytes); app/guards.py's 2D runs on (x, y, t) hexahedra (degree, nx = ny, elements, bytes)
+# bytes); app/checks/guards.py's 2D runs on (x, y, t) hexahedra (degree, nx = ny, elements, bytes)
 MEASURED_1D = [(1.7e6, 3.50e9), (3.5e5, 744e6)]
 MEASURED_2D = [(2, 20, 113, 5.07e9), (3, 10, 149, 5.99e9), (1, 20, 121, 0.75e9)]
 
@@ -412,7 +412,7 @@ MEASURED_2D = [(2, 20, 113, 5.07e9), (3, 10, 149, 5.99e9), (1, 20, 121, 0.75e9)]
 def test_memory_estimate_against_the_measured_peaks():
     """1D: never below a measured peak and at most 1.5x above it; 2D: within 20 % of each
     measured run (the rate's stated 17 %)."""
-    from app.guards import wave_budget
+    from app.checks.guards import wave_budget
 
     for dofs, measured in MEASURED_1D:
         n = int(round(dofs / 161))  # nx = 80, Q2: 161 positions
@@ -427,7 +427,7 @@ def test_memory_estimate_against_the_measured_peaks():
 def test_time_estimate_against_the_measured_runs():
     """1D: the 1-rank totals of docs/parallel.md (0.90 s at 1.1e5 DOFs, 3.20 s at 3.5e5, 17.6 s at
     1.7e6) within 0.8-1.3x; 2D: the measured 1.0-1.5e-4 s a DOF at 1.9e5-4.3e5 DOFs."""
-    from app.guards import wave_budget
+    from app.checks.guards import wave_budget
 
     for dofs, seconds in [(1.1e5, 0.90), (3.5e5, 3.20), (1.7e6, 17.6)]:
         values = wave_values("--nx", 80, "--degree", 2, *uniform(0.1, int(dofs / 161) // 2))
@@ -457,7 +457,7 @@ def test_time_limit_of_one_hour(factor, machine, before_solve):
 
 def test_ode_system_size_limit():
     """20 coupled DOFs compile in about 20 s and pass; 21 are refused."""
-    from app.guards import check_ode_dofs
+    from app.checks.guards import check_ode_dofs
 
     check_ode_dofs(20, False, "system")
     with pytest.raises(InputError):

@@ -1,4 +1,4 @@
-"""The time integrator for anyone's forms (app/integrator.py): the command line's tensor path
+"""The time integrator for anyone's forms (app/tensor/integrator.py): the command line's tensor path
 to round-off, standing modes (exact, semi-discrete and continuous) at their rates in time and
 in space, 3D elastodynamics on hexahedra and tetrahedra, Rayleigh and general damping, and
 one clear error for each bad argument."""
@@ -14,10 +14,10 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from app.compat import function_space, lagrange_element
-from app.errors import InputError
-from app.integrator import PWRIntegrator
-from app.options import run_cli
+from app.common.compat import function_space, lagrange_element
+from app.common.errors import InputError
+from app.tensor.integrator import PWRIntegrator
+from app.inputs.options import run_cli
 from app.wave import execute
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
@@ -161,14 +161,14 @@ def test_rayleigh_damping_gives_the_damped_mode(stabilization):
     report = integrator.report()
     assert report["damping"] == "rayleigh" and report["later_elements"] == "diagonalized"
     assert integrator.rayleigh == pytest.approx(damping, rel=1e-10)
-    import app.integrator
+    import app.tensor.integrator
 
-    original = app.integrator.rayleigh_coefficients
-    app.integrator.rayleigh_coefficients = lambda M, K, C: None
+    original = app.tensor.integrator.rayleigh_coefficients
+    app.tensor.integrator.rayleigh_coefficients = lambda M, K, C: None
     try:
         coupled = string_error(2, 0.1, damping=damping, stabilization=stabilization)[1]
     finally:
-        app.integrator.rayleigh_coefficients = original
+        app.tensor.integrator.rayleigh_coefficients = original
     assert coupled.report()["later_elements"] == "coupled"
     for key in ("u", "v"):
         a, b = getattr(integrator, key).x.array, getattr(coupled, key).x.array

@@ -1,5 +1,5 @@
 """PWRIntegrator.run(T) with an element length that does not divide T - t0: the last
-element is cut to end at T (app/integrator.py), and u there is the exact solution's to
+element is cut to end at T (app/tensor/integrator.py), and u there is the exact solution's to
 the discretization error (the moving-end travelling wave of tests/test_tensor_dirichlet.py)."""
 
 import numpy as np

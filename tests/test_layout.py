@@ -1,8 +1,11 @@
-"""The layout: modules import downward only, with no cycle, and stay small.
+"""The layout: app/ in layer packages, every import downward, no cycle, small modules.
 
-Every import in app/, forms/ and meshes/ counts, the ones inside functions too. A module
-may import its own layer and the layers below it; meshes/ and forms/ may take nothing
-from app/ but the error type and the release shims.
+Every import in app/, forms/, meshes/ and bench/ counts, at any depth of a package and of
+its code (the ones inside functions too). A module may import its own package and the
+floors below it; packages on one floor do not import each other; meshes/ and forms/ take
+nothing from app/ but the error type and the release shims. An import inside a function
+must pay for itself: it defers a heavy library (DOLFINx, PETSc, MPI, Matplotlib, Gmsh,
+h5py, SciPy) that the module's own header does not load, and says so in a comment.
 """
 
 import ast
@@ -12,60 +15,99 @@ import pytest
 
 from tests.conftest import REPO
 
-PACKAGES = ("app", "forms", "meshes")
-# bottom to top
-LAYERS = [
-    ("foundation", {"app.errors", "app.compat", "app.expression_tree", "app.expressions",
-                    "app.interrupts",
-                    "app.option_values", "app.options", "app.timing", "app.launch"}),
-    ("meshes and forms", {"meshes.*", "forms.*"}),
-    ("PWR algebra", {"app.columns", "app.penalty", "app.system", "app.solver", "app.grid",
-                     "app.level_map", "app.time_pencil", "app.amg", "app.level_grid"}),
-    ("problems", {"app.stability", "app.exact", "app.guards", "app.results", "app.ode",
-                  "app.wave_problem", "app.slabs", "app.newmark", "app.semidiscrete",
-                  "app.gauss", "app.spatial_mesh", "app.tensor", "app.tensor_wave",
-                  "app.assembly_choice",
-                  "app.decoupled", "app.integrator", "app.monitor", "app.state_files",
-                  "app.user_forms", "app.growth", "app.adapt_mesh", "app.adapt_triangles",
-                  "app.adapt", "app.adapt_slabs"}),
-    ("command lines and outputs", {"app.wave", "app.wave_options", "app.wave_checks",
-                                   "app.wave_output", "app.series", "app.oscillator",
-                                   "app.output", "app.output_checks", "app.plots",
-                                   "app.figures"}),
+PACKAGES = ("app", "forms", "meshes", "bench")
+# bottom to top; the packages of one floor side by side
+FLOORS = [
+    ("common", {"app.common"}),
+    ("meshes", {"meshes"}),
+    ("forms", {"forms"}),
+    ("inputs and algebra", {"app.inputs", "app.algebra"}),
+    ("io", {"app.io"}),
+    ("problems", {"app.problems"}),
+    ("engines and checks", {"app.spacetime", "app.baselines", "app.checks"}),
+    ("tensor", {"app.tensor"}),
+    ("adapt", {"app.adapt"}),
+    ("cli", {"app.cli"}),
+    ("doors", {"app"}),
+    ("benchmarks", {"bench"}),
 ]
-MESHES_AND_FORMS_MAY_USE = {"app.errors", "app.compat"}
+MESHES_AND_FORMS_MAY_USE = {"app.common.errors", "app.common.compat"}
+# what starting costs a third of a second or more; an import inside a function defers one
+HEAVY = ("dolfinx", "ufl", "ffcx", "basix", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh",
+         "h5py", "scipy")
+DOORS = {"app.wave", "app.oscillator", "app.figures", "app.integrator"}
 
 
 def modules():
-    """Every module of the three packages, by dotted name, with its path."""
+    """Every module of the packages, by dotted name, with its path (__init__ included)."""
     found = {}
     for package in PACKAGES:
-        for path in sorted((REPO / package).glob("*.py")):
-            if path.name != "__init__.py":
-                found[f"{package}.{path.stem}"] = path
+        for path in sorted((REPO / package).rglob("*.py")):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            found[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
     return found
 
 
-def imports_of(path, known):
-    """The project modules a file imports, at any depth of its code."""
+def import_nodes(tree):
+    """(node, inside a function) for every import statement of a module."""
+    found = []
+
+    def walk(node, inside):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                found.append((child, inside))
+            walk(child, inside or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)))
+
+    walk(tree, False)
+    return found
+
+
+def imported_names(node):
+    """The dotted names an import statement may load."""
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    if node.module is None or node.level:
+        return []
+    # "from app import wave" imports app.wave; "from app.x import y" imports app.x
+    return [f"{node.module}.{alias.name}" for alias in node.names] + [node.module]
+
+
+def imports_of(path, known, inside=None):
+    """The project modules a file imports (only those inside functions if inside=True)."""
     targets = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            # "from app import slabs" imports app.slabs; "from app.x import y" imports app.x
-            names = [f"{node.module}.{alias.name}" for alias in node.names] + [node.module]
-        else:
-            continue
-        targets |= {name for name in names if name in known}
+    for node, in_function in import_nodes(ast.parse(path.read_text())):
+        if inside is None or inside == in_function:
+            targets |= modules_imported(node, known)
     return targets
 
 
-def layer_of(name):
-    for index, (_, members) in enumerate(LAYERS):
-        if name in members or f"{name.split('.')[0]}.*" in members:
-            return index
-    return None
+def modules_imported(node, known):
+    """The project modules an import statement loads: "from app.x import y" loads the
+    module app.x.y if there is one, else app.x."""
+    if isinstance(node, ast.Import):
+        return {alias.name for alias in node.names if alias.name in known}
+    if node.module is None or node.level:
+        return set()
+    found = {f"{node.module}.{alias.name}" for alias in node.names} & set(known)
+    if len(found) < len(node.names) and node.module in known:
+        found.add(node.module)
+    return found
+
+
+def package_of(name, known):
+    """The package a module belongs to: its own name if it is one, else its parent."""
+    is_package = known[name].name == "__init__.py"
+    return name if is_package else name.rpartition(".")[0]
+
+
+def floor_of(name, known):
+    package = package_of(name, known)
+    while package:
+        for index, (_, members) in enumerate(FLOORS):
+            if package in members:
+                return index, package
+        package = package.rpartition(".")[0]
+    return None, None
 
 
 def graph():
@@ -73,15 +115,26 @@ def graph():
     return {name: imports_of(path, known) for name, path in known.items()}
 
 
-def test_every_module_has_a_layer():
-    assert [name for name in modules() if layer_of(name) is None] == []
+def test_every_module_has_a_floor():
+    known = modules()
+    assert [name for name in known if floor_of(name, known)[0] is None] == []
 
 
 def test_imports_go_downward_only():
-    wrong = [f"{source} ({LAYERS[layer_of(source)][0]}) imports {target} "
-             f"({LAYERS[layer_of(target)][0]})"
+    known = modules()
+    wrong = [f"{source} ({FLOORS[floor_of(source, known)[0]][0]}) imports {target} "
+             f"({FLOORS[floor_of(target, known)[0]][0]})"
              for source, targets in graph().items() for target in sorted(targets)
-             if layer_of(target) > layer_of(source)]
+             if floor_of(target, known)[0] > floor_of(source, known)[0]]
+    assert wrong == []
+
+
+def test_packages_of_one_floor_do_not_import_each_other():
+    known = modules()
+    wrong = [f"{source} imports {target}"
+             for source, targets in graph().items() for target in sorted(targets)
+             if floor_of(target, known)[0] == floor_of(source, known)[0]
+             and floor_of(target, known)[1] != floor_of(source, known)[1]]
     assert wrong == []
 
 
@@ -122,16 +175,108 @@ def test_no_import_cycles():
     assert find_cycle(graph()) is None
 
 
-def test_the_cycle_finder_finds_a_cycle():
-    """The check above must be able to fail: a planted cycle is found."""
+def floors_high(edges):
+    """The length of the longest import chain, in modules."""
+    height = {}
+
+    def climb(node):
+        if node not in height:
+            height[node] = 1 + max((climb(target) for target in edges.get(node, ())),
+                                   default=0)
+        return height[node]
+
+    return max(climb(node) for node in edges)
+
+
+def test_app_stands_at_most_ten_floors_high():
+    edges = {source: {target for target in targets if target.startswith("app")}
+             for source, targets in graph().items() if source.startswith("app")}
+    assert floors_high(edges) <= 10
+
+
+def test_the_checks_can_fail():
+    """A planted cycle, an upward import and a chain are found."""
     edges = {"app.wave": {"app.slabs"}, "app.slabs": {"app.grid", "app.wave"}, "app.grid": set()}
     assert find_cycle(edges) == ["app.slabs", "app.wave", "app.slabs"]
+    assert floors_high({"a": {"b"}, "b": {"c"}, "c": set(), "d": {"c"}}) == 3
     assert imports_of(Path(__file__), {"tests.conftest": None}) == {"tests.conftest"}
+    known = modules()
+    assert floor_of("app.cli.wave_run", known)[0] > floor_of("app.tensor.tensor", known)[0]
+    assert floor_of("app.spacetime.slabs", known)[0] == floor_of("app.checks.guards", known)[0]
+
+
+def heavy_loads(known):
+    """The heavy libraries each module loads when it is imported (its header, transitively)."""
+    header = {}
+    for name, path in known.items():
+        loads, targets = set(), set()
+        for node, inside in import_nodes(ast.parse(path.read_text())):
+            if inside:
+                continue
+            for imported in imported_names(node):
+                loads |= {lib for lib in HEAVY if imported == lib
+                          or imported.startswith(lib + ".")}
+                if imported in known:
+                    targets.add(imported)
+        header[name] = (loads, targets - {name})
+    done = {}
+
+    def closure(name, seen=()):
+        if name not in done:
+            loads, targets = header[name]
+            for target in targets:
+                if target not in seen:
+                    loads = loads | closure(target, seen + (name,))
+            done[name] = loads
+        return done[name]
+
+    return {name: closure(name) for name in known}
+
+
+def deferred_imports_without_a_cost():
+    """Imports inside functions that load nothing heavy the module has not loaded already,
+    or that do not say in a comment what they defer."""
+    known = modules()
+    loads = heavy_loads(known)
+    wrong = []
+    for name, path in known.items():
+        if name.startswith("bench"):
+            continue  # the benchmarks' programs: a start-up cost is theirs to pay
+        lines = path.read_text().splitlines()
+        for node, inside in import_nodes(ast.parse("\n".join(lines))):
+            if not inside:
+                continue
+            adds = set()
+            for imported in imported_names(node):
+                adds |= {lib for lib in HEAVY if imported == lib
+                         or imported.startswith(lib + ".")}
+                if imported in known:
+                    adds |= loads[imported]
+            said = any("deferred" in line for line in lines[node.lineno - 2:node.end_lineno])
+            if not adds - loads[name] or not said:
+                wrong.append(f"{name}:{node.lineno}")
+    return wrong
+
+
+def test_imports_inside_functions_defer_a_heavy_library():
+    assert deferred_imports_without_a_cost() == []
 
 
 @pytest.mark.parametrize("name", sorted(modules()))
 def test_modules_stay_small(name):
-    assert len(modules()[name].read_text().splitlines()) <= 400
+    """At most 400 lines; at least 30 unless a door or a package's docstring."""
+    lines = len(modules()[name].read_text().splitlines())
+    assert lines <= 400
+    if name.startswith("app.") and name not in DOORS and modules()[name].name != "__init__.py":
+        assert lines >= 30
+
+
+def test_packages_say_what_they_may_import_and_export_nothing():
+    for name, path in modules().items():
+        if path.name == "__init__.py" and name.startswith("app."):
+            tree = ast.parse(path.read_text())
+            assert "may import" in (ast.get_docstring(tree) or ""), name
+            assert len(tree.body) == 1, name  # the docstring alone
 
 
 def test_long_functions_say_why():

@@ -1,12 +1,13 @@
-"""The level map of reused one-element slabs (app/level_map.py) against the general path."""
+"""The level map of reused one-element slabs (app/spacetime/level_map.py) against the general path."""
 
 import json
 
 import numpy as np
 import pytest
 
-from app import slabs, wave
-from app.errors import SolveError
+from app.spacetime import slabs
+from app import wave
+from app.common.errors import SolveError
 from tests.conftest import assert_same_to_round_off, run_module
 from tests.test_wave import MANUFACTURED, PULSE, stable_axis
 
@@ -61,7 +62,7 @@ def test_level_map_only_where_it_serves(data, extra, mapped, monkeypatch):
 
 def test_a_wrong_level_map_answer_is_refused(monkeypatch):
     """The cheap check (backward error on the first step, every N steps, at the end)."""
-    from app.level_map import LevelMap
+    from app.spacetime.level_map import LevelMap
 
     made = LevelMap.__init__
 

@@ -12,8 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
-from app.stability import largest_stable_step, wave_frequency_bound
+from app.inputs.options import run_cli
+from app.checks.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,
@@ -136,7 +136,7 @@ def spatial(path):
 def file_axis(path, degree, t_end, safety=0.8, refine=1):
     """Time-axis options at ``safety`` of the stability limit of the file's mesh (its own
     w_max), first element h^2/T; ``refine`` multiplies the elements."""
-    from app.spatial_mesh import frequency_bound
+    from app.problems.spatial_mesh import frequency_bound
 
     w_max = frequency_bound(spatial(path), degree, 1.0)
     n = int(np.ceil(t_end / (safety * largest_stable_step(w_max, degree)))) * refine
@@ -182,9 +182,9 @@ def test_size_estimate_of_a_mesh_file_is_that_of_the_same_rectangle(meshes):
     """The size guard counts a file's Q_k positions at the hexahedral (2D) rates: the gmsh
     4 x 2 rectangle costs what the built-in one does, in memory and in time, whole and in
     slabs (the 1D rates are 2-5x lower: a file must not fall back to them)."""
-    from app.guards import wave_budget
-    from app.options import resolve
-    from app.wave_options import OPTIONS, PROG, expression_variables
+    from app.checks.guards import wave_budget
+    from app.inputs.options import resolve
+    from app.cli.wave_options import OPTIONS, PROG, expression_variables
 
     def budget(*args):
         values = resolve(OPTIONS, [str(a) for a in args], PROG, "", "wave",
@@ -231,7 +231,7 @@ def dense_frequency(mesh_file, degree):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import (
+    from app.common.compat import (
         create_mesh,
         function_space,
         gmsh_vertex_order,
@@ -252,7 +252,7 @@ def test_w_max_bound_against_the_dense_eigenvalue(degree, meshes):
     """The largest element eigenvalue bounds the largest eigenvalue of DOLFINx's assembled
     Q_k matrices: equal on equal rectangles (c_k sqrt(h_x^-2 + h_y^-2)), above it on
     distorted and unstructured quadrilaterals."""
-    from app.spatial_mesh import frequency_bound
+    from app.problems.spatial_mesh import frequency_bound
 
     rectangle = spatial(meshes["rectangle"])
     for name, mesh_file, low, high in (("rectangle", rectangle, 1 - 1e-9, 1 + 1e-9),
@@ -416,7 +416,7 @@ def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
     """--plot on a plane mesh file (before: refused): u_h at T, the exact u and the error,
     on triangles that tile the file's domain (area 1), the values the final CSV's at the
     same points, the exact one by hand; every colour bar labelled."""
-    from app import plots
+    from app.io import plots
     from tests.gmsh_meshes import gmsh_unit
 
     drawn, real = [], plots.plot_triangles

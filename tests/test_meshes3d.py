@@ -12,8 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from app.errors import InputError
-from app.options import run_cli
+from app.common.errors import InputError
+from app.inputs.options import run_cli
 from app.wave import PROG, execute, main
 from tests.conftest import largest_frequency, run_module
 
@@ -116,9 +116,9 @@ def test_file_frequency_bound_against_the_dense_one(cell, n, upper, degree, tmp_
     import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
-    from app.spatial_mesh import dolfinx_mesh, frequency_bound
-    from app.stability import wave_frequency_bound
+    from app.common.compat import function_space, lagrange_element
+    from app.problems.spatial_mesh import dolfinx_mesh, frequency_bound
+    from app.checks.stability import wave_frequency_bound
     from meshes.mesh_file import read_msh
 
     spatial = read_msh(str(gmsh_file(tmp_path, cell, n)))
@@ -177,7 +177,7 @@ def dense_box_frequency(degree, cells, extent):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0.0, 0.0, 0.0], list(extent)],
                                    list(cells), dolfinx.mesh.CellType.hexahedron)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from app.expressions import parse
-from app.newmark import hermite, newmark_ode
-from app.ode import Oscillator, period_ratio, solve_oscillator
-from app.options import load_scene
+from app.inputs.expressions import parse
+from app.baselines.newmark import hermite, newmark_ode
+from app.spacetime.ode import Oscillator, period_ratio, solve_oscillator
+from app.inputs.options import load_scene
 from meshes.grading import time_nodes
 
 pi = np.pi
@@ -14,7 +14,7 @@ pi = np.pi
 
 def scene_run(name, **changes):
     """Solve a shipped scene of the paper (its parameters as written in scenes/NAME.toml)."""
-    from app.options import convert
+    from app.inputs.options import convert
     from app.oscillator import OPTIONS, check
 
     table = {o.key: o for o in OPTIONS}
@@ -110,7 +110,7 @@ def test_trapezoidal_rule_is_second_order():
 
 
 def max_error_against_exact(problem, nodes, degree, eps=1e-4):
-    from app.exact import linear_ode_solution
+    from app.problems.exact import linear_ode_solution
 
     solution = solve_oscillator(problem, nodes, degree, eps)
     exact = linear_ode_solution(problem.M, problem.C, problem.K, problem.u0, problem.v0,
@@ -121,7 +121,7 @@ def max_error_against_exact(problem, nodes, degree, eps=1e-4):
 
 @pytest.mark.parametrize("scene, level", [("fig6", 0.06), ("fig7", 0.05)])
 def test_damped_and_forced_cases_match_exact_and_beat_trapezoidal(scene, level):
-    from app.exact import linear_ode_solution
+    from app.problems.exact import linear_ode_solution
 
     problem, nodes, values = scene_run(scene)
     error, amplitude = max_error_against_exact(problem, nodes, values["degree"])

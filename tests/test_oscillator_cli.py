@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from app.options import load_scene, run_cli, shipped_scenes
+from app.inputs.options import load_scene, run_cli, shipped_scenes
 from app.oscillator import PROG, main
 from tests.conftest import assert_same_figures, pixels_of, png_pixels, run_module
 
@@ -20,7 +20,7 @@ def read_csv(path):
 
 
 def test_csv_and_json_of_the_forced_case(tmp_path, monkeypatch):
-    import app.plots
+    import app.io.plots
 
     drawn = {}
 
@@ -28,8 +28,8 @@ def test_csv_and_json_of_the_forced_case(tmp_path, monkeypatch):
         drawn.update(pwr=pwr, nodes=nodes, exact=exact, baseline=baseline)
         draw(path, title, pwr, nodes, exact, baseline, component)
 
-    draw = app.plots.plot_time_history
-    monkeypatch.setattr(app.plots, "plot_time_history", plot)
+    draw = app.io.plots.plot_time_history
+    monkeypatch.setattr(app.io.plots, "plot_time_history", plot)
     out_csv, out_json, out_png = tmp_path / "u.csv", tmp_path / "u.json", tmp_path / "u.png"
     assert main(["--scene", "fig7", "--csv", out_csv, "--json", out_json, "--plot", out_png,
                  "--quiet"]) == 0
@@ -118,7 +118,7 @@ def test_every_shipped_ode_scene_runs(scene, tmp_path):
     from scipy.linalg import expm
 
     from app import oscillator
-    from app.options import resolve
+    from app.inputs.options import resolve
 
     out = tmp_path / "r.json"
     assert main(["--scene", scene, "--json", out, "--quiet"]) == 0

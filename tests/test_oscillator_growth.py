@@ -1,5 +1,5 @@
 """The ODE program's answer checked for growth as the wave program's is (issue 28, 6):
-app.growth.check_growth against the data's scale S = max |u0| + T max |v0| + T^2 max
+app.checks.growth.check_growth against the data's scale S = max |u0| + T max |v0| + T^2 max
 |M^-1 f|, beyond GROWTH S exit 1 with one line naming the likely cause, before any output."""
 
 import json
@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from app.growth import GROWTH
-from app.options import run_cli
+from app.checks.growth import GROWTH
+from app.inputs.options import run_cli
 from app.oscillator import PROG, main
 
 

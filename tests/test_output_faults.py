@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from app import oscillator
-from app.options import run_cli
+from app.inputs.options import run_cli
 from tests.conftest import (
     PYTHON,
     REPO,
@@ -43,7 +43,7 @@ def run_oscillator(folder, *extra):
 @pytest.fixture
 def appears(monkeypatch):
     """The paths appended to the list appear (another run's files) just before the commit."""
-    from app.output import RunFiles
+    from app.io.output import RunFiles
 
     real, names = RunFiles.commit, []
 
@@ -92,8 +92,8 @@ def test_a_folder_output_is_never_put_onto_a_name_taken_meanwhile(late, tmp_path
     the folder's move. Driven through RunFiles: this DOLFINx has no VTX writer."""
     from mpi4py import MPI
 
-    from app.errors import InputError
-    from app.output import RunFiles
+    from app.common.errors import InputError
+    from app.io.output import RunFiles
 
     files = RunFiles({"vtx": [tmp_path / "u.bp"], "json": [tmp_path / "r.json"]},
                      MPI.COMM_WORLD)
@@ -117,13 +117,13 @@ def test_a_folder_output_is_never_put_onto_a_name_taken_meanwhile(late, tmp_path
 
 def test_an_enospc_while_writing_is_one_line_and_exit_1(monkeypatch, tmp_path, capsys):
     """A writer's OSError (the disk filling up) names the option and its file."""
-    import app.output
+    import app.io.output
 
     def full(path, header, rows):
         Path(path).write_bytes(b"t,u,v\n0,")  # a part written, as a real full disk does
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(app.output, "write_csv", full)
+    monkeypatch.setattr(app.io.output, "write_csv", full)
     assert run_oscillator(tmp_path) == 1
     err = one_line(capsys)
     assert "--csv:" in err and str(tmp_path / "a.csv") in err and "No space left" in err
@@ -227,7 +227,7 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
 @pytest.mark.mpi
 def test_ctrl_c_under_mpirun_ends_every_rank_and_leaves_nothing(tmp_path):
     """mpirun ends its ranks on SIGINT (no rank may wait forever for another); the staging
-    folder goes with them (app/interrupts.py's sweeper), and the next run finds the
+    folder goes with them (app/common/interrupts.py's sweeper), and the next run finds the
     folder empty."""
     run = start_long_run(tmp_path, ranks=2)
     time.sleep(0.5)

@@ -24,7 +24,7 @@ def killed_at_move(folder, move, extra=()):
     """Run the default scene in a process that kills itself (SIGKILL) before its n-th move
     of a file into place; returns the exit code."""
     code = ("import os, signal, sys\n"
-            "import app.output as output\n"
+            "import app.io.output as output\n"
             "real, count = output._move, [0]\n"
             "def move(source, target, *rest):\n"
             "    count[0] += 1\n"
@@ -107,10 +107,10 @@ def test_only_a_killed_runs_own_staging_folder_is_removed_by_the_next_run(tmp_pa
 def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
     """DOLFINx waits for a half-written cache entry and raises TimeoutError: the forms are
     compiled again in a private folder, with a warning."""
-    import app.compat
+    import app.common.compat
     from app import oscillator
 
-    real = app.compat.fem.form
+    real = app.common.compat.fem.form
     monkeypatch.delenv("PWR_JIT_CACHE", raising=False)  # the shared cache is the poisoned one
 
     def poisoned(form, **options):
@@ -118,6 +118,6 @@ def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
             raise TimeoutError("JIT compilation timed out")
         return real(form, **options)
 
-    monkeypatch.setattr(app.compat.fem, "form", poisoned)
+    monkeypatch.setattr(app.common.compat.fem, "form", poisoned)
     assert oscillator.main(["--scene", "ex1"]) == 0
     assert "unfinished entry" in capsys.readouterr().err

@@ -62,7 +62,7 @@ def test_snapshots_are_the_dofs_at_their_times(tmp_path):
 
 def test_panels_are_oriented_and_the_error_map_is_the_final_error(tmp_path):
     values, result = executed(SHORT, tmp_path)
-    from app.wave_output import snapshot_panels
+    from app.cli.wave_output import snapshot_panels
 
     panels = snapshot_panels(result)
     assert [same for _, _, same in panels] == [True] * 6 + [True, False]
@@ -125,8 +125,8 @@ def test_vtx_writes_the_hexahedral_field(tmp_path):
     its DOF values and of their coordinates are in the BP4 data (no adios2 module here)."""
     from mpi4py import MPI
 
-    from app.compat import HAS_VTX
-    from app.wave_output import write_outputs
+    from app.common.compat import HAS_VTX
+    from app.cli.wave_output import write_outputs
 
     if not HAS_VTX:
         pytest.skip("this DOLFINx has no VTXWriter (0.7+; Debian 13)")
@@ -198,10 +198,10 @@ def test_pulse2d_keeps_its_mean_and_its_mirror_symmetry(tmp_path):
 def test_the_large_scene_fits_in_slabs_only():
     """pulse2d-long, from the estimate alone: more than this machine's 24 GiB as one
     system (refused, naming the way out), a few GB in its slabs (accepted)."""
-    from app.errors import InputError
-    from app.guards import check_size, wave_budget
-    from app.options import resolve
-    from app.wave_options import OPTIONS, PROG, expression_variables
+    from app.common.errors import InputError
+    from app.checks.guards import check_size, wave_budget
+    from app.inputs.options import resolve
+    from app.cli.wave_options import OPTIONS, PROG, expression_variables
 
     values = resolve(OPTIONS, ["--scene", "pulse2d-long"], PROG, "", "wave",
                      variables=expression_variables)

@@ -40,7 +40,7 @@ from tests.figures_reference import (
     zeros_of,
 )
 
-# the installed package's own version (its metadata), not what app.compat read
+# the installed package's own version (its metadata), not what app.common.compat read
 DOLFINX_RELEASE = version("fenics-dolfinx")
 
 # ---------------------------------------------------------------------------- oscillator

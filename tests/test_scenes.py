@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
-from app.options import load_scene, run_cli, shipped_scenes
+from app.inputs.options import load_scene, run_cli, shipped_scenes
 from tests.conftest import PYTHON, REPO, jit_modules, run_module
 
 
 @pytest.mark.parametrize("scene", shipped_scenes())
 def test_every_shipped_scene_validates(scene):
     """All of them, the heavy ones too: resolved and checked, nothing solved."""
-    from app.options import resolve
+    from app.inputs.options import resolve
 
     table = load_scene(scene)
     command = oscillator if table["problem"] == "oscillator" else wave
@@ -121,7 +121,7 @@ HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "matplotlib")
     (["--scene", "ex5", "--nx", "0"], HEAVY), (["--degree", "2", "--elements", "20"], HEAVY)])
 def test_help_and_validation_import_no_dolfinx(argv, heavy):
     """Not even MPI for --help and option errors (starting it takes a third of a second)."""
-    code = (f"import sys\nfrom app.wave import main\nfrom app.options import run_cli\n"
+    code = (f"import sys\nfrom app.wave import main\nfrom app.inputs.options import run_cli\n"
             f"try:\n    run_cli('w', main, {argv!r})\nexcept SystemExit:\n    pass\n"
             f"print([m for m in {heavy!r} if m in sys.modules])")
     result = run_python(code)
@@ -132,7 +132,7 @@ def test_help_and_validation_import_no_dolfinx(argv, heavy):
 def test_matplotlib_only_when_plotting(tmp_path):
     code = ("import sys\nfrom app.oscillator import main\n"
             f"main(['--scene', 'fig6', '--json', {str(tmp_path / 'r.json')!r}, '--quiet'])\n"
-            "print('matplotlib' in sys.modules, 'app.newmark' in sys.modules)")
+            "print('matplotlib' in sys.modules, 'app.baselines.newmark' in sys.modules)")
     result = run_python(code)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["False", "True"]  # fig6 asks for the baseline
@@ -140,16 +140,16 @@ def test_matplotlib_only_when_plotting(tmp_path):
 
 def captured_forms(monkeypatch, command, argv):
     """The UFL forms handed to the compiler during a run."""
-    import app.system
+    import app.spacetime.system
 
     seen = {}
-    original = app.system.compile_forms
+    original = app.spacetime.system.compile_forms
 
     def spy(forms, *args, **kwargs):
         seen.update(forms)
         return original(forms, *args, **kwargs)
 
-    monkeypatch.setattr(app.system, "compile_forms", spy)
+    monkeypatch.setattr(app.spacetime.system, "compile_forms", spy)
     assert command.main(argv) == 0
     return seen
 

@@ -1,4 +1,4 @@
-"""The u(x) XDMF time series (app/series.py): read back with h5py and with meshio.
+"""The u(x) XDMF time series (app/io/series.py): read back with h5py and with meshio.
 
 Its times are the run's time levels (computed here from the uniform axis), in order; its
 values at T are the final CSV's u, at t = 0 the initial displacement; 2 ranks and slabs
@@ -130,8 +130,8 @@ def test_two_ranks_write_the_serial_series(assembly, tmp_path):
 @pytest.mark.parametrize("ny", [None, 5])
 def test_the_time_estimate_counts_the_series(ny):
     """With --xdmf the estimate grows by the series' measured cost a level and a value
-    (app/guards.py), over the run's levels and spatial nodes, whole domain and slabs."""
-    from app.guards import SERIES_SECONDS_PER_LEVEL, SERIES_SECONDS_PER_VALUE, wave_budget
+    (app/checks/guards.py), over the run's levels and spatial nodes, whole domain and slabs."""
+    from app.checks.guards import SERIES_SECONDS_PER_LEVEL, SERIES_SECONDS_PER_VALUE, wave_budget
 
     values = {"degree": 3, "nx": 40, "ny": ny, "height": ny and 1.0, "mesh": None,
               "elements": 1000, "method": "pwr", "slab_length": None, "t_end": 10.0}

@@ -1,8 +1,8 @@
 """Ctrl-C and SIGTERM end a run at once in every phase of every path, serial and under
-mpirun, and leave nothing behind (app/interrupts.py).
+mpirun, and leave nothing behind (app/common/interrupts.py).
 
 Each run is stopped where a test can reach it reliably: the hook ``PWR_PAUSE_IN``
-(app/timing.py) makes a flag file when the run enters the phase and waits there. The
+(app/common/timing.py) makes a flag file when the run enters the phase and waits there. The
 run's previous output (a JSON of the same name, replaced with ``--overwrite``) must come
 through untouched, the folder must hold nothing else, stderr must be the program's one
 line, and every process of the run (its ranks and its sweeper) must be gone.
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from app.launch import launch_environment
+from app.common.launch import launch_environment
 from tests.conftest import PYTHON, REPO, mpirun_forwards_output_after_a_signal, mpirun_prefix
 
 SMALL_WAVE = ["--scene", "ex5", "--t-end", "10.01", "--elements", "11"]
@@ -209,15 +209,15 @@ def test_ctrl_c_in_a_users_own_process_is_a_keyboard_interrupt_that_leaves_nothi
         tmp_path, monkeypatch, capsys):
     """As a library (run_cli in someone's process, not a program), Ctrl-C stays Python's
     KeyboardInterrupt: the run removes its staging folder on the way out and returns 130."""
-    import app.timing
+    import app.common.timing
     from app import wave
-    from app.options import run_cli
+    from app.inputs.options import run_cli
 
     def ctrl_c_in_solve(name):
         if name == "solve":
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(app.timing, "_pause_if_asked", ctrl_c_in_solve)
+    monkeypatch.setattr(app.common.timing, "_pause_if_asked", ctrl_c_in_solve)
     argv = [*SMALL_WAVE, "--json", str(tmp_path / "r.json"), "--quiet"]
     before = signal.getsignal(signal.SIGINT)  # Python's, or SIG_DFL once gmsh 4.13 has run
     assert run_cli(wave.PROG, wave.main, argv) == 130
@@ -250,8 +250,8 @@ def test_a_new_output_folder_goes_with_the_run(tmp_path):
 COMMIT_CUT = """
 import os, signal, sys
 from mpi4py import MPI
-import app.output as output
-from app.interrupts import as_program
+import app.io.output as output
+from app.common.interrupts import as_program
 as_program("commit")
 files = output.RunFiles({"a": [sys.argv[1]], "b": [sys.argv[2]], "c": [sys.argv[3]]},
                         MPI.COMM_WORLD)
@@ -284,7 +284,7 @@ def test_a_signal_during_the_commit_waits_for_its_end(tmp_path):
 ONE_RANK_FAILS = """
 import sys
 from mpi4py import MPI
-from app.options import run_program
+from app.inputs.options import run_program
 
 def main(argv):
     MPI.COMM_WORLD.barrier()  # both ranks have started: rank 0 has its sweeper

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
+from app.inputs.options import run_cli
 from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from app.ode import Oscillator, solve_oscillator
-from app.options import run_cli
+from app.spacetime.ode import Oscillator, solve_oscillator
+from app.inputs.options import run_cli
 from meshes.grading import time_nodes
 
 
@@ -71,7 +71,7 @@ def test_the_ode_term_is_the_k_term_of_projected_functions(degree):
     """(K P u, P v) assembled from forms/ode.py, two elements of different sizes."""
     from dolfinx import fem
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import compile_forms, function_space, lagrange_element
     from forms.ode import pwr_ode_forms
     from meshes.time_mesh import create_time_mesh
 
@@ -95,7 +95,7 @@ def test_the_wave_term_projects_grad_x_u_in_t_only(degree, space):
     (forms/projection.py, 2k) must be exact there too."""
     from dolfinx import fem
 
-    from app.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import compile_forms, function_space, lagrange_element
     from forms.wave import wave_forms
     from meshes.spacetime import create_spacetime_mesh
 
@@ -185,8 +185,8 @@ def test_bounded_for_any_w_h_over_3000_elements(degree):
 
 def stabilized_errors(degree, elements, damped, t_end=10.0):
     """Vertex errors of the stabilized method, first element h^2/T (the programs' default)."""
-    from app.exact import linear_ode_solution
-    from app.expressions import parse
+    from app.problems.exact import linear_ode_solution
+    from app.inputs.expressions import parse
     from meshes.grading import small_first_element
 
     problem = Oscillator(1.0, 0.1, 1.0, 1.0, 0.5, [parse("cos(2*t)", ("t",))]) if damped \

@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from app.options import run_cli
+from app.inputs.options import run_cli
 from app.wave import PROG, main
 from tests.test_slabs import final_state
 from tests.test_wave import MANUFACTURED, report_of

@@ -1,11 +1,11 @@
-"""Refusals of the state files (app/state_files.py): a nodal CSV must have one row per DOF
+"""Refusals of the state files (app/io/state_files.py): a nodal CSV must have one row per DOF
 position, no more; a checkpoint must end before --t-end (a restart at T itself has no
 time left to run)."""
 
 import numpy as np
 import pytest
 
-from app.errors import InputError
+from app.common.errors import InputError
 from app.wave import solve
 
 BASE = dict(length=1.0, nx=8, degree=1, u0="sin(pi*x)", left=0, right=0, t_end=0.5,

@@ -13,8 +13,8 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
-from app.stability import wave_frequency_bound
+from app.inputs.options import run_cli
+from app.checks.stability import wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,
@@ -56,7 +56,7 @@ def interval_matrices(cells, degree, length):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, cells, [0.0, length])
     V = function_space(mesh, lagrange_element("interval", degree))

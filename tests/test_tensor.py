@@ -8,7 +8,7 @@ from math import factorial
 import numpy as np
 import pytest
 
-from app.errors import InputError
+from app.common.errors import InputError
 from app.wave import execute
 from tests.conftest import serial_and_two_ranks
 
@@ -166,8 +166,8 @@ def sorted_shifts(values):
 @pytest.mark.parametrize("k", [1, 2, 3])
 @pytest.mark.parametrize("stabilized", [False, True])
 def test_pencil_shifts(k, stabilized):
-    from app.gauss import collocation
-    from app.time_pencil import ElementBlocks, LaterPencil
+    from app.baselines.gauss import collocation
+    from app.tensor.time_pencil import ElementBlocks, LaterPencil
 
     h = 0.37
     pencil = LaterPencil(ElementBlocks(k, h, stabilized))
@@ -190,8 +190,8 @@ def test_stabilized_pencil_with_damping_is_the_damped_gauss_step():
     """With C = c M the later element of the stabilized form decouples as GL(k)'s stage
     system does, (I + h c A) (x) M + h^2 A^2 (x) K: the shifts are those of the pencil
     (I + h c A, h^2 A^2), since both methods share the vertex recurrence (DESIGN.md 3)."""
-    from app.gauss import collocation
-    from app.time_pencil import ElementBlocks, LaterPencil
+    from app.baselines.gauss import collocation
+    from app.tensor.time_pencil import ElementBlocks, LaterPencil
 
     k, h, c = 2, 0.3, 0.8
     A = np.array(collocation(k)[0], dtype=float)
@@ -203,11 +203,11 @@ def test_stabilized_pencil_with_damping_is_the_damped_gauss_step():
 def test_coupled_later_elements_give_the_diagonalized_solution(monkeypatch):
     """A condition bound of 0 sends every later element to the coupled k N solve, which
     must say so and give the same numbers."""
-    import app.tensor
+    import app.tensor.tensor
 
     args, elements, _ = CASES["2d-q2-dirichlet-source"]
     diagonal = run(args, elements=elements, assembly="tensor")[1]
-    monkeypatch.setattr(app.tensor, "MAX_CONDITION", 0.0)
+    monkeypatch.setattr(app.tensor.tensor, "MAX_CONDITION", 0.0)
     coupled = run(args, elements=elements, assembly="tensor")[1]
     assert coupled.report["later_elements"] == "coupled"
     assert_same_state(diagonal, coupled)
@@ -215,10 +215,10 @@ def test_coupled_later_elements_give_the_diagonalized_solution(monkeypatch):
 
 def test_general_damping_matrix_and_identity_penalty_match_the_ode_solver():
     """A C that is no multiple of M takes the coupled solve with its own time block; the
-    identity penalty W = I enters as the ODE's; against app.ode's whole-domain PWR."""
-    from app.ode import Oscillator, solve_oscillator
-    from app.semidiscrete import ode_system
-    from app.tensor import TensorPWR
+    identity penalty W = I enters as the ODE's; against app.spacetime.ode's whole-domain PWR."""
+    from app.spacetime.ode import Oscillator, solve_oscillator
+    from app.problems.semidiscrete import ode_system
+    from app.tensor.tensor import TensorPWR
 
     problem = Oscillator(M=[[2.0, 0.5], [0.5, 1.0]], C=[[0.3, 0.1], [0.1, 0.0]],
                          K=[[5.0, -1.0], [-1.0, 3.0]], u0=[1.0, -0.5], v0=[0.2, 0.7])
@@ -239,10 +239,10 @@ def test_general_damping_matrix_and_identity_penalty_match_the_ode_solver():
 @pytest.mark.parametrize("penalty", ["identity", "mass"])
 def test_first_element_is_the_ode_solvers_one_element_system_at_a_loose_eps(penalty):
     """One element is the whole domain: at eps = 1 the penalty's weight W, a_final and the
-    penalty's data all count; against app.ode on that element."""
-    from app.ode import Oscillator, solve_oscillator
-    from app.semidiscrete import ode_system
-    from app.tensor import TensorPWR
+    penalty's data all count; against app.spacetime.ode on that element."""
+    from app.spacetime.ode import Oscillator, solve_oscillator
+    from app.problems.semidiscrete import ode_system
+    from app.tensor.tensor import TensorPWR
 
     problem = Oscillator(M=[[2.0, 0.5], [0.5, 1.0]], C=[[0.0, 0.0], [0.0, 0.0]],
                          K=[[5.0, -1.0], [-1.0, 3.0]], u0=[1.0, -0.5], v0=[0.2, 0.7])

@@ -1,10 +1,10 @@
 """A moving Dirichlet end with data that do not vanish at the start, u(0, t) = g(t) with
-g(t0) != 0, on the tensor engine (app/tensor.py: the start state takes g(t0) on the fixed
+g(t0) != 0, on the tensor engine (app/tensor/tensor.py: the start state takes g(t0) on the fixed
 DOFs; every element the data at its time nodes): against the exact solution.
 
 The travelling wave u = cos(x - t) on [0, 1] (g = cos(t) at x = 0, cos(1 - t) at x = 1,
 u0 = cos x, v0 = sin x) from the command line, also split by --checkpoint / --restart at
-t = 1/2 (g(1/2) != g(0)); and the integrator API (app/integrator.py) started at t0 = 0.7
+t = 1/2 (g(1/2) != g(0)); and the integrator API (app/tensor/integrator.py) started at t0 = 0.7
 with u0 = 0, whose start state is the data g(t0) on the fixed DOFs and u0 elsewhere, and
 with the wave's own u0 converging to it. Errors converge at the method's rates when x and
 t are refined together (the L2 error in space-time at order k + 1, the error at T at
@@ -23,8 +23,8 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from app.compat import function_space, lagrange_element
-from app.integrator import PWRIntegrator
+from app.common.compat import function_space, lagrange_element
+from app.tensor.integrator import PWRIntegrator
 from app.wave import execute, main
 
 WAVE = ["--length", 1, "--u0", "cos(x)", "--v0", "sin(x)", "--left", "cos(t)",

@@ -73,7 +73,7 @@ def test_series_and_whole_field_equal_the_space_time_run(tmp_path, name, args, l
 
 def test_tensor_slabs_series_equals_the_space_time_slabs(tmp_path):
     """In slabs (asked for with --assembly tensor) the series and the whole field written
-    slab by slab (app/series.py): those of the space-time path's slabs."""
+    slab by slab (app/io/series.py): those of the space-time path's slabs."""
     series, field, _ = files_of(tmp_path, "slabs", CASE_1D, "spacetime", "--slabs", 4)
     series_t, field_t, report = files_of(tmp_path, "slabs", CASE_1D, "tensor", "--slabs", 4)
     assert report["slabs"] == 4
@@ -87,14 +87,14 @@ def test_tensor_slabs_series_equals_the_space_time_slabs(tmp_path):
                                           (CASE_2D, "plot_snapshots")])
 def test_plot_is_drawn_from_the_same_field(tmp_path, monkeypatch, args, drawer):
     """What the plot function is handed: the same times and values from both paths."""
-    import app.plots
+    import app.io.plots
 
     handed = {}
 
     def capture(path, title, *arrays):
         handed[assembly] = arrays
 
-    monkeypatch.setattr(app.plots, drawer, capture)
+    monkeypatch.setattr(app.io.plots, drawer, capture)
     for assembly in ("spacetime", "tensor"):
         assert main([str(a) for a in args] + ["--assembly", assembly,
                                               "--plot", str(tmp_path / f"{assembly}.png")]) == 0

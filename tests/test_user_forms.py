@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
-from app.stability import wave_frequency_bound
+from app.inputs.options import run_cli
+from app.checks.stability import wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import blown_up, largest_frequency, run_module
 from tests.test_wave import MANUFACTURED, read_csv, stable_axis
@@ -55,7 +55,7 @@ def dense_speed_frequency():
     from dolfinx import mesh
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     domain = mesh.create_interval(MPI.COMM_SELF, 20, [0.0, 20.0])
     V = function_space(domain, lagrange_element("interval", 1))
@@ -73,11 +73,11 @@ def test_a_form_without_w_max_gets_the_bound_of_its_operator(sizes, degree):
     """The built-in form given as a script's: its element bound is c_k a sqrt(sum h^-2)."""
     from mpi4py import MPI
 
-    from app.options import resolve
+    from app.inputs.options import resolve
     from app.wave import OPTIONS, element_sizes
-    from app.wave_checks import FormFrequency
-    from app.wave_options import expression_variables
-    from app.wave_problem import Variant
+    from app.cli.wave_checks import FormFrequency
+    from app.cli.wave_options import expression_variables
+    from app.problems.wave_problem import Variant
 
     values = resolve(OPTIONS, [*map(str, sizes), "--degree", str(degree), "--alpha", "1.7"],
                      PROG, "", "wave", variables=expression_variables)
@@ -239,10 +239,10 @@ def test_the_mesh_time_coordinate_is_the_run_time_under_slabs(where, tmp_path):
 def test_the_data_scale_sums_each_datum_over_the_run():
     """S = max|u0| + T max|v0| + T^2 max|f| + max|side data| (here each largest at x = 0
     or at t = T), by hand."""
-    from app.growth import data_scale
-    from app.options import resolve
+    from app.checks.growth import data_scale
+    from app.inputs.options import resolve
     from app.wave import OPTIONS
-    from app.wave_options import expression_variables
+    from app.cli.wave_options import expression_variables
 
     T = 1.5
     values = resolve(OPTIONS, ["--u0", "2*cos(x)", "--v0", "-3", "--force", "t*cos(x)",

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from app.ode import Oscillator, solve_oscillator
+from app.spacetime.ode import Oscillator, solve_oscillator
 from tests.test_baselines_forced import oscillator_report, wave_final
 
 # a 2-DOF damped system whose mass is far from the identity: the two penalty weights differ
@@ -179,7 +179,7 @@ class FactorSpy:
     PETSc PC, not from the name asked for)."""
 
     def __init__(self, monkeypatch):
-        from app.solver import LinearSolver
+        from app.algebra.solver import LinearSolver
 
         self.packages = []
         original = LinearSolver._factor

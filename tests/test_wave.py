@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from app.options import load_scene, run_cli, shipped_scenes
-from app.stability import (
+from app.inputs.options import load_scene, run_cli, shipped_scenes
+from app.checks.stability import (
     critical_omega,
     first_stop_band,
     largest_stable_step,
@@ -113,12 +113,12 @@ def test_superlu_dist_gives_the_mumps_solution_on_1_and_2_ranks(tmp_path):
 
 
 def test_unstable_axis_is_refused_before_assembly(tmp_path, capsys, monkeypatch):
-    import app.system
+    import app.spacetime.system
 
     def no_assembly(*args, **kwargs):
         raise AssertionError("assembled an unstable system")
 
-    monkeypatch.setattr(app.system, "PWRSystem", no_assembly)
+    monkeypatch.setattr(app.spacetime.system, "PWRSystem", no_assembly)
     out = tmp_path / "r.json"
     code = run_cli(PROG, main, ["--degree", "2", "--nx", "20", "--elements", "20",
                                 "--assembly", "spacetime", "--json", str(out)])
@@ -159,7 +159,7 @@ def test_guard_constants_are_the_measured_limits():
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_element_bound_is_the_true_largest_frequency_of_free_ends(degree):
     """Dense generalized eigenvalues of an assembled 1D P_k free-free mesh."""
-    from app.stability import element_pencil
+    from app.checks.stability import element_pencil
 
     M_e, K_e = element_pencil(degree)
     n, h = 7, 0.5
@@ -176,7 +176,7 @@ def test_element_bound_is_the_true_largest_frequency_of_free_ends(degree):
 @pytest.mark.parametrize("degree", [1, 2, 3])
 def test_ode_blow_up_boundary_is_the_guards_critical_value(degree):
     """Single DOF, many elements: bounded just below w h = critical, growing just above."""
-    from app.ode import Oscillator, solve_oscillator
+    from app.spacetime.ode import Oscillator, solve_oscillator
     from meshes.grading import time_nodes
 
     def amplitude(omega_h, elements):
@@ -312,7 +312,7 @@ def test_bad_wave_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
 
 def test_vtx_output_where_dolfinx_has_it(tmp_path, capsys):
     """DOLFINx 0.9 writes the Q_k field as ADIOS2; 0.5.2 says plainly that it cannot."""
-    from app.compat import DOLFINX_VERSION, HAS_VTX
+    from app.common.compat import DOLFINX_VERSION, HAS_VTX
 
     bp = tmp_path / "u.bp"
     args = [*MANUFACTURED, "--degree", 3, *stable_axis(3, 12, 0.5), "--vtx", bp, "--quiet"]
@@ -448,7 +448,7 @@ def test_the_exact_v_at_t_and_its_scale(t_end):
     hand, to 1e-9 of its size; at a turning point (T = pi: v = 0) no relative figure."""
     from mpi4py import MPI
 
-    from app.results import add_final_errors
+    from app.problems.results import add_final_errors
 
     x = np.linspace(0.0, 1.0, 11)
 

@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-from app.options import run_cli
-from app.stability import largest_stable_step, wave_frequency_bound
+from app.inputs.options import run_cli
+from app.checks.stability import largest_stable_step, wave_frequency_bound
 from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,
@@ -79,7 +79,7 @@ def test_guard_bound_is_the_largest_frequency_of_a_free_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.compat import function_space, lagrange_element
+    from app.common.compat import function_space, lagrange_element
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)
@@ -136,7 +136,7 @@ def test_xdmf_field_and_series_hold_every_node(slabs, tmp_path):
     points, series = read_h5(tmp_path / "u-series.h5")
     assert points.shape[0] == len(final) and len(series) == levels
     assert np.allclose(at_final(points, series[max(series)]), final[:, 2], atol=1e-14, rtol=0)
-    # the field (in slabs written slab by slab: app/series.py), at T the final CSV
+    # the field (in slabs written slab by slab: app/io/series.py), at T the final CSV
     points, fields = read_h5(tmp_path / "u.h5")
     (field,) = fields.values()
     assert len(points) == len(final) * levels

@@ -9,7 +9,7 @@ The mutations are listed in ``tools/mutations/*.toml``, one ``[[mutation]]`` tab
     [[mutation]]
     name = "vertex-error-over-last-row"     # unique
     kind = "error measure"                  # the class of bug it stands for
-    file = "app/results.py"
+    file = "app/problems/results.py"
     find = "np.abs(u - exact).max()"        # must occur exactly once (or ``count`` times)
     replace = "np.abs(u - exact)[-1].max()"
     tests = ["tests/test_wave.py"]          # run first: where it should be caught

@@ -19,9 +19,9 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from app.columns import TimeColumns
-from app.compat import compile_forms, function_space, lagrange_element, quiet_logging
-from app.penalty import FinalTimePenalty, time_shift
+from app.spacetime.columns import TimeColumns
+from app.common.compat import compile_forms, function_space, lagrange_element, quiet_logging
+from app.spacetime.penalty import FinalTimePenalty, time_shift
 from meshes.grading import refined_levels
 from meshes.spacetime import create_spacetime_mesh, extrude, spatial_levels
 from meshes.tags import FINAL, INITIAL, tag_boundary_facets

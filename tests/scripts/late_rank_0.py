@@ -1,5 +1,5 @@
 """A mistake every rank meets, rank 0 last: ``mpirun -n N python tests/scripts/late_rank_0.py
-KIND`` ends through app.options.run_cli with an InputError (KIND input) or a SolveError
+KIND`` ends through app.inputs.options.run_cli with an InputError (KIND input) or a SolveError
 (KIND solve), rank 0 a second after the others, before MPI is started (as a bad option is
 found). Its one line must still be out; a rank that leaves before rank 0 got there says so
 (Open MPI 4 waits for rank 0 anyway, Open MPI 5 would cut its line)."""
@@ -8,8 +8,8 @@ import os
 import sys
 import time
 
-from app.errors import InputError, SolveError
-from app.options import run_cli
+from app.common.errors import InputError, SolveError
+from app.inputs.options import run_cli
 
 RANK_0 = os.environ.get("OMPI_COMM_WORLD_RANK", "0") == "0"
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from app.timing import peak_rss_mb
+from app.common.timing import peak_rss_mb
 from tests.figures_reference import RUNS, run_case
 
 comm = MPI.COMM_WORLD

@@ -14,7 +14,7 @@ log 1, ...), inf and nan.  numpy.power is jittered at every exponent: SVML's pow
 differs from x*x for 28 % of np.power(x, 2.0), glibc's for 0.1 %.  sqrt is correctly rounded
 everywhere (IEEE 754), so it is not jittered.
 Only attribute look-ups are affected: ``np.sin(x)`` and ``getattr(np, "sin")`` (how
-app/expression_tree.py evaluates user expressions) are; ``x ** 3`` (the operator calls the
+app/inputs/expression_tree.py evaluates user expressions) are; ``x ** 3`` (the operator calls the
 power ufunc directly), math.sin and compiled code (UFL/FFCx kernels, PETSc) are not.
 
 PWR_ULP_JITTER_SEED=n (an integer, default 0) picks another quarter: another machine.

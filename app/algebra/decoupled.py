@@ -1,0 +1,185 @@
+"""A Kronecker-structured system ``P (x) M + Q (x) K`` solved through its time pencil
+(:class:`app.algebra.pencil.Pencil`): shared by the tensor path's later
+elements (app/tensor/tensor.py) and Gauss-Legendre's stage systems (app/baselines/gauss.py), so both use the
+same spatial solvers, direct or iterative (app/algebra/amg.py).
+
+Unknowns are DOF-major with the levels (stages) interleaved, row ``p s + i`` for DOF p and
+level i: each rank owns the contiguous rows of its own DOFs, and a block operator has the
+sparsity of M with s x s blocks (:func:`kron_matrix`).
+"""
+
+import numpy as np
+from petsc4py import PETSc
+
+from app.algebra.amg import PRESB
+from app.algebra.solver import LinearSolver
+
+__all__ = ["DecoupledSolve", "eliminate_interleaved", "kron_matrix"]
+
+
+def _block_coo(A: PETSc.Mat | None, block: np.ndarray, layout: PETSc.Mat):
+    """The owned rows of ``A (x) block`` (DOF-major, stages interleaved) as (row, column,
+    value): local rows, global columns. ``A`` None is the identity of ``layout``'s rows."""
+    p, q = block.shape
+    if A is None:
+        first, last = layout.getOwnershipRange()
+        indptr, columns = np.arange(last - first + 1), np.arange(first, last)
+        values = np.ones(last - first)
+    else:
+        indptr, columns, values = A.getValuesCSR()
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    shape = (len(rows), p, q)
+    return (np.broadcast_to(rows[:, None, None] * p + np.arange(p)[None, :, None],
+                            shape).ravel(),
+            np.broadcast_to(columns[:, None, None] * q + np.arange(q)[None, None, :],
+                            shape).ravel(),
+            (values[:, None, None] * block[None, :, :]).ravel())
+
+
+def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
+    """The sum of ``A (x) block`` over the (A, block) pairs (blocks of one shape p x q, A of
+    ``layout``'s layout or None for the identity) as one PETSc AIJ matrix. Where every A
+    shares one sparsity pattern (the M, K and C of one space do; the identity sits on its
+    diagonal) the blocks are laid out straight from it (:func:`_kron_on_pattern`), else
+    the entries are merged by sorting."""
+    found = _kron_on_pattern(terms, layout)
+    if found is not None:
+        return found
+    parts = [_block_coo(matrix, block, layout) for matrix, block in terms]
+    rows, columns, values = (np.concatenate([part[i] for part in parts]) for i in range(3))
+    order = np.lexsort((columns, rows))
+    rows, columns, values = rows[order], columns[order], values[order]
+    start = np.ones(len(rows), dtype=bool)
+    start[1:] = (rows[1:] != rows[:-1]) | (columns[1:] != columns[:-1])
+    first = np.flatnonzero(start)
+    values = np.add.reduceat(values, first) if len(first) else values
+    rows, columns = rows[first], columns[first]
+    p, q = terms[0][1].shape
+    local = layout.getSizes()[0][0]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local * p))])
+    return _block_aij(layout, p, q, indptr, columns, values)
+
+
+def _block_aij(layout: PETSc.Mat, p: int, q: int, indptr, columns, values) -> PETSc.Mat:
+    """The assembled AIJ matrix of the given local CSR (global columns), its rows and
+    columns ``layout``'s times p and q."""
+    (local, size), (local_columns, columns_size) = layout.getSizes()
+    B = PETSc.Mat().createAIJ(((local * p, size * p), (local_columns * q, columns_size * q)),
+                              comm=layout.getComm(),
+                              csr=(np.asarray(indptr).astype(PETSc.IntType),
+                                   np.asarray(columns).astype(PETSc.IntType), values))
+    B.assemble()
+    return B
+
+
+def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
+    """:func:`kron_matrix` where every A (None: the identity) has the sparsity pattern of
+    the first given A, its columns sorted in each row; None where they do not. Row p r + i
+    of the result holds, for each entry (r, c) of row r, the columns q c .. q c + q - 1:
+    its values are placed by a formula, not found by a sort."""
+    given = [matrix for matrix, _ in terms if matrix is not None]
+    if not given:
+        return None
+    indptr, columns, _ = pattern = given[0].getValuesCSR()
+    first = layout.getOwnershipRange()[0]
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    if np.any((np.diff(columns) <= 0) & (np.diff(rows) == 0)):
+        return None  # columns not sorted within a row
+    p, q = terms[0][1].shape
+    values = np.zeros((len(columns), p, q))
+    diagonal = None
+    for matrix, block in terms:
+        if matrix is None:
+            if diagonal is None:
+                diagonal = np.flatnonzero(columns == rows + first)
+                if len(diagonal) != len(indptr) - 1:
+                    return None  # a row without its diagonal entry
+            values[diagonal] += block
+            continue
+        mine, its_columns, its_values = pattern if matrix is given[0] else \
+            matrix.getValuesCSR()
+        if not (np.array_equal(mine, indptr) and np.array_equal(its_columns, columns)):
+            return None
+        values += its_values[:, None, None] * block[None, :, :]
+    counts = np.diff(indptr)[rows]                      # the length of each entry's row
+    start = indptr[:-1][rows]                           # where each entry's row starts
+    place = (start * p * q)[:, None, None] + \
+        (np.arange(p) * q)[None, :, None] * counts[:, None, None] + \
+        ((np.arange(len(columns)) - start) * q)[:, None, None] + np.arange(q)[None, None, :]
+    out_values, out_columns = np.empty(values.size), np.empty(values.size, dtype=np.int64)
+    out_values[place.ravel()] = values.ravel()
+    out_columns[place.ravel()] = np.broadcast_to(
+        columns[:, None, None] * q + np.arange(q)[None, None, :], values.shape).ravel()
+    row_starts = (indptr[:-1, None] * p * q + np.arange(p)[None, :] * np.diff(indptr)[:, None]
+                  * q).ravel()
+    return _block_aij(layout, p, q, np.concatenate([row_starts, [values.size]]),
+                      out_columns, out_values)
+
+
+def eliminate_interleaved(A, fixed, size: int) -> None:
+    """Identity rows and columns of A (``size`` levels interleaved per DOF) at the fixed
+    (global) DOFs' entries."""
+    rows = (np.asarray(fixed, dtype=PETSc.IntType)[:, None] * size + np.arange(size)).ravel()
+    lift = eliminate_fixed(A, rows.astype(PETSc.IntType))
+    if lift is not None:
+        lift.destroy()
+
+
+class DecoupledSolve:
+    """``(P (x) M + Q (x) K) U = rhs`` on the free DOFs through a :class:`Pencil`: one
+    spatial solve of ``M + mu K`` per real shift and one real 2N x 2N block system per pair
+    (PRESB-preconditioned FGMRES under ``solver="amg"``), each set up once. Unknowns are
+    DOF-major with the levels interleaved (app/baselines/gauss.py: ``kron_matrix``); ``fixed`` are
+    the global Dirichlet DOFs, whose rows and columns become identities."""
+
+    def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10):
+        self.groups = []
+        for group in pencil.blocks:
+            size, block = len(group), pencil.block(group)
+            A = kron_matrix([(M, np.eye(size)), (K, block)], M)
+            eliminate_interleaved(A, fixed, size)
+            presb = PRESB(M, K, block, fixed) if solver == "amg" and size == 2 else None
+            linear = LinearSolver(A, solver, checked=False, rtol=rtol, presb=presb)
+            # z = ((P T)^-1 (x) I) rhs and U = (T (x) I) Y, for this group's columns
+            to_group = kron_matrix([(None, pencil.S[list(group)])], M)
+            from_group = kron_matrix([(None, pencil.T[:, list(group)])], M)
+            self.groups.append((linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
+                                to_group, from_group))
+
+    @property
+    def solvers(self) -> list:
+        return [group[0] for group in self.groups]
+
+    def solve(self, rhs: PETSc.Vec, out: PETSc.Vec, checked: bool = False) -> None:
+        """out = U for rhs (both k N, interleaved; rhs zero at the fixed DOFs, as U is
+        there); ``checked`` checks each spatial answer (app.algebra.solver.LinearSolver.solve)."""
+        for i, (solver, bare, b, x, to_group, from_group) in enumerate(self.groups):
+            to_group.mult(rhs, b)
+            if checked:
+                solver.checked = True
+                solver.solve(b, x)
+            else:
+                bare(b, x)
+            if i == 0:
+                from_group.mult(x, out)
+            else:
+                from_group.multAdd(x, out, out)
+
+    def destroy(self) -> None:
+        for solver, _, b, x, to_group, from_group in self.groups:
+            solver.destroy(), solver.A.destroy()
+            for item in (b, x, to_group, from_group):
+                item.destroy()
+
+
+def eliminate_fixed(E: PETSc.Mat, fixed) -> PETSc.Mat | None:
+    """Make the rows and columns of the fixed (global) indices identity rows of E, and return
+    the columns they had (the lifting matrix of the Dirichlet values), or None when no rank
+    has a fixed index (collective)."""
+    comm = E.getComm()
+    if comm.tompi4py().allreduce(len(fixed)) == 0:
+        return None
+    rows = PETSc.IS().createStride(E.getLocalSize()[0], E.getOwnershipRange()[0], 1, comm=comm)
+    lift = E.createSubMatrix(rows, PETSc.IS().createGeneral(fixed, comm=comm))
+    E.zeroRowsColumns(fixed, diag=1.0)
+    return lift

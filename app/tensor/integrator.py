@@ -1,0 +1,274 @@
+"""PWR in time for anyone's spatial forms: ``m(u_tt, w) + c(u_t, w) + k(u, w) = f(t; w)``.
+
+A user gives a DOLFINx function space V (scalar or vector, on any mesh), the UFL forms of
+the mass, the damping and the stiffness, a load, Dirichlet conditions and the initial
+state; :class:`PWRIntegrator` assembles M, C, K into an :class:`app.problems.semidiscrete.
+SemiDiscrete` and steps it with :class:`app.tensor.tensor.TensorPWR`, the engine of the command
+line's ``--assembly tensor``: the first element penalized and solved coupled, every later
+one decoupled through the time pencil. A C that is ``alpha M + beta K`` (found from the
+assembled matrices, Rayleigh damping or c M) is folded into the pencil exactly; any other C
+takes the coupled solve. ``advance()`` takes one element, ``run(T)`` goes to T; ``u`` and
+``v`` are DOLFINx Functions, updated after each call (docs/api.md).
+"""
+
+import math
+from numbers import Integral, Real
+
+import numpy as np
+from petsc4py import PETSc
+
+from app.common.errors import InputError
+
+__all__ = ["PWRIntegrator", "rayleigh_coefficients"]
+
+STABILIZATIONS = ("none", "projection")
+RAYLEIGH_TOLERANCE = 1e-10  # |C - alpha M - beta K|_F over |C|_F: C is folded below it
+
+
+def _positive(name, value, optional=False):
+    """A finite number > 0 (None too when ``optional``)."""
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value) \
+            or value <= 0:
+        raise InputError(name, f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def _form(name, given, V, arity, *arguments):
+    """A UFL form of the given arity on V: ``given`` a form, or a callable of the arguments
+    (trial and test function, or time and test function) returning one."""
+    import ufl
+
+    form = given(*arguments) if callable(given) and not isinstance(given, ufl.Form) \
+        else given
+    kind = "bilinear form m(u, w)" if arity == 2 else "linear form f(t; w)"
+    if not isinstance(form, ufl.Form):
+        raise InputError(name, f"{name} must be a {kind} (a UFL Form, or a callable "
+                               f"returning one), got {type(form).__name__}")
+    found = form.arguments()
+    if len(found) != arity:
+        raise InputError(name, f"{name} must be a {kind}: it has {len(found)} "
+                               f"argument(s), not {arity}")
+    if any(a.ufl_function_space() != V for a in found):
+        raise InputError(name, f"{name}'s arguments are not on the integrator's space V")
+    return form
+
+
+def _initial(name, given, V):
+    """A Function on V from None (zero), a Function on V (copied) or a callable (its
+    interpolation)."""
+    from dolfinx import fem
+
+    u = fem.Function(V)
+    if given is None:
+        return u
+    if isinstance(given, fem.Function):
+        if given.function_space != V:
+            raise InputError(name, f"{name} is a Function on another space than V")
+        u.x.array[:] = given.x.array
+    elif callable(given):
+        u.interpolate(given)
+    else:
+        raise InputError(name, f"{name} must be a Function on V, a callable for "
+                               f"interpolate or None, got {type(given).__name__}")
+    return u
+
+
+def _dirichlet(V, bcs, first_dof):
+    """(global indices of the owned fixed DOFs, their values as a function of t) of a list
+    of DirichletBC objects and (DirichletBC, update) pairs; ``update(t)`` sets its
+    condition's value to the one at t and is called before the values at t are read. A DOF
+    of several conditions takes the last one's value (set_bc's order)."""
+    import dolfinx.fem.petsc
+
+    from app.common.compat import create_petsc_vector, dirichlet_dofs, is_dirichletbc
+
+    entries = []
+    for i, item in enumerate(bcs or ()):
+        bc, update = item if isinstance(item, tuple) and len(item) == 2 else (item, None)
+        if not is_dirichletbc(bc) or (update is not None and not callable(update)):
+            raise InputError("bcs", f"bcs[{i}] must be a DirichletBC or a pair (DirichletBC, "
+                                    f"update(t)), got {type(item).__name__}")
+        entries.append((bc, update))
+    dofs = np.unique(np.concatenate([dirichlet_dofs(bc) for bc, _ in entries] +
+                                    [np.zeros(0, np.int32)])).astype(np.int32)
+    work = create_petsc_vector(V)
+    conditions = [bc for bc, _ in entries]
+
+    def fixed_values(t):
+        for _, update in entries:
+            if update is not None:
+                update(t)
+        work.set(0.0)
+        dolfinx.fem.petsc.set_bc(work, conditions)
+        return work.array_r[dofs].copy()
+
+    return (first_dof + dofs).astype(PETSc.IntType), fixed_values
+
+
+def _frobenius(A, B):
+    """The Frobenius inner product of two matrices of one layout (|A + B|^2 - |A - B|^2)/4."""
+    norms = []
+    for sign in (1.0, -1.0):
+        S = A.copy()
+        S.axpy(sign, B, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        norms.append(S.norm(PETSc.NormType.FROBENIUS) ** 2)
+        S.destroy()
+    return (norms[0] - norms[1]) / 4
+
+
+def rayleigh_coefficients(M, K, C):
+    """(alpha, beta) with ``C = alpha M + beta K`` (least squares in the Frobenius norm,
+    accepted to RAYLEIGH_TOLERANCE of |C|; a coefficient whose term is below 1e-12 of |C|
+    is 0), or None when C is no such combination."""
+    units = [A.norm(PETSc.NormType.FROBENIUS) for A in (M, K, C)]
+    if units[2] == 0.0:
+        return 0.0, 0.0
+    gram = np.array([[1.0, _frobenius(M, K) / (units[0] * units[1])], [0.0, 1.0]])
+    gram[1, 0] = gram[0, 1]
+    rhs = np.array([_frobenius(C, M) / units[0], _frobenius(C, K) / units[1]])
+    alpha, beta = np.linalg.solve(gram, rhs) / np.array(units[:2])
+    rest = C.copy()
+    for coefficient, A in ((alpha, M), (beta, K)):
+        rest.axpy(-coefficient, A, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    off = rest.norm(PETSc.NormType.FROBENIUS)
+    rest.destroy()
+    if off > RAYLEIGH_TOLERANCE * units[2]:
+        return None
+    alpha = 0.0 if abs(alpha) * units[0] <= 1e-12 * units[2] else float(alpha)
+    beta = 0.0 if abs(beta) * units[1] <= 1e-12 * units[2] else float(beta)
+    return alpha, beta
+
+
+def _check_settings(V, degree, eps, stabilization, solver, load_points, t0):
+    """The integrator's settings other than the forms, the data and the steps."""
+    from app.algebra.solver import SOLVERS
+
+    if not hasattr(V, "dofmap") or not hasattr(V, "mesh"):
+        raise InputError("V", f"V must be a DOLFINx function space, got {type(V).__name__}")
+    if isinstance(degree, bool) or not isinstance(degree, Integral) or \
+            degree not in (1, 2, 3):
+        raise InputError("degree", f"degree must be 1, 2 or 3, got {degree!r}")
+    _positive("eps", eps)
+    if stabilization not in STABILIZATIONS:
+        raise InputError("stabilization", f"stabilization must be one of "
+                                          f"{', '.join(STABILIZATIONS)}, got {stabilization!r}")
+    if solver is not None and solver not in SOLVERS:
+        raise InputError("solver", f"solver must be one of {', '.join(SOLVERS)}, got "
+                                   f"{solver!r}")
+    if load_points is not None and (isinstance(load_points, bool) or not isinstance(
+            load_points, Integral) or load_points < 1):
+        raise InputError("load_points", f"load_points must be a whole number >= 1, got "
+                                        f"{load_points!r}")
+    if isinstance(t0, bool) or not isinstance(t0, Real) or not math.isfinite(t0):
+        raise InputError("t0", f"t0 must be a finite number, got {t0!r}")
+
+
+class PWRIntegrator:
+    """PWR of degree ``degree`` (1-3) in time on the semi-discretization of V by the forms.
+
+    ``m``, ``k`` (and ``c``, None: undamped) are bilinear UFL forms on V, or callables
+    ``(u, w)`` returning one; ``f`` a callable ``(t, w)`` returning the load's linear form,
+    ``t`` a DOLFINx Constant that holds the time it is assembled at (None: no load).
+    ``bcs`` lists DirichletBC objects (values held) and (DirichletBC, update) pairs,
+    ``update(t)`` setting the condition's value Function or Constant to its value at t.
+    ``u0``, ``v0`` are Functions on V, callables for ``interpolate``, or None (zero).
+    ``h`` is the element length, ``h_first`` the first element's (SFD; None: h);
+    ``stabilization`` "none" or "projection"; ``eps`` the penalty; ``solver`` an
+    app.algebra.solver name (None: PETSc's LU on one rank, MUMPS on several); the load enters
+    at ``load_points`` Gauss points in t (None: k + 1, exact for a load of degree k + 1 in t).
+    Bad arguments raise :class:`app.common.errors.InputError` (a ValueError) naming the argument.
+    """
+
+    def __init__(self, V, m, k, c=None, f=None, bcs=(), u0=None, v0=None, degree=1, h=None,
+                 h_first=None, t0=0.0, stabilization="none", eps=1e-12, solver=None,
+                 load_points=None, max_condition=None):
+        import ufl
+        from dolfinx import fem
+
+        from app.common.compat import compile_forms
+        from app.problems.semidiscrete import SemiDiscrete, assemble_forms
+        from app.algebra.solver import choose_solver
+        from app.tensor.tensor import TensorPWR
+
+        _check_settings(V, degree, eps, stabilization, solver, load_points, t0)
+        self.h, self.h_first = _positive("h", h), _positive("h_first", h_first, optional=True)
+        trial, test = ufl.TrialFunction(V), ufl.TestFunction(V)
+        self.time = fem.Constant(V.mesh, float(t0))
+        forms = {key: None if given is None else _form(key, given, V, 2, trial, test)
+                 for key, given in (("m", m), ("k", k), ("c", c))}
+        if forms["m"] is None or forms["k"] is None:
+            raise InputError("m" if forms["m"] is None else "k", "m and k are required")
+        forms["f"] = None if f is None else _form("f", f, V, 1, self.time, test)
+        self.V, self.degree = V, int(degree)
+        self.u, self.v = _initial("u0", u0, V), _initial("v0", v0, V)
+        matrices, force_at = assemble_forms(compile_forms(forms), V, self.time)
+        M, K, C = matrices["m"], matrices["k"], matrices.get("c")
+        self._n = M.getLocalSize()[0]
+        fixed, fixed_values = _dirichlet(V, bcs, M.getOwnershipRange()[0])
+        self.rayleigh = None if C is None else rayleigh_coefficients(M, K, C)
+        system = SemiDiscrete(M, K, C, self.u.x.array[:self._n].copy(),
+                              self.v.x.array[:self._n].copy(), force_at, fixed, fixed_values,
+                              forms["f"] is not None, V)
+        alpha, beta = self.rayleigh if self.rayleigh is not None else (None, None)
+        self._stepper = TensorPWR(
+            system, self.degree, float(eps), stabilization == "projection", damping=alpha,
+            solver=choose_solver(solver, V.mesh.comm.size, stepping=True),
+            load_points=load_points or self.degree + 1, max_condition=max_condition,
+            stiffness_damping=beta or None)
+        self._stepper.start(float(t0))
+        self.steps = 0
+        self._update()
+
+    @property
+    def t(self) -> float:
+        """The time of ``u`` and ``v``."""
+        return self._stepper.t
+
+    def _update(self):
+        """Copy the stepper's state into ``u`` and ``v`` (owned values, then the ghosts)."""
+        for function, state in ((self.u, self._stepper.u), (self.v, self._stepper.v)):
+            function.x.array[:self._n] = state.array_r
+            function.x.scatter_forward()
+
+    def _step(self, length):
+        self._stepper.step(self.t, length, first=self.steps == 0)
+        self.steps += 1
+        self._update()
+
+    def _planned(self) -> float:
+        """The next element's length: h_first for the first one (when given), else h."""
+        return self.h_first if self.steps == 0 and self.h_first is not None else self.h
+
+    def advance(self) -> None:
+        """One element: from t to t + h (t + h_first for the first one)."""
+        self._step(self._planned())
+
+    def run(self, T) -> None:
+        """Advance until t = T; the last element is cut to end at T (a remainder below 1e-9
+        of h counts as T reached)."""
+        if isinstance(T, bool) or not isinstance(T, Real) or not math.isfinite(T) or \
+                T < self.t - 1e-9 * self.h:
+            raise InputError("T", f"T must be a finite time >= t = {self.t!r}, got {T!r}")
+        while T - self.t > 1e-9 * self.h:
+            self._step(min(self._planned(), T - self.t))
+
+    def report(self) -> dict:
+        """The run's figures: the time, the elements taken, how later elements are solved
+        (``later_elements``: diagonalized or coupled), the pencil's condition number and
+        shifts (of the element length ``time_pencil_h``), and the damping found."""
+        stepper = self._stepper
+        damping = "none" if stepper.system.C is None else \
+            "coupled (no combination of M and K)" if self.rayleigh is None else "rayleigh"
+        return {"t": self.t, "steps": self.steps, "degree": self.degree,
+                "later_elements": stepper.later_path,
+                "time_pencil_condition": stepper.condition,
+                "time_pencil_shifts": None if stepper.shifts is None else
+                [complex(mu) for mu in stepper.shifts],
+                "time_pencil_h": stepper.pencil_h, "damping": damping,
+                "rayleigh": self.rayleigh}
+
+    def destroy(self) -> None:
+        """Free the factors and the block operators."""
+        self._stepper.destroy()
