@@ -115,7 +115,7 @@ figures: setup
 
 # The measured tables of docs/ (bench/docs_spec.py names the pages), written from the committed CSVs.
 docs:
-	$(PYTHON) -m bench.docs_tables
+	$(PYTHON) -m bench.docs_spec
 
 mutate: setup
 	$(PYTHON) tools/mutate.py

@@ -1,11 +1,17 @@
 """Which CSV of bench/results/ makes which table of docs/performance.md, docs/parallel.md,
-docs/benchmarks-tensor.md and docs/adaptive-slabs.md (bench/docs_tables.py).
+docs/benchmarks-tensor.md and docs/adaptive-slabs.md (bench/docs_tables.py writes them).
 
-One entry a table: a new result file is one more entry here and one pair of markers in the
-page.
+    /usr/bin/python3 -m bench.docs_spec           # make docs: write the tables into the pages
+    /usr/bin/python3 -m bench.docs_spec --check   # write nothing; fail if a page differs
+
+``--check`` fails when a page differs from what it would write (tests/test_docs.py runs the
+same comparison). One entry a table: a new result file is one more entry here and one pair
+of markers in the page.
 """
 
-from bench.docs_tables import Table
+import sys
+
+from bench.docs_tables import Table, pages
 
 OPENBLAS = "openblas-pthread"  # the BLAS that ``make setup`` installs
 
@@ -210,3 +216,21 @@ TABLES += [
         derive={"newmark": against("best_pwr_over_newmark"),
                 "gauss": against("best_pwr_over_gauss")}),
 ]
+
+
+def main(argv=None):
+    """Write the tables into their pages; ``--check``: only say which pages differ."""
+    argv = sys.argv[1:] if argv is None else argv
+    stale = []
+    for path, (old, new) in pages(TABLES).items():
+        if old != new:
+            stale.append(path)
+            if "--check" not in argv:
+                path.write_text(new)
+    for path in stale:
+        print(("stale: " if "--check" in argv else "wrote ") + str(path), file=sys.stderr)
+    return 1 if stale and "--check" in argv else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,15 +1,15 @@
 """The measured tables of the documentation, written from the committed CSVs of bench/results/.
 
-``make docs`` (``python -m bench.docs_tables``) replaces the text between the markers
+The engine of ``make docs`` (``python -m bench.docs_spec``: the spec is the program, its
+TABLES the tables): :func:`pages` replaces the text between the markers
 
     <!-- table:NAME -->
     ...
     <!-- /table:NAME -->
 
-in a page of docs/ by the table NAME of :data:`TABLES`, so that a number in the docs is
-always that of a committed result file; the prose around the markers stays hand-written.
-``--check`` writes nothing and fails when a page differs from what it would write
-(tests/test_docs.py runs the same comparison).
+in a page of docs/ by the table NAME of the tables it is given, so that a number in the
+docs is always that of a committed result file; the prose around the markers stays
+hand-written. This module knows no spec.
 
 A table is declarative: which CSV, which rows (``where``), and one ``(header, template)``
 pair a column (a third element: the column's own ``missing``), the template a
@@ -25,7 +25,6 @@ new result file is one more entry of TABLES (bench/docs_spec.py).
 import csv
 import re
 import string
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -180,12 +179,10 @@ def fill(text, tables):
     return text
 
 
-def pages(tables=None):
-    """{page path: (its committed text, the text with every table written)}."""
-    from bench.docs_spec import TABLES
-
+def pages(tables):
+    """{page path: (its committed text, the text with every table of ``tables`` written)}."""
     by_page = {}
-    for table in tables or TABLES:
+    for table in tables:
         by_page.setdefault(table.page, []).append(table)
     out = {}
     for page, members in by_page.items():
@@ -193,21 +190,3 @@ def pages(tables=None):
         text = path.read_text()
         out[path] = (text, fill(text, members))
     return out
-
-
-def main(argv=None):
-    """Write the tables into their pages; ``--check``: only say which pages differ."""
-    argv = sys.argv[1:] if argv is None else argv
-    stale = []
-    for path, (old, new) in pages().items():
-        if old != new:
-            stale.append(path)
-            if "--check" not in argv:
-                path.write_text(new)
-    for path in stale:
-        print(("stale: " if "--check" in argv else "wrote ") + str(path), file=sys.stderr)
-    return 1 if stale and "--check" in argv else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

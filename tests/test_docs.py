@@ -19,10 +19,11 @@ PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 
 def test_the_committed_tables_are_what_make_docs_writes():
+    from bench.docs_spec import TABLES
     from bench.docs_tables import pages
 
-    stale = [str(path) for path, (old, new) in pages().items() if old != new]
-    assert stale == [], "run `make docs` (bench/docs_tables.py) and commit the pages"
+    stale = [str(path) for path, (old, new) in pages(TABLES).items() if old != new]
+    assert stale == [], "run `make docs` (python -m bench.docs_spec) and commit the pages"
 
 
 def test_a_table_is_written_from_its_csv(tmp_path, monkeypatch):
