@@ -5,7 +5,7 @@
 A process of its own, so that the peak memory (``resource.getrusage``'s ru_maxrss, and
 /proc's VmHWM beside it) is this run's alone. The run is timed with ``--exact none`` and the
 error at T is taken afterwards from the final row against the scenario's exact solution
-(bench/tensor_precision.py), as bench/work_precision.py does. The phases
+(bench/tensor_search.py), as bench/work_precision.py does. The phases
 (:func:`phases`): mesh; assembly (compile, assemble, coupling) less any solver set-up in it;
 the solver set-up (every app.solver.LinearSolver made: factorizations, AMG hierarchies);
 the first slab or step less the set-up made inside it; the later ones: the rest of the
@@ -82,7 +82,7 @@ def main(argv):
     from app import wave
     from app.compat import quiet_logging
     from app.results import exact_at
-    from bench.tensor_precision import exact_solution, scenario_spec
+    from bench.tensor_search import exact_solution, scenario_spec
 
     quiet_logging()
     scenario, args = argv[0], argv[1:]

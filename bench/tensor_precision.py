@@ -1,237 +1,265 @@
-"""Work against precision on the tensor path (issue 19, items 8 and 9): PWR on the tensor
-path (``--assembly tensor``), PWR on the space-time mesh (``--assembly spacetime``, 1D and
-2D only), Newmark and Gauss-Legendre, each at its best configuration for the errors at T of
-1e-4, 1e-5 and 1e-6 (docs/benchmarks-tensor.md).
+"""The tensor benchmark (issue 19, items 8 and 9), its driver: search, best runs, goals.
 
-Scenarios: in 1D ``pulse``, ``manufactured`` and ``narrow`` of bench/work_precision.py; in
-2D its ``membrane`` and ``pulse2d`` (new, tuned on nothing: an off-centre Gaussian pulse
-in a 2.4 x 1.8 rectangle with fixed sides, exact by modes, bench/exact_modes.py); in 3D
-``box``, the lowest standing mode of the unit cube with fixed faces (exact).
+    /usr/bin/python3 -m bench.tensor_precision [SCENARIO ...]   # all by default
 
-The search (:func:`search`): every method over degrees 1-3, a few meshes (``grids``) and a
-few time elements or steps per mesh (:func:`configs`); each configuration is run once
-warm, then timed once, in this process (work seconds: mesh, compile, assemble, coupling,
-solve). For each target and method the best configuration is the fastest measured run
-whose error at T is at or below the target (:func:`best_configs`). Those are then rerun
-each in its own process (bench/one_run.py), all of a scenario's in turn, ``RUNS`` rounds
-(:func:`rerun`): their phases and peak memory, and the ratios of the same round. The goals
-(:func:`goal_pairs`): on the mesh and time axis of the best PWR (tensor) run at 1e-5, that
-run against Gauss-Legendre with s = k stages on the same time axis and spatial solver.
+The scenarios, the configurations, the search and the reruns are bench/tensor_search.py's;
+this module runs them and writes the files.
+
+Per scenario it writes bench/results/tensor_precision-NAME_search.csv (every configuration
+of the search), ..._runs.csv (the best runs rerun, each in its own process: one row per run
+and round, with the load average), ..._best.csv (per target and method: the best
+configuration, its median phases and peak memory, and the paired ratios of the best PWR to
+the best Newmark and Gauss-Legendre) and ..._goals.csv (PWR against Gauss-Legendre on one
+time axis, mesh and solver: per element and fixed cost). Then :func:`summary` gathers every
+scenario's files present into tensor_precision_best.csv, tensor_goals.csv and their PNGs
+(``python -m bench.tensor_precision summary`` derives them again from _search and _runs).
 """
 
-import json
+import csv
 import os
 import subprocess
 import sys
 
 import numpy as np
 
-from bench.common import QUICK, RESULTS, RUNS
+from bench.common import RESULTS, figure, quiet, write_rows
+from bench.tensor_search import (
+    METHODS,
+    SCENARIO_NAMES,
+    TARGETS,
+    args_of,
+    best_configs,
+    paired_ratio,
+    rerun,
+    search,
+)
 
-TARGETS = (1e-4, 1e-5, 1e-6)
-METHODS = ("pwr-tensor", "pwr-spacetime", "newmark", "gauss")
-STEP_CAP = 20000
-WHOLE_LIMIT = {1: 3e5, 2: 3e4}  # space-time DOFs of a whole-domain solve (work_precision.py)
-SPACETIME_AXES = ("plain 0.8 limit", "stab h_t=1h/a", "stab h_t=2h/a")
-BASE = {  # the scenarios of bench/work_precision.py, fewer meshes each
-    "pulse": {1: (160, 320), 2: (40, 80, 160), 3: (20, 40, 80)},
-    "manufactured": {1: (160, 320), 2: (40, 80), 3: (20, 40, 80)},
-    "narrow": {1: (480, 960), 2: (240, 480), 3: (120, 240, 480)},
-    "membrane": {1: (32, 64), 2: (8, 16, 32), 3: (4, 8, 16)},
-}
-NEW = {
-    "pulse2d": {"data": ["--length", 2.4, "--height", 1.8,
-                         "--u0", "exp(-((x - 1.0)**2 + (y - 0.85)**2)/0.15**2)",
-                         "--left", 0, "--right", 0, "--bottom", 0, "--top", 0],
-                "t_end": 1.3, "length": 2.4, "height": 1.8, "alpha": 1.0,
-                "grids": {1: (48,), 2: (24, 48), 3: (16, 24, 36)}},
-    "box": {"data": ["--length", 1.0, "--height", 1.0, "--depth", 1.0,
-                     "--u0", "sin(pi*x)*sin(pi*y)*sin(pi*z)", "--left", 0, "--right", 0,
-                     "--bottom", 0, "--top", 0, "--front", 0, "--back", 0],
-            "t_end": 1.0, "length": 1.0, "height": 1.0, "depth": 1.0, "alpha": 1.0,
-            "grids": {1: (8,), 2: (4, 8, 12), 3: (4, 6, 8)}},
-}
-SCENARIO_NAMES = (*BASE, *NEW)
+PHASES = ("mesh_s", "assembly_s", "setup_s", "first_slab_s", "later_slabs_s",
+          "postprocess_s", "work_s", "peak_rss_mb", "vmhwm_mb")
 
 
-def scenario_spec(name):
-    """A scenario's data, time, sizes and meshes."""
-    if name in NEW:
-        return NEW[name]
-    from bench.work_precision import SCENARIOS
-
-    return {**SCENARIOS[name], "grids": BASE[name]}
-
-
-def exact_solution(name):
-    """u(x, t[, y[, z]]) of a scenario as a numpy function."""
-    from bench.exact_modes import box_mode, pulse_series
-
-    if name == "pulse2d":
-        return pulse_series(2.4, 1.8, (1.0, 0.85), 0.15)
-    if name == "box":
-        return box_mode(1.0, 1.0, 1.0)
-    from bench.work_precision import exact_solution as base
-
-    return base(name)
+def later_of(run):
+    """A stepped run's later slabs: its work less every other phase (the whole stepping
+    loop but the first step; rows written before one_run counted the loop so)."""
+    if run.get("assembly") == "spacetime":
+        return float(run["later_slabs_s"])
+    return float(run["work_s"]) - sum(float(run[key]) for key in
+                                      ("mesh_s", "assembly_s", "setup_s", "first_slab_s"))
 
 
-def space_options(spec, nx):
-    """(options, element sizes, dimension) of a scenario's mesh of nx elements in x."""
-    options, sizes = ["--nx", nx], [spec["length"] / nx]
-    for key, size in (("ny", "height"), ("nz", "depth")):
-        if spec.get(size) is not None:
-            n = max(1, round(nx * spec[size] / spec["length"]))
-            options += [f"--{size}", spec[size], f"--{key}", n]
-            sizes.append(spec[size] / n)
-    return options, sizes, len(sizes)
-
-
-def configs(scenario, k, nx):
-    """(name, row fields, app.wave arguments) of every method on one mesh and degree."""
-    from app.stability import largest_stable_step, wave_frequency_bound
-
-    spec = scenario_spec(scenario)
-    t_end, alpha = spec["t_end"], spec["alpha"]
-    space, sizes, dim = space_options(spec, nx)
-    base = [*spec["data"], "--t-end", t_end, *space, "--degree", k]
-    positions = int(np.prod([round(spec[s] / h) * k + 1 for s, h in
-                             zip(("length", "height", "depth"), sizes)]))
-    out = []
-
-    def add(method, variant, args):
-        name = f"{method} k={k} nx={nx} {variant}"
-        out.append((name, {"scenario": scenario, "method": method, "variant": variant,
-                           "degree": k, "nx": nx, "dim": dim}, [*base, *args]))
-
-    def pwr_axis(h_t, stabilized):
-        n = max(4, int(np.ceil(t_end / h_t - 1e-9)))
-        return n, ["--elements", n + 1, "--dt-first", (t_end / n) ** 2 / t_end,
-                   *(["--stabilization", "projection"] if stabilized else [])]
-
-    limit = largest_stable_step(wave_frequency_bound(k, alpha, *sizes), k)
-    axes = [(f"plain {f:g} limit", *pwr_axis(f * limit, False)) for f in (0.8, 0.4)]
-    axes += [(f"stab h_t={c:g}h/a", *pwr_axis(c * sizes[0] / alpha, True))
-             for c in ((1, 2) if QUICK else (0.5, 1, 2, 4))]
-    for variant, n, axis in axes:
-        if n > STEP_CAP:
-            continue
-        add("pwr-tensor", variant, ["--assembly", "tensor", *axis])
-        if variant not in SPACETIME_AXES:  # the space-time runs are slow: fewer of them
-            continue
-        if dim < 3 and positions * (n * k + 1) < WHOLE_LIMIT[dim]:
-            add("pwr-spacetime", variant + " whole", ["--assembly", "spacetime", *axis])
-        elif dim < 3 and n >= 20:
-            add("pwr-spacetime", variant + " 10-element slabs",
-                ["--assembly", "spacetime", *axis, "--slabs", (n + 1) // 10])
-    for c in (1.0, 0.3, 0.1) if QUICK else (1.0, 0.3, 0.1, 0.03):
-        steps = int(np.ceil(t_end / (c * (sizes[0] / alpha) ** ((k + 1) / 2))))
-        if steps <= STEP_CAP:
-            add("newmark", f"dt={c:g}(h/a)^{(k + 1) / 2:g} steps={steps}",
-                ["--method", "newmark", "--elements", steps, "--dt-first", t_end / steps])
-    for s in (1, 2, 3):
-        for c in (2.0, 1.0, 0.5):
-            steps = max(2, int(np.ceil(t_end / (c * (sizes[0] / alpha) ** ((k + 1) / (2 * s))))))
-            if steps <= STEP_CAP:
-                add("gauss", f"s={s} steps={steps}",
-                    ["--method", "gauss", "--stages", s, "--elements", steps,
-                     "--dt-first", t_end / steps])
-    unique = {tuple(map(str, args)): (name, row, args) for name, row, args in out}
-    return list(unique.values())
-
-
-def search(scenario):
-    """Stage one: every configuration of a scenario warmed, then timed once (in process)."""
-    from bench.work_precision import interleaved, wave_run
-
-    spec, exact = scenario_spec(scenario), exact_solution(scenario)
-    rows = []
-
-    def timed(args):
-        """In this process; in 3D in a process of its own (what a run of this one leaves
-        behind would add up to gigabytes), timed once and not warmed again."""
-        if spec.get("depth") is None:
-            return wave_run(args, exact, spec["t_end"])
-        figures = one_run(scenario, args)
-        if figures is None:
-            raise RuntimeError("the run failed")
-        return figures["work_s"], figures["error_final"], {"dofs": figures["dofs"]}
-
-    for k, meshes in spec["grids"].items():
-        for nx in meshes[:2] if QUICK else meshes:
-            found = configs(scenario, k, nx)
-            fields = {name: (row, args) for name, row, args in found}
-            measured = interleaved([(name, args) for name, _, args in found], timed, runs=1,
-                                   warm=spec.get("depth") is None)
-            for name, (seconds, (error, report)) in measured.items():
-                rows.append({**fields[name][0], "name": name, "dofs": report["dofs"],
-                             "error_final": error, "work_s": round(seconds, 6),
-                             "args": " ".join(map(str, fields[name][1])),
-                             "loadavg_1min": round(os.getloadavg()[0], 2)})
-            print(f"{scenario} k={k} nx={nx}: {len(measured)} runs", flush=True)
-    return rows
-
-
-def best_configs(rows, targets=TARGETS, methods=METHODS):
-    """{(scenario, target, method): the row of the fastest run with error_final <= target}
-    (no entry where no run reaches the target)."""
-    best = {}
-    for row in rows:
-        for target in targets:
-            if row["method"] in methods and float(row["error_final"]) <= target:
-                key = (row["scenario"], target, row["method"])
-                if key not in best or float(row["work_s"]) < float(best[key]["work_s"]):
-                    best[key] = row
-    return best
-
-
-def args_of(row):
-    """The app.wave arguments of a search row, made again from its degree and mesh (the
-    CSV's ``args`` column joins them with spaces, which an expression may hold)."""
-    for name, _, args in configs(row["scenario"], int(row["degree"]), int(row["nx"])):
-        if name == row["name"]:
-            return [str(a) for a in args]
-    raise KeyError(row["name"])
-
-
-def one_run(scenario, args):
-    """A run in its own process (bench/one_run.py): its figures, or None if it failed."""
-    done = subprocess.run([sys.executable, "-m", "bench.one_run", scenario, *map(str, args)],
-                          capture_output=True, text=True, cwd=RESULTS.parent.parent)
-    for line in done.stdout.splitlines():
-        if line.startswith("ONE_RUN "):
-            return json.loads(line[len("ONE_RUN "):])
-    print(f"failed: {' '.join(map(str, args))}: {done.stderr.strip()[-300:]}", flush=True)
-    return None
-
-
-def rerun(jobs, runs=RUNS):
-    """Each (label, scenario, args) job in its own process, every job in turn, ``runs``
-    rounds; rows with the round, the load average and the job's figures."""
-    rows = []
-    for round_ in range(runs):
-        for label, scenario, args in jobs:
-            load = os.getloadavg()[0]
-            figures = one_run(scenario, args)
-            if figures is not None:
-                rows.append({"label": label, "scenario": scenario, "round": round_,
-                             "loadavg_1min": round(load, 2), **figures})
-    return rows
-
-
-def paired_ratio(rows, label_a, label_b, key="work_s"):
-    """(median of the per-round ratios a/b of ``key``, the ratios): rounds where both ran."""
-    a = {r["round"]: float(r[key]) for r in rows if r["label"] == label_a}
-    b = {r["round"]: float(r[key]) for r in rows if r["label"] == label_b}
-    ratios = [a[n] / b[n] for n in sorted(a) if n in b and b[n] > 0]
+def best_pwr_ratio(runs, pwr_labels, other_label):
+    """Median over rounds of min(PWR labels' work_s) / other's work_s, with the ratios."""
+    rounds = sorted({r["round"] for r in runs})
+    ratios = []
+    for n in rounds:
+        pwr = [float(r["work_s"]) for r in runs if r["round"] == n and r["label"] in pwr_labels]
+        other = [float(r["work_s"]) for r in runs if r["round"] == n and r["label"] == other_label]
+        if pwr and other:
+            ratios.append(min(pwr) / other[0])
     return (float(np.median(ratios)) if ratios else None), ratios
+
+
+def best_rows(scenario, best, runs):
+    """The best configuration of each target and method with its rerun medians."""
+    out = []
+    for target in TARGETS:
+        chosen = {m: best.get((scenario, target, m)) for m in METHODS}
+        for method, row in chosen.items():
+            entry = {"scenario": scenario, "target": target, "method": method,
+                     "configuration": None if row is None else row["name"]}
+            mine = [] if row is None else [{**r, "later_slabs_s": later_of(r)} for r in runs
+                                           if r["label"] == row["name"]]
+            for key in ("error_final", "dofs", "positions", "time_levels"):
+                entry[key] = mine[0][key] if mine else None
+            for key in PHASES:
+                entry[key] = round(float(np.median([float(r[key]) for r in mine])), 6) \
+                    if mine else None
+            entry["rounds"] = len(mine)
+            if method == "pwr-tensor":
+                pwr = [chosen[m]["name"] for m in ("pwr-tensor", "pwr-spacetime") if chosen[m]]
+                for other in ("newmark", "gauss"):
+                    ratio, each = (None, []) if not pwr or chosen[other] is None else \
+                        best_pwr_ratio(runs, pwr, chosen[other]["name"])
+                    entry[f"best_pwr_over_{other}"] = None if ratio is None else round(ratio, 3)
+                    entry[f"best_pwr_over_{other}_rounds"] = " ".join(f"{r:.3f}" for r in each)
+            out.append(entry)
+    return out
+
+
+def goal_jobs(scenario, best):
+    """PWR (tensor) on the axis and mesh of its best run at 1e-5 (else the smallest target
+    it reaches) against Gauss-Legendre s = k on the same axis, both with PETSc's LU."""
+    row = next((best[(scenario, t, "pwr-tensor")] for t in (1e-5, 1e-6, 1e-4)
+                if (scenario, t, "pwr-tensor") in best), None)
+    if row is None:
+        return []
+    args = args_of(row)
+    i = args.index("--assembly")
+    base = args[:i] + args[i + 2:]
+    if "--stabilization" in base:
+        j = base.index("--stabilization")
+        base = base[:j] + base[j + 2:]
+    gauss = [*base, "--method", "gauss", "--stages", str(row["degree"]), "--solver", "petsc"]
+    return [("pwr " + row["name"], scenario, [*args, "--solver", "petsc"]),
+            (f"gauss s={row['degree']} same axis", scenario, gauss)]
+
+
+def goal_rows(scenario, jobs, runs):
+    """Goals 1 and 2 of the pair (per later element or step; fixed = work - later)."""
+    if not jobs:
+        return []
+    (pwr, *_), (gauss, *_) = jobs
+    for r in runs:
+        levels = max(1, int(r["time_levels"]) - 1)
+        r["later_per_level_s"] = later_of(r) / levels
+        r["fixed_s"] = float(r["work_s"]) - later_of(r)
+    entry = {"scenario": scenario, "pwr": pwr, "gauss": gauss}
+    for key in ("later_per_level_s", "fixed_s", "work_s", "peak_rss_mb", "error_final"):
+        for name, label in (("pwr", pwr), ("gauss", gauss)):
+            values = [float(r[key]) for r in runs if r["label"] == label]
+            entry[f"{name}_{key}"] = float(np.median(values)) if values else None
+    for key, goal in (("later_per_level_s", 1.0), ("fixed_s", 1.2)):
+        ratio, each = paired_ratio(runs, pwr, gauss, key)
+        entry[f"ratio_{key}"] = None if ratio is None else round(ratio, 3)
+        entry[f"ratio_{key}_rounds"] = " ".join(f"{r:.3f}" for r in each)
+        entry[f"goal_{key}_met"] = None if ratio is None else ratio <= goal
+    entry["loadavg_1min"] = float(np.median([float(r["loadavg_1min"]) for r in runs]))
+    return [entry]
+
+
+def run_scenario(scenario, reuse=False):
+    """Search (``reuse``: the search file there), best reruns and goal pair of one
+    scenario, into its four files."""
+    stem = f"tensor_precision-{scenario}"
+    # the search in a process of its own: this one stays small, so that the ru_maxrss its
+    # children inherit at their start (Linux keeps the larger of the parent's) is its ~40 MB
+    if not (reuse and _read(stem + "_search")):
+        subprocess.run([sys.executable, "-c", "from bench.tensor_precision import search_file; "
+                        f"search_file({scenario!r})"], cwd=RESULTS.parent.parent,
+                       check=True)
+    rows = _read(stem + "_search")
+    best = best_configs(rows)
+    # PWR_BENCH_RERUN_MAX_S: leave out best runs whose search run took longer (said)
+    longest = float(os.environ.get("PWR_BENCH_RERUN_MAX_S", "inf"))
+    chosen = {row["name"]: row for row in best.values()}.values()
+    for row in chosen:
+        if float(row["work_s"]) > longest:
+            print(f"not rerun ({row['work_s']} s in the search): {row['name']}", flush=True)
+    jobs = [(row["name"], scenario, args_of(row)) for row in chosen
+            if float(row["work_s"]) <= longest]
+    runs = rerun(jobs)
+    pairs = goal_jobs(scenario, best)
+    write_rows(stem + "_runs", runs + rerun(pairs))
+    derive(scenario)
+
+
+def derive(scenario):
+    """A scenario's _best and _goals files from its _search and _runs files."""
+    stem = f"tensor_precision-{scenario}"
+    best = best_configs(_read(stem + "_search"))
+    runs = [{**r, "round": int(r["round"])} for r in _read(stem + "_runs")]
+    pairs = goal_jobs(scenario, best)
+    labels = {label for label, *_ in pairs}
+    write_rows(stem + "_best", best_rows(scenario, best,
+                                         [r for r in runs if r["label"] not in labels]))
+    write_rows(stem + "_goals", goal_rows(scenario, pairs,
+                                          [r for r in runs if r["label"] in labels]))
+
+
+def search_file(scenario):
+    """The search of one scenario into tensor_precision-NAME_search.csv."""
+    quiet()
+    write_rows(f"tensor_precision-{scenario}_search", search(scenario))
+
+
+def _read(name):
+    path = RESULTS / f"{name}.csv"
+    if not path.exists():
+        return []
+    with open(path) as stream:
+        return list(csv.DictReader(stream))
+
+
+def summary():
+    """Every scenario's _best and _goals files present, gathered, with their figures."""
+    best, goals, search_rows = [], [], {}
+    for name in SCENARIO_NAMES:
+        if _read(f"tensor_precision-{name}_runs"):
+            derive(name)
+        best += _read(f"tensor_precision-{name}_best")
+        goals += _read(f"tensor_precision-{name}_goals")
+        search_rows[name] = _read(f"tensor_precision-{name}_search")
+    search_rows = {k: v for k, v in search_rows.items() if v}
+    if best:
+        write_rows("tensor_precision_best", best)
+    if goals:
+        write_rows("tensor_goals", goals)
+    if search_rows:
+        draw(search_rows, best)
+    if goals:
+        draw_goals(goals)
+
+
+def draw(search_rows, best):
+    colours = dict(zip(METHODS, ("tab:blue", "tab:purple", "tab:red", "tab:orange")))
+
+    def paint(axes):
+        for ax, (scenario, rows) in zip(axes.flat, search_rows.items()):
+            for method, colour in colours.items():
+                pts = [(float(r["work_s"]), float(r["error_final"])) for r in rows
+                       if r["method"] == method]
+                if pts:
+                    ax.loglog(*zip(*pts), ".", color=colour, alpha=0.3, ms=3)
+                chosen = [(float(b["work_s"]), float(b["error_final"])) for b in best
+                          if b["scenario"] == scenario and b["method"] == method
+                          and b["work_s"] not in ("", None)]
+                if chosen:
+                    ax.loglog(*zip(*chosen), "o", color=colour, ms=5, label=method)
+            for target in TARGETS:
+                ax.axhline(target, color="0.6", lw=0.5, ls=":")
+            ax.set_title(scenario, fontsize=9)
+            ax.set_xlabel("work time [s]")
+            ax.set_ylabel("max error at T")
+            ax.legend(fontsize=6)
+    n = len(search_rows)
+    figure("tensor_precision", "Search runs (dots, one timing) and the best runs per target "
+           "(circles: median of the reruns, each in its own process)", paint,
+           shape=(1, n), size=(max(9.0, 3.6 * n), 4.0))
+
+
+def draw_goals(goals):
+    def paint(axes):
+        ax = axes[0, 0]
+        x = np.arange(len(goals))
+        for offset, key, label in ((-0.2, "ratio_later_per_level_s", "later element / GL step"),
+                                   (0.2, "ratio_fixed_s", "fixed cost PWR / GL")):
+            ax.bar(x + offset, [float(g[key] or "nan") for g in goals], 0.4, label=label)
+        ax.axhline(1.0, color="k", lw=0.6)
+        ax.axhline(1.2, color="k", lw=0.6, ls="--")
+        ax.set_xticks(x)
+        ax.set_xticklabels([g["scenario"] for g in goals], fontsize=7)
+        ax.set_ylabel("paired ratio (median of rounds)")
+        ax.legend(fontsize=7)
+    figure("tensor_goals", "Goals 1 and 2: PWR (tensor) against Gauss-Legendre s = k, same "
+           "time axis, mesh and solver (goal: <= 1 and <= 1.2)", paint)
 
 
 def main(argv=None):
     """Every scenario, or the named ones (``summary``: only gather the files present)."""
-    from bench.tensor_goals import main as drive
-
-    drive(list(argv or []))
+    argv = list(argv or [])
+    quiet()
+    if argv == ["summary"]:
+        summary()
+        return
+    reuse = "--reuse-search" in argv  # rerun the best runs of a search already made
+    argv = [a for a in argv if a != "--reuse-search"]
+    unknown = set(argv) - set(SCENARIO_NAMES)
+    if unknown:
+        raise SystemExit(f"unknown scenario {sorted(unknown)[0]!r} "
+                         f"(known: {', '.join(SCENARIO_NAMES)})")
+    for scenario in argv or SCENARIO_NAMES:
+        run_scenario(scenario, reuse)
+    summary()  # matplotlib only now: the runs' processes start from a small one
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The tensor benchmark's own figures (bench/tensor_precision.py, bench/tensor_goals.py,
+"""The tensor benchmark's own figures (bench/tensor_search.py, bench/tensor_precision.py,
 bench/one_run.py, bench/scaling.py, bench/exact_modes.py), on synthetic tables and hand
 computations; no timing is asserted."""
 
@@ -10,8 +10,8 @@ import pytest
 from bench.exact_modes import box_mode, pulse_series, sine_coefficients
 from bench.one_run import phases
 from bench.scaling import _dofs, case_args, watched
-from bench.tensor_goals import best_pwr_ratio, goal_rows
-from bench.tensor_precision import best_configs, paired_ratio
+from bench.tensor_precision import best_pwr_ratio, goal_rows
+from bench.tensor_search import best_configs, paired_ratio
 
 
 def _row(method, seconds, error, name=None):
