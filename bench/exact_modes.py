@@ -1,4 +1,4 @@
-"""Exact solutions of the tensor benchmark's new scenarios (bench/tensor_precision.py).
+"""Exact solutions of the tensor benchmark's new scenarios (bench/tensor_search.py).
 
 - ``pulse2d``: an off-centre Gaussian pulse u0 = exp(-((x - x0)^2 + (y - y0)^2) / s^2),
   v0 = 0, in the rectangle [0, L] x [0, H] with fixed sides. The pulse is separable and its

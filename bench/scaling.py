@@ -5,7 +5,7 @@ spatial solver (MUMPS) and with AMG, and 1 against 2 ranks at the largest 2D siz
     /usr/bin/python3 -m bench.scaling --memory-gb 6 --minutes 3
     make bench-scaling SCALING_GB=24 SCALING_MINUTES=10     # the same, other caps
 
-The problems: the standing modes of bench/tensor_precision.py (``membrane``: [0, 2] x
+The problems: the standing modes of bench/tensor_search.py (``membrane``: [0, 2] x
 [0, 1]; ``box``: the unit cube, fixed faces), Q2, stabilized PWR with time elements of 2
 h_x / a, so that the time levels grow with the mesh. Each series refines the mesh by
 sqrt(2) in x (2D) or 2^(1/3) (3D) per run, each run in its own process
