@@ -235,13 +235,14 @@ def _minimal_loops(k, nx, h, steps):
     from petsc4py import PETSc
 
     from app import wave
+    from app.cli import wave_run
     from app.spacetime.level_map import LevelMap
     from app.spacetime.slabs import SlabShape
     from app.common.timing import Phases
 
-    values = wave.resolve(wave.OPTIONS, [str(a) for a in ["--degree", k, "--nx", nx,
-                                                            "--quiet"]], wave.PROG,
-                          wave.__doc__, "wave")
+    values = wave_run.resolve(wave.OPTIONS, [str(a) for a in ["--degree", k, "--nx", nx,
+                                                                "--quiet"]], wave.PROG,
+                              wave_run.__doc__, "wave")
     shape = SlabShape(values, [0.0, h], MPI.COMM_SELF, Phases(), None, continuation=True)
     level_map = LevelMap(shape.handoff_matrix, shape.columns)
     B, G = level_map.B.copy(), level_map.G.copy()

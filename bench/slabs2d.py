@@ -31,6 +31,7 @@ def probe(degree: int, n: int) -> None:
     from mpi4py import MPI
 
     from app import wave
+    from app.cli import wave_run
     from app.checks.stability import largest_stable_step, wave_frequency_bound
     from app.spacetime.system import PWRSystem, compile_pwr_forms
     from app.common.timing import Phases, peak_rss_mb
@@ -44,9 +45,9 @@ def probe(degree: int, n: int) -> None:
     args = ["--length", 1, "--height", 1, "--nx", n, "--ny", n, "--degree", degree,
             "--u0", mode, "--left", 0, "--right", 0, "--bottom", 0, "--top", 0,
             "--t-end", ELEMENTS * h_t, "--elements", ELEMENTS, "--dt-first", h_t, "--quiet"]
-    values = wave.resolve(wave.OPTIONS, [str(a) for a in args], wave.PROG, wave.__doc__,
-                          "wave", variables=wave.expression_variables)
-    nodes = wave.build_time_axis(values).nodes
+    values = wave_run.resolve(wave.OPTIONS, [str(a) for a in args], wave.PROG,
+                              wave_run.__doc__, "wave", variables=wave_run.expression_variables)
+    nodes = wave_run.build_time_axis(values).nodes
     timings = Phases(comm)
     problem, bcs, columns, ufl_forms = build_spacetime(values, comm, nodes)
     forms = compile_pwr_forms(ufl_forms, extra=("a_final",))

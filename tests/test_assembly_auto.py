@@ -2,7 +2,7 @@
 on that path, the others are one line naming the option at fault; ``assembly_reason``
 says why and what the run is made on (dimension; uniform, graded or a mesh file's cells).
 
-Most rows stop at the decision: ``app.wave._run`` is replaced by one that hands back the
+Most rows stop at the decision: ``app.cli.wave_run._run`` is replaced by one that hands back the
 checked values, so each row costs the checks only (every check of a run is made before
 ``_run``). A few runs are made in full (at the end) to see that the path taken runs.
 """
@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-import app.wave
+import app.cli.wave_run
 from app.common.errors import InputError
 from app.wave import execute
 from tests.conftest import REPO, run_module
@@ -49,7 +49,7 @@ def decide(argv, files, monkeypatch, forms=None):
     def stop(values, *_):
         raise Decided(values)
 
-    monkeypatch.setattr(app.wave, "_run", stop)
+    monkeypatch.setattr(app.cli.wave_run, "_run", stop)
     argv = [str(a).format(**{k: str(v) for k, v in files.items()}) for a in argv]
     with pytest.raises(Decided) as decided:
         execute(argv + ["--quiet"], forms=forms)

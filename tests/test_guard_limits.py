@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
+from app.cli import wave_run
 from app.common.errors import InputError
 
 # DESIGN.md section 2: w h beyond which PWR elements of degree k grow without bound
@@ -62,7 +63,7 @@ def test_numpy_element_frequencies_are_the_known_ones():
 @pytest.fixture
 def before_solve(monkeypatch):
     """A wave run up to its solve, as the command line does it: every check, nothing built."""
-    monkeypatch.setattr(wave, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
+    monkeypatch.setattr(wave_run, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
 
     def run(*args, w_max=None):
         return wave.execute([str(a) for a in args], w_max=w_max)[0]

@@ -4,8 +4,8 @@ Every import in app/, forms/, meshes/ and bench/ counts, at any depth of a packa
 its code (the ones inside functions too). A module may import its own package and the
 floors below it; packages on one floor do not import each other; meshes/ and forms/ take
 nothing from app/ but the error type and the release shims. An import inside a function
-must pay for itself: it defers a heavy library (DOLFINx, PETSc, MPI, Matplotlib, Gmsh,
-h5py, SciPy) that the module's own header does not load, and says so in a comment.
+must pay for itself: it defers a heavy library (DOLFINx, UFL, FFCx, PETSc, MPI,
+Matplotlib, Gmsh) that the module's own header does not load, and says so in a comment.
 """
 
 import ast
@@ -32,9 +32,11 @@ FLOORS = [
     ("benchmarks", {"bench"}),
 ]
 MESHES_AND_FORMS_MAY_USE = {"app.common.errors", "app.common.compat"}
-# what starting costs a third of a second or more; an import inside a function defers one
-HEAVY = ("dolfinx", "ufl", "ffcx", "basix", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh",
-         "h5py", "scipy")
+# what an import costs in start-up, best of 3 on this machine over a bare interpreter's
+# 0.02 s (docs/development.md, "Imports"): DOLFINx 0.76 s, PETSc 0.56, Matplotlib 0.48,
+# MPI 0.37, UFL 0.25, Gmsh 0.25, FFCx 0.15; numpy (0.11) every module pays, and basix,
+# h5py and SciPy add under 0.04 s to it
+HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh")
 DOORS = {"app.wave", "app.oscillator", "app.figures", "app.integrator"}
 
 
@@ -50,13 +52,25 @@ def modules():
 
 def import_nodes(tree):
     """(node, inside a function) for every import statement of a module."""
+    return [(node, inside) for node, inside, _ in import_runs(tree)]
+
+
+def import_runs(tree):
+    """(node, inside a function, first line of its run) for every import statement: a run
+    is the consecutive import statements of one block, which one comment may explain."""
     found = []
 
     def walk(node, inside):
-        for child in ast.iter_child_nodes(node):
-            if isinstance(child, (ast.Import, ast.ImportFrom)):
-                found.append((child, inside))
-            walk(child, inside or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)))
+        for field in ("body", "orelse", "finalbody", "handlers"):
+            run_start = None
+            for child in getattr(node, field, ()):
+                if isinstance(child, (ast.Import, ast.ImportFrom)):
+                    run_start = run_start or child.lineno
+                    found.append((child, inside, run_start))
+                else:
+                    run_start = None
+                    walk(child, inside or isinstance(child, (ast.FunctionDef,
+                                                             ast.AsyncFunctionDef)))
 
     walk(tree, False)
     return found
@@ -243,7 +257,7 @@ def deferred_imports_without_a_cost():
         if name.startswith("bench"):
             continue  # the benchmarks' programs: a start-up cost is theirs to pay
         lines = path.read_text().splitlines()
-        for node, inside in import_nodes(ast.parse("\n".join(lines))):
+        for node, inside, run_start in import_runs(ast.parse("\n".join(lines))):
             if not inside:
                 continue
             adds = set()
@@ -252,7 +266,7 @@ def deferred_imports_without_a_cost():
                          or imported.startswith(lib + ".")}
                 if imported in known:
                     adds |= loads[imported]
-            said = any("deferred" in line for line in lines[node.lineno - 2:node.end_lineno])
+            said = any("deferred" in line for line in lines[run_start - 2:node.end_lineno])
             if not adds - loads[name] or not said:
                 wrong.append(f"{name}:{node.lineno}")
     return wrong

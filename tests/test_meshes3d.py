@@ -195,9 +195,9 @@ def test_3d_stability_guard_at_the_dense_largest_frequency(degree, factor, path,
     (asked for, or auto's); the space-time path refuses the box itself (--depth)."""
     import types
 
-    from app import wave
+    from app.cli import wave_run
 
-    monkeypatch.setattr(wave, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
+    monkeypatch.setattr(wave_run, "_run", lambda *args: types.SimpleNamespace(report={}, levels=()))
     cells, extent = (2, 3, 2), (1.0, 1.2, 0.5)
     h = factor * LIMITS[degree] / dense_box_frequency(degree, cells, extent)
     argv = [*box(None, degree, sides=(), extent=extent, cells=cells), "--u0", "0",

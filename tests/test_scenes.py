@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from app import oscillator, wave
+from app.cli import wave_run
 from app.inputs.options import load_scene, run_cli, shipped_scenes
 from tests.conftest import PYTHON, REPO, jit_modules, run_module
 
@@ -22,12 +23,12 @@ def test_every_shipped_scene_validates(scene):
 
     table = load_scene(scene)
     command = oscillator if table["problem"] == "oscillator" else wave
-    variables = wave.expression_variables if command is wave else None
+    variables = wave_run.expression_variables if command is wave else None
     values = resolve(command.OPTIONS, ["--scene", scene], command.PROG, "", table["problem"],
                      variables=variables)
     if command is wave:
-        wave.check_dimension(values)
-        ratio = wave.check(values, wave.build_time_axis(values))["stability_ratio"]
+        wave_run.check_dimension(values)
+        ratio = wave_run.check(values, wave_run.build_time_axis(values))["stability_ratio"]
     else:
         ratio = oscillator.check(values)[2]
     assert 0 <= ratio <= 1 + 1e-9  # no shipped scene needs --allow-unstable
