@@ -24,7 +24,8 @@ def q1_matrices(n):
     import dolfinx.fem.petsc
     import ufl
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
     from app.problems.spatial_mesh import built_in_mesh
 
     mesh = built_in_mesh(MPI.COMM_SELF, [1.0, 1.0], [n, n])

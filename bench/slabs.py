@@ -300,7 +300,8 @@ def _mass_and_stiffness(k, nx):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, nx, [0.0, 20.0])
     V = function_space(mesh, lagrange_element("interval", k))

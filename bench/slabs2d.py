@@ -35,7 +35,7 @@ def probe(degree: int, n: int) -> None:
     from app.checks.stability import largest_stable_step, wave_frequency_bound
     from app.spacetime.system import PWRSystem, compile_pwr_forms
     from app.common.timing import Phases, peak_rss_mb
-    from app.spacetime.whole_domain import build_spacetime
+    from app.spacetime.system import build_spacetime
     from bench.common import quiet
 
     quiet()

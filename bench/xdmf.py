@@ -35,7 +35,8 @@ def slab_grid():
     from mpi4py import MPI
 
     from app.spacetime.columns import TimeColumns
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
     from app.spacetime.grid import NodalGrid
     from meshes.spacetime import create_spacetime_mesh, spatial_levels
 

@@ -106,7 +106,8 @@ def box_space(values, comm):
     """The box mesh of the run's cells and the vector P_k / Q_k space on it."""
     import dolfinx.mesh
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     cell = getattr(dolfinx.mesh.CellType, values["cell"])
     mesh = dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], [values["length"], values["width"],

@@ -14,6 +14,7 @@ size h_t)::
 import math
 
 import ufl
+from ufl.algorithms import estimate_total_polynomial_degree
 
 from meshes.spacetime import time_coordinate
 
@@ -53,7 +54,5 @@ def projection_measure(mesh, degree: int, coefficient=None):
     prismatic cells with parallel sides (DOLFINx's rectangle and box) this is exact. UFL's
     own estimate would take 3k (125 points a Q3 hexahedron instead of 64): 1.4x the time.
     """
-    from ufl.algorithms import estimate_total_polynomial_degree
-
     extra = 0 if coefficient is None else estimate_total_polynomial_degree(coefficient)
     return ufl.dx(domain=mesh, metadata={"quadrature_degree": 2 * degree + extra})

@@ -18,9 +18,11 @@ import inspect
 import os
 from dataclasses import dataclass, field
 
+import basix
 import numpy as np
 
 from app.common.errors import LARGEST, SMALLEST, InputError
+from meshes.spacetime import extrude, time_coordinate
 from meshes.tags import FINAL
 
 __all__ = ["SpatialMesh", "extrude_file_mesh", "point_keys", "read_msh", "read_on_root"]
@@ -67,6 +69,7 @@ class SpatialMesh:
     @property
     def dolfinx_cells(self) -> np.ndarray:
         """The cells in DOLFINx's vertex order."""
+        # deferred: loads DOLFINx, UFL, MPI
         from app.common.compat import gmsh_vertex_order
 
         return self.cells[:, gmsh_vertex_order(self.cell, self.cells.shape[1])]
@@ -85,8 +88,6 @@ class SpatialMesh:
     def mapped(self, cells, cell: str, reference) -> np.ndarray:
         """Reference points of a cell type mapped by the first-order geometry of ``cells``
         (DOLFINx's vertex order): shape (cells, points, dimension)."""
-        import basix
-
         geometry = basix.create_element(basix.ElementFamily.P, getattr(basix.CellType, cell),
                                         1)
         phi = geometry.tabulate(0, np.asarray(reference, dtype=float))[0, :, :, 0]
@@ -94,6 +95,7 @@ class SpatialMesh:
 
     def lagrange_nodes(self, degree: int) -> np.ndarray:
         """The P_k (Q_k) nodes of the file's cells, each once (points x dimension)."""
+        # deferred: loads DOLFINx, UFL, MPI
         from app.common.compat import reference_element
 
         nodes = self.mapped(self.dolfinx_cells, self.cell,
@@ -126,6 +128,7 @@ class SpatialMesh:
 
     def side_nodes(self, name: str, degree: int) -> np.ndarray:
         """The P_k (Q_k) nodes on the facets of a named boundary part (points x dimension)."""
+        # deferred: loads DOLFINx, UFL, MPI
         from app.common.compat import gmsh_vertex_order, reference_element
 
         facets = self.boundaries[name]
@@ -143,6 +146,7 @@ def read_msh(path: str) -> SpatialMesh:
     A file that gmsh cannot read, a 2D mesh that is not planar, and cells of other types or
     of several types are refused (InputError naming --mesh).
     """
+    # deferred: loads Gmsh
     import gmsh
 
     if not os.path.isfile(path):
@@ -275,10 +279,10 @@ def extrude_file_mesh(comm, spatial: SpatialMesh, t_nodes, names, degree: int = 
     first refined to Q1 through every Q_k node (the output meshes). Only rank 0's copy of
     the spatial mesh goes in; DOLFINx distributes the cells.
     """
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     from app.common.compat import gmsh_vertex_order
-    from meshes.spacetime import extrude, time_coordinate
 
     points, cells = spatial.refined(degree) if degree > 1 else (spatial.points,
                                                                  spatial.cells)

@@ -36,6 +36,7 @@ def create_spacetime_mesh(comm, extent, cells, t_nodes, x_nodes=None):
     t = t0, FINAL at t = T, LEFT/RIGHT at x = 0 and x = L, and in 2D BOTTOM/TOP at y = 0
     and y = H. DOLFINx partitions it over the ranks of ``comm``.
     """
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     extent, cells = [float(e) for e in extent], [int(n) for n in cells]
@@ -77,6 +78,7 @@ def extrude(comm, points, cells, t_nodes, side_markers=None):
     tensor-product order. Returns (mesh, facet tags): INITIAL, FINAL, and each tag of
     ``side_markers`` (tag -> function of the coordinates) on the boundary facets it marks.
     """
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import create_mesh
 
     points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)

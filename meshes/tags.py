@@ -13,6 +13,7 @@ SIDES = {"left": LEFT, "right": RIGHT, "bottom": BOTTOM, "top": TOP}
 
 def tag_boundary_facets(mesh, markers):
     """MeshTags of boundary facets; ``markers`` maps a tag to a function of coordinates."""
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     fdim = mesh.topology.dim - 1

@@ -11,6 +11,7 @@ def create_time_mesh(comm, nodes):
     A uniform interval mesh is built and its vertices moved onto the graded positions, so
     DOLFINx partitions it as usual. Returns (mesh, facet tags with INITIAL and FINAL).
     """
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     nodes = np.asarray(nodes, dtype=float)

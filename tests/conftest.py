@@ -140,7 +140,7 @@ def dense_matrices(ufl_forms: dict) -> dict:
     """The assembled bilinear forms (by key) as dense arrays: small reference computations."""
     import dolfinx.fem.petsc
 
-    from app.common.compat import compile_forms
+    from app.common.jit import compile_forms
 
     dense = {}
     for key, form in compile_forms(ufl_forms).items():
@@ -213,7 +213,8 @@ def mass_and_stiffness(mesh, cell: str, degree: int):
     import dolfinx.fem.petsc
     import ufl
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     V = function_space(mesh, lagrange_element(cell, degree))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)

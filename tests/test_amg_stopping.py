@@ -15,7 +15,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.algebra.amg import PRESB, amg_ksp
-from app.common.compat import function_space, lagrange_element
+from app.common.compat import lagrange_element
+from app.common.jit import function_space
 from app.common.errors import SolveError
 from app.tensor.integrator import PWRIntegrator
 from app.algebra.solver import LinearSolver

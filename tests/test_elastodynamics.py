@@ -116,7 +116,8 @@ def test_guard_bound_holds_on_a_free_elastic_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)

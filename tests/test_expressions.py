@@ -104,7 +104,7 @@ def test_every_whitelisted_function_compiles_and_evaluates_in_ufl(name):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import compile_forms
+    from app.common.jit import compile_forms
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 40, [0.1, 0.9])
     t = ufl.SpatialCoordinate(mesh)[0]
@@ -176,7 +176,7 @@ def test_nesting_up_to_the_limit_works_everywhere_and_deeper_is_one_line():
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import compile_forms
+    from app.common.jit import compile_forms
     from app.inputs.expressions import MAX_DEPTH
 
     points, weights = np.polynomial.legendre.leggauss(3)  # FFCx's rule of degree 4
@@ -271,7 +271,7 @@ def test_min_max_and_conditional_compile_in_ufl(text, expected):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import compile_forms
+    from app.common.jit import compile_forms
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, 40, [0.0, 1.0])
     expression = parse(text, ("t",))

@@ -104,7 +104,8 @@ def semidiscrete(nx, degree, length, dirichlet):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, nx, [0.0, length])
     V = function_space(mesh, lagrange_element("interval", degree))

@@ -14,7 +14,8 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from app.common.compat import function_space, lagrange_element
+from app.common.compat import lagrange_element
+from app.common.jit import function_space
 from app.common.errors import InputError
 from app.tensor.integrator import PWRIntegrator
 from app.inputs.options import run_cli

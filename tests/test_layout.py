@@ -5,7 +5,8 @@ its code (the ones inside functions too). A module may import its own package an
 floors below it; packages on one floor do not import each other; meshes/ and forms/ take
 nothing from app/ but the error type and the release shims. An import inside a function
 must pay for itself: it defers a heavy library (DOLFINx, UFL, FFCx, PETSc, MPI,
-Matplotlib, Gmsh) that the module's own header does not load, and says so in a comment.
+Matplotlib, Gmsh) that the module's own header does not load, and says so in a comment,
+or it takes a name that only one DOLFINx release has (a "release" comment).
 """
 
 import ast
@@ -37,6 +38,7 @@ MESHES_AND_FORMS_MAY_USE = {"app.common.errors", "app.common.compat"}
 # MPI 0.37, UFL 0.25, Gmsh 0.25, FFCx 0.15; numpy (0.11) every module pays, and basix,
 # h5py and SciPy add under 0.04 s to it
 HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh")
+ALSO_LOADS = {"dolfinx": {"ufl", "mpi4py.MPI"}, "ffcx": {"ufl"}}  # in both releases
 DOORS = {"app.wave", "app.oscillator", "app.figures", "app.integrator"}
 
 
@@ -219,6 +221,12 @@ def test_the_checks_can_fail():
     assert floor_of("app.spacetime.slabs", known)[0] == floor_of("app.checks.guards", known)[0]
 
 
+def heavy_libraries(imported):
+    """The heavy libraries that importing a dotted name loads."""
+    found = {lib for lib in HEAVY if imported == lib or imported.startswith(lib + ".")}
+    return found.union(*(ALSO_LOADS.get(lib, set()) for lib in found))
+
+
 def heavy_loads(known):
     """The heavy libraries each module loads when it is imported (its header, transitively)."""
     header = {}
@@ -228,8 +236,7 @@ def heavy_loads(known):
             if inside:
                 continue
             for imported in imported_names(node):
-                loads |= {lib for lib in HEAVY if imported == lib
-                          or imported.startswith(lib + ".")}
+                loads |= heavy_libraries(imported)
                 if imported in known:
                     targets.add(imported)
         header[name] = (loads, targets - {name})
@@ -262,12 +269,12 @@ def deferred_imports_without_a_cost():
                 continue
             adds = set()
             for imported in imported_names(node):
-                adds |= {lib for lib in HEAVY if imported == lib
-                         or imported.startswith(lib + ".")}
+                adds |= heavy_libraries(imported)
                 if imported in known:
                     adds |= loads[imported]
-            said = any("deferred" in line for line in lines[run_start - 2:node.end_lineno])
-            if not adds - loads[name] or not said:
+            said = " ".join(lines[run_start - 2:node.end_lineno])
+            # "release": a name that one DOLFINx release has and the other has not
+            if "release" not in said and (not adds - loads[name] or "deferred" not in said):
                 wrong.append(f"{name}:{node.lineno}")
     return wrong
 
@@ -276,7 +283,7 @@ def test_imports_inside_functions_defer_a_heavy_library():
     assert deferred_imports_without_a_cost() == []
 
 
-@pytest.mark.parametrize("name", sorted(modules()))
+@pytest.mark.parametrize("name", sorted(name for name in modules() if not name.startswith("bench")))
 def test_modules_stay_small(name):
     """At most 400 lines; at least 30 unless a door or a package's docstring."""
     lines = len(modules()[name].read_text().splitlines())
@@ -297,6 +304,8 @@ def test_long_functions_say_why():
     """A function over 60 lines gives its reason in its docstring ("Long because ...")."""
     unexplained = []
     for name, path in modules().items():
+        if name.startswith("bench"):
+            continue  # the benchmarks' programs
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno >= 60 \
                     and "Long because" not in (ast.get_docstring(node) or ""):

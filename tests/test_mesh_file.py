@@ -231,12 +231,8 @@ def dense_frequency(mesh_file, degree):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import (
-        create_mesh,
-        function_space,
-        gmsh_vertex_order,
-        lagrange_element,
-    )
+    from app.common.compat import create_mesh, gmsh_vertex_order, lagrange_element
+    from app.common.jit import function_space
 
     mesh = create_mesh(MPI.COMM_SELF, mesh_file.cells[:, gmsh_vertex_order("quadrilateral", 4)],
                        mesh_file.points, "quadrilateral")

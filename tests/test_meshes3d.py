@@ -116,7 +116,8 @@ def test_file_frequency_bound_against_the_dense_one(cell, n, upper, degree, tmp_
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
     from app.problems.spatial_mesh import dolfinx_mesh, frequency_bound
     from app.checks.stability import wave_frequency_bound
     from meshes.mesh_file import read_msh
@@ -177,7 +178,8 @@ def dense_box_frequency(degree, cells, extent):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     mesh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0.0, 0.0, 0.0], list(extent)],
                                    list(cells), dolfinx.mesh.CellType.hexahedron)

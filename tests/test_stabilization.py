@@ -71,7 +71,8 @@ def test_the_ode_term_is_the_k_term_of_projected_functions(degree):
     """(K P u, P v) assembled from forms/ode.py, two elements of different sizes."""
     from dolfinx import fem
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
     from forms.ode import pwr_ode_forms
     from meshes.time_mesh import create_time_mesh
 
@@ -95,7 +96,8 @@ def test_the_wave_term_projects_grad_x_u_in_t_only(degree, space):
     (forms/projection.py, 2k) must be exact there too."""
     from dolfinx import fem
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
     from forms.wave import wave_forms
     from meshes.spacetime import create_spacetime_mesh
 

@@ -56,7 +56,8 @@ def interval_matrices(cells, degree, length):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, cells, [0.0, length])
     V = function_space(mesh, lagrange_element("interval", degree))

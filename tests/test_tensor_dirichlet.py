@@ -23,7 +23,8 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from app.common.compat import function_space, lagrange_element
+from app.common.compat import lagrange_element
+from app.common.jit import function_space
 from app.tensor.integrator import PWRIntegrator
 from app.wave import execute, main
 

@@ -55,7 +55,8 @@ def dense_speed_frequency():
     from dolfinx import mesh
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     domain = mesh.create_interval(MPI.COMM_SELF, 20, [0.0, 20.0])
     V = function_space(domain, lagrange_element("interval", 1))

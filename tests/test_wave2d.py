@@ -79,7 +79,8 @@ def test_guard_bound_is_the_largest_frequency_of_a_free_rectangle(degree):
     import ufl
     from mpi4py import MPI
 
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0.0, 0.0], [1.5, 0.5]], [3, 2],
                                          dolfinx.mesh.CellType.quadrilateral)

@@ -23,9 +23,18 @@ projection would need the two meshes' intersections).
 """
 
 import numpy as np
+from mpi4py import MPI
 
 from app.adapt.adapt_mesh import GradedSpace, graded_vertices, mark_blocks
+from app.adapt.adapt_slabs import SlabMesh
+from app.adapt.adapt_triangles import block_grid, lattice_triangles, mark_blocks_2d, vertex_mask
+from app.common.timing import Phases
+from app.problems.exact import wave_exact_solution
 from app.problems.results import WaveResult, add_final_errors, report_header
+from app.problems.stepping import final_state
+from app.tensor.level_grid import LevelOutputs
+from app.tensor.tensor_wave import load_degrees, tensor_report, tensor_stepper
+from meshes.grading import refined_levels
 
 __all__ = ["run_adaptive_wave"]
 
@@ -34,20 +43,14 @@ class _Mesh(GradedSpace):
     """One graded mesh of the tensor run: its space and the stepper on it."""
 
     def __init__(self, values, comm, t, timings, degrees, layout, series=None):
-        from app.tensor.tensor_wave import tensor_stepper
-
         super().__init__(values, comm, t, timings, degrees.get("L"), layout)
         self.values = values
         with timings("assemble"):
             self.stepper = tensor_stepper(values, comm, self.system, degrees)
         self.outputs = None
         if series is not None:  # the u(x) series, from now on on this mesh's nodes
-            from app.tensor.level_grid import LevelOutputs
-
             self.outputs = LevelOutputs(self.system.coordinates, comm, series)
             if self.planar:
-                from app.adapt.adapt_triangles import lattice_triangles
-
                 series.new_mesh(self.outputs.points, lattice_triangles(
                     values, self.system.V, self.outputs.points))
             else:
@@ -59,8 +62,6 @@ class _Mesh(GradedSpace):
     def advance(self, axis, first: int, end: int, slab: int, record, timings) -> None:
         """Elements first .. end - 1 (slabs from ``slab`` on), their figures into
         ``record``."""
-        from meshes.grading import refined_levels
-
         t_nodes, last = axis.nodes, axis.elements - 1
         for n in range(first, end):
             with timings("solve"):
@@ -86,8 +87,6 @@ class _Mesh(GradedSpace):
 
     def finish(self, record, comm, axis, stability) -> tuple:
         """(x, u, v at T on rank 0; the run's report)."""
-        from app.problems.semidiscrete import final_state
-
         x_levels, u_final, v_final, _ = final_state(self.system, self.stepper, comm)
         report = record.report(comm, axis, {"eps": self.values["eps"], **stability,
                                             **record.first})
@@ -128,8 +127,6 @@ def _layout(values, state, duration: float) -> np.ndarray:
 def _marked_blocks(values, state, margin: float) -> np.ndarray:
     """The blocks of the rectangle fine for a state (None: the initial data, at the fine
     grid's vertices; else at the old mesh's DOFs)."""
-    from app.adapt.adapt_triangles import block_grid, mark_blocks_2d
-
     if state is None:
         x, y = (np.linspace(0.0, values[key], values[n] + 1)
                 for key, n in (("length", "nx"), ("height", "ny")))
@@ -147,9 +144,6 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
     or (``--assembly spacetime``) in space-time slabs; its WaveResult, with ``meshes``
     (each mesh's start and end time and layout) for the plot; ``series`` (an
     :class:`app.io.series.SeriesWriter`) takes every level on its mesh."""
-    from app.problems.exact import wave_exact_solution
-    from app.common.timing import Phases
-
     timings = Phases(comm, echo=not values["quiet"])
     engine = "space-time slabs" if values["assembly"] == "spacetime" else "tensor"
     timings.say(f"PWR wave ({engine}, adaptive, k = {values['degree']}): up to "
@@ -182,8 +176,6 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
         if exact is not None:
             vertices = None
             if current.planar:  # the last mesh's: no tensor grid
-                from app.adapt.adapt_triangles import vertex_mask
-
                 vertices = vertex_mask(values, current.system.V.mesh, x_levels)
             add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end,
                              values["degree"], float(np.sqrt(np.sum(record.l2_squares))),
@@ -197,10 +189,7 @@ def _engine(values, comm, timings, exact, series):
     """The maker of a graded mesh at time t: ``make(t, layout)``, a tensor stepper's or
     the space-time slabs' (app/adapt/adapt_slabs.py, 1D: ``layout`` its vertices)."""
     if values["assembly"] == "spacetime":
-        from app.adapt.adapt_slabs import SlabMesh
-
         return lambda t, layout: SlabMesh(values, comm, t, timings, layout, exact, series)
-    from app.tensor.tensor_wave import load_degrees
 
     degrees = load_degrees(values)
     return lambda t, layout: _Mesh(values, comm, t, timings, degrees, layout, series)
@@ -233,14 +222,10 @@ class _Record:
             self.l2_squares.append(stepper.l2_squared())
         self.seconds.append(stepper.seconds[-1])
         if first:  # the tensor path's report of the first element (v0_error, its time)
-            from app.tensor.tensor_wave import tensor_report
-
             self.first = tensor_report(self.values, self.comm, axis, stepper, stepper.system)
 
     def median_seconds(self, comm) -> float | None:
         """The median time of the elements (slabs) after the first, the slowest rank's."""
-        from mpi4py import MPI
-
         if len(self.seconds) < 2:
             return None
         return comm.allreduce(float(np.median(self.seconds[1:])), op=MPI.MAX)

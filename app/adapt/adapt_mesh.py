@@ -24,6 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.adapt.adapt_triangles import TriangleState, refined_rectangle
+from app.problems.results import exact_rate
+
 __all__ = ["GradedSpace", "IntervalFunction", "energy_difference", "graded_vertices",
            "interval_mesh", "mark_blocks"]
 
@@ -60,6 +63,7 @@ def graded_vertices(marked: np.ndarray, nx: int, coarse: int, length: float) -> 
 def interval_mesh(comm, vertices: np.ndarray):
     """The interval mesh of the given increasing vertices, made on rank 0 and distributed
     over ``comm``."""
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import create_mesh
 
     if comm.rank == 0:
@@ -174,6 +178,7 @@ class GradedSpace:
     app/adapt/adapt.py, the space-time slabs' of app/adapt/adapt_slabs.py)."""
 
     def __init__(self, values, comm, t, timings, load_degree, layout):
+        # deferred: loads PETSc, MPI
         from app.problems.semidiscrete import semidiscrete_wave
         from app.algebra.solver import LinearSolver
 
@@ -181,8 +186,6 @@ class GradedSpace:
         self.planar = values["height"] is not None  # graded triangles of the rectangle
         with timings("mesh"):
             if self.planar:
-                from app.adapt.adapt_triangles import refined_rectangle
-
                 mesh = refined_rectangle(comm, values, layout)
             else:
                 mesh = interval_mesh(comm, layout)
@@ -217,8 +220,6 @@ class GradedSpace:
     def end_rate(self, t: float) -> np.ndarray:
         """d/dt of the Dirichlet data at t on the fixed DOFs (fourth-order central
         differences, as :func:`app.problems.results.exact_rate`)."""
-        from app.problems.results import exact_rate
-
         return exact_rate(lambda _, time: self.system.fixed_values(time),
                           np.zeros(len(self.fixed)), t)
 
@@ -235,8 +236,6 @@ class GradedSpace:
             rhs[self.fixed] = known[self.fixed]
             v = self.mass_solve(rhs, self.constrained)
         if self.planar:
-            from app.adapt.adapt_triangles import TriangleState
-
             return TriangleState(self.system, u, v)
         return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
 

@@ -22,6 +22,12 @@ import time
 import numpy as np
 
 from app.adapt.adapt_mesh import GradedSpace, IntervalFunction
+from app.common.compat import DOLFINX_VERSION
+from app.problems.wave_problem import spatial_positions
+from app.spacetime.grid import NodalGrid
+from app.spacetime.level_map import LevelMap
+from app.spacetime.slabs import _same_as_previous, _shape_for
+from app.spacetime.system import release_petsc_garbage
 
 __all__ = ["SlabMesh"]
 
@@ -56,8 +62,6 @@ class SlabMesh(GradedSpace):
     def state(self, t: float) -> IntervalFunction:
         """The last slab's (u, v) at its end t: v the reaction's velocity, whole on every
         rank."""
-        from app.spacetime.level_map import LevelMap
-
         handoff = self.handoff.state() if isinstance(self.handoff, LevelMap) else self.handoff
         V = self.system.V
         u, reaction = (self.sorted.owned(V, column[:, 0]) for column in handoff)
@@ -66,10 +70,6 @@ class SlabMesh(GradedSpace):
     def advance(self, axis, first: int, end: int, slab: int, record, timings) -> None:
         """The slabs from ``slab`` on that make up elements first .. end - 1, their times
         and L2 errors into ``record``, their levels into the series."""
-        from app.spacetime.grid import NodalGrid
-        from app.spacetime.slabs import _same_as_previous, _shape_for
-        from app.spacetime.system import release_petsc_garbage
-
         same, index = _same_as_previous(axis), slab
         while first < end:
             start, nodes = time.perf_counter(), axis.slabs[index]
@@ -93,9 +93,6 @@ class SlabMesh(GradedSpace):
 
     def finish(self, record, comm, axis, stability) -> tuple:
         """(x, u, v at T on rank 0; the run's report)."""
-        from app.common.compat import DOLFINX_VERSION
-        from app.problems.wave_problem import spatial_positions
-
         grid = self.grid
         u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(self.k)
         report = record.report(comm, axis, {"eps": self.values["eps"], **stability,

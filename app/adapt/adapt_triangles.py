@@ -63,6 +63,7 @@ def mark_blocks_2d(points: np.ndarray, indicator: np.ndarray, edges, threshold: 
 def refined_rectangle(comm, values, marked: np.ndarray):
     """The graded mesh of the marked blocks: the base mesh of one square (two triangles)
     a block, the triangles of the marked blocks refined log2(coarse) times."""
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     from app.common.compat import refine_marked
@@ -105,6 +106,7 @@ def evaluate_at(functions, points: np.ndarray) -> np.ndarray:
     """The functions (of one mesh) at the points (rows x, y; the same on every rank), a
     column per function: each rank evaluates in its own cells, the first rank that found a
     point gives its value (collective)."""
+    # deferred: loads DOLFINx, UFL, MPI
     from mpi4py import MPI
 
     from app.common.compat import first_colliding_cells
@@ -135,6 +137,7 @@ class TriangleState:
     energy norm of what a transfer changes."""
 
     def __init__(self, system, u: np.ndarray, v: np.ndarray):
+        # deferred: loads DOLFINx, UFL, MPI
         from dolfinx import fem
 
         self.system, self.functions = system, []
@@ -222,6 +225,7 @@ def lattice_triangles(values, V, points) -> np.ndarray | None:
     """The triangles of the series on V's mesh (rank 0; None elsewhere): every P_k cell
     cut into k^2 triangles through its nodes, each node given by its row in ``points``
     (every DOF's position on the fine node lines, in any order; rank 0's). Collective."""
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import cell_dofs, geometry_nodes
 
     k, mesh = values["degree"], V.mesh

@@ -12,6 +12,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from app.algebra.amg import iteration_summary, krylov, relative_residual
 from app.common.errors import InputError, SolveError
 
 __all__ = ["AMG_FROM", "SOLVERS", "Direct", "LinearSolver", "choose_solver", "solver_report"]
@@ -82,7 +83,6 @@ class LinearSolver:
         self.comm, self.checked, self._residual, self._factored = comm, checked, None, None
         self.iterative, self.iterations, self.presb, self.setup_s = False, [], presb, 0.0
         if solver == "amg":  # CG + AMG (or PRESB): its answers checked on the relative residual
-            from app.algebra.amg import krylov
             self.iterative, self.tolerance = True, rtol
             self.ksp, self.setup_s = krylov(A, rtol, presb)
             return
@@ -190,7 +190,6 @@ class LinearSolver:
         """What an answer is accepted on: the relative residual ||b - A x|| / ||b|| of an
         iterative solve, the componentwise backward error of a direct one."""
         if self.iterative:
-            from app.algebra.amg import relative_residual
             return relative_residual(self.A, b, x, residual)
         return self._backward_error(b, x, residual)
 
@@ -259,8 +258,6 @@ def solver_report(solvers) -> dict:
     every solve (total, max, count; PRESB's inner CG iterations apart) and the set-up
     seconds of the AMG hierarchies, summed over the solvers (the slowest rank's;
     collective)."""
-    from app.algebra.amg import iteration_summary
-
     iterative = [s for s in solvers if s is not None and s.iterative]
     if not iterative:
         return {}

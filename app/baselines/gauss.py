@@ -30,7 +30,8 @@ from app.algebra.decoupled import DecoupledSolve, eliminate_fixed, kron_matrix
 from app.algebra.pencil import Pencil
 from app.algebra.solver import LinearSolver, choose_solver, solver_report
 from app.problems.results import WaveResult
-from app.problems.semidiscrete import SemiDiscrete, march_ode, ode_system, run_stepped_wave
+from app.problems.semidiscrete import SemiDiscrete, ode_system
+from app.problems.stepping import march_ode, run_stepped_wave
 
 __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
 

@@ -17,7 +17,8 @@ from petsc4py import PETSc
 
 from app.problems.results import WaveResult
 from app.algebra.decoupled import eliminate_fixed
-from app.problems.semidiscrete import march_ode, ode_system, run_stepped_wave
+from app.problems.semidiscrete import ode_system
+from app.problems.stepping import march_ode, run_stepped_wave
 from app.algebra.solver import LinearSolver, choose_solver, solver_report
 
 __all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
@@ -148,7 +149,7 @@ class Newmark:
 
 def newmark_ode(problem, dt: float, t_end: float, beta: float = 0.25, gamma: float = 0.5):
     """Integrate an :class:`app.spacetime.ode.Oscillator` on [0, t_end] in steps of dt, the last one
-    shortened to end at t_end (:func:`app.problems.semidiscrete.march_ode`).
+    shortened to end at t_end (:func:`app.problems.stepping.march_ode`).
 
     Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n). Runs on
     every rank alike (the system is small), so no gathering is needed.

@@ -27,7 +27,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from app.checks.guards import side_points, spatial_samples
+from app.checks.stability import _pencil_eigenvalues, critical_omega
 from app.common.errors import SolveError
+from app.problems.results import exact_at
+from app.problems.spatial_mesh import boundary_data
 
 __all__ = ["GROWTH", "WAVE_CAUSE", "check_growth", "data_scale", "ode_data_scale",
            "ode_growth_cause"]
@@ -56,9 +60,6 @@ def _largest(expression, points: dict, t=None) -> float:
 def data_scale(values: dict, t_nodes) -> float:
     """The data's scale S of a wave run (above) from its options, less the exact solution's
     term (the caller's: the exact solution of the run's problem)."""
-    from app.checks.guards import side_points, spatial_samples
-    from app.problems.spatial_mesh import boundary_data
-
     at_nodes = spatial_samples(values)[0]
     t0, t_end = float(t_nodes[0]), float(t_nodes[-1])
     duration = t_end - t0
@@ -86,8 +87,6 @@ def check_growth(values: dict, t_nodes, result, comm, scale=None, cause=WAVE_CAU
     program: :func:`ode_data_scale`); None: the wave run's, :func:`data_scale` and the
     exact solution's term. ``result`` has ``u_final`` and ``v_final`` (and for the wave
     ``exact`` and ``x_levels``)."""
-    from app.problems.results import exact_at
-
     wave = scale is None
     verdict = None
     if wave:
@@ -127,8 +126,6 @@ def ode_growth_cause(problem, degree: int, stability_ratio) -> str:
     lambda M u below 0: exp(sqrt(-lambda) t)), a negative damping (C's symmetric part has
     an eigenvalue below 0: it adds energy), or time elements past PWR's stability limit
     (w_max h above critical_omega(degree), sqrt(12) for degree 1: --allow-unstable)."""
-    from app.checks.stability import _pencil_eigenvalues, critical_omega
-
     M, K, C = (np.atleast_2d(X) for X in (problem.M, problem.K, problem.C))
     causes = []
     lowest = float(_pencil_eigenvalues((M + M.T) / 2, (K + K.T) / 2)[0])

@@ -14,6 +14,19 @@ estimate and the way out. ``--allow-large`` overrides it.
 import numpy as np
 
 from app.common.errors import InputError
+from app.problems.exact import wave_exact_solution
+from app.problems.spatial_mesh import (
+    BOX_SIDES,
+    boundary_data,
+    file_mesh,
+    gauss_cloud,
+    node_cloud,
+    side_clouds,
+    space_dimension,
+)
+from app.problems.wave_problem import SPACE_NAMES, spatial_extent
+from meshes.grading import refined_levels
+from meshes.spacetime import spatial_levels
 
 __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
            "check_wave_size", "gauss_points", "ode_budget", "side_points", "spatial_samples",
@@ -107,9 +120,6 @@ def check_finite(key: str, expression, label: str | None = None, cloud: dict | N
 
 def spatial_nodes(values: dict) -> list:
     """The node coordinates of each spatial direction of a wave run (x, and y in 2D)."""
-    from app.problems.wave_problem import spatial_extent
-    from meshes.spacetime import spatial_levels
-
     return spatial_levels(*spatial_extent(values), values["degree"])
 
 
@@ -118,11 +128,7 @@ def side_points(values: dict) -> dict:
     x = 0 and x = L in one space dimension; in two each side's line of nodes; on a mesh
     file the nodes of each named part with data (paired x and y)."""
     if values.get("mesh") is not None:
-        from app.problems.spatial_mesh import side_clouds
-
         return side_clouds(values)
-    from app.problems.spatial_mesh import BOX_SIDES
-    from app.problems.wave_problem import SPACE_NAMES
 
     nodes = spatial_nodes(values)
     if len(nodes) == 1:
@@ -137,9 +143,6 @@ def side_points(values: dict) -> dict:
 
 def check_wave_data(values: dict, axis) -> None:
     """Every expression of a wave run, finite at its nodes and quadrature points."""
-    from app.problems.exact import wave_exact_solution
-    from app.problems.spatial_mesh import boundary_data
-
     k, data = values["degree"], boundary_data(values)
     at_nodes, everywhere, inner = spatial_samples(values)
     t_nodes, t_levels = axis.nodes, axis.levels(k)
@@ -176,12 +179,8 @@ def spatial_samples(values: dict) -> tuple[dict, dict, dict]:
     """Where the data of a wave run are checked in space, as keyword arguments of
     :func:`check_finite`: the nodes, the nodes and k + 4 Gauss points of every cell, and
     k + 3 Gauss points of every cell (a grid on a box, a cloud on a mesh file)."""
-    from app.problems.wave_problem import SPACE_NAMES, spatial_extent
-
     k = values["degree"]
     if values.get("mesh") is not None:
-        from app.problems.spatial_mesh import gauss_cloud, node_cloud
-
         nodes, gauss = node_cloud(values), gauss_cloud(values, k + 4)
         return ({"cloud": nodes}, {"cloud": {n: np.concatenate([nodes[n], gauss[n]])
                                              for n in nodes}},
@@ -200,8 +199,6 @@ def spatial_samples(values: dict) -> tuple[dict, dict, dict]:
 
 def check_ode_data(problem, nodes, degree: int) -> None:
     """The forces of an ODE run, finite at its time nodes and quadrature points."""
-    from meshes.grading import refined_levels
-
     t = np.concatenate([refined_levels(nodes, degree), gauss_points(nodes, degree + 4)])
     for force in problem.forces:
         if force is not None:
@@ -242,7 +239,6 @@ def wave_budget(values: dict, components: int = 1) -> tuple:
     k = values["degree"]
     positions, elements = values["nx"] * k + 1, values["elements"]
     if values.get("mesh") is not None:  # the P_k (Q_k) nodes of the file's cells
-        from app.problems.spatial_mesh import file_mesh
 
         positions = len(file_mesh(values).lagrange_nodes(k))
     elif values.get("height") is not None:
@@ -278,8 +274,6 @@ def stepping_budget(values: dict, positions: int, axis_bytes: float) -> tuple:
     baselines, --assembly tensor): the spatial factors of its shifts, k^2 times one
     position's bytes (k the degree of PWR or the stages of Gauss-Legendre, 1 for Newmark),
     and the elements' solves; the rates above."""
-    from app.problems.spatial_mesh import space_dimension
-
     d = space_dimension(values)
     k = {"newmark": 1, "gauss": values.get("stages") or values["degree"]}.get(
         values["method"], values["degree"])

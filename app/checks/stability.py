@@ -20,6 +20,7 @@ for a custom form's own w_max (terms it adds unprojected); the force-resolution 
 
 import functools
 
+import basix
 import numpy as np
 
 from app.common.errors import InputError
@@ -28,8 +29,6 @@ from app.common.errors import InputError
 @functools.cache
 def element_pencil(degree: int) -> tuple[np.ndarray, np.ndarray]:
     """Mass and stiffness matrices of one Lagrange element on [0, 1] (equispaced nodes)."""
-    import basix
-
     element = basix.create_element(basix.ElementFamily.P, basix.CellType.interval, degree,
                                    basix.LagrangeVariant.equispaced)
     points, weights = basix.make_quadrature(basix.CellType.interval, 2 * degree)

@@ -7,8 +7,10 @@ and the space-time path where only it runs the run; the report's ``assembly_reas
 condition decided, and the run's dimension and mesh.
 """
 
+from app.adapt.adapt_triangles import check_triangle_blocks
 from app.common.errors import InputError
-from app.problems.spatial_mesh import has_spacetime_mesh
+from app.problems.spatial_mesh import file_mesh, has_spacetime_mesh, space_dimension
+from app.problems.wave_problem import WaveProblem
 
 __all__ = ["check_adapt", "check_tensor"]
 
@@ -17,8 +19,6 @@ def _conditions(values, custom_forms, problem) -> list:
     """(holds, option key, why the space-time path, what --assembly tensor is told) of each
     condition under which the problem does not separate in the tensor path's way (a
     refusal of None: the tensor path runs it too, auto only prefers the space-time path)."""
-    from app.problems.wave_problem import WaveProblem
-
     in_slabs = next((key for key in ("slabs", "slab_length") if values[key] is not None), None)
     return [
         (values["method"] != "pwr", "method", f"--method {values['method']} (not PWR)",
@@ -51,8 +51,6 @@ def _tensor_only(values) -> tuple | None:
     space-time path could run it."""
     in_slabs = values["slabs"] is not None or values["slab_length"] is not None
     if values["mesh"] is not None and not has_spacetime_mesh(values):
-        from app.problems.spatial_mesh import file_mesh
-
         return "mesh", f"the mesh file (--mesh) {values['mesh']!r} has " \
                        f"{file_mesh(values).cell} cells, which the space-time path does not " \
                        "extrude (quadrilaterals only)"
@@ -74,12 +72,8 @@ def _tensor_only(values) -> tuple | None:
 def run_shape(values) -> str:
     """What the run is made on, for ``assembly_reason``: its dimension and its spatial
     mesh (uniform, graded by --adapt, or a mesh file's cells)."""
-    from app.problems.spatial_mesh import space_dimension
-
     dimension = space_dimension(values)
     if values["mesh"] is not None:
-        from app.problems.spatial_mesh import file_mesh
-
         return f"{dimension}D, the {file_mesh(values).cell} cells of {values['mesh']}"
     names = "x" if dimension == 1 else f"({', '.join('xyz'[:dimension])})"
     if values.get("adapt"):
@@ -105,8 +99,6 @@ def check_tensor(values, custom_forms=False, problem=None) -> None:
     the option), except slabs, which the tensor path steps element by element to the same
     numbers. A baseline (``--method newmark|gauss``) with a script's own forms or problem
     is refused: it would solve the built-in wave instead."""
-    from app.problems.wave_problem import WaveProblem
-
     asked = values["assembly"]
     if values["method"] != "pwr" and (custom_forms or problem not in (None, WaveProblem)):
         raise InputError("method", f"--method {values['method']} steps the built-in scalar "
@@ -178,9 +170,6 @@ def check_adapt(values, custom_forms=False, problem=None) -> None:
     transfer or the space-time path; on the space-time path with a script's own forms or
     problem or a hand-off other than the weak one. Settle the transfer
     (``--adapt-transfer``: L2 projection in 1D, interpolation in 2D unless asked)."""
-    from app.adapt.adapt_triangles import check_triangle_blocks
-    from app.problems.wave_problem import WaveProblem
-
     spacetime = values["assembly"] == "spacetime"
     planar = values["height"] is not None and values["depth"] is None and \
         values["mesh"] is None

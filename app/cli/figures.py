@@ -13,7 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from app.baselines.newmark import hermite
+from app.cli import oscillator_run, wave_run
 from app.common.errors import InputError
+from app.io.output import write_csv
+from app.io.plots import plot_panels
 
 ROOT = Path(__file__).resolve().parents[2]
 PROG = "/usr/bin/python3 -m app.figures"
@@ -42,9 +46,6 @@ FIGURES = {
 
 def oscillator_panel(panel):
     """Curves of one panel: each scene's PWR solution, then exact and baseline once."""
-    from app.cli import oscillator_run
-    from app.baselines.newmark import hermite
-
     curves = []
     for scene, label in panel:
         values, _, results = oscillator_run.execute(["--scene", scene, "--quiet"])
@@ -66,13 +67,8 @@ def oscillator_panel(panel):
 
 def make(name, out):
     """Write out/NAME.png and out/NAME.csv."""
-    from app.io.output import write_csv
-    from app.io.plots import plot_panels
-
     title, panels = FIGURES[name]
     if isinstance(panels, str):  # a wave scene: its own picture and final profile
-        from app.cli import wave_run
-
         wave_run.main(["--scene", panels, "--quiet", "--overwrite", "--plot", out / f"{name}.png",
                    "--final-csv", out / f"{name}.csv"])
         return

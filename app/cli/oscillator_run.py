@@ -10,11 +10,28 @@ enters as a penalty at the final time (paper eq. 7).
 """
 
 import sys
+import time
 
 import numpy as np
 
-from app.common.errors import SMALLEST, InputError
-from app.inputs.options import Option, resolve, run_program
+from app.checks.growth import check_ode_growth
+from app.checks.guards import check_ode_data, check_ode_dofs, check_size, ode_budget
+from app.checks.stability import (
+    check_force_resolution,
+    check_newmark,
+    check_stability,
+    ode_max_frequency,
+)
+from app.common.errors import SMALLEST, InputError, SolveError
+from app.common.launch import ranks_on_this_machine
+from app.common.timing import Phases, warn_initial_velocity
+from app.inputs.expression_tree import GeneratorTooLarge
+from app.inputs.options import Option, convert, load_scene, resolve
+from app.io.output import RunFiles, write_csv, write_report
+from app.io.output_checks import check_run_files
+from app.io.plots import plot_time_history
+from app.problems.exact import free_vibration_period, linear_ode_solution
+from meshes.grading import small_first_element, time_nodes
 
 PROG = "/usr/bin/python3 -m app.oscillator"
 
@@ -79,8 +96,8 @@ SYSTEM_KEYS = ("m", "c", "k", "u0", "v0", "force")
 
 def build_problem(values):
     """The Oscillator of the resolved options (a --system file replaces m, c, k, u0, v0, force)."""
+    # deferred: loads MPI
     from app.spacetime.ode import Oscillator
-    from app.inputs.options import convert, load_scene
 
     data = {key: values[key] for key in SYSTEM_KEYS}
     if values["system"] is not None:
@@ -126,16 +143,6 @@ def check(values, comm_size=1, ranks_here=1):
     Returns (problem, time nodes, stability ratio: None with --stabilization projection).
     A stabilized run given no first element gets h^2/T (docs/method.md).
     """
-    from app.checks.guards import check_ode_data, check_ode_dofs, check_size, ode_budget
-    from app.io.output_checks import check_run_files
-    from app.checks.stability import (
-        check_force_resolution,
-        check_newmark,
-        check_stability,
-        ode_max_frequency,
-    )
-    from meshes.grading import small_first_element, time_nodes
-
     problem = build_problem(values)
     check_ode_dofs(problem.n, values["allow_large"], "system" if values["system"] else "m")
     check_size(ode_budget(values, problem.n), ranks_here, comm_size, values["allow_large"])
@@ -178,11 +185,9 @@ FINE = np.linspace(0.0, 1.0, 41)  # reference points per element for errors, per
 
 def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     """Solve, measure against the exact solution, run the baseline; returns the results."""
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import DOLFINX_VERSION
-    from app.problems.exact import free_vibration_period, linear_ode_solution
-    from app.inputs.expression_tree import GeneratorTooLarge
     from app.spacetime.ode import period_ratio, solve_oscillator
-    from app.common.timing import Phases
 
     timings = Phases(comm, echo=not values["quiet"])
     degree, eps = values["degree"], values["eps"]
@@ -192,7 +197,6 @@ def solve_and_measure(values, problem, nodes, stability_ratio, comm):
     solution = solve_oscillator(problem, nodes, degree, eps, values["penalty"], comm,
                                 values["solver"], values["petsc_option"], timings,
                                 values["stabilization"])
-    from app.checks.growth import check_ode_growth
 
     check_ode_growth(values, nodes, problem, degree, stability_ratio, solution.end_state(),
                      comm)
@@ -257,10 +261,12 @@ def _errors(solution, exact, fine, at_nodes, t_end) -> dict:
 def run_baseline(values, method, problem, t_end, exact, period, report):
     """A time-stepping baseline (newmark or gauss) on the same problem; adds its block of
     figures to the report under its name and returns its (t, u, v) at the steps."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
     from app.baselines.newmark import hermite
     from app.spacetime.ode import period_ratio
 
     if method == "newmark":
+        # deferred: loads DOLFINx, UFL, PETSc, MPI
         from app.baselines.newmark import newmark_ode
 
         dt = values["newmark_dt"]
@@ -268,16 +274,15 @@ def run_baseline(values, method, problem, t_end, exact, period, report):
                               values["newmark_gamma"])
         summary = {"dt": dt, "beta": values["newmark_beta"], "gamma": values["newmark_gamma"]}
     else:
+        # deferred: loads DOLFINx, UFL, PETSc, MPI
         from app.baselines.gauss import gauss_ode
 
         dt, stages = values["gauss_dt"], values["gauss_stages"] or values["degree"]
         t, u, v = gauss_ode(problem, dt, t_end, stages)
         summary = {"dt": dt, "stages": stages}
     if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
-        from app.common.errors import SolveError
-
         raise SolveError(f"the {method} solution has NaN or infinite entries")
-    # steps of dt, the last one shortened to end at t_end (app.problems.semidiscrete.march_ode)
+    # steps of dt, the last one shortened to end at t_end (app.problems.stepping.march_ode)
     summary.update({"steps": len(t) - 1, "last_step": float(t[-1] - t[-2]),
                     "t_last": float(t[-1]), "u_last": _plain(u[-1]), "v_last": _plain(v[-1])})
     if exact is not None:
@@ -295,10 +300,6 @@ def run_baseline(values, method, problem, t_end, exact, period, report):
 def write_outputs(values, problem, results, comm):
     """CSV, PNG and JSON, written by rank 0 into the staging folder, then put in place
     together (:class:`app.io.output.RunFiles`)."""
-    import time
-
-    from app.io.output import write_csv, write_report
-
     timings, report, exact = results["timings"], results["report"], results["exact"]
     start = time.perf_counter()
     with timings("output"):
@@ -323,13 +324,12 @@ def write_outputs(values, problem, results, comm):
 
 def plot(values, results, path):
     """The paper-style time history: PWR, its nodes, exact and the Newmark baseline."""
-    from app.io.plots import plot_time_history
-
     t_fine, u_fine = results["fine"]
     exact = results["exact"]
     exact_curve = (t_fine, exact(t_fine)[0]) if exact is not None else None
     newmark = None
     if results["baseline"] is not None:
+        # deferred: loads DOLFINx, UFL, PETSc, MPI
         from app.baselines.newmark import hermite
 
         trapezoidal = values["newmark_beta"] == 0.25 and values["newmark_gamma"] == 0.5
@@ -353,14 +353,14 @@ def _plain(x):
 def execute(argv):
     """Resolve, check and solve, writing nothing; returns (values, problem, results)."""
     values = resolve(OPTIONS, [str(a) for a in argv], PROG, __doc__, "oscillator")
+    # deferred: loads MPI
     from mpi4py import MPI  # after --help: starting MPI takes a third of a second
 
     comm = MPI.COMM_WORLD
-    from app.common.launch import ranks_on_this_machine
 
     problem, nodes, ratio = check(values, comm.size, ranks_on_this_machine(comm))
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
     from app.common.compat import quiet_logging  # DOLFINx is imported from here on
-    from app.io.output import RunFiles
     from app.spacetime.system import release_petsc_garbage
 
     quiet_logging()
@@ -375,11 +375,11 @@ def execute(argv):
 
 def main(argv=None):
     values, problem, results = execute(sys.argv[1:] if argv is None else argv)
+    # deferred: loads MPI
     from mpi4py import MPI
 
     with results["files"].removed_on_failure(), results["files"].writing():
         write_outputs(values, problem, results, MPI.COMM_WORLD)
-    from app.common.timing import warn_initial_velocity
 
     report, timings = results["report"], results["timings"]
     timings.summary()

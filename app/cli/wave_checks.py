@@ -5,10 +5,31 @@ Each refusal is an :class:`app.common.errors.InputError` naming its option (a on
 and exit code 2 on the command line).
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 
+from app.checks.guards import side_points, spatial_samples
+from app.checks.stability import check_newmark, check_stability, wave_frequency_bound
+from app.cli.wave_options import (
+    OPTIONS,
+    STEPPERS,
+    element_sizes,
+    first_element,
+    output_files,
+    slab_mode,
+)
 from app.common.errors import InputError
-from app.cli.wave_options import OPTIONS, STEPPERS, element_sizes, first_element, slab_mode
+from app.io.output_checks import check_run_files
+from app.problems.spatial_mesh import (
+    boundary_data,
+    cell_count,
+    check_mesh_options,
+    file_mesh,
+    frequency_bound,
+)
+from app.checks.form_frequency import check_w_max, element_frequency
+from app.problems.wave_problem import WaveProblem, problem_forms, spacetime_problem
 
 
 def check(values, axis, comm_size=1, w_max=None):
@@ -19,11 +40,6 @@ def check(values, axis, comm_size=1, w_max=None):
     built-in form for custom forms that change it; it keeps its limit under
     ``--stabilization projection``, which lifts the built-in form's (stability_ratio None).
     """
-    from app.io.output_checks import check_run_files
-    from app.problems.spatial_mesh import boundary_data
-    from app.checks.stability import check_newmark
-    from app.cli.wave_output import output_files
-
     if values["mesh"] is None:
         element_sizes(values)  # refuses cells too small for 1/h^2 on every path
     check_sides(values, axis)
@@ -47,7 +63,6 @@ def check(values, axis, comm_size=1, w_max=None):
         raise InputError("solver_rtol", "must be below 1")
     if values["stages"] is not None and values["method"] != "gauss":
         raise InputError("stages", "is for --method gauss")
-    from app.problems.spatial_mesh import cell_count
 
     stepping = values["method"] in STEPPERS or values.get("assembly") == "tensor"
     cells = cell_count(values) * (1 if stepping else axis.elements)
@@ -73,9 +88,6 @@ def guard_frequency(w_max, variant, values, t_nodes, comm, custom_forms: bool):
     """The ``w_max`` the guard takes: a script's own (refused unless a function), for a
     script's forms or problem without one on plain PWR the bound of its own form ``a``
     (:class:`FormFrequency`; not --alpha's), else None (the built-in form's bound)."""
-    from app.problems.user_forms import check_w_max
-    from app.problems.wave_problem import WaveProblem
-
     check_w_max(w_max)
     if w_max is None and (custom_forms or variant.problem is not WaveProblem) and \
             values["method"] == "pwr" and values["stabilization"] == "none":
@@ -85,7 +97,7 @@ def guard_frequency(w_max, variant, values, t_nodes, comm, custom_forms: bool):
 
 class FormFrequency:
     """w_max of a script's forms as ``w_max(values)``, for the guard when the script gives
-    none: the element bound of its form ``a`` (:func:`app.problems.user_forms.element_frequency`) on
+    none: the element bound of its form ``a`` (:func:`app.checks.form_frequency.element_frequency`) on
     the broken space of one time element, the run's largest, computed on the first call
     (collective)."""
 
@@ -96,9 +108,6 @@ class FormFrequency:
 
     def __call__(self, values) -> float:
         if self.value is None:
-            from app.problems.user_forms import element_frequency
-            from app.problems.wave_problem import problem_forms, spacetime_problem
-
             start, h = float(self.t_nodes[0]), float(np.diff(self.t_nodes).max())
             problem = spacetime_problem(values, self.comm, np.array([start, start + h]),
                                         self.variant, discontinuous=True)[0]
@@ -109,8 +118,6 @@ class FormFrequency:
 def check_dimension(values):
     """--height and --ny, --depth and --nz together, --mesh and --boundary
     (app/problems/spatial_mesh.py); the sides, methods and outputs of each dimension."""
-    from app.problems.spatial_mesh import check_mesh_options
-
     check_mesh_options(values)
     if values["depth"] is None:
         if values["nz"] is not None:
@@ -120,8 +127,6 @@ def check_dimension(values):
                 raise InputError(key, "is a side of the box: three space dimensions need "
                                       "--depth and --nz")
     if values["mesh"] is not None:
-        from app.problems.spatial_mesh import file_mesh
-
         cell = file_mesh(values).cell
         if cell != "quadrilateral" and values["method"] == "pwr" and \
                 values["assembly"] == "spacetime":
@@ -165,9 +170,6 @@ def check_sides(values, axis):
     """Dirichlet sides whose data at t = t0 meet u0 at the nodes of the side, to
     COMPATIBILITY of the data's scale (the largest |u0| at the nodes and |data| on the
     sides at t0): a smaller mismatch is taken (the side's data hold at its nodes)."""
-    from app.checks.guards import side_points
-    from app.problems.spatial_mesh import boundary_data
-
     if values.get("restart") or values.get("u0_file"):
         return  # u0 from a file: its nodes are the DOFs', whose fixed values the data set
     u0, t0, data = values["u0"], axis.nodes[0], boundary_data(values)
@@ -204,8 +206,6 @@ def check_sides(values, axis):
 def data_scale(values) -> float:
     """The largest |u0| at the spatial nodes: a mesh file's nodes, or the grid of node lines
     of the interval, rectangle or box (one plane of it at a time)."""
-    from app.checks.guards import spatial_samples
-
     u0, nodes = values["u0"], spatial_samples(values)[0]
     if "cloud" in nodes:
         return float(np.abs(u0.evaluate(**nodes["cloud"])).max(initial=0.0))
@@ -222,12 +222,8 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
     custom form, the largest element eigenvalue of a mesh file's cells, or c_k a
     sqrt(sum h^-2) on the interval, the rectangle and the box (exact for their tensor-product
     elements)."""
-    from app.checks.stability import wave_frequency_bound
-
     degree = values["degree"]
     if values["mesh"] is not None:
-        from app.problems.spatial_mesh import file_mesh, frequency_bound
-
         spatial = file_mesh(values)
         bound = frequency_bound(spatial, degree, values["alpha"]) if w_max is None \
             else w_max(values)
@@ -250,10 +246,6 @@ def fine_triangles_frequency(degree: int, alpha: float, h_x: float, h_y: float) 
     """w_max of P_k on the triangles of --adapt's graded meshes: the element bound of the
     fine grid's right triangles (legs h_x, h_y), which every graded triangle is, or larger
     (app/adapt/adapt_triangles.py); 8-22 % above Q_k's on the same grid."""
-    from types import SimpleNamespace
-
-    from app.problems.spatial_mesh import frequency_bound
-
     # what frequency_bound reads of a mesh file, the cells in DOLFINx's order already (a
     # SpatialMesh would import gmsh for the order: 0.8 s)
     fine = SimpleNamespace(cell="triangle", points=np.array([[0.0, 0.0], [h_x, 0.0],
@@ -270,8 +262,6 @@ def _own(w_max) -> str:
 
 def stability_figures(values, axis, w_max=None):
     """The guard of a PWR run (refuses an unstable time axis) and the figures it reports."""
-    from app.checks.stability import check_stability
-
     degree = values["degree"]
     bound, where = spatial_frequency(values, w_max)
     stabilization = values["stabilization"]

@@ -8,6 +8,7 @@ each stays small; scripts with their own forms (examples/) read the element size
 from app.common.errors import SMALLEST, InputError
 from app.inputs.options import Option
 from app.problems.spatial_mesh import space_dimension
+from meshes.grading import TimeAxis, slab_nodes, small_first_element, time_nodes
 
 PROG = "/usr/bin/python3 -m app.wave"
 STEPPERS = ("newmark", "gauss")  # the time-stepping baselines
@@ -206,8 +207,6 @@ def first_element(values):
 
     Without a small first element the stabilized method imposes the initial velocity badly.
     """
-    from meshes.grading import small_first_element
-
     if values["dt_first"] is not None or values.get("restart"):
         return values["dt_first"]  # a restart has no penalized first element to shorten
     if values["stabilization"] == "projection":
@@ -218,8 +217,6 @@ def first_element(values):
 
 def build_time_axis(values):
     """The run's time axis (and its slabs) from the options: made once, handed down."""
-    from meshes.grading import TimeAxis, slab_nodes, time_nodes
-
     nodes = time_nodes(values["t_end"], values["elements"], first_element(values),
                        values["dt_second"], values["dt_last"], values.get("t_start", 0.0))
     if values["slabs"] is not None and values["slab_length"] is not None:
@@ -257,3 +254,14 @@ def element_sizes(values):
                                   f"{SMALLEST:g}: 1/h^2 leaves the double range; use fewer "
                                   f"or a larger --{side}")
     return sizes
+
+
+def output_files(values):
+    """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
+    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx", "probe_csv",
+                                            "energy", "checkpoint") if values.get(key)}
+    if values["xdmf"]:  # in slabs too: the field written slab by slab (app/io/series.py)
+        stem = values["xdmf"][:-len(".xdmf")]
+        files["xdmf"] = [stem + ".h5", values["xdmf"]] if values.get("adapt") else \
+            [stem + ".h5", values["xdmf"], stem + "-series.h5", stem + "-series.xdmf"]
+    return files

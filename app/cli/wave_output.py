@@ -6,32 +6,29 @@ The outputs take a :class:`app.problems.results.WaveResult`, whichever method ma
 """
 
 
+import time
+
 import numpy as np
 
-from app.problems.results import WaveResult, stability_note
-from app.cli.wave_options import slab_mode
+from app.adapt.adapt_triangles import block_grid
+from app.cli.wave_options import output_files, slab_mode
+from app.io.output import write_csv, write_json, write_report
+from app.io.plots import plot_mesh_density, plot_snapshots, plot_spacetime, plot_triangles
+from app.io.series import SeriesWriter
+from app.problems.results import WaveResult, exact_at, stability_note
+from app.problems.spatial_mesh import file_mesh
+from app.problems.wave_problem import spatial_extent
+from meshes.mesh_file import extrude_file_mesh, point_keys
+from meshes.spacetime import create_spacetime_mesh, spatial_levels
 
-__all__ = ["output_files", "refined_field", "run_slabs_writing_series", "series_mesh",
-           "run_tensor_writing_series", "write_level_files", "write_outputs"]
-
-
-def output_files(values):
-    """Every file the run would write, by option key (XDMF: HDF5 first, XDMF last)."""
-    files = {key: [values[key]] for key in ("final_csv", "json", "plot", "vtx", "probe_csv",
-                                            "energy", "checkpoint") if values.get(key)}
-    if values["xdmf"]:  # in slabs too: the field written slab by slab (app/io/series.py)
-        stem = values["xdmf"][:-len(".xdmf")]
-        files["xdmf"] = [stem + ".h5", values["xdmf"]] if values.get("adapt") else \
-            [stem + ".h5", values["xdmf"], stem + "-series.h5", stem + "-series.xdmf"]
-    return files
+__all__ = ["refined_field", "series_mesh", "series_writer", "write_level_files",
+           "write_outputs"]
 
 
 def series_writer(values, comm, files):
     """The u(x) series' writer of a run that writes it as it goes, and in slabs (where the
     whole field is never in memory at once) the space-time field's too (staged); with
     --adapt the series on its changing meshes is FILE.xdmf itself."""
-    from app.io.series import SeriesWriter
-
     names = output_files(values)["xdmf"]
     if values.get("adapt"):  # FILE.xdmf is the series, a mesh per graded slab
         return SeriesWriter(files.stage(names[1]), series_mesh(values), comm)
@@ -42,16 +39,13 @@ def series_writer(values, comm, files):
 def write_outputs(values, result: WaveResult, comm):
     """XDMF and VTX (all ranks), then CSV, PNG and JSON (rank 0), into the run's staging
     folders, then all of them in place together (:meth:`app.io.output.RunFiles.commit`)."""
-    import time
-
-    from app.io.output import write_report
-
     timings, report, files = result.timings, result.report, result.files
     start = time.perf_counter()
     with timings("output"):
         if values["xdmf"] and result.grid is not None:
             write_xdmf(values, result.grid, comm, files, series=not result.series_written)
         if values["vtx"]:
+            # deferred: loads DOLFINx, UFL, MPI
             from app.common.compat import write_vtx
 
             write_vtx(files.stage(values["vtx"]), result.solution if result.solution is not
@@ -72,8 +66,6 @@ def write_final_csv(path, result: WaveResult):
     """x,u,v (2D: x,y,u,v; 3D: x,y,z,u,v) at t = T, one row per position; a vector unknown
     has a column per component (x,y,ux,uy,vx,vy). Positions run x fastest, then y, then z:
     sorted by z, then y, then x."""
-    from app.io.output import write_csv
-
     space = ["x"] if result.x_levels.ndim == 1 else list("xyz"[:result.x_levels.shape[1]])
     u = result.u_final[0]
     fields = ["u", "v"] if u.ndim == 1 else \
@@ -85,8 +77,8 @@ def write_final_csv(path, result: WaveResult):
 def write_level_files(values, result: WaveResult, files):
     """--probe-csv (t, then u at each point), --energy (t, kinetic, potential, energy) at
     every time level, and --checkpoint (the state at T that --restart continues)."""
+    # deferred: loads MPI
     from app.problems.monitor import probe_label
-    from app.io.output import write_csv, write_json
 
     found = result.monitored or {}
     times = found.get("times")
@@ -99,6 +91,7 @@ def write_level_files(values, result: WaveResult, files):
         write_csv(files.stage(values["energy"]), ["t", "kinetic", "potential", "energy"],
                   np.column_stack([times, energy, energy.sum(axis=1)]).tolist())
     if values.get("checkpoint"):
+        # deferred: loads MPI
         from app.io.state_files import checkpoint_data
 
         write_json(files.stage(values["checkpoint"]), checkpoint_data(
@@ -109,9 +102,8 @@ def write_level_files(values, result: WaveResult, files):
 def write_xdmf(values, grid, comm, files, series=True):
     """The field on a refined Q1 mesh (every Q_k node a vertex) and, with ``series``, u(x)
     as a time series, into the run's staging folder (the HDF5 files beside their XDMF)."""
+    # deferred: loads DOLFINx, UFL, MPI
     from dolfinx.io import XDMFFile
-
-    from app.io.series import SeriesWriter
 
     names = output_files(values)["xdmf"]
     u1 = refined_field(values, grid, comm)
@@ -126,13 +118,11 @@ def write_xdmf(values, grid, comm, files, series=True):
 def refined_field(values, grid, comm):
     """The grid's field as a Q1 function on the space-time mesh through every Q_k node
     (the spatial mesh refined k times a cell, extruded through the grid's time levels)."""
-    from app.common.compat import function_space, lagrange_element
-    from app.problems.wave_problem import spatial_extent
-    from meshes.spacetime import create_spacetime_mesh
+    # deferred: loads DOLFINx, UFL, MPI
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     if values.get("mesh") is not None:  # the file's mesh through every Q_k node, extruded
-        from app.problems.spatial_mesh import file_mesh
-        from meshes.mesh_file import extrude_file_mesh
 
         mesh = extrude_file_mesh(comm, file_mesh(values), grid.t_levels, [],
                                  values["degree"])[0]
@@ -146,6 +136,7 @@ def refined_field(values, grid, comm):
 
 def nodal_function(V, grid):
     """A Q1 function on a mesh whose vertices are grid points, filled from the grid."""
+    # deferred: loads DOLFINx, UFL, MPI
     from dolfinx import fem
 
     owned = V.dofmap.index_map.size_local
@@ -160,20 +151,13 @@ def plot(values, result: WaveResult, path):
     """The picture of a run (rank 0): in one space dimension u over (x, t) as the paper's
     figure 8 and the final profile; on a rectangle snapshots of u(x, y) and, with an exact
     solution, u and the error at T (:func:`snapshot_panels`)."""
-    from app.io.plots import plot_snapshots, plot_spacetime
-
     exact, x = result.exact, result.x_levels
     if result.meshes is not None:  # --adapt: the mesh density over (x, t)
-        from app.io.plots import plot_mesh_density
-        from app.problems.results import exact_at
-
         if x.ndim == 1:
             label = "cells a unit length (1/h)"
             bands = [(start, end, vertices, 1.0 / np.diff(vertices))
                      for start, end, vertices in result.meshes]
         else:  # the blocks' columns: how much of the height is fine
-            from app.adapt.adapt_triangles import block_grid
-
             label, edges = "fine share of the height (fine blocks / blocks)", \
                 block_grid(values)[0]
             bands = [(start, end, edges, marked.mean(axis=0))
@@ -188,8 +172,6 @@ def plot(values, result: WaveResult, path):
         " x ".join(str(values[key]) for key in ("nx", "ny") if values[key] is not None)
     space = f"Q{values['degree']}"
     if values["mesh"] is not None:
-        from app.problems.spatial_mesh import file_mesh
-
         space = file_mesh(values).space(values["degree"])
     title = (f"{values['scene'] or 'wave'}: {space}, {cells} x "
              f"{report['elements']} elements{slabs}, {stability_note(report)}")
@@ -208,11 +190,6 @@ def plot_mesh_file(values, result: WaveResult, path, title):
     """u_h at T on a plane mesh file, drawn on triangles through its nodes (a
     quadrilateral's refined Q1 cells cut in two, a triangle's vertices), and with an exact
     solution u and the error u_h - u at T: the values at those nodes (rank 0)."""
-    from app.io.plots import plot_triangles
-    from app.problems.results import exact_at
-    from app.problems.spatial_mesh import file_mesh
-    from meshes.mesh_file import point_keys
-
     spatial, k = file_mesh(values), values["degree"]
     points, cells = spatial.refined(k) if spatial.cell == "quadrilateral" else \
         (spatial.points, spatial.cells)
@@ -239,8 +216,6 @@ def snapshot_panels(result: WaveResult) -> list:
     u_h at each plotted time level, its DOF values as they are; with an exact solution also
     u at T and the error u_h - u at T (its own scale) at the same nodes.
     """
-    from app.problems.results import exact_at
-
     t, field = result.plot_field
     points = result.x_levels
     shape = (-1, int(np.count_nonzero(points[:, 1] == points[0, 1])))
@@ -253,46 +228,11 @@ def snapshot_panels(result: WaveResult) -> list:
     return panels
 
 
-def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResult:
-    """The tensor run (app/tensor/tensor_wave.py) or an adaptive run on either engine
-    (app/adapt/adapt.py), its u(x) series written element by element (slab by slab) (staged)
-    through the one series writer."""
-    from contextlib import nullcontext
-
-    from app.tensor.tensor_wave import run_tensor_wave
-
-    writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
-    with writer as series:
-        if values["adapt"]:
-            from app.adapt.adapt import run_adaptive_wave
-
-            return run_adaptive_wave(values, axis, comm, stability, series)
-        return run_tensor_wave(values, axis, comm, stability, series)
-
-
-def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
-    """The slab solve (app/spacetime/slabs.py), its u(x) series written slab by slab (staged)."""
-    from app.spacetime.slabs import run_slabs
-
-    if not values["xdmf"]:
-        return run_slabs(values, axis, stability, comm, variant)
-    with series_writer(values, comm, files) as series:
-        # a later slab's first level is the previous slab's last
-        return run_slabs(values, axis, stability, comm, variant,
-                         on_slab=lambda index, grid:
-                         series.write(grid, first_level=0 if index == 0 else 1))
-
-
 def series_mesh(values) -> tuple[np.ndarray, np.ndarray]:
     """(points (n, 2), cells) of the series' mesh: a vertex at every spatial Q_k node;
     intervals (a 0 for y) in one space dimension, counter-clockwise quadrilaterals on a
     rectangle (points x fastest, then y) or a mesh file (its refined Q1 mesh)."""
-    from app.problems.wave_problem import spatial_extent
-    from meshes.spacetime import spatial_levels
-
     if values.get("mesh") is not None:
-        from app.problems.spatial_mesh import file_mesh
-
         points, cells = file_mesh(values).refined(values["degree"])
         return np.asarray(points, dtype=float)[:, :2], np.asarray(cells, dtype=np.int64)
     lines = spatial_levels(*spatial_extent(values), values["degree"])

@@ -16,15 +16,45 @@ baseline (app/baselines/newmark.py, app/baselines/gauss.py), then the outputs (a
 axis that would blow up is refused before anything is assembled.
 """
 
+import difflib
 import sys
 from dataclasses import dataclass
 
 import numpy as np
+from mpi4py import MPI
 
+from app.adapt.adapt import run_adaptive_wave
+from app.baselines.gauss import run_gauss_wave
+from app.baselines.newmark import run_newmark_wave
+from app.checks.growth import check_growth
+from app.checks.guards import check_wave_data, check_wave_size
+from app.cli.assembly_choice import check_tensor
+from app.cli.wave_checks import check, check_dimension, guard_frequency
+from app.cli.wave_options import (
+    OPTIONS,
+    PROG,
+    build_time_axis,
+    element_sizes,
+    expression_variables,
+    output_files,
+)
+from app.cli.wave_output import series_writer, write_outputs
+from app.common.compat import DOLFINX_VERSION, HAS_VTX, lagrange_element, quiet_logging
 from app.common.errors import InputError
-from app.inputs.options import resolve, run_program
-from app.cli.wave_checks import check, check_dimension
-from app.cli.wave_options import OPTIONS, PROG, build_time_axis, element_sizes, expression_variables
+from app.common.jit import function_space
+from app.common.launch import ranks_on_this_machine
+from app.common.timing import warn_initial_velocity
+from app.inputs.options import resolve
+from app.io.output import RunFiles
+from app.io.state_files import check_state_inputs, on_owned
+from app.problems.monitor import check_level_outputs, function_of, is_stepped, spacetime_probes
+from app.problems.semidiscrete import spatial_domain
+from app.problems.spatial_mesh import space_dimension
+from app.problems.wave_problem import Variant, WaveProblem
+from app.spacetime.slabs import run_slabs
+from app.spacetime.system import release_petsc_garbage
+from app.spacetime.whole_domain import run_whole_domain
+from app.tensor.tensor_wave import assembly_keys
 
 __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
            "element_sizes", "execute", "main", "solve"]
@@ -33,27 +63,16 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
-    from app.cli.wave_checks import guard_frequency
-    from app.problems.wave_problem import Variant, WaveProblem
-
     variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
     check_dimension(values)
     variant.problem.check(values)
-    from app.cli.assembly_choice import check_tensor
 
     check_tensor(values, forms is not None, variant.problem)
-    from app.problems.monitor import check_level_outputs, is_stepped
-    from app.problems.spatial_mesh import space_dimension
-    from app.io.state_files import check_state_inputs
 
     check_level_outputs(values, space_dimension(values))
     check_state_inputs(values, space_dimension(values), is_stepped(values))
-    from mpi4py import MPI  # after --help: starting MPI takes a third of a second
-
-    from app.checks.guards import check_wave_data, check_wave_size
-    from app.common.launch import ranks_on_this_machine
 
     comm = MPI.COMM_WORLD
     dimension = 1 if values["height"] is None and values["mesh"] is None else 2
@@ -63,17 +82,13 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
-    from app.common.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging  # imports DOLFINx
 
     quiet_logging()
-    from app.spacetime.system import release_petsc_garbage
 
     release_petsc_garbage(comm)  # what earlier runs in this process left
     if values["vtx"] and not HAS_VTX:
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
-    from app.io.output import RunFiles
-    from app.cli.wave_output import output_files
 
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
@@ -82,8 +97,6 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
         if values["restart"]:
             result.report["restarted_at"] = values["t_start"]
         if values["method"] == "pwr":
-            from app.tensor.tensor_wave import assembly_keys
-
             result.report.update(assembly_keys(values))
     result.files = files
     return values, result
@@ -95,8 +108,6 @@ def _spacetime_levels(values, axis, result) -> None:
         return
     result.levels = axis.levels(values["degree"])
     if result.solution is not None and len(values["probe_points"]):
-        from app.problems.monitor import spacetime_probes
-
         result.monitored = {"times": result.levels, "probes": spacetime_probes(
             result.solution, values["probe_points"], result.levels)}
 
@@ -104,8 +115,6 @@ def _spacetime_levels(values, axis, result) -> None:
 def _run(values, axis, stability, comm, variant, files):
     """The run of the chosen method, its answer checked for growth (app/checks/growth.py: a run
     that blew up ends with exit 1)."""
-    from app.checks.growth import check_growth
-
     result = _run_method(values, axis, stability, comm, variant, files)
     check_growth(values, axis.nodes, result, comm)
     return result
@@ -115,22 +124,14 @@ def _run_method(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     if values["method"] == "newmark":
-        from app.baselines.newmark import run_newmark_wave
-
         return run_newmark_wave(values, axis, comm)
     if values["method"] == "gauss":
-        from app.baselines.gauss import run_gauss_wave
-
         return run_gauss_wave(values, axis, comm)
     if values["assembly"] == "tensor" or values.get("adapt"):  # --adapt: either engine
-        from app.cli.wave_output import run_tensor_writing_series
 
         return run_tensor_writing_series(values, axis, stability, comm, files)
     if axis.slabs is None:
-        from app.spacetime.whole_domain import run_whole_domain
-
         return run_whole_domain(values, axis, stability, comm, variant)
-    from app.cli.wave_output import run_slabs_writing_series
 
     return run_slabs_writing_series(values, axis, stability, comm, variant, files)
 
@@ -162,8 +163,6 @@ def arguments(argv=None, **keywords) -> list:
     words = [str(a) for a in (argv or ())]
     for key, value in keywords.items():
         if key not in table:
-            import difflib
-
             close = difflib.get_close_matches(key, sorted(table), n=1)
             raise InputError(key, "unknown option" + (f"; did you mean {close[0]!r}?"
                                                       if close else ""))
@@ -184,8 +183,6 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     together if you like. Outputs asked for are written as the command line writes them;
     a bad option raises :class:`app.common.errors.InputError` (a ValueError naming the option).
     ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
-    from mpi4py import MPI
-
     values, result = _run_and_write(arguments(argv, **keywords), forms, w_max, problem,
                                     options)
     found = result.monitored or {}
@@ -198,10 +195,6 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
 def _run_and_write(argv, forms, w_max, problem, options):
     """The run and its outputs, as the command line makes them: (values, WaveResult)."""
     values, result = execute(argv, forms, w_max, problem, options)
-    from mpi4py import MPI
-
-    from app.common.timing import warn_initial_velocity
-    from app.cli.wave_output import write_outputs
 
     with result.files.removed_on_failure(), result.files.writing():
         write_outputs(values, result, MPI.COMM_WORLD)
@@ -218,11 +211,6 @@ def _run_and_write(argv, forms, w_max, problem, options):
 def _functions_at_end(values, result, comm) -> None:
     """u and v at T of the space-time path as Functions on the spatial space (the final
     profile put on its DOFs by position); none for a vector-valued problem."""
-    from app.common.compat import function_space, lagrange_element
-    from app.problems.monitor import function_of
-    from app.problems.semidiscrete import spatial_domain
-    from app.io.state_files import on_owned
-
     final = comm.bcast(None if comm.rank else (result.x_levels, result.u_final[0],
                                                result.v_final))
     if final[1].ndim > 1:
@@ -257,3 +245,25 @@ def error_line(report) -> str:
     return (f"at t = T over the nodes: max |u_h - u| {report['max_error_final']:.3e}"
             f"{relative('relative_error_final')}{v}; space-time L2 ||u_h - u|| "
             f"{report['l2_error']:.3e} (absolute)")
+
+
+def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResult:
+    """The tensor run (app/tensor/tensor_wave.py) or an adaptive run on either engine
+    (app/adapt/adapt.py), its u(x) series written element by element (slab by slab) (staged)
+    through the one series writer."""
+    writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
+    with writer as series:
+        if values["adapt"]:
+            return run_adaptive_wave(values, axis, comm, stability, series)
+        return run_tensor_wave(values, axis, comm, stability, series)
+
+
+def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
+    """The slab solve (app/spacetime/slabs.py), its u(x) series written slab by slab (staged)."""
+    if not values["xdmf"]:
+        return run_slabs(values, axis, stability, comm, variant)
+    with series_writer(values, comm, files) as series:
+        # a later slab's first level is the previous slab's last
+        return run_slabs(values, axis, stability, comm, variant,
+                         on_slab=lambda index, grid:
+                         series.write(grid, first_level=0 if index == 0 else 1))

@@ -5,33 +5,28 @@ shim asks for the feature it needs (a module, a function, a keyword), not for a 
 number, so a release between or after the two tested ones takes whichever path it has.
 """
 
-import contextlib
+import ctypes
 import inspect
 import logging
-import os
-import time
-from pathlib import Path
 
 import basix
 import dolfinx
 import dolfinx.fem.petsc  # noqa: F401  (0.9 no longer imports it with dolfinx.fem)
+import dolfinx.geometry
 import dolfinx.io
 import dolfinx.jit
 import dolfinx.la
 import dolfinx.mesh
 import numpy as np
+import ufl
 from dolfinx import fem
 
-from app.common.interrupts import cleaned_on_signal
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_cells",
-           "compile_forms",
-           "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
-           "dirichlet_dofs",
-           "is_dirichletbc", "function_space", "geometry_nodes", "gmsh_vertex_order",
-           "jit_cache_dir",
-           "lagrange_element", "petsc_vec",
-           "quiet_logging", "reference_element", "write_vtx"]
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "colliding_cells", "component_dirichletbc",
+           "coordinate_domain", "create_mesh", "create_petsc_vector", "dirichlet_dofs",
+           "first_colliding_cells", "geometry_nodes", "gmsh_vertex_order", "is_dirichletbc",
+           "lagrange_element", "petsc_vec", "quiet_hdf5", "quiet_logging", "reference_element",
+           "refine_marked", "write_vtx"]
 
 DOLFINX_VERSION = dolfinx.__version__
 
@@ -45,9 +40,6 @@ except ImportError:  # basix 0.5
     _ELEMENT_FUNCTION = False
 
 _EQUISPACED = basix.LagrangeVariant.equispaced
-# fem.form's keyword for the JIT settings: jit_params (0.5) or jit_options (0.6 and newer)
-_JIT_KEYWORD = "jit_options" if "jit_options" in inspect.signature(fem.form).parameters \
-    else "jit_params"
 HAS_VTX = hasattr(dolfinx.io, "VTXWriter")  # ADIOS2 output: DOLFINx 0.7+ (Debian 13)
 # 0.5's create_mesh tries the C++ call with the cells array, which fails, and pybind11's
 # message prints every argument (20-40 ms a mesh) before it retries with an AdjacencyList:
@@ -70,8 +62,6 @@ def quiet_hdf5():
     """Keep HDF5's own error stack (dozens of lines for a full disk) off the terminal: the
     writer's RuntimeError is reported as one line. Every libhdf5 the process has loaded
     (DOLFINx's, h5py's) is told; a library that is not found is left as it is."""
-    import ctypes
-
     try:
         with open("/proc/self/maps") as maps:  # Linux; elsewhere nothing is silenced
             libraries = {line.split()[-1] for line in maps if "/libhdf5" in line
@@ -106,8 +96,6 @@ def lagrange_element(cell, degree, shape=(), discontinuous=False):
 def create_mesh(comm, cells, points, cell):
     """A DOLFINx mesh of straight cells ("quadrilateral", "hexahedron", ...) from vertex
     coordinates and cells in DOLFINx's vertex order; one rank may hold them all."""
-    import numpy as np
-
     cells = np.asarray(cells, dtype=np.int64)
     if _CELLS_AS_ADJACENCY:
         cells = dolfinx.cpp.graph.AdjacencyList_int64(cells)
@@ -118,8 +106,6 @@ def create_mesh(comm, cells, points, cell):
 def coordinate_domain(cell, gdim):
     """The UFL domain of straight ``cell``s ("interval", "quadrilateral", ...) in ``gdim``
     dimensions: a mesh for UFL alone (symbolic forms), or for :func:`create_mesh`."""
-    import ufl
-
     if _ELEMENT_FUNCTION:
         return ufl.Mesh(_basix_ufl.element("Lagrange", cell, 1, shape=(gdim,)))
     return ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell(cell), 1))
@@ -129,11 +115,9 @@ def gmsh_vertex_order(cell: str, vertices: int):
     """gmshio's permutation of a first-order Gmsh cell's vertices ("triangle",
     "quadrilateral", "tetrahedron", "hexahedron") into DOLFINx's order
     (``dolfinx.io.gmshio`` up to 0.9, ``dolfinx.io.gmsh`` from 0.10)."""
-    import numpy as np
-
-    try:
+    try:  # release: dolfinx.io.gmshio up to 0.9, dolfinx.io.gmsh from 0.10
         from dolfinx.io import gmshio
-    except ImportError:
+    except ImportError:  # release: 0.10 and newer
         from dolfinx.io import gmsh as gmshio
     return np.asarray(gmshio.cell_perm_array(getattr(dolfinx.mesh.CellType, cell), vertices))
 
@@ -142,97 +126,6 @@ def reference_element(cell, degree):
     """The scalar basix element behind :func:`lagrange_element`, for tabulating samples."""
     celltype = getattr(basix.CellType, cell)
     return basix.create_element(basix.ElementFamily.P, celltype, degree, _EQUISPACED)
-
-
-def function_space(mesh, element):
-    """A DOLFINx function space on ``mesh`` for a UFL element (0.5 compiles its element and
-    DOF layout with FFCx: a signal then leaves the JIT cache as :func:`compile_forms` does)."""
-    with cleaned_on_signal(_unfinished_entries_failed({})):
-        if hasattr(fem, "functionspace"):  # 0.7 and newer
-            return fem.functionspace(mesh, element)
-        return fem.FunctionSpace(mesh, element)
-
-
-def compile_forms(forms, jit_options=None):
-    """Compile a dict of UFL forms (None entries pass through) with one JIT setting."""
-    compiled = {}
-    for name, form in forms.items():
-        with cleaned_on_signal(_unfinished_entries_failed(jit_options or {})):
-            compiled[name] = None if form is None else _compile(form, jit_options or {})
-    return compiled
-
-
-def _unfinished_entries_failed(jit_options):
-    """What a signal during a compile leaves in the JIT cache undone: the C files begun
-    since this compile started and not finished become ``.c.failed``, as FFCx marks its own
-    failures, so that the next run compiles them again instead of waiting for them."""
-    start = time.time() - 1.0  # a file system's times may be coarse
-
-    def mark_failed():
-        options = dict(jit_options)
-        if jit_cache_dir() and "cache_dir" not in options:
-            options["cache_dir"] = jit_cache_dir()
-        getter = getattr(dolfinx.jit, "get_options", None) or dolfinx.jit.get_parameters
-        cache = Path(getter(options)["cache_dir"])
-        for source in cache.glob("*.c"):
-            if source.stat().st_mtime >= start and \
-                    not source.with_suffix(".c.cached").exists():
-                os.replace(source, source.with_suffix(".c.failed"))
-    return mark_failed
-
-
-@contextlib.contextmanager
-def _coordinate_elements_kept(form):
-    """The coordinate elements of the meshes ``form`` lives on as they were before it compiled.
-
-    FFCx 0.5 swaps a mesh's coordinate element for its equispaced variant when it compiles a
-    form on it (a cache miss; a hit does not), which changed the signatures of the mesh's
-    forms compiled after it: a run on a fresh cache and one on a warm cache asked for
-    different modules (one more a run, each form compiled under two signatures). The
-    element is put back after each compile: a signature no longer depends on what the
-    cache held. The code FFCx generates is the same (it swaps again on every compile).
-    """
-    functions = form.arguments() + form.coefficients()
-    domains = {id(d): d for d in (*form.ufl_domains(),
-                                  *(f.ufl_function_space().ufl_domain() for f in functions))}
-    kept = [(d, d._ufl_coordinate_element) for d in domains.values()]
-    try:
-        yield
-    finally:
-        for domain, element in kept:
-            domain._ufl_coordinate_element = element
-
-
-def jit_cache_dir():
-    """The JIT cache folder set by $PWR_JIT_CACHE, or None: DOLFINx's own
-    ($XDG_CACHE_HOME/fenics, default ~/.cache/fenics)."""
-    return os.environ.get("PWR_JIT_CACHE") or None
-
-
-def _compile(form, jit_options):
-    """fem.form, and once more in a private cache folder when the shared JIT cache holds an
-    unfinished entry (a run killed while compiling leaves one: DOLFINx then waits for it and
-    raises TimeoutError). $PWR_JIT_CACHE, when set, is the cache folder (a test's own)."""
-    if jit_cache_dir() and "cache_dir" not in jit_options:
-        jit_options = {**jit_options, "cache_dir": jit_cache_dir()}
-    try:
-        with _coordinate_elements_kept(form):
-            return fem.form(form, **{_JIT_KEYWORD: jit_options})
-    except TimeoutError:
-        import shutil
-        import sys
-        import tempfile
-
-        private = tempfile.mkdtemp(prefix="pwr-jit-")
-        shared = jit_options.get("cache_dir") or "~/.cache/fenics"
-        print("warning: the JIT cache holds an unfinished entry (a run killed while "
-              "compiling?); compiling in a private folder instead. Removing the FEniCS JIT "
-              f"cache ({shared}) cleans it.", file=sys.stderr, flush=True)
-        try:
-            with _coordinate_elements_kept(form):
-                return fem.form(form, **{_JIT_KEYWORD: {**jit_options, "cache_dir": private}})
-        finally:
-            shutil.rmtree(private, ignore_errors=True)  # the library stays loaded
 
 
 def component_dirichletbc(V, component, fdim, facets):
@@ -271,8 +164,7 @@ def _collisions(mesh, points):
     """The AdjacencyList of this rank's cells (local indices, ghosts included) that contain
     each point (rows of 3 coordinates): BoundingBoxTree and compute_collisions (0.5) or
     bb_tree and compute_collisions_points (0.7 and newer)."""
-    import dolfinx.geometry as geometry
-
+    geometry = dolfinx.geometry
     points = np.ascontiguousarray(points, dtype=np.float64)
     dim = mesh.topology.dim
     if hasattr(geometry, "bb_tree"):
@@ -309,8 +201,6 @@ def refine_marked(mesh, edges):
     """The mesh refined at the given edges (local indices), redistributed over its
     communicator: refine(mesh, edges, redistribute) (0.5) or refine(mesh, edges) and its
     (mesh, parent cells, parent facets) (0.9)."""
-    import dolfinx.mesh
-
     edges = np.asarray(edges, dtype=np.int32)
     if "redistribute" in inspect.signature(dolfinx.mesh.refine).parameters:
         return dolfinx.mesh.refine(mesh, edges, redistribute=True)
@@ -329,7 +219,7 @@ def create_petsc_vector(V):
     index_map, block_size = V.dofmap.index_map, V.dofmap.index_map_bs
     if hasattr(dolfinx.la, "create_petsc_vector"):  # up to 0.9
         return dolfinx.la.create_petsc_vector(index_map, block_size)
-    from dolfinx.la import petsc as la_petsc  # 0.10 and newer
+    from dolfinx.la import petsc as la_petsc  # release: 0.10 and newer
 
     return la_petsc.create_vector(index_map, block_size)
 
@@ -359,11 +249,3 @@ def write_vtx(path, function):
     with dolfinx.io.VTXWriter(function.function_space.mesh.comm, str(path), [function],
                               engine="BP4") as writer:
         writer.write(0.0)
-
-
-def amg_package() -> str:
-    """hypre's BoomerAMG where this PETSc build has it (Debian 12's and 13's do), else
-    PETSc's own GAMG: the build, not the release, decides."""
-    from petsc4py import PETSc
-
-    return "hypre" if hasattr(PETSc.PC.Type, "HYPRE") else "gamg"

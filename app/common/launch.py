@@ -37,6 +37,7 @@ def launch_environment(**extra) -> dict:
 
 def ranks_on_this_machine(comm) -> int:
     """How many ranks of ``comm`` share this machine's memory (collective)."""
+    # deferred: loads MPI
     from mpi4py import MPI
 
     local = comm.Split_type(MPI.COMM_TYPE_SHARED)
@@ -71,6 +72,7 @@ def leave_after_rank_0(seconds=10.0):
     if mpi is None:
         if int(os.environ.get("OMPI_COMM_WORLD_SIZE", os.environ.get("PMI_SIZE", "1"))) == 1:
             return
+        # deferred: loads MPI
         from mpi4py import MPI as mpi
     if mpi.COMM_WORLD.size == 1:
         return

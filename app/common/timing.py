@@ -1,6 +1,7 @@
 """Wall time per phase of a run, echoed on rank 0 as each phase ends; the run's warnings."""
 
 import os
+import resource
 import sys
 import time
 from contextlib import contextmanager
@@ -84,7 +85,6 @@ def peak_rss_mb():
                     return int(line.split()[1]) / 1024
     except OSError:
         pass
-    import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 

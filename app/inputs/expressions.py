@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from app.inputs.expression_tree import names_in, numpy_value
+from app.inputs.expression_tree import frequency, generator, names_in, numpy_value
 
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "abs", "sinh", "cosh", "tanh")
 EXTREMA = ("min", "max")  # of two or more arguments
@@ -225,8 +225,6 @@ class Expression:
         :class:`GeneratorTooLarge` (before building it) when S would have more than
         app.inputs.expression_tree.MAX_GENERATOR rows (``sin(t)**8*cos(t)**8``: 65536).
         """
-        from app.inputs.expression_tree import generator
-
         if set(names_in(self._node)) - {variable}:
             return None
         return generator(self._node, variable)
@@ -235,8 +233,6 @@ class Expression:
         """The largest angular frequency of an exponential polynomial in ``variable`` (the
         largest imaginary part of its generator's eigenvalues, found without building it),
         or None if it is not one."""
-        from app.inputs.expression_tree import frequency
-
         if set(names_in(self._node)) - {variable}:
             return None
         return frequency(self._node, variable)
@@ -251,6 +247,7 @@ def _balanced(combine, items):
 
 
 def _ufl(node, symbols):
+    # deferred: loads UFL
     import ufl
 
     if not names_in(node):
@@ -287,6 +284,7 @@ def _ufl(node, symbols):
 def _ufl_condition(node, symbols):
     """A condition as UFL (lt, le, gt, ge joined by And, Or), or a Python bool where it
     holds or fails without variables (UFL's conditions take no constants)."""
+    # deferred: loads UFL
     import ufl
 
     if not names_in(node):

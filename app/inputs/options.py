@@ -11,6 +11,7 @@ import difflib
 import os
 import sys
 import tomllib
+import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -341,8 +342,6 @@ def run_cli(prog, main, argv):
         mpi = sys.modules.get("mpi4py.MPI")
         if mpi is None or mpi.COMM_WORLD.size == 1:
             raise
-        import traceback
-
         traceback.print_exc()
         sys.stderr.flush()
         leave_abort_note()

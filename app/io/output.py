@@ -27,6 +27,8 @@ import secrets
 import shutil
 import socket
 import tempfile
+import time
+import traceback
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -218,8 +220,6 @@ class RunFiles:
 def _is_fault(err):
     """An OS error, or a RuntimeError of a file writer: DOLFINx's (io) and h5py report
     HDF5's failures so ("Failed to close HDF5 dataset", "file write failed")."""
-    import traceback
-
     if isinstance(err, OSError) or "HDF5" in str(err) or "ADIOS" in str(err):
         return True
     return any(part in frame.filename for frame in traceback.extract_tb(err.__traceback__)
@@ -360,8 +360,6 @@ def write_csv(path, header, rows):
 
 def write_report(path, report, timings, output_start):
     """The JSON summary, its timings including the output phase written so far."""
-    import time
-
     report["timings_s"] = timings.rounded()
     report["timings_s"]["output"] = round(time.perf_counter() - output_start, 6)
     write_json(path, report)

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 from app.common.errors import InputError, shown
+from app.inputs.options import scene_file
 
 __all__ = ["check_output_paths", "check_run_files", "check_viewer_targets", "run_inputs"]
 
@@ -31,8 +32,6 @@ def check_run_files(values, options, outputs):
 def run_inputs(values, options):
     """The files a run reads, by option key: the scene and every option of kind "input"
     (--mesh, --system), whether the command line or the scene named them."""
-    from app.inputs.options import scene_file
-
     inputs = {o.key: values[o.key] for o in options if o.kind == "input" and values.get(o.key)}
     if values.get("scene"):
         inputs["scene"] = str(scene_file(values["scene"]))

@@ -9,9 +9,11 @@ EXACT_ZORDER = 3
 
 
 def _pyplot():
+    # deferred: loads Matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads Matplotlib
     import matplotlib.pyplot as plt
 
     return plt
@@ -172,6 +174,7 @@ def plot_triangles(path, title, points, triangles, panels):
     """Colour maps on a triangulation of the plane (a mesh file's), one a panel in a row:
     ``panels`` are (label, values at the points), each on its own symmetric scale, its
     colour bar labelled by the panel's label up to the first comma."""
+    # deferred: loads Matplotlib
     import matplotlib.tri as mtri
 
     plt = _pyplot()

@@ -19,8 +19,11 @@ mesh extruded through the time levels (quadrilaterals in (x, t), hexahedra in (x
 every Q_k node a vertex, as the whole domain's DOLFINx file), one step at t = 0 with ``u``.
 """
 
+import errno
+import os
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 __all__ = ["FieldWriter", "SeriesWriter"]
@@ -48,8 +51,6 @@ class SeriesWriter:
         self.order = None  # the grid position of each series vertex (rank 0)
         self.h5 = None
         if comm.rank == 0:
-            import h5py
-
             self.h5 = h5py.File(self.h5_path, "w")
             self.h5.create_dataset("Mesh/mesh/geometry", data=self.points)
             self.h5.create_dataset("Mesh/mesh/topology", data=self.cells)
@@ -115,9 +116,6 @@ class SeriesWriter:
         """Refuse to write what the disk cannot take, as the OS would (ENOSPC): HDF5 fails
         on a full disk in its metadata flushes, where the file's objects can no longer be
         closed cleanly (h5py then floods stderr and the process crashes at exit)."""
-        import errno
-        import os
-
         disk = os.statvfs(self.h5_path.parent)
         if disk.f_bavail * disk.f_frsize < nbytes + SPARE_BYTES:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.h5_path))
@@ -125,8 +123,6 @@ class SeriesWriter:
     def write_level(self, row):
         """One level's dataset, named by its index (h5py's low-level calls: 2.5x faster
         than ``create_dataset``, whose checks dominate the cost of a small level)."""
-        import h5py
-
         data = np.ascontiguousarray(row, dtype=np.float64)[:, None]
         name = f"{len(self.times):0{DIGITS}d}".encode()
         dataset = h5py.h5d.create(self.group.id, name, h5py.h5t.IEEE_F64LE,
@@ -169,8 +165,6 @@ class FieldWriter:
     come (:meth:`append`), the values of each level at its points."""
 
     def __init__(self, path, points, cells):
-        import h5py
-
         self.path = Path(path)
         space = points[:, :1] if not np.any(points[:, 1]) and cells.shape[1] == 2 else points
         self.space, self.cells, self.levels = space, cells, 0

@@ -1,6 +1,6 @@
 """What a stepped wave run records at every time level: u at probe points, and the energy.
 
-The stepping loop (:func:`app.problems.semidiscrete.run_stepped_wave`, shared by PWR on the tensor
+The stepping loop (:func:`app.problems.stepping.run_stepped_wave`, shared by PWR on the tensor
 path and the baselines) hands each new time level's owned values of u and v to a
 :class:`LevelMonitor`. A probe is a fixed linear functional of u: ``u(x0) = sum_i
 phi_i(x0) U_i``, its weights phi_i(x0) found once by evaluating the basis in the cell
@@ -14,13 +14,15 @@ import numpy as np
 from mpi4py import MPI
 
 from app.common.errors import InputError
+from app.inputs.option_values import number_value
+from meshes.grading import refined_levels
 
 __all__ = ["LevelMonitor", "check_level_outputs", "function_of", "is_stepped", "monitor_of",
            "probe_label", "probe_points", "probe_weights", "record_step", "spacetime_probes"]
 
 
 def is_stepped(values) -> bool:
-    """Whether the run steps the semi-discrete system (app.problems.semidiscrete.run_stepped_wave):
+    """Whether the run steps the semi-discrete system (app.problems.stepping.run_stepped_wave):
     PWR on the tensor path, or a baseline; else the space-time path."""
     return values["method"] != "pwr" or values["assembly"] == "tensor"
 
@@ -28,8 +30,6 @@ def is_stepped(values) -> bool:
 def probe_points(values, dimension: int) -> np.ndarray:
     """The --probe points (rows), each of the run's dimension; on the interval, rectangle
     and box refused outside them here (a mesh file's in :func:`probe_weights`)."""
-    from app.inputs.option_values import number_value
-
     points = []
     for text in values["probe"] or ():
         parts = text.split(",")
@@ -75,6 +75,7 @@ def probe_weights(V, points) -> np.ndarray:
     """phi_i(x0) of this rank's owned DOFs of the scalar space V at each point (rows of
     coordinates): shape (owned DOFs, points); collective. The cell of a point is taken on
     the lowest rank that holds one; a point in no cell is refused (one line)."""
+    # deferred: loads DOLFINx, UFL
     from dolfinx import fem
 
     from app.common.compat import cell_dofs, colliding_cells
@@ -165,6 +166,7 @@ def spacetime_probes(uh, points, times) -> np.ndarray:
     """u at each probe point and time of the space-time path's solution ``uh`` (a
     Function on the (x, t) mesh, t its last coordinate): levels x probes on every rank;
     each (x0, t) evaluated on the lowest rank that holds it (collective)."""
+    # deferred: loads DOLFINx, UFL
     from app.common.compat import colliding_cells
 
     comm, d = uh.function_space.mesh.comm, points.shape[1]
@@ -185,6 +187,7 @@ def spacetime_probes(uh, points, times) -> np.ndarray:
 
 def function_of(V, owned):
     """A DOLFINx Function on V from its owned values (ghosts updated)."""
+    # deferred: loads DOLFINx, UFL
     from dolfinx import fem
 
     function = fem.Function(V)
@@ -206,8 +209,6 @@ def monitor_of(values, system, comm):
 def record_step(stepper, monitor, t_nodes, n: int) -> None:
     """Hand the levels the last step made (u and v, owned values, a column each) to the
     monitor: a PWR element's k levels (``element_levels``), a baseline's step end."""
-    from meshes.grading import refined_levels
-
     own = getattr(stepper, "element_levels", None)
     times = refined_levels(t_nodes[n:n + 2], 1 if own is None else stepper.k)[1:]
     if not monitor.wants_values:  # the times alone: no level values made per step

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.common.timing import Phases
+from app.problems.spatial_mesh import cell_count
 
-__all__ = ["WaveResult", "add_final_errors", "exact_at", "plot_levels", "report_header",
+__all__ = ["PlotSamples", "WaveResult", "add_final_errors", "exact_at", "plot_levels", "report_header",
            "stability_note", "vertex_positions"]
 
 PLOT_ROWS = 600  # at most about this many time levels in a plot of (x, t)
@@ -60,7 +61,6 @@ def report_header(values: dict, comm, method: str, dofs: int, elements: int,
               "nx": values["nx"], "length": values["length"], "elements": int(elements),
               "t_end": float(t_end), "alpha": values["alpha"]}
     if values.get("mesh") is not None:  # the mesh file in place of the rectangle's sizes
-        from app.problems.spatial_mesh import cell_count
 
         del report["nx"], report["length"]
         report.update(mesh=values["mesh"], cells=cell_count(values))
@@ -166,3 +166,24 @@ def plot_levels(t_levels: np.ndarray, dimension: int) -> np.ndarray:
         return np.arange(0, count, max(1, (count - 1) // PLOT_ROWS))
     targets = np.linspace(t_levels[0], t_levels[-1], SNAPSHOTS)
     return np.unique(np.abs(t_levels[None, :] - targets[:, None]).argmin(axis=1))
+
+
+class PlotSamples:
+    """The time levels a plot draws (:func:`app.problems.results.plot_levels` of the whole axis),
+    gathered slab by slab (the tensor path: element by element) on rank 0."""
+
+    def __init__(self, t_levels, dimension):
+        self.wanted = plot_levels(t_levels, dimension)
+        self.times, self.rows, self.offset = [], [], 0
+
+    def add(self, grid, first):
+        """The kept levels of one slab (a later slab's first level is the last one's end)."""
+        levels = np.arange(0 if first else 1, grid.shape[0])
+        keep = levels[np.isin(levels + self.offset, self.wanted)]
+        self.offset += grid.shape[0] - 1
+        self.rows.append(grid.rows(keep))
+        self.times.append(grid.t_levels[keep])
+
+    def field(self):
+        """(t, field) of every kept level."""
+        return np.concatenate(self.times), np.concatenate(self.rows)

@@ -1,11 +1,10 @@
-"""What the time-stepping baselines share: the semi-discrete system and the loops that step it.
+"""The semi-discrete system ``M u'' + C u' + K u = f(t)`` that the steppers and the tensor
+engine advance.
 
-``M u'' + C u' + K u = f(t)`` with constant PETSc matrices: for an ODE system the problem's
-own matrices (:func:`ode_system`), for the wave equation the semi-discretization in space
-(:func:`semidiscrete_wave`, P_k on an interval or Q_k on a rectangle) with its Dirichlet
-sides. Each stepper (app/baselines/newmark.py, app/baselines/gauss.py) is a state (u, v) advanced by one call a
-step; :func:`march_ode` and :func:`run_stepped_wave` are the loops around it, so that both
-baselines report alike.
+Constant PETSc matrices: for an ODE system the problem's own matrices (:func:`ode_system`),
+for the wave equation the semi-discretization in space (:func:`semidiscrete_wave`, P_k on
+an interval or simplices, Q_k on a rectangle, box or quadrilaterals) with its Dirichlet
+sides. The loops that step it are app/problems/stepping.py.
 """
 
 from collections.abc import Callable
@@ -15,13 +14,19 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.common.errors import SolveError
-from app.problems.monitor import function_of, monitor_of, record_step
-from app.problems.results import WaveResult, add_final_errors, report_header
-from app.io.state_files import initial_state
+from app.problems.spatial_mesh import (
+    BOX_SIDES,
+    boundary_data,
+    built_in_mesh,
+    dolfinx_mesh,
+    file_mesh,
+    named_facets,
+)
+from app.problems.wave_problem import SPACE_NAMES, spatial_arguments, spatial_extent
+from meshes.spacetime import nearest_level, spatial_levels
 
-__all__ = ["SemiDiscrete", "assemble_forms", "final_state", "march_ode",
-           "ode_system", "run_stepped_wave", "semidiscrete_wave", "spatial_domain"]
+__all__ = ["SemiDiscrete", "assemble_forms", "ode_system", "semidiscrete_wave",
+           "spatial_domain"]
 
 
 @dataclass
@@ -69,134 +74,12 @@ def ode_system(problem) -> SemiDiscrete:
                         lambda t: np.zeros(0), problem.forced)
 
 
-def march_ode(stepper, advance: Callable, dt: float, t_end: float):
-    """Step an ODE state from t = 0 in steps of dt, the last one shortened to end at t_end
-    (a step of dt would step past it); ``advance(t, h)`` takes the state from t to t + h.
-
-    Returns (t, u, v) with shapes (steps + 1,), (steps + 1, n), (steps + 1, n).
-    """
-    steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
-    times = np.append(dt * np.arange(steps), t_end)
-    us, vs = [stepper.u.array.copy()], [stepper.v.array.copy()]
-    for t, h in zip(times[:-1], np.diff(times)):
-        advance(t, h)
-        us.append(stepper.u.array.copy())
-        vs.append(stepper.v.array.copy())
-    return times, np.array(us), np.array(vs)
-
-
-def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,
-                     extra: dict, system_options: dict | None = None) -> WaveResult:
-    """The wave equation by P_k in x (Q_k in x, y) and a time stepper through the vertices of
-    the time axis, from the data or the files' states (app/io/state_files.py), each level
-    handed to the run's monitor (app/problems/monitor.py: probes, energy).
-
-    ``make_stepper(system)`` returns (stepper, advance), the stepper started at the first
-    time node and ``advance(n)`` taking it from node n to node n + 1. The report is the
-    common header, ``steps``, ``extra`` and, with an exact solution, the error block.
-    ``system_options`` go to :func:`semidiscrete_wave`. The space-time L2 error is the
-    stepper's ``l2_squared()`` summed (its own rule in t), else the trapezoidal rule."""
-    from app.common.compat import DOLFINX_VERSION
-    from app.problems.exact import wave_exact_solution
-    from app.problems.spatial_mesh import vertex_mask
-    from app.common.timing import Phases
-    from app.problems.wave_problem import spatial_cells
-
-    timings = Phases(comm, echo=not values["quiet"])
-    t_nodes, k, steps = axis.nodes, values["degree"], axis.elements
-    timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, "
-                f"{steps} steps, {comm.size} rank(s)")
-    system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
-    system.restart = initial_state(values, system, comm)
-    with timings("assemble"):
-        stepper, advance = make_stepper(system)
-        monitor = monitor_of(values, system, comm)
-    exact = wave_exact_solution(values)
-    l2_error = _march(stepper, advance, steps, timings, None if exact is None else
-                      lambda: _l2_error_at(system, exact, k), t_nodes, monitor)
-    if not stepper.finite():
-        raise SolveError(f"the {title.split()[0]} solution has NaN or infinite entries")
-    with timings("postprocess"):
-        x_levels, u_final, v_final, reaction = final_state(system, stepper, comm)
-        report = report_header(values, comm, method, system.V.dofmap.index_map.size_global,
-                               steps, axis.t_end)
-        report.update(steps=steps, **extra)
-        if exact is not None:
-            add_final_errors(report, comm, exact, x_levels, u_final, axis.t_end, k, l2_error,
-                             vertices=vertex_mask(values, x_levels), v_final=v_final)
-        report["dolfinx"] = DOLFINX_VERSION
-    found, (u, v) = monitor.finish(), (function_of(system.V, w.array_r) for w in
-                                       (stepper.u, stepper.v))
-    return WaveResult(report, timings, x_levels, u_final, v_final, exact, levels=found["times"],
-                      monitored=found, reaction=reaction, u=u, v=v)
-
-
 def spatial_space(values) -> str:
     """"P2" on the interval and on simplices, "Q2" on the rectangle, the box, quadrilaterals
     and hexahedra."""
     if values.get("mesh") is not None:
-        from app.problems.spatial_mesh import file_mesh
-
         return file_mesh(values).space(values["degree"])
     return f"{'P' if values.get('height') is None else 'Q'}{values['degree']}"
-
-
-def _march(stepper, advance, steps: int, timings, measure, t_nodes, monitor) -> float | None:
-    """Take every step, each new level recorded by the monitor; returns the space-time L2
-    error (None without ``measure``, which makes the spatial error at (state, t)): the
-    stepper's own ``l2_squared()`` summed over the steps, else the trapezoidal rule over
-    the vertices."""
-    monitor.record(t_nodes[:1], stepper.u.array_r[:, None], stepper.v.array_r[:, None])
-    if measure is None:  # the steps timed as one phase: a timer per step costs a step's time
-        with timings("solve"):
-            for n in range(steps):
-                advance(n)
-                record_step(stepper, monitor, t_nodes, n)
-        return None
-    own = getattr(stepper, "l2_squared", None)
-    l2 = measure() if own is None else None
-    squares = [] if own is not None else [l2(stepper.u, t_nodes[0]) ** 2]
-    for n in range(steps):
-        with timings("solve"):
-            advance(n)
-            record_step(stepper, monitor, t_nodes, n)
-        with timings("postprocess"):
-            squares.append(own() if own is not None else l2(stepper.u, t_nodes[n + 1]) ** 2)
-    if own is not None:
-        return float(np.sqrt(np.sum(squares)))
-    values_sq = np.array(squares)
-    return float(np.sqrt(np.sum(np.diff(t_nodes) * (values_sq[:-1] + values_sq[1:]) / 2)))
-
-
-def _l2_error_at(system: SemiDiscrete, exact, degree: int) -> Callable:
-    """||u_h - u(t)|| over the spatial mesh, as a function of (state Vec, t)."""
-    from app.problems.wave_problem import L2Error, spatial_arguments
-
-    measure = L2Error(system.V, degree)
-    dimension = system.V.mesh.topology.dim
-
-    def l2(state, t):
-        return measure(state.array_r, lambda X: exact(**spatial_arguments(X, dimension),
-                                                      t=t + 0.0 * X[0]))
-    return l2
-
-
-def final_state(system: SemiDiscrete, stepper, comm) -> tuple:
-    """(positions, u as one row, v, PWR's reaction or None) of the stepper's state on rank 0
-    (None elsewhere): x increasing in 1D, points sorted by y, then x in 2D, by z, y, x in 3D."""
-    reaction = getattr(stepper, "reaction", None)
-    parts = comm.gather((system.coordinates, stepper.u.array.copy(), stepper.v.array.copy(),
-                         np.zeros(0) if reaction is None else reaction))
-    if comm.rank != 0:
-        return None, None, None, None
-    xs, us, vs, rs = (np.concatenate([p[i] for p in parts]) for i in range(4))
-    if xs.ndim == 1:
-        order = np.argsort(xs)
-    else:  # by keys equal for points apart by round-off (a mesh file's are not snapped)
-        from meshes.mesh_file import point_keys
-
-        order = np.lexsort(point_keys(xs, float(np.ptp(xs, axis=0).max())).T)
-    return xs[order], us[order][None, :], vs[order], None if reaction is None else rs[order]
 
 
 def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
@@ -212,19 +95,17 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
     ``mesh`` a graded interval or rectangle (app/adapt/adapt_mesh.py, app/adapt/adapt_triangles.py) in
     place of the uniform one: its nodes lie on the uniform one's Q_k node lines.
     """
+    # deferred: loads DOLFINx, UFL
     from dolfinx import fem
 
-    from app.common.compat import compile_forms, function_space, lagrange_element
-    from app.problems.spatial_mesh import boundary_data
-    from app.problems.wave_problem import spatial_arguments
+    from app.common.compat import lagrange_element
+    from app.common.jit import compile_forms, function_space
 
     k, data = values["degree"], boundary_data(values)
     with timings("mesh"):
         if mesh is None:
             mesh, grid = spatial_domain(comm, values)
         else:
-            from app.problems.wave_problem import spatial_extent
-
             grid = spatial_extent(values)
         dimension = mesh.topology.dim
         V = function_space(mesh, lagrange_element(mesh.topology.cell_type.name, k))
@@ -264,9 +145,6 @@ def _coordinates(points, grid, degree):
 
 def spatial_domain(comm, values):
     """(mesh, (extent, cells) of the interval, rectangle or box; None for a mesh file)."""
-    from app.problems.spatial_mesh import built_in_mesh, dolfinx_mesh, file_mesh
-    from app.problems.wave_problem import spatial_extent
-
     if values.get("mesh") is not None:
         return dolfinx_mesh(comm, file_mesh(values)), None
     extent, cells = spatial_extent(values)
@@ -277,6 +155,7 @@ def assemble_forms(forms, V, time) -> tuple[dict, Callable]:
     """The PETSc matrices of the compiled bilinear forms ``m``, ``k`` and ``c`` (those
     present, no boundary conditions) and f(t) of the linear form ``f`` (None without it;
     ``time`` the Constant it is assembled at)."""
+    # deferred: loads DOLFINx, UFL
     import dolfinx.fem.petsc
 
     matrices = {}
@@ -289,6 +168,7 @@ def assemble_forms(forms, V, time) -> tuple[dict, Callable]:
 
 def _load(V, form, time) -> Callable:
     """f(t) as one PETSc Vec, overwritten by each call (None without a load form)."""
+    # deferred: loads DOLFINx, UFL
     import dolfinx.fem.petsc
 
     from app.common.compat import create_petsc_vector
@@ -310,9 +190,6 @@ def _load(V, form, time) -> Callable:
 def _on_node_lines(points, extent, cells, degree):
     """DOF positions (rows x (, y (, z))) moved to the nearest exact node of each
     direction: x (shape (n,)) in one space dimension, points (shape (n, d)) in more."""
-    from meshes.spacetime import nearest_level
-    from meshes.spacetime import spatial_levels
-
     lines = spatial_levels(extent, cells, degree)
     exact = np.column_stack([line[nearest_level(row, line, "spatial")]
                              for row, line in zip(points, lines)])
@@ -323,14 +200,11 @@ def _side_dofs(V, values, data, grid) -> dict:
     """name -> this rank's DOFs (local indices) of each side or named part with data: the
     sides of the interval, rectangle and box (left, right, bottom, top, front, back) by
     their coordinate, a mesh file's parts by their facets."""
+    # deferred: loads DOLFINx, UFL
     import dolfinx.fem
-
-    from app.problems.spatial_mesh import BOX_SIDES
 
     names = [name for name, bc in data.items() if bc != "free"]
     if grid is None:
-        from app.problems.spatial_mesh import file_mesh, named_facets
-
         facets = named_facets(V.mesh, file_mesh(values), names)
         fdim = V.mesh.topology.dim - 1
         return {name: dolfinx.fem.locate_dofs_topological(V, fdim, facets[name])
@@ -367,11 +241,10 @@ def _semidiscrete_forms(values, V, time, dimension, load_degree=None):
     the Jacobian on quadrilaterals, which is constant on a rectangle: with it, the load of
     a source independent of y would not be the interval's (measured 1e-5 apart at T).
     """
+    # deferred: loads DOLFINx, UFL
     import ufl
     from dolfinx import fem
     from ufl.algorithms import estimate_total_polynomial_degree
-
-    from app.problems.wave_problem import SPACE_NAMES
 
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     alpha, damping = (fem.Constant(V.mesh, float(values[key])) for key in ("alpha", "damping"))

@@ -10,9 +10,11 @@ file's physical groups and on the rectangle's sides alike (:func:`boundary_data`
 
 import os
 
+import basix
 import numpy as np
 
 from app.common.errors import InputError
+from meshes.mesh_file import point_keys, read_on_root
 
 __all__ = ["RECTANGLE_SIDES", "boundary_data", "built_in_mesh", "cell_count",
            "check_mesh_options", "file_mesh", "frequency_bound", "gauss_cloud",
@@ -29,9 +31,8 @@ _READ = {}    # (path, mtime, size) -> SpatialMesh
 def file_mesh(values):
     """The SpatialMesh of --mesh, read on rank 0 of COMM_WORLD once per file version
     (collective: every rank asks in the same order)."""
+    # deferred: loads MPI
     from mpi4py import MPI
-
-    from meshes.mesh_file import read_on_root
 
     comm, path = MPI.COMM_WORLD, values["mesh"]
     key = None
@@ -146,8 +147,6 @@ def node_cloud(values) -> dict:
 def cell_quadrature(cell: str, count: int):
     """(points, weights) of the reference cell, exact to degree 2 count - 1 (count x count
     Gauss points on quadrilaterals and hexahedra)."""
-    import basix
-
     return basix.make_quadrature(getattr(basix.CellType, cell), 2 * count - 1)
 
 
@@ -168,8 +167,6 @@ def side_clouds(values) -> dict:
 
 def vertex_mask(values, positions):
     """Which spatial positions (n x dimension) are vertices of the mesh file (None: no file)."""
-    from meshes.mesh_file import point_keys
-
     if values.get("mesh") is None:
         return None
     spatial = file_mesh(values)  # collective: every rank asks
@@ -189,8 +186,7 @@ def frequency_bound(spatial, degree: int, alpha: float) -> float:
     at most the largest element's), exact for a free mesh of equal rectangles and a few
     per cent above it on distorted cells.
     """
-    import basix
-
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import reference_element
 
     cell, dimension = spatial.cell, spatial.points.shape[1]
@@ -217,6 +213,7 @@ def frequency_bound(spatial, degree: int, alpha: float) -> float:
 
 def dolfinx_mesh(comm, spatial):
     """The DOLFINx mesh of a file's cells: rank 0's copy goes in, DOLFINx distributes it."""
+    # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import create_mesh
 
     cells = spatial.dolfinx_cells if comm.rank == 0 else spatial.cells[:0]
@@ -226,9 +223,8 @@ def dolfinx_mesh(comm, spatial):
 def named_facets(mesh, spatial, names) -> dict:
     """name -> this rank's boundary facets of the DOLFINx mesh in that named part (a facet
     is known by its midpoint, that of the file's facet)."""
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
-
-    from meshes.mesh_file import point_keys
 
     fdim = mesh.topology.dim - 1
     mesh.topology.create_connectivity(fdim, mesh.topology.dim)
@@ -247,6 +243,7 @@ def named_facets(mesh, spatial, names) -> dict:
 def built_in_mesh(comm, extent, cells):
     """The interval [0, L], the rectangle [0, L] x [0, H] of quadrilaterals or the box
     [0, L] x [0, H] x [0, D] of hexahedra."""
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.mesh
 
     if len(extent) == 1:

@@ -11,6 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.common.timing import peak_rss_mb as mine
+from app.problems.exact import wave_exact_solution
+from app.problems.spatial_mesh import boundary_data, cell_count, file_mesh
+from app.problems.user_forms import check_forms, global_time
+from meshes.mesh_file import extrude_file_mesh
+from meshes.spacetime import create_spacetime_mesh, spatial_levels, time_coordinate
+from meshes.tags import INITIAL, SIDES
+
 
 __all__ = ["L2Error", "Variant", "WaveProblem", "problem_forms", "spacetime_l2_error",
            "spacetime_problem", "spatial_arguments"]
@@ -61,17 +69,12 @@ class WaveProblem:
     def exact_solution(cls, values: dict):
         """The exact solution as a numpy function of (x, t, y=None), or None; a vector
         problem's returns one column per component."""
-        from app.problems.exact import wave_exact_solution
-
         return wave_exact_solution(values)
 
     def __init__(self, values, mesh, facet_tags, V, side_tags=None):
+        # deferred: loads DOLFINx, UFL, MPI
         import ufl
         from dolfinx import fem
-
-        from app.problems.spatial_mesh import boundary_data
-        from meshes.spacetime import time_coordinate
-        from meshes.tags import SIDES
 
         self.values, self.mesh, self.facet_tags, self.V = values, mesh, facet_tags, V
         # the facet tag of each named side (the rectangle's, or a mesh file's) and its data
@@ -96,6 +99,7 @@ class WaveProblem:
 
     def default_forms(self) -> dict:
         """The built-in penalized wave form of forms/wave.py (stabilized as the options say)."""
+        # deferred: loads UFL
         from forms.wave import wave_forms
 
         projection = self.values["degree"] \
@@ -110,9 +114,8 @@ class WaveProblem:
         slab can set new initial values (:meth:`set_initial`) and move the side data in time
         (:meth:`update_ends`) without new boundary conditions.
         """
+        # deferred: loads DOLFINx, UFL, MPI
         from dolfinx import fem
-
-        from meshes.tags import INITIAL
 
         fdim = self.mesh.topology.dim - 1
         sides = [(side, tag) for side, tag in self.side_tags.items()
@@ -176,8 +179,9 @@ def spacetime_problem(values: dict, comm, t_nodes, variant: Variant,
     """(problem, node lines) on the space-time mesh of ``t_nodes``: Q_k of the run's
     degree, or its broken space with ``discontinuous`` (for element matrices); on the
     graded vertices ``x_nodes`` in x where they are given (1D)."""
-    from app.common.compat import function_space, lagrange_element
-    from meshes.spacetime import create_spacetime_mesh, spatial_levels
+    # deferred: loads DOLFINx, UFL, MPI
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     degree = values["degree"]
     if values.get("mesh") is not None:  # a mesh file: positions from the DOFs
@@ -199,8 +203,6 @@ def spacetime_problem(values: dict, comm, t_nodes, variant: Variant,
 def problem_forms(problem: WaveProblem, variant: Variant) -> dict:
     """The UFL forms of a problem: a script's own (checked) or the problem's default, with
     the mesh's time coordinate made the run's time."""
-    from app.problems.user_forms import check_forms, global_time
-
     if variant.forms is None:
         forms = type(problem).default_forms(problem)
         if type(problem) is not WaveProblem:  # a script's problem: its forms are its own
@@ -213,9 +215,6 @@ def problem_forms(problem: WaveProblem, variant: Variant) -> dict:
 def file_spacetime_mesh(values: dict, comm, t_nodes) -> tuple:
     """(mesh, facet tags, side tags, None): the mesh file extruded along t, its boundary
     parts with data tagged (no node lines: the positions come from the DOFs)."""
-    from app.problems.spatial_mesh import boundary_data, file_mesh
-    from meshes.mesh_file import extrude_file_mesh
-
     names = [name for name, bc in boundary_data(values).items() if bc != "free"]
     return (*extrude_file_mesh(comm, file_mesh(values), t_nodes, names), None)
 
@@ -231,10 +230,12 @@ class L2Error:
     """
 
     def __init__(self, V, degree, reference=None):
+        # deferred: loads DOLFINx, UFL, MPI
         import ufl
         from dolfinx import fem
 
-        from app.common.compat import compile_forms, function_space, lagrange_element
+        from app.common.compat import lagrange_element
+        from app.common.jit import compile_forms, function_space
 
         self.V = V
         self.owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
@@ -254,6 +255,7 @@ class L2Error:
         """||u_h - u|| for u_h given by its owned DOF values; when there is no UFL reference
         ``exact_at`` is the exact values at :attr:`nodes` (rows x, y, z), or the function of
         the nodes that gives them (collective)."""
+        # deferred: loads DOLFINx, UFL, MPI
         from dolfinx import fem
         from mpi4py import MPI
 
@@ -292,14 +294,10 @@ def spatial_positions(columns):
 def spatial_cells(values: dict) -> str:
     """"20" or "20 x 10": the spatial elements of a run, for its progress lines."""
     if values.get("mesh") is not None:
-        from app.problems.spatial_mesh import cell_count
-
         return f"the {cell_count(values)} cells of {values['mesh']}"
     return " x ".join(str(n) for n in spatial_extent(values)[1])
 
 
 def peak_rss_mb(comm) -> list[float]:
     """Peak resident memory of each rank, in MB."""
-    from app.common.timing import peak_rss_mb as mine
-
     return [round(mb, 1) for mb in comm.allgather(mine())]

@@ -85,6 +85,7 @@ def element_rate(columns: TimeColumns, grid_vec, degree: int, first: bool = Fals
     its k + 1 values in the last (first) time element, so this is the exact discrete u_t
     there.
     """
+    # deferred: loads DOLFINx, UFL
     from app.common.compat import reference_element
 
     element = reference_element("interval", degree)

@@ -6,6 +6,9 @@ import numpy as np
 from mpi4py import MPI
 
 from app.common.timing import Phases
+from meshes.grading import refined_levels
+from meshes.tags import INITIAL
+from meshes.time_mesh import create_time_mesh
 
 
 @dataclass
@@ -57,6 +60,7 @@ def solve_oscillator(problem: Oscillator, nodes, degree: int, eps: float,
 
     ``stabilization`` "projection" takes the K term projected in time (forms/ode.py).
     """
+    # deferred: loads DOLFINx, UFL, PETSc
     from app.spacetime.system import solve_pwr
 
     timings = timings or Phases()
@@ -73,17 +77,16 @@ def pwr_setup(problem: Oscillator, nodes, degree: int, eps: float, penalty: str 
     Returns (V, compiled forms, bcs, columns), what :func:`app.spacetime.system.solve_pwr` and
     :class:`app.spacetime.system.PWRSystem` take.
     """
+    # deferred: loads DOLFINx, UFL, PETSc
     import ufl
     from dolfinx import fem
     from petsc4py import PETSc
 
     from app.spacetime.columns import TimeColumns
-    from app.common.compat import function_space, lagrange_element
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
     from app.spacetime.system import compile_pwr_forms
     from forms.ode import pwr_ode_forms
-    from meshes.grading import refined_levels
-    from meshes.tags import INITIAL
-    from meshes.time_mesh import create_time_mesh
 
     timings = timings or Phases()
     n = problem.n
@@ -124,6 +127,7 @@ class TimeSolution:
     """A discrete solution on a time mesh, sampled on every rank alike."""
 
     def __init__(self, uh, degree):
+        # deferred: loads DOLFINx, UFL
         from app.common.compat import reference_element
 
         self.uh, self.degree = uh, degree
@@ -137,6 +141,7 @@ class TimeSolution:
         Returns arrays sorted by t, of shapes (N,), (N, n), (N, n), gathered on all ranks.
         A vertex shared by two elements appears twice, once with each one-sided derivative.
         """
+        # deferred: loads DOLFINx, UFL
         from app.common.compat import cell_dofs, geometry_nodes
 
         V = self.uh.function_space

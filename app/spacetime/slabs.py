@@ -32,11 +32,43 @@ Hand-off of the velocity (``--handoff``):
 
 import time
 
+import dolfinx.fem.petsc
 import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+from ufl.algorithms.analysis import extract_constants
 
-from app.problems.results import WaveResult, add_final_errors, report_header, stability_note
+from app.algebra.solver import choose_solver
+from app.common.compat import DOLFINX_VERSION, petsc_vec
+from app.common.jit import compile_forms
+from app.common.timing import Phases, peak_rss_mb
+from app.problems.results import (
+    PlotSamples,
+    WaveResult,
+    add_final_errors,
+    report_header,
+    stability_note,
+)
+from app.problems.spatial_mesh import vertex_mask
+from app.problems.wave_problem import (
+    Variant,
+    spacetime_l2_error,
+    spatial_cells,
+    spatial_extent,
+    spatial_positions,
+)
+from app.spacetime.grid import NodalGrid, element_rate
+from app.spacetime.level_map import LevelMap
+from app.spacetime.system import (
+    PWRSystem,
+    build_spacetime,
+    compile_pwr_forms,
+    release_petsc_garbage,
+)
+from meshes.tags import FINAL
 
-__all__ = ["HANDOFFS", "PlotSamples", "SlabShape", "run_slabs"]
+__all__ = ["HANDOFFS", "SlabShape", "run_slabs"]
 
 HANDOFFS = ("weak", "residual", "derivative")
 LEVEL_MAP = True  # reused one-element slabs on a level map where they can (False: never)
@@ -53,17 +85,6 @@ class SlabShape:
 
     def __init__(self, values, nodes, comm, timings, variant, continuation=False, exact=None,
                  x_nodes=None):
-        import dolfinx.fem.petsc
-        import ufl
-        from ufl.algorithms.analysis import extract_constants
-
-        from app.common.compat import compile_forms
-        from app.algebra.solver import choose_solver
-        from app.spacetime.system import PWRSystem, compile_pwr_forms
-        from app.problems.wave_problem import spacetime_l2_error
-        from app.spacetime.whole_domain import build_spacetime
-        from meshes.tags import FINAL
-
         self.values, self.nodes = values, np.asarray(nodes)
         self.continuation = continuation
         handoff = values["handoff"]
@@ -126,8 +147,6 @@ class SlabShape:
         :meth:`handoff` load over the positions (its reaction for a continuation). Returns
         (u_h, force vector).
         """
-        from dolfinx import fem
-
         problem, system = self.problem, self.system
         problem.tau.value = t_start - self.nodes[0]
         problem.update_ends()
@@ -158,8 +177,6 @@ class SlabShape:
         or the :class:`app.spacetime.level_map.LevelMap` whose state holds it. After its first slab,
         a mappable shape solves on its level map (``count`` slabs at once).
         """
-        from app.spacetime.level_map import LevelMap
-
         if isinstance(handoff, LevelMap) and handoff is not self.levels:
             handoff = handoff.state()
         if self.levels is not None:
@@ -181,18 +198,12 @@ class SlabShape:
             force.destroy()
         self.solved += 1
         if self._mappable:
-            from dolfinx import fem
-
             self.levels, self._uh = LevelMap(self.handoff_matrix, self.columns), \
                 fem.Function(self.problem.V)
         return uh, handoff
 
     def handoff(self, uh, force):
         """The next slab's initial displacement and penalty load, over the positions."""
-        from dolfinx import fem
-
-        from app.common.compat import petsc_vec
-
         columns, last = self.columns, self.columns.shape[0] - 1
         owned = len(columns.owned_dofs)
         displacement = columns.profile(petsc_vec(uh), last)
@@ -207,8 +218,6 @@ class SlabShape:
             if self.values["handoff"] == "residual":
                 vec.scale(1.0 / self.values["eps"])
         else:
-            from app.spacetime.grid import element_rate
-
             grid_vec = columns.to_grid(uh.x.array[:owned])
             rate = element_rate(columns, grid_vec, self.values["degree"]).reshape(
                 columns.shape[1], columns.bs)
@@ -237,13 +246,6 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
     written slab by slab). Where nothing is wanted of a slab but its hand-off, a run of
     slabs on one level map is solved at once, each timed as the run's mean.
     """
-    from mpi4py import MPI
-
-    from app.spacetime.grid import NodalGrid
-    from app.spacetime.system import release_petsc_garbage
-    from app.common.timing import Phases, peak_rss_mb
-    from app.problems.wave_problem import Variant, spatial_cells, spatial_extent
-
     timings = Phases(comm, echo=not values["quiet"])
     k, slabs, count = values["degree"], axis.slabs, len(axis.slabs)
     timings.say(f"PWR wave in {count} slabs: Q{k}, {spatial_cells(values)} x {axis.elements} "
@@ -286,9 +288,6 @@ def run_slabs(values, axis, stability, comm, variant=None, on_slab=None) -> Wave
 
 def _slab_result(values, comm, axis, report, timings, grid, shapes, exact, l2_squares, plot):
     """The run's WaveResult from the last slab's grid (its shapes freed), with the errors."""
-    from app.problems.spatial_mesh import vertex_mask
-    from app.problems.wave_problem import spatial_positions
-
     k = values["degree"]
     u_final, v_final = grid.rows([grid.shape[0] - 1]), grid.final_rate(k)
     for shape in shapes:
@@ -362,7 +361,6 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
     k, count = values["degree"], len(axis.slabs)
     columns = shapes[0].columns
     dofs = columns.shape[1] * columns.bs * (axis.elements * k + 1)  # positions x levels
-    from app.common.compat import DOLFINX_VERSION
 
     report = report_header(values, comm, "pwr", dofs, axis.elements, axis.t_end)
     report.update(eps=values["eps"], **stability, dolfinx=DOLFINX_VERSION,
@@ -374,26 +372,3 @@ def _slab_report(values, comm, axis, stability, shapes, seconds, rss):
                   peak_rss_mb_slab2=round(rss.get(1, rss[count - 1]), 1),
                   peak_rss_mb_end=round(rss[count - 1], 1))
     return report
-
-
-class PlotSamples:
-    """The time levels a plot draws (:func:`app.problems.results.plot_levels` of the whole axis),
-    gathered slab by slab (the tensor path: element by element) on rank 0."""
-
-    def __init__(self, t_levels, dimension):
-        from app.problems.results import plot_levels
-
-        self.wanted = plot_levels(t_levels, dimension)
-        self.times, self.rows, self.offset = [], [], 0
-
-    def add(self, grid, first):
-        """The kept levels of one slab (a later slab's first level is the last one's end)."""
-        levels = np.arange(0 if first else 1, grid.shape[0])
-        keep = levels[np.isin(levels + self.offset, self.wanted)]
-        self.offset += grid.shape[0] - 1
-        self.rows.append(grid.rows(keep))
-        self.times.append(grid.t_levels[keep])
-
-    def field(self):
-        """(t, field) of every kept level."""
-        return np.concatenate(self.times), np.concatenate(self.rows)

@@ -7,7 +7,8 @@ user-written UFL forms alike. From the compiled forms (forms/ode.py, forms/wave.
 eliminated, factored once. A right-hand side is then a load vector (anything assembled
 from ``L`` and ``L_penalty``, or a mat-vec) plus the Dirichlet values, lifted by a stored
 matrix of the Dirichlet columns: a new slab costs mat-vecs and one forward/back solve, no
-assembly. :func:`solve_pwr` is the one entry point for a single solve.
+assembly. :func:`solve_pwr` is the one entry point for a single solve; :func:`build_spacetime` makes
+the mesh, space, problem, boundary conditions and DOF columns of one space-time domain.
 """
 
 import dolfinx.fem.petsc
@@ -15,13 +16,16 @@ import numpy as np
 from dolfinx import fem
 from petsc4py import PETSc
 
-from app.spacetime.columns import TimeColumns
-from app.common.compat import compile_forms, create_petsc_vector, petsc_vec
-from app.spacetime.penalty import FinalTimePenalty, time_shift
 from app.algebra.solver import SOLVERS, LinearSolver
+from app.common.compat import create_petsc_vector, petsc_vec
+from app.common.jit import compile_forms
 from app.common.timing import Phases
+from app.problems.wave_problem import Variant, problem_forms, spacetime_problem
+from app.spacetime.columns import TimeColumns
+from app.spacetime.penalty import FinalTimePenalty, time_shift
+from meshes.grading import refined_levels
 
-__all__ = ["PWRSystem", "compile_pwr_forms", "release_petsc_garbage", "solve_pwr"]
+__all__ = ["PWRSystem", "build_spacetime", "compile_pwr_forms", "release_petsc_garbage", "solve_pwr"]
 
 
 def release_petsc_garbage(comm) -> None:
@@ -178,3 +182,20 @@ def solve_pwr(V, forms: dict, bcs: list, columns: TimeColumns, timings: Phases,
         uh = system.solve_into(b, fem.Function(V))
     system.destroy()
     return uh
+
+
+def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None,
+                    x_nodes=None) -> tuple:
+    """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
+
+    Returns (problem, bcs, columns, UFL forms); ``variant`` is a script's own forms and
+    problem (None: the wave's); ``x_nodes`` graded vertices in x (1D, --adapt). A
+    script's forms are checked (app/problems/user_forms.py), and in every form the mesh's time
+    coordinate is the run's time (a slab mesh stands for later slabs:
+    :func:`app.problems.user_forms.global_time`).
+    """
+    variant = variant or Variant()
+    problem, node_lines = spacetime_problem(values, comm, t_nodes, variant, x_nodes=x_nodes)
+    bcs = problem.boundary_conditions()
+    columns = TimeColumns(problem.V, refined_levels(t_nodes, values["degree"]), node_lines)
+    return problem, bcs, columns, problem_forms(problem, variant)

@@ -3,54 +3,40 @@
 One prismatic Q_k mesh of Omega x [0, T], one PWR weak form (forms/wave.py, or a user's
 own) with the initial velocity as a penalty at t = T, one monolithic PETSc solve
 (:func:`run_whole_domain`), then the measures of app/problems/results.py. The slabs
-(app/spacetime/slabs.py) build each of their domains with :func:`build_spacetime`.
+(app/spacetime/slabs.py) build each of their domains as it does (app/spacetime/system.py:
+:func:`~app.spacetime.system.build_spacetime`).
 """
 
 import numpy as np
 
+from app.algebra.solver import choose_solver
+from app.common.compat import DOLFINX_VERSION
 from app.common.timing import Phases
-from app.problems.results import WaveResult, add_final_errors, report_header, stability_note
+from app.problems.results import (
+    WaveResult,
+    add_final_errors,
+    plot_levels,
+    report_header,
+    stability_note,
+)
+from app.problems.spatial_mesh import vertex_mask
 from app.problems.wave_problem import (
     SPACE_NAMES,
-    Variant,
     WaveProblem,
     peak_rss_mb,
-    problem_forms,
     spacetime_l2_error,
-    spacetime_problem,
     spatial_cells,
     spatial_positions,
 )
+from app.spacetime.grid import NodalGrid, element_rate
+from app.spacetime.system import build_spacetime, compile_pwr_forms, solve_pwr
 
-__all__ = ["build_spacetime", "initial_velocity_error", "run_whole_domain",
+__all__ = ["initial_velocity_error", "run_whole_domain",
            "solve_whole_domain"]
-
-
-def build_spacetime(values: dict, comm, t_nodes, variant: Variant | None = None,
-                    x_nodes=None) -> tuple:
-    """Mesh, space, problem, boundary conditions and the DOF grid of one space-time domain.
-
-    Returns (problem, bcs, columns, UFL forms); ``variant`` is a script's own forms and
-    problem (None: the wave's); ``x_nodes`` graded vertices in x (1D, --adapt). A
-    script's forms are checked (app/problems/user_forms.py), and in every form the mesh's time
-    coordinate is the run's time (a slab mesh stands for later slabs:
-    :func:`app.problems.user_forms.global_time`).
-    """
-    from app.spacetime.columns import TimeColumns
-    from meshes.grading import refined_levels
-
-    variant = variant or Variant()
-    problem, node_lines = spacetime_problem(values, comm, t_nodes, variant, x_nodes=x_nodes)
-    bcs = problem.boundary_conditions()
-    columns = TimeColumns(problem.V, refined_levels(t_nodes, values["degree"]), node_lines)
-    return problem, bcs, columns, problem_forms(problem, variant)
 
 
 def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, variant=None) -> tuple:
     """Mesh, forms, bcs and the one monolithic solve; returns (problem, solution, columns)."""
-    from app.algebra.solver import choose_solver
-    from app.spacetime.system import compile_pwr_forms, solve_pwr
-
     with timings("mesh"):
         problem, bcs, columns, ufl_forms = build_spacetime(values, comm, t_nodes, variant)
     with timings("compile"):
@@ -63,10 +49,6 @@ def solve_whole_domain(values: dict, t_nodes, comm, timings: Phases, variant=Non
 
 def run_whole_domain(values, axis, stability, comm, variant=None) -> WaveResult:
     """Solve on the whole domain at once and measure; returns the run's WaveResult."""
-    from app.common.compat import DOLFINX_VERSION
-    from app.spacetime.grid import NodalGrid
-    from app.problems.spatial_mesh import vertex_mask
-
     timings = Phases(comm, echo=not values["quiet"])
     k, t_nodes = values["degree"], axis.nodes
     timings.say(f"PWR wave: Q{k} on {spatial_cells(values)} x {axis.elements} elements, "
@@ -94,8 +76,6 @@ def run_whole_domain(values, axis, stability, comm, variant=None) -> WaveResult:
 
 def initial_velocity_error(problem: WaveProblem, grid) -> float:
     """max_x |u_h,t(x, t0) - v0(x)|: how well the penalty imposed the initial velocity."""
-    from app.spacetime.grid import element_rate
-
     rate = element_rate(grid.columns, grid.vec, problem.values["degree"], first=True)
     d = grid.points.shape[1]
     points = {name: grid.points[:, i] for i, name in enumerate(SPACE_NAMES[:d])}
@@ -105,8 +85,6 @@ def initial_velocity_error(problem: WaveProblem, grid) -> float:
 def plot_field(grid) -> tuple | None:
     """The field at the time levels a plot draws (:func:`app.problems.results.plot_levels`), on
     rank 0: (t, values), the DOF values themselves."""
-    from app.problems.results import plot_levels
-
     rows = plot_levels(grid.t_levels, grid.points.shape[1])
     field = grid.rows(rows)
     return (grid.t_levels[rows], field) if grid.comm.rank == 0 else None

@@ -38,6 +38,7 @@ def _positive(name, value, optional=False):
 def _form(name, given, V, arity, *arguments):
     """A UFL form of the given arity on V: ``given`` a form, or a callable of the arguments
     (trial and test function, or time and test function) returning one."""
+    # deferred: loads UFL
     import ufl
 
     form = given(*arguments) if callable(given) and not isinstance(given, ufl.Form) \
@@ -58,6 +59,7 @@ def _form(name, given, V, arity, *arguments):
 def _initial(name, given, V):
     """A Function on V from None (zero), a Function on V (copied) or a callable (its
     interpolation)."""
+    # deferred: loads DOLFINx, UFL, MPI
     from dolfinx import fem
 
     u = fem.Function(V)
@@ -80,6 +82,7 @@ def _dirichlet(V, bcs, first_dof):
     of DirichletBC objects and (DirichletBC, update) pairs; ``update(t)`` sets its
     condition's value to the one at t and is called before the values at t are read. A DOF
     of several conditions takes the last one's value (set_bc's order)."""
+    # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.fem.petsc
 
     from app.common.compat import create_petsc_vector, dirichlet_dofs, is_dirichletbc
@@ -143,6 +146,7 @@ def rayleigh_coefficients(M, K, C):
 
 def _check_settings(V, degree, eps, stabilization, solver, load_points, t0):
     """The integrator's settings other than the forms, the data and the steps."""
+    # deferred: loads MPI
     from app.algebra.solver import SOLVERS
 
     if not hasattr(V, "dofmap") or not hasattr(V, "mesh"):
@@ -184,10 +188,11 @@ class PWRIntegrator:
     def __init__(self, V, m, k, c=None, f=None, bcs=(), u0=None, v0=None, degree=1, h=None,
                  h_first=None, t0=0.0, stabilization="none", eps=1e-12, solver=None,
                  load_points=None, max_condition=None):
+        # deferred: loads DOLFINx, UFL, MPI
         import ufl
         from dolfinx import fem
 
-        from app.common.compat import compile_forms
+        from app.common.jit import compile_forms
         from app.problems.semidiscrete import SemiDiscrete, assemble_forms
         from app.algebra.solver import choose_solver
         from app.tensor.tensor import TensorPWR

@@ -13,7 +13,9 @@ ranks, as the space-time path's solution).
 """
 
 import numpy as np
+from petsc4py import PETSc
 
+from app.spacetime.columns import fetch_entries
 from app.spacetime.grid import NodalGrid
 
 __all__ = ["LevelGrid", "LevelOutputs", "grid_positions"]
@@ -38,8 +40,6 @@ class LevelGrid(NodalGrid):
     ``values`` (shape (owned DOFs, levels)) at their positions ``owned`` (collective)."""
 
     def __init__(self, points, owned, values, t_levels, comm):
-        from petsc4py import PETSc
-
         self.columns, self.comm, self.points = None, comm, points
         self.t_levels = np.asarray(t_levels, dtype=float)
         self.shape = (len(self.t_levels), len(points))
@@ -51,8 +51,6 @@ class LevelGrid(NodalGrid):
 
     def fetch(self, indices) -> np.ndarray:
         """Values at the given grid indices (collective; each rank asks for its own)."""
-        from app.spacetime.columns import fetch_entries
-
         return fetch_entries(self.vec, indices)
 
     def rows(self, rows, on_root: bool = True) -> np.ndarray:

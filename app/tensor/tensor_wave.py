@@ -1,7 +1,7 @@
 """``--assembly tensor``: the PWR wave run on the semi-discrete system (app/tensor/tensor.py).
 
 The same spatial system as the baselines (:func:`app.problems.semidiscrete.semidiscrete_wave`), the
-same stepping loop and report (:func:`app.problems.semidiscrete.run_stepped_wave`), and the same
+same stepping loop and report (:func:`app.problems.stepping.run_stepped_wave`), and the same
 numbers as the space-time path: loads at the space-time forms' own quadrature (asked of
 UFL on a one-cell space-time mesh, :func:`spacetime_load_degrees`), the penalty's data
 ``int v v0`` at its facet quadrature, and the space-time L2 error by the space-time
@@ -10,8 +10,18 @@ measure's rule.
 
 import numpy as np
 
+from app.problems.exact import wave_exact_solution
+from app.problems.results import PlotSamples, WaveResult
 from app.problems.spatial_mesh import has_spacetime_mesh
-from app.problems.results import WaveResult
+from app.problems.wave_problem import (
+    SPACE_NAMES,
+    L2Error,
+    WaveProblem,
+    spatial_arguments,
+    spatial_extent,
+)
+from meshes.grading import refined_levels
+from meshes.spacetime import create_spacetime_mesh
 
 __all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "spacetime_load_degrees", "tensor_report",
            "tensor_stepper"]
@@ -24,13 +34,13 @@ def spacetime_load_degrees(values) -> dict:
     where the run has no space-time mesh (the box, a mesh file other than quadrilaterals):
     the spatial loads then take their integrands' own estimates, and the source k + 2 Gauss
     points in t (exact for a source of degree k + 3 in t)."""
+    # deferred: loads DOLFINx, UFL, MPI
     import ufl
     from mpi4py import MPI
     from ufl.algorithms import compute_form_data
 
-    from app.common.compat import function_space, lagrange_element
-    from app.problems.wave_problem import WaveProblem, spatial_extent
-    from meshes.spacetime import create_spacetime_mesh
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
 
     if not has_spacetime_mesh(values):
         return None
@@ -54,12 +64,12 @@ def spacetime_load_degrees(values) -> dict:
 def _v0_load(values, V, degree):
     """``int v v0 dx`` on the spatial space at the given quadrature degree ("own": its
     integrand's estimate; None: v0 = 0)."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
     import dolfinx.fem.petsc
     import ufl
     from petsc4py import PETSc
 
-    from app.common.compat import compile_forms
-    from app.problems.wave_problem import SPACE_NAMES
+    from app.common.jit import compile_forms
 
     if degree is None:
         return None
@@ -69,6 +79,7 @@ def _v0_load(values, V, degree):
     v = ufl.TestFunction(V)
     integrand = values["v0"].to_ufl(**symbols) * v
     if degree == "own":
+        # deferred: loads UFL
         from ufl.algorithms import estimate_total_polynomial_degree
 
         degree = estimate_total_polynomial_degree(integrand)
@@ -83,10 +94,9 @@ def _spatial_error(values, V, exact):
     """||u_h - u(t)|| of owned values at each of the times (one column of values each): the
     exact expression as UFL (quadrature degree 2k + 4, the space-time measure's), a numpy
     solution at the interpolation nodes, at every time in one call (None: no exact)."""
+    # deferred: loads DOLFINx, UFL, MPI
     import ufl
     from dolfinx import fem
-
-    from app.problems.wave_problem import SPACE_NAMES, L2Error, spatial_arguments
 
     if exact is None:
         return None
@@ -127,7 +137,7 @@ def load_degrees(values) -> dict:
 def tensor_stepper(values, comm, system, degrees):
     """The :class:`app.tensor.tensor.TensorPWR` of the run on a semi-discrete system (not yet
     started), its loads at ``degrees`` (:func:`load_degrees`)."""
-    from app.problems.exact import wave_exact_solution
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
     from app.algebra.solver import choose_solver
     from app.tensor.tensor import TensorPWR
 
@@ -147,8 +157,8 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
     penalty, every later one decoupled in time; returns the run's WaveResult. Each
     element's levels go to the field outputs (:func:`_level_outputs`): the u(x) series
     (``series``, a :class:`app.io.series.SeriesWriter`), the plot, the whole field."""
-    from app.problems.semidiscrete import run_stepped_wave
-    from meshes.grading import refined_levels
+    # deferred: loads PETSc, MPI
+    from app.problems.stepping import run_stepped_wave
 
     k, t_nodes, steps = values["degree"], axis.nodes, axis.elements
     degrees = load_degrees(values)
@@ -189,8 +199,8 @@ def _level_outputs(values, axis, comm, system, series):
     """What the field outputs take of each element's levels (None: no field output): the
     series, the plot's levels, and every level where the whole field is written (``--xdmf``
     without slabs, ``--vtx``)."""
+    # deferred: loads PETSc, MPI
     from app.tensor.level_grid import LevelOutputs
-    from app.spacetime.slabs import PlotSamples
 
     in_slabs = values["slabs"] is not None or values["slab_length"] is not None
     keep = bool(values["xdmf"] and not in_slabs) or bool(values["vtx"])
@@ -207,6 +217,7 @@ def tensor_report(values, comm, axis, stepper, system) -> dict:
     v0_error, the space-time DOFs (positions x levels) and the wall time of the first
     element and the median of the later ones (the slowest rank's; factorizations
     included where an element length is first met)."""
+    # deferred: loads PETSc, MPI
     from mpi4py import MPI
 
     from app.algebra.solver import solver_report
