@@ -1,8 +1,8 @@
 """Where CG + AMG starts to beat a direct solve per time step: the 2D Q1 Newmark matrix
 M + beta dt^2 K (beta = 1/4, dt = the mesh size, a step near the CFL size of explicit
 schemes) on the unit square with n x n cells, one rank. Times: the set-up (factorization or
-AMG hierarchy) and the median of 10 solves of one right-hand side (app.algebra.solver's LinearSolver,
-bare solves as the steppers use them; amg to relative residual 1e-10).
+AMG hierarchy) and the median of 10 solves of one right-hand side (app.algebra.solver's
+LinearSolver, bare solves as the steppers use them; amg to relative residual 1e-10).
 
     /usr/bin/python3 bench/amg_crossover.py 64 128 256 512
     SOLVERS=petsc,amg /usr/bin/python3 bench/amg_crossover.py 1024   # some solvers only

@@ -187,8 +187,8 @@ def levels(meshes=LEVEL_MESHES, steps=400 if QUICK else 2000, rounds=3 if QUICK 
 
     Slab: its slab_median_s / k; Newmark: its solve phase / steps (its factorization
     included); floors: one MatMult + one KSPSolve a slab (the product's own matrices B, G of
-    app/spacetime/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four are
-    interleaved, ``rounds`` times; the medians and the best of the rounds are written (on a
+    app/spacetime/level_map.py), one MatMult + one KSPSolve + three vector updates a step. The four
+    are interleaved, ``rounds`` times; the medians and the best of the rounds are written (on a
     busy machine the best is the uncontended figure), ratios of the same run.
     """
     from app.checks.stability import largest_stable_step, wave_frequency_bound

@@ -29,7 +29,8 @@ LIBM_ULP = 1
 
 
 def mpirun_prefix(ranks):
-    """The mpirun words for ``ranks`` processes (app.common.launch), a failure when it is missing."""
+    """The mpirun words for ``ranks`` processes (app.common.launch), a failure when it is
+    missing."""
     from app.common.launch import mpirun_prefix as words
 
     try:

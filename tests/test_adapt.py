@@ -1,4 +1,5 @@
-"""--adapt: slabs with graded meshes in x of their own (app/adapt/adapt.py, app/adapt/adapt_mesh.py).
+"""--adapt: slabs with graded meshes in x of their own (app/adapt/adapt.py,
+app/adapt/adapt_mesh.py).
 
 Against independent figures: the blocks and vertices a hand count gives, the hand-off onto
 a nested mesh against the coarse function's own polynomials (numpy's polyfit on each cell),

@@ -16,10 +16,10 @@ import pytest
 from mpi4py import MPI
 
 from app.adapt.adapt_mesh import GradedSpace, IntervalFunction, graded_vertices
-from app.inputs.options import resolve
-from app.common.timing import Phases
-from app.wave import OPTIONS, PROG, execute
 from app.cli.wave_options import expression_variables
+from app.common.timing import Phases
+from app.inputs.options import resolve
+from app.wave import OPTIONS, PROG, execute
 
 F = "exp(-({s} - 3)**2)"
 PULSE = ["--length", 20, "--nx", 80, "--degree", 2, "--u0", F.format(s="x"),

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from app.common.errors import SolveError
 from app.algebra.solver import LinearSolver
+from app.common.errors import SolveError
 from app.wave import execute
 from tests.conftest import serial_and_two_ranks
 

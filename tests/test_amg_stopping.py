@@ -1,5 +1,5 @@
-"""The stopping test of --solver amg (app/algebra/amg.py, app/algebra/solver.py): each Krylov solve stops
-on the true relative residual ||b - A x|| / ||b|| at rtol (default 1e-10, docs/solvers.md),
+"""The stopping test of --solver amg (app/algebra/amg.py, app/algebra/solver.py): each Krylov solve
+stops on the true relative residual ||b - A x|| / ||b|| at rtol (default 1e-10, docs/solvers.md),
 with no absolute floor, within its iteration limit, and one stopped short (its converged
 reason negative) is an error even where the answers are not checked.
 
@@ -15,11 +15,11 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.algebra.amg import PRESB, amg_ksp
-from app.common.compat import lagrange_element
-from app.common.jit import function_space
-from app.common.errors import SolveError
-from app.tensor.integrator import PWRIntegrator
 from app.algebra.solver import LinearSolver
+from app.common.compat import lagrange_element
+from app.common.errors import SolveError
+from app.common.jit import function_space
+from app.tensor.integrator import PWRIntegrator
 from tests.test_amg import TWO_D, difference, run
 
 

@@ -15,9 +15,9 @@ import json
 import numpy as np
 import pytest
 
-from app.inputs.expressions import parse
 from app.baselines.gauss import gauss_ode
 from app.baselines.newmark import newmark_ode
+from app.inputs.expressions import parse
 from app.spacetime.ode import Oscillator
 from app.wave import main as wave_main
 from tests.test_steppers2d import uniform

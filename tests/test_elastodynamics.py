@@ -14,8 +14,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from app.inputs.options import run_cli
 from app.checks.stability import largest_stable_step, wave_frequency_bound
+from app.inputs.options import run_cli
 from tests.conftest import (
     PYTHON,
     REPO,

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from app.problems.exact import expm, free_vibration_period, linear_ode_solution
 from app.inputs.expressions import parse
+from app.problems.exact import expm, free_vibration_period, linear_ode_solution
 
 t = np.linspace(0.0, 40.0, 161)
 

@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from app.problems.exact import LinearODESolution, linear_ode_solution
-from app.inputs.expressions import parse
 from app.baselines.gauss import butcher_tableau, collocation, gauss_ode
+from app.inputs.expressions import parse
+from app.problems.exact import LinearODESolution, linear_ode_solution
 from app.spacetime.ode import Oscillator
 from app.wave import main
 from tests.conftest import assert_same_to_round_off, run_module
@@ -25,8 +25,8 @@ def test_tableaux_are_the_gauss_legendre_ones():
     """Hairer, Norsett, Wanner, Solving ODEs I, Table II.7.3 and 7.4."""
     A, b, c = butcher_tableau(1)
     assert np.allclose(A, [[0.5]]) and np.allclose(b, [1.0]) and np.allclose(c, [0.5])
-    # app.baselines.gauss.collocation works in exact arithmetic and rounds once (measured <= 0.25 ulp);
-    # the closed forms here are sqrt (correctly rounded) and <= 3 roundings of numbers <= 0.5:
+    # app.baselines.gauss.collocation works in exact arithmetic and rounds once (measured <= 0.25
+    # ulp); the closed forms here are sqrt (correctly rounded) and <= 3 roundings of numbers <= 0.5:
     # atol 1e-15 is ~9 ulp of them on any CPU, no transcendental function, no BLAS
     A, b, c = butcher_tableau(2)
     assert np.allclose(c, [0.5 - R3 / 6, 0.5 + R3 / 6]) and np.allclose(b, [0.5, 0.5])

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from app.common.errors import SolveError
 from app.checks.growth import check_growth
+from app.cli.wave_options import expression_variables
+from app.common.errors import SolveError
 from app.inputs.options import resolve
 from app.wave import OPTIONS, PROG
-from app.cli.wave_options import expression_variables
 
 T_NODES = np.linspace(0.0, 1.0, 5)
 DOCUMENTED = 100.0  # the factor docs/ and the check's message state

@@ -15,10 +15,10 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from app.common.compat import lagrange_element
-from app.common.jit import function_space
 from app.common.errors import InputError
-from app.tensor.integrator import PWRIntegrator
+from app.common.jit import function_space
 from app.inputs.options import run_cli
+from app.tensor.integrator import PWRIntegrator
 from app.wave import execute
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))

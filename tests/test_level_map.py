@@ -1,13 +1,14 @@
-"""The level map of reused one-element slabs (app/spacetime/level_map.py) against the general path."""
+"""The level map of reused one-element slabs (app/spacetime/level_map.py) against the general
+path."""
 
 import json
 
 import numpy as np
 import pytest
 
-from app.spacetime import slabs
 from app import wave
 from app.common.errors import SolveError
+from app.spacetime import slabs
 from tests.conftest import assert_same_to_round_off, run_module
 from tests.test_wave import MANUFACTURED, PULSE, stable_axis
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from app.inputs.expressions import parse
 from app.baselines.newmark import hermite, newmark_ode
-from app.spacetime.ode import Oscillator, period_ratio, solve_oscillator
+from app.inputs.expressions import parse
 from app.inputs.options import load_scene
+from app.spacetime.ode import Oscillator, period_ratio, solve_oscillator
 from meshes.grading import time_nodes
 
 pi = np.pi

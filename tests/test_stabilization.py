@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from app.spacetime.ode import Oscillator, solve_oscillator
 from app.inputs.options import run_cli
+from app.spacetime.ode import Oscillator, solve_oscillator
 from meshes.grading import time_nodes
 
 

@@ -5,12 +5,12 @@ factored (docs/benchmarks-tensor.md, goal 4)."""
 import numpy as np
 from mpi4py import MPI
 
+from app.cli.wave_options import OPTIONS, expression_variables
+from app.common.timing import Phases
 from app.inputs.options import resolve
 from app.problems.semidiscrete import semidiscrete_wave
 from app.tensor.tensor import TensorPWR
-from app.common.timing import Phases
 from app.wave import PROG
-from app.cli.wave_options import OPTIONS, expression_variables
 
 
 def _stepper(k):

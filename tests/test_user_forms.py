@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from app.inputs.options import run_cli
 from app.checks.stability import wave_frequency_bound
+from app.inputs.options import run_cli
 from app.wave import PROG, main
 from tests.conftest import blown_up, largest_frequency, run_module
 from tests.test_wave import MANUFACTURED, read_csv, stable_axis

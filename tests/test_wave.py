@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 
-from app.inputs.options import load_scene, run_cli, shipped_scenes
 from app.checks.stability import (
     critical_omega,
     first_stop_band,
@@ -14,6 +13,7 @@ from app.checks.stability import (
     spatial_frequency_factor,
     wave_frequency_bound,
 )
+from app.inputs.options import load_scene, run_cli, shipped_scenes
 from app.wave import PROG, main
 from tests.conftest import (
     PYTHON,

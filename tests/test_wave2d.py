@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-from app.inputs.options import run_cli
 from app.checks.stability import largest_stable_step, wave_frequency_bound
+from app.inputs.options import run_cli
 from app.wave import PROG, main
 from tests.conftest import (
     assert_same_figures,

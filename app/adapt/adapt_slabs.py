@@ -1,4 +1,5 @@
-"""``--adapt --assembly spacetime``: the graded meshes of app/adapt/adapt.py as space-time slabs (1D).
+"""``--adapt --assembly spacetime``: the graded meshes of app/adapt/adapt.py as space-time slabs
+(1D).
 
 The marking, the grading, the transfers and the run's loop are those of app/adapt/adapt.py and
 app/adapt/adapt_mesh.py; this is the engine the loop drives in place of the tensor stepper. A

@@ -3,8 +3,8 @@ systems ``M + mu K`` (symmetric positive definite for mu >= 0), and for a comple
 2N x 2N block system FGMRES preconditioned by PRESB (DESIGN.md section 7).
 
 A pair ``a +- ib`` of the time pencil gives, in the interleaved (DOF-major) unknowns of
-app/baselines/gauss.py's ``kron_matrix``, the system ``G = [[A, s E], [-s E, A]]`` with ``A = M + a K``,
-``E = |b| K`` and ``s`` the sign of b. It is ``D S D`` (``D = diag(I, s I)``) for
+app/baselines/gauss.py's ``kron_matrix``, the system ``G = [[A, s E], [-s E, A]]`` with ``A = M + a
+K``, ``E = |b| K`` and ``s`` the sign of b. It is ``D S D`` (``D = diag(I, s I)``) for
 ``S = [[A, -E], [E, A]]``, whose PRESB preconditioner (Axelsson, Neytcheva)
 ``P = [[A, -E], [E, A + 2E]]`` is applied by two solves with ``A + E = M + (a + |b|) K``::
 

@@ -1,7 +1,7 @@
 """A Kronecker-structured system ``P (x) M + Q (x) K`` solved through its time pencil
 (:class:`app.algebra.pencil.Pencil`): shared by the tensor path's later
-elements (app/tensor/tensor.py) and Gauss-Legendre's stage systems (app/baselines/gauss.py), so both use the
-same spatial solvers, direct or iterative (app/algebra/amg.py).
+elements (app/tensor/tensor.py) and Gauss-Legendre's stage systems (app/baselines/gauss.py), so both
+use the same spatial solvers, direct or iterative (app/algebra/amg.py).
 
 Unknowns are DOF-major with the levels (stages) interleaved, row ``p s + i`` for DOF p and
 level i: each rank owns the contiguous rows of its own DOFs, and a block operator has the

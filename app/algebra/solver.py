@@ -1,5 +1,5 @@
-"""Direct, iterative (CG + AMG, app/algebra/amg.py) or user-chosen PETSc solves that refuse to return
-a wrong answer silently."""
+"""Direct, iterative (CG + AMG, app/algebra/amg.py) or user-chosen PETSc solves that refuse to
+return a wrong answer silently."""
 
 import io
 import os

@@ -235,8 +235,8 @@ class GaussLegendre:
 
 def gauss_ode(problem, dt: float, t_end: float, stages: int = 2):
     """Integrate an :class:`app.spacetime.ode.Oscillator` on [0, t_end] in steps of dt (the last
-    shortened to end at t_end); returns (t, u, v) as app.baselines.newmark.newmark_ode does, on every
-    rank alike."""
+    shortened to end at t_end); returns (t, u, v) as app.baselines.newmark.newmark_ode does, on
+    every rank alike."""
     stepper = GaussLegendre(ode_system(problem), stages)
     stepper.start(0.0, problem.u0, problem.v0)
     return march_ode(stepper, lambda t, h: stepper.step(t, h), dt, t_end)

@@ -15,11 +15,11 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.problems.results import WaveResult
 from app.algebra.decoupled import eliminate_fixed
+from app.algebra.solver import LinearSolver, choose_solver, solver_report
+from app.problems.results import WaveResult
 from app.problems.semidiscrete import ode_system
 from app.problems.stepping import march_ode, run_stepped_wave
-from app.algebra.solver import LinearSolver, choose_solver, solver_report
 
 __all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
 

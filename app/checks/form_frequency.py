@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse
 
 from app.common.errors import InputError
+from app.problems.user_forms import refuse_forms
 
 __all__ = ["check_w_max", "element_frequency"]
 
@@ -97,7 +98,7 @@ def _largest_eigenvalue(blocks, coordinates, bs: int, time: int, degree: int) ->
     try:
         L = np.linalg.inv(np.linalg.cholesky(M))
     except np.linalg.LinAlgError:
-        _refuse("the mass part of 'a' (the term -v_t m u_t) is not positive definite, so "
+        refuse_forms("the mass part of 'a' (the term -v_t m u_t) is not positive definite, so "
                 "the guard finds no frequency bound: pass w_max=, a function of the values")
     pencil = L @ K @ np.swapaxes(L, 1, 2)
     return float(np.linalg.eigvalsh((pencil + np.swapaxes(pencil, 1, 2)) / 2).max())

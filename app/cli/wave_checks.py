@@ -9,6 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from app.checks.form_frequency import check_w_max, element_frequency
 from app.checks.guards import side_points, spatial_samples
 from app.checks.stability import check_newmark, check_stability, wave_frequency_bound
 from app.cli.wave_options import (
@@ -28,7 +29,6 @@ from app.problems.spatial_mesh import (
     file_mesh,
     frequency_bound,
 )
-from app.checks.form_frequency import check_w_max, element_frequency
 from app.problems.wave_problem import WaveProblem, problem_forms, spacetime_problem
 
 
@@ -97,8 +97,8 @@ def guard_frequency(w_max, variant, values, t_nodes, comm, custom_forms: bool):
 
 class FormFrequency:
     """w_max of a script's forms as ``w_max(values)``, for the guard when the script gives
-    none: the element bound of its form ``a`` (:func:`app.checks.form_frequency.element_frequency`) on
-    the broken space of one time element, the run's largest, computed on the first call
+    none: the element bound of its form ``a`` (:func:`app.checks.form_frequency.element_frequency`)
+    on the broken space of one time element, the run's largest, computed on the first call
     (collective)."""
 
     where = "the element bound of the script's form a"

@@ -1,8 +1,8 @@
 """The options of ``python -m app.wave`` and what follows from them alone: the dimension's
 expression variables, the element sizes, the time axis (and its slabs).
 
-Kept apart from the command line (app/cli/wave_run.py) and the checks (app/cli/wave_checks.py) so that
-each stays small; scripts with their own forms (examples/) read the element sizes here.
+Kept apart from the command line (app/cli/wave_run.py) and the checks (app/cli/wave_checks.py) so
+that each stays small; scripts with their own forms (examples/) read the element sizes here.
 """
 
 from app.common.errors import SMALLEST, InputError

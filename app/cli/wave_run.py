@@ -11,13 +11,14 @@ output folder (out/) is made when the folder above it exists.
 The options (app/cli/wave_options.py), their check, whole, before any mesh is made
 (app/cli/wave_checks.py), and the run: PWR on the semi-discrete system element by element
 (app/tensor/tensor_wave.py, what ``--assembly auto`` takes where the problem separates), the whole
-(x, t) domain at once (app/problems/wave_problem.py), in slabs (app/spacetime/slabs.py), or a time-stepping
-baseline (app/baselines/newmark.py, app/baselines/gauss.py), then the outputs (app/cli/wave_output.py). A time
-axis that would blow up is refused before anything is assembled.
+(x, t) domain at once (app/spacetime/whole_domain.py), in slabs (app/spacetime/slabs.py), or a
+time-stepping baseline (app/baselines/newmark.py, app/baselines/gauss.py), then the outputs
+(app/cli/wave_output.py). A time axis that would blow up is refused before anything is assembled.
 """
 
 import difflib
 import sys
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,12 +50,13 @@ from app.io.output import RunFiles
 from app.io.state_files import check_state_inputs, on_owned
 from app.problems.monitor import check_level_outputs, function_of, is_stepped, spacetime_probes
 from app.problems.semidiscrete import spatial_domain
+from app.problems.results import WaveResult
 from app.problems.spatial_mesh import space_dimension
 from app.problems.wave_problem import Variant, WaveProblem
 from app.spacetime.slabs import run_slabs
 from app.spacetime.system import release_petsc_garbage
 from app.spacetime.whole_domain import run_whole_domain
-from app.tensor.tensor_wave import assembly_keys
+from app.tensor.tensor_wave import assembly_keys, run_tensor_wave
 
 __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
            "element_sizes", "execute", "main", "solve"]

@@ -13,8 +13,8 @@ import numpy as np
 from app.common.timing import Phases
 from app.problems.spatial_mesh import cell_count
 
-__all__ = ["PlotSamples", "WaveResult", "add_final_errors", "exact_at", "plot_levels", "report_header",
-           "stability_note", "vertex_positions"]
+__all__ = ["PlotSamples", "WaveResult", "add_final_errors", "exact_at", "plot_levels",
+           "report_header", "stability_note", "vertex_positions"]
 
 PLOT_ROWS = 600  # at most about this many time levels in a plot of (x, t)
 SNAPSHOTS = 6    # panels of u(x, y) in a plot of a rectangle

@@ -54,7 +54,8 @@ class SemiDiscrete:
 
 
 def ode_system(problem) -> SemiDiscrete:
-    """An :class:`app.spacetime.ode.Oscillator` as PETSc matrices on this rank alone (it is small)."""
+    """An :class:`app.spacetime.ode.Oscillator` as PETSc matrices on this rank alone (it is
+    small)."""
     def matrix(dense):
         A = PETSc.Mat().createDense(dense.shape, array=np.array(dense, dtype=float),
                                     comm=MPI.COMM_SELF)
@@ -92,8 +93,8 @@ def semidiscrete_wave(values, comm, t0: float, timings, load_degree=None,
     on the interval, rectangle and box moved onto the exact node lines so that outputs sort
     and match them as the PWR run's (a mesh's coordinates carry round-off).
     ``load_degree`` is the load's quadrature degree (None: its integrand's estimate);
-    ``mesh`` a graded interval or rectangle (app/adapt/adapt_mesh.py, app/adapt/adapt_triangles.py) in
-    place of the uniform one: its nodes lie on the uniform one's Q_k node lines.
+    ``mesh`` a graded interval or rectangle (app/adapt/adapt_mesh.py, app/adapt/adapt_triangles.py)
+    in place of the uniform one: its nodes lie on the uniform one's Q_k node lines.
     """
     # deferred: loads DOLFINx, UFL
     from dolfinx import fem

@@ -16,7 +16,7 @@ from app.io.state_files import initial_state
 from app.problems.exact import wave_exact_solution
 from app.problems.monitor import function_of, monitor_of, record_step
 from app.problems.results import WaveResult, add_final_errors, report_header
-from app.problems.semidiscrete import SemiDiscrete
+from app.problems.semidiscrete import SemiDiscrete, semidiscrete_wave, spatial_space
 from app.problems.spatial_mesh import vertex_mask
 from app.problems.wave_problem import L2Error, spatial_arguments, spatial_cells
 from meshes.mesh_file import point_keys

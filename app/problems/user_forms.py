@@ -14,17 +14,16 @@ Each refusal is one line (:class:`app.common.errors.InputError`, exit code 2).
 import difflib
 import functools
 
-
 from app.common.errors import InputError
 
-__all__ = ["FORM_KEYS", "check_forms", "global_time"]
+__all__ = ["FORM_KEYS", "check_forms", "global_time", "refuse_forms"]
 
 FORM_KEYS = {"a": 2, "a_final": 2, "a_penalty": 2, "L": 1, "L_penalty": 1}  # key: arity
 MAY_BE_NONE = ("L", "L_penalty")  # no source; v0 = 0
 KEYS_TEXT = "a, a_final, a_penalty, L, L_penalty"
 
 
-def _refuse(message: str):
+def refuse_forms(message: str):
     """A refusal of the script's forms (no option to name: the message says what)."""
     raise InputError("", f"the script's forms: {message}")
 
@@ -33,7 +32,7 @@ def check_forms(forms) -> dict:
     """Refuse a forms dict with unknown or missing keys or a form of the wrong arity;
     returns it."""
     if not isinstance(forms, dict):
-        _refuse(f"the forms function returned a {type(forms).__name__}, not a dict with "
+        refuse_forms(f"the forms function returned a {type(forms).__name__}, not a dict with "
                 f"the keys {KEYS_TEXT}")
     for key in forms:
         if key not in FORM_KEYS:
@@ -41,10 +40,10 @@ def check_forms(forms) -> dict:
             close = [lower[str(key).lower()]] if str(key).lower() in lower else \
                 difflib.get_close_matches(str(key), FORM_KEYS, n=1, cutoff=0.6)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            _refuse(f"unknown key {key!r}{hint}; the keys are {KEYS_TEXT}")
+            refuse_forms(f"unknown key {key!r}{hint}; the keys are {KEYS_TEXT}")
     for key, arity in FORM_KEYS.items():
         if key not in forms:
-            _refuse(f"no {key!r}: the dict needs all of {KEYS_TEXT} (L and L_penalty may be "
+            refuse_forms(f"no {key!r}: the dict needs all of {KEYS_TEXT} (L and L_penalty may be "
                     "None: no source, v0 = 0)")
         if forms[key] is None and key in MAY_BE_NONE:
             continue
@@ -62,18 +61,18 @@ def _check_arity(key: str, form, arity: int) -> None:
 
     kind = "bilinear form a(u, v)" if arity == 2 else "linear form L(v)"
     if not isinstance(form, ufl.Form):
-        _refuse(f"{key!r} is a {type(form).__name__}, not a UFL form: it must be a {kind} "
+        refuse_forms(f"{key!r} is a {type(form).__name__}, not a UFL form: it must be a {kind} "
                 "(an integrand times ufl.dx or ds)")
     numbers = sorted(argument.number() for argument in form.arguments())
     if numbers != list(range(arity)):
         names = "the test function v and the trial function u" if arity == 2 else \
             "the test function v alone"
-        _refuse(f"{key!r} has {len(numbers)} argument(s): a {kind} has {names}")
+        refuse_forms(f"{key!r} has {len(numbers)} argument(s): a {kind} has {names}")
     try:
         compute_form_data(form)  # UFL's own checks, the first FFCx runs (linearity)
     except (Exception, ArityMismatch) as err:  # noqa: BLE001 (UFL's have no common type)
         reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        _refuse(f"{key!r} is not a {kind}: {reason}")
+        refuse_forms(f"{key!r} is not a {kind}: {reason}")
 
 
 def global_time(problem, forms: dict) -> dict:

@@ -22,9 +22,9 @@ checked, cheaply: the componentwise backward error of the first step, every
 import numpy as np
 from petsc4py import PETSc
 
-from app.spacetime.columns import TimeColumns
-from app.common.errors import SolveError
 from app.algebra.solver import LinearSolver
+from app.common.errors import SolveError
+from app.spacetime.columns import TimeColumns
 
 __all__ = ["LevelMap"]
 

@@ -78,9 +78,9 @@ class SlabShape:
     """The mesh, forms and factored system of every slab of one shape.
 
     With ``continuation`` (later slabs of the weak hand-off) the system continues an earlier
-    slab (:class:`app.spacetime.system.PWRSystem`); otherwise it is the penalized system of the paper.
-    ``x_nodes`` are graded vertices in x (1D, --adapt: app/adapt/adapt_slabs.py) in place of the
-    uniform ones of ``--nx``.
+    slab (:class:`app.spacetime.system.PWRSystem`); otherwise it is the penalized system of the
+    paper. ``x_nodes`` are graded vertices in x (1D, --adapt: app/adapt/adapt_slabs.py) in place of
+    the uniform ones of ``--nx``.
     """
 
     def __init__(self, values, nodes, comm, timings, variant, continuation=False, exact=None,

@@ -25,7 +25,8 @@ from app.spacetime.columns import TimeColumns
 from app.spacetime.penalty import FinalTimePenalty, time_shift
 from meshes.grading import refined_levels
 
-__all__ = ["PWRSystem", "build_spacetime", "compile_pwr_forms", "release_petsc_garbage", "solve_pwr"]
+__all__ = ["PWRSystem", "build_spacetime", "compile_pwr_forms", "release_petsc_garbage",
+           "solve_pwr"]
 
 
 def release_petsc_garbage(comm) -> None:

@@ -1,5 +1,6 @@
 """The tensor path's time levels as a grid: what the field outputs read from a space-time
-solution (:class:`app.spacetime.grid.NodalGrid`), made from the levels U_0..U_k of each time element.
+solution (:class:`app.spacetime.grid.NodalGrid`), made from the levels U_0..U_k of each time
+element.
 
 The tensor stepper holds the values of its owned spatial DOFs at the k + 1 time nodes of
 the element just solved. :class:`LevelGrid` puts such levels into a distributed vector in
@@ -68,8 +69,8 @@ class LevelGrid(NodalGrid):
 class LevelOutputs:
     """The field outputs of a tensor run, fed one element's levels at a time (:meth:`add`):
     the series (a :class:`app.io.series.SeriesWriter` or None), the plot's samples (an
-    ``app.spacetime.slabs`` plot sampler or None) and, with ``keep``, every level for the whole field
-    (:meth:`whole`)."""
+    ``app.spacetime.slabs`` plot sampler or None) and, with ``keep``, every level for the whole
+    field (:meth:`whole`)."""
 
     def __init__(self, coordinates, comm, series=None, plot=None, keep=False):
         self.comm, self.series, self.plot = comm, series, plot

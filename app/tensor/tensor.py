@@ -9,15 +9,16 @@ end-facet mass of the space-time form; the identity for ``penalty="identity"``, 
 ODE's option). Every later element is a one-element slab of the weak hand-off: the
 equations of its first k test levels, the first completed by the earlier element's
 reaction ``L(phi_k) - a(u_h, phi_k)`` (one mat-vec), which equals the whole-domain
-equations at that vertex. Diagonalizing the k x k pencil (:class:`app.tensor.time_pencil.LaterPencil`)
-turns a later element into k independent spatial solves, factored once per element
-length; an ill-conditioned eigenbasis (above ``max_condition``) or a damping matrix that
-is no combination of M and K takes the coupled solve instead.
+equations at that vertex. Diagonalizing the k x k pencil
+(:class:`app.tensor.time_pencil.LaterPencil`) turns a later element into k independent spatial
+solves, factored once per element length; an ill-conditioned eigenbasis (above ``max_condition``) or
+a damping matrix that is no combination of M and K takes the coupled solve instead.
 
 Loads enter at the element's Gauss points in t, as many as the space-time form's own
 quadrature has (so the loads agree to round-off); Dirichlet data are the values at the
 element's time nodes. Unknowns are DOF-major with the levels interleaved, as in
-app/baselines/gauss.py, whose :func:`app.algebra.decoupled.kron_matrix` builds every block operator here.
+app/baselines/gauss.py, whose :func:`app.algebra.decoupled.kron_matrix` builds every block operator
+here.
 """
 
 import time
@@ -28,8 +29,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.algebra.decoupled import DecoupledSolve, eliminate_interleaved, kron_matrix
-from app.problems.semidiscrete import SemiDiscrete
 from app.algebra.solver import LinearSolver
+from app.problems.semidiscrete import SemiDiscrete
 from app.tensor.time_pencil import ElementBlocks, LaterPencil, lagrange_table, time_quadrature
 
 __all__ = ["MAX_CONDITION", "TensorPWR"]

@@ -23,8 +23,8 @@ from app.problems.wave_problem import (
 from meshes.grading import refined_levels
 from meshes.spacetime import create_spacetime_mesh
 
-__all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "spacetime_load_degrees", "tensor_report",
-           "tensor_stepper"]
+__all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "spacetime_load_degrees",
+           "tensor_report", "tensor_stepper"]
 
 
 def spacetime_load_degrees(values) -> dict:

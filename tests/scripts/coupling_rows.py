@@ -19,9 +19,9 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from app.spacetime.columns import TimeColumns
 from app.common.compat import lagrange_element, quiet_logging
 from app.common.jit import compile_forms, function_space
+from app.spacetime.columns import TimeColumns
 from app.spacetime.penalty import FinalTimePenalty, time_shift
 from meshes.grading import refined_levels
 from meshes.spacetime import create_spacetime_mesh, extrude, spatial_levels
