@@ -113,12 +113,16 @@ def page_options(heading, with_wave):
 
 
 def test_every_program_with_options_is_on_the_page():
-    """A new ``python -m app.X`` with an OPTIONS table needs its section too."""
-    with_options = {path.stem for path in (REPO / "app").glob("*.py")
+    """A new ``python -m app.X`` with an OPTIONS table needs its section too: the tables live
+    in app/cli/ (the wave's in wave_options.py, the oscillator's in oscillator_run.py), and
+    each door that runs one re-exports it."""
+    with_options = {path.stem for path in (REPO / "app").rglob("*.py")
                     if re.search(r"^OPTIONS = \[", path.read_text(), re.MULTILINE)}
+    assert with_options == {"wave_options", "oscillator_run"}
+    doors = {path.stem for path in (REPO / "app").glob("*.py")
+             if re.search(r"^    OPTIONS,$|import .*\bOPTIONS\b", path.read_text(), re.MULTILINE)}
     on_page = {command[1].split(".")[1] for command, _, _ in PROGRAMS if command[0] == "-m"}
-    assert with_options - {"wave_options"} <= on_page | {"wave_options"}
-    assert with_options - {"wave_options"} == {"oscillator"}  # app.wave's are wave_options'
+    assert doors == on_page == {"wave", "oscillator"}
 
 
 @pytest.mark.parametrize("command, heading, with_wave", PROGRAMS,

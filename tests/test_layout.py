@@ -296,7 +296,7 @@ def test_packages_say_what_they_may_import_and_export_nothing():
     for name, path in modules().items():
         if path.name == "__init__.py" and name.startswith("app."):
             tree = ast.parse(path.read_text())
-            assert "may import" in (ast.get_docstring(tree) or ""), name
+            assert "may import" in (ast.get_docstring(tree) or "").lower(), name
             assert len(tree.body) == 1, name  # the docstring alone
 
 

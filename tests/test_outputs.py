@@ -107,10 +107,10 @@ def test_only_a_killed_runs_own_staging_folder_is_removed_by_the_next_run(tmp_pa
 def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
     """DOLFINx waits for a half-written cache entry and raises TimeoutError: the forms are
     compiled again in a private folder, with a warning."""
-    import app.common.compat
+    import app.common.jit
     from app import oscillator
 
-    real = app.common.compat.fem.form
+    real = app.common.jit.fem.form
     monkeypatch.delenv("PWR_JIT_CACHE", raising=False)  # the shared cache is the poisoned one
 
     def poisoned(form, **options):
@@ -118,6 +118,6 @@ def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
             raise TimeoutError("JIT compilation timed out")
         return real(form, **options)
 
-    monkeypatch.setattr(app.common.compat.fem, "form", poisoned)
+    monkeypatch.setattr(app.common.jit.fem, "form", poisoned)
     assert oscillator.main(["--scene", "ex1"]) == 0
     assert "unfinished entry" in capsys.readouterr().err

@@ -1,1 +1,4 @@
-"""TODO may import"""
+"""Adaptive slabs: graded meshes in 1D and 2D, their transfers, on either engine.
+
+May import app.tensor and the floors below it.
+"""

@@ -255,7 +255,7 @@ def fine_triangles_frequency(degree: int, alpha: float, h_x: float, h_y: float) 
 
 
 def _own(w_max) -> str:
-    """Where a script's w_max comes from, when it says (app.problems.user_forms.FormFrequency)."""
+    """Where a script's w_max comes from, when it says (app.cli.wave_checks.FormFrequency)."""
     where = getattr(w_max, "where", None)
     return f"{where}, " if where else ""
 

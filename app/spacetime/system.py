@@ -55,7 +55,7 @@ class PWRSystem:
     ``bcs`` fixes which DOFs are Dirichlet (their values may change between solves).
     MUMPS factors the natural row order fastest (it pivots; measured 35 % faster than the
     time-shifted order at 4e5 DOFs); the other solvers get the time-shifted order
-    (app.coupling.time_shift).
+    (app.spacetime.penalty.time_shift).
 
     With ``continuation`` the system continues a solution from an earlier slab instead of
     starting from (u0, v0): the final-time rows, which the penalty would take, hold the
