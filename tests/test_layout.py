@@ -5,11 +5,14 @@ its code (the ones inside functions too). A module may import its own package an
 floors below it; packages on one floor do not import each other; meshes/ and forms/ take
 nothing from app/ but the error type and the release shims. An import inside a function
 must pay for itself: it defers a heavy library (DOLFINx, UFL, FFCx, PETSc, MPI,
-Matplotlib, Gmsh) that the module's own header does not load, and says so in a comment,
-or it takes a name that only one DOLFINx release has (a "release" comment).
+Matplotlib, Gmsh, h5py, SciPy) that the module's own header does not load, and says so in
+a comment, or it takes a name that only one DOLFINx release has (a "release" comment).
 """
 
 import ast
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -33,11 +36,10 @@ FLOORS = [
     ("benchmarks", {"bench"}),
 ]
 MESHES_AND_FORMS_MAY_USE = {"app.common.errors", "app.common.compat"}
-# what an import costs in start-up, best of 3 on this machine over a bare interpreter's
-# 0.02 s (docs/development.md, "Imports"): DOLFINx 0.76 s, PETSc 0.56, Matplotlib 0.48,
-# MPI 0.37, UFL 0.25, Gmsh 0.25, FFCx 0.15; numpy (0.11) every module pays, and basix,
-# h5py and SciPy add under 0.04 s to it
-HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh")
+# what adds a tenth of a second or more to the start-up (measured in docs/development.md,
+# "Imports inside functions"); numpy every module pays
+HEAVY = ("dolfinx", "ufl", "ffcx", "petsc4py", "mpi4py.MPI", "matplotlib", "gmsh", "h5py",
+         "scipy")
 ALSO_LOADS = {"dolfinx": {"ufl", "mpi4py.MPI"}, "ffcx": {"ufl"}}  # in both releases
 DOORS = {"app.wave", "app.oscillator", "app.figures", "app.integrator"}
 
@@ -281,6 +283,18 @@ def deferred_imports_without_a_cost():
 
 def test_imports_inside_functions_defer_a_heavy_library():
     assert deferred_imports_without_a_cost() == []
+
+
+@pytest.mark.parametrize("door", ["app.wave", "app.oscillator", "app.figures"])
+def test_command_doors_load_no_heavy_library(door):
+    """--help and an option error answer before DOLFINx, MPI or h5py start: the doors' header
+    imports load none of them, read from the code and seen in a fresh interpreter."""
+    assert heavy_loads(modules())[door] == set()
+    code = f"import sys, {door}\nprint([m for m in {HEAVY!r} if m in sys.modules])"
+    found = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                           text=True, timeout=120, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert found.returncode == 0, found.stderr
+    assert found.stdout.split("\n")[-2] == "[]"
 
 
 @pytest.mark.parametrize("name", sorted(name for name in modules() if not name.startswith("bench")))

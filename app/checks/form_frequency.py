@@ -9,7 +9,6 @@ the assembled element matrices of its form ``a`` on one time element;
 
 
 import numpy as np
-import scipy.sparse
 
 from app.common.errors import InputError
 from app.problems.user_forms import refuse_forms
@@ -54,6 +53,9 @@ def element_frequency(problem, form) -> float:
 def _element_blocks(A, V) -> tuple:
     """The element matrices of a broken space's assembled matrix, (cells, n, n), and the
     DOF coordinates of each cell, (cells, nodes, gdim), of this rank's owned cells."""
+    # deferred: loads SciPy
+    import scipy.sparse
+
     # deferred: loads DOLFINx, UFL, MPI
     from app.common.compat import cell_dofs
 

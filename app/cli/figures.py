@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from app.baselines.newmark import hermite
 from app.cli import oscillator_run, wave_run
 from app.common.errors import InputError
 from app.io.output import write_csv
@@ -46,6 +45,9 @@ FIGURES = {
 
 def oscillator_panel(panel):
     """Curves of one panel: each scene's PWR solution, then exact and baseline once."""
+    # deferred: loads PETSc, MPI
+    from app.baselines.newmark import hermite
+
     curves = []
     for scene, label in panel:
         values, _, results = oscillator_run.execute(["--scene", scene, "--quiet"])

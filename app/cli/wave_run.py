@@ -22,11 +22,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
-from mpi4py import MPI
 
-from app.adapt.adapt import run_adaptive_wave
-from app.baselines.gauss import run_gauss_wave
-from app.baselines.newmark import run_newmark_wave
 from app.checks.growth import check_growth
 from app.checks.guards import check_wave_data, check_wave_size
 from app.cli.assembly_choice import check_tensor
@@ -40,22 +36,14 @@ from app.cli.wave_options import (
     output_files,
 )
 from app.cli.wave_output import series_writer, write_outputs
-from app.common.compat import DOLFINX_VERSION, HAS_VTX, lagrange_element, quiet_logging
 from app.common.errors import InputError
-from app.common.jit import function_space
 from app.common.launch import ranks_on_this_machine
 from app.common.timing import warn_initial_velocity
 from app.inputs.options import resolve
 from app.io.output import RunFiles
-from app.io.state_files import check_state_inputs, on_owned
-from app.problems.monitor import check_level_outputs, function_of, is_stepped, spacetime_probes
-from app.problems.semidiscrete import spatial_domain
 from app.problems.results import WaveResult
 from app.problems.spatial_mesh import space_dimension
 from app.problems.wave_problem import Variant, WaveProblem
-from app.spacetime.slabs import run_slabs
-from app.spacetime.system import release_petsc_garbage
-from app.spacetime.whole_domain import run_whole_domain
 from app.tensor.tensor_wave import assembly_keys, run_tensor_wave
 
 __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
@@ -73,6 +61,11 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
     check_tensor(values, forms is not None, variant.problem)
 
+    # deferred, after --help and the option errors: loads MPI (a third of a second)
+    from app.io.state_files import check_state_inputs
+    from app.problems.monitor import check_level_outputs, is_stepped
+    from mpi4py import MPI
+
     check_level_outputs(values, space_dimension(values))
     check_state_inputs(values, space_dimension(values), is_stepped(values))
 
@@ -84,6 +77,10 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
     stability = check(values, axis, comm.size, w_max)
     check_wave_data(values, axis)
+
+    # deferred, after every check of the input: loads DOLFINx, UFL, PETSc
+    from app.common.compat import DOLFINX_VERSION, HAS_VTX, quiet_logging
+    from app.spacetime.system import release_petsc_garbage
 
     quiet_logging()
 
@@ -106,6 +103,9 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
 def _spacetime_levels(values, axis, result) -> None:
     """The space-time path's time levels and, with --probe, u at the points on each."""
+    # deferred: loads MPI
+    from app.problems.monitor import spacetime_probes
+
     if result.levels is not None:
         return
     result.levels = axis.levels(values["degree"])
@@ -125,6 +125,11 @@ def _run(values, axis, stability, comm, variant, files):
 def _run_method(values, axis, stability, comm, variant, files):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
+    from app.baselines.gauss import run_gauss_wave
+    from app.baselines.newmark import run_newmark_wave
+    from app.spacetime.whole_domain import run_whole_domain
+
     if values["method"] == "newmark":
         return run_newmark_wave(values, axis, comm)
     if values["method"] == "gauss":
@@ -187,6 +192,9 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
     values, result = _run_and_write(arguments(argv, **keywords), forms, w_max, problem,
                                     options)
+    # deferred, after the option errors: loads MPI
+    from mpi4py import MPI
+
     found = result.monitored or {}
     if result.u is None:
         _functions_at_end(values, result, MPI.COMM_WORLD)
@@ -197,6 +205,9 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
 def _run_and_write(argv, forms, w_max, problem, options):
     """The run and its outputs, as the command line makes them: (values, WaveResult)."""
     values, result = execute(argv, forms, w_max, problem, options)
+
+    # deferred, after --help and the option errors: loads MPI
+    from mpi4py import MPI
 
     with result.files.removed_on_failure(), result.files.writing():
         write_outputs(values, result, MPI.COMM_WORLD)
@@ -213,6 +224,13 @@ def _run_and_write(argv, forms, w_max, problem, options):
 def _functions_at_end(values, result, comm) -> None:
     """u and v at T of the space-time path as Functions on the spatial space (the final
     profile put on its DOFs by position); none for a vector-valued problem."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
+    from app.io.state_files import on_owned
+    from app.problems.monitor import function_of
+    from app.problems.semidiscrete import spatial_domain
+
     final = comm.bcast(None if comm.rank else (result.x_levels, result.u_final[0],
                                                result.v_final))
     if final[1].ndim > 1:
@@ -253,6 +271,9 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     """The tensor run (app/tensor/tensor_wave.py) or an adaptive run on either engine
     (app/adapt/adapt.py), its u(x) series written element by element (slab by slab) (staged)
     through the one series writer."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
+    from app.adapt.adapt import run_adaptive_wave
+
     writer = series_writer(values, comm, files) if values["xdmf"] else nullcontext()
     with writer as series:
         if values["adapt"]:
@@ -262,6 +283,9 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:
     """The slab solve (app/spacetime/slabs.py), its u(x) series written slab by slab (staged)."""
+    # deferred: loads DOLFINx, UFL, PETSc, MPI
+    from app.spacetime.slabs import run_slabs
+
     if not values["xdmf"]:
         return run_slabs(values, axis, stability, comm, variant)
     with series_writer(values, comm, files) as series:

@@ -23,7 +23,6 @@ import errno
 import os
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 __all__ = ["FieldWriter", "SeriesWriter"]
@@ -42,6 +41,9 @@ class SeriesWriter:
     problem."""
 
     def __init__(self, path, mesh, comm, field=None):
+        # deferred: loads h5py
+        import h5py
+
         self.path, self.comm = Path(path), comm
         self.h5_path = self.path.with_suffix(".h5")
         self.points, self.cells = (np.asarray(part) for part in mesh)
@@ -123,6 +125,9 @@ class SeriesWriter:
     def write_level(self, row):
         """One level's dataset, named by its index (h5py's low-level calls: 2.5x faster
         than ``create_dataset``, whose checks dominate the cost of a small level)."""
+        # deferred: loads h5py
+        import h5py
+
         data = np.ascontiguousarray(row, dtype=np.float64)[:, None]
         name = f"{len(self.times):0{DIGITS}d}".encode()
         dataset = h5py.h5d.create(self.group.id, name, h5py.h5t.IEEE_F64LE,
@@ -165,6 +170,9 @@ class FieldWriter:
     come (:meth:`append`), the values of each level at its points."""
 
     def __init__(self, path, points, cells):
+        # deferred: loads h5py
+        import h5py
+
         self.path = Path(path)
         space = points[:, :1] if not np.any(points[:, 1]) and cells.shape[1] == 2 else points
         self.space, self.cells, self.levels = space, cells, 0
