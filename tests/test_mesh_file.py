@@ -412,6 +412,7 @@ def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
     """--plot on a plane mesh file (before: refused): u_h at T, the exact u and the error,
     on triangles that tile the file's domain (area 1), the values the final CSV's at the
     same points, the exact one by hand; every colour bar labelled."""
+    from app.cli import wave_output
     from app.io import plots
     from tests.gmsh_meshes import gmsh_unit
 
@@ -422,7 +423,7 @@ def test_plot_on_a_mesh_file_draws_u_at_t_on_its_cells(cell, assembly, tmp_path,
         real(path, title, points, triangles, panels)
 
     figures, plt = [], plots._pyplot()
-    monkeypatch.setattr(plots, "plot_triangles", keep)
+    monkeypatch.setattr(wave_output, "plot_triangles", keep)  # where the run looks it up
     monkeypatch.setattr(plt, "close", figures.append)
     mode = "sin(pi*x)*sin(pi*y)"
     argv = ["--mesh", gmsh_unit(tmp_path / "m.msh", cell, 4), "--u0", mode,

@@ -20,6 +20,7 @@ def read_csv(path):
 
 
 def test_csv_and_json_of_the_forced_case(tmp_path, monkeypatch):
+    import app.cli.oscillator_run  # where the program looks the drawer up
     import app.io.plots
 
     drawn = {}
@@ -29,7 +30,7 @@ def test_csv_and_json_of_the_forced_case(tmp_path, monkeypatch):
         draw(path, title, pwr, nodes, exact, baseline, component)
 
     draw = app.io.plots.plot_time_history
-    monkeypatch.setattr(app.io.plots, "plot_time_history", plot)
+    monkeypatch.setattr(app.cli.oscillator_run, "plot_time_history", plot)
     out_csv, out_json, out_png = tmp_path / "u.csv", tmp_path / "u.json", tmp_path / "u.png"
     assert main(["--scene", "fig7", "--csv", out_csv, "--json", out_json, "--plot", out_png,
                  "--quiet"]) == 0

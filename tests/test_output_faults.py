@@ -117,13 +117,13 @@ def test_a_folder_output_is_never_put_onto_a_name_taken_meanwhile(late, tmp_path
 
 def test_an_enospc_while_writing_is_one_line_and_exit_1(monkeypatch, tmp_path, capsys):
     """A writer's OSError (the disk filling up) names the option and its file."""
-    import app.io.output
+    import app.cli.oscillator_run  # where the program looks the writer up
 
     def full(path, header, rows):
         Path(path).write_bytes(b"t,u,v\n0,")  # a part written, as a real full disk does
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(app.io.output, "write_csv", full)
+    monkeypatch.setattr(app.cli.oscillator_run, "write_csv", full)
     assert run_oscillator(tmp_path) == 1
     err = one_line(capsys)
     assert "--csv:" in err and str(tmp_path / "a.csv") in err and "No space left" in err

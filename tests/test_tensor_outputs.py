@@ -87,14 +87,14 @@ def test_tensor_slabs_series_equals_the_space_time_slabs(tmp_path):
                                           (CASE_2D, "plot_snapshots")])
 def test_plot_is_drawn_from_the_same_field(tmp_path, monkeypatch, args, drawer):
     """What the plot function is handed: the same times and values from both paths."""
-    import app.io.plots
+    import app.cli.wave_output  # where the run's outputs look the drawer up
 
     handed = {}
 
     def capture(path, title, *arrays):
         handed[assembly] = arrays
 
-    monkeypatch.setattr(app.io.plots, drawer, capture)
+    monkeypatch.setattr(app.cli.wave_output, drawer, capture)
     for assembly in ("spacetime", "tensor"):
         assert main([str(a) for a in args] + ["--assembly", assembly,
                                               "--plot", str(tmp_path / f"{assembly}.png")]) == 0

@@ -19,9 +19,10 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
+from app.common.compat import amg_package
 from app.common.errors import SolveError
 
-__all__ = ["INNER_RTOL", "PRESB", "amg_ksp", "amg_package", "krylov"]
+__all__ = ["INNER_RTOL", "PRESB", "amg_ksp", "krylov"]
 
 INNER_RTOL = 1e-6  # PRESB's inner CG solves (FGMRES takes inexact ones)
 MAX_ITERATIONS = 1000
@@ -131,9 +132,3 @@ def iteration_summary(counts) -> dict:
     counts = np.asarray(counts, dtype=int)
     return {"total": int(counts.sum()), "max": int(counts.max(initial=0)),
             "solves": int(len(counts))}
-
-
-def amg_package() -> str:
-    """hypre's BoomerAMG where this PETSc build has it (Debian 12's and 13's do), else
-    PETSc's own GAMG: the build, not the release, decides."""
-    return "hypre" if hasattr(PETSc.PC.Type, "HYPRE") else "gamg"

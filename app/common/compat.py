@@ -20,13 +20,14 @@ import dolfinx.mesh
 import numpy as np
 import ufl
 from dolfinx import fem
+from petsc4py import PETSc
 
 
-__all__ = ["DOLFINX_VERSION", "HAS_VTX", "cell_dofs", "colliding_cells", "component_dirichletbc",
-           "coordinate_domain", "create_mesh", "create_petsc_vector", "dirichlet_dofs",
-           "first_colliding_cells", "geometry_nodes", "gmsh_vertex_order", "is_dirichletbc",
-           "lagrange_element", "petsc_vec", "quiet_hdf5", "quiet_logging", "reference_element",
-           "refine_marked", "write_vtx"]
+__all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_cells",
+           "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
+           "dirichlet_dofs", "first_colliding_cells", "geometry_nodes", "gmsh_vertex_order",
+           "is_dirichletbc", "lagrange_element", "petsc_vec", "quiet_hdf5", "quiet_logging",
+           "reference_element", "refine_marked", "write_vtx"]
 
 DOLFINX_VERSION = dolfinx.__version__
 
@@ -249,3 +250,9 @@ def write_vtx(path, function):
     with dolfinx.io.VTXWriter(function.function_space.mesh.comm, str(path), [function],
                               engine="BP4") as writer:
         writer.write(0.0)
+
+
+def amg_package() -> str:
+    """hypre's BoomerAMG where this PETSc build has it (Debian 12's and 13's do), else
+    PETSc's own GAMG: asked of the build, as every shim here asks for its feature."""
+    return "hypre" if hasattr(PETSc.PC.Type, "HYPRE") else "gamg"
