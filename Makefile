@@ -116,6 +116,7 @@ figures: setup
 # The measured tables of docs/ (bench/docs_spec.py names the pages), written from the committed CSVs.
 docs:
 	$(PYTHON) -m bench.docs_spec
+	$(PYTHON) tools/option_table.py
 
 mutate: setup
 	$(PYTHON) tools/mutate.py

@@ -88,7 +88,8 @@ def main(argv):
     scenario, args = argv[0], argv[1:]
     log = instrument()
     start = time.perf_counter()
-    _, result = wave.execute([*args, "--quiet", "--eps", "1e-12", "--exact", "none"])
+    penalty = [] if "--method" in args else ["--eps", "1e-12"]  # a baseline has no penalty
+    _, result = wave.execute([*args, "--quiet", *penalty, "--exact", "none"])
     wall = time.perf_counter() - start
     report, timings = result.report, result.timings.rounded()
     from mpi4py import MPI

@@ -101,8 +101,8 @@ def wave_run(args, exact, t_end):
     from app import wave
     from app.problems.results import exact_at
 
-    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12",
-                                   "--exact", "none"])
+    penalty = [] if "--method" in args else ["--eps", "1e-12"]  # a baseline has no penalty
+    values, result = wave.execute([*map(str, args), "--quiet", *penalty, "--exact", "none"])
     report = result.report
     report["timings_s"] = result.timings.rounded()
     error = float(np.abs(result.u_final[0] - exact_at(exact, result.x_levels, t_end)).max())

@@ -11,8 +11,10 @@ import math
 import numpy as np
 
 # the wave case: u = sin(pi x) cos(pi t) on [0, 1] with fixed ends, Q2 on 8 x 30 elements
-WAVE = ["--length", 1, "--nx", 8, "--degree", 2, "--t-end", 1.3, "--elements", 30,
-        "--dt-first", 0.02, "--u0", "sin(pi*x)", "--left", 0, "--right", 0, "--eps", 1e-10]
+# (PROBLEM as the baselines take it, WAVE with PWR's penalty)
+PROBLEM = ["--length", 1, "--nx", 8, "--degree", 2, "--t-end", 1.3, "--elements", 30,
+           "--dt-first", 0.02, "--u0", "sin(pi*x)", "--left", 0, "--right", 0]
+WAVE = [*PROBLEM, "--eps", 1e-10]
 TRUE = "sin(pi*x)*cos(pi*t)"
 # zero at the vertices (x = i/8), 0.3 t at the midpoints: the node and vertex errors differ
 OFFSET = "0.3*t*sin(8*pi*x)"
@@ -27,7 +29,7 @@ RUNS = [
     ("whole", ["wave", *WAVE, *WEAK, "--assembly", "spacetime"]),  # its peak_rss_mb
     ("tensor", ["wave", *WAVE, *WEAK]),  # auto: the tensor path
     ("slabs", ["wave", *WAVE, *WEAK, "--slabs", 3]),
-    ("newmark", ["wave", *WAVE, "--method", "newmark", "--exact",
+    ("newmark", ["wave", *PROBLEM, "--method", "newmark", "--exact",
                  f"{TRUE} + {SMOOTH_OFFSET}"]),
 ]
 GAUSS_POINTS = 12  # per element and direction: exact for every integrand of the tests

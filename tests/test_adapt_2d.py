@@ -18,13 +18,14 @@ from tests.conftest import serial_and_two_ranks
 PULSE = ["--u0", "exp(-(x - 20)**2/2)",
          "--exact", "0.5*(exp(-(x - t - 20)**2/2) + exp(-(x + t - 20)**2/2))",
          "--t-end", 6, "--slabs", 6, "--quiet", "--eps", 1e-12]
-STRIP = ["--length", 40, "--height", 2, *PULSE, "--adapt-coarse", 4]
+UNIFORM = ["--length", 40, "--height", 2, *PULSE]
+STRIP = [*UNIFORM, "--adapt-coarse", 4]
 
 
-def run(*args, domain=True):
+def run(*args, domain=STRIP):
     from app.wave import execute
 
-    return execute([str(a) for a in [*(STRIP if domain else PULSE), *args]])[1]
+    return execute([str(a) for a in [*domain, *args]])[1]
 
 
 def strip_values(**changes):
@@ -213,7 +214,7 @@ def test_every_block_marked_is_the_uniform_run_on_those_triangles(tmp_path):
     path = gmsh_rectangle_triangles(tmp_path / "strip.msh", 40.0, 2.0, 80, 4)
     args = ["--degree", 2, "--elements", 60]
     adaptive = run(*args, "--nx", 80, "--ny", 4, "--adapt", "--adapt-threshold", 0)
-    uniform = run(*args, "--mesh", path, "--assembly", "tensor", domain=False)
+    uniform = run(*args, "--mesh", path, "--assembly", "tensor", domain=PULSE)
     assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-12)
     for mine, theirs in ((adaptive.u_final, uniform.u_final),
                          (adaptive.v_final, uniform.v_final)):
@@ -273,7 +274,7 @@ def test_the_stability_guard_takes_the_triangles_rate():
     w_max = np.sqrt(np.linalg.eigvalsh(L @ K.getValues(range(n), range(n)) @ L.T)[-1])
     assert w_max == pytest.approx(24.0, rel=1e-9)
     args = ["--degree", 1, "--nx", 160, "--ny", 8, "--elements", 38]
-    run(*args)  # uniform Q1: 0.158 < 2 sqrt(3) / 19.6 = 0.177
+    run(*args, domain=UNIFORM)  # uniform Q1: 0.158 < 2 sqrt(3) / 19.6 = 0.177
     with pytest.raises(InputError) as refused:
         run(*args, "--adapt")
     assert refused.value.key == "elements"

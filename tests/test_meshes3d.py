@@ -30,7 +30,7 @@ def standing(dimension, elements, t_end=0.5):
     """The options of the standing mode until t_end in ``elements`` time elements."""
     shape, omega = mode(dimension)
     return ["--u0", shape, "--exact", f"{shape}*cos({float(omega)!r}*t)", "--t-end", t_end,
-            "--elements", elements, "--eps", 1e-12, "--quiet"]
+            "--elements", elements, "--quiet"]
 
 
 def box(n, degree, sides=BOX_SIDES, extent=(1.0, 1.0, 1.0), cells=None):
@@ -41,7 +41,8 @@ def box(n, degree, sides=BOX_SIDES, extent=(1.0, 1.0, 1.0), cells=None):
             *[word for side in sides for word in (f"--{side}", 0)]]
 
 
-PATHS = {"tensor": ["--assembly", "tensor", "--stabilization", "projection"],
+PENALTY = ["--eps", 1e-12]  # PWR's (a baseline refuses it)
+PATHS = {"tensor": ["--assembly", "tensor", "--stabilization", "projection", *PENALTY],
          "newmark": ["--method", "newmark"]}
 
 
@@ -253,7 +254,7 @@ def test_auto_runs_a_mesh_file_on_the_path_that_takes_it(cell, path, tmp_path):
     """auto: a file of quadrilaterals extrudes (the space-time path, the reference), one of
     triangles does not (the tensor path), and both solve the standing mode."""
     found = report(["--mesh", gmsh_file(tmp_path, cell, 4), "--boundary", "wall=0",
-                    *standing(2, 8)])
+                    *standing(2, 8), *PENALTY])
     assert found["assembly"] == path
     assert found["l2_error"] < 0.05
 

@@ -21,6 +21,7 @@ from meshes.grading import time_nodes
 from tests.conftest import assert_same_figures, run_module
 from tests.figures_reference import (
     OFFSET,
+    PROBLEM,
     RUNS,
     SMOOTH_OFFSET,
     TRUE,
@@ -343,8 +344,8 @@ def test_baseline_columns_and_l2_error(method, tmp_path):
     axis, against the true solution plus SMOOTH_OFFSET: x, u, v at T, and the L2 error as
     the trapezoidal rule in t of the spatial L2 errors at the steps (|g(t)|^2 = 2 t^2 / 15
     here) with the discretization error as bound."""
-    true = wave_run(tmp_path, "t", *WAVE, "--method", method, "--exact", TRUE)[0]
-    report, header, rows = wave_run(tmp_path, "g", *WAVE, "--method", method, "--exact",
+    true = wave_run(tmp_path, "t", *PROBLEM, "--method", method, "--exact", TRUE)[0]
+    report, header, rows = wave_run(tmp_path, "g", *PROBLEM, "--method", method, "--exact",
                                     f"{TRUE} + {SMOOTH_OFFSET}")
     assert header == ["x", "u", "v"]
     x = np.linspace(0, 1, 17)

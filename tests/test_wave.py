@@ -295,8 +295,9 @@ BAD = [
     (["--damping", "-0.1"], "damping"),
     (["--right", "free2"], "right"),
     (["--method", "gauss", "--stages", "4"], "--stages"),
-    (["--stages", "2"], "--stages: is for --method gauss"),
-    (["--method", "newmark", "--stages", "2"], "--stages: is for --method gauss"),
+    (["--stages", "2"], "--stages: is not used by the tensor path"),
+    (["--method", "newmark", "--stages", "2"], "--stages: is not used by --method newmark: it "
+                                               "is for --method gauss"),
     (["--method", "gauss", "--plot", "u.png"], "--plot: is for the PWR method"),
 ]
 

@@ -31,6 +31,11 @@ from app.problems.spatial_mesh import (
 )
 from app.problems.wave_problem import WaveProblem, problem_forms, spacetime_problem
 
+# the smallest --solver-rtol: the computed residual of any answer carries round-off of
+# about 1e-16 of the right-hand side (measured: 1e-15 reached on a 2D Q2 run with amg,
+# 1e-16 failing at 1.05e-16), so a tolerance below this ends in a failed solve
+RTOL_FLOOR = 1e-15
+
 
 def check(values, axis, comm_size=1, w_max=None):
     """Check a resolved scene whole before any mesh is made; returns the stability figures
@@ -61,8 +66,10 @@ def check(values, axis, comm_size=1, w_max=None):
                                    "--method gauss")
     if values["solver_rtol"] >= 1.0:
         raise InputError("solver_rtol", "must be below 1")
-    if values["stages"] is not None and values["method"] != "gauss":
-        raise InputError("stages", "is for --method gauss")
+    if values["solver_rtol"] < RTOL_FLOOR:
+        raise InputError("solver_rtol", f"{values['solver_rtol']:g} is below {RTOL_FLOOR:g}, "
+                                        "the residual's own round-off in double precision: "
+                                        "no solver reaches it")
 
     stepping = values["method"] in STEPPERS or values.get("assembly") == "tensor"
     cells = cell_count(values) * (1 if stepping else axis.elements)

@@ -26,6 +26,7 @@ import numpy as np
 from app.checks.growth import check_growth
 from app.checks.guards import check_wave_data, check_wave_size
 from app.cli.assembly_choice import check_tensor
+from app.cli.option_paths import check_honoured
 from app.cli.wave_checks import check, check_dimension, guard_frequency
 from app.cli.wave_options import (
     OPTIONS,
@@ -68,6 +69,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
     check_level_outputs(values, space_dimension(values))
     check_state_inputs(values, space_dimension(values), is_stepped(values))
+    check_honoured(values, values.on_command_line)
 
     comm = MPI.COMM_WORLD
     dimension = 1 if values["height"] is None and values["mesh"] is None else 2

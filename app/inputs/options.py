@@ -66,9 +66,11 @@ class Option:
 
 class Values(dict):
     """The resolved values of a command, by key; ``given`` holds the keys that the scene or
-    the command line set (the others are defaults)."""
+    the command line set (the others are defaults), ``on_command_line`` those of the
+    command line."""
 
     given: frozenset = frozenset()
+    on_command_line: frozenset = frozenset()  # the keys of given that the scene did not set
 
 
 class _Parser(argparse.ArgumentParser):
@@ -196,8 +198,8 @@ def resolve(options, argv, prog, description, problem, variables=None):
             values[key] = take(key, value, False)
     values["scene"] = scene_name
     values = Values(values)
-    values.given = frozenset(key for key, value in given.items() if value is not None) | \
-        frozenset(scene if scene_name is not None else ())
+    values.on_command_line = frozenset(key for key, value in given.items() if value is not None)
+    values.given = values.on_command_line | frozenset(scene if scene_name is not None else ())
     if variables is not None:
         allowed = variables(values)
         for key, (value, from_scene, scene) in deferred.items():
