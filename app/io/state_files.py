@@ -17,7 +17,7 @@ import math
 import numpy as np
 from mpi4py import MPI
 
-from app.common.errors import InputError, shown
+from app.common.errors import LARGEST, InputError, shown
 
 __all__ = ["CHECKPOINT_FORMAT", "check_state_inputs", "checkpoint_data", "initial_state",
            "on_owned", "read_checkpoint", "read_nodal_csv"]
@@ -50,9 +50,34 @@ def read_nodal_csv(key: str, path: str, dimension: int) -> tuple:
             from None
     if table.ndim != 2 or table.shape[0] == 0 or table.shape[1] != len(header):
         raise InputError(key, f"{shown(path)} needs one row of {len(header)} numbers a node")
-    if not np.all(np.isfinite(table)):
-        raise InputError(key, f"{shown(path)} holds a value that is not finite")
+    _check_range(key, path, table)
     return table[:, :dimension], table[:, dimension], table[:, dimension + 1]
+
+
+def _check_range(key, path, numbers) -> None:
+    """Refuse a state file's numbers as an option's are refused: NaN, infinity, or beyond
+    LARGEST (the system's entries would overflow)."""
+    if not np.all(np.isfinite(numbers)):
+        raise InputError(key, f"{shown(path)} holds a value that is not finite")
+    if numbers.size and np.abs(numbers).max() > LARGEST:
+        raise InputError(key, f"{shown(path)} holds {np.abs(numbers).max():g}, beyond "
+                              f"{LARGEST:g}: its products with the other terms of the system "
+                              "would overflow")
+
+
+def _numbers(data, name, width=None) -> np.ndarray:
+    """A checkpoint's field as floats: a list of numbers (``width`` given: of lists of
+    ``width`` numbers, or numbers when it is 1); ValueError otherwise, strings included."""
+    items = data[name]
+    if not isinstance(items, list):
+        raise ValueError(name)
+    rows = [item if isinstance(item, list) else [item] for item in items] \
+        if width is not None else [[item] for item in items]
+    flat = [number for row in rows for number in row]
+    if any(isinstance(n, bool) or not isinstance(n, (int, float)) for n in flat) or \
+            any(len(row) != (width or 1) for row in rows):
+        raise ValueError(name)
+    return np.array(flat, dtype=float).reshape(len(rows), -1)
 
 
 def check_state_inputs(values, dimension: int, stepped: bool) -> None:
@@ -73,7 +98,7 @@ def check_state_inputs(values, dimension: int, stepped: bool) -> None:
         if values[f"{key}_file"] and key in values.given:
             raise InputError(f"{key}_file", f"give --{key} or --{key}-file, not both")
     if values["restart"]:
-        state = read_checkpoint(values["restart"], values)
+        state = read_checkpoint(values["restart"], values, dimension)
         values["t_start"], values["initial_state"]["restart"] = state["t"], state
         return
     for key, column in (("u0_file", 1), ("v0_file", 2)):
@@ -101,7 +126,7 @@ def initial_state(values, system, comm) -> dict | None:
     return None
 
 
-def read_checkpoint(path: str, values) -> dict:
+def read_checkpoint(path: str, values, dimension: int) -> dict:
     """The checkpoint's fields; refused (``--restart``, one line) if it is no checkpoint, or
     one of another method, degree or stabilization than the run's."""
     try:
@@ -114,24 +139,29 @@ def read_checkpoint(path: str, values) -> dict:
         raise InputError("restart", f"{shown(path)} is no checkpoint of --checkpoint (its "
                                     f"format is not {CHECKPOINT_FORMAT!r})")
     for name in ("method", "degree", "stabilization"):
-        if data.get(name) != values[name]:
+        found = data.get(name)
+        if found != values[name] or type(found) is not type(values[name]):
+            said = found if type(found) is type(values[name]) else repr(found)
             raise InputError("restart", f"{shown(path)} was written by a run with --"
-                                        f"{name} {data.get(name)}, not {values[name]}: it "
+                                        f"{name} {said}, not {values[name]}: it "
                                         "continues only the same discretization")
     t = data.get("t")
-    if not isinstance(t, (int, float)) or not math.isfinite(t) or t >= values["t_end"]:
-        raise InputError("restart", f"{shown(path)} ends at t = {t}: --t-end "
-                                    f"{values['t_end']:g} must come after it")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or \
+            not 0.0 <= t < values["t_end"]:
+        raise InputError("restart", f"{shown(path)} ends at t = {t!r}: a checkpoint's time "
+                                    f"lies in [0, --t-end {values['t_end']:g})")
     try:
-        arrays = {name: np.asarray(data[name], dtype=float) for name in ("x", "u", "v")}
-        reaction = data.get("r")
-        arrays["r"] = None if reaction is None else np.asarray(reaction, dtype=float)
-        arrays["x"] = arrays["x"].reshape(len(arrays["u"]), -1)
+        arrays = {name: _numbers(data, name)[:, 0] for name in ("u", "v")}
+        arrays["x"] = _numbers(data, "x", width=dimension)
+        arrays["r"] = None if data.get("r") is None else _numbers(data, "r")[:, 0]
         if {len(a) for a in arrays.values() if a is not None} != {len(arrays["u"])}:
             raise ValueError("lengths differ")
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, ValueError):
         raise InputError("restart", f"{shown(path)} lacks its positions x or its u, v, r "
                                     "as lists of numbers of one length") from None
+    for array in arrays.values():
+        if array is not None:
+            _check_range("restart", path, array)
     if data["method"] == "pwr" and arrays["r"] is None:
         raise InputError("restart", f"{shown(path)} has no reaction r: a PWR run continues "
                                     "from its weak hand-off's reaction")
