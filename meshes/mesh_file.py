@@ -210,9 +210,9 @@ def _from_model(model, path) -> SpatialMesh:
     z = coordinates[:, 2]
     if dimension == 2 and np.ptp(z) > ROUND * max(np.ptp(coordinates[:, :2], axis=0).max(),
                                                   1e-300):
-        raise InputError("mesh", f"{path!r} is not planar (its z varies): give a mesh of "
-                                 "the (x, y) plane, or of a 3D domain its volume cells: "
-                                 f"{_missing_group(model, 3)}")
+        raise InputError("mesh", f"{path!r} is a surface whose z varies from {z.min():g} "
+                                 f"to {z.max():g}, not a mesh of the (x, y) plane; for the 3D "
+                                 f"domain it bounds, {_missing_group(model, 3)}")
     lookup = np.zeros(int(tags.max()) + 1, dtype=np.int64)
     lookup[tags] = np.arange(len(tags))
     # keep the vertices of cells only, numbered in order

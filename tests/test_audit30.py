@@ -60,6 +60,8 @@ DATA = [  # a data file's values (class 5), each as the audit found it or a vari
 MESSAGES = [  # what the message says (class 6)
     (["--restart", "{long_ago}"], "restart", "lies in [0, --t-end 2)"),
     (["--restart", "{text_degree}"], "restart", "--degree '1', not 1"),
+    (["--length", 2, "--probe", "2.0000000001", "--probe-csv", "{folder}/a.csv"], "probe",
+     "the point 2.0000000001 is outside the domain [0, 2.0]"),  # was "the point 2"
 ]
 
 
@@ -109,3 +111,14 @@ def test_the_same_checkpoint_well_formed_is_taken(files, tmp_path):
     assert run_cli(PROG, main, [str(a) for a in BASE] + ["--restart", str(files["checkpoint"]),
                                                          "--json", str(out), "--quiet"]) == 0
     assert json.loads(out.read_text())["restarted_at"] == 1.0
+
+
+def test_solve_takes_words_not_a_string():
+    """solve("--nx 8") said "unrecognized arguments: - - n x 8"."""
+    from app.common.errors import InputError
+    from app.wave import solve
+
+    with pytest.raises(InputError) as refused:
+        solve("--nx 8")
+    assert "not the string '--nx 8'" in str(refused.value) and "['--nx', '8']" in str(
+        refused.value)

@@ -169,6 +169,9 @@ def arguments(argv=None, **keywords) -> list:
     ``quiet=True`` ``--quiet`` (False or None: left out), a list repeats the option
     (``probe=["1", "2.5"]``), a tuple inside it is one point (``probe=[(1.0, 0.5)]``)."""
     table = {option.key for option in OPTIONS} | {"scene"}
+    if isinstance(argv, (str, bytes)):
+        raise InputError(None, f"argv is a list of command-line words, not the string "
+                               f"{argv!r}: give {str(argv).split()!r}, or keywords")
     words = [str(a) for a in (argv or ())]
     for key, value in keywords.items():
         if key not in table:

@@ -41,8 +41,9 @@ def probe_points(values, dimension: int) -> np.ndarray:
         sides = [values[key] for key in ("length", "height", "depth")[:dimension]]
         for point in points:
             if any(c < -1e-12 * s or c > s * (1 + 1e-12) for c, s in zip(point, sides)):
-                raise InputError("probe", f"the point {','.join(f'{c:g}' for c in point)} "
-                                          "is outside the domain")
+                box = " x ".join(f"[0, {s!r}]" for s in sides)
+                raise InputError("probe", f"the point {','.join(repr(c) for c in point)} "
+                                          f"is outside the domain {box}")
     return np.array(points, dtype=float).reshape(len(points), dimension)
 
 
