@@ -214,6 +214,9 @@ def start_long_run(folder, ranks=None):
     return run
 
 
+SWEPT = 10.0  # s: a sweeper's rmtree of a staging folder, against mpirun's exit
+
+
 def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
     run = start_long_run(tmp_path)
     time.sleep(0.5)
@@ -228,7 +231,10 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_left(tmp_path):
 def test_ctrl_c_under_mpirun_ends_every_rank_and_leaves_nothing(tmp_path):
     """mpirun ends its ranks on SIGINT (no rank may wait forever for another); the staging
     folder goes with them (app/common/interrupts.py's sweeper), and the next run finds the
-    folder empty."""
+    folder empty. mpirun does not wait for rank 0's sweeper (a process in a session of its
+    own), which removes the folder a moment after the ranks end: on a loaded machine
+    (Debian 13, three busy loops on 2 cores) 2 of 5 runs still saw it when mpirun
+    returned, so the folder has SWEPT seconds to go."""
     run = start_long_run(tmp_path, ranks=2)
     time.sleep(0.5)
     run.send_signal(signal.SIGINT)
@@ -236,6 +242,9 @@ def test_ctrl_c_under_mpirun_ends_every_rank_and_leaves_nothing(tmp_path):
     assert run.returncode != 0
     shown = ["/usr/bin/python3 -m app.wave: interrupted"]  # Open MPI 5 shows no rank's
     assert err.strip() in shown + ([] if mpirun_forwards_output_after_a_signal() else [""])
+    deadline = time.monotonic() + SWEPT
+    while list(tmp_path.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert list(tmp_path.iterdir()) == []
     assert run_cli(oscillator.PROG, oscillator.main,
                    ["--scene", "ex1", "--quiet", "--json", str(tmp_path / "o.json")]) == 0
