@@ -139,6 +139,7 @@ def solve(values, comm):
     import ufl
     from dolfinx import fem
 
+    from app.common.jit import compile_forms
     from app.integrator import PWRIntegrator
     from forms.elasticity import spatial_stiffness
 
@@ -151,8 +152,10 @@ def solve(values, comm):
     def k(u, w):
         return spatial_stiffness(u, w, lam, mu)
 
-    def c(u, w):
-        return alpha * rho * ufl.inner(u, w) * ufl.dx + beta * k(u, w)
+    def c(u, w):  # the terms that are there: UFL drops 0 * form to a form of no domain
+        terms = ([alpha * rho * ufl.inner(u, w) * ufl.dx] if alpha else []) + \
+            ([beta * k(u, w)] if beta else [])
+        return sum(terms[1:], terms[0])
 
     integrator = PWRIntegrator(
         V, m=lambda u, w: rho * ufl.inner(u, w) * ufl.dx, k=k,
@@ -167,8 +170,8 @@ def solve(values, comm):
     for key, function, factor in zip(("u_l2_error", "v_l2_error"),
                                      (integrator.u, integrator.v), mode.factors(integrator.t)):
         difference = function - factor * shape
-        form = fem.form(ufl.inner(difference, difference) * ufl.dx(
-            metadata={"quadrature_degree": 2 * values["space_degree"] + 2}))
+        form = compile_forms({"e": ufl.inner(difference, difference) * ufl.dx(
+            metadata={"quadrature_degree": 2 * values["space_degree"] + 2})})["e"]
         errors[key] = math.sqrt(comm.allreduce(fem.assemble_scalar(form)))
     return integrator, errors
 

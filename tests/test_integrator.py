@@ -249,6 +249,26 @@ def test_elastic_standing_mode_converges_on_3d_cells(cell, space_degree, meshes,
     assert abs(math.log2(coarse / fine) - (space_degree + 1)) < 0.25
 
 
+@pytest.mark.parametrize("damping, found", [({"rayleigh_alpha": 0.1}, (0.1, 0.0)),
+                                            ({"rayleigh_beta": 0.01}, (0.0, 0.01))])
+def test_the_example_folds_either_rayleigh_term_alone(damping, found):
+    """The audit of issue 30: on 4^3 Q2 hexahedra (BCs on component subspaces) C = 0.1 rho M
+    was taken for no combination of M and K (the Frobenius products lost K's digits), and
+    beta alone ended in a UFL traceback (0 * form); both are the damped mode now."""
+    argv = ["--cell", "hexahedron", "--space-degree", 2, "--n", 4, "--nz", 1, "--depth", 0.25,
+            "--mode", "shear", "--degree", 2, "--elements", 8, "--t-end", 0.5]
+    argv += [word for key, value in damping.items()
+             for word in (f"--{key.replace('_', '-')}", value)]
+    values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, [str(a) for a in argv],
+                                      "test", "", "elastodynamics3d")
+    integrator, errors = elastodynamics3d.solve(values, COMM)
+    report = integrator.report()
+    integrator.destroy()
+    assert report["damping"] == "rayleigh" and report["later_elements"] == "diagonalized"
+    assert report["rayleigh"] == pytest.approx(found, rel=1e-9, abs=1e-14)
+    assert errors["u_l2_error"] < 0.01 * math.sqrt(0.25)  # against the damped exact mode
+
+
 @pytest.mark.parametrize("argv, option", [(["--rayleigh-alpha", "100"], "--rayleigh-alpha"),
                                            (["--lame-lambda", "-1"], "--lame-lambda"),
                                            (["--space-degree", "3"], "--space-degree")])
@@ -280,6 +300,9 @@ def bad_arguments():
         ({"u0": np.zeros(5)}, "u0"),
         ({"V": "V"}, "V"),
         ({"m": mass(ufl.TrialFunction(other), ufl.TestFunction(other))}, "m"),
+        ({"bcs": [fixed_ends(other, 1.0)]}, "bcs"),  # its DOF numbers were applied to V
+        ({"u0": lambda x: np.vstack([x[0], x[0]])}, "u0"),  # two values a point
+        ({"v0": lambda x: x[0] / 0.0}, "v0"),
     ], V
 
 
@@ -292,10 +315,53 @@ def test_bad_arguments_give_one_error_each():
         assert caught.value.key == key, (change, caught.value)
         assert key in str(caught.value)
     integrator = PWRIntegrator(V, mass, stiffness, h=0.1)
-    for T in (-1.0, float("inf")):
+    for T in (-1.0, float("inf"), 1e300):  # 1e300 never returned (the audit of issue 30)
         with pytest.raises(InputError) as caught:
             integrator.run(T)
         assert caught.value.key == "T"
+    assert integrator.steps == 0
+
+
+def test_a_condition_on_a_subspace_is_taken():
+    mesh = dmesh.create_unit_square(COMM, 2, 2)
+    V = function_space(mesh, lagrange_element("triangle", 1, shape=(2,)))
+    X, _ = V.sub(0).collapse()
+    dofs = fem.locate_dofs_geometrical((V.sub(0), X), lambda x: np.isclose(x[0], 0.0))
+    zero = fem.Function(X)
+    integrator = PWRIntegrator(V, mass, stiffness, bcs=[fem.dirichletbc(zero, dofs, V.sub(0))],
+                               h=0.1)
+    integrator.advance()
+    assert integrator.steps == 1
+
+
+def test_use_after_destroy_raises_and_destroy_twice_is_harmless():
+    """advance() after destroy() crashed the interpreter (the audit of issue 30)."""
+    integrator = PWRIntegrator(interval_space(4, 1), mass, stiffness, h=0.1)
+    integrator.destroy()
+    integrator.destroy()
+    for call in (integrator.advance, lambda: integrator.run(1.0), integrator.report,
+                 lambda: integrator.t):
+        with pytest.raises(InputError) as caught:
+            call()
+        assert "destroy" in str(caught.value)
+
+
+def test_compiling_a_form_prints_no_compiler_lines(capfd):
+    """The C compiler's command lines (cffi's INFO on the root logger) stay off stderr
+    through the API as on the command line; a literal no cache holds forces a compile."""
+    import logging
+    import secrets
+
+    logging.basicConfig(level=logging.INFO, force=True)  # as a user's own script may
+    try:
+        literal = 1.0 + secrets.randbelow(10**9) / 1e10
+        PWRIntegrator(interval_space(4, 1), lambda u, w: literal * mass(u, w), stiffness,
+                      h=0.1).destroy()
+        logging.getLogger().info("the caller's own line")
+    finally:
+        logging.basicConfig(level=logging.WARNING, force=True)
+    err = capfd.readouterr().err
+    assert "gcc" not in err and "INFO:root:the caller's own line" in err
 
 
 @pytest.mark.mpi

@@ -24,10 +24,10 @@ from petsc4py import PETSc
 
 
 __all__ = ["DOLFINX_VERSION", "HAS_VTX", "amg_package", "cell_dofs", "colliding_cells",
-           "component_dirichletbc", "coordinate_domain", "create_mesh", "create_petsc_vector",
-           "dirichlet_dofs", "first_colliding_cells", "geometry_nodes", "gmsh_vertex_order",
-           "is_dirichletbc", "lagrange_element", "petsc_vec", "quiet_hdf5", "quiet_logging",
-           "reference_element", "refine_marked", "write_vtx"]
+           "condition_on", "component_dirichletbc", "coordinate_domain", "create_mesh",
+           "create_petsc_vector", "dirichlet_dofs", "first_colliding_cells", "geometry_nodes",
+           "gmsh_vertex_order", "is_dirichletbc", "lagrange_element", "petsc_vec", "quiet_hdf5",
+           "quiet_logging", "reference_element", "refine_marked", "write_vtx"]
 
 DOLFINX_VERSION = dolfinx.__version__
 
@@ -150,6 +150,14 @@ def is_dirichletbc(item):
     made by ``fem.dirichletbc`` on ``fem.bcs.DirichletBCMetaClass`` in 0.5)."""
     kind = getattr(fem, "DirichletBC", None) or fem.bcs.DirichletBCMetaClass
     return isinstance(item, kind)
+
+
+def condition_on(V, bc) -> bool:
+    """Whether the DirichletBC ``bc`` is a condition on V or on a subspace of V (its space
+    is a C++ object in 0.5 and 0.9 alike, V a Python wrapper of one)."""
+    def cpp(space):
+        return getattr(space, "_cpp_object", space)
+    return bool(cpp(V).contains(cpp(bc.function_space)))
 
 
 def dirichlet_dofs(bc):

@@ -10,6 +10,7 @@ the unfinished entries failed before it ends the process (app/common/interrupts.
 
 import contextlib
 import inspect
+import logging
 import os
 import shutil
 import sys
@@ -34,7 +35,7 @@ _JIT_KEYWORD = "jit_options" if "jit_options" in inspect.signature(fem.form).par
 def function_space(mesh, element):
     """A DOLFINx function space on ``mesh`` for a UFL element (0.5 compiles its element and
     DOF layout with FFCx: a signal then leaves the JIT cache as :func:`compile_forms` does)."""
-    with cleaned_on_signal(_unfinished_entries_failed({})):
+    with cleaned_on_signal(_unfinished_entries_failed({})), _compiler_lines_dropped():
         if hasattr(fem, "functionspace"):  # 0.7 and newer
             return fem.functionspace(mesh, element)
         return fem.FunctionSpace(mesh, element)
@@ -44,9 +45,28 @@ def compile_forms(forms, jit_options=None):
     """Compile a dict of UFL forms (None entries pass through) with one JIT setting."""
     compiled = {}
     for name, form in forms.items():
-        with cleaned_on_signal(_unfinished_entries_failed(jit_options or {})):
+        with cleaned_on_signal(_unfinished_entries_failed(jit_options or {})), \
+                _compiler_lines_dropped():
             compiled[name] = None if form is None else _compile(form, jit_options or {})
     return compiled
+
+
+class _AtLeastWarnings(logging.Filter):
+    def filter(self, record):
+        return record.levelno >= logging.WARNING
+
+
+@contextlib.contextmanager
+def _compiler_lines_dropped():
+    """The C compiler's command lines, which cffi logs at INFO on the root logger (it lowers
+    its level while it builds), are dropped while a form compiles; a caller's own loggers
+    and handlers keep their settings, and its warnings still show."""
+    root, kept = logging.getLogger(), _AtLeastWarnings()
+    root.addFilter(kept)
+    try:
+        yield
+    finally:
+        root.removeFilter(kept)
 
 
 def _unfinished_entries_failed(jit_options):

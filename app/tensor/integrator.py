@@ -17,6 +17,7 @@ from numbers import Integral, Real
 import numpy as np
 from petsc4py import PETSc
 
+from app.checks.guards import SECONDS_PER_STEP, TIME_LIMIT
 from app.common.errors import InputError
 
 __all__ = ["PWRIntegrator", "rayleigh_coefficients"]
@@ -70,11 +71,27 @@ def _initial(name, given, V):
             raise InputError(name, f"{name} is a Function on another space than V")
         u.x.array[:] = given.x.array
     elif callable(given):
-        u.interpolate(given)
+        u.interpolate(_shape_checked(name, given, V.dofmap.index_map_bs))
     else:
         raise InputError(name, f"{name} must be a Function on V, a callable for "
                                f"interpolate or None, got {type(given).__name__}")
     return u
+
+
+def _shape_checked(name, given, components):
+    """``given`` for ``interpolate``, its values refused unless finite and of the space's
+    shape: (n,) or (1, n) for a scalar, (components, n) for a vector, at n points."""
+    def values(x):
+        found = np.asarray(given(x), dtype=float)
+        n = x.shape[1]
+        if found.shape not in ({(n,), (1, n)} if components == 1 else {(components, n)}):
+            wanted = f"({n},)" if components == 1 else f"({components}, {n})"
+            raise InputError(name, f"{name}(x) must return one value a point of its {n}, "
+                                   f"shape {wanted} for this space, not {found.shape}")
+        if not np.all(np.isfinite(found)):
+            raise InputError(name, f"{name}(x) has a value that is not finite")
+        return found
+    return values
 
 
 def _dirichlet(V, bcs, first_dof):
@@ -85,7 +102,12 @@ def _dirichlet(V, bcs, first_dof):
     # deferred: loads DOLFINx, UFL, MPI
     import dolfinx.fem.petsc
 
-    from app.common.compat import create_petsc_vector, dirichlet_dofs, is_dirichletbc
+    from app.common.compat import (
+        condition_on,
+        create_petsc_vector,
+        dirichlet_dofs,
+        is_dirichletbc,
+    )
 
     entries = []
     for i, item in enumerate(bcs or ()):
@@ -93,6 +115,9 @@ def _dirichlet(V, bcs, first_dof):
         if not is_dirichletbc(bc) or (update is not None and not callable(update)):
             raise InputError("bcs", f"bcs[{i}] must be a DirichletBC or a pair (DirichletBC, "
                                     f"update(t)), got {type(item).__name__}")
+        if not condition_on(V, bc):
+            raise InputError("bcs", f"bcs[{i}] is a condition on another space than V (or "
+                                    "a subspace of V): its DOF numbers are not V's")
         entries.append((bc, update))
     dofs = np.unique(np.concatenate([dirichlet_dofs(bc) for bc, _ in entries] +
                                     [np.zeros(0, np.int32)])).astype(np.int32)
@@ -111,7 +136,17 @@ def _dirichlet(V, bcs, first_dof):
 
 
 def _frobenius(A, B):
-    """The Frobenius inner product of two matrices of one layout (|A + B|^2 - |A - B|^2)/4."""
+    """The Frobenius inner product of two assembled matrices (collective). Entry by entry
+    where their local patterns agree (those of bilinear forms on one space do), else by
+    polarization, (|A + B|^2 - |A - B|^2)/4, which loses the digits of a K far larger than
+    M: on 4^3 Q2 hexahedra it hid C = 0.1 rho M (the audit of issue 30)."""
+    pattern_a, pattern_b = A.getValuesCSR(), B.getValuesCSR()
+    same = len(pattern_a[0]) == len(pattern_b[0]) and \
+        np.array_equal(pattern_a[0], pattern_b[0]) and \
+        np.array_equal(pattern_a[1], pattern_b[1])
+    comm = A.getComm().tompi4py()
+    if all(comm.allgather(same)):
+        return comm.allreduce(float(np.dot(pattern_a[2], pattern_b[2])))
     norms = []
     for sign in (1.0, -1.0):
         S = A.copy()
@@ -210,7 +245,7 @@ class PWRIntegrator:
         self.u, self.v = _initial("u0", u0, V), _initial("v0", v0, V)
         matrices, force_at = assemble_forms(compile_forms(forms), V, self.time)
         M, K, C = matrices["m"], matrices["k"], matrices.get("c")
-        self._n = M.getLocalSize()[0]
+        self._n, self._dofs = M.getLocalSize()[0], M.getSize()[0]
         fixed, fixed_values = _dirichlet(V, bcs, M.getOwnershipRange()[0])
         self.rayleigh = None if C is None else rayleigh_coefficients(M, K, C)
         system = SemiDiscrete(M, K, C, self.u.x.array[:self._n].copy(),
@@ -229,6 +264,7 @@ class PWRIntegrator:
     @property
     def t(self) -> float:
         """The time of ``u`` and ``v``."""
+        self._alive()
         return self._stepper.t
 
     def _update(self):
@@ -237,7 +273,13 @@ class PWRIntegrator:
             function.x.array[:self._n] = state.array_r
             function.x.scatter_forward()
 
+    def _alive(self):
+        if self._stepper is None:
+            raise InputError("integrator", "was destroyed (destroy()): make a new "
+                                           "PWRIntegrator to go on")
+
     def _step(self, length):
+        self._alive()
         self._stepper.step(self.t, length, first=self.steps == 0)
         self.steps += 1
         self._update()
@@ -250,12 +292,19 @@ class PWRIntegrator:
         """One element: from t to t + h (t + h_first for the first one)."""
         self._step(self._planned())
 
-    def run(self, T) -> None:
+    def run(self, T, allow_large=False) -> None:
         """Advance until t = T; the last element is cut to end at T (a remainder below 1e-9
-        of h counts as T reached)."""
+        of h counts as T reached). A run the command line's time estimate puts beyond an
+        hour is refused unless ``allow_large``."""
         if isinstance(T, bool) or not isinstance(T, Real) or not math.isfinite(T) or \
                 T < self.t - 1e-9 * self.h:
             raise InputError("T", f"T must be a finite time >= t = {self.t!r}, got {T!r}")
+        elements = (T - self.t) / self.h
+        seconds = elements * (SECONDS_PER_STEP + 1e-7 * self.degree * self._dofs)
+        if seconds > TIME_LIMIT and not allow_large:
+            raise InputError("T", f"run({T!r}) takes {elements:.3g} elements of h = "
+                                  f"{self.h:g}, about {seconds / 3600:.3g} h: a nearer T, or "
+                                  "run(T, allow_large=True)")
         while T - self.t > 1e-9 * self.h:
             self._step(min(self._planned(), T - self.t))
 
@@ -263,6 +312,7 @@ class PWRIntegrator:
         """The run's figures: the time, the elements taken, how later elements are solved
         (``later_elements``: diagonalized or coupled), the pencil's condition number and
         shifts (of the element length ``time_pencil_h``), and the damping found."""
+        self._alive()
         stepper = self._stepper
         damping = "none" if stepper.system.C is None else \
             "coupled (no combination of M and K)" if self.rayleigh is None else "rayleigh"
@@ -275,5 +325,7 @@ class PWRIntegrator:
                 "rayleigh": self.rayleigh}
 
     def destroy(self) -> None:
-        """Free the factors and the block operators."""
-        self._stepper.destroy()
+        """Free the factors and the block operators (once; a call after it raises)."""
+        if self._stepper is not None:
+            self._stepper.destroy()
+            self._stepper = None
