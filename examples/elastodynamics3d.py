@@ -55,6 +55,8 @@ OPTIONS = [
     Option("stabilization", "choice", "none or projection", "none",
            choices=("none", "projection")),
     Option("eps", "float", "penalty parameter epsilon", 1e-12, minimum=1e-100),
+    Option("allow_unstable", "flag", "step even when the stability guard refuses the "
+                                     "time elements (plain PWR beyond w_max h's limit)"),
     Option("solver", "choice", "the spatial solver (default: PETSc's LU on one rank, MUMPS on "
                                "several)", None, choices=("mumps", "superlu_dist", "petsc")),
     Option("rho", "float", "density rho", 1.0, minimum=0.0, smallest=SMALLEST),
@@ -134,13 +136,26 @@ def rollers(V, values):
     return bcs
 
 
+def _integrator(V, values, mode, rho, k, c):
+    """The integrator of the box's forms and rollers from the mode's shape at rest."""
+    import ufl
+
+    from app.integrator import PWRIntegrator
+
+    return PWRIntegrator(
+        V, m=lambda u, w: rho * ufl.inner(u, w) * ufl.dx, k=k, c=c, bcs=rollers(V, values),
+        u0=lambda X: np.stack(mode.shape(np, *X)), degree=values["degree"],
+        h=values["t_end"] / values["elements"], stabilization=values["stabilization"],
+        eps=values["eps"], solver=values["solver"],
+        allow_unstable=bool(values["allow_unstable"]))
+
+
 def solve(values, comm):
     """Run the integrator to T: (the integrator, {"u_l2_error", "v_l2_error"} at T)."""
     import ufl
     from dolfinx import fem
 
     from app.common.jit import compile_forms
-    from app.integrator import PWRIntegrator
     from forms.elasticity import spatial_stiffness
 
     mode = BoxMode(values)
@@ -157,12 +172,14 @@ def solve(values, comm):
             ([beta * k(u, w)] if beta else [])
         return sum(terms[1:], terms[0])
 
-    integrator = PWRIntegrator(
-        V, m=lambda u, w: rho * ufl.inner(u, w) * ufl.dx, k=k,
-        c=c if alpha or beta else None, bcs=rollers(V, values),
-        u0=lambda X: np.stack(mode.shape(np, *X)), degree=values["degree"],
-        h=values["t_end"] / values["elements"], stabilization=values["stabilization"],
-        eps=values["eps"], solver=values["solver"])
+    try:
+        integrator = _integrator(V, values, mode, rho, k, c if alpha or beta else None)
+    except InputError as err:  # the guard's h is --t-end / --elements here
+        if err.key != "h":
+            raise
+        raise InputError("elements", err.message.replace("h must", "h = T / elements must")
+                         .replace("stabilization='projection'", "--stabilization projection")
+                         .replace("allow_unstable=True", "--allow-unstable")) from None
     integrator.run(values["t_end"])
     x = ufl.SpatialCoordinate(V.mesh)
     shape = ufl.as_vector(mode.shape(ufl, *x))

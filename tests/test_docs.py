@@ -182,7 +182,7 @@ def test_the_readme_snippet_gives_the_exact_membrane():
     t, u_min, v_max, later = out.stdout.split()
     w = math.sqrt(2) * math.pi
     assert float(t) == 1.0 and later == "diagonalized"
-    assert abs(float(u_min) - math.cos(w)) < 2e-5  # measured 4e-6
-    assert abs(float(v_max) - w * abs(math.sin(w))) < 1e-2  # measured 3e-3 (the end slope)
+    assert abs(float(u_min) - math.cos(w)) < 2e-5  # measured 5e-6
+    assert abs(float(v_max) - w * abs(math.sin(w))) < 1e-2  # measured 1.1e-3 (the end slope)
     quoted = re.search(r"prints u's minimum (\S+)\s+and v's maximum (\S+) at", readme)
     assert quoted.group(1) == f"{float(u_min):.6f}" and quoted.group(2) == f"{float(v_max):.4f}"

@@ -126,9 +126,12 @@ def string_error(degree, h, T=2.0, nx=10, damping=(0.0, 0.0), stabilization="pro
     alpha, beta = damping
     c = None if damping == (0.0, 0.0) else \
         lambda u, w: alpha * mass(u, w) + beta * stiffness(u, w)
+    # plain PWR beyond its limit for the mesh's highest mode (the guard's w_max): the rate
+    # of the smooth mode is what is measured, as the paper's Fig. 5 does
     integrator = PWRIntegrator(V, mass, stiffness, c=c, bcs=[fixed_ends(V)],
                                u0=lambda X: np.sin(np.pi * X[0]), degree=degree, h=h,
-                               h_first=h * h / T, stabilization=stabilization)
+                               h_first=h * h / T, stabilization=stabilization,
+                               allow_unstable=True)
     w = p1_string_frequency(nx)
     s = (alpha + beta * w**2) / 2
     wd = math.sqrt(w**2 - s**2)
@@ -227,7 +230,8 @@ def elastic_error(cell, space_degree, n, **extra):
     1/n in z, cubic cells), per unit volume (the box's volume changes with n). (v, the end
     slope of the last element, carries a time error of lower order.)"""
     argv = ["--cell", cell, "--space-degree", space_degree, "--n", n, "--nz", 1,
-            "--depth", 1 / n, "--mode", "shear", "--degree", 3, "--elements", 20]
+            "--depth", 1 / n, "--mode", "shear", "--degree", 3, "--elements", 20,
+            "--allow-unstable"]  # the spatial rate of a smooth mode, beyond the time guard
     for key, value in extra.items():
         argv += [f"--{key.replace('_', '-')}", value]
     values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, [str(a) for a in argv],
@@ -256,7 +260,8 @@ def test_the_example_folds_either_rayleigh_term_alone(damping, found):
     was taken for no combination of M and K (the Frobenius products lost K's digits), and
     beta alone ended in a UFL traceback (0 * form); both are the damped mode now."""
     argv = ["--cell", "hexahedron", "--space-degree", 2, "--n", 4, "--nz", 1, "--depth", 0.25,
-            "--mode", "shear", "--degree", 2, "--elements", 8, "--t-end", 0.5]
+            "--mode", "shear", "--degree", 2, "--elements", 8, "--t-end", 0.5,
+            "--stabilization", "projection"]
     argv += [word for key, value in damping.items()
              for word in (f"--{key.replace('_', '-')}", value)]
     values = elastodynamics3d.resolve(elastodynamics3d.OPTIONS, [str(a) for a in argv],
@@ -303,7 +308,15 @@ def bad_arguments():
         ({"bcs": [fixed_ends(other, 1.0)]}, "bcs"),  # its DOF numbers were applied to V
         ({"u0": lambda x: np.vstack([x[0], x[0]])}, "u0"),  # two values a point
         ({"v0": lambda x: x[0] / 0.0}, "v0"),
+        ({"u0": not_finite(V)}, "u0"),  # was a SolveError after the first element
+        ({"h": 1e-300}, "h"),
     ], V
+
+
+def not_finite(V):
+    u = fem.Function(V)
+    u.x.array[0] = np.nan
+    return u
 
 
 def test_bad_arguments_give_one_error_each():
@@ -385,3 +398,36 @@ def test_two_ranks_give_the_serial_3d_run():
     assert report["damping"] == "rayleigh" and report["later_elements"] == "diagonalized"
     for key in ("u_l2_error", "v_l2_error"):
         assert report[key] == pytest.approx(serial[key], rel=1e-9, abs=0), key
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_the_stability_guard_takes_w_max_of_the_forms(degree):
+    """The P1 chain of nx cells (free ends) has w_max^2 = 12 / h_x^2 exactly (its mode of
+    alternating signs); the guard (Lanczos on M and K) finds it from above within 1e-5 and
+    refuses h 1 % beyond critical_omega(k) / w_max, takes h 1 % within it (the audit of issue
+    30: h = 1 ran to |u| ~ 1e145), and allow_unstable or the projection lift it."""
+    from app.checks.stability import critical_omega
+
+    nx = 16
+    V = interval_space(nx, 1)
+    exact = math.sqrt(12.0) * nx
+    limit = critical_omega(degree) / exact
+    taken = PWRIntegrator(V, mass, stiffness, degree=degree, h=0.99 * limit)
+    assert exact <= taken.w_max <= exact * (1 + 1e-5)
+    assert taken.report()["stability_ratio"] == pytest.approx(0.99, rel=1e-5)
+    taken.destroy()
+    for key in ("h", "h_first"):
+        with pytest.raises(InputError) as refused:
+            PWRIntegrator(V, mass, stiffness, degree=degree,
+                          **{"h": 0.5 * limit, key: 1.01 * limit})
+        assert refused.value.key == key and "allow_unstable=True" in str(refused.value)
+    for lifted in ({"allow_unstable": True}, {"stabilization": "projection"}):
+        PWRIntegrator(V, mass, stiffness, degree=degree, h=1.0, **lifted).destroy()
+
+
+def test_the_example_names_its_elements_when_the_guard_refuses(capsys):
+    code = run_cli(elastodynamics3d.PROG, elastodynamics3d.main,
+                   ["--n", "2", "--elements", "2", "--t-end", "2"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and err.count("--elements:") == 1
+    assert "--stabilization projection" in err and "--allow-unstable" in err

@@ -17,8 +17,10 @@ from numbers import Integral, Real
 import numpy as np
 from petsc4py import PETSc
 
+from app.algebra.frequency import largest_frequency
 from app.checks.guards import SECONDS_PER_STEP, TIME_LIMIT
-from app.common.errors import InputError
+from app.checks.stability import critical_omega, largest_stable_step
+from app.common.errors import SMALLEST, InputError, SolveError
 
 __all__ = ["PWRIntegrator", "rayleigh_coefficients"]
 
@@ -26,13 +28,16 @@ STABILIZATIONS = ("none", "projection")
 RAYLEIGH_TOLERANCE = 1e-10  # |C - alpha M - beta K|_F over |C|_F: C is folded below it
 
 
-def _positive(name, value, optional=False):
-    """A finite number > 0 (None too when ``optional``)."""
+def _positive(name, value, optional=False, smallest=0.0):
+    """A finite number > 0, and not below ``smallest`` (None too when ``optional``)."""
     if value is None and optional:
         return None
     if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value) \
             or value <= 0:
         raise InputError(name, f"{name} must be a finite number > 0, got {value!r}")
+    if value < smallest:  # app/common/errors.py: below it the arithmetic leaves the doubles
+        raise InputError(name, f"{name} = {value!r} is below {smallest:g}: the element "
+                               "matrices would leave the double range")
     return float(value)
 
 
@@ -69,6 +74,8 @@ def _initial(name, given, V):
     if isinstance(given, fem.Function):
         if given.function_space != V:
             raise InputError(name, f"{name} is a Function on another space than V")
+        if not np.all(np.isfinite(given.x.array)):
+            raise InputError(name, f"{name} has a value that is not finite")
         u.x.array[:] = given.x.array
     elif callable(given):
         u.interpolate(_shape_checked(name, given, V.dofmap.index_map_bs))
@@ -222,7 +229,7 @@ class PWRIntegrator:
 
     def __init__(self, V, m, k, c=None, f=None, bcs=(), u0=None, v0=None, degree=1, h=None,
                  h_first=None, t0=0.0, stabilization="none", eps=1e-12, solver=None,
-                 load_points=None, max_condition=None):
+                 load_points=None, max_condition=None, allow_unstable=False):
         # deferred: loads DOLFINx, UFL, MPI
         import ufl
         from dolfinx import fem
@@ -233,7 +240,8 @@ class PWRIntegrator:
         from app.tensor.tensor import TensorPWR
 
         _check_settings(V, degree, eps, stabilization, solver, load_points, t0)
-        self.h, self.h_first = _positive("h", h), _positive("h_first", h_first, optional=True)
+        self.h = _positive("h", h, smallest=SMALLEST)
+        self.h_first = _positive("h_first", h_first, optional=True, smallest=SMALLEST)
         trial, test = ufl.TrialFunction(V), ufl.TestFunction(V)
         self.time = fem.Constant(V.mesh, float(t0))
         forms = {key: None if given is None else _form(key, given, V, 2, trial, test)
@@ -247,6 +255,9 @@ class PWRIntegrator:
         M, K, C = matrices["m"], matrices["k"], matrices.get("c")
         self._n, self._dofs = M.getLocalSize()[0], M.getSize()[0]
         fixed, fixed_values = _dirichlet(V, bcs, M.getOwnershipRange()[0])
+        self.w_max = self.stability_ratio = None
+        if stabilization == "none" and not allow_unstable:
+            self._check_stability(M, K)
         self.rayleigh = None if C is None else rayleigh_coefficients(M, K, C)
         system = SemiDiscrete(M, K, C, self.u.x.array[:self._n].copy(),
                               self.v.x.array[:self._n].copy(), force_at, fixed, fixed_values,
@@ -260,6 +271,22 @@ class PWRIntegrator:
         self._stepper.start(float(t0))
         self.steps = 0
         self._update()
+
+    def _check_stability(self, M, K):
+        """The command line's guard: plain PWR of degree k is stable while w_max h stays
+        within its critical value (docs/method.md), w_max from M and K (Lanczos)."""
+        self.w_max = largest_frequency(M, K)
+        longest = max(self.h, self.h_first or 0.0)
+        self.stability_ratio = self.w_max * longest / critical_omega(self.degree)
+        if self.stability_ratio > 1.0 + 1e-9:
+            key = "h_first" if self.h_first is not None and self.h_first > self.h else "h"
+            limit, stable = critical_omega(self.degree), \
+                largest_stable_step(self.w_max, self.degree)
+            raise InputError(key, f"unstable: w_max * {key} = {self.w_max * longest:.4g} "
+                                  f"exceeds {limit:.4g}, the limit of degree {self.degree} "
+                                  f"(w_max = {self.w_max:.4g} of M and K); {key} must be at "
+                                  f"most {stable:.4g}, or stabilization='projection' (stable "
+                                  "for any h), or allow_unstable=True")
 
     @property
     def t(self) -> float:
@@ -283,6 +310,12 @@ class PWRIntegrator:
         self._stepper.step(self.t, length, first=self.steps == 0)
         self.steps += 1
         self._update()
+        finite = bool(np.all(np.isfinite(self.u.x.array)) and
+                      np.all(np.isfinite(self.v.x.array)))
+        if not all(self.V.mesh.comm.allgather(finite)):
+            raise SolveError(f"the state at t = {self.t:.6g} is not finite: the elements are "
+                             "too long for the system's frequencies (allow_unstable=False "
+                             "and stabilization='projection' guard against it)")
 
     def _planned(self) -> float:
         """The next element's length: h_first for the first one (when given), else h."""
@@ -322,7 +355,8 @@ class PWRIntegrator:
                 "time_pencil_shifts": None if stepper.shifts is None else
                 [complex(mu) for mu in stepper.shifts],
                 "time_pencil_h": stepper.pencil_h, "damping": damping,
-                "rayleigh": self.rayleigh}
+                "rayleigh": self.rayleigh, "w_max": self.w_max,
+                "stability_ratio": self.stability_ratio}
 
     def destroy(self) -> None:
         """Free the factors and the block operators (once; a call after it raises)."""
