@@ -13,7 +13,7 @@ import pytest
 
 from app.inputs.options import run_cli
 from app.wave import PROG, main
-from tests.test_bad_input import checkpoint, nodal_csv
+from tests.test_bad_input import assert_plain, checkpoint, nodal_csv
 
 # the default interval [0, 20] of 20 P1 cells, as the checkpoint and CSV files below
 BASE = ["--elements", 8, "--t-end", 2]
@@ -90,6 +90,7 @@ def refused(argv, files, capsys) -> str:
     assert run_cli(PROG, main, words + ["--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
+    assert_plain(err[0])
     assert not list(files["folder"].glob("a.*"))
     return err[0]
 

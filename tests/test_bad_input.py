@@ -288,6 +288,16 @@ EXAMPLES = [  # (the script in examples/, argv, the option the message names)
 ]
 
 
+# what a message shows of Python itself instead of the user's input (issue 30, item 5)
+REPR_NOISE = ("object at 0x", "np.float64(", "np.int64(", "array(", "<class ", "<function ",
+              "Traceback", "PosixPath(", "dict_keys(", "frozenset(")
+
+
+def assert_plain(line):
+    """One line that quotes what the user gave, not Python's representations of it."""
+    assert "\n" not in line.strip() and not any(noise in line for noise in REPR_NOISE), line
+
+
 def refused(program, argv, key, tmp_path, capsys):
     before = set(tmp_path.iterdir())
     start = time.perf_counter()
@@ -296,6 +306,7 @@ def refused(program, argv, key, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert_plain(err)
     # the option at fault leads the message (argparse's own: "argument --degree: ...")
     assert err.partition(": error: ")[2].startswith((f"--{key}:", f"argument --{key}:")), err
     assert set(tmp_path.iterdir()) == before  # nothing written, no staging folder left

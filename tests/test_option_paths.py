@@ -14,7 +14,7 @@ from app.cli.option_paths import HONOURED_BY, IN_DIMENSIONS, PATHS, markdown_tab
 from app.common.errors import InputError
 from app.wave import execute
 from tests.conftest import REPO
-from tests.test_bad_input import checkpoint, nodal_csv
+from tests.test_bad_input import assert_plain, checkpoint, nodal_csv
 
 # the default interval [0, 20] of 20 P1 cells, as the checkpoint and CSV files below
 BASE = ["--elements", 8, "--t-end", 2]
@@ -123,7 +123,7 @@ def test_an_option_is_refused_where_it_is_ignored_and_passes_where_it_is_used(
         flag = "--" + key.replace("_", "-")
         # the table's line, or the older check's that came first: either names the option
         assert outcome.key in (key, "probe", "probe_csv") or flag in outcome.message
-        assert "\n" not in outcome.message
+        assert_plain(outcome.message)
 
 
 def test_a_scene_key_that_the_path_does_not_use_is_not_refused(files, monkeypatch):
