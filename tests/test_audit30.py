@@ -58,7 +58,7 @@ DATA = [  # a data file's values (class 5), each as the audit found it or a vari
     (["--solver", "amg", "--solver-rtol", 1e-300], "solver-rtol", "below 1e-15"),  # no end
 ]
 MESSAGES = [  # what the message says (class 6)
-    (["--restart", "{long_ago}"], "restart", "lies in [0, --t-end 2)"),
+    (["--restart", "{long_ago}"], "restart", "t = -1e+300: a run's time starts at 0"),
     (["--restart", "{text_degree}"], "restart", "--degree '1', not 1"),
     (["--length", 2, "--probe", "2.0000000001", "--probe-csv", "{folder}/a.csv"], "probe",
      "the point 2.0000000001 is outside the domain [0, 2.0]"),  # was "the point 2"

@@ -148,8 +148,9 @@ def read_checkpoint(path: str, values, dimension: int) -> dict:
     t = data.get("t")
     if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or \
             not 0.0 <= t < values["t_end"]:
-        raise InputError("restart", f"{shown(path)} ends at t = {t!r}: a checkpoint's time "
-                                    f"lies in [0, --t-end {values['t_end']:g})")
+        said = "a run's time starts at 0" if isinstance(t, (int, float)) and t < 0 else \
+            f"--t-end {values['t_end']:g} must come after it"
+        raise InputError("restart", f"{shown(path)} ends at t = {t!r}: {said}")
     try:
         arrays = {name: _numbers(data, name)[:, 0] for name in ("u", "v")}
         arrays["x"] = _numbers(data, "x", width=dimension)
