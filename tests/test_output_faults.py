@@ -288,3 +288,34 @@ def gone_by(pid, deadline):
             return
         assert time.monotonic() < deadline, f"process {pid} still runs"
         time.sleep(0.1)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("phase, rank", [("output", 1), ("output", 0), ("postprocess", 1)])
+def test_a_bug_on_one_rank_after_the_solve_ends_every_rank_at_once(phase, rank, tmp_path):
+    """A fault injected after the solve (PWR_FAIL_IN, app/common/timing.py) on one rank:
+    every rank ends within 2 s of it, with one line of ours naming the rank and the
+    error before its traceback (the rest is mpirun's report), and nothing of the run is
+    left, its staging folder swept (issue 30, item 2)."""
+    from tests.conftest import launch_environment
+
+    flag = tmp_path / "fault"
+    command = [*mpirun_prefix(2), PYTHON, "-m", "app.wave", "--nx", 16, "--elements", 8,
+               "--t-end", 2, "--quiet", "--json", tmp_path / "r.json", "--final-csv",
+               tmp_path / "u.csv"]
+    result = subprocess.run(list(map(str, command)), cwd=REPO, capture_output=True, text=True,
+                            timeout=120, env=launch_environment(
+                                PYTHONPATH=str(REPO), PWR_FAIL_IN=f"{phase}:{rank}:{flag}"))
+    ended = time.time()
+    assert result.returncode != 0, result.stderr
+    assert ended - float(flag.read_text()) < 2.0
+    ours = [line for line in result.stderr.splitlines()
+            if line.startswith("/usr/bin/python3 -m app")]
+    assert ours == [f"/usr/bin/python3 -m app.wave: internal error on rank {rank}: "
+                    f"RuntimeError: a fault injected in the {phase} phase (PWR_FAIL_IN)"], \
+        result.stderr
+    flag.unlink()
+    deadline = time.monotonic() + SWEPT
+    while list(tmp_path.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert list(tmp_path.iterdir()) == []

@@ -10,6 +10,10 @@ from contextlib import contextmanager
 # PHASE and waits there SECONDS (60), so that a test can send a signal in a phase of its
 # choosing (with 0, in the phase's own work).
 PAUSE = "PWR_PAUSE_IN"
+# "PHASE:RANK:FILE" (tests/test_output_faults.py): rank RANK makes FILE and raises a
+# RuntimeError the first time it enters PHASE, so that a test sees how a bug on one rank
+# ends a run under mpirun
+FAIL = "PWR_FAIL_IN"
 _paused = set()
 
 
@@ -29,6 +33,7 @@ class Phases:
     @contextmanager
     def __call__(self, name):
         _pause_if_asked(name)
+        _fail_if_asked(name)
         start = time.perf_counter()
         try:
             yield
@@ -61,6 +66,18 @@ class Phases:
     def rounded(self):
         """The totals rounded for a JSON report."""
         return {name: round(value, 6) for name, value in self.seconds.items()}
+
+
+def _fail_if_asked(name):
+    """The test hook of :data:`FAIL`, at the first entry into the phase ``name``."""
+    phase, _, rest = os.environ.get(FAIL, "").partition(":")
+    rank, _, flag = rest.partition(":")
+    mpi = sys.modules.get("mpi4py.MPI")
+    if phase != name or not flag or (mpi.COMM_WORLD.rank if mpi else 0) != int(rank):
+        return
+    with open(flag, "w") as stream:
+        stream.write(f"{time.time()!r}\n")
+    raise RuntimeError(f"a fault injected in the {name} phase ({FAIL})")
 
 
 def _pause_if_asked(name):

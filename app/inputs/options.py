@@ -339,11 +339,14 @@ def run_cli(prog, main, argv):
         _say_once(f"{prog}: interrupted")
         end_other_ranks(130)  # they may be waiting in a collective call
         return 130
-    except Exception:
+    except Exception as err:
         farewell()
         mpi = sys.modules.get("mpi4py.MPI")
         if mpi is None or mpi.COMM_WORLD.size == 1:
             raise
+        # one line of ours first (the others may be cut by the abort), then the traceback
+        print(f"{prog}: internal error on rank {mpi.COMM_WORLD.rank}: "
+              f"{type(err).__name__}: {one_line(str(err))}", file=sys.stderr, flush=True)
         traceback.print_exc()
         sys.stderr.flush()
         leave_abort_note()

@@ -207,13 +207,15 @@ class RunFiles:
     @contextmanager
     def removed_on_failure(self):
         """The body's failure (Ctrl-C included) leaves nothing: the staging folders go. A
-        rank interrupted, or faulted alone, does not wait for the others (they may never
-        come: the command line aborts them)."""
+        rank interrupted, faulted alone, or stopped by an error that is no user's mistake,
+        solve failure or agreed output fault (a bug may be on this rank only), does not
+        wait for the others (they may never come: the command line aborts them)."""
         try:
             yield
         except BaseException as err:
-            alone = isinstance(err, KeyboardInterrupt) or getattr(err, "alone", False)
-            self.discard(wait=not alone)
+            met_by_all = isinstance(err, (InputError, SolveError, OutputError)) and \
+                not getattr(err, "alone", False)
+            self.discard(wait=met_by_all)
             raise
 
 
