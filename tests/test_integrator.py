@@ -307,7 +307,7 @@ def bad_arguments():
         ({"m": mass(ufl.TrialFunction(other), ufl.TestFunction(other))}, "m"),
         ({"bcs": [fixed_ends(other, 1.0)]}, "bcs"),  # its DOF numbers were applied to V
         ({"u0": lambda x: np.vstack([x[0], x[0]])}, "u0"),  # two values a point
-        ({"v0": lambda x: x[0] / 0.0}, "v0"),
+        ({"v0": lambda x: np.full(x.shape[1], np.nan)}, "v0"),
         ({"u0": not_finite(V)}, "u0"),  # was a SolveError after the first element
         ({"h": 1e-300}, "h"),
     ], V
