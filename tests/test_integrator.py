@@ -328,11 +328,28 @@ def test_bad_arguments_give_one_error_each():
         assert caught.value.key == key, (change, caught.value)
         assert key in str(caught.value)
     integrator = PWRIntegrator(V, mass, stiffness, h=0.1)
-    for T in (-1.0, float("inf"), 1e300):  # 1e300 never returned (the audit of issue 30)
+    for T in (-1.0, float("inf")):
         with pytest.raises(InputError) as caught:
             integrator.run(T)
         assert caught.value.key == "T"
+
+
+def test_a_run_beyond_the_time_guard_is_refused_before_its_first_element(monkeypatch):
+    """run(1e300) never returned (the audit of issue 30): a T whose elements the command
+    line's estimate puts beyond the limit is refused, unless allow_large. Seen here with
+    the limit lowered to 1 ms, so that a run the guard let through ends in a moment."""
+    import app.tensor.integrator
+
+    monkeypatch.setattr(app.tensor.integrator, "TIME_LIMIT", 1e-3)
+    integrator = PWRIntegrator(interval_space(4, 1), mass, stiffness, h=0.01,
+                               stabilization="projection")
+    with pytest.raises(InputError) as caught:
+        integrator.run(10.0)  # 1000 elements: 5e-3 s by the estimate
+    assert caught.value.key == "T" and "allow_large=True" in str(caught.value)
     assert integrator.steps == 0
+    integrator.run(0.05)  # 5 elements: within it
+    integrator.run(0.3, allow_large=True)
+    assert integrator.t == pytest.approx(0.3) and integrator.steps == 30
 
 
 def test_a_condition_on_a_subspace_is_taken():

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.common.errors import InputError, OutputError, SolveError, shown
-from app.common.interrupts import as_program, farewell, leave_abort_note
+from app.common.interrupts import as_program, farewell
 from app.common.launch import end_other_ranks, leave_after_rank_0
 from app.inputs.option_values import (
     check_characters,
@@ -348,9 +348,7 @@ def run_cli(prog, main, argv):
         print(f"{prog}: internal error on rank {mpi.COMM_WORLD.rank}: "
               f"{type(err).__name__}: {one_line(str(err))}", file=sys.stderr, flush=True)
         traceback.print_exc()
-        sys.stderr.flush()
-        leave_abort_note()
-        mpi.COMM_WORLD.Abort(1)
+        end_other_ranks(1)  # its note first: the ranks it ends were not interrupted
 
 
 def run_program(prog, main, argv=None):
