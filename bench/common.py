@@ -68,6 +68,12 @@ def median_run(function, runs=RUNS, warm=True):
     return statistics.median(seconds), result, runs
 
 
+def tight_penalty(args) -> list:
+    """``--eps 1e-12`` for a PWR run, nothing for a baseline (``--method``), which refuses
+    the penalty it has not: the benchmarks' PWR runs hold their initial velocity to it."""
+    return [] if "--method" in map(str, args) else ["--eps", "1e-12"]
+
+
 def work_seconds(report, phases=("mesh", "compile", "assemble", "coupling", "solve")):
     """The wall time a run spent on the solution itself (not on errors and output)."""
     return sum(report["timings_s"].get(name, 0.0) for name in phases)

@@ -82,14 +82,14 @@ def main(argv):
     from app import wave
     from app.common.compat import quiet_logging
     from app.problems.results import exact_at
+    from bench.common import tight_penalty
     from bench.tensor_search import exact_solution, scenario_spec
 
     quiet_logging()
     scenario, args = argv[0], argv[1:]
     log = instrument()
     start = time.perf_counter()
-    penalty = [] if "--method" in args else ["--eps", "1e-12"]  # a baseline has no penalty
-    _, result = wave.execute([*args, "--quiet", *penalty, "--exact", "none"])
+    _, result = wave.execute([*args, "--quiet", *tight_penalty(args), "--exact", "none"])
     wall = time.perf_counter() - start
     report, timings = result.report, result.timings.rounded()
     from mpi4py import MPI

@@ -17,7 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import QUICK, figure, median_run, quiet, work_seconds, write_rows
+from bench.common import (
+    QUICK,
+    figure,
+    median_run,
+    quiet,
+    tight_penalty,
+    work_seconds,
+    write_rows,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 PULSE = ["--scene", "pulse"]  # scenes/pulse.toml, as in the tests
@@ -27,7 +35,7 @@ MANUFACTURED = ["--scene", "manufactured"]  # scenes/manufactured.toml
 def execute(args):
     from app import wave
 
-    values, result = wave.execute([*map(str, args), "--quiet", "--eps", "1e-12"])
+    values, result = wave.execute([*map(str, args), "--quiet", *tight_penalty(args)])
     report = result.report
     report["timings_s"] = result.timings.rounded()
     return report

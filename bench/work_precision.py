@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from bench.common import QUICK, RUNS, quiet, work_seconds, write_rows
+from bench.common import QUICK, RUNS, quiet, tight_penalty, work_seconds, write_rows
 from bench.precision_table import draw, label, table
 
 STEP_CAP = 60000  # steps or time elements; beyond, a run takes seconds and is not needed
@@ -101,8 +101,8 @@ def wave_run(args, exact, t_end):
     from app import wave
     from app.problems.results import exact_at
 
-    penalty = [] if "--method" in args else ["--eps", "1e-12"]  # a baseline has no penalty
-    values, result = wave.execute([*map(str, args), "--quiet", *penalty, "--exact", "none"])
+    values, result = wave.execute([*map(str, args), "--quiet", *tight_penalty(args), "--exact",
+                                   "none"])
     report = result.report
     report["timings_s"] = result.timings.rounded()
     error = float(np.abs(result.u_final[0] - exact_at(exact, result.x_levels, t_end)).max())
