@@ -309,6 +309,10 @@ class PWRIntegrator:
         self._alive()
         self._stepper.step(self.t, length, first=self.steps == 0)
         self.steps += 1
+
+    def _settle(self):
+        """After a call's elements: u and v from the stepper (a copy and a ghost update,
+        once a call, not once an element), refused if no longer finite."""
         self._update()
         finite = bool(np.all(np.isfinite(self.u.x.array)) and
                       np.all(np.isfinite(self.v.x.array)))
@@ -324,6 +328,7 @@ class PWRIntegrator:
     def advance(self) -> None:
         """One element: from t to t + h (t + h_first for the first one)."""
         self._step(self._planned())
+        self._settle()
 
     def run(self, T, allow_large=False) -> None:
         """Advance until t = T; the last element is cut to end at T (a remainder below 1e-9
@@ -340,6 +345,7 @@ class PWRIntegrator:
                                   "run(T, allow_large=True)")
         while T - self.t > 1e-9 * self.h:
             self._step(min(self._planned(), T - self.t))
+        self._settle()
 
     def report(self) -> dict:
         """The run's figures: the time, the elements taken, how later elements are solved
