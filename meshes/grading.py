@@ -163,3 +163,20 @@ def slab_nodes(nodes, slabs=None, slab_length=None, dt_first=None, dt_last=None)
                            t_start=p[0]) for p in parts]
     except InputError as err:
         raise InputError(key, f"does not fit every slab: {err.message}") from None
+
+
+def windows_of(nodes, first_later: int, size) -> list:
+    """(first element, W, h) of each window of a time axis: its elements from
+    ``first_later`` on, in runs of equal length (12 digits, as the stepper names a length),
+    cut into windows of ``size`` ("all": each run whole); the rest is stepped."""
+    lengths = np.diff(np.asarray(nodes, dtype=float))
+    found, n = [], first_later
+    while n < len(lengths):
+        key, end = f"{lengths[n]:.12e}", n + 1
+        while end < len(lengths) and f"{lengths[end]:.12e}" == key:
+            end += 1
+        width = end - n if size == "all" else size
+        for start in range(n, end - width + 1, width) if width > 1 else ():
+            found.append((start, width, float(lengths[start])))
+        n = end
+    return found

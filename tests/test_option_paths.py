@@ -47,6 +47,10 @@ GIVE = {  # a valid value of each option of the table ({name}: a file of the fix
     "restart": ["--restart", "{checkpoint}"],
     "u0_file": ["--u0-file", "{u0}"],
     "v0_file": ["--v0-file", "{u0}"],
+    "window": ["--window", 2],
+    "alpha_circulant": ["--window", 2, "--alpha-circulant", 1e-6],
+    "time_rtol": ["--window", 2, "--time-rtol", 1e-10],
+    "time_ranks": ["--window", 2, "--time-ranks", 1],
 }
 CELLS = [(key, path) for key in HONOURED_BY for path in PATHS]
 

@@ -48,7 +48,8 @@ CASES = {
     "fig7-gauss": ["-m", "app.oscillator", "--scene", "fig7", "--gauss-dt", "0.5"],
 }
 IGNORED = {"timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end", "dolfinx",
-           "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s"}
+           "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s",
+           "window_setup_s", "window_solve_s"}
 
 
 def run(folder):

@@ -51,6 +51,10 @@ HONOURED_BY = {
     "restart": STEPPED,
     "u0_file": STEPPED,
     "v0_file": STEPPED,
+    "window": ("tensor",),
+    "alpha_circulant": ("tensor",),
+    "time_rtol": ("tensor",),
+    "time_ranks": ("tensor",),
 }
 IN_DIMENSIONS = {"xdmf": (1, 2), "plot": (1, 2)}  # the space dimensions an output is drawn in
 

@@ -30,6 +30,7 @@ from app.problems.spatial_mesh import (
     frequency_bound,
 )
 from app.problems.wave_problem import WaveProblem, problem_forms, spacetime_problem
+from meshes.grading import windows_of
 
 # the smallest --solver-rtol: the computed residual of any answer carries round-off of
 # about 1e-16 of the right-hand side (measured: 1e-15 reached on a 2D Q2 run with amg,
@@ -301,3 +302,58 @@ def check_output_names(values):
             if values[key] is not None:
                 raise InputError(key, f"is for the PWR method; --method {values['method']} "
                                       "writes --final-csv and --json")
+
+
+def check_time_ranks(values, world_size: int) -> int:
+    """--time-ranks: it needs --window and divides the ranks; returns the ranks in space."""
+    groups = values["time_ranks"]
+    if groups > 1 and values.get("window") is None:
+        raise InputError("time_ranks", "needs --window: ranks in time share a window's "
+                                       "elements")
+    if world_size % groups:
+        raise InputError("time_ranks", f"{groups} does not divide the {world_size} rank(s)")
+    return world_size // groups
+
+
+def check_window(values, axis, stability) -> None:
+    """--window (a whole number of at least 2, or "all", made values["window"]) that fits the
+    time axis's equal later elements; --alpha-circulant in (0, 1); --solver amg and plain PWR
+    beyond its limit refused in windows (the shifted systems are indefinite; the iteration
+    diverges there)."""
+    text = values.get("window")
+    if text is None:
+        return
+    if text != "all":
+        try:
+            size = int(text)
+        except ValueError:
+            raise InputError("window", f"must be a whole number or 'all', got {text!r}") \
+                from None
+        if size < 2:
+            raise InputError("window", f"must be at least 2 elements, got {size}")
+        values["window"] = size
+    if not values["alpha_circulant"] < 1.0:
+        raise InputError("alpha_circulant", f"must be in (0, 1), got "
+                                            f"{values['alpha_circulant']:g}")
+    if not values["time_rtol"] < 1.0:
+        raise InputError("time_rtol", "must be below 1")
+    if values["time_rtol"] < RTOL_FLOOR:
+        raise InputError("time_rtol", f"{values['time_rtol']:g} is below {RTOL_FLOOR:g}, the "
+                                      "residual's own round-off in double precision")
+    if values["solver"] == "amg":
+        raise InputError("solver", "amg does not apply to --window: its shifted element "
+                                   "systems are indefinite; use a direct solver")
+    ratio = stability.get("stability_ratio")
+    if ratio is not None and ratio > 1.0:
+        raise InputError("window", f"plain PWR beyond its stability limit (ratio {ratio:.3g}) "
+                                   "diverges in windows; use --stabilization projection or "
+                                   "more elements")
+    first_later = 0 if values.get("restart") else 1
+    found = windows_of(axis.nodes, first_later, values["window"])
+    if not found:
+        raise InputError("window", f"no {values['window']} equal time elements in a row after "
+                                   "the first: the window does not fit the time axis")
+    smallest = min(width for _, width, _ in found)
+    if values["time_ranks"] > smallest:
+        raise InputError("time_ranks", f"{values['time_ranks']} groups for a window of "
+                                       f"{smallest} elements: some group would have none")

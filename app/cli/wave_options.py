@@ -188,6 +188,20 @@ OPTIONS = [
            exclusive_minimum=False),
     Option("newmark_gamma", "float", "Newmark gamma", 0.5, minimum=0.0,
            exclusive_minimum=False),
+    Option("window", "text", "solve the later elements in windows of this many, all at "
+                             "once (ParaDiag: the alpha-circulant preconditioner, an FFT over "
+                             "the window and independent shifted element solves), or 'all': "
+                             "every equal later element in one window (docs/time-parallel.md)",
+           metavar="W|all"),
+    Option("alpha_circulant", "float", "with --window: alpha of the alpha-circulant "
+                                       "preconditioner, in (0, 1)", 1e-8, minimum=0.0),
+    Option("time_ranks", "int", "with --window: split the ranks into this many groups in "
+                                "time, each of (ranks / this) ranks in space, which share "
+                                "every window's elements and solves", 1, minimum=1,
+           exclusive_minimum=False),
+    Option("time_rtol", "float", "with --window: the all-at-once residual, relative to the "
+                                 "window's right-hand side, that ends its iteration", 1e-12,
+           minimum=0.0),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
     Option("allow_large", "flag", "run even where the memory or time estimate exceeds this "
                                   "machine"),

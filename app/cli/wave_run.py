@@ -27,7 +27,13 @@ from app.checks.growth import check_growth
 from app.checks.guards import check_wave_data, check_wave_size
 from app.cli.assembly_choice import check_tensor
 from app.cli.option_paths import check_honoured
-from app.cli.wave_checks import check, check_dimension, guard_frequency
+from app.cli.wave_checks import (
+    check,
+    check_dimension,
+    check_time_ranks,
+    check_window,
+    guard_frequency,
+)
 from app.cli.wave_options import (
     OPTIONS,
     PROG,
@@ -45,7 +51,7 @@ from app.io.output import RunFiles
 from app.problems.results import WaveResult
 from app.problems.spatial_mesh import space_dimension
 from app.problems.wave_problem import Variant, WaveProblem
-from app.tensor.tensor_wave import assembly_keys, run_tensor_wave
+from app.tensor.tensor_wave import assembly_keys, run_tensor_wave, serve_tensor_windows
 
 __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check",
            "element_sizes", "execute", "main", "solve"]
@@ -72,12 +78,14 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     check_honoured(values, values.on_command_line)
 
     comm = MPI.COMM_WORLD
+    space_size = check_time_ranks(values, comm.size)
     dimension = 1 if values["height"] is None and values["mesh"] is None else 2
     components = int(np.prod(variant.problem.value_shape(dimension)))
     check_wave_size(values, components, ranks_on_this_machine(comm), comm.size)
     axis = build_time_axis(values)
     w_max = guard_frequency(w_max, variant, values, axis.nodes, comm, forms is not None)
-    stability = check(values, axis, comm.size, w_max)
+    stability = check(values, axis, space_size, w_max)
+    check_window(values, axis, stability)
     check_wave_data(values, axis)
 
     # deferred, after every check of the input: loads DOLFINx, UFL, PETSc
@@ -91,16 +99,41 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
 
+    return values, _run_in_groups(values, axis, stability, comm, variant)
+
+
+def _run_in_groups(values, axis, stability, world, variant):
+    """The run on the ranks split into time groups (one without --time-ranks): group 0's
+    WaveResult, its outputs staged; a worker group's :class:`WorkerResult`."""
+    # deferred: loads MPI
+    from app.tensor.time_groups import split_ranks
+
+    groups = split_ranks(world, values["time_ranks"])
+    if groups.worker:  # a group in time of its own: the windows' work only
+        serve_tensor_windows(values, axis, groups)
+        return WorkerResult(groups)
+    comm = groups.space
     files = RunFiles(output_files(values), comm, values["overwrite"])
     with files.removed_on_failure(), files.writing(agree=False):  # the slab series
-        result = _run(values, axis, stability, comm, variant, files)
+        result = _run(values, axis, stability, comm, variant, files, groups)
         _spacetime_levels(values, axis, result)
         if values["restart"]:
             result.report["restarted_at"] = values["t_start"]
         if values["method"] == "pwr":
             result.report.update(assembly_keys(values))
-    result.files = files
-    return values, result
+    result.files, result.groups = files, groups
+    if groups.count > 1:
+        result.report["ranks"] = groups.world.size
+    return result
+
+
+@dataclass
+class WorkerResult:
+    """What a worker group's :func:`execute` returns: its groups, and group 0's report once
+    written (:func:`_run_and_write`)."""
+
+    groups: object
+    report: dict | None = None
 
 
 def _spacetime_levels(values, axis, result) -> None:
@@ -116,15 +149,15 @@ def _spacetime_levels(values, axis, result) -> None:
             result.solution, values["probe_points"], result.levels)}
 
 
-def _run(values, axis, stability, comm, variant, files):
+def _run(values, axis, stability, comm, variant, files, groups=None):
     """The run of the chosen method, its answer checked for growth (app/checks/growth.py: a run
     that blew up ends with exit 1)."""
-    result = _run_method(values, axis, stability, comm, variant, files)
+    result = _run_method(values, axis, stability, comm, variant, files, groups)
     check_growth(values, axis.nodes, result, comm)
     return result
 
 
-def _run_method(values, axis, stability, comm, variant, files):
+def _run_method(values, axis, stability, comm, variant, files, groups=None):
     """The run of the chosen method: whole domain, slabs (staging their series), or a
     time-stepping baseline (Newmark, Gauss-Legendre)."""
     # deferred: loads DOLFINx, UFL, PETSc, MPI
@@ -138,7 +171,7 @@ def _run_method(values, axis, stability, comm, variant, files):
         return run_gauss_wave(values, axis, comm)
     if values["assembly"] == "tensor" or values.get("adapt"):  # --adapt: either engine
 
-        return run_tensor_writing_series(values, axis, stability, comm, files)
+        return run_tensor_writing_series(values, axis, stability, comm, files, groups)
     if axis.slabs is None:
         return run_whole_domain(values, axis, stability, comm, variant)
 
@@ -197,12 +230,11 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
     ``forms``, ``w_max``, ``problem`` and ``options`` as for :func:`main`. docs/api.md."""
     values, result = _run_and_write(arguments(argv, **keywords), forms, w_max, problem,
                                     options)
-    # deferred, after the option errors: loads MPI
-    from mpi4py import MPI
-
+    if isinstance(result, WorkerResult):
+        return Solution(None, None, result.report, None, None, None, values, result)
     found = result.monitored or {}
     if result.u is None:
-        _functions_at_end(values, result, MPI.COMM_WORLD)
+        _functions_at_end(values, result, result.groups.space)
     return Solution(result.u, result.v, result.report, result.levels, found.get("probes"),
                     found.get("energy"), values, result)
 
@@ -210,12 +242,14 @@ def solve(argv=None, forms=None, w_max=None, problem=None, options=(), **keyword
 def _run_and_write(argv, forms, w_max, problem, options):
     """The run and its outputs, as the command line makes them: (values, WaveResult)."""
     values, result = execute(argv, forms, w_max, problem, options)
-
-    # deferred, after --help and the option errors: loads MPI
-    from mpi4py import MPI
-
+    groups = result.groups
+    if groups.worker:  # group 0 writes; its report is every rank's
+        result.report = groups.world.bcast(None, root=0)
+        return values, result
     with result.files.removed_on_failure(), result.files.writing():
-        write_outputs(values, result, MPI.COMM_WORLD)
+        write_outputs(values, result, groups.space)
+    if groups.count > 1:
+        groups.world.bcast(result.report, root=0)
     report, timings = result.report, result.timings
     timings.summary()
     if report.get("v0_error") is not None:
@@ -272,7 +306,7 @@ def error_line(report) -> str:
             f"{report['l2_error']:.3e} (absolute)")
 
 
-def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResult:
+def run_tensor_writing_series(values, axis, stability, comm, files, groups=None) -> WaveResult:
     """The tensor run (app/tensor/tensor_wave.py) or an adaptive run on either engine
     (app/adapt/adapt.py), its u(x) series written element by element (slab by slab) (staged)
     through the one series writer."""
@@ -283,7 +317,7 @@ def run_tensor_writing_series(values, axis, stability, comm, files) -> WaveResul
     with writer as series:
         if values["adapt"]:
             return run_adaptive_wave(values, axis, comm, stability, series)
-        return run_tensor_wave(values, axis, comm, stability, series)
+        return run_tensor_wave(values, axis, comm, stability, series, groups)
 
 
 def run_slabs_writing_series(values, axis, stability, comm, variant, files) -> WaveResult:

@@ -41,7 +41,8 @@ def march_ode(stepper, advance: Callable, dt: float, t_end: float):
 
 
 def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: Callable,
-                     extra: dict, system_options: dict | None = None) -> WaveResult:
+                     extra: dict, system_options: dict | None = None,
+                     ranks: str | None = None) -> WaveResult:
     """The wave equation by P_k in x (Q_k in x, y) and a time stepper through the vertices of
     the time axis, from the data or the files' states (app/io/state_files.py), each level
     handed to the run's monitor (app/problems/monitor.py: probes, energy).
@@ -49,7 +50,8 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     ``make_stepper(system)`` returns (stepper, advance), the stepper started at the first
     time node and ``advance(n)`` taking it from node n to node n + 1. The report is the
     common header, ``steps``, ``extra`` and, with an exact solution, the error block.
-    ``system_options`` go to :func:`semidiscrete_wave`. The space-time L2 error is the
+    ``system_options`` go to :func:`semidiscrete_wave`; ``ranks`` says how the run's ranks
+    are laid out (None: ``comm``'s count). The space-time L2 error is the
     stepper's ``l2_squared()`` summed (its own rule in t), else the trapezoidal rule."""
     # deferred: loads DOLFINx, UFL
     from app.common.compat import DOLFINX_VERSION
@@ -57,7 +59,7 @@ def run_stepped_wave(values, axis, comm, method: str, title: str, make_stepper: 
     timings = Phases(comm, echo=not values["quiet"])
     t_nodes, k, steps = axis.nodes, values["degree"], axis.elements
     timings.say(f"{title}: {spatial_space(values)} on {spatial_cells(values)} elements, "
-                f"{steps} steps, {comm.size} rank(s)")
+                f"{steps} steps, {ranks or f'{comm.size} rank(s)'}")
     system = semidiscrete_wave(values, comm, t_nodes[0], timings, **(system_options or {}))
     system.restart = initial_state(values, system, comm)
     with timings("assemble"):

@@ -285,6 +285,17 @@ class TensorPWR:
             self._release(element)
         self.seconds.append(time.perf_counter() - clock)
 
+    def take(self, t: float, h: float, levels: np.ndarray, reaction: np.ndarray) -> None:
+        """The state after a later element from t to t + h whose levels 1..k ((n, k)) and
+        reaction were solved elsewhere (app/tensor/window.py), as :meth:`step` leaves it."""
+        element = self._element(h, first=False)
+        self._start, self._end = self._end, self._start  # level 0: the last element's end
+        self._new.array[:] = levels.ravel()
+        self._r.array[:] = reaction
+        self._last_level.mult(self._new, self._end)
+        self.h, self.t, self._stepped = h, t + h, True
+        self._slopes = element.end_slopes
+
     def _penalty_data(self) -> PETSc.Vec:
         """(1/eps) W v0 on the owned DOFs."""
         if self.v0_load is None and self.penalty == "mass":

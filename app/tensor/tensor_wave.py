@@ -10,6 +10,7 @@ measure's rule.
 
 import numpy as np
 
+from app.common.timing import Phases
 from app.problems.exact import wave_exact_solution
 from app.problems.results import PlotSamples, WaveResult
 from app.problems.spatial_mesh import has_spacetime_mesh
@@ -23,8 +24,8 @@ from app.problems.wave_problem import (
 from meshes.grading import refined_levels
 from meshes.spacetime import create_spacetime_mesh
 
-__all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "spacetime_load_degrees",
-           "tensor_report", "tensor_stepper"]
+__all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "serve_tensor_windows",
+           "spacetime_load_degrees", "tensor_report", "tensor_stepper"]
 
 
 def spacetime_load_degrees(values) -> dict:
@@ -152,11 +153,13 @@ def tensor_stepper(values, comm, system, degrees):
         error=_spatial_error(values, system.V, wave_exact_solution(values)))
 
 
-def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
+def run_tensor_wave(values, axis, comm, stability, series=None, groups=None) -> WaveResult:
     """The PWR wave on the semi-discrete system: the first element coupled with the
-    penalty, every later one decoupled in time; returns the run's WaveResult. Each
-    element's levels go to the field outputs (:func:`_level_outputs`): the u(x) series
-    (``series``, a :class:`app.io.series.SeriesWriter`), the plot, the whole field."""
+    penalty, every later one decoupled in time, or in windows with --window; returns the
+    run's WaveResult. Each element's levels go to the field outputs (:func:`_level_outputs`):
+    the u(x) series (``series``, a :class:`app.io.series.SeriesWriter`), the plot, the whole
+    field. ``groups`` (app.tensor.time_groups.TimeGroups) are the time groups of
+    --time-ranks, of which this is group 0 (``comm`` its space communicator)."""
     # deferred: loads PETSc, MPI
     from app.problems.stepping import run_stepped_wave
 
@@ -172,18 +175,27 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
         outputs = _level_outputs(values, axis, comm, system, series)
         made.append((stepper, system, outputs))
         penalized = 0 if system.restart is None else -1  # no first element on a restart
+        windows = _windows(values, stepper, t_nodes, penalized + 1, groups)
+        made[-1] += (windows,)
 
         def advance(n):  # the last element's solves are checked
-            stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == penalized,
-                         checked=n == steps - 1)
+            if windows is None or not windows.advance(n):
+                stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == penalized,
+                             checked=n == steps - 1)
             if outputs is not None:
                 outputs.add(n, stepper.levels, refined_levels(t_nodes[n:n + 2], k))
         return stepper, advance
 
-    result = run_stepped_wave(values, axis, comm, "pwr", f"PWR wave (tensor, k = {k})",
-                              make_stepper, {"eps": values["eps"], **stability},
-                              system_options={"load_degree": degrees.get("L")})
-    stepper, system, outputs = made[0]
+    windows_text = "" if values.get("window") is None else f", windows of {values['window']}"
+    ranks = None if groups is None or groups.count == 1 else \
+        f"{groups.world.size} ranks ({groups.count} in time x {comm.size} in space)"
+    result = run_stepped_wave(values, axis, comm, "pwr",
+                              f"PWR wave (tensor, k = {k}{windows_text})", make_stepper,
+                              {"eps": values["eps"], **stability},
+                              system_options={"load_degree": degrees.get("L")}, ranks=ranks)
+    stepper, system, outputs, windows = made[0]
+    if windows is not None:
+        windows.finish()
     if result.v_final is None:  # off rank 0: empty, as the space-time path's
         result.v_final = np.zeros(0)
     if outputs is not None:
@@ -191,8 +203,48 @@ def run_tensor_wave(values, axis, comm, stability, series=None) -> WaveResult:
         if outputs.plot is not None and comm.rank == 0:
             result.plot_field = outputs.plot.field()
     result.report.update(tensor_report(values, comm, axis, stepper, system))
+    if windows is not None:
+        result.report.update(windows.report())
+        windows.destroy()
     stepper.destroy()
     return result
+
+
+def _windows(values, stepper, nodes, first_later, groups):
+    """The run's windows (app/tensor/window_run.py), or None without --window; with time
+    groups, once their spatial meshes are checked to pair up."""
+    if values.get("window") is None:
+        return None
+    # deferred: loads PETSc, MPI
+    from app.tensor.time_groups import check_same_space
+    from app.tensor.window import WindowRun
+
+    if groups is not None and groups.count > 1:
+        check_same_space(groups, stepper.system.M.getOwnershipRange(),
+                         stepper.system.coordinates)
+    else:
+        groups = None
+    return WindowRun(stepper, nodes, first_later, values["window"],
+                     values["alpha_circulant"], values["time_rtol"], groups)
+
+
+def serve_tensor_windows(values, axis, groups) -> None:
+    """A worker group's part of a --time-ranks run (app/tensor/time_groups.py): the
+    spatial system and stepper of its own, and its share of every window; nothing written."""
+    # deferred: loads PETSc, MPI
+    from app.problems.semidiscrete import semidiscrete_wave
+    from app.tensor.window import serve_windows
+
+    degrees = load_degrees(values)
+    system = semidiscrete_wave(values, groups.space, axis.nodes[0],
+                               Phases(groups.space, echo=False),
+                               load_degree=degrees.get("L"))
+    stepper = tensor_stepper(values, groups.space, system, degrees)
+    windows = _windows(values, stepper, axis.nodes, 0 if values.get("restart") else 1,
+                       groups)
+    serve_windows(windows)
+    windows.destroy()
+    stepper.destroy()
 
 
 def _level_outputs(values, axis, comm, system, series):

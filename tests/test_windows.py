@@ -1,0 +1,160 @@
+"""ParaDiag windows (--window, app/tensor/window.py) against the sequential tensor path, and
+the time groups (--time-ranks) against one group: the same discrete solution at every level.
+
+The window iterates to an all-at-once residual of 1e-12 (--time-rtol) relative to its
+right-hand side; the sequential path solves each element to round-off. They differ by
+that residual times the all-at-once system's amplification: measured up to 8e-12 of
+max|v| (3D Q3, docs/time-parallel.md), so the issue's 1e-10 holds with 12x to spare, while
+one iteration short (residual ~1e-8 at alpha 1e-8, checked below) is 100x above it.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from app.common.errors import InputError
+from app.wave import execute
+from tests.conftest import run_module
+from tests.gmsh_meshes import gmsh_unit
+
+RTOL = 1e-10  # of max|u| (and max|v|) over the levels: the issue's goal, see above
+DATA = ["--force", "cos(2*x)*t", "--damping", 0.3, "--eps", 1e-12, "--assembly", "tensor"]
+CASES = {  # name: the run's words (after DATA), the probe points
+    "1d-q1-plain-dirichlet": (["--length", 1, "--nx", 8, "--t-end", 1.3, "--u0", "sin(pi*x)",
+                               "--degree", 1, "--elements", 30, "--left", "sin(3*t)"],
+                              ["0.3", "0.8"]),
+    "1d-q3-stabilized": (["--length", 1, "--nx", 6, "--t-end", 1.3, "--u0", "sin(pi*x)",
+                          "--v0", "x", "--degree", 3, "--elements", 21, "--stabilization",
+                          "projection"], ["0.3"]),
+    "2d-q2-plain-dirichlet": (["--length", 2, "--height", 1, "--nx", 4, "--ny", 3,
+                               "--t-end", 0.9, "--u0", "sin(pi*x/2)*cos(pi*y)", "--degree", 2,
+                               "--elements", 26, "--left", "t*t"], ["0.5,0.5"]),
+    "2d-gmsh-q1-stabilized": (["--mesh", "{mesh}", "--boundary", "wall=t*x", "--t-end", 0.8,
+                               "--u0", "sin(pi*x)*sin(pi*y)", "--degree", 1, "--elements",
+                               19, "--stabilization", "projection"], ["0.4,0.6"]),
+    "3d-q2-plain": (["--length", 1, "--height", 1, "--depth", 1, "--nx", 2, "--ny", 2,
+                     "--nz", 2, "--t-end", 0.6, "--u0", "cos(pi*x)*sin(pi*z)", "--degree", 2,
+                     "--elements", 18, "--front", "0"], ["0.5,0.5,0.5"]),
+}
+
+
+@pytest.fixture(scope="module")
+def mesh(tmp_path_factory):
+    return gmsh_unit(tmp_path_factory.mktemp("windows") / "square.msh", "triangle", 3)
+
+
+def words(name, mesh, tmp_path, *extra):
+    args, points = CASES[name]
+    argv = [str(a).replace("{mesh}", str(mesh)) for a in args + DATA]
+    for point in points:
+        argv += ["--probe", point]
+    return argv + ["--probe-csv", str(tmp_path / "p.csv"), "--overwrite", "--quiet",
+                   *map(str, extra)]
+
+
+def probes_and_final(result):
+    """u at the probes on every level (levels x points), and u, v at T."""
+    return result.monitored["probes"], result.u_final[0], result.v_final
+
+
+def assert_same(reference, found, rtol=RTOL):
+    for a, b in zip(reference, found):
+        assert a.shape == b.shape
+        assert np.abs(a - b).max() <= rtol * np.abs(a).max()
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_windows_give_the_sequential_solution_at_every_level(name, mesh, tmp_path):
+    sequential = probes_and_final(execute(words(name, mesh, tmp_path))[1])
+    for window in (4, "all"):
+        result = execute(words(name, mesh, tmp_path, "--window", window))[1]
+        assert_same(sequential, probes_and_final(result))
+        elements = CASES[name][0][CASES[name][0].index("--elements") + 1] - 1
+        sizes = result.report["window_elements"]
+        assert sizes == ([elements] if window == "all" else [4] * (elements // 4))
+        assert result.report["time_ranks"] == 1
+
+
+def test_one_iteration_short_is_caught(mesh, tmp_path):
+    """The tolerance above can fail: a window stopped one iteration early (--time-rtol
+    1e-6 ends after one at alpha 1e-8) is off by more than RTOL."""
+    name = "1d-q1-plain-dirichlet"
+    sequential = probes_and_final(execute(words(name, mesh, tmp_path))[1])
+    result = execute(words(name, mesh, tmp_path, "--window", 4, "--time-rtol", 1e-6))[1]
+    assert {entry["iterations"] for entry in result.report["time_iterations"]} == {1}
+    with pytest.raises(AssertionError):
+        assert_same(sequential, probes_and_final(result))
+
+
+@pytest.mark.parametrize("alpha", [1e-2, 1e-4, 1e-8])
+def test_iterations_follow_the_contraction_alpha_over_one_minus_alpha(alpha, mesh, tmp_path):
+    """ParaDiag-II contracts the error by about alpha an iteration, at most by alpha / (1 -
+    alpha) (DESIGN.md section 8). From a first residual of 1 (relative to C), reaching
+    1e-12 takes at least ceil(12 / -log10(alpha)) iterations; a window after the first
+    starts further off (the state handed over carries the earlier windows' 1e-12), which
+    costs at most one more."""
+    least = int(np.ceil(12 / -np.log10(alpha) - 1e-9))
+    for name in ("1d-q3-stabilized", "2d-q2-plain-dirichlet"):
+        report = execute(words(name, mesh, tmp_path, "--window", 8, "--alpha-circulant",
+                               alpha))[1].report
+        counts = [entry["iterations"] for entry in report["time_iterations"]]
+        assert all(least <= c <= least + 1 for c in counts), (name, counts, least)
+        assert all(entry["residual"] <= 1e-12 for entry in report["time_iterations"])
+
+
+@pytest.mark.parametrize("extra, key", [
+    (["--window", 1], "window"),
+    (["--window", "eight"], "window"),
+    (["--window", 40], "window"),  # 29 later elements
+    (["--window", 4, "--alpha-circulant", 1], "alpha_circulant"),
+    (["--window", 4, "--time-rtol", 1e-17], "time_rtol"),
+    (["--window", 4, "--solver", "amg"], "solver"),
+    (["--time-ranks", 2], "time_ranks"),  # without --window
+    (["--window", 4, "--time-ranks", 3], "time_ranks"),  # does not divide 1 rank
+    (["--window", 4, "--assembly", "spacetime"], "window"),
+    (["--window", 4, "--adapt", "--slabs", 2], "window"),
+    (["--window", 2, "--elements", 6, "--allow-unstable"], "window"),  # plain, past its limit
+])
+def test_bad_window_input_is_refused_before_any_work(extra, key):
+    with pytest.raises(InputError) as caught:
+        execute([*map(str, CASES["1d-q1-plain-dirichlet"][0] + DATA + extra), "--quiet"])
+    assert caught.value.key == key, caught.value
+
+
+def test_more_time_groups_than_a_window_has_elements_is_refused(tmp_path):
+    args = [*map(str, CASES["1d-q1-plain-dirichlet"][0] + DATA), "--window", 2,
+            "--time-ranks", 3, "--quiet"]
+    result = run_module("app.wave", *args, ranks=3, timeout=180)
+    assert result.returncode == 2, result.stderr
+    assert "--time-ranks: 3 groups for a window of 2 elements" in result.stderr
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("time_ranks", [1, 2])
+def test_two_ranks_in_time_or_in_space_give_the_sequential_files(time_ranks, mesh, tmp_path):
+    """Under mpirun -n 2, in space (--time-ranks 1) or in time (2): the probe CSV, at every
+    level, and the final CSV are the serial sequential run's, and the JSON says so."""
+    name = "2d-q2-plain-dirichlet"
+    sequential = execute(words(name, mesh, tmp_path, "--energy", tmp_path / "e.csv"))[1]
+    files = {key: tmp_path / f"{key}.{suffix}" for key, suffix in
+             (("final", "csv"), ("json", "json"), ("probe", "csv"), ("energy", "csv"))}
+    argv = words(name, mesh, tmp_path, "--window", 6, "--time-ranks", time_ranks)
+    argv[argv.index("--probe-csv") + 1] = str(files["probe"])
+    result = run_module("app.wave", *argv, "--final-csv", files["final"], "--json",
+                        files["json"], "--energy", files["energy"], ranks=2, timeout=180)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(files["json"].read_text())
+    assert report["ranks"] == 2 and report["time_ranks"] == time_ranks
+    assert report["window_elements"] == [6] * 4
+    assert all(entry["iterations"] == 2 for entry in report["time_iterations"])
+    probes = np.loadtxt(files["probe"], delimiter=",", skiprows=1)
+    final = np.loadtxt(files["final"], delimiter=",", skiprows=1)
+    assert np.allclose(probes[:, 0], sequential.levels, rtol=0, atol=1e-14)
+    assert_same((sequential.monitored["probes"][:, 0], sequential.u_final[0],
+                 sequential.v_final), (probes[:, 1], final[:, 2], final[:, 3]))
+    energy = np.loadtxt(files["energy"], delimiter=",", skiprows=1)
+    assert_same([sequential.monitored["energy"]], [energy[:, 1:3]])
+    for key in ("max_error_final", "l2_error", "v0_error"):
+        if key in sequential.report:
+            assert report[key] == pytest.approx(sequential.report[key], rel=1e-9, abs=1e-13)
