@@ -1,5 +1,6 @@
 """Which CSV of bench/results/ makes which table of docs/performance.md, docs/parallel.md,
-docs/benchmarks-tensor.md and docs/adaptive-slabs.md (bench/docs_tables.py writes them).
+docs/benchmarks-tensor.md, docs/adaptive-slabs.md and docs/time-parallel.md
+(bench/docs_tables.py writes them).
 
     /usr/bin/python3 -m bench.docs_spec           # make docs: write the tables into the pages
     /usr/bin/python3 -m bench.docs_spec --check   # write nothing; fail if a page differs
@@ -216,6 +217,56 @@ TABLES += [
         derive={"newmark": against("best_pwr_over_newmark"),
                 "gauss": against("best_pwr_over_gauss")}),
 ]
+
+
+def _alpha_columns(alphas=("1e-02", "1e-04", "1e-06", "1e-08", "1e-10")):
+    """tp-iterations' columns: fewest-most iterations at each alpha."""
+    return tuple((f"alpha {a}", f"{{a{a}[fewest]}}-{{a{a}[most]}}") for a in alphas)
+
+
+TIME_PARALLEL = [  # docs/time-parallel.md (bench/time_parallel.py, issue 27)
+    Table("tp-iterations", "time_parallel_iterations.csv", (
+        ("space", "{dimension}D"), ("k", "{degree}"), ("variant", "{stabilization}"),
+        ("h_t / plain limit", "{courant:g}"), *_alpha_columns(),
+    ), where={"window": "64"}, pivot=("dimension", "degree", "stabilization", "courant"),
+        pivot_by="a{alpha:.0e}", page="time-parallel.md"),
+    Table("tp-shifted", "time_parallel_shifted.csv", (
+        ("case", "{case}"), ("N", "{dofs}"), ("later element (ms)", "{later_solve_ms:.3g}"),
+        ("complex mode (ms)", "{complex_mode_solve_ms:.3g}"),
+        ("complex / later", "{complex_over_later:.2f}"),
+        ("real mode (ms)", "{real_mode_solve_ms:.3g}"),
+        ("residual an element (ms)", "{residual_per_element_ms:.3g}"),
+        ("factors: later (s)", "{later_setup_s:.3g}"),
+        ("factors: window of 8 (s)", "{window_setup_s:.3g}"),
+        ("window / later", "{setup_over_later:.1f}"), ("pencil condition", "{condition:.3g}"),
+    ), scale={"_s": ("_ms", 1e3)}, page="time-parallel.md"),
+    Table("tp-wall", "time_parallel_wall.csv", (
+        ("case", "{case}"), ("run", "{configuration}"), ("ranks", "{ranks}"),
+        ("W", "{window}"), ("elements", "{elements}"), ("work (s)", "{work_s:.3g}"),
+        ("window factors (s)", "{window_setup_s:.3g}"),
+        ("window iterations (s)", "{window_solve_s:.3g}"),
+        ("of which residual", "{window_residual_s:.3g}"),
+        ("transform", "{window_transform_s:.3g}"),
+        ("shifted solves", "{window_shifted_solves_s:.3g}"),
+        ("peak MB (a rank)", "{peak_rss_mb:.0f}"),
+    ), page="time-parallel.md"),
+    Table("tp-network", "time_parallel_network.csv", (
+        ("bytes", "{bytes}"), ("one way (us)", "{one_way_us:.3g}"),
+    ), scale={"one_way_s": ("one_way_us", 1e6)}, page="time-parallel.md"),
+    Table("tp-model-check", "time_parallel_model_check.csv", (
+        ("run", "{configuration}"), ("N", "{dofs:.0f}"), ("model (s)", "{predicted_s:.3g}"),
+        ("measured (s)", "{measured_s:.3g}"), ("model / measured", "{predicted_over_measured:.2f}"),
+    ), page="time-parallel.md"),
+    Table("tp-model", "time_parallel_model.csv", (
+        ("ranks", "{ranks}"), ("best sequential stepper, in space (s)", "{best_sequential_s:.3g}"),
+        ("windows, all in time (s)", "{time_parallel_s:.3g}"),
+        ("speed-up, all in time", "{speedup_time_parallel:.3g}"),
+        ("best split: time x space", "{best_time_ranks} x {best_space_ranks}"),
+        ("speed-up, best split", "{speedup_best_split:.3g}"),
+        ("speed-up, space alone", "{speedup_space_alone:.3g}"),
+    ), page="time-parallel.md"),
+]
+TABLES += TIME_PARALLEL
 
 
 def main(argv=None):

@@ -78,7 +78,7 @@ def assert_same_to_round_off(a, b, relative=1e-11):
 # why the path ran (asked for, or auto's condition)
 NOT_FIGURES = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
                "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s",
-               "window_setup_s", "window_solve_s",
+               "window_setup_s", "window_solve_s", "window_phases_s",
                "assembly_reason"}
 
 

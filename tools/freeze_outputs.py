@@ -49,7 +49,7 @@ CASES = {
 }
 IGNORED = {"timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end", "dolfinx",
            "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s",
-           "window_setup_s", "window_solve_s"}
+           "window_setup_s", "window_solve_s", "window_phases_s"}
 
 
 def run(folder):

@@ -18,6 +18,7 @@ from app.problems.wave_problem import (
     SPACE_NAMES,
     L2Error,
     WaveProblem,
+    peak_rss_mb,
     spatial_arguments,
     spatial_extent,
 )
@@ -266,9 +267,9 @@ def _level_outputs(values, axis, comm, system, series):
 def tensor_report(values, comm, axis, stepper, system) -> dict:
     """The tensor path's own keys: the path and why, the later elements' solve, the
     pencil's shifts (of the last element length factored, ``time_pencil_h``) and condition,
-    v0_error, the space-time DOFs (positions x levels) and the wall time of the first
-    element and the median of the later ones (the slowest rank's; factorizations
-    included where an element length is first met)."""
+    v0_error, the space-time DOFs (positions x levels), each rank's peak memory (MB), and
+    the wall time of the first element and the median of the later ones (the slowest
+    rank's; factorizations included where an element length is first met)."""
     # deferred: loads PETSc, MPI
     from mpi4py import MPI
 
@@ -288,7 +289,8 @@ def tensor_report(values, comm, axis, stepper, system) -> dict:
               "first_element_s": comm.allreduce(stepper.seconds[0], op=MPI.MAX),
               "later_element_median_s": comm.allreduce(
                   float(np.median(stepper.seconds[1:])), op=MPI.MAX)
-              if len(stepper.seconds) > 1 else None}
+              if len(stepper.seconds) > 1 else None,
+              "peak_rss_mb": peak_rss_mb(comm)}
     if axis.slabs is not None:
         report["slabs"] = len(axis.slabs)
     report.update(solver_report(stepper.solvers()))

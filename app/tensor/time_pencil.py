@@ -32,7 +32,7 @@ import numpy as np
 from app.algebra.pencil import Pencil
 
 __all__ = ["ElementBlocks", "LaterPencil", "lagrange_table", "projection_beta",
-           "reference_matrices", "time_quadrature"]
+           "reference_matrices", "shifted_pencil", "time_quadrature"]
 
 
 def projection_beta(degree: int) -> float:
@@ -114,3 +114,23 @@ class LaterPencil(Pencil):
     def __init__(self, blocks: ElementBlocks):
         k = blocks.degree
         super().__init__(blocks.of_m[:k, 1:], blocks.of_k[:k, 1:])
+
+
+def shifted_pencil(of_m: np.ndarray, of_k: np.ndarray, lam: complex) -> tuple:
+    """(real, pencil) of a later element's shifted system ``B - lambda G`` with the reaction
+    eliminated (app/tensor/window.py): ``Pt = P + lambda p_0 e_k' + lambda / (1 - lambda)
+    e_0 (s_new + lambda s_0 e_k')`` from M's cell block ``of_m`` (p_0 its column of level 0
+    on the rows, s its column sums), Qt alike from ``of_k``. The real k x k pencil for a
+    real lambda, else the real 2k x 2k form ``[[Re, -Im], [Im, Re]]`` of the complex one."""
+    k = len(of_m) - 1
+    tilde = []
+    for block in (of_m, of_k):
+        P = block[:k, 1:].astype(complex)
+        sums = block.sum(axis=0)
+        P[:, -1] += lam * block[:k, 0]
+        P[0, :] += lam / (1.0 - lam) * sums[1:]
+        P[0, -1] += lam / (1.0 - lam) * lam * sums[0]
+        tilde.append(P)
+    if abs(lam.imag) <= 1e-14:
+        return True, Pencil(tilde[0].real, tilde[1].real)
+    return False, Pencil(*(np.block([[P.real, -P.imag], [P.imag, P.real]]) for P in tilde))

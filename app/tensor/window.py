@@ -38,9 +38,10 @@ import numpy as np
 from mpi4py import MPI
 
 from app.algebra.decoupled import DecoupledSolve, kron_matrix
-from app.algebra.pencil import Pencil
 from app.common.errors import SolveError
+from app.common.timing import peak_rss_mb
 from app.tensor.time_groups import alltoall_blocks, mode_owners, share
+from app.tensor.time_pencil import shifted_pencil
 from meshes.grading import windows_of
 
 __all__ = ["ALPHA", "MAX_ITERATIONS", "TIME_RTOL", "Window", "WindowRun", "serve_windows"]
@@ -72,6 +73,7 @@ class Window:
                              "matrix that is a combination of M and K)")
         k, M, K, n = stepper.k, stepper.system.M, stepper.system.K, stepper.n
         self.iterations, self.residuals, self.starts, self.solve_s = [], [], [], 0.0
+        self.phases = {}  # seconds: residual, transform (FFT and exchanges), shifted_solves
         clock = time.perf_counter()
         parts, which = self.time.size, self.time.rank
         owners = mode_owners(size, parts)
@@ -86,37 +88,19 @@ class Window:
         stepper._eliminate(self._A, k)
         self.lambdas = alpha ** (1.0 / size) * np.exp(-2j * np.pi * np.arange(size // 2 + 1)
                                                       / size)
-        pencils = [self._mode_pencil(lam, of_m, of_k, max_condition) for lam in self.lambdas]
+        # every group makes every mode's pencil (a k x k eigenproblem), so that all refuse alike
+        pencils = [shifted_pencil(of_m, of_k, lam) for lam in self.lambdas]
+        for lam, (_, pencil) in zip(self.lambdas, pencils):
+            if pencil.condition > max_condition:
+                raise SolveError(f"the shifted element's pencil (lambda = {lam:.3g}) has an "
+                                 f"eigenbasis of condition {pencil.condition:.2e} > "
+                                 f"{max_condition:.0e}")
         self.condition = max(pencil.condition for _, pencil in pencils)
         self._solves = [self._mode_solve(self.lambdas[m], *pencils[m], M, K) for m in self.modes]
         self._levels, self._levels_out = self._A.createVecRight(), self._A.createVecLeft()
         self._u, self._r, self._out = M.createVecRight(), M.createVecRight(), M.createVecLeft()
         self._rhs = element.known.createVecLeft()
         self.setup_s = time.perf_counter() - clock
-
-    def _mode_pencil(self, lam, of_m, of_k, max_condition):
-        """(real, the pencil of ``Pt (x) M + Qt (x) K``) for the shift lambda: the real k x k
-        pencil for a real lambda, the real 2k x 2k form of the complex one otherwise. Every
-        group makes every mode's (a k x k eigenproblem), so that all refuse alike."""
-        k = self.stepper.k
-        tilde = []
-        for block in (of_m, of_k):
-            P = block[:k, 1:].astype(complex)
-            sums = block.sum(axis=0)
-            P[:, -1] += lam * block[:k, 0]
-            P[0, :] += lam / (1.0 - lam) * sums[1:]
-            P[0, -1] += lam / (1.0 - lam) * lam * sums[0]
-            tilde.append(P)
-        real = abs(lam.imag) <= 1e-14
-        if real:
-            pencil = Pencil(tilde[0].real, tilde[1].real)
-        else:
-            pencil = Pencil(*(np.block([[P.real, -P.imag], [P.imag, P.real]]) for P in tilde))
-        if pencil.condition > max_condition:
-            raise SolveError(f"the shifted element's pencil (lambda = {lam:.3g}) has an "
-                             f"eigenbasis of condition {pencil.condition:.2e} > "
-                             f"{max_condition:.0e}")
-        return real, pencil
 
     def _mode_solve(self, lam, real, pencil, M, K):
         """The factored decoupled solve of a mode, with its right-hand side and answer."""
@@ -202,7 +186,9 @@ class Window:
 
     def _precondition(self, res_U, res_R):
         """P^-1 of this group's residual: scaled, the FFT over the window (its data moved
-        to a share of the columns and back), the shifted solves of this group's modes."""
+        to a share of the columns and back), the shifted solves of this group's modes;
+        the seconds of each part added to ``phases``."""
+        clock = time.perf_counter()
         W, k, n, comm = self.size, self.stepper.k, self.stepper.n, self.time
         mine, shares = self.elements, self._shares
         scale = self.alpha ** (np.arange(W) / W)
@@ -214,6 +200,23 @@ class Window:
         modes = alltoall_blocks(comm, [hat[m] for _, m, _ in shares])
         hat = np.hstack([part.view(complex).reshape(len(self.modes), len(c))
                          for part, (_, _, c) in zip(modes, shares)])
+        clock = self._lap("transform", clock)
+        out = self._shifted_solves(hat)
+        clock = self._lap("shifted_solves", clock)
+        columns = alltoall_blocks(comm, [out[:, c.start:c.stop] for _, _, c in shares])
+        hat = np.vstack([part.view(complex).reshape(len(m), -1) for part, (_, m, _) in
+                         zip(columns, shares)])[self._order]  # the modes in their order
+        whole = np.fft.irfft(hat, n=W, axis=0)
+        back = alltoall_blocks(comm, [whole[e.start:e.stop] for e, _, _ in shares])
+        flat = np.hstack([part.reshape(len(mine), len(c)) for part, (_, _, c) in
+                          zip(back, shares)]) / scale[mine][:, None]
+        self._lap("transform", clock)
+        return flat[:, :n * k].reshape(len(mine), n, k), flat[:, n * k:]
+
+    def _shifted_solves(self, hat):
+        """(B - lambda_m G) y_m = z_m for this group's modes (rows of ``hat``: levels, then
+        reaction): the reaction eliminated, the pencil's solves, the reaction back."""
+        k, n = self.stepper.k, self.stepper.n
         out = np.empty_like(hat)
         for row, (lam, real, solver, b, x) in enumerate(self._solves):
             z_U, z_R = hat[row, :n * k].reshape(n, k).copy(), hat[row, n * k:]
@@ -227,14 +230,13 @@ class Window:
             reaction = z_R + lam * self._apply(self.element.react0, U[:, -1], self._u) + \
                 self._apply(self.element.react_new, U, self._levels)
             out[row, :n * k], out[row, n * k:] = U.ravel(), reaction / (1.0 - lam)
-        columns = alltoall_blocks(comm, [out[:, c.start:c.stop] for _, _, c in shares])
-        hat = np.vstack([part.view(complex).reshape(len(m), -1) for part, (_, m, _) in
-                         zip(columns, shares)])[self._order]  # the modes in their order
-        whole = np.fft.irfft(hat, n=W, axis=0)
-        back = alltoall_blocks(comm, [whole[e.start:e.stop] for e, _, _ in shares])
-        flat = np.hstack([part.reshape(len(mine), len(c)) for part, (_, _, c) in
-                          zip(back, shares)]) / scale[mine][:, None]
-        return flat[:, :n * k].reshape(len(mine), n, k), flat[:, n * k:]
+        return out
+
+    def _lap(self, phase: str, clock: float) -> float:
+        """Add the seconds since ``clock`` to ``phases[phase]``; returns the time now."""
+        now = time.perf_counter()
+        self.phases[phase] = self.phases.get(phase, 0.0) + now - clock
+        return now
 
     def _apply(self, matrix, values, into):
         """``matrix`` applied to complex owned values (``into``: a Vec of their layout)."""
@@ -262,7 +264,9 @@ class Window:
         scale = self._norm(*self._residual(first, np.zeros_like(U), R, data, False))
         history = []
         for _ in range(MAX_ITERATIONS + 1):
+            lap = time.perf_counter()
             res_U, res_R = self._residual(self._before(U, R, first), U, R, data)
+            self._lap("residual", lap)
             history.append(self._norm(res_U, res_R) / (scale or 1.0))
             if not np.isfinite(history[-1]) or history[-1] <= self.rtol:
                 break
@@ -306,18 +310,19 @@ class WindowRun:
         self.size, self.alpha, self.rtol = size, alpha, rtol
         self.plan = {start: (width, h) for start, width, h in
                      windows_of(nodes, first_later, size)}
-        self.solvers, self._current = {}, None  # (W, h): Window; (start, U, R, seconds)
+        self.solvers, self._current = {}, None  # (W, h's name): Window; (start, U, R, seconds)
 
     def window(self, n: int) -> Window:
         """The solver of the window starting at element n (made the first time)."""
         width, h = self.plan[n]
-        found = self.solvers.get((width, h))
+        key = (width, f"{h:.12e}")  # lengths a few ulps apart are one (as the stepper's)
+        found = self.solvers.get(key)
         if found is None:
             time_comm, world = (None, None) if self.groups is None else \
                 (self.groups.time, self.groups.world)
             extra = {} if time_comm is None else {"time_comm": time_comm, "world": world}
-            found = self.solvers[width, h] = Window(self.stepper, h, width, self.alpha,
-                                                    self.rtol, **extra)
+            found = self.solvers[key] = Window(self.stepper, h, width, self.alpha, self.rtol,
+                                               **extra)
         return found
 
     def advance(self, n: int) -> bool:
@@ -345,8 +350,10 @@ class WindowRun:
 
     def report(self) -> dict:
         """The run's window keys: ``window`` (as asked), ``window_elements`` (each window's
-        W), the slowest rank's seconds in the shifted factorizations (``window_setup_s``)
-        and in the windows' iterations (``window_solve_s``), ``alpha_circulant``,
+        W), the slowest rank's seconds in the shifted factorizations (``window_setup_s``),
+        in the windows' iterations (``window_solve_s``) and in their parts
+        (``window_phases_s``: residual, transform, shifted_solves), each rank's peak memory
+        (``peak_rss_mb``, MB: the factors of its modes), ``alpha_circulant``,
         ``time_rtol``, ``time_ranks``, and ``time_iterations``, one entry a window in time
         order: its iterations and final relative all-at-once residual."""
         entries = sorted((start, i, r, window.size) for window in self.solvers.values()
@@ -355,9 +362,14 @@ class WindowRun:
         world = self.stepper.comm if self.groups is None else self.groups.world
         setup = sum(window.setup_s for window in self.solvers.values())
         solving = sum(window.solve_s for window in self.solvers.values())
+        phases = {name: world.allreduce(sum(w.phases.get(name, 0.0) for w in
+                                            self.solvers.values()), op=MPI.MAX)
+                  for name in ("residual", "transform", "shifted_solves")}
         return {"window": self.size, "window_elements": [e[3] for e in entries],
                 "window_setup_s": world.allreduce(setup, op=MPI.MAX),
                 "window_solve_s": world.allreduce(solving, op=MPI.MAX),
+                "window_phases_s": phases,
+                "peak_rss_mb": [round(mb, 1) for mb in world.allgather(peak_rss_mb())],
                 "alpha_circulant": self.alpha, "time_rtol": self.rtol,
                 "time_ranks": 1 if self.groups is None else self.groups.count,
                 "time_iterations": [{"iterations": i, "residual": r}
