@@ -51,6 +51,7 @@ GIVE = {  # a valid value of each option of the table ({name}: a file of the fix
     "alpha_circulant": ["--window", 2, "--alpha-circulant", 1e-6],
     "time_rtol": ["--window", 2, "--time-rtol", 1e-10],
     "time_ranks": ["--window", 2, "--time-ranks", 1],
+    "window_solver": ["--window", 2, "--window-solver", "ksp"],
 }
 CELLS = [(key, path) for key in HONOURED_BY for path in PATHS]
 
@@ -126,7 +127,8 @@ def test_an_option_is_refused_where_it_is_ignored_and_passes_where_it_is_used(
         assert isinstance(outcome, InputError), f"{key} on {path} was not refused"
         flag = "--" + key.replace("_", "-")
         # the table's line, or the older check's that came first: either names the option
-        assert outcome.key in (key, "probe", "probe_csv") or flag in outcome.message
+        # (or --window, which the window's options need and which sorts before them)
+        assert outcome.key in (key, "probe", "probe_csv", "window") or flag in outcome.message
         assert_plain(outcome.message)
 
 

@@ -87,6 +87,31 @@ def test_one_iteration_short_is_caught(mesh, tmp_path):
         assert_same(sequential, probes_and_final(result))
 
 
+@pytest.mark.parametrize("ksp_type", ["richardson", "fgmres"])
+def test_petscs_ksp_on_the_same_operator_gives_the_same_windows(ksp_type, mesh, tmp_path):
+    """--window-solver ksp: PETSc's KSP (prefix window_) with the window as a shell matrix
+    and the alpha-circulant as a shell PC. Richardson is the own iteration (the same
+    counts); FGMRES, set through PETSc's options, needs no more; both give the answer."""
+    from petsc4py import PETSc
+
+    name = "2d-q2-plain-dirichlet"
+    sequential = probes_and_final(execute(words(name, mesh, tmp_path))[1])
+    own = execute(words(name, mesh, tmp_path, "--window", 6))[1].report
+    options = PETSc.Options()
+    options["window_ksp_type"] = ksp_type
+    try:
+        result = execute(words(name, mesh, tmp_path, "--window", 6, "--window-solver", "ksp"))[1]
+    finally:
+        options.delValue("window_ksp_type")
+    assert_same(sequential, probes_and_final(result))
+    counts = [e["iterations"] for e in result.report["time_iterations"]]
+    expected = [e["iterations"] for e in own["time_iterations"]]
+    assert counts == expected if ksp_type == "richardson" else \
+        all(1 <= c <= e for c, e in zip(counts, expected))
+    assert result.report["window_solver"] == "ksp"
+    assert all(e["residual"] <= 1e-12 for e in result.report["time_iterations"])
+
+
 @pytest.mark.parametrize("alpha", [1e-2, 1e-4, 1e-8])
 def test_iterations_follow_the_contraction_alpha_over_one_minus_alpha(alpha, mesh, tmp_path):
     """ParaDiag-II contracts the error by about alpha an iteration, at most by alpha / (1 -
@@ -111,6 +136,8 @@ def test_iterations_follow_the_contraction_alpha_over_one_minus_alpha(alpha, mes
     (["--window", 4, "--time-rtol", 1e-17], "time_rtol"),
     (["--window", 4, "--solver", "amg"], "solver"),
     (["--time-ranks", 2], "time_ranks"),  # without --window
+    (["--window-solver", "ksp"], "window_solver"),  # without --window
+    (["--alpha-circulant", 1e-6], "alpha_circulant"),  # without --window
     (["--window", 4, "--time-ranks", 3], "time_ranks"),  # does not divide 1 rank
     (["--window", 4, "--assembly", "spacetime"], "window"),
     (["--window", 4, "--adapt", "--slabs", 2], "window"),

@@ -55,6 +55,7 @@ HONOURED_BY = {
     "alpha_circulant": ("tensor",),
     "time_rtol": ("tensor",),
     "time_ranks": ("tensor",),
+    "window_solver": ("tensor",),
 }
 IN_DIMENSIONS = {"xdmf": (1, 2), "plot": (1, 2)}  # the space dimensions an output is drawn in
 

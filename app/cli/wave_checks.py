@@ -322,6 +322,9 @@ def check_window(values, axis, stability) -> None:
     diverges there)."""
     text = values.get("window")
     if text is None:
+        for key in ("alpha_circulant", "time_rtol", "window_solver"):
+            if key in values.on_command_line:
+                raise InputError(key, "is for --window")
         return
     if text != "all":
         try:

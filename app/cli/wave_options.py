@@ -195,6 +195,11 @@ OPTIONS = [
            metavar="W|all"),
     Option("alpha_circulant", "float", "with --window: alpha of the alpha-circulant "
                                        "preconditioner, in (0, 1)", 1e-8, minimum=0.0),
+    Option("window_solver", "choice", "with --window: its own iteration, or ksp: PETSc's KSP "
+                                    "on the same operator and preconditioner (options "
+                                    "prefix window_, e.g. PETSC_OPTIONS='-window_ksp_type "
+                                    "fgmres -window_ksp_monitor')", "own",
+           choices=("own", "ksp")),
     Option("time_ranks", "int", "with --window: split the ranks into this many groups in "
                                 "time, each of (ranks / this) ranks in space, which share "
                                 "every window's elements and solves", 1, minimum=1,

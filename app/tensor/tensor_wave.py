@@ -226,7 +226,8 @@ def _windows(values, stepper, nodes, first_later, groups):
     else:
         groups = None
     return WindowRun(stepper, nodes, first_later, values["window"],
-                     values["alpha_circulant"], values["time_rtol"], groups)
+                     values["alpha_circulant"], values["time_rtol"], groups,
+                     values["window_solver"])
 
 
 def serve_tensor_windows(values, axis, groups) -> None:

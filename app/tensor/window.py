@@ -13,23 +13,19 @@ alpha^(1/W) exp(-2 pi i m / W)``, an inverse FFT and the unscaling. A real resid
 mode W - m the conjugate of mode m: W // 2 + 1 shifted solves.
 
 A shifted solve eliminates the reaction, ``rho = (z_r + react_new U + lambda react0 U_k) /
-(1 - lambda)``, and leaves ``(Pt (x) M + Qt (x) K) U = z_U + lambda / (1 - lambda) e_0 z_r``
-with the k x k pencil ``Pt = P + lambda p_0 e_k' + lambda / (1 - lambda) e_0 (s_new +
-lambda s_0 e_k')`` (p_0 the element's column of level 0, s its column sums; Qt alike from
-K's blocks). A complex pencil in its real 2k x 2k form ``[[Re, -Im], [Im, Re]]`` is what
-app/algebra/decoupled.py solves already: k real 2N block systems, factored once a run.
+(1 - lambda)``, and leaves a k x k pencil in time (app/tensor/time_pencil.py:
+:func:`shifted_pencil`) whose real form app/algebra/decoupled.py solves: k real 2N block
+systems, factored once a run. ``solver="ksp"`` hands the iteration to PETSc
+(app/tensor/window_ksp.py).
 
 On ranks in time (app/tensor/time_groups.py) each group holds a share of the window's
 elements and of its modes; the FFT over the window crosses the groups by one all-to-all
 each way: the elements' data to a share of the columns (every element), the modes of
 those columns to their groups (every column).
 
-:class:`WindowRun` hands a run's windows to the stepping loop, element by element: group 0
-steps the elements outside windows and, at a window's first element, tells the other
-groups (over ``time``) which window comes, solves it with them, and then hands its elements
-to the loop in time order, as if they had been stepped, so that the outputs, monitors and
-errors see what a sequential run shows them. The other groups (:func:`serve_windows`) take
-part in the windows only.
+:class:`WindowRun` hands a run's windows to the stepping loop: group 0 steps the elements
+outside windows, names each window to the other groups (:func:`serve_windows`), solves it
+with them and hands its elements to the loop in time order, as if they had been stepped.
 """
 
 import time
@@ -42,6 +38,7 @@ from app.common.errors import SolveError
 from app.common.timing import peak_rss_mb
 from app.tensor.time_groups import alltoall_blocks, mode_owners, share
 from app.tensor.time_pencil import shifted_pencil
+from app.tensor.window_ksp import WindowKSP
 from meshes.grading import windows_of
 
 __all__ = ["ALPHA", "MAX_ITERATIONS", "TIME_RTOL", "Window", "WindowRun", "serve_windows"]
@@ -64,7 +61,7 @@ class Window:
 
     def __init__(self, stepper, h: float, size: int, alpha: float = ALPHA,
                  rtol: float = TIME_RTOL, time_comm=MPI.COMM_SELF, world=None,
-                 max_condition: float = 1e6):
+                 max_condition: float = 1e6, solver: str = "own"):
         self.stepper, self.h, self.size, self.alpha, self.rtol = stepper, h, size, alpha, rtol
         self.time, self.world = time_comm, world or stepper.comm
         self.element = element = stepper._element(h, first=False)
@@ -100,6 +97,7 @@ class Window:
         self._levels, self._levels_out = self._A.createVecRight(), self._A.createVecLeft()
         self._u, self._r, self._out = M.createVecRight(), M.createVecRight(), M.createVecLeft()
         self._rhs = element.known.createVecLeft()
+        self.ksp = WindowKSP(self) if solver == "ksp" else None
         self.setup_s = time.perf_counter() - clock
 
     def _mode_solve(self, lam, real, pencil, M, K):
@@ -152,8 +150,7 @@ class Window:
             if stepper.any_fixed:  # level 0 and the known levels' Dirichlet values
                 known = stepper._known.array.reshape(n, k + 1)
                 known[:, 0] = u_before
-                if values is not None:
-                    known[fixed, 1:] = values
+                known[fixed, 1:] = 0.0 if values is None else values
                 element.known.mult(stepper._known, self._rhs)
             else:
                 element.known.mult(self._u, self._rhs)
@@ -263,7 +260,13 @@ class Window:
         first = (u0, r0)
         scale = self._norm(*self._residual(first, np.zeros_like(U), R, data, False))
         history = []
-        for _ in range(MAX_ITERATIONS + 1):
+        if self.ksp is not None:  # PETSc's KSP on the same operator and preconditioner
+            res = self._residual(self._before(U, R, first), U, R, data)
+            history.append(self._norm(*res) / (scale or 1.0))
+            count = self.ksp.solve(U, R, res, self.rtol * scale, MAX_ITERATIONS)
+            res = self._residual(self._before(U, R, first), U, R, data)
+            history.append(self._norm(*res) / (scale or 1.0))
+        for _ in range(0 if self.ksp is not None else MAX_ITERATIONS + 1):
             lap = time.perf_counter()
             res_U, res_R = self._residual(self._before(U, R, first), U, R, data)
             self._lap("residual", lap)
@@ -275,12 +278,14 @@ class Window:
             step_U, step_R = self._precondition(res_U, res_R)
             U += step_U
             R += step_R
+        if self.ksp is None:
+            count = len(history) - 1
         if not history[-1] <= self.rtol:
             raise SolveError(f"the window's iteration does not converge (relative residual "
-                             f"{history[-1]:.2e} after {len(history) - 1} iterations, asked "
+                             f"{history[-1]:.2e} after {count} iterations, asked "
                              f"{self.rtol:.0e}): plain PWR beyond its stability limit, or "
                              "alpha too large")
-        self.iterations.append(len(history) - 1)
+        self.iterations.append(count)
         self.residuals.append(history[-1])
         self.starts.append(float(times[0]))
         if self.time.size > 1:
@@ -296,6 +301,8 @@ class Window:
         for _, _, solver, b, x in self._solves:
             solver.destroy(), b.destroy(), x.destroy()
         self._A.destroy()
+        if self.ksp is not None:
+            self.ksp.release()
 
 
 class WindowRun:
@@ -305,8 +312,8 @@ class WindowRun:
     app.tensor.time_groups.TimeGroups, None: one group) shares each window out."""
 
     def __init__(self, stepper, nodes, first_later: int, size, alpha=ALPHA, rtol=TIME_RTOL,
-                 groups=None):
-        self.stepper, self.nodes, self.groups = stepper, nodes, groups
+                 groups=None, solver="own"):
+        self.stepper, self.nodes, self.groups, self.solver = stepper, nodes, groups, solver
         self.size, self.alpha, self.rtol = size, alpha, rtol
         self.plan = {start: (width, h) for start, width, h in
                      windows_of(nodes, first_later, size)}
@@ -322,7 +329,7 @@ class WindowRun:
                 (self.groups.time, self.groups.world)
             extra = {} if time_comm is None else {"time_comm": time_comm, "world": world}
             found = self.solvers[key] = Window(self.stepper, h, width, self.alpha, self.rtol,
-                                               **extra)
+                                               solver=self.solver, **extra)
         return found
 
     def advance(self, n: int) -> bool:
@@ -371,6 +378,7 @@ class WindowRun:
                 "window_phases_s": phases,
                 "peak_rss_mb": [round(mb, 1) for mb in world.allgather(peak_rss_mb())],
                 "alpha_circulant": self.alpha, "time_rtol": self.rtol,
+                "window_solver": self.solver,
                 "time_ranks": 1 if self.groups is None else self.groups.count,
                 "time_iterations": [{"iterations": i, "residual": r}
                                     for _, i, r, _ in entries]}
