@@ -185,3 +185,44 @@ def test_two_ranks_in_time_or_in_space_give_the_sequential_files(time_ranks, mes
     for key in ("max_error_final", "l2_error", "v0_error"):
         if key in sequential.report:
             assert report[key] == pytest.approx(sequential.report[key], rel=1e-9, abs=1e-13)
+
+
+def test_the_integrator_runs_windows_as_it_steps():
+    """PWRIntegrator.run(T, window=W): the same u and v as stepped, across two calls (the
+    second reuses the first one's factors), with fixed edges; a bad window is refused."""
+    import ufl
+    from dolfinx import fem
+    from dolfinx import mesh as meshes
+    from mpi4py import MPI
+
+    from app.common.compat import lagrange_element
+    from app.common.jit import function_space
+    from app.integrator import PWRIntegrator
+
+    domain = meshes.create_unit_square(MPI.COMM_WORLD, 6, 6, meshes.CellType.quadrilateral)
+    V = function_space(domain, lagrange_element("quadrilateral", 2))
+    edge = meshes.locate_entities_boundary(domain, 1, lambda X: np.full(X.shape[1], True))
+    fixed = fem.dirichletbc(0.0, fem.locate_dofs_topological(V, 1, edge), V)
+
+    def run(**window):
+        pwr = PWRIntegrator(V, m=lambda u, w: u * w * ufl.dx,
+                            k=lambda u, w: ufl.inner(ufl.grad(u), ufl.grad(w)) * ufl.dx,
+                            bcs=[fixed], u0=lambda X: np.sin(np.pi * X[0]) * X[1] * (1 - X[1]),
+                            degree=2, h=0.03, h_first=1e-4, stabilization="projection")
+        pwr.run(0.4, **window)
+        pwr.run(0.9, **window)
+        found = pwr.u.x.array.copy(), pwr.v.x.array.copy(), pwr.report()
+        pwr.destroy()
+        return found
+
+    u, v, _ = run()
+    for window in (5, "all"):
+        u_w, v_w, report = run(window=window)
+        assert np.abs(u_w - u).max() <= RTOL * np.abs(u).max()
+        assert np.abs(v_w - v).max() <= RTOL * np.abs(v).max()
+        # 13 elements of h in the first call, 16 in the second (the rest stepped)
+        assert report["window_elements"] == ([5] * 5 if window == 5 else [13, 16])
+        assert all(entry["iterations"] == 2 for entry in report["time_iterations"])
+    with pytest.raises(InputError) as caught:
+        run(window=1)
+    assert caught.value.key == "window"

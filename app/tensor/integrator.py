@@ -21,6 +21,7 @@ from app.algebra.frequency import largest_frequency
 from app.checks.guards import SECONDS_PER_STEP, TIME_LIMIT
 from app.checks.stability import critical_omega, largest_stable_step
 from app.common.errors import SMALLEST, InputError, SolveError
+from app.tensor.window import ALPHA, TIME_RTOL, WindowRun
 
 __all__ = ["PWRIntegrator", "rayleigh_coefficients"]
 
@@ -269,7 +270,7 @@ class PWRIntegrator:
             load_points=load_points or self.degree + 1, max_condition=max_condition,
             stiffness_damping=beta or None)
         self._stepper.start(float(t0))
-        self.steps = 0
+        self.steps, self._windows = 0, None
         self._update()
 
     def _check_stability(self, M, K):
@@ -330,10 +331,12 @@ class PWRIntegrator:
         self._step(self._planned())
         self._settle()
 
-    def run(self, T, allow_large=False) -> None:
+    def run(self, T, allow_large=False, window=None, alpha=ALPHA, rtol=TIME_RTOL) -> None:
         """Advance until t = T; the last element is cut to end at T (a remainder below 1e-9
         of h counts as T reached). A run the command line's time estimate puts beyond an
-        hour is refused unless ``allow_large``."""
+        hour is refused unless ``allow_large``. ``window`` W (or "all") solves the later
+        elements of length h in windows of W at once (app/tensor/window.py: ``alpha`` of
+        the circulant, ``rtol`` the all-at-once residual), the others stepped."""
         if isinstance(T, bool) or not isinstance(T, Real) or not math.isfinite(T) or \
                 T < self.t - 1e-9 * self.h:
             raise InputError("T", f"T must be a finite time >= t = {self.t!r}, got {T!r}")
@@ -343,9 +346,32 @@ class PWRIntegrator:
             raise InputError("T", f"run({T!r}) takes {elements:.3g} elements of h = "
                                   f"{self.h:g}, about {seconds / 3600:.3g} h: a nearer T, or "
                                   "run(T, allow_large=True)")
+        if window is not None:
+            self._run_windows(T, window, alpha, rtol)
         while T - self.t > 1e-9 * self.h:
             self._step(min(self._planned(), T - self.t))
         self._settle()
+
+    def _run_windows(self, T, window, alpha, rtol) -> None:
+        """The elements of length h up to T in windows; the shifted factors kept a run."""
+        if window != "all" and (isinstance(window, bool) or not isinstance(window, int) or
+                                window < 2):
+            raise InputError("window", f"must be a whole number of at least 2 or 'all', got "
+                                       f"{window!r}")
+        if not (isinstance(alpha, Real) and 0.0 < alpha < 1.0):
+            raise InputError("alpha", f"must be in (0, 1), got {alpha!r}")
+        if not (isinstance(rtol, Real) and 1e-15 <= rtol < 1.0):
+            raise InputError("rtol", f"must be in [1e-15, 1), got {rtol!r}")
+        if self.steps == 0 and T - self.t > 1e-9 * self.h:
+            self._step(self._planned())
+        nodes = self.t + self.h * np.arange(int((T - self.t) / self.h + 1e-9) + 1)
+        windows = WindowRun(self._stepper, nodes, 0, window, alpha, rtol)
+        windows.solvers = self._windows.solvers if self._windows is not None else {}
+        self._windows = windows
+        for n in range(len(nodes) - 1):
+            if not windows.advance(n):
+                self._stepper.step(nodes[n], nodes[n + 1] - nodes[n])
+            self.steps += 1
 
     def report(self) -> dict:
         """The run's figures: the time, the elements taken, how later elements are solved
@@ -362,10 +388,13 @@ class PWRIntegrator:
                 [complex(mu) for mu in stepper.shifts],
                 "time_pencil_h": stepper.pencil_h, "damping": damping,
                 "rayleigh": self.rayleigh, "w_max": self.w_max,
-                "stability_ratio": self.stability_ratio}
+                "stability_ratio": self.stability_ratio,
+                **({} if self._windows is None else self._windows.report())}
 
     def destroy(self) -> None:
         """Free the factors and the block operators (once; a call after it raises)."""
         if self._stepper is not None:
+            if self._windows is not None:
+                self._windows.destroy()
             self._stepper.destroy()
             self._stepper = None
