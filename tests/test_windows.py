@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from app.common.errors import InputError
-from app.wave import execute
+from app.wave import execute, solve
 from tests.conftest import run_module
 from tests.gmsh_meshes import gmsh_unit
 
@@ -226,3 +226,18 @@ def test_the_integrator_runs_windows_as_it_steps():
     with pytest.raises(InputError) as caught:
         run(window=1)
     assert caught.value.key == "window"
+
+
+def test_a_restart_in_windows_continues_the_sequential_run(mesh, tmp_path):
+    """--checkpoint then --restart, both in windows: a restart has no first element, so
+    its windows start at its first element; u and v at T are the sequential restart's."""
+    name = "1d-q1-plain-dirichlet"
+    checkpoint = tmp_path / "ck.json"
+    first = words(name, mesh, tmp_path, "--t-end", 0.6, "--elements", 14, "--checkpoint",
+                  checkpoint)
+    solve(first + ["--window", 4])  # written, as the command line writes it
+    later = words(name, mesh, tmp_path, "--restart", checkpoint, "--elements", 17)
+    sequential = execute(later)[1]
+    windows = execute(later + ["--window", 4])[1]
+    assert windows.report["window_elements"] == [4] * 4  # all 17 later: 4 windows, 1 stepped
+    assert_same(probes_and_final(sequential), probes_and_final(windows))
