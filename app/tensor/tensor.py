@@ -44,9 +44,8 @@ class _Element:
     the load's Gauss points and weights, ``known`` (minus the rows applied to the known
     levels: level 0, and every level's Dirichlet values where there are some), the new
     reaction's parts ``react0`` from level 0 and ``react_new`` from the new levels (minus
-    the cell form's last test level for the first element, minus its column sums for a
-    later one), and the solve: ``coupled`` (one LinearSolver) or ``decoupled`` (the
-    pencil's solves, app.algebra.decoupled.DecoupledSolve)."""
+    ``weights``: (matrix, the cell form's last test level for the first element, its column
+    sums for a later one)), and the solve: ``coupled`` (one LinearSolver) or ``decoupled``."""
 
     blocks: ElementBlocks
     rows: list
@@ -59,6 +58,7 @@ class _Element:
     decoupled: DecoupledSolve | None = None
     pencil: LaterPencil | None = None
     end_slopes: np.ndarray = None
+    weights: list = None
 
 
 class TensorPWR:
@@ -200,10 +200,10 @@ class TensorPWR:
         weights = [(A, w) for A, w, scale in weights if np.abs(w).max() > 1e-12 * scale]
         element.react0 = kron_matrix([(A, -w[None, :1]) for A, w in weights], M)
         element.react_new = kron_matrix([(A, -w[None, 1:]) for A, w in weights], M)
+        element.weights = weights
 
     def _release(self, element: _Element) -> None:
-        """Free a coupled element's factor and operators, and forget it (a later request
-        builds it anew)."""
+        """Free a coupled element's factor and operators, and forget it (built anew if asked)."""
         for cache in (self._cache, self._by_length):
             for key in [key for key, found in cache.items() if found is element]:
                 del cache[key]

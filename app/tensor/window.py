@@ -80,9 +80,9 @@ class Window:
         self._order = np.argsort(np.concatenate([m for _, m, _ in self._shares]))
         terms = stepper._terms(element.blocks, False)
         (_, of_m), (_, of_k) = terms
-        self._A = kron_matrix([(X, block[np.ix_(element.rows, range(1, k + 1))])
-                               for X, block in terms], M)
-        stepper._eliminate(self._A, k)
+        # the element's rows on all its levels, and its reaction's: a residual in two mat-vecs
+        self._rows = kron_matrix([(X, block[element.rows]) for X, block in terms], M)
+        self._react = kron_matrix([(A, -w[None, :]) for A, w in element.weights], M)
         self.lambdas = alpha ** (1.0 / size) * np.exp(-2j * np.pi * np.arange(size // 2 + 1)
                                                       / size)
         # every group makes every mode's pencil (a k x k eigenproblem), so that all refuse alike
@@ -94,9 +94,9 @@ class Window:
                                  f"{max_condition:.0e}")
         self.condition = max(pencil.condition for _, pencil in pencils)
         self._solves = [self._mode_solve(self.lambdas[m], *pencils[m], M, K) for m in self.modes]
-        self._levels, self._levels_out = self._A.createVecRight(), self._A.createVecLeft()
-        self._u, self._r, self._out = M.createVecRight(), M.createVecRight(), M.createVecLeft()
-        self._rhs = element.known.createVecLeft()
+        self._levels = element.react_new.createVecRight()
+        self._u, self._out = M.createVecRight(), M.createVecLeft()
+        self._all, self._rhs = self._rows.createVecRight(), self._rows.createVecLeft()
         self.ksp = WindowKSP(self) if solver == "ksp" else None
         self.setup_s = time.perf_counter() - clock
 
@@ -136,45 +136,36 @@ class Window:
         return first if comm.rank == 0 else comm.recv(source=comm.rank - 1)
 
     def _residual(self, before, U, R, data, operator=True):
-        """C - A X over this group's elements (U: (w, n, k) levels 1..k, R: (w, n)
-        reactions) as (levels part, reaction part), zero at the fixed DOFs' level rows.
-        ``operator`` False gives C: the data, and x_0 through element 0."""
-        stepper, element, k, n = self.stepper, self.element, self.stepper.k, self.stepper.n
-        fixed = stepper.fixed_local
+        """C - A X over this group's elements (U: (w, n, k) levels 1..k, the Dirichlet
+        data at the fixed DOFs; R: (w, n) reactions) as (levels part, reaction part), zero
+        at the fixed DOFs' level rows: per element, its rows and its reaction's on levels
+        0..k, level 0 the element before's end. ``operator`` False gives C: the data, and
+        x_0 through element 0."""
+        k, n, fixed = self.stepper.k, self.stepper.n, self.stepper.fixed_local
         res_U, res_R = np.empty_like(U), np.empty_like(R)
+        levels = self._all.array.reshape(n, k + 1)
         for j, (loads, values) in enumerate(data):
             u_before, r_before = before if j == 0 else (U[j - 1, :, -1], R[j - 1])
             if not operator and (j > 0 or self.elements.start > 0):
                 u_before, r_before = np.zeros(n), np.zeros(n)
-            self._u.array[:], self._r.array[:] = u_before, r_before
-            if stepper.any_fixed:  # level 0 and the known levels' Dirichlet values
-                known = stepper._known.array.reshape(n, k + 1)
-                known[:, 0] = u_before
-                known[fixed, 1:] = 0.0 if values is None else values
-                element.known.mult(stepper._known, self._rhs)
-            else:
-                element.known.mult(self._u, self._rhs)
-            rhs = self._rhs.array.reshape(n, k)
-            if loads is not None:
-                rhs += loads[:, element.rows]
-            rhs[:, 0] += r_before
-            # the reaction's equation: r_j - react_new U_j = r_{j-1} + react0 u_{j-1} + loads
-            element.react0.mult(self._u, self._out)
-            res_R[j] = r_before + self._out.array_r + (0.0 if loads is None else
-                                                       loads.sum(axis=1))
+            levels[:, 0] = u_before
             if operator:
-                self._levels.array[:] = U[j].ravel()
-                self._A.mult(self._levels, self._levels_out)
-                rhs -= self._levels_out.array_r.reshape(n, k)
-                full = U[j].copy()
+                levels[:, 1:] = U[j]
+            else:
+                levels[:, 1:] = 0.0
                 if values is not None:
-                    full[fixed] = values
-                self._levels.array[:] = full.ravel()
-                element.react_new.mult(self._levels, self._out)
-                res_R[j] += self._out.array_r - R[j]
+                    levels[fixed, 1:] = values
+            self._rows.mult(self._all, self._rhs)
+            self._react.mult(self._all, self._out)
+            res_U[j] = -self._rhs.array_r.reshape(n, k)
+            res_U[j][:, 0] += r_before
+            # the reaction's equation: r_j = r_{j-1} + the reaction's rows + the loads
+            res_R[j] = r_before + self._out.array_r - (R[j] if operator else 0.0)
+            if loads is not None:
+                res_U[j] += loads[:, self.element.rows]
+                res_R[j] += loads.sum(axis=1)
             if len(fixed):
-                rhs[fixed] = 0.0
-            res_U[j] = rhs
+                res_U[j][fixed] = 0.0
         return res_U, res_R
 
     def _norm(self, res_U, res_R) -> float:
@@ -300,7 +291,7 @@ class Window:
     def destroy(self) -> None:
         for _, _, solver, b, x in self._solves:
             solver.destroy(), b.destroy(), x.destroy()
-        self._A.destroy()
+        self._rows.destroy(), self._react.destroy()
         if self.ksp is not None:
             self.ksp.release()
 
