@@ -261,10 +261,18 @@ TIME_PARALLEL = [  # docs/time-parallel.md (bench/time_parallel.py, issue 27)
         ("ranks", "{ranks}"), ("best sequential stepper, in space (s)", "{best_sequential_s:.3g}"),
         ("windows, all in time (s)", "{time_parallel_s:.3g}"),
         ("speed-up, all in time", "{speedup_time_parallel:.3g}"),
-        ("best split: time x space", "{best_time_ranks} x {best_space_ranks}"),
-        ("speed-up, best split", "{speedup_best_split:.3g}"),
+        ("windows' best split: time x space", "{best_time_ranks} x {best_space_ranks}"),
+        ("speed-up, windows' best split", "{speedup_best_split:.3g}"),
         ("speed-up, space alone", "{speedup_space_alone:.3g}"),
+        ("all in time, factors left out", "{speedup_time_parallel_without_factors:.3g}"),
     ), page="time-parallel.md"),
+    Table("tp-sizes", "time_parallel_sizes.csv", (
+        ("case", "{case}"), ("ranks in time", "{time_ranks}"), ("W", "{window}"),
+        ("elements a group", "{per_group}"), ("windows", "{windows}"),
+        ("iterations an element (ms)", "{iterations_per_element_ms:.3g}"),
+        ("factors (s)", "{factors_s:.3g}"), ("peak MB (a rank)", "{peak_rss_mb:.0f}"),
+    ), scale={"iterations_per_element_s": ("iterations_per_element_ms", 1e3)},
+        page="time-parallel.md"),
 ]
 TABLES += TIME_PARALLEL
 

@@ -12,6 +12,7 @@ shifted element solve, wall times on 1 and 2 ranks, the network, and a cost mode
   windows), 2 ranks in space (both) and 2 ranks in time (windows), medians of 3 runs; the
   efficiency of the iteration itself is the 1-time-rank windows' seconds over twice the
   2-time-rank ones. A smaller problem adds the paper's whole-domain MUMPS solve.
+- ``time_parallel_sizes.csv``: a window's element against W, on 1 and 2 ranks in time.
 - ``time_parallel_network.csv``: an mpi4py ping-pong between 2 ranks (latency, bandwidth).
 - ``time_parallel_model.csv`` and ``.png``: the cost model (bench/time_parallel_model.py).
 """
@@ -89,8 +90,8 @@ SHIFTED = [  # (name, options, degree)
                      "--ny", 40 if QUICK else 100], 2),
     ("3d-Q2", ["--length", 1, "--height", 1, "--depth", 1, "--nx", 5 if QUICK else 10,
                "--ny", 5 if QUICK else 10, "--nz", 5 if QUICK else 10], 2),
-    ("3d-Q2-large", ["--length", 1, "--height", 1, "--depth", 1, "--nx", 7 if QUICK else 14,
-                     "--ny", 7 if QUICK else 14, "--nz", 7 if QUICK else 14], 2),
+    ("3d-Q2-large", ["--length", 1, "--height", 1, "--depth", 1, "--nx", 7 if QUICK else 12,
+                     "--ny", 7 if QUICK else 12, "--nz", 7 if QUICK else 12], 2),
 ]
 
 
@@ -196,6 +197,7 @@ def wall():
     elements = 1 + 2 * window
     base = wall_case(n, elements)
     configurations = [("sequential", 1, []), ("windows", 1, ["--window", window]),
+                      ("sequential, MUMPS", 1, ["--solver", "mumps"]),
                       ("sequential, 2 in space", 2, []),
                       ("windows, 2 in space", 2, ["--window", window]),
                       ("windows, 2 in time", 2, ["--window", window, "--time-ranks", 2])]
@@ -223,6 +225,30 @@ def wall():
                      "ranks": ranks, "window": "all",
                      "dofs": report["dofs"] // (2 * elements + 1),
                      "elements": elements, **figures})
+    return rows
+
+
+SIZES = (2, 4, 8, 16) if QUICK else (2, 4, 8, 16, 24)
+
+
+def window_sizes():
+    """The rows of time_parallel_sizes.csv: the seconds a window's element costs (its
+    iterations, and its share of the factors) against W, on 1 and 2 ranks in time, for a
+    2D Q2 mode of 48 later elements: what the default W (app/tensor/window.py:
+    PER_GROUP) is measured on."""
+    n = 20 if QUICK else 40
+    base = wall_case(n, 49)
+    rows = []
+    for time_ranks in (1, 2):
+        for size in SIZES:
+            extra = ["--window", size] + (["--time-ranks", 2] if time_ranks == 2 else [])
+            figures, report = _run([*base, *extra], time_ranks)
+            rows.append({"case": f"2d-Q2 {n}x{n}", "time_ranks": time_ranks, "window": size,
+                         "per_group": size // time_ranks,
+                         "iterations_per_element_s": figures["window_solve_s"] / 48,
+                         "factors_s": figures["window_setup_s"],
+                         "peak_rss_mb": figures["peak_rss_mb"],
+                         "windows": len(report["window_elements"])})
     return rows
 
 
@@ -290,4 +316,5 @@ def main():
     write_rows("time_parallel_shifted", shifted())
     write_rows("time_parallel_network", network())
     write_rows("time_parallel_wall", wall())
+    write_rows("time_parallel_sizes", window_sizes())
     model()

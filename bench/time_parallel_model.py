@@ -11,12 +11,16 @@ Gauss-Legendre step, whichever is less (the best sequential stepper):
 
     T_par = E / W * ((I + 1) w t_res + I (load t_mode + 4 a2a)) + load t_factor
     a2a = (P_t - 1) latency + (w N (k + 1) 8 bytes / P_s) (P_t - 1) / P_t / bandwidth
-    T_seq = E min(t_later, t_gauss)
+    T_seq = E min(t_later, t_gauss) + t_later_factor
 
-t_res, t_mode, t_factor and t_later at the model's size come from the 3D Q2 measurements
-fitted as c N^p (two sizes: an extrapolation, labelled so). Space parallelism has Amdahl's
-speed-up S(P) = 1 / (f + (1 - f) / P), f fitted to the measured 2-rank sequential run;
-each group's seconds are divided by S(P_s), the sequential run's by S(P).
+(the factorizations also left out, for a run long enough to make them negligible).
+
+t_later and t_later_factor (a sequential later element's solve and factorization) at the
+model's size come from the 3D Q2 measurements fitted as c N^p (two sizes: an extrapolation,
+labelled so); t_mode, t_res and t_factor are their measured ratios to those (:func:`inputs`).
+Space parallelism has Amdahl's speed-up S(P) = 1 / (f + (1 - f) / P), f fitted to the
+measured 1- and 2-rank sequential runs with MUMPS; each group's seconds are divided by
+S(P_s), the sequential run's by S(P).
 """
 
 import csv
@@ -48,32 +52,38 @@ def _power_law(points):
 
 
 def inputs(case="3d", dofs=SPATIAL_DOFS):
-    """The measured figures the model takes, by name: seconds at ``dofs`` spatial DOFs of
-    Q2 in the dimension of ``case`` (the rows of time_parallel_shifted.csv whose case starts
-    so, fitted as c N^p), and the machine's (Gauss-Legendre's ratio, Amdahl's fraction, the
-    network)."""
+    """The measured figures the model takes, by name. A sequential later element's solve
+    and factorization at ``dofs`` spatial DOFs of Q2 in the dimension of ``case`` (the rows
+    of time_parallel_shifted.csv whose case starts so, fitted as c N^p); the window's
+    figures as their measured ratios to those at the largest such case (1.6-2.1 for a
+    complex mode's solve over all sizes measured); the machine's: Gauss-Legendre's step
+    over PWR's (tensor_step.csv), Amdahl's fraction (MUMPS on 1 and 2 ranks,
+    time_parallel_wall.csv), the network."""
     shifted = [r for r in _rows("time_parallel_shifted") if r["case"].startswith(case)]
+    largest = max(shifted, key=lambda r: float(r["dofs"]))
     wall = {r["configuration"]: r for r in _rows("time_parallel_wall")}
     network = _rows("time_parallel_network")[0]
-    at = {}
-    for key in ("later_solve_s", "complex_mode_solve_s", "real_mode_solve_s", "window_setup_s",
-                "residual_per_element_s"):
-        c, p = _power_law([(float(r["dofs"]), float(r[key])) for r in shifted])
-        at[key] = (c * dofs ** p, p)
+    at = {key: _power_law([(float(r["dofs"]), float(r[key])) for r in shifted])
+          for key in ("later_solve_s", "later_setup_s")}
+    t_later, t_factor = (c * dofs ** p for c, p in at.values())
+    ratio = {key: float(largest[key]) / float(largest["later_solve_s"])
+             for key in ("complex_mode_solve_s", "real_mode_solve_s", "residual_per_element_s")}
+    real_over_complex = ratio["real_mode_solve_s"] / ratio["complex_mode_solve_s"]
+    modes_of_8 = 3 + 2 * real_over_complex  # a window of 8: modes 1-3 complex, 0 and 4 real
     steps = [r for r in _rows("tensor_step") if r["case"].startswith(case)]
     gauss_over_pwr = min(1.0, float(steps[0]["gauss_step_s"]) /
                          float(steps[0]["pwr_later_element_s"])) if steps else 1.0
-    speedup = float(wall["sequential"]["solve_s"]) / float(
+    speedup = float(wall["sequential, MUMPS"]["solve_s"]) / float(
         wall["sequential, 2 in space"]["solve_s"])
-    serial_fraction = min(1.0, max(0.0, 2.0 / speedup - 1.0))
-    real_over_complex = at["real_mode_solve_s"][0] / at["complex_mode_solve_s"][0]
-    modes_of_8 = 3 + 2 * real_over_complex  # a window of 8: modes 1-3 complex, 0 and 4 real
-    return {"t_later": at["later_solve_s"][0], "t_mode": at["complex_mode_solve_s"][0],
+    return {"t_later": t_later, "t_later_factor": t_factor,
+            "t_mode": ratio["complex_mode_solve_s"] * t_later,
             "real_over_complex": real_over_complex,
-            "t_factor": at["window_setup_s"][0] / modes_of_8,
-            "t_res": at["residual_per_element_s"][0],
-            "exponents": {k: v[1] for k, v in at.items()},
-            "gauss_over_pwr": gauss_over_pwr, "serial_fraction": serial_fraction,
+            "t_factor": float(largest["window_setup_s"]) / modes_of_8 /
+            float(largest["later_setup_s"]) * t_factor,
+            "t_res": ratio["residual_per_element_s"] * t_later,
+            "exponents": {key: p for key, (_, p) in at.items()},
+            "gauss_over_pwr": gauss_over_pwr,
+            "serial_fraction": min(1.0, max(0.0, 2.0 / speedup - 1.0)),
             "latency": float(network["latency_s"]),
             "bandwidth": float(network["bandwidth_bytes_per_s"])}
 
@@ -122,14 +132,17 @@ def check():
     return rows
 
 
-def sequential_seconds(figures, ranks, levels=LEVELS):
-    """The best sequential stepper on ``ranks`` ranks in space."""
+def sequential_seconds(figures, ranks, levels=LEVELS, factors=True):
+    """The best sequential stepper on ``ranks`` ranks in space, its factorization included
+    (``factors``)."""
     per_element = figures["t_later"] * figures["gauss_over_pwr"]
-    return levels / DEGREE * per_element / amdahl(ranks, figures["serial_fraction"])
+    setup = figures["t_later_factor"] if factors else 0.0
+    return (levels / DEGREE * per_element + setup) / amdahl(ranks, figures["serial_fraction"])
 
 
-def _total(figures, time_ranks, space_ranks):
-    return sum(parallel_seconds(figures, time_ranks, space_ranks))
+def _total(figures, time_ranks, space_ranks, factors=True):
+    iterations, setup = parallel_seconds(figures, time_ranks, space_ranks)
+    return iterations + (setup if factors else 0.0)
 
 
 def model():
@@ -142,6 +155,7 @@ def model():
         splits = [(_total(figures, ranks // s, s), ranks // s, s)
                   for s in RANKS if s <= ranks and ranks % s == 0]
         time_only = _total(figures, ranks, 1)
+        without = _total(figures, ranks, 1, factors=False)
         best, time_ranks, space_ranks = min(splits)
         rows.append({"ranks": ranks, "best_sequential_s": best_sequential,
                      "time_parallel_s": time_only,
@@ -150,6 +164,8 @@ def model():
                      "best_space_ranks": space_ranks,
                      "speedup_best_split": sequential_seconds(figures, 1) / best,
                      "speedup_space_alone": sequential_seconds(figures, 1) / best_sequential,
+                     "speedup_time_parallel_without_factors":
+                         sequential_seconds(figures, 1, factors=False) / without,
                      "model": f"{SPATIAL_DOFS:.0e} DOFs 3D Q2, {LEVELS:.0e} levels",
                      **{f"input_{k}": v for k, v in figures.items() if k != "exponents"},
                      **{f"exponent_{k}": v for k, v in figures["exponents"].items()}})
@@ -163,6 +179,8 @@ def model():
                   label="windows, best time x space split")
         ax.loglog(RANKS, [r["speedup_space_alone"] for r in rows], "^-",
                   label="best sequential stepper, ranks in space (Amdahl fit)")
+        ax.loglog(RANKS, [r["speedup_time_parallel_without_factors"] for r in rows], "v--",
+                  label="windows, all in time, factorizations left out (a long run)")
         ax.axhline(1.0, color="0.5", lw=0.8)
         ax.set_xlabel("ranks")
         ax.set_ylabel("speed-up over the best sequential stepper on 1 rank")

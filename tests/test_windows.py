@@ -125,6 +125,7 @@ def test_iterations_follow_the_contraction_alpha_over_one_minus_alpha(alpha, mes
                                alpha))[1].report
         counts = [entry["iterations"] for entry in report["time_iterations"]]
         assert all(least <= c <= least + 1 for c in counts), (name, counts, least)
+        assert report["alpha_circulant"] == alpha and report["time_rtol"] == 1e-12
         assert all(entry["residual"] <= 1e-12 for entry in report["time_iterations"])
 
 
@@ -135,7 +136,6 @@ def test_iterations_follow_the_contraction_alpha_over_one_minus_alpha(alpha, mes
     (["--window", 4, "--alpha-circulant", 1], "alpha_circulant"),
     (["--window", 4, "--time-rtol", 1e-17], "time_rtol"),
     (["--window", 4, "--solver", "amg"], "solver"),
-    (["--time-ranks", 2], "time_ranks"),  # without --window
     (["--window-solver", "ksp"], "window_solver"),  # without --window
     (["--alpha-circulant", 1e-6], "alpha_circulant"),  # without --window
     (["--window", 4, "--time-ranks", 3], "time_ranks"),  # does not divide 1 rank
@@ -160,20 +160,22 @@ def test_more_time_groups_than_a_window_has_elements_is_refused(tmp_path):
 @pytest.mark.mpi
 @pytest.mark.parametrize("time_ranks", [1, 2])
 def test_two_ranks_in_time_or_in_space_give_the_sequential_files(time_ranks, mesh, tmp_path):
-    """Under mpirun -n 2, in space (--time-ranks 1) or in time (2): the probe CSV, at every
-    level, and the final CSV are the serial sequential run's, and the JSON says so."""
+    """Under mpirun -n 2, in space (--window 6 --time-ranks 1) or in time (--time-ranks 2,
+    its default windows: 4 elements a group): the probe CSV, at every level, the energy and
+    the final CSV are the serial sequential run's, and the JSON says so."""
     name = "2d-q2-plain-dirichlet"
     sequential = execute(words(name, mesh, tmp_path, "--energy", tmp_path / "e.csv"))[1]
     files = {key: tmp_path / f"{key}.{suffix}" for key, suffix in
              (("final", "csv"), ("json", "json"), ("probe", "csv"), ("energy", "csv"))}
-    argv = words(name, mesh, tmp_path, "--window", 6, "--time-ranks", time_ranks)
+    window = ["--window", 6] if time_ranks == 1 else []
+    argv = words(name, mesh, tmp_path, *window, "--time-ranks", time_ranks)
     argv[argv.index("--probe-csv") + 1] = str(files["probe"])
     result = run_module("app.wave", *argv, "--final-csv", files["final"], "--json",
                         files["json"], "--energy", files["energy"], ranks=2, timeout=180)
     assert result.returncode == 0, result.stderr
     report = json.loads(files["json"].read_text())
     assert report["ranks"] == 2 and report["time_ranks"] == time_ranks
-    assert report["window_elements"] == [6] * 4
+    assert report["window_elements"] == ([6] * 4 if time_ranks == 1 else [8] * 3)  # 25 later
     assert all(entry["iterations"] == 2 for entry in report["time_iterations"])
     probes = np.loadtxt(files["probe"], delimiter=",", skiprows=1)
     final = np.loadtxt(files["final"], delimiter=",", skiprows=1)

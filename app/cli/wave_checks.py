@@ -32,6 +32,9 @@ from app.problems.spatial_mesh import (
 from app.problems.wave_problem import WaveProblem, problem_forms, spacetime_problem
 from meshes.grading import windows_of
 
+# --time-ranks without --window: windows of this many elements a group in time, the fewest
+# that cost no more an element than larger windows (docs/time-parallel.md, "Window size")
+ELEMENTS_PER_TIME_RANK = 4
 # the smallest --solver-rtol: the computed residual of any answer carries round-off of
 # about 1e-16 of the right-hand side (measured: 1e-15 reached on a 2D Q2 run with amg,
 # 1e-16 failing at 1.05e-16), so a tolerance below this ends in a failed solve
@@ -305,11 +308,11 @@ def check_output_names(values):
 
 
 def check_time_ranks(values, world_size: int) -> int:
-    """--time-ranks: it needs --window and divides the ranks; returns the ranks in space."""
+    """--time-ranks: it divides the ranks, and without --window takes windows of
+    :data:`ELEMENTS_PER_TIME_RANK` elements a group; returns the ranks in space."""
     groups = values["time_ranks"]
     if groups > 1 and values.get("window") is None:
-        raise InputError("time_ranks", "needs --window: ranks in time share a window's "
-                                       "elements")
+        values["window"] = str(ELEMENTS_PER_TIME_RANK * groups)
     if world_size % groups:
         raise InputError("time_ranks", f"{groups} does not divide the {world_size} rank(s)")
     return world_size // groups

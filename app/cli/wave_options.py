@@ -200,10 +200,10 @@ OPTIONS = [
                                     "prefix window_, e.g. PETSC_OPTIONS='-window_ksp_type "
                                     "fgmres -window_ksp_monitor')", "own",
            choices=("own", "ksp")),
-    Option("time_ranks", "int", "with --window: split the ranks into this many groups in "
-                                "time, each of (ranks / this) ranks in space, which share "
-                                "every window's elements and solves", 1, minimum=1,
-           exclusive_minimum=False),
+    Option("time_ranks", "int", "split the ranks into this many groups in time, each of "
+                                "(ranks / this) ranks in space, which share every window's "
+                                "elements and solves (without --window: windows of 4 "
+                                "elements a group)", 1, minimum=1, exclusive_minimum=False),
     Option("time_rtol", "float", "with --window: the all-at-once residual, relative to the "
                                  "window's right-hand side, that ends its iteration", 1e-12,
            minimum=0.0),

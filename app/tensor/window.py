@@ -98,6 +98,7 @@ class Window:
         self._u, self._out = M.createVecRight(), M.createVecLeft()
         self._all, self._rhs = self._rows.createVecRight(), self._rows.createVecLeft()
         self.ksp = WindowKSP(self) if solver == "ksp" else None
+        self.world.Barrier()  # a group's factors done first waits here, not in the iteration
         self.setup_s = time.perf_counter() - clock
 
     def _mode_solve(self, lam, real, pencil, M, K):
