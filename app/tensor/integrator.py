@@ -21,7 +21,6 @@ from app.algebra.frequency import largest_frequency
 from app.checks.guards import SECONDS_PER_STEP, TIME_LIMIT
 from app.checks.stability import critical_omega, largest_stable_step
 from app.common.errors import SMALLEST, InputError, SolveError
-from app.tensor.window import ALPHA, TIME_RTOL, WindowRun
 
 __all__ = ["PWRIntegrator", "rayleigh_coefficients"]
 
@@ -331,12 +330,12 @@ class PWRIntegrator:
         self._step(self._planned())
         self._settle()
 
-    def run(self, T, allow_large=False, window=None, alpha=ALPHA, rtol=TIME_RTOL) -> None:
+    def run(self, T, allow_large=False, window=None, alpha=None, rtol=None) -> None:
         """Advance until t = T; the last element is cut to end at T (a remainder below 1e-9
         of h counts as T reached). A run the command line's time estimate puts beyond an
         hour is refused unless ``allow_large``. ``window`` W (or "all") solves the later
         elements of length h in windows of W at once (app/tensor/window.py: ``alpha`` of
-        the circulant, ``rtol`` the all-at-once residual), the others stepped."""
+        the circulant, ``rtol`` the all-at-once residual; None: its defaults)."""
         if isinstance(T, bool) or not isinstance(T, Real) or not math.isfinite(T) or \
                 T < self.t - 1e-9 * self.h:
             raise InputError("T", f"T must be a finite time >= t = {self.t!r}, got {T!r}")
@@ -354,20 +353,20 @@ class PWRIntegrator:
 
     def _run_windows(self, T, window, alpha, rtol) -> None:
         """The elements of length h up to T in windows; the shifted factors kept a run."""
-        if window != "all" and (isinstance(window, bool) or not isinstance(window, int) or
-                                window < 2):
-            raise InputError("window", f"must be a whole number of at least 2 or 'all', got "
-                                       f"{window!r}")
-        if not (isinstance(alpha, Real) and 0.0 < alpha < 1.0):
-            raise InputError("alpha", f"must be in (0, 1), got {alpha!r}")
-        if not (isinstance(rtol, Real) and 1e-15 <= rtol < 1.0):
-            raise InputError("rtol", f"must be in [1e-15, 1), got {rtol!r}")
+        # deferred: loads DOLFINx, PETSc, MPI (the integrator's door loads none of them)
+        from app.tensor.window import ALPHA, TIME_RTOL, WindowRun
+
+        alpha, rtol = ALPHA if alpha is None else alpha, TIME_RTOL if rtol is None else rtol
+        if window != "all" and (type(window) is not int or window < 2):  # bool: not a W
+            raise InputError("window", f"must be a whole number >= 2 or 'all', got {window!r}")
+        for key, value, low in (("alpha", alpha, 0.0), ("rtol", rtol, 1e-15)):
+            if not (isinstance(value, Real) and low <= value < 1.0 and value > 0.0):
+                raise InputError(key, f"must be in ({low:g}, 1), got {value!r}")
         if self.steps == 0 and T - self.t > 1e-9 * self.h:
             self._step(self._planned())
         nodes = self.t + self.h * np.arange(int((T - self.t) / self.h + 1e-9) + 1)
         windows = WindowRun(self._stepper, nodes, 0, window, alpha, rtol)
-        windows.solvers = self._windows.solvers if self._windows is not None else {}
-        self._windows = windows
+        windows.solvers, self._windows = getattr(self._windows, "solvers", {}), windows
         for n in range(len(nodes) - 1):
             if not windows.advance(n):
                 self._stepper.step(nodes[n], nodes[n + 1] - nodes[n])
