@@ -243,3 +243,19 @@ def test_a_restart_in_windows_continues_the_sequential_run(mesh, tmp_path):
     windows = execute(later + ["--window", 4])[1]
     assert windows.report["window_elements"] == [4] * 4  # all 17 later: 4 windows, 1 stepped
     assert_same(probes_and_final(sequential), probes_and_final(windows))
+
+
+@pytest.mark.mpi
+def test_a_mesh_file_in_time_groups_gives_the_sequential_run(mesh, tmp_path):
+    """A Gmsh file under --time-ranks 2: each group reads and partitions it on its own (the
+    file is asked for group by group once they are split), and the answer at T is the
+    serial sequential run's."""
+    name = "2d-gmsh-q1-stabilized"
+    sequential = execute(words(name, mesh, tmp_path))[1]
+    final, report = tmp_path / "final.csv", tmp_path / "r.json"
+    result = run_module("app.wave", *words(name, mesh, tmp_path, "--time-ranks", 2),
+                        "--final-csv", final, "--json", report, ranks=2, timeout=180)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(report.read_text())["window_elements"] == [8, 8]  # 18 later
+    rows = np.loadtxt(final, delimiter=",", skiprows=1)
+    assert_same((sequential.u_final[0], sequential.v_final), (rows[:, 2], rows[:, 3]))

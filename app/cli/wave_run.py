@@ -49,7 +49,7 @@ from app.common.timing import warn_initial_velocity
 from app.inputs.options import resolve
 from app.io.output import RunFiles
 from app.problems.results import WaveResult
-from app.problems.spatial_mesh import space_dimension
+from app.problems.spatial_mesh import asked_on, space_dimension
 from app.problems.wave_problem import Variant, WaveProblem
 from app.tensor.tensor_wave import assembly_keys, run_tensor_wave, serve_tensor_windows
 
@@ -104,23 +104,28 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
 def _run_in_groups(values, axis, stability, world, variant):
     """The run on the ranks split into time groups (one without --time-ranks): group 0's
-    WaveResult, its outputs staged; a worker group's :class:`WorkerResult`."""
+    WaveResult, its outputs staged; a worker group's :class:`WorkerResult`. A mesh file is
+    asked for by each group on its own while they are split."""
     # deferred: loads MPI
     from app.tensor.time_groups import split_ranks
 
     groups = split_ranks(world, values["time_ranks"])
-    if groups.worker:  # a group in time of its own: the windows' work only
-        serve_tensor_windows(values, axis, groups)
-        return WorkerResult(groups)
-    comm = groups.space
-    files = RunFiles(output_files(values), comm, values["overwrite"])
-    with files.removed_on_failure(), files.writing(agree=False):  # the slab series
-        result = _run(values, axis, stability, comm, variant, files, groups)
-        _spacetime_levels(values, axis, result)
-        if values["restart"]:
-            result.report["restarted_at"] = values["t_start"]
-        if values["method"] == "pwr":
-            result.report.update(assembly_keys(values))
+    asked_on(groups.space if groups.count > 1 else None)
+    try:
+        if groups.worker:  # a group in time of its own: the windows' work only
+            serve_tensor_windows(values, axis, groups)
+            return WorkerResult(groups)
+        comm = groups.space
+        files = RunFiles(output_files(values), comm, values["overwrite"])
+        with files.removed_on_failure(), files.writing(agree=False):  # the slab series
+            result = _run(values, axis, stability, comm, variant, files, groups)
+            _spacetime_levels(values, axis, result)
+            if values["restart"]:
+                result.report["restarted_at"] = values["t_start"]
+            if values["method"] == "pwr":
+                result.report.update(assembly_keys(values))
+    finally:
+        asked_on(None)
     result.files, result.groups = files, groups
     if groups.count > 1:
         result.report["ranks"] = groups.world.size

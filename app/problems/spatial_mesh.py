@@ -16,7 +16,7 @@ import numpy as np
 from app.common.errors import InputError
 from meshes.mesh_file import point_keys, read_on_root
 
-__all__ = ["RECTANGLE_SIDES", "boundary_data", "built_in_mesh", "cell_count",
+__all__ = ["RECTANGLE_SIDES", "asked_on", "boundary_data", "built_in_mesh", "cell_count",
            "check_mesh_options", "file_mesh", "frequency_bound", "gauss_cloud",
            "has_spacetime_mesh", "node_cloud", "side_clouds", "vertex_mask"]
 
@@ -26,15 +26,23 @@ REPLACED = ("length", "height", "depth", "nx", "ny", "nz", *RECTANGLE_SIDES, "fr
             "back")  # what --mesh stands for
 CHUNK = 4096  # cells per batch of element matrices
 _READ = {}    # (path, mtime, size) -> SpatialMesh
+_ASKED_ON = []  # the communicator whose ranks ask together: a time group's (--time-ranks)
+
+
+def asked_on(comm) -> None:
+    """From now on the ranks of ``comm`` (None: COMM_WORLD's) ask :func:`file_mesh`
+    together: time groups ask at their own moments (app/tensor/time_groups.py)."""
+    _ASKED_ON[:] = [] if comm is None else [comm]
 
 
 def file_mesh(values):
-    """The SpatialMesh of --mesh, read on rank 0 of COMM_WORLD once per file version
-    (collective: every rank asks in the same order)."""
+    """The SpatialMesh of --mesh, read on rank 0 of COMM_WORLD (of a time group's
+    communicator, :func:`asked_on`) once per file version (collective: every rank asks in
+    the same order)."""
     # deferred: loads MPI
     from mpi4py import MPI
 
-    comm, path = MPI.COMM_WORLD, values["mesh"]
+    comm, path = (_ASKED_ON or [MPI.COMM_WORLD])[0], values["mesh"]
     key = None
     if comm.rank == 0:
         stat = os.stat(path) if os.path.exists(path) else None
