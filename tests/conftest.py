@@ -39,6 +39,14 @@ def mpirun_prefix(ranks):
         pytest.fail(str(err))
 
 
+def our_lines(stderr):
+    """The lines of our programs (``/usr/bin/python3 -m app...``) in a run's stderr, each
+    stripped: Open MPI 5's forwarding may set a rank's line after its abort banner with a
+    space in front (seen on Debian 13 under load)."""
+    return [line.strip() for line in stderr.splitlines()
+            if line.strip().startswith("/usr/bin/python3 -m app")]
+
+
 def mpirun_forwards_output_after_a_signal():
     """Whether mpirun still forwards its ranks' stderr once it got SIGINT or SIGTERM: Open
     MPI 4 does (it sends the ranks SIGTERM a second later, and their lines get out), Open

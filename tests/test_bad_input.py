@@ -17,7 +17,7 @@ from app import oscillator, wave
 from app.common.errors import InputError, SolveError
 from app.common.launch import launch_environment
 from app.inputs.options import run_cli
-from tests.conftest import PYTHON, REPO, mpirun_prefix, run_module
+from tests.conftest import PYTHON, REPO, mpirun_prefix, our_lines, run_module
 
 BIG = "1" + "0" * 400
 
@@ -382,8 +382,7 @@ def test_refused_under_mpirun_too(module, argv, key, tmp_path):
     result = run_module(module, *argv, ranks=2, cwd=tmp_path, timeout=60)
     assert result.returncode == 2, result.stderr
     # one line of ours (once, not once a rank); the rest is mpirun's own report of the exit
-    ours = [line for line in result.stderr.splitlines()
-            if line.startswith("/usr/bin/python3 -m app")]
+    ours = our_lines(result.stderr)
     assert len(ours) == 1 and f"--{key}" in ours[0] and "Traceback" not in result.stderr
     assert list(tmp_path.iterdir()) == []
 

@@ -22,6 +22,7 @@ from tests.conftest import (
     REPO,
     mpirun_forwards_output_after_a_signal,
     mpirun_prefix,
+    our_lines,
     run_module,
 )
 
@@ -190,8 +191,7 @@ def test_a_full_disk_under_mpirun_is_one_line_of_ours(program, argv, key, name, 
     or aborting in a half-closed HDF5 file's destructor; the rest is mpirun's report."""
     result = run_module(program, "--quiet", *argv, small_disk / name, ranks=2, timeout=60)
     assert result.returncode == 1, result.stderr
-    ours = [line for line in result.stderr.splitlines()
-            if line.startswith("/usr/bin/python3 -m app")]
+    ours = our_lines(result.stderr)
     assert len(ours) == 1 and f"--{key}:" in ours[0] and name in ours[0], result.stderr
     assert "Traceback" not in result.stderr and "terminate called" not in result.stderr
     assert list(small_disk.iterdir()) == []
@@ -309,8 +309,7 @@ def test_a_bug_on_one_rank_after_the_solve_ends_every_rank_at_once(phase, rank, 
     ended = time.time()
     assert result.returncode != 0, result.stderr
     assert ended - float(flag.read_text()) < 2.0
-    ours = [line for line in result.stderr.splitlines()
-            if line.startswith("/usr/bin/python3 -m app")]
+    ours = our_lines(result.stderr)
     assert ours == [f"/usr/bin/python3 -m app.wave: internal error on rank {rank}: "
                     f"RuntimeError: a fault injected in the {phase} phase (PWR_FAIL_IN)"], \
         result.stderr
