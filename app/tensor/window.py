@@ -35,7 +35,7 @@ from mpi4py import MPI
 
 from app.algebra.decoupled import DecoupledSolve, kron_matrix
 from app.common.errors import SolveError
-from app.common.timing import peak_rss_mb
+from app.problems.wave_problem import peak_rss_mb
 from app.tensor.time_groups import alltoall_blocks, mode_owners, share
 from app.tensor.time_pencil import shifted_pencil
 from app.tensor.window_ksp import WindowKSP
@@ -368,7 +368,7 @@ class WindowRun:
                 "window_setup_s": world.allreduce(setup, op=MPI.MAX),
                 "window_solve_s": world.allreduce(solving, op=MPI.MAX),
                 "window_phases_s": phases,
-                "peak_rss_mb": [round(mb, 1) for mb in world.allgather(peak_rss_mb())],
+                "peak_rss_mb": peak_rss_mb(world),
                 "alpha_circulant": self.alpha, "time_rtol": self.rtol,
                 "window_solver": self.solver,
                 "time_ranks": 1 if self.groups is None else self.groups.count,
