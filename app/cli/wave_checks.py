@@ -68,8 +68,6 @@ def check(values, axis, comm_size=1, w_max=None):
             values.get("assembly") != "tensor":
         raise InputError("solver", "amg is for --assembly tensor, --method newmark and "
                                    "--method gauss")
-    if values["solver_rtol"] >= 1.0:
-        raise InputError("solver_rtol", "must be below 1")
     if values["solver_rtol"] < RTOL_FLOOR:
         raise InputError("solver_rtol", f"{values['solver_rtol']:g} is below {RTOL_FLOOR:g}, "
                                         "the residual's own round-off in double precision: "
@@ -338,11 +336,6 @@ def check_window(values, axis, stability) -> None:
         if size < 2:
             raise InputError("window", f"must be at least 2 elements, got {size}")
         values["window"] = size
-    if not values["alpha_circulant"] < 1.0:
-        raise InputError("alpha_circulant", f"must be in (0, 1), got "
-                                            f"{values['alpha_circulant']:g}")
-    if not values["time_rtol"] < 1.0:
-        raise InputError("time_rtol", "must be below 1")
     if values["time_rtol"] < RTOL_FLOOR:
         raise InputError("time_rtol", f"{values['time_rtol']:g} is below {RTOL_FLOOR:g}, the "
                                       "residual's own round-off in double precision")

@@ -135,7 +135,7 @@ OPTIONS = [
                                "(docs/solvers.md)",
            choices=("mumps", "superlu_dist", "petsc", "amg")),
     Option("solver_rtol", "float", "relative residual an amg answer must reach (below 1)",
-           1e-10, minimum=0.0),
+           1e-10, minimum=0.0, maximum=1.0),
     Option("petsc_option", "pairs", "extra PETSc option for the solver (repeatable)"),
     Option("slabs", "int", "solve in this many slabs along t, one after another",
            minimum=1, exclusive_minimum=False),
@@ -161,7 +161,7 @@ OPTIONS = [
     Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a at the slab's "
                                        "start reaches this fraction of its maximum (0: "
                                        "everywhere), widened by a x the mesh's duration", 1e-4,
-           minimum=0.0, exclusive_minimum=False),
+           minimum=0.0, exclusive_minimum=False, maximum=1.0, exclusive_maximum=False),
     Option("adapt_every", "int", "with --adapt: the slabs one mesh serves", 1, minimum=1,
            exclusive_minimum=False),
     Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by L2 "
@@ -194,7 +194,8 @@ OPTIONS = [
                              "every equal later element in one window (docs/time-parallel.md)",
            metavar="W|all"),
     Option("alpha_circulant", "float", "with --window: alpha of the alpha-circulant "
-                                       "preconditioner, in (0, 1)", 1e-8, minimum=0.0),
+                                       "preconditioner, in (0, 1)", 1e-8, minimum=0.0,
+           maximum=1.0),
     Option("window_solver", "choice", "with --window: its own iteration, or ksp: PETSc's KSP "
                                     "on the same operator and preconditioner (options "
                                     "prefix window_, e.g. PETSC_OPTIONS='-window_ksp_type "
@@ -206,7 +207,7 @@ OPTIONS = [
                                 "elements a group)", 1, minimum=1, exclusive_minimum=False),
     Option("time_rtol", "float", "with --window: the all-at-once residual, relative to the "
                                  "window's right-hand side, that ends its iteration", 1e-12,
-           minimum=0.0),
+           minimum=0.0, maximum=1.0),
     Option("allow_unstable", "flag", "solve even where the time axis is unstable"),
     Option("allow_large", "flag", "run even where the memory or time estimate exceeds this "
                                   "machine"),

@@ -108,11 +108,14 @@ def check_smallest(option, number):
     return number
 
 
-def check_minimum(option, number):
-    low = option.minimum
-    if low is None:
-        return number
-    if number < low or (option.exclusive_minimum and number == low):
+def check_range(option, number):
+    """``number`` within the option's bounds (``minimum``, ``maximum``, each exclusive or
+    not): a fraction above 1, a tolerance of 1 or more, is refused as a length below 0 is."""
+    low, high = option.minimum, option.maximum
+    if low is not None and (number < low or (option.exclusive_minimum and number == low)):
         relation = ">" if option.exclusive_minimum else ">="
         raise InputError(option.key, f"must be {relation} {low:g}, got {number!r}")
+    if high is not None and (number > high or (option.exclusive_maximum and number == high)):
+        relation = "<" if option.exclusive_maximum else "<="
+        raise InputError(option.key, f"must be {relation} {high:g}, got {number!r}")
     return number

@@ -20,7 +20,7 @@ from app.common.interrupts import as_program, farewell
 from app.common.launch import end_other_ranks, leave_after_rank_0
 from app.inputs.option_values import (
     check_characters,
-    check_minimum,
+    check_range,
     check_smallest,
     expression_value,
     glue_negative_values,
@@ -44,6 +44,8 @@ class Option:
     NAME=expression, or a table: named boundary data), "texts" (repeatable text; in a scene
     a text or a list of texts).
 
+    minimum, maximum: the bounds of a number ("int", "float"), each exclusive unless
+    exclusive_minimum or exclusive_maximum is False.
     smallest: for a length, time, element size or coefficient (a "float", or a "matrix"'s
     largest entry), the smallest magnitude other than 0 it may have (app.common.errors.SMALLEST).
     """
@@ -56,6 +58,8 @@ class Option:
     variables: tuple = ()
     minimum: float | None = None
     exclusive_minimum: bool = True
+    maximum: float | None = None
+    exclusive_maximum: bool = True
     metavar: str | None = None
     smallest: float | None = None
 
@@ -256,9 +260,9 @@ def convert(option, value, from_scene):
             number = int(value)
         except ValueError:
             fail(f"must be a whole number, got {value!r}")
-        return check_minimum(option, number)
+        return check_range(option, number)
     if kind == "float":
-        return check_smallest(option, check_minimum(option, number_value(key, value)))
+        return check_smallest(option, check_range(option, number_value(key, value)))
     if kind in ("text", "input"):
         if not isinstance(value, str) or not value:
             fail(f"must be a text, got {value!r}")
