@@ -15,6 +15,9 @@ not finite, or a displacement beyond ``GROWTH`` S, ends the run with
 :class:`app.common.errors.SolveError` (one line, exit code 1), on every path: space-time, slabs,
 tensor and the baselines.
 
+The Python integrator (app/tensor/integrator.py), whose data are Functions and forms, not
+expressions, measures the same scale from what its run meets (:class:`GrowthWatch`).
+
 The ODE program (``M u'' + C u' + K u = f``) is checked by the same function, against the
 same scale of its data (:func:`ode_data_scale`: the acceleration M^-1 f for f, no side
 data, and no exact solution's term: the program computes the exact solution itself, so a
@@ -33,8 +36,8 @@ from app.common.errors import SolveError
 from app.problems.results import exact_at
 from app.problems.spatial_mesh import boundary_data
 
-__all__ = ["GROWTH", "WAVE_CAUSE", "check_growth", "data_scale", "ode_data_scale",
-           "ode_growth_cause"]
+__all__ = ["GROWTH", "WAVE_CAUSE", "GrowthWatch", "check_growth", "data_scale",
+           "ode_data_scale", "ode_growth_cause"]
 
 GROWTH = 100.0   # a displacement beyond this many times the data's scale has blown up
 SAMPLE_TIMES = 17  # times at which the force and the side data are sampled
@@ -156,3 +159,68 @@ def check_ode_growth(values: dict, t_nodes, problem, degree: int, stability_rati
     check_growth(values, t_nodes, SimpleNamespace(u_final=u_final, v_final=v_final), comm,
                  scale=ode_data_scale(problem, t_nodes),
                  cause=ode_growth_cause(problem, degree, stability_ratio))
+
+
+class GrowthWatch:
+    """The growth check of the Python integrator: S as above from what its run has met,
+    ``max |u0| + d max |v0| + d^2 max |D^-1 f(t)| + max |side data(t)|``, d = t - t0, over
+    the times its elements asked for (D the diagonal of M: D^-1 f is the load's
+    acceleration M^-1 f within a small factor, without a solve; a row of M without a
+    positive diagonal is left out). Wrap the system's load and side data with
+    :meth:`force_at` and :meth:`fixed_values`; :meth:`check` after every call."""
+
+    def __init__(self, u0, v0, t0, mass_diagonal, comm):
+        self._comm, self._t0 = comm, float(t0)
+        diagonal = np.asarray(mass_diagonal, dtype=float)
+        self._inverse = np.divide(1.0, diagonal, out=np.zeros_like(diagonal),
+                                  where=diagonal > 0.0)
+        self._largest = {"u0": _abs_max(u0), "v0": _abs_max(v0), "force": 0.0, "sides": 0.0}
+
+    def _met(self, key, values):
+        self._largest[key] = max(self._largest[key], _abs_max(values))
+
+    def force_at(self, force_at):
+        """``force_at`` whose every load (a PETSc Vec, or None) counts towards S."""
+        def watched(t):
+            force = force_at(t)
+            if force is not None:
+                self._met("force", force.array_r * self._inverse)
+            return force
+        return watched
+
+    def fixed_values(self, fixed_values):
+        """``fixed_values`` whose every value counts towards S."""
+        def watched(t):
+            values = fixed_values(t)
+            self._met("sides", values)
+            return values
+        return watched
+
+    def check(self, u, v, t) -> None:
+        """SolveError if the owned ``u`` or ``v`` is not finite, or max |u| is beyond
+        GROWTH S (collective; with zero data only what is not finite is judged)."""
+        # deferred: loads MPI
+        from mpi4py import MPI
+
+        finite = bool(np.all(np.isfinite(u)) and np.all(np.isfinite(v)))
+        local = np.array([_abs_max(u) if finite else np.inf, *self._largest.values()])
+        found = np.empty_like(local)
+        self._comm.Allreduce(local, found, op=MPI.MAX)
+        size, u0, v0, force, sides = found
+        d = float(t) - self._t0
+        scale = u0 + d * v0 + d * d * force + sides
+        if size == np.inf:
+            raise SolveError(f"the state at t = {t:.6g} is not finite: {INTEGRATOR_CAUSE}")
+        if scale > 0.0 and size > GROWTH * scale:
+            raise SolveError(f"the answer blew up: max |u(t = {t:.6g})| = {size:.3g}, "
+                             f"{size / scale:.3g} times the data's scale {scale:.3g} (more "
+                             f"than {GROWTH:g}); {INTEGRATOR_CAUSE}")
+
+
+INTEGRATOR_CAUSE = "the elements are too long for the system's frequencies " \
+    "(allow_unstable=False and stabilization='projection' guard against it)"
+
+
+def _abs_max(values) -> float:
+    """max |values| of a local array (0 for none)."""
+    return float(np.abs(np.asarray(values, dtype=float)).max(initial=0.0))

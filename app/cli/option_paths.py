@@ -20,7 +20,7 @@ __all__ = ["HONOURED_BY", "IN_DIMENSIONS", "PATHS", "check_honoured", "markdown_
 PATHS = {  # each path: what the user asks for to take it
     "spacetime": "the whole-domain space-time solve (--assembly spacetime)",
     "slabs": "space-time slabs (--assembly spacetime --slabs N)",
-    "tensor": "the tensor path (--assembly tensor, auto's default)",
+    "tensor": "the tensor path without --adapt (--assembly tensor, auto's default)",
     "adapt-tensor": "--adapt on the tensor path",
     "adapt-spacetime": "--adapt on space-time slabs (--assembly spacetime, 1D)",
     "newmark": "--method newmark",

@@ -45,9 +45,10 @@ def read_nodal_csv(key: str, path: str, dimension: int) -> tuple:
                               f"(those of --final-csv), not {found[:80]!r}")
     try:
         table = np.array([[float(c) for c in row] for row in rows[1:]], dtype=float)
-    except ValueError as err:
-        raise InputError(key, f"{shown(path)} holds a value that is no number: {err}") \
-            from None
+    except ValueError:
+        bad = next(c for row in rows[1:] for c in row if not _is_number(c))
+        raise InputError(key, f"{shown(path)} holds a value that is no number: "
+                              f"{bad.strip()[:40]!r}") from None
     if table.ndim != 2 or table.shape[0] == 0 or table.shape[1] != len(header):
         raise InputError(key, f"{shown(path)} needs one row of {len(header)} numbers a node")
     _check_range(key, path, table)
@@ -78,6 +79,14 @@ def _numbers(data, name, width=None) -> np.ndarray:
             any(len(row) != (width or 1) for row in rows):
         raise ValueError(name)
     return np.array(flat, dtype=float).reshape(len(rows), -1)
+
+
+def _is_number(text) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def check_state_inputs(values, dimension: int, stepped: bool) -> None:
@@ -148,7 +157,9 @@ def read_checkpoint(path: str, values, dimension: int) -> dict:
     t = data.get("t")
     if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or \
             not 0.0 <= t < values["t_end"]:
-        said = "a run's time starts at 0" if isinstance(t, (int, float)) and t < 0 else \
+        number = not isinstance(t, bool) and isinstance(t, (int, float)) and math.isfinite(t)
+        said = "a checkpoint's t is a finite number" if not number else \
+            "a run's time starts at 0" if t < 0 else \
             f"--t-end {values['t_end']:g} must come after it"
         raise InputError("restart", f"{shown(path)} ends at t = {t!r}: {said}")
     try:

@@ -13,10 +13,11 @@ Each refusal is one line (:class:`app.common.errors.InputError`, exit code 2).
 
 import difflib
 import functools
+import traceback
 
 from app.common.errors import InputError
 
-__all__ = ["FORM_KEYS", "check_forms", "global_time", "refuse_forms"]
+__all__ = ["FORM_KEYS", "check_forms", "global_time", "not_linear", "refuse_forms"]
 
 FORM_KEYS = {"a": 2, "a_final": 2, "a_penalty": 2, "L": 1, "L_penalty": 1}  # key: arity
 MAY_BE_NONE = ("L", "L_penalty")  # no source; v0 = 0
@@ -56,8 +57,6 @@ def _check_arity(key: str, form, arity: int) -> None:
     u), with the reason UFL gives."""
     # deferred: loads UFL
     import ufl
-    from ufl.algorithms import compute_form_data
-    from ufl.algorithms.check_arities import ArityMismatch  # a BaseException in UFL 2024
 
     kind = "bilinear form a(u, v)" if arity == 2 else "linear form L(v)"
     if not isinstance(form, ufl.Form):
@@ -68,11 +67,29 @@ def _check_arity(key: str, form, arity: int) -> None:
         names = "the test function v and the trial function u" if arity == 2 else \
             "the test function v alone"
         refuse_forms(f"{key!r} has {len(numbers)} argument(s): a {kind} has {names}")
-    try:
-        compute_form_data(form)  # UFL's own checks, the first FFCx runs (linearity)
-    except (Exception, ArityMismatch) as err:  # noqa: BLE001 (UFL's have no common type)
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    reason = not_linear(form)
+    if reason is not None:
         refuse_forms(f"{key!r} is not a {kind}: {reason}")
+
+
+def not_linear(form) -> str | None:
+    """Why UFL's own checks, the first FFCx runs, refuse ``form`` (None: it is linear in
+    each of its arguments). UFL 2022 fails while it words the error of a product of two
+    arguments (u * u * v: "Cannot take length of non-vector expression"); that is said as
+    what it is."""
+    # deferred: loads UFL
+    from ufl.algorithms import compute_form_data
+    from ufl.algorithms.check_arities import ArityMismatch  # a BaseException in UFL 2024
+
+    try:
+        compute_form_data(form)
+    except (Exception, ArityMismatch) as err:  # noqa: BLE001 (UFL's have no common type)
+        frames = traceback.extract_tb(err.__traceback__)
+        if not isinstance(err, ArityMismatch) and any(
+                frame.filename.endswith("check_arities.py") for frame in frames):
+            return "it multiplies its arguments together (a form is linear in each)"
+        return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return None
 
 
 def global_time(problem, forms: dict) -> dict:

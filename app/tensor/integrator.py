@@ -18,128 +18,21 @@ import numpy as np
 from petsc4py import PETSc
 
 from app.algebra.frequency import largest_frequency
+from app.checks.growth import GrowthWatch
 from app.checks.guards import SECONDS_PER_STEP, TIME_LIMIT
 from app.checks.stability import critical_omega, largest_stable_step
-from app.common.errors import SMALLEST, InputError, SolveError
+from app.common.errors import SMALLEST, InputError
+from app.tensor.integrator_door import (
+    check_settings,
+    dirichlet_conditions,
+    initial_function,
+    positive,
+    user_form,
+)
 
 __all__ = ["PWRIntegrator", "rayleigh_coefficients"]
 
-STABILIZATIONS = ("none", "projection")
 RAYLEIGH_TOLERANCE = 1e-10  # |C - alpha M - beta K|_F over |C|_F: C is folded below it
-
-
-def _positive(name, value, optional=False, smallest=0.0):
-    """A finite number > 0, and not below ``smallest`` (None too when ``optional``)."""
-    if value is None and optional:
-        return None
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value) \
-            or value <= 0:
-        raise InputError(name, f"{name} must be a finite number > 0, got {value!r}")
-    if value < smallest:  # app/common/errors.py: below it the arithmetic leaves the doubles
-        raise InputError(name, f"{name} = {value!r} is below {smallest:g}: the element "
-                               "matrices would leave the double range")
-    return float(value)
-
-
-def _form(name, given, V, arity, *arguments):
-    """A UFL form of the given arity on V: ``given`` a form, or a callable of the arguments
-    (trial and test function, or time and test function) returning one."""
-    # deferred: loads UFL
-    import ufl
-
-    form = given(*arguments) if callable(given) and not isinstance(given, ufl.Form) \
-        else given
-    kind = "bilinear form m(u, w)" if arity == 2 else "linear form f(t; w)"
-    if not isinstance(form, ufl.Form):
-        raise InputError(name, f"{name} must be a {kind} (a UFL Form, or a callable "
-                               f"returning one), got {type(form).__name__}")
-    found = form.arguments()
-    if len(found) != arity:
-        raise InputError(name, f"{name} must be a {kind}: it has {len(found)} "
-                               f"argument(s), not {arity}")
-    if any(a.ufl_function_space() != V for a in found):
-        raise InputError(name, f"{name}'s arguments are not on the integrator's space V")
-    return form
-
-
-def _initial(name, given, V):
-    """A Function on V from None (zero), a Function on V (copied) or a callable (its
-    interpolation)."""
-    # deferred: loads DOLFINx, UFL, MPI
-    from dolfinx import fem
-
-    u = fem.Function(V)
-    if given is None:
-        return u
-    if isinstance(given, fem.Function):
-        if given.function_space != V:
-            raise InputError(name, f"{name} is a Function on another space than V")
-        if not np.all(np.isfinite(given.x.array)):
-            raise InputError(name, f"{name} has a value that is not finite")
-        u.x.array[:] = given.x.array
-    elif callable(given):
-        u.interpolate(_shape_checked(name, given, V.dofmap.index_map_bs))
-    else:
-        raise InputError(name, f"{name} must be a Function on V, a callable for "
-                               f"interpolate or None, got {type(given).__name__}")
-    return u
-
-
-def _shape_checked(name, given, components):
-    """``given`` for ``interpolate``, its values refused unless finite and of the space's
-    shape: (n,) or (1, n) for a scalar, (components, n) for a vector, at n points."""
-    def values(x):
-        found = np.asarray(given(x), dtype=float)
-        n = x.shape[1]
-        if found.shape not in ({(n,), (1, n)} if components == 1 else {(components, n)}):
-            wanted = f"({n},)" if components == 1 else f"({components}, {n})"
-            raise InputError(name, f"{name}(x) must return one value a point of its {n}, "
-                                   f"shape {wanted} for this space, not {found.shape}")
-        if not np.all(np.isfinite(found)):
-            raise InputError(name, f"{name}(x) has a value that is not finite")
-        return found
-    return values
-
-
-def _dirichlet(V, bcs, first_dof):
-    """(global indices of the owned fixed DOFs, their values as a function of t) of a list
-    of DirichletBC objects and (DirichletBC, update) pairs; ``update(t)`` sets its
-    condition's value to the one at t and is called before the values at t are read. A DOF
-    of several conditions takes the last one's value (set_bc's order)."""
-    # deferred: loads DOLFINx, UFL, MPI
-    import dolfinx.fem.petsc
-
-    from app.common.compat import (
-        condition_on,
-        create_petsc_vector,
-        dirichlet_dofs,
-        is_dirichletbc,
-    )
-
-    entries = []
-    for i, item in enumerate(bcs or ()):
-        bc, update = item if isinstance(item, tuple) and len(item) == 2 else (item, None)
-        if not is_dirichletbc(bc) or (update is not None and not callable(update)):
-            raise InputError("bcs", f"bcs[{i}] must be a DirichletBC or a pair (DirichletBC, "
-                                    f"update(t)), got {type(item).__name__}")
-        if not condition_on(V, bc):
-            raise InputError("bcs", f"bcs[{i}] is a condition on another space than V (or "
-                                    "a subspace of V): its DOF numbers are not V's")
-        entries.append((bc, update))
-    dofs = np.unique(np.concatenate([dirichlet_dofs(bc) for bc, _ in entries] +
-                                    [np.zeros(0, np.int32)])).astype(np.int32)
-    work = create_petsc_vector(V)
-    conditions = [bc for bc, _ in entries]
-
-    def fixed_values(t):
-        for _, update in entries:
-            if update is not None:
-                update(t)
-        work.set(0.0)
-        dolfinx.fem.petsc.set_bc(work, conditions)
-        return work.array_r[dofs].copy()
-
-    return (first_dof + dofs).astype(PETSc.IntType), fixed_values
 
 
 def _frobenius(A, B):
@@ -186,31 +79,6 @@ def rayleigh_coefficients(M, K, C):
     return alpha, beta
 
 
-def _check_settings(V, degree, eps, stabilization, solver, load_points, t0):
-    """The integrator's settings other than the forms, the data and the steps."""
-    # deferred: loads MPI
-    from app.algebra.solver import SOLVERS
-
-    if not hasattr(V, "dofmap") or not hasattr(V, "mesh"):
-        raise InputError("V", f"V must be a DOLFINx function space, got {type(V).__name__}")
-    if isinstance(degree, bool) or not isinstance(degree, Integral) or \
-            degree not in (1, 2, 3):
-        raise InputError("degree", f"degree must be 1, 2 or 3, got {degree!r}")
-    _positive("eps", eps)
-    if stabilization not in STABILIZATIONS:
-        raise InputError("stabilization", f"stabilization must be one of "
-                                          f"{', '.join(STABILIZATIONS)}, got {stabilization!r}")
-    if solver is not None and solver not in SOLVERS:
-        raise InputError("solver", f"solver must be one of {', '.join(SOLVERS)}, got "
-                                   f"{solver!r}")
-    if load_points is not None and (isinstance(load_points, bool) or not isinstance(
-            load_points, Integral) or load_points < 1):
-        raise InputError("load_points", f"load_points must be a whole number >= 1, got "
-                                        f"{load_points!r}")
-    if isinstance(t0, bool) or not isinstance(t0, Real) or not math.isfinite(t0):
-        raise InputError("t0", f"t0 must be a finite number, got {t0!r}")
-
-
 class PWRIntegrator:
     """PWR of degree ``degree`` (1-3) in time on the semi-discretization of V by the forms.
 
@@ -239,29 +107,33 @@ class PWRIntegrator:
         from app.algebra.solver import choose_solver
         from app.tensor.tensor import TensorPWR
 
-        _check_settings(V, degree, eps, stabilization, solver, load_points, t0)
-        self.h = _positive("h", h, smallest=SMALLEST)
-        self.h_first = _positive("h_first", h_first, optional=True, smallest=SMALLEST)
+        check_settings(V, degree, eps, stabilization, solver, load_points, t0, max_condition)
+        self.h = positive("h", h, smallest=SMALLEST)
+        self.h_first = positive("h_first", h_first, optional=True, smallest=SMALLEST)
         trial, test = ufl.TrialFunction(V), ufl.TestFunction(V)
         self.time = fem.Constant(V.mesh, float(t0))
-        forms = {key: None if given is None else _form(key, given, V, 2, trial, test)
+        forms = {key: None if given is None else user_form(key, given, V, 2, trial, test)
                  for key, given in (("m", m), ("k", k), ("c", c))}
         if forms["m"] is None or forms["k"] is None:
             raise InputError("m" if forms["m"] is None else "k", "m and k are required")
-        forms["f"] = None if f is None else _form("f", f, V, 1, self.time, test)
+        forms["f"] = None if f is None else user_form("f", f, V, 1, self.time, test)
         self.V, self.degree = V, int(degree)
-        self.u, self.v = _initial("u0", u0, V), _initial("v0", v0, V)
+        self.u, self.v = initial_function("u0", u0, V), initial_function("v0", v0, V)
         matrices, force_at = assemble_forms(compile_forms(forms), V, self.time)
         M, K, C = matrices["m"], matrices["k"], matrices.get("c")
         self._n, self._dofs = M.getLocalSize()[0], M.getSize()[0]
-        fixed, fixed_values = _dirichlet(V, bcs, M.getOwnershipRange()[0])
+        fixed, fixed_values = dirichlet_conditions(V, bcs, M.getOwnershipRange()[0])
         self.w_max = self.stability_ratio = None
         if stabilization == "none" and not allow_unstable:
             self._check_stability(M, K)
         self.rayleigh = None if C is None else rayleigh_coefficients(M, K, C)
-        system = SemiDiscrete(M, K, C, self.u.x.array[:self._n].copy(),
-                              self.v.x.array[:self._n].copy(), force_at, fixed, fixed_values,
-                              forms["f"] is not None, V)
+        u0, v0 = self.u.x.array[:self._n].copy(), self.v.x.array[:self._n].copy()
+        diagonal = M.getDiagonal()
+        self._growth = GrowthWatch(u0, v0, t0, diagonal.array_r, V.mesh.comm)
+        diagonal.destroy()
+        system = SemiDiscrete(M, K, C, u0, v0, self._growth.force_at(force_at), fixed,
+                              self._growth.fixed_values(fixed_values), forms["f"] is not None,
+                              V)
         alpha, beta = self.rayleigh if self.rayleigh is not None else (None, None)
         self._stepper = TensorPWR(
             system, self.degree, float(eps), stabilization == "projection", damping=alpha,
@@ -312,14 +184,10 @@ class PWRIntegrator:
 
     def _settle(self):
         """After a call's elements: u and v from the stepper (a copy and a ghost update,
-        once a call, not once an element), refused if no longer finite."""
+        once a call, not once an element), refused if no longer finite or blown up (the
+        state stays readable after the SolveError)."""
         self._update()
-        finite = bool(np.all(np.isfinite(self.u.x.array)) and
-                      np.all(np.isfinite(self.v.x.array)))
-        if not all(self.V.mesh.comm.allgather(finite)):
-            raise SolveError(f"the state at t = {self.t:.6g} is not finite: the elements are "
-                             "too long for the system's frequencies (allow_unstable=False "
-                             "and stabilization='projection' guard against it)")
+        self._growth.check(self.u.x.array[:self._n], self.v.x.array[:self._n], self.t)
 
     def _planned(self) -> float:
         """The next element's length: h_first for the first one (when given), else h."""
@@ -357,7 +225,8 @@ class PWRIntegrator:
         from app.tensor.window import ALPHA, TIME_RTOL, WindowRun
 
         alpha, rtol = ALPHA if alpha is None else alpha, TIME_RTOL if rtol is None else rtol
-        if window != "all" and (type(window) is not int or window < 2):  # bool: not a W
+        if window != "all" and (isinstance(window, bool) or not isinstance(window, Integral)
+                                or window < 2):
             raise InputError("window", f"must be a whole number >= 2 or 'all', got {window!r}")
         for key, value, low in (("alpha", alpha, 0.0), ("rtol", rtol, 1e-15)):
             if not (isinstance(value, Real) and low <= value < 1.0 and value > 0.0):
