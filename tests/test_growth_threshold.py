@@ -61,3 +61,35 @@ def test_the_exact_solution_at_t_counts_in_the_scale():
     with pytest.raises(SolveError):
         check_growth(unit_data(), T_NODES, final([np.nextafter(5000.0, np.inf), 0, 0],
                                                  exact=exact, x=x), MPI.COMM_WORLD)
+
+
+def test_the_integrators_watch_measures_the_scale_of_what_its_run_met():
+    """GrowthWatch (the Python integrator's check): S = max|u0| + d max|v0| + d^2 max|D^-1 f|
+    + max|side data| over every load and side value the elements asked for, by hand:
+    1 + 2 * 0.5 + 4 * 8 + 0.25 = 34.25 at d = 2 (each term exact in binary). A row of M
+    whose diagonal is not positive is left out (its load 1e6 would make S 4e12)."""
+    from app.checks.growth import GrowthWatch
+
+    watch = GrowthWatch(u0=[1.0, -0.25, 0.0], v0=[0.0, -0.5, 0.1], t0=1.0,
+                        mass_diagonal=[2.0, 0.5, 0.0], comm=MPI.COMM_WORLD)
+    loads = iter([[3.0, 1.0, 1e6], [-1.0, -4.0, 1e6]])  # D^-1 f: 1.5, 2; -0.5, -8
+    force_at = watch.force_at(lambda t: SimpleNamespace(array_r=np.array(next(loads))))
+    sides = iter([[0.25], [-0.125]])
+    fixed_values = watch.fixed_values(lambda t: np.array(next(sides)))
+    for t in (1.5, 2.5):
+        force_at(t), fixed_values(t)
+    scale, zero = 34.25, np.zeros(3)
+    watch.check(np.array([0.0, DOCUMENTED * scale, 0.0]), zero, 3.0)  # at the edge
+    with pytest.raises(SolveError, match=r"times the data's scale 34\.2"):
+        watch.check(np.array([np.nextafter(DOCUMENTED * scale, np.inf), 0.0, 0.0]), zero, 3.0)
+    with pytest.raises(SolveError, match="not finite"):
+        watch.check(np.zeros(3), np.array([0.0, np.inf, 0.0]), 3.0)
+
+
+def test_with_zero_data_the_watch_judges_only_what_is_not_finite():
+    from app.checks.growth import GrowthWatch
+
+    watch = GrowthWatch(np.zeros(2), np.zeros(2), 0.0, np.ones(2), MPI.COMM_WORLD)
+    watch.check(np.array([1e300, 0.0]), np.zeros(2), 1.0)
+    with pytest.raises(SolveError, match="not finite"):
+        watch.check(np.array([np.nan, 0.0]), np.zeros(2), 1.0)

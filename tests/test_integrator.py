@@ -310,6 +310,12 @@ def bad_arguments():
         ({"v0": lambda x: np.full(x.shape[1], np.nan)}, "v0"),
         ({"u0": not_finite(V)}, "u0"),  # was a SolveError after the first element
         ({"h": 1e-300}, "h"),
+        # new variants of the audit's class 3, tried when it was fixed
+        ({"k": lambda u, w: u * u * w * ufl.dx}, "k"),  # UFL 2022's own error crashed
+        ({"c": lambda u, w: ufl.sin(u) * w * ufl.dx}, "c"),
+        ({"bcs": fixed_ends(V)}, "bcs"),  # one condition, not a list: a raw TypeError
+        ({"max_condition": "big"}, "max_condition"),  # a raw TypeError at the first element
+        ({"u0": lambda x: np.full(x.shape[1], 1e200)}, "u0"),  # as --u0 1e200 is refused
     ], V
 
 
@@ -327,7 +333,7 @@ def test_bad_arguments_give_one_error_each():
             PWRIntegrator(**arguments)
         assert caught.value.key == key, (change, caught.value)
         assert key in str(caught.value)
-    integrator = PWRIntegrator(V, mass, stiffness, h=0.1)
+    integrator = PWRIntegrator(V, mass, stiffness, h=0.1, bcs=None)
     for T in (-1.0, float("inf")):
         with pytest.raises(InputError) as caught:
             integrator.run(T)
@@ -448,3 +454,36 @@ def test_the_example_names_its_elements_when_the_guard_refuses(capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and err.count("--elements:") == 1
     assert "--stabilization projection" in err and "--allow-unstable" in err
+
+
+@pytest.mark.parametrize("data", ["u0", "f"])
+def test_an_unstable_run_ends_in_the_growth_check_not_in_1e145(data):
+    """h = 1 with allow_unstable ran to |u| ~ 1e145 and returned (the audit of issue 30):
+    the command line's growth check now ends it, with the load's acceleration counted in
+    the scale when the load is the only data. The state stays readable after it. A
+    stable run of the same data, 100 times as long, passes the same check (at h = 1 the
+    projection is stable, not accurate: max |u| 1.78 from sin(pi x))."""
+    from app.common.errors import SolveError
+
+    V = interval_space(16, 1)
+    given = {"u0": lambda X: np.sin(np.pi * X[0])} if data == "u0" else \
+        {"f": lambda t, w: ufl.inner(1.0 + 0.0 * t, w) * ufl.dx}
+    integrator = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V)], h=1.0,
+                               allow_unstable=True, **given)
+    with pytest.raises(SolveError, match="blew up.*times the data's scale"):
+        integrator.run(40.0)
+    assert 1e2 < np.abs(integrator.u.x.array).max() < 1e145 and integrator.t == 40.0
+    stable = PWRIntegrator(V, mass, stiffness, bcs=[fixed_ends(V)], h=1.0,
+                           stabilization="projection", **given)
+    stable.run(4000.0, allow_large=True)  # no SolveError: not refused
+    assert stable.steps == 4000 and np.abs(stable.u.x.array).max() < 2.0  # measured 1.78
+
+
+def test_a_form_that_multiplies_its_arguments_is_said_to_on_either_ufl():
+    """k = u u w: UFL 2022 fails while it words its error ("Cannot take length of non-vector
+    expression"), UFL 2024 says "Multiplying expressions with overlapping form argument":
+    both end as one InputError that says the form multiplies its arguments."""
+    with pytest.raises(InputError) as caught:
+        PWRIntegrator(interval_space(4, 1), mass, lambda u, w: u * u * w * ufl.dx, h=0.1)
+    said = str(caught.value)
+    assert caught.value.key == "k" and "multipl" in said.lower() and "length" not in said

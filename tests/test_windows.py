@@ -218,7 +218,7 @@ def test_the_integrator_runs_windows_as_it_steps():
         return found
 
     u, v, _ = run()
-    for window in (5, "all"):
+    for window in (np.int64(5), "all"):  # numpy's integers are whole numbers too
         u_w, v_w, report = run(window=window)
         assert np.abs(u_w - u).max() <= RTOL * np.abs(u).max()
         assert np.abs(v_w - v).max() <= RTOL * np.abs(v).max()
