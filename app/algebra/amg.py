@@ -12,6 +12,11 @@ K``, ``E = |b| K`` and ``s`` the sign of b. It is ``D S D`` (``D = diag(I, s I)`
 
 (P_G = D P D), each of them CG + AMG; the preconditioned spectrum lies in [1/2, 1], so the
 outer iteration count does not grow with the mesh.
+
+A system close to the mass matrix (the short penalized first element's: ``M + mu h^2 K``
+with ``mu h^2 w_max^2`` of order 1 or less) takes no hierarchy and no factor: Jacobi's
+scaling leaves M's condition number bounded under refinement, and CG (GMRES for a pair's
+block system) converges in tens of iterations (:func:`jacobi_ksp`; 57 to 1e-14 for 3D Q2).
 """
 
 import time
@@ -22,19 +27,20 @@ from petsc4py import PETSc
 from app.common.compat import amg_package
 from app.common.errors import SolveError
 
-__all__ = ["INNER_RTOL", "PRESB", "amg_ksp", "krylov"]
+__all__ = ["INNER_RTOL", "JACOBI_ITERATIONS", "PRESB", "amg_ksp", "jacobi_ksp", "krylov"]
 
 INNER_RTOL = 1e-6  # PRESB's inner CG solves (FGMRES takes inexact ones)
 MAX_ITERATIONS = 1000
+JACOBI_ITERATIONS = 300  # beyond them a system is no longer close to M: it is factored
 
 
-def _krylov_settings(ksp, kind, rtol):
+def _krylov_settings(ksp, kind, rtol, max_it=MAX_ITERATIONS):
     """The Krylov method, its stopping test on the true (unpreconditioned) relative
     residual, and no initial guess."""
     ksp.setType(kind)
     ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED if kind == "cg"
                     else PETSc.KSP.NormType.DEFAULT)
-    ksp.setTolerances(rtol=rtol, atol=0.0, max_it=MAX_ITERATIONS)
+    ksp.setTolerances(rtol=rtol, atol=0.0, max_it=max_it)
     ksp.setInitialGuessNonzero(False)
 
 
@@ -116,6 +122,20 @@ def krylov(A: PETSc.Mat, rtol: float, presb: PRESB | None = None):
         pc.setPythonContext(presb)
         ksp.setUp()
     return ksp, time.perf_counter() - start + (presb.setup_s if presb else 0.0)
+
+
+def jacobi_ksp(A: PETSc.Mat, rtol: float, symmetric: bool) -> tuple:
+    """(KSP, set-up seconds): CG (GMRES unless ``symmetric``) preconditioned by A's
+    diagonal, for a system close to the mass matrix, at most JACOBI_ITERATIONS iterations."""
+    start = time.perf_counter()
+    ksp = PETSc.KSP().create(A.getComm())
+    ksp.setOperators(A)
+    _krylov_settings(ksp, "cg" if symmetric else "gmres", rtol, JACOBI_ITERATIONS)
+    if not symmetric:
+        ksp.setGMRESRestart(JACOBI_ITERATIONS)
+    ksp.getPC().setType("jacobi")
+    ksp.setUp()
+    return ksp, time.perf_counter() - start
 
 
 def relative_residual(A, b, x, residual) -> float:

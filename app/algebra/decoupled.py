@@ -13,6 +13,7 @@ from petsc4py import PETSc
 
 from app.algebra.amg import PRESB
 from app.algebra.solver import LinearSolver
+from app.common.errors import SolveError
 
 __all__ = ["DecoupledSolve", "eliminate_interleaved", "kron_matrix"]
 
@@ -42,6 +43,10 @@ def kron_matrix(terms, layout: PETSc.Mat) -> PETSc.Mat:
     shares one sparsity pattern (the M, K and C of one space do; the identity sits on its
     diagonal) the blocks are laid out straight from it (:func:`_kron_on_pattern`), else
     the entries are merged by sorting."""
+    if all(matrix is None for matrix, _ in terms):
+        return _kron_identity(sum(block for _, block in terms), layout)
+    if terms[0][1].shape == (1, 1) and all(matrix is not None for matrix, _ in terms):
+        return _scaled_sum(terms)
     found = _kron_on_pattern(terms, layout)
     if found is not None:
         return found
@@ -70,6 +75,30 @@ def _block_aij(layout: PETSc.Mat, p: int, q: int, indptr, columns, values) -> PE
                                    np.asarray(columns).astype(PETSc.IntType), values))
     B.assemble()
     return B
+
+
+def _scaled_sum(terms) -> PETSc.Mat:
+    """``sum b A`` of 1 x 1 blocks (a real shift's ``M + mu K``) by PETSc's own AXPY, which
+    finds equal patterns itself (UNKNOWN_NONZERO_PATTERN) and then adds entry by entry."""
+    (first, block), *rest = terms
+    B = first.copy()
+    B.scale(float(block[0, 0]))
+    for matrix, block in rest:
+        B.axpy(float(block[0, 0]), matrix, structure=PETSc.Mat.Structure.UNKNOWN_NONZERO_PATTERN)
+    return B
+
+
+def _kron_identity(block: np.ndarray, layout: PETSc.Mat) -> PETSc.Mat:
+    """``I (x) block`` (a map between the levels of each DOF, none between DOFs): row p r + i
+    holds the q columns of DOF r's levels, laid out without a sort (the generic merge took
+    2-3 ms for each of a first element's six such maps in 2D)."""
+    p, q = block.shape
+    first, last = layout.getOwnershipRange()
+    dofs = np.arange(first, last)
+    columns = np.broadcast_to(dofs[:, None, None] * q + np.arange(q)[None, None, :],
+                              (len(dofs), p, q)).ravel()
+    values = np.broadcast_to(block, (len(dofs), p, q)).ravel()
+    return _block_aij(layout, p, q, np.arange(0, len(dofs) * p * q + 1, q), columns, values)
 
 
 def _kron_on_pattern(terms, layout: PETSc.Mat) -> PETSc.Mat | None:
@@ -130,21 +159,32 @@ class DecoupledSolve:
     spatial solve of ``M + mu K`` per real shift and one real 2N x 2N block system per pair
     (PRESB-preconditioned FGMRES under ``solver="amg"``), each set up once. Unknowns are
     DOF-major with the levels interleaved (app/baselines/gauss.py: ``kron_matrix``); ``fixed`` are
-    the global Dirichlet DOFs, whose rows and columns become identities."""
+    the global Dirichlet DOFs, whose rows and columns become identities.
 
-    def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10):
-        self.groups = []
+    ``first_try="jacobi"`` (the penalized first element's systems, close to M when it is
+    short) solves each system by CG + Jacobi first and sets ``solver`` up only for one
+    that it does not solve within its iterations; ``kinds`` names what solved each."""
+
+    def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10,
+                 first_try: str | None = None):
+        self.M, self.K, self.fixed, self.solver, self.rtol = M, K, fixed, solver, rtol
+        self.groups, self.kinds = [], []
         for group in pencil.blocks:
             size, block = len(group), pencil.block(group)
             A = kron_matrix([(M, np.eye(size)), (K, block)], M)
             eliminate_interleaved(A, fixed, size)
-            presb = PRESB(M, K, block, fixed) if solver == "amg" and size == 2 else None
-            linear = LinearSolver(A, solver, checked=False, rtol=rtol, presb=presb)
+            linear = self._linear(first_try or solver, A, block)
             # z = ((P T)^-1 (x) I) rhs and U = (T (x) I) Y, for this group's columns
             to_group = kron_matrix([(None, pencil.S[list(group)])], M)
             from_group = kron_matrix([(None, pencil.T[:, list(group)])], M)
-            self.groups.append((linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
-                                to_group, from_group))
+            self.groups.append([linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
+                                to_group, from_group, block])
+            self.kinds.append(first_try or solver)
+
+    def _linear(self, name, A, block) -> LinearSolver:
+        presb = PRESB(self.M, self.K, block, self.fixed) if name == "amg" and len(block) == 2 \
+            else None
+        return LinearSolver(A, name, checked=False, rtol=self.rtol, presb=presb)
 
     @property
     def solvers(self) -> list:
@@ -153,23 +193,37 @@ class DecoupledSolve:
     def solve(self, rhs: PETSc.Vec, out: PETSc.Vec, checked: bool = False) -> None:
         """out = U for rhs (both k N, interleaved; rhs zero at the fixed DOFs, as U is
         there); ``checked`` checks each spatial answer (app.algebra.solver.LinearSolver.solve)."""
-        for i, (solver, bare, b, x, to_group, from_group) in enumerate(self.groups):
+        for i, group in enumerate(self.groups):
+            b, x, to_group, from_group = group[2:6]
             to_group.mult(rhs, b)
-            if checked:
-                solver.checked = True
-                solver.solve(b, x)
-            else:
-                bare(b, x)
+            try:
+                _solve(*group[:2], b, x, checked)
+            except SolveError:
+                if self.kinds[i] == self.solver:
+                    raise
+                group[0].destroy()  # not close enough to M: the run's own solver
+                group[0] = self._linear(self.solver, group[0].A, group[6])
+                group[1], self.kinds[i] = group[0].bare(), self.solver
+                _solve(*group[:2], b, x, checked)
             if i == 0:
                 from_group.mult(x, out)
             else:
                 from_group.multAdd(x, out, out)
 
     def destroy(self) -> None:
-        for solver, _, b, x, to_group, from_group in self.groups:
+        for solver, _, b, x, to_group, from_group, _ in self.groups:
             solver.destroy(), solver.A.destroy()
             for item in (b, x, to_group, from_group):
                 item.destroy()
+
+
+def _solve(solver, bare, b, x, checked) -> None:
+    """One spatial solve: checked (each answer's residual or backward error) or bare."""
+    if checked:
+        solver.checked = True
+        solver.solve(b, x)
+    else:
+        bare(b, x)
 
 
 def eliminate_fixed(E: PETSc.Mat, fixed) -> PETSc.Mat | None:

@@ -12,7 +12,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from app.algebra.amg import iteration_summary, krylov, relative_residual
+from app.algebra.amg import iteration_summary, jacobi_ksp, krylov, relative_residual
 from app.common.errors import InputError, SolveError
 
 __all__ = ["AMG_FROM", "SOLVERS", "Direct", "LinearSolver", "choose_solver", "solver_report"]
@@ -65,9 +65,10 @@ class LinearSolver:
     Should MUMPS run out of workspace, the factorization is retried with more.
 
     ``solver="amg"`` is iterative (app/algebra/amg.py): CG + AMG on A, or with ``presb`` (a pair's
-    block system) FGMRES preconditioned by it, set up once; its answers are accepted on the
-    relative residual ``||b - A x|| / ||b||`` below ``rtol``, through the same checks, and
-    ``iterations`` keeps the count of every solve.
+    block system) FGMRES preconditioned by it, set up once; ``"jacobi"`` CG (GMRES for a
+    nonsymmetric A) + Jacobi, for a system close to the mass matrix. Their answers are
+    accepted on the relative residual ``||b - A x|| / ||b||`` below ``rtol``, through the
+    same checks, and ``iterations`` keeps the count of every solve.
     """
 
     _count = 0
@@ -75,16 +76,17 @@ class LinearSolver:
     def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3,
                  checked=True, rtol=1e-10, presb=None):
         comm = A.getComm().tompi4py()
-        direct = SOLVERS[solver]
+        direct = SOLVERS["amg" if solver == "jacobi" else solver]  # jacobi: not a user's choice
         if comm.size > 1 and not direct.parallel:
             raise SolveError(f"solver {solver!r} runs on one process only; use mumps or "
                              "superlu_dist under mpirun")
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
         self.comm, self.checked, self._residual, self._factored = comm, checked, None, None
         self.iterative, self.iterations, self.presb, self.setup_s = False, [], presb, 0.0
-        if solver == "amg":  # CG + AMG (or PRESB): its answers checked on the relative residual
+        if solver in ("amg", "jacobi"):  # answers checked on the relative residual
             self.iterative, self.tolerance = True, rtol
-            self.ksp, self.setup_s = krylov(A, rtol, presb)
+            self.ksp, self.setup_s = krylov(A, rtol, presb) if solver == "amg" else \
+                jacobi_ksp(A, rtol, symmetric=A.isSymmetric(0.0))
             return
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}

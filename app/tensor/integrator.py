@@ -4,8 +4,8 @@ A user gives a DOLFINx function space V (scalar or vector, on any mesh), the UFL
 the mass, the damping and the stiffness, a load, Dirichlet conditions and the initial
 state; :class:`PWRIntegrator` assembles M, C, K into an :class:`app.problems.semidiscrete.
 SemiDiscrete` and steps it with :class:`app.tensor.tensor.TensorPWR`, the engine of the command
-line's ``--assembly tensor``: the first element penalized and solved coupled, every later
-one decoupled through the time pencil. A C that is ``alpha M + beta K`` (found from the
+line's ``--assembly tensor``: the penalized first element and every later one decoupled
+through their time pencils. A C that is ``alpha M + beta K`` (found from the
 assembled matrices, Rayleigh damping or c M) is folded into the pencil exactly; any other C
 takes the coupled solve. ``advance()`` takes one element, ``run(T)`` goes to T; ``u`` and
 ``v`` are DOLFINx Functions, updated after each call (docs/api.md).
@@ -250,6 +250,8 @@ class PWRIntegrator:
         damping = "none" if stepper.system.C is None else \
             "coupled (no combination of M and K)" if self.rayleigh is None else "rayleigh"
         return {"t": self.t, "steps": self.steps, "degree": self.degree,
+                "first_element": stepper.first_path,
+                "first_element_solvers": stepper.first_solvers,
                 "later_elements": stepper.later_path,
                 "time_pencil_condition": stepper.condition,
                 "time_pencil_shifts": None if stepper.shifts is None else

@@ -1,24 +1,19 @@
 """PWR on the semi-discrete system, one time element after another: time apart from space.
 
 The space-time Q_k solution of forms/wave.py is, on each time element, ``u = sum_j U_j(x)
-phi_j(t)`` with P_k (Q_k) values U_j in space: its equations are Kronecker sums of the
-spatial M, K (and C) with the small time blocks of app/tensor/time_pencil.py. The first element
-is solved coupled (k N unknowns), as a one-element first slab of app/spacetime/slabs.py: its final
-test level carries ``a_final`` and the penalty ``(1/eps) W u_t(t0)`` with ``W = M`` (the
-end-facet mass of the space-time form; the identity for ``penalty="identity"``, as the
-ODE's option). Every later element is a one-element slab of the weak hand-off: the
-equations of its first k test levels, the first completed by the earlier element's
-reaction ``L(phi_k) - a(u_h, phi_k)`` (one mat-vec), which equals the whole-domain
-equations at that vertex. Diagonalizing the k x k pencil
-(:class:`app.tensor.time_pencil.LaterPencil`) turns a later element into k independent spatial
-solves, factored once per element length; an ill-conditioned eigenbasis (above ``max_condition``) or
-a damping matrix that is no combination of M and K takes the coupled solve instead.
-
-Loads enter at the element's Gauss points in t, as many as the space-time form's own
-quadrature has (so the loads agree to round-off); Dirichlet data are the values at the
-element's time nodes. Unknowns are DOF-major with the levels interleaved, as in
-app/baselines/gauss.py, whose :func:`app.algebra.decoupled.kron_matrix` builds every block operator
-here.
+phi_j(t)``: its equations are Kronecker sums of the spatial M, K (and C) with the small time
+blocks of app/tensor/time_pencil.py (docs/tensor.md). The first element is a one-element first
+slab of app/spacetime/slabs.py: its final test level carries ``a_final`` and the penalty
+``(1/eps) W u_t(t0)``, ``W = M`` (the identity for ``penalty="identity"``, the ODE's option).
+Every later element is a one-element slab of the weak hand-off, its first test level
+completed by the earlier element's reaction ``L(phi_k) - a(u_h, phi_k)``. Each element's k x k
+pencil (:class:`~app.tensor.time_pencil.FirstPencil`, the penalty row scaled by eps, and
+:class:`~app.tensor.time_pencil.LaterPencil`) is diagonalized into k independent spatial solves,
+set up once per element length; an ill-conditioned eigenbasis (above ``max_condition``), the
+identity penalty or a damping matrix that is no combination of M and K is solved coupled.
+Loads enter at the space-time form's Gauss points in t, Dirichlet data at the element's time
+nodes; unknowns are DOF-major with the levels interleaved (:func:`app.algebra.decoupled.
+kron_matrix` builds every block operator).
 """
 
 import time
@@ -29,36 +24,44 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.algebra.decoupled import DecoupledSolve, eliminate_interleaved, kron_matrix
+from app.algebra.level_map import LevelMap
 from app.algebra.solver import LinearSolver
 from app.problems.semidiscrete import SemiDiscrete
-from app.tensor.time_pencil import ElementBlocks, LaterPencil, lagrange_table, time_quadrature
+from app.tensor.time_pencil import (
+    ElementBlocks,
+    FirstPencil,
+    LaterPencil,
+    lagrange_table,
+    time_quadrature,
+)
 
 __all__ = ["MAX_CONDITION", "TensorPWR"]
 
-MAX_CONDITION = 1e6  # above this eigenvector condition number a later element is coupled
+MAX_CONDITION = 1e6  # above this eigenvector condition number an element is coupled
+FIRST_RTOL = 1e-14  # an iterative first element's: its end slope's 1/h_first amplifies it
 
 
 @dataclass
 class _Element:
-    """The operators of one element kind (first or later) and length: the test ``rows``,
-    the load's Gauss points and weights, ``known`` (minus the rows applied to the known
-    levels: level 0, and every level's Dirichlet values where there are some), the new
-    reaction's parts ``react0`` from level 0 and ``react_new`` from the new levels (minus
-    ``weights``: (matrix, the cell form's last test level for the first element, its column
-    sums for a later one)), and the solve: ``coupled`` (one LinearSolver) or ``decoupled``."""
+    """The operators of one element kind (``first`` or later) and length: the test ``rows``,
+    the load's Gauss points and weights, ``known`` (minus the rows applied to level 0, and to
+    every level's Dirichlet values where there are some), the new reaction's parts
+    ``react0``, ``react_new`` (minus ``weights``: (matrix, the cell form's last test level,
+    first, or its column sums, later)), the solve: ``coupled`` or ``decoupled``."""
 
     blocks: ElementBlocks
     rows: list
     load: tuple
     path: str
-    known: PETSc.Mat = None
-    react0: PETSc.Mat = None
-    react_new: PETSc.Mat = None
+    known: PETSc.Mat | LevelMap = None
+    react0: PETSc.Mat | LevelMap = None
+    react_new: PETSc.Mat | LevelMap = None
     coupled: LinearSolver | None = None
     decoupled: DecoupledSolve | None = None
     pencil: LaterPencil | None = None
     end_slopes: np.ndarray = None
     weights: list = None
+    first: bool = False
 
 
 class TensorPWR:
@@ -111,7 +114,7 @@ class TensorPWR:
         self._slopes = None  # u_t at the end of the last element from its levels
         self._level_slopes = None  # phi_j'(s) at the nodes s = 1/k..1 (element_levels)
         self.t = self.h = 0.0
-        self.later_path, self.condition, self.shifts = None, None, None
+        self.later_path = self.first_path = self.first_solvers = self.condition = self.shifts = None
         self.initial_rate, self.pencil_h, self.seconds = None, None, []
 
     def _terms(self, blocks: ElementBlocks, first: bool) -> list:
@@ -149,21 +152,23 @@ class TensorPWR:
         # diagonal blocks for the solvers that do not pivot (app/spacetime/penalty.py: time_shift)
         rows = [k] + list(range(1, k)) if first else list(range(k))
         element = _Element(blocks, rows, blocks.load_weights(self.load_points),
-                           "penalized" if first else "coupled",
-                           end_slopes=blocks.slopes(end=True))
+                           "coupled", end_slopes=blocks.slopes(end=True), first=first)
         known = slice(None) if self.any_fixed else slice(0, 1)
-        element.known = kron_matrix([(A, -block[rows, known]) for A, block in terms], M)
-        self._reaction_operators(element, first)
-        pencil = None if first or (self.system.C is not None and not self.folded) \
-            else LaterPencil(blocks)
+        operator = LevelMap if first else kron_matrix  # used once: never assembled
+        element.known = operator([(A, -block[rows, known]) for A, block in terms], M)
+        self._reaction_operators(element, first, operator)
+        pencil = None if self.system.C is not None and not self.folded else \
+            LaterPencil(blocks) if not first else \
+            FirstPencil(blocks, self.eps) if self.penalty == "mass" else None
         if pencil is not None and pencil.condition <= self.max_condition:
             element.path, element.pencil = "diagonalized", pencil
-            element.decoupled = DecoupledSolve(pencil, M, self.system.K, self.fixed,
-                                               self.solver, self.rtol)
-        else:  # coupled (the penalized first element, or no pencil): a direct solve
+            element.decoupled = DecoupledSolve(  # the first: CG + Jacobi if it converges
+                pencil, M, self.system.K, self.fixed, self.solver,
+                min(self.rtol, FIRST_RTOL) if first else self.rtol, "jacobi" if first else None)
+        else:  # coupled (no pencil, or a bad one): a direct solve
             A = kron_matrix([(X, block[np.ix_(rows, range(1, k + 1))]) for X, block in terms],
                             M)
-            self._eliminate(A, k)
+            eliminate_interleaved(A, self.fixed, k)  # identity rows at the fixed DOFs
             direct = self.solver if self.solver != "amg" else \
                 ("mumps" if self.comm.size > 1 else "petsc")
             element.coupled = LinearSolver(A, direct, checked=first)
@@ -178,8 +183,7 @@ class TensorPWR:
         return element
 
     def _vectors(self, element: _Element) -> None:
-        """The work vectors of every element, and the maps between N and k N vectors: into
-        the first row's entries, out of the last level's."""
+        """The work vectors, and the maps between N and k N vectors (into row 0, out of level k)."""
         k, M = self.k, self.system.M
         self._rhs, self._new = element.known.createVecLeft(), element.known.createVecLeft()
         if self.any_fixed:  # levels 1..k are zero but at the fixed DOFs
@@ -188,18 +192,17 @@ class TensorPWR:
         self._into_row0 = kron_matrix([(None, np.eye(k, 1))], M)
         self._last_level = kron_matrix([(None, np.eye(1, k, k - 1))], M)
 
-    def _reaction_operators(self, element: _Element, first: bool) -> None:
-        """``react0`` and ``react_new`` of the reaction ``L(phi_k) - a(u_h, phi_k)``. After a
-        later element, whose rows 0..k-1 hold (the first completed by the earlier reaction),
-        it is the element's balance ``int f dt + reaction - a(u_h, 1)`` (sum_i phi_i = 1):
-        only the terms whose columns do not cancel (undamped, the M block's sum to zero)."""
+    def _reaction_operators(self, element: _Element, first: bool, operator) -> None:
+        """``react0``, ``react_new`` (by ``operator``) of the reaction ``L(phi_k) - a(u_h,
+        phi_k)``; after a later element (rows 0..k-1 hold) the balance ``int f dt + reaction
+        - a(u_h, 1)``: the terms whose columns do not cancel (undamped, M's sum to zero)."""
         k, M = self.k, self.system.M
         cell = self._terms(element.blocks, False)
         weights = [(A, block[k] if first else block.sum(axis=0), np.abs(block).max())
                    for A, block in cell]
         weights = [(A, w) for A, w, scale in weights if np.abs(w).max() > 1e-12 * scale]
-        element.react0 = kron_matrix([(A, -w[None, :1]) for A, w in weights], M)
-        element.react_new = kron_matrix([(A, -w[None, 1:]) for A, w in weights], M)
+        element.react0 = operator([(A, -w[None, :1]) for A, w in weights], M)
+        element.react_new = operator([(A, -w[None, 1:]) for A, w in weights], M)
         element.weights = weights
 
     def _release(self, element: _Element) -> None:
@@ -207,18 +210,15 @@ class TensorPWR:
         for cache in (self._cache, self._by_length):
             for key in [key for key, found in cache.items() if found is element]:
                 del cache[key]
-        element.coupled.destroy()
-        for matrix in (element.coupled.A, element.known, element.react0, element.react_new):
+        (element.coupled or element.decoupled).destroy()
+        for matrix in ([element.coupled.A] if element.coupled else []) + [
+                element.known, element.react0, element.react_new]:
             matrix.destroy()
-        element.coupled = None
-
-    def _eliminate(self, A: PETSc.Mat, size: int) -> None:
-        """Identity rows and columns of A at the fixed DOFs' ``size`` interleaved entries."""
-        eliminate_interleaved(A, self.fixed, size)
+        element.coupled = element.decoupled = None
 
     def start(self, t0: float) -> None:
         """The initial state: u0 (the Dirichlet data at t0 on fixed DOFs, as the space-time
-        path's boundary conditions give them there) and v0."""
+        path's conditions give them) and v0."""
         self.t = t0
         self._end.array[:] = self.system.u0
         if len(self.fixed_local):
@@ -226,9 +226,8 @@ class TensorPWR:
         self._slopes, self._stepped = None, False
 
     def resume(self, t: float, u: np.ndarray, reaction: np.ndarray) -> None:
-        """Continue at t from a state handed over (another mesh's): the displacement u and
-        the reaction of the element before (the next step is a later element); v is then
-        ``system.v0`` until that step."""
+        """Continue at t from a state handed over (another mesh's): u and the reaction of the
+        element before (the next step is a later one); v is ``system.v0`` until that step."""
         self.t = t
         self._end.array[:] = u
         self.reaction = reaction
@@ -282,6 +281,8 @@ class TensorPWR:
         self._finish(element, loads, first, t + h)
         if first:  # once a run: its k N factor goes before a later element's is made
             self.initial_rate = self.levels @ element.blocks.slopes(end=False)  # u_h'(t0)
+            self.first_path = element.path  # and what solved its systems (diagonalized)
+            self.first_solvers = element.decoupled and list(element.decoupled.kinds)
             self._release(element)
         self.seconds.append(time.perf_counter() - clock)
 
@@ -298,23 +299,22 @@ class TensorPWR:
 
     def _penalty_data(self) -> PETSc.Vec:
         """(1/eps) W v0 on the owned DOFs."""
+        M = self.system.M
         if self.v0_load is None and self.penalty == "mass":
-            self.v0_load = self.system.M.createVecLeft()
-            v0 = self.system.M.createVecRight()
+            self.v0_load, v0 = M.createVecLeft(), M.createVecRight()
             v0.array[:] = self.system.v0
-            self.system.M.mult(v0, self.v0_load)
-        data = self.system.M.createVecRight()
-        data.array[:] = np.asarray(self.system.v0 if self.v0_load is None
-                                   else self.v0_load.array_r) / self.eps
+            M.mult(v0, self.v0_load)
+        data, given = M.createVecRight(), self.v0_load
+        data.array[:] = np.asarray(self.system.v0 if given is None else given.array_r) / self.eps
         return data
 
     def _solve(self, element: _Element, checked: bool) -> None:
         """The new levels (zero at fixed DOFs) for the element's rows."""
         if element.coupled is not None:
-            element.coupled.checked = checked or element.path == "penalized"
+            element.coupled.checked = checked or element.first
             element.coupled.solve(self._rhs, self._new)
         else:
-            element.decoupled.solve(self._rhs, self._new, checked)
+            element.decoupled.solve(self._rhs, self._new, checked or element.first)
 
     def _finish(self, element: _Element, loads: np.ndarray, first: bool, t: float):
         """The element's reaction for the next element (the first one's replaces the

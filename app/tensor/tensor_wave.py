@@ -281,6 +281,7 @@ def tensor_report(values, comm, axis, stepper, system) -> dict:
     local = float(np.abs(rate - v0).max(initial=0.0)) if rate is not None else None
     report = {"dofs": positions * (axis.elements * values["degree"] + 1),
               **assembly_keys(values),
+              "first_element": stepper.first_path, "first_element_solvers": stepper.first_solvers,
               "later_elements": stepper.later_path,
               "time_pencil_condition": stepper.condition,
               "time_pencil_shifts": None if stepper.shifts is None else
