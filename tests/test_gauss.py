@@ -248,12 +248,13 @@ def test_stabilized_pwr_and_gauss_legendre_share_their_recurrence(degree, h):
         assert np.ptp(invariant) < 1e-12 * np.abs(invariant).max()  # measured <= 5.5e-14
 
 
-@pytest.mark.parametrize("shape", [(2, 2), (3, 1), (1, 3)])
+@pytest.mark.parametrize("shape", [(2, 2), (3, 1), (1, 3), (1, 1)])  # 1 x 1: by AXPY
 def test_kron_matrix_is_numpys_kron(shape):
     """The block operators of the tensor and Gauss steps: sum A (x) B over M, K and the
     identity (one sparsity pattern: laid out by formula), over M and a diagonal-only
     matrix, and over M and one with M's row lengths but other columns (two patterns:
-    merged by sorting), against numpy's kron of the dense matrices."""
+    merged by sorting), and the identity alone (laid out by formula), against numpy's kron
+    of the dense matrices."""
     import dolfinx.mesh
     from mpi4py import MPI
     from petsc4py import PETSc
@@ -284,7 +285,8 @@ def test_kron_matrix_is_numpys_kron(shape):
     dense_of[id(D)] = np.diag(M.getDiagonal().array)
     for terms, by_formula in (([(M, blocks[0]), (K, blocks[1]), (None, blocks[2])], True),
                               ([(M, blocks[0]), (D, blocks[1])], False),
-                              ([(M, blocks[0]), (E, blocks[1])], False)):
+                              ([(M, blocks[0]), (E, blocks[1])], False),
+                              ([(None, blocks[0]), (None, blocks[1])], False)):  # I (x) B
         assert (_kron_on_pattern(terms, M) is not None) == by_formula
         expected = sum(np.kron(np.eye(n) if A is None else dense_of[id(A)], B)
                        for A, B in terms)

@@ -184,9 +184,13 @@ def test_two_ranks_in_time_or_in_space_give_the_sequential_files(time_ranks, mes
                  sequential.v_final), (probes[:, 1], final[:, 2], final[:, 3]))
     energy = np.loadtxt(files["energy"], delimiter=",", skiprows=1)
     assert_same([sequential.monitored["energy"]], [energy[:, 1:3]])
-    for key in ("max_error_final", "l2_error", "v0_error"):
+    for key in ("max_error_final", "l2_error"):
         if key in sequential.report:
             assert report[key] == pytest.approx(sequential.report[key], rel=1e-9, abs=1e-13)
+    # |u_h'(t0) - v0| is round-off (3e-13 .. 6e-13 measured): the first element's CG to 1e-14
+    # sums in another order on 2 ranks, its end slope divided by h_first; to v's tolerance
+    assert report["v0_error"] == pytest.approx(sequential.report["v0_error"],
+                                               abs=RTOL * np.abs(sequential.v_final).max())
 
 
 def test_the_integrator_runs_windows_as_it_steps():
