@@ -17,7 +17,7 @@ OTHER := $(if $(filter trixie,$(CODENAME)),bookworm,trixie)
         test-simd test-jitter \
         bench-adaptive \
         figures mutate clean docs
-.PHONY: bench-tensor bench-scaling bench-time-parallel
+.PHONY: bench-tensor bench-scaling bench-time-parallel bench-first-element
 
 help:
 	@echo "make run            set up, then run the default scene (outputs in $(OUT)/)"
@@ -32,6 +32,7 @@ help:
 	@echo "make bench-tensor   work-precision and goals of the tensor path (docs/benchmarks-tensor.md)"
 	@echo "make bench-scaling  the largest problems within SCALING_GB (6) and SCALING_MINUTES (3)"
 	@echo "make bench-time-parallel  ParaDiag windows: iterations, costs, 1-2 ranks, cost model"
+	@echo "make bench-first-element  the first element diagonalized against coupled, 1D-3D"
 	@echo "make figures        the paper's figures into docs/figures/"
 	@echo "make mutate         break the code on purpose, one mutation at a time (docs/mutations.md)"
 	@echo "make setup          install the Debian packages (quiet when they are there)"
@@ -111,6 +112,9 @@ bench-tensor: setup
 # issue 27: ParaDiag windows and ranks in time (bench/time_parallel.py, docs/time-parallel.md)
 bench-time-parallel: setup
 	PWR_BENCH_QUICK=0 $(PYTHON) -m bench time_parallel
+
+bench-first-element: setup
+	PWR_BENCH_QUICK=0 $(PYTHON) -m bench first_element
 
 bench-scaling: setup
 	$(PYTHON) -m bench.scaling --memory-gb $(SCALING_GB) --minutes $(SCALING_MINUTES)
