@@ -78,3 +78,40 @@ def test_a_system_jacobi_does_not_solve_goes_to_the_runs_solver(solver, monkeypa
     assert quick.report["first_element_solvers"] == ["jacobi", "jacobi"]
     assert fallen.report["first_element_solvers"] == [solver, solver]
     assert_same_state(quick, fallen, STATE_RTOL["2d-q2-dirichlet-source"])
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (3, 1), (1, 3), (2, 3)])
+def test_the_level_map_and_the_shell_apply_kron_matrix(shape):
+    """LevelMap (both of its branches: q <= p and q > p, the identity too) and the shell
+    matrix (square blocks, with identity rows and columns at fixed DOFs) against the
+    assembled kron_matrix and eliminate_interleaved, on random vectors: to round-off, and
+    the shell's diagonal exactly (a reused work vector once gave every column the last)."""
+    import dolfinx.mesh
+    from mpi4py import MPI
+
+    from app.algebra.decoupled import eliminate_interleaved, kron_matrix
+    from app.algebra.level_map import LevelMap, shell_matrix
+    from tests.conftest import mass_and_stiffness
+
+    mesh = dolfinx.mesh.create_unit_square(MPI.COMM_WORLD, 3, 2)
+    M, K = mass_and_stiffness(mesh, "triangle", 2)
+    rng = np.random.default_rng(sum(shape))
+    terms = [(M, rng.standard_normal(shape)), (K, rng.standard_normal(shape)),
+             (None, rng.standard_normal(shape))]
+    maps = [(kron_matrix(terms, M), LevelMap(terms, M))]
+    if shape[0] == shape[1]:
+        first = M.getOwnershipRange()[0]
+        fixed = np.array([first, first + 3], dtype=np.int32)
+        assembled = kron_matrix(terms, M)
+        eliminate_interleaved(assembled, fixed, shape[0])
+        shell = shell_matrix(terms, M, fixed)
+        maps.append((assembled, shell))
+        diagonal = shell.createVecLeft()
+        shell.getDiagonal(diagonal)
+        assert np.array_equal(diagonal.array_r, assembled.getDiagonal().array_r)
+    for assembled, applied in maps:
+        x, y, z = assembled.createVecRight(), assembled.createVecLeft(), assembled.createVecLeft()
+        x.array[:] = rng.standard_normal(len(x.array))
+        assembled.mult(x, y)
+        applied.mult(x, z)
+        assert np.abs(z.array_r - y.array_r).max() <= 1e-13 * np.abs(y.array_r).max()

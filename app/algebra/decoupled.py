@@ -12,6 +12,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from app.algebra.amg import PRESB
+from app.algebra.level_map import shell_matrix
 from app.algebra.solver import LinearSolver
 from app.common.errors import SolveError
 
@@ -171,8 +172,9 @@ class DecoupledSolve:
         self.groups, self.kinds = [], []
         for group in pencil.blocks:
             size, block = len(group), pencil.block(group)
-            A = kron_matrix([(M, np.eye(size)), (K, block)], M)
-            eliminate_interleaved(A, fixed, size)
+            # a pair's block system tried by GMRES + Jacobi is only applied: not laid out
+            A = shell_matrix([(M, np.eye(2)), (K, block)], M, fixed) if first_try and \
+                size == 2 else self._assembled(block)
             linear = self._linear(first_try or solver, A, block)
             # z = ((P T)^-1 (x) I) rhs and U = (T (x) I) Y, for this group's columns
             to_group = kron_matrix([(None, pencil.S[list(group)])], M)
@@ -180,6 +182,12 @@ class DecoupledSolve:
             self.groups.append([linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
                                 to_group, from_group, block])
             self.kinds.append(first_try or solver)
+
+    def _assembled(self, block) -> PETSc.Mat:
+        """``I (x) M + block (x) K`` with identity rows and columns at the fixed DOFs."""
+        A = kron_matrix([(self.M, np.eye(len(block))), (self.K, block)], self.M)
+        eliminate_interleaved(A, self.fixed, len(block))
+        return A
 
     def _linear(self, name, A, block) -> LinearSolver:
         presb = PRESB(self.M, self.K, block, self.fixed) if name == "amg" and len(block) == 2 \
@@ -202,7 +210,11 @@ class DecoupledSolve:
                 if self.kinds[i] == self.solver:
                     raise
                 group[0].destroy()  # not close enough to M: the run's own solver
-                group[0] = self._linear(self.solver, group[0].A, group[6])
+                A = group[0].A
+                if A.getType() == "python":  # only applied so far: laid out now
+                    A.destroy()
+                    A = self._assembled(group[6])
+                group[0] = self._linear(self.solver, A, group[6])
                 group[1], self.kinds[i] = group[0].bare(), self.solver
                 _solve(*group[:2], b, x, checked)
             if i == 0:

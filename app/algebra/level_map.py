@@ -12,7 +12,7 @@ numpy on the (n, q) array of levels. Laying out the same operators as PETSc matr
 import numpy as np
 from petsc4py import PETSc
 
-__all__ = ["LevelMap"]
+__all__ = ["LevelMap", "shell_matrix"]
 
 
 class LevelMap:
@@ -28,10 +28,10 @@ class LevelMap:
         self._x, self._y = layout.createVecRight(), layout.createVecLeft()
 
     def _spatial(self, A, column) -> np.ndarray:
-        """A times one column of owned values."""
+        """A times one column of owned values (a copy: the work vector is reused)."""
         self._x.array[:] = column
         A.mult(self._x, self._y)
-        return self._y.array_r
+        return self._y.array_r.copy()
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """The operator on the owned interleaved values (n q,): (n, p) owned values."""
@@ -67,3 +67,46 @@ class LevelMap:
 
     def destroy(self) -> None:
         self._x.destroy(), self._y.destroy()
+
+
+class _Shell:
+    """The PETSc Python context of :func:`shell_matrix`."""
+
+    def __init__(self, level_map: LevelMap, fixed_rows: np.ndarray, diagonal: np.ndarray):
+        self.map, self.fixed, self.diagonal = level_map, fixed_rows, diagonal
+
+    def mult(self, mat, x, y):
+        values = x.array_r.copy()
+        values[self.fixed] = 0.0
+        out = self.map.apply(values).ravel()
+        out[self.fixed] = x.array_r[self.fixed]
+        y.array[:] = out
+
+    def getDiagonal(self, mat, d):  # noqa: N802 (PETSc's)
+        d.array[:] = self.diagonal
+
+
+def shell_matrix(terms, layout: PETSc.Mat, fixed) -> PETSc.Mat:
+    """``sum A (x) block`` (square blocks) as a PETSc matrix that is only applied, with the
+    identity rows and columns of ``eliminate_interleaved`` at the ``fixed`` (global) DOFs:
+    what a Krylov solve with Jacobi's scaling needs (its product and its diagonal), without
+    the layout of its entries."""
+    level_map = LevelMap(terms, layout)
+    size, first = level_map.p, layout.getOwnershipRange()[0]
+    diagonal = np.zeros((level_map.n, size))
+    for A, block in level_map.terms:
+        found = A.getDiagonal() if A is not None else None
+        diagonal += (np.ones(level_map.n) if A is None else found.array_r)[:, None] \
+            * np.diag(block)[None, :]
+        if found is not None:
+            found.destroy()
+    rows = ((np.asarray(fixed, dtype=np.int64) - first)[:, None] * size
+            + np.arange(size)).ravel()
+    diagonal = diagonal.ravel()
+    diagonal[rows] = 1.0
+    local, total = layout.getSizes()[0]
+    shape = (local * size, total * size)
+    matrix = PETSc.Mat().createPython((shape, shape), context=_Shell(level_map, rows, diagonal),
+                                      comm=layout.getComm())
+    matrix.setUp()
+    return matrix

@@ -86,7 +86,7 @@ class LinearSolver:
         if solver in ("amg", "jacobi"):  # answers checked on the relative residual
             self.iterative, self.tolerance = True, rtol
             self.ksp, self.setup_s = krylov(A, rtol, presb) if solver == "amg" else \
-                jacobi_ksp(A, rtol, symmetric=A.isSymmetric(0.0))
+                jacobi_ksp(A, rtol, symmetric=A.getType() != "python" and A.isSymmetric(0.0))
             return
         self._row_abs = _row_abs_sums(A)
         settings = {**direct.options, **(options or {})}
