@@ -115,3 +115,20 @@ def test_the_level_map_and_the_shell_apply_kron_matrix(shape):
         assembled.mult(x, y)
         applied.mult(x, z)
         assert np.abs(z.array_r - y.array_r).max() <= 1e-13 * np.abs(y.array_r).max()
+
+
+def test_a_run_without_loads_makes_no_one_cell_space_time_mesh(monkeypatch):
+    """The loads' quadrature degrees come from the space-time forms on a one-cell mesh
+    (6-12 ms a run once DOLFINx is warm); without a source and v0 neither form exists, and
+    no mesh is made: the same run, with a source, still asks for it."""
+    import app.tensor.tensor_wave
+
+    made = []
+    original = app.tensor.tensor_wave.create_spacetime_mesh
+    monkeypatch.setattr(app.tensor.tensor_wave, "create_spacetime_mesh",
+                        lambda *a, **k: made.append(1) or original(*a, **k))
+    args = ["--length", 1, "--nx", 8, "--t-end", 1, "--u0", "sin(pi*x)", "--degree", 2]
+    run(args, elements=30, assembly="tensor")
+    assert made == []
+    run(args + ["--force", "x*t"], elements=30, assembly="tensor")
+    assert made == [1]

@@ -35,7 +35,8 @@ def spacetime_load_degrees(values) -> dict:
     forms/wave.py on a one-cell space-time mesh, through the analysis FFCx runs. None
     where the run has no space-time mesh (the box, a mesh file other than quadrilaterals):
     the spatial loads then take their integrands' own estimates, and the source k + 2 Gauss
-    points in t (exact for a source of degree k + 3 in t)."""
+    points in t (exact for a source of degree k + 3 in t). Without a source and v0, no form:
+    {} at once."""
     # deferred: loads DOLFINx, UFL, MPI
     import ufl
     from mpi4py import MPI
@@ -46,6 +47,8 @@ def spacetime_load_degrees(values) -> dict:
 
     if not has_spacetime_mesh(values):
         return None
+    if values["force"].is_zero() and values["v0"].is_zero():
+        return {}  # neither form exists: no mesh, space or analysis (6-12 ms a run)
     extent = (1.0, 1.0) if values.get("mesh") is not None else spatial_extent(values)[0]
     mesh, tags = create_spacetime_mesh(MPI.COMM_SELF, extent, [1] * len(extent), [0.0, 1.0])
     cell = "quadrilateral" if len(extent) == 1 else "hexahedron"
