@@ -165,6 +165,46 @@ def test_the_default_switches_to_amg_at_the_documented_size():
     assert choose_solver("petsc", 1, stepping=True, size=10 * AMG_FROM) == "petsc"
 
 
+def test_the_default_is_mumps_in_3d_from_the_documented_size():
+    """On one rank a 3D run's spatial systems go to MUMPS from MUMPS_3D_FROM DOFs, as
+    --help and docs/solvers.md say; 1D and 2D keep PETSc's LU at any size below AMG's."""
+    from app.algebra.solver import AMG_FROM, MUMPS_3D_FROM, choose_solver
+    from app.cli.wave_options import OPTIONS
+    from tests.conftest import REPO
+
+    text = next(option.help for option in OPTIONS if option.key == "solver")
+    assert f"in 3D from {MUMPS_3D_FROM} spatial DOFs" in text
+    assert f"in 3D from {MUMPS_3D_FROM} spatial DOFs" in (REPO / "docs" / "solvers.md").read_text()
+    for dimension, below, at in ((1, "petsc", "petsc"), (2, "petsc", "petsc"),
+                                 (3, "petsc", "mumps")):
+        assert choose_solver(None, 1, True, MUMPS_3D_FROM - 1, dimension) == below
+        assert choose_solver(None, 1, True, MUMPS_3D_FROM, dimension) == at
+        assert choose_solver(None, 1, True, AMG_FROM, dimension) == "amg"
+        assert choose_solver(None, 2, True, MUMPS_3D_FROM - 1, dimension) == "mumps"
+
+
+def test_a_3d_run_takes_mumps_and_a_small_one_petsc(monkeypatch):
+    """The rule reaches the runs: the 3D box of 4 x 4 x 4 Q2 cells (729 DOFs) is solved with
+    PETSc's LU, 6 x 6 x 6 (2197) with MUMPS, on the tensor path and by Gauss-Legendre."""
+    used = []
+    original = LinearSolver.__init__
+
+    def recording(self, A, solver="mumps", *args, **kwargs):
+        used.append(solver)
+        original(self, A, solver, *args, **kwargs)
+
+    monkeypatch.setattr(LinearSolver, "__init__", recording)
+    for n, package in ((4, "petsc"), (6, "mumps")):
+        for method in (["--assembly", "tensor", "--stabilization", "projection"],
+                       ["--method", "gauss", "--stages", "2"]):
+            used.clear()
+            execute([str(a) for a in ["--length", 1, "--height", 1, "--depth", 1, "--nx", n,
+                                      "--ny", n, "--nz", n, "--degree", 2, "--t-end", 0.2,
+                                      "--elements", 4, "--u0", "sin(pi*x)", *method,
+                                      "--quiet"]])
+            assert set(used) - {"jacobi"} == {package}, (n, method, used)
+
+
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_amg_run(tmp_path):
     argv = [*map(str, TWO_D), "--degree", "3", "--assembly", "tensor", "--eps", "1e-12",

@@ -39,18 +39,23 @@ _ARGUMENT_ERRORS = range(60, 70)  # PETSc's PETSC_ERR_ARG_*: a bad argument, not
 
 
 AMG_FROM = 250_000  # spatial DOFs from which time stepping takes CG + AMG (docs/solvers.md)
+MUMPS_3D_FROM = 2_000  # 3D spatial DOFs from which MUMPS's factor beats PETSc's on one rank
 
 
 def choose_solver(name: str | None, ranks: int, stepping: bool = False,
-                  size: int = 0) -> str:
+                  size: int = 0, dimension: int = 1) -> str:
     """The solver a run uses: the one asked for, else MUMPS, or for the many small solves of
     time stepping on one rank PETSc's own LU (~3-7 us a solve against ~100 us for MUMPS),
-    and for time stepping on ``size`` >= :data:`AMG_FROM` spatial DOFs CG + AMG."""
+    but MUMPS in 3D from :data:`MUMPS_3D_FROM` spatial DOFs (PETSc's factors fill 4-10 times
+    slower there: docs/solvers.md), and for time stepping on ``size`` >= :data:`AMG_FROM`
+    spatial DOFs CG + AMG."""
     if name is not None:
         return name
     if stepping and size >= AMG_FROM:
         return "amg"
-    return "petsc" if stepping and ranks == 1 else "mumps"
+    if stepping and ranks == 1:
+        return "mumps" if dimension == 3 and size >= MUMPS_3D_FROM else "petsc"
+    return "mumps"
 
 
 class LinearSolver:

@@ -253,7 +253,8 @@ def run_gauss_wave(values, axis, comm) -> WaveResult:
     def make_stepper(system):
         stepper = GaussLegendre(system, stages,
                                 choose_solver(values["solver"], comm.size, stepping=True,
-                                              size=system.M.getSize()[0]),
+                                              size=system.M.getSize()[0],
+                                              dimension=system.V.mesh.topology.dim),
                                 damping=values["damping"] or None, rtol=values["solver_rtol"])
         made.append(stepper)
         stepper.start(t_nodes[0], system.u0, system.v0)

@@ -182,7 +182,8 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
         stepper = Newmark(system.M, system.K, system.C, values["newmark_beta"],
                           values["newmark_gamma"],
                           solver=choose_solver(values["solver"], comm.size, stepping=True,
-                                               size=system.M.getSize()[0]),
+                                               size=system.M.getSize()[0],
+                                               dimension=system.V.mesh.topology.dim),
                           fixed=system.fixed, rtol=values["solver_rtol"])
         made.append(stepper)
         stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))

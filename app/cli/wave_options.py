@@ -131,8 +131,8 @@ OPTIONS = [
                                "(CG + AMG; PRESB for complex shifts; --method newmark or "
                                "gauss, --assembly tensor). Default: mumps for the "
                                "space-time path; for newmark, gauss and tensor petsc on one "
-                               "rank (mumps on several), amg from 250000 spatial DOFs "
-                               "(docs/solvers.md)",
+                               "rank (mumps on several, and in 3D from 2000 spatial DOFs), "
+                               "amg from 250000 spatial DOFs (docs/solvers.md)",
            choices=("mumps", "superlu_dist", "petsc", "amg")),
     Option("solver_rtol", "float", "relative residual an amg answer must reach (below 1)",
            1e-10, minimum=0.0, maximum=1.0),

@@ -150,7 +150,7 @@ def tensor_stepper(values, comm, system, degrees):
         system, values["degree"], values["eps"], values["stabilization"] == "projection",
         damping=values["damping"] or None,
         solver=choose_solver(values["solver"], comm.size, stepping=True,
-                             size=system.M.getSize()[0]),
+                             size=system.M.getSize()[0], dimension=system.V.mesh.topology.dim),
         rtol=values["solver_rtol"],
         v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
         load_points=degrees["points"],
