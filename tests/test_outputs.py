@@ -121,3 +121,23 @@ def test_an_unfinished_jit_cache_entry_is_compiled_around(monkeypatch, capsys):
     monkeypatch.setattr(app.common.jit.fem, "form", poisoned)
     assert oscillator.main(["--scene", "ex1"]) == 0
     assert "unfinished entry" in capsys.readouterr().err
+
+
+def test_the_json_timings_start_with_the_checks_and_lie_within_the_run(tmp_path):
+    """The phases of the JSON are disjoint parts of the run: they start with ``checks``
+    (the options, guards and deferred imports before the first mesh, untimed before), and
+    their sum is at most the wall time around the run (no phase counted twice)."""
+    import json
+    import time
+
+    from app.inputs.options import run_cli
+    from app.wave import PROG, main
+
+    out = tmp_path / "r.json"
+    start = time.perf_counter()
+    assert run_cli(PROG, main, ["--elements", "8", "--t-end", "2", "--quiet", "--json",
+                                str(out)]) == 0
+    wall = time.perf_counter() - start
+    timings = json.loads(out.read_text())["timings_s"]
+    assert list(timings)[0] == "checks" and timings["checks"] > 0.0
+    assert sum(timings.values()) <= wall

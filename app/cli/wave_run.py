@@ -18,6 +18,7 @@ time-stepping baseline (app/baselines/newmark.py, app/baselines/gauss.py), then 
 
 import difflib
 import sys
+import time
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -60,6 +61,7 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
+    started = time.perf_counter()
     variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
@@ -99,7 +101,11 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
         raise InputError("vtx", f"DOLFINx {DOLFINX_VERSION} has no VTXWriter (ADIOS2 output "
                                 "needs 0.7 or newer, as on Debian 13): use --xdmf")
 
-    return values, _run_in_groups(values, axis, stability, comm, variant)
+    checks = time.perf_counter() - started  # the options, guards and imports above
+    result = _run_in_groups(values, axis, stability, comm, variant)
+    if not isinstance(result, WorkerResult):
+        result.timings.before("checks", checks)
+    return values, result
 
 
 def _run_in_groups(values, axis, stability, world, variant):

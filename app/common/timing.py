@@ -45,6 +45,12 @@ class Phases:
             if self.echo and first:
                 print(f"  {name:<12}{elapsed:8.3f} s", file=self.stream, flush=True)
 
+    def before(self, name, seconds):
+        """A phase that ended before these timings began (a run's checks of its options,
+        guards and deferred imports): first in the report, counted once."""
+        self.seconds = {name: seconds, **self.seconds}
+        self.counts = {name: 1, **self.counts}
+
     def say(self, text):
         """Print a progress line on rank 0 unless quiet."""
         if self.echo:
