@@ -103,7 +103,7 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
 
     checks = time.perf_counter() - started  # the options, guards and imports above
     result = _run_in_groups(values, axis, stability, comm, variant)
-    if not isinstance(result, WorkerResult):
+    if isinstance(result, WaveResult):  # a worker group's has no timings
         result.timings.before("checks", checks)
     return values, result
 
