@@ -37,7 +37,7 @@ def one_run(args, coupled: bool):
     from app.tensor.time_pencil import FirstPencil
     from app.wave import execute
 
-    app.tensor.tensor.FirstPencil = (lambda blocks, eps: SimpleNamespace(
+    app.tensor.tensor.FirstPencil = (lambda of_m, of_k, eps: SimpleNamespace(
         condition=np.inf)) if coupled else FirstPencil
     try:
         result = execute([str(a) for a in args] + ["--quiet", "--assembly", "tensor"])[1]

@@ -24,10 +24,11 @@ def test_the_scaled_pencil_solves_the_penalized_element(k, stabilized, eps):
     1e-12; its condition is the table's; one shift is O(eps h^2): a mass solve."""
     h, m, kappa = 0.37, 1.3, 40.0
     blocks = ElementBlocks(k, h, stabilized)
-    pencil = FirstPencil(blocks, eps)
+    of_m = blocks.of_m.copy()  # level k's row with a_final and the penalty, as the stepper's
+    of_m[k] += blocks.slopes(end=True) + blocks.slopes(end=False) / eps
+    pencil = FirstPencil(of_m, blocks.of_k, eps)
     rows = [k] + list(range(1, k))
-    P, Q = blocks.of_m[rows, 1:].copy(), blocks.of_k[rows, 1:].copy()
-    P[0] += blocks.slopes(end=True)[1:] + blocks.slopes(end=False)[1:] / eps
+    P, Q = of_m[rows, 1:], blocks.of_k[rows, 1:]
     rhs = np.random.default_rng(k).standard_normal(k)
     rhs[0] /= eps  # the penalty's data, (1/eps) W v0, as the run's right-hand side has it
     expected = np.linalg.solve(P * m + Q * kappa, rhs)
@@ -43,7 +44,7 @@ def coupled_first(monkeypatch):
     from types import SimpleNamespace
 
     monkeypatch.setattr(app.tensor.tensor, "FirstPencil",
-                        lambda blocks, eps: SimpleNamespace(condition=np.inf))
+                        lambda of_m, of_k, eps: SimpleNamespace(condition=np.inf))
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -32,6 +32,7 @@ __all__ = ["INNER_RTOL", "JACOBI_ITERATIONS", "PRESB", "amg_ksp", "jacobi_ksp", 
 INNER_RTOL = 1e-6  # PRESB's inner CG solves (FGMRES takes inexact ones)
 MAX_ITERATIONS = 1000
 JACOBI_ITERATIONS = 300  # beyond them a system is no longer close to M: it is factored
+JACOBI_RESTART = 60  # GMRES's Krylov vectors at most (a 2N vector each; 35 iterations used)
 
 
 def _krylov_settings(ksp, kind, rtol, max_it=MAX_ITERATIONS):
@@ -132,7 +133,7 @@ def jacobi_ksp(A: PETSc.Mat, rtol: float, symmetric: bool) -> tuple:
     ksp.setOperators(A)
     _krylov_settings(ksp, "cg" if symmetric else "gmres", rtol, JACOBI_ITERATIONS)
     if not symmetric:
-        ksp.setGMRESRestart(JACOBI_ITERATIONS)
+        ksp.setGMRESRestart(JACOBI_RESTART)
     ksp.getPC().setType("jacobi")
     ksp.setUp()
     return ksp, time.perf_counter() - start

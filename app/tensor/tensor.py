@@ -159,7 +159,7 @@ class TensorPWR:
         self._reaction_operators(element, first, operator)
         pencil = None if self.system.C is not None and not self.folded else \
             LaterPencil(blocks) if not first else \
-            FirstPencil(blocks, self.eps) if self.penalty == "mass" else None
+            FirstPencil(terms[0][1], terms[1][1], self.eps) if self.penalty == "mass" else None
         if pencil is not None and pencil.condition <= self.max_condition:
             element.path, element.pencil = "diagonalized", pencil
             element.decoupled = DecoupledSolve(  # the first: CG + Jacobi if it converges

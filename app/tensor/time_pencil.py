@@ -117,19 +117,20 @@ class LaterPencil(Pencil):
 
 
 class FirstPencil(Pencil):
-    """The pencil of the penalized first element (app/tensor/tensor.py): the rows of test
-    levels k, 1, .., k-1, the first with ``a_final`` and the penalty ``(1/eps) M u_t(t0)``.
-    That row is scaled by eps, which leaves the solution as it is and the pencil well
-    conditioned: eigenvector condition 1, 5.4, 13.6 (plain, k = 1-3), 1, 4.0, 8.9
-    (stabilized), for any eps below 1e-8. Its shifts are one of O(eps h^2) (a mass solve)
-    and k - 1 others: 0.15 h^2 (plain k = 2), 1/6 h^2 (stabilized k = 2), a pair for k = 3.
-    ``S`` takes the unscaled right-hand side."""
+    """The pencil of the penalized first element from its M and K time blocks ``of_m``,
+    ``of_k`` as app/tensor/tensor.py makes them (test level k carrying ``a_final`` and the
+    penalty ``(1/eps) M u_t(t0)``): the rows of levels k, 1, .., k-1. The penalty's row is
+    scaled by eps, which leaves the solution as it is and the pencil well conditioned:
+    eigenvector condition 1, 5.4, 13.6 (plain, k = 1-3), 1, 4.0, 8.9 (stabilized), for any
+    eps below 1e-8. Its shifts are one of O(eps h^2) (a mass solve) and k - 1 others: 0.15
+    h^2 (plain k = 2), 1/6 h^2 (stabilized k = 2), a pair for k = 3. ``S`` takes the
+    unscaled right-hand side."""
 
-    def __init__(self, blocks: ElementBlocks, eps: float):
-        k = blocks.degree
+    def __init__(self, of_m: np.ndarray, of_k: np.ndarray, eps: float):
+        k = len(of_m) - 1
         rows = [k] + list(range(1, k))
-        P, Q = blocks.of_m[rows, 1:].copy(), blocks.of_k[rows, 1:].copy()
-        P[0] = eps * (P[0] + blocks.slopes(end=True)[1:]) + blocks.slopes(end=False)[1:]
+        P, Q = of_m[rows, 1:].copy(), of_k[rows, 1:].copy()
+        P[0] *= eps
         Q[0] *= eps
         super().__init__(P, Q)
         self.S = self.S.copy()
