@@ -41,10 +41,11 @@ def mpirun_prefix(ranks):
 
 def our_lines(stderr):
     """The lines of our programs (``/usr/bin/python3 -m app...``) in a run's stderr, each
-    stripped: Open MPI 5's forwarding may set a rank's line after its abort banner with a
-    space in front (seen on Debian 13 under load)."""
-    return [line.strip() for line in stderr.splitlines()
-            if line.strip().startswith("/usr/bin/python3 -m app")]
+    stripped of blanks and NUL bytes: Open MPI 5's forwarding may set a rank's line after its
+    abort banner with a NUL in front (seen on Debian 13 under load; shown as a space)."""
+    junk = " \t\r\n\0"
+    return [line.strip(junk) for line in stderr.splitlines()
+            if line.strip(junk).startswith("/usr/bin/python3 -m app")]
 
 
 def mpirun_forwards_output_after_a_signal():
