@@ -24,6 +24,9 @@ CHILD_PYTHONPATH = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTH
 # LIBM_ULP: glibc's sin, exp, log, pow (math.*, Python's **, FFCx's compiled kernels) are
 # within 1 ulp. So numpy and libm agree to NUMPY_ULP + LIBM_ULP = 5 ulp per call.
 EPS = float(np.finfo(float).eps)
+# --adapt as the paper grades its slabs: a mesh of its own every slab, fine where the wave is
+# and where it travels in that slab (no margin beyond)
+ADAPT_EVERY_SLAB = ["--adapt-every", 1, "--adapt-margin", 0]
 NUMPY_ULP = 4
 LIBM_ULP = 1
 

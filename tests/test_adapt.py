@@ -10,7 +10,7 @@ the meshes are refined together, and the serial run under mpirun -n 2.
 import numpy as np
 import pytest
 
-from tests.conftest import serial_and_two_ranks
+from tests.conftest import ADAPT_EVERY_SLAB, serial_and_two_ranks
 
 # a pulse in the middle of a domain twice as long as it travels: coarse blocks at the ends
 LONG = ["--length", 40, "--u0", "exp(-(x - 20)**2/2)", "--exact", "reflections",
@@ -154,7 +154,7 @@ def _cellwise(x, f, degree, at):
 
 def test_every_block_marked_is_the_uniform_slab_run():
     args = ["--degree", 2, "--nx", 80, "--elements", 60]
-    adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
+    adaptive = run(*args, "--adapt", *ADAPT_EVERY_SLAB, "--adapt-threshold", 0)
     uniform = run(*args, "--assembly", "tensor")
     scale = np.abs(uniform.u_final).max()
     # node positions <= 8 by two constructions of one mesh: a few roundings (ulp 1.8e-15)
@@ -170,12 +170,14 @@ def test_every_block_marked_is_the_uniform_slab_run():
 
 def test_first_mesh_by_hand():
     """u0 = exp(-(x - 20)^2/2) reaches 1e-4 for |x - 20| <= 4.29: the fine vertices 15.75 ..
-    24.25 (h = 0.25) lie in the blocks [14, 16] .. [24, 26] (8 cells of 0.25 each); a mesh
-    serving 3 slabs of 1 widens that span by a x 3 = 3 to (11, 29), which the blocks
-    [10, 12] .. [28, 30] cover: 10 fine blocks of 8 cells and 10 coarse cells, 90 cells."""
+    24.25 (h = 0.25) lie in the blocks [14, 16] .. [24, 26] (8 cells of 0.25 each); a margin
+    of one coarse cell (2) and what the wave travels in a slab of 1 (a x 1) widen that span
+    by 3 to (11, 29), which the blocks [10, 12] .. [28, 30] cover: 10 fine blocks of 8 cells
+    and 10 coarse cells, 90 cells. The mesh serves --adapt-every 3 slabs at most."""
     report = run("--degree", 2, "--nx", 160, "--elements", 120, "--adapt",
-                 "--adapt-threshold", 1e-4, "--adapt-every", 3).report
+                 "--adapt-threshold", 1e-4, "--adapt-margin", 1, "--adapt-every", 3).report
     assert report["dofs_per_slab"][:3] == [2 * (10 * 8 + 10) + 1] * 3
+    assert report["remesh_times"][0] == pytest.approx(3.0, abs=0.05)  # the 4th slab's start
 
 
 def test_refined_together_the_rates_of_the_method():
@@ -184,6 +186,7 @@ def test_refined_together_the_rates_of_the_method():
     found = []
     for nx in (160, 320):
         report = run("--degree", 2, "--nx", nx, "--elements", 3 * nx // 4, "--adapt",
+                     *ADAPT_EVERY_SLAB,
                      "--adapt-threshold", 1e-4).report
         assert max(report["dofs_per_slab"]) < 0.7 * (2 * nx + 1)
         found.append((report["max_error_final_vertices"], report["l2_error"]))
@@ -209,7 +212,7 @@ def test_fig9_graded_slabs_against_the_uniform_ones():
 
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_run(tmp_path):
-    argv = [*LONG, "--degree", 2, "--nx", 120, "--elements", 90, "--adapt",
+    argv = [*LONG, "--degree", 2, "--nx", 120, "--elements", 90, "--adapt", *ADAPT_EVERY_SLAB,
             "--adapt-threshold", 1e-3, "--adapt-every", 2]
     serial, rows, report = serial_and_two_ranks(argv, tmp_path)
     scale = np.abs(serial.u_final).max()
@@ -234,6 +237,7 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
     from tests.conftest import png_pixels
 
     main([*map(str, LONG), "--degree", 2, "--nx", 80, "--elements", 60, "--adapt",
+          *ADAPT_EVERY_SLAB,
           "--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
           "--plot", tmp_path / "u.png"])
     def exact(x, t):  # d'Alembert: by t = 6 the pulse is far from the ends
@@ -269,7 +273,8 @@ def test_series_has_a_mesh_per_graded_slab(tmp_path):
 # onto a coarser mesh are not exact, and the two engines must lose the same.
 MOVING = ["--length", 40, "--u0", "exp(-(x - 12)**2/2)", "--v0", "(x - 12)*exp(-(x - 12)**2/2)",
           "--t-end", 12, "--slabs", 6, "--quiet", "--eps", 1e-12, "--degree", 2, "--nx", 80,
-          "--elements", 80, "--adapt", "--adapt-coarse", 4, "--adapt-threshold", 1e-2]
+          "--elements", 80, "--adapt", *ADAPT_EVERY_SLAB,
+"--adapt-coarse", 4, "--adapt-threshold", 1e-2]
 
 
 def moving(*args):
@@ -282,7 +287,7 @@ def test_spacetime_every_block_marked_is_the_uniform_spacetime_slab_run():
     """Every block fine: one mesh, the uniform one, and the space-time slab run's numbers
     (u, v at T to 1e-12), its DOFs, its L2 error; every hand-off the slabs' own (0.0)."""
     args = ["--degree", 2, "--nx", 80, "--elements", 60, "--assembly", "spacetime"]
-    adaptive = run(*args, "--adapt", "--adapt-threshold", 0)
+    adaptive = run(*args, "--adapt", *ADAPT_EVERY_SLAB, "--adapt-threshold", 0)
     uniform = run(*args)
     scale = np.abs(uniform.u_final).max()
     # node positions <= 8 by two constructions of one mesh: a few roundings (ulp 1.8e-15)
@@ -303,8 +308,9 @@ def test_spacetime_every_block_marked_is_the_uniform_spacetime_slab_run():
     # a moving Dirichlet end (its reaction is the end's force, no moment of v) and a source
     ("project", ["--right", "0.05*sin(2*t)", "--force", "0.1*exp(-(x - 30)**2)*sin(t)"])])
 def test_spacetime_adaptive_is_the_tensor_adaptive_run(transfer, extra):
-    """The same graded meshes, hand-off errors and u, v at T (to 1e-9 of their largest)
-    on the space-time slabs as on the tensor engine, with meshes that coarsen (hand-off
+    """The same graded meshes, hand-off errors and u, v at T (to 1e-9 of their largest;
+    1e-8 with a source) on the space-time slabs as on the tensor engine, with meshes that
+    coarsen (hand-off
     errors of 5e-4, measured) and refine."""
     spacetime = moving("--adapt-transfer", transfer, *extra, "--assembly", "spacetime")
     tensor = moving("--adapt-transfer", transfer, *extra, "--assembly", "tensor")
@@ -316,9 +322,12 @@ def test_spacetime_adaptive_is_the_tensor_adaptive_run(transfer, extra):
                                                   abs=1e-12)
     assert (ours["dofs"], ours["slab_dofs"]) == (theirs["dofs"], theirs["slab_dofs"])
     assert spacetime.x_levels == pytest.approx(tensor.x_levels, rel=0, abs=1e-12)
+    # with a source the loads differ: a space-time slab integrates it on the graded cells,
+    # the tensor engine's nested mesh on the fine ones (measured 2.0e-9 of max|u| apart)
+    relative = 1e-8 if "--force" in extra else 1e-9
     for ours_at_t, theirs_at_t in ((spacetime.u_final, tensor.u_final),
                                    (spacetime.v_final, tensor.v_final)):
-        assert np.abs(ours_at_t - theirs_at_t).max() < 1e-9 * np.abs(theirs_at_t).max()
+        assert np.abs(ours_at_t - theirs_at_t).max() < relative * np.abs(theirs_at_t).max()
 
 
 def test_spacetime_series_is_the_tensor_series(tmp_path):

@@ -20,6 +20,7 @@ from app.cli.wave_options import expression_variables
 from app.common.timing import Phases
 from app.inputs.options import resolve
 from app.wave import OPTIONS, PROG, execute
+from tests.conftest import ADAPT_EVERY_SLAB
 
 F = "exp(-({s} - 3)**2)"
 PULSE = ["--length", 20, "--nx", 80, "--degree", 2, "--u0", F.format(s="x"),
@@ -42,7 +43,7 @@ def uniform():
 @pytest.mark.parametrize("assembly", ["tensor", "spacetime"])
 def test_moving_end_through_the_handoffs_keeps_the_fine_grids_accuracy(uniform, transfer,
                                                                        assembly):
-    graded = report("--adapt", "--slabs", 5, "--adapt-threshold", 0.01,
+    graded = report("--adapt", *ADAPT_EVERY_SLAB, "--slabs", 5, "--adapt-threshold", 0.01,
                     "--adapt-transfer", transfer, "--assembly", assembly)
     # the meshes change at t = 2 and 4 (a hand-off error of their own), not at 1 and 3
     assert graded["dofs_per_slab"] == [77, 77, 63, 63, 49]

@@ -35,6 +35,7 @@ GIVE = {  # a valid value of each option of the table ({name}: a file of the fix
     "slab_rebuild": ["--slab-rebuild"],
     "adapt_coarse": ["--adapt-coarse", 4],
     "adapt_threshold": ["--adapt-threshold", 0.01],
+    "adapt_margin": ["--adapt-margin", 2],
     "adapt_every": ["--adapt-every", 2],
     "adapt_transfer": ["--adapt-transfer", "project"],
     "newmark_beta": ["--newmark-beta", 0.3],

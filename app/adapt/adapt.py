@@ -25,22 +25,33 @@ projection would need the two meshes' intersections).
 import numpy as np
 from mpi4py import MPI
 
-from app.adapt.adapt_mesh import GradedSpace, graded_vertices, mark_blocks
+from app.adapt.adapt_mesh import GradedSpace, fine_slack, graded_vertices, mark_blocks
 from app.adapt.adapt_slabs import SlabMesh
+from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh
 from app.adapt.adapt_triangles import block_grid, lattice_triangles, mark_blocks_2d, vertex_mask
 from app.common.timing import Phases
+from app.problems.spatial_mesh import boundary_data
 from app.problems.exact import wave_exact_solution
 from app.problems.results import WaveResult, add_final_errors, report_header
-from app.problems.stepping import final_state
 from app.tensor.level_grid import LevelOutputs
-from app.tensor.tensor_wave import load_degrees, tensor_report, tensor_stepper
-from meshes.grading import refined_levels
+from app.tensor.tensor_wave import (
+    fine_space_keys,
+    load_degrees,
+    tensor_report,
+    tensor_stepper,
+)
 
 __all__ = ["run_adaptive_wave"]
 
+# The slack is measured from where the indicator reaches this share of the threshold: the
+# threshold is relative to the maximum, and where the maximum falls (a pulse that splits)
+# the threshold's contour moves out faster than a.
+SLACK_SHARE = 1e-1
+SLACK_TIME = 0.5
 
-class _Mesh(GradedSpace):
-    """One graded mesh of the tensor run: its space and the stepper on it."""
+
+class _Mesh(SteppedMesh, GradedSpace):
+    """One graded triangle mesh of the tensor run (2D): its space and the stepper on it."""
 
     def __init__(self, values, comm, t, timings, degrees, layout, series=None):
         super().__init__(values, comm, t, timings, degrees.get("L"), layout)
@@ -56,23 +67,6 @@ class _Mesh(GradedSpace):
             else:
                 series.new_mesh(self.outputs.points[:, 0])
 
-    def begin(self, t: float) -> None:
-        self.stepper.start(t)
-
-    def advance(self, axis, first: int, end: int, slab: int, record, timings) -> None:
-        """Elements first .. end - 1 (slabs from ``slab`` on), their figures into
-        ``record``."""
-        t_nodes, last = axis.nodes, axis.elements - 1
-        for n in range(first, end):
-            with timings("solve"):
-                self.stepper.step(t_nodes[n], t_nodes[n + 1] - t_nodes[n], first=n == 0,
-                                  checked=n == last)
-                if self.outputs is not None:
-                    self.outputs.add(n, self.stepper.levels,
-                                     refined_levels(t_nodes[n:n + 2], self.k))
-            with timings("postprocess"):
-                record.step(self.stepper, n == 0, axis)
-
     def state(self, t: float):
         """The stepper's (u, v) at t, v the reaction's velocity (:meth:`state_of`)."""
         return self.state_of(self.stepper.levels[:, -1], self.stepper.reaction, t)
@@ -85,43 +79,38 @@ class _Mesh(GradedSpace):
         self.stepper.resume(t, u, reaction)
         return error
 
-    def finish(self, record, comm, axis, stability) -> tuple:
-        """(x, u, v at T on rank 0; the run's report)."""
-        x_levels, u_final, v_final, _ = final_state(self.system, self.stepper, comm)
-        report = record.report(comm, axis, {"eps": self.values["eps"], **stability,
-                                            **record.first})
-        report.update(later_elements=self.stepper.later_path,
-                      later_element_median_s=record.median_seconds(comm))
-        return x_levels, u_final, np.zeros(0) if v_final is None else v_final, report
-
     def destroy(self):
         self.stepper.destroy()
         super().destroy()
 
 
-def _groups(axis, every: int) -> list:
-    """(first element, end element, slabs) of each run of ``every`` slabs one mesh serves."""
-    sizes = [len(nodes) - 1 for nodes in axis.slabs]
-    ends = np.cumsum([0] + sizes)
-    return [(int(ends[i]), int(ends[min(i + every, len(sizes))]),
-             sizes[i:i + every]) for i in range(0, len(sizes), every)]
-
-
-def _layout(values, state, duration: float) -> np.ndarray:
-    """The graded mesh for a state (None: the initial data) that serves ``duration``: its
-    vertices (1D) or its marked blocks (2D)."""
-    nx, length, alpha = values["nx"], values["length"], values["alpha"]
-    margin = alpha * duration
+def _marked(values, state, margin: float) -> np.ndarray:
+    """The blocks fine for a state (None: the initial data) and a margin (a distance): in
+    1D a flag per block of the interval, in 2D per block of the rectangle."""
     if values["height"] is not None:
         return _marked_blocks(values, state, margin)
-    fine = np.linspace(0.0, length, nx + 1)
+    return mark_blocks(_indicator(values, state), values["nx"], values["adapt_coarse"],
+                       values["adapt_threshold"], margin, values["length"])
+
+
+def _indicator(values, state) -> np.ndarray:
+    """|u| + |v| / a of a state (None: the initial data) at the interval's fine vertices."""
+    alpha = values["alpha"]
+    if isinstance(state, NestedState):
+        return state.vertex_indicator(alpha)
+    fine = np.linspace(0.0, values["length"], values["nx"] + 1)
     if state is None:
         u, v = (values[key].evaluate(x=fine) for key in ("u0", "v0"))
     else:
         u, v = state(fine).T
-    marked = mark_blocks(np.abs(u) + np.abs(v) / alpha, nx, values["adapt_coarse"],
-                         values["adapt_threshold"], margin, length)
-    return graded_vertices(marked, nx, values["adapt_coarse"], length)
+    return np.abs(u) + np.abs(v) / alpha
+
+
+def _layout(values, marked: np.ndarray) -> np.ndarray:
+    """The graded mesh of the marked blocks: its vertices (1D), the blocks themselves (2D)."""
+    if values["height"] is not None:
+        return marked
+    return graded_vertices(marked, values["nx"], values["adapt_coarse"], values["length"])
 
 
 def _marked_blocks(values, state, margin: float) -> np.ndarray:
@@ -140,8 +129,9 @@ def _marked_blocks(values, state, margin: float) -> np.ndarray:
 
 
 def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
-    """The PWR wave on graded meshes, one every --adapt-every slabs, on the tensor engine
-    or (``--assembly spacetime``) in space-time slabs; its WaveResult, with ``meshes``
+    """The PWR wave on graded meshes, on the tensor engine (1D: nested in the fine grid) or
+    (``--assembly spacetime``) in space-time slabs; a new mesh where the wave would leave the
+    fine zone within the next slab (:func:`_remesh_needed`). Its WaveResult has ``meshes``
     (each mesh's start and end time and layout) for the plot; ``series`` (an
     :class:`app.io.series.SeriesWriter`) takes every level on its mesh."""
     timings = Phases(comm, echo=not values["quiet"])
@@ -149,13 +139,22 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
     timings.say(f"PWR wave ({engine}, adaptive, k = {values['degree']}): up to "
                 f"{values['nx']} elements, {len(axis.slabs)} slabs, {comm.size} rank(s)")
     exact, t_nodes = wave_exact_solution(values), axis.nodes
-    make = _engine(values, comm, timings, exact, series)
+    make, fine = _engine(values, comm, timings, exact, series, t_nodes[0])
+    margin = values["adapt_margin"] * values["adapt_coarse"] * values["length"] / values["nx"]
+    ends = np.cumsum([0] + [len(nodes) - 1 for nodes in axis.slabs])
     current, state, record = None, None, _Record(values, comm, exact is not None)
-    for group, (first, end, sizes) in enumerate(_groups(axis, values["adapt_every"])):
+    for slab in range(len(axis.slabs)):
+        first, end = int(ends[slab]), int(ends[slab + 1])
         t = t_nodes[first]
-        layout = _layout(values, state, t_nodes[end] - t)
-        if current is None or not np.array_equal(layout, current.layout):
-            made = make(t, layout)
+        band = values["alpha"] * (t_nodes[end] - t)  # what the wave travels in this slab
+        with timings("handoff"):
+            remesh = current is None or _remesh_needed(values, current, t, t_nodes[end], band)
+            if remesh and current is not None:
+                state = current.state(t)
+            marked = _marked(values, state, band + margin) if remesh else None
+        if remesh and (current is None or not np.array_equal(marked, current.marked)):
+            made = make(t, _layout(values, marked))
+            made.marked, made.served, made.safe_until = marked, 0, -np.inf
             with timings("handoff"):
                 if current is None:
                     made.begin(t)
@@ -164,13 +163,13 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
                                                   values["alpha"]))
                     current.destroy()
             current = made
-        elif state is not None:
+            record.remeshes.append(float(t))
+        else:  # the mesh serves on (a max of --adapt-every slabs starts again where kept)
             record.handoff(0.0)
-        record.mesh(current.positions, sizes, (t, t_nodes[end], current.layout))
-        current.advance(axis, first, end, group * values["adapt_every"], record, timings)
-        if end < axis.elements:
-            with timings("handoff"):
-                state = current.state(t_nodes[end])
+            current.served = 0 if remesh else current.served
+        current.served += 1
+        record.mesh(current.positions, [end - first], (t, t_nodes[end], current.layout))
+        current.advance(axis, first, end, slab, record, timings)
     with timings("postprocess"):
         x_levels, u_final, v_final, report = current.finish(record, comm, axis, stability)
         if exact is not None:
@@ -181,18 +180,57 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
                              values["degree"], float(np.sqrt(np.sum(record.l2_squares))),
                              vertices=vertices)
     current.destroy()
+    if fine is not None:
+        fine.destroy()
     return WaveResult(report, timings, x_levels, u_final, v_final, exact,
                       meshes=record.meshes, series_written=series is not None)
 
 
-def _engine(values, comm, timings, exact, series):
-    """The maker of a graded mesh at time t: ``make(t, layout)``, a tensor stepper's or
-    the space-time slabs' (app/adapt/adapt_slabs.py, 1D: ``layout`` its vertices)."""
-    if values["assembly"] == "spacetime":
-        return lambda t, layout: SlabMesh(values, comm, t, timings, layout, exact, series)
+def _remesh_needed(values, current, t: float, t_end: float, band: float) -> bool:
+    """Whether the mesh no longer serves the slab [t, t_end]: it has served --adapt-every
+    slabs, or the blocks within ``band`` (what the wave travels in the slab) of the hot
+    blocks of its state at t are not all fine. In 1D without a source or side data, where
+    the wave travels at most at a, the distance from the hot blocks to the coarse ones
+    (:func:`fine_slack`) says until when no look is needed (``current.safe_until``)."""
+    most = values["adapt_every"]
+    if most is not None and current.served >= most:
+        return True
+    if t_end < current.safe_until:
+        return False
+    probe = current.probe(t)
+    if np.any(_marked(values, probe, band) & ~current.marked):
+        return True
+    if values["height"] is None and not _driven(values):
+        slack = fine_slack(_indicator(values, probe), current.marked, values["nx"],
+                           values["adapt_coarse"], SLACK_SHARE * values["adapt_threshold"],
+                           values["length"])
+        current.safe_until = t + SLACK_TIME * slack / values["alpha"]
+    return False
 
+
+def _driven(values) -> bool:
+    """Whether a source or side data can raise the wave where it was not."""
+    return not values["force"].is_zero() or any(
+        data != "free" and not data.is_zero() for data in boundary_data(values).values())
+
+
+def _engine(values, comm, timings, exact, series, t0: float) -> tuple:
+    """(the maker of a graded mesh at time t, ``make(t, layout)``; the fine grid it nests in
+    or None): in 1D on the tensor engine a mesh nested in the fine grid
+    (app/adapt/nested.py), in 2D a triangle mesh, with ``--assembly spacetime`` the
+    space-time slabs' (app/adapt/adapt_slabs.py, 1D: ``layout`` its vertices)."""
+    if values["assembly"] == "spacetime":
+        return (lambda t, layout: SlabMesh(values, comm, t, timings, layout, exact, series)), \
+            None
     degrees = load_degrees(values)
-    return lambda t, layout: _Mesh(values, comm, t, timings, degrees, layout, series)
+    if values["height"] is not None:
+        return (lambda t, layout: _Mesh(values, comm, t, timings, degrees, layout, series)), \
+            None
+    fine = FineGrid(values, comm, t0, timings, degrees, fine_space_keys)
+
+    def stepper_of(system, given):
+        return tensor_stepper(values, comm, system, degrees, given=given)
+    return (lambda t, layout: NestedMesh(fine, t, timings, stepper_of, layout, series)), fine
 
 
 class _Record:
@@ -205,6 +243,7 @@ class _Record:
         self.dofs_per_slab, self.levels_per_slab = [], []
         self.handoff_error, self.l2_squares, self.seconds, self.first = [], [], [], None
         self.meshes = []  # (start, end, layout) of each mesh's run of slabs
+        self.remeshes = []  # the start time of every mesh
 
     def mesh(self, positions: int, sizes: list, span: tuple) -> None:
         if self.meshes and self.meshes[-1][2] is span[2]:  # the same mesh serves on
@@ -241,8 +280,10 @@ class _Record:
             dofs=int(dofs[0] + np.dot(dofs, self.levels_per_slab)),
             slabs=len(axis.slabs), dofs_per_slab=self.dofs_per_slab,
             slab_dofs=int(np.max(dofs * (np.array(self.levels_per_slab) + 1))),
-            handoff_error=self.handoff_error,
+            handoff_error=self.handoff_error, remeshes=len(self.remeshes) - 1,
+            remesh_times=self.remeshes[1:],
             adapt={"coarse": values["adapt_coarse"], "threshold": values["adapt_threshold"],
-                   "every": values["adapt_every"], "transfer": values["adapt_transfer"],
+                   "margin": values["adapt_margin"], "every": values["adapt_every"],
+                   "transfer": values["adapt_transfer"],
                    "fine_h": values["length"] / values["nx"]})
         return report

@@ -27,37 +27,71 @@ import numpy as np
 from app.adapt.adapt_triangles import TriangleState, refined_rectangle
 from app.problems.results import exact_rate
 
-__all__ = ["GradedSpace", "IntervalFunction", "energy_difference", "graded_vertices",
-           "interval_mesh", "mark_blocks"]
+__all__ = ["GradedSpace", "IntervalFunction", "MassSolves", "energy_difference",
+           "fine_slack", "graded_vertices", "hot_blocks", "interval_mesh", "kept_vertices",
+           "mark_blocks"]
+
+
+def _blocks(nx: int, coarse: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first and last fine vertex of each block of ``coarse`` fine cells."""
+    starts = np.arange(0, nx, coarse)
+    return starts, np.minimum(starts + coarse, nx)
+
+
+def hot_blocks(indicator: np.ndarray, nx: int, coarse: int, threshold: float) -> np.ndarray:
+    """The blocks where the indicator, given at the nx + 1 fine vertices, reaches
+    ``threshold`` times its maximum (a zero threshold: every block)."""
+    starts, ends = _blocks(nx, coarse)
+    indicator = np.asarray(indicator)
+    top = float(np.max(indicator, initial=0.0))
+    peak = np.maximum(np.maximum.reduceat(indicator[:nx], starts), indicator[ends])
+    return peak >= threshold * top
 
 
 def mark_blocks(indicator: np.ndarray, nx: int, coarse: int, threshold: float,
                 margin: float, length: float) -> np.ndarray:
-    """Which blocks of ``coarse`` fine cells are fine: those where the indicator, given at
-    the nx + 1 fine vertices, reaches ``threshold`` times its maximum, widened by
-    ``margin`` (a distance) on each side. A zero threshold marks every block."""
-    starts = np.arange(0, nx, coarse)
-    ends = np.minimum(starts + coarse, nx)
-    top = float(np.max(indicator, initial=0.0))
-    peak = np.array([indicator[a:b + 1].max() for a, b in zip(starts, ends)])
-    hot = peak >= threshold * top
+    """Which blocks of ``coarse`` fine cells are fine: the :func:`hot_blocks`, widened by
+    ``margin`` (a distance) on each side."""
+    starts, ends = _blocks(nx, coarse)
+    hot = np.flatnonzero(hot_blocks(indicator, nx, coarse, threshold))
+    if not len(hot):
+        return np.zeros(len(starts), dtype=bool)
     h = length / nx
-    marked = np.zeros(len(starts), dtype=bool)
-    for a, b in zip(starts[hot], ends[hot]):  # the blocks within margin of a hot one
-        marked |= (ends * h > a * h - margin) & (starts * h < b * h + margin)
-    return marked
+    # a block is within the margin of a hot one where the last hot block that starts within
+    # the margin of its end ends within the margin of its start (both ends increase)
+    last = np.searchsorted(starts[hot] * h - margin, ends * h, side="left") - 1
+    return (last >= 0) & (starts * h < ends[hot][np.maximum(last, 0)] * h + margin)
 
 
-def graded_vertices(marked: np.ndarray, nx: int, coarse: int, length: float) -> np.ndarray:
-    """The vertices of the graded mesh: every fine vertex of a marked block, the two ends of
-    any other block."""
-    fine = np.linspace(0.0, length, nx + 1)
+def fine_slack(indicator: np.ndarray, marked: np.ndarray, nx: int, coarse: int,
+               threshold: float, length: float) -> float:
+    """The distance from the hot blocks to the nearest block not marked (inf: none; 0: a
+    hot block is not marked): how far the wave can travel before it leaves the fine zone."""
+    starts, ends = _blocks(nx, coarse)
+    hot, coarse_blocks = hot_blocks(indicator, nx, coarse, threshold), ~np.asarray(marked)
+    if not hot.any() or not coarse_blocks.any():
+        return np.inf
+    h = length / nx
+    a, b = starts[hot] * h, ends[hot] * h
+    c, d = starts[coarse_blocks] * h, ends[coarse_blocks] * h
+    gaps = np.maximum(np.maximum(c[None, :] - b[:, None], a[:, None] - d[None, :]), 0.0)
+    return float(gaps.min())
+
+
+def kept_vertices(marked: np.ndarray, nx: int, coarse: int) -> np.ndarray:
+    """The graded mesh's vertices as indices of the fine vertices: every fine vertex of a
+    marked block, the two ends of any other block."""
     keep = np.zeros(nx + 1, dtype=bool)
     keep[::coarse] = True
     keep[-1] = True
     for block in np.flatnonzero(marked):
         keep[block * coarse:min(block * coarse + coarse, nx) + 1] = True
-    return fine[keep]
+    return np.flatnonzero(keep)
+
+
+def graded_vertices(marked: np.ndarray, nx: int, coarse: int, length: float) -> np.ndarray:
+    """The vertices of the graded mesh (:func:`kept_vertices`) as points of [0, L]."""
+    return np.linspace(0.0, length, nx + 1)[kept_vertices(marked, nx, coarse)]
 
 
 def interval_mesh(comm, vertices: np.ndarray):
@@ -172,28 +206,18 @@ def energy_difference(a: IntervalFunction, b: IntervalFunction, alpha: float) ->
     return float(np.sqrt(np.dot(w, dv**2 + alpha**2 * du**2)))
 
 
-class GradedSpace:
-    """One graded mesh's P_k space in x, its semi-discrete system, its mass solve and the
-    transfers onto it: what a graded mesh of either engine has (the tensor stepper's of
-    app/adapt/adapt.py, the space-time slabs' of app/adapt/adapt_slabs.py)."""
+class MassSolves:
+    """A graded mesh's mass solves: M^-1 of owned values, and the velocity of a weak
+    hand-off's reaction, M v = r on the free DOFs and v the Dirichlet data's rate at the
+    fixed ones (the reaction there is the end's force, not a moment of v)."""
 
-    def __init__(self, values, comm, t, timings, load_degree, layout):
+    def __init__(self, system, comm, timings):
         # deferred: loads PETSc, MPI
-        from app.problems.semidiscrete import semidiscrete_wave
         from app.algebra.solver import LinearSolver
 
-        self.layout, self.k = layout, values["degree"]
-        self.planar = values["height"] is not None  # graded triangles of the rectangle
-        with timings("mesh"):
-            if self.planar:
-                mesh = refined_rectangle(comm, values, layout)
-            else:
-                mesh = interval_mesh(comm, layout)
-        self.system = system = semidiscrete_wave(values, comm, t, timings, load_degree,
-                                                 mesh=mesh)
+        self.system = system
         solver = "petsc" if comm.size == 1 else "mumps"
-        # the owned Dirichlet DOFs: there the reaction is the end's force, not a moment of v
-        self.fixed = (system.fixed - system.V.dofmap.index_map.local_range[0]).astype(np.int32)
+        self.fixed = (system.fixed - system.M.getOwnershipRange()[0]).astype(np.int32)
         with timings("assemble"):
             self.mass = LinearSolver(system.M, solver)
             self.constrained = None
@@ -201,7 +225,7 @@ class GradedSpace:
                 M = system.M.copy()
                 M.zeroRowsColumns(system.fixed, diag=1.0)
                 self.constrained = LinearSolver(M, solver)
-        self.positions = system.V.dofmap.index_map.size_global
+        self.positions = system.M.getSize()[0]
 
     def mass_solve(self, rhs: np.ndarray, solver=None) -> np.ndarray:
         """M^-1 rhs of owned values (or ``solver``'s matrix)."""
@@ -223,21 +247,54 @@ class GradedSpace:
         return exact_rate(lambda _, time: self.system.fixed_values(time),
                           np.zeros(len(self.fixed)), t)
 
-    def state_of(self, u: np.ndarray, reaction: np.ndarray, t: float):
-        """(u, v) at t of owned u and reaction, M v = r on the free DOFs and v the Dirichlet
-        data's rate at the fixed ones: an IntervalFunction whole on every rank (1D), a
-        :class:`app.adapt.adapt_triangles.TriangleState` (2D)."""
+    def velocity(self, reaction: np.ndarray, t: float) -> np.ndarray:
+        """v at t of an owned reaction: M v = r on the free DOFs, the data's rate at the
+        fixed ones."""
         if self.constrained is None:
-            v = self.mass_solve(reaction)
-        else:
-            known = np.zeros_like(reaction)
-            known[self.fixed] = self.end_rate(t)
-            rhs = reaction - self.mass_times(known)
-            rhs[self.fixed] = known[self.fixed]
-            v = self.mass_solve(rhs, self.constrained)
+            return self.mass_solve(reaction)
+        known = np.zeros_like(reaction)
+        known[self.fixed] = self.end_rate(t)
+        rhs = reaction - self.mass_times(known)
+        rhs[self.fixed] = known[self.fixed]
+        return self.mass_solve(rhs, self.constrained)
+
+    def destroy(self):
+        self.mass.destroy()
+        if self.constrained is not None:
+            self.constrained.destroy()
+            self.constrained.A.destroy()
+
+
+class GradedSpace(MassSolves):
+    """One graded mesh's P_k space in x, its semi-discrete system, its mass solve and the
+    transfers onto it: what a DOLFINx graded mesh of either engine has (the rectangle's
+    triangles of app/adapt/adapt.py, the space-time slabs' of app/adapt/adapt_slabs.py)."""
+
+    def __init__(self, values, comm, t, timings, load_degree, layout):
+        # deferred: loads PETSc, MPI
+        from app.problems.semidiscrete import semidiscrete_wave
+
+        self.layout, self.k = layout, values["degree"]
+        self.planar = values["height"] is not None  # graded triangles of the rectangle
+        with timings("mesh"):
+            if self.planar:
+                mesh = refined_rectangle(comm, values, layout)
+            else:
+                mesh = interval_mesh(comm, layout)
+        system = semidiscrete_wave(values, comm, t, timings, load_degree, mesh=mesh)
+        super().__init__(system, comm, timings)
+
+    def state_of(self, u: np.ndarray, reaction: np.ndarray, t: float):
+        """(u, v) at t of owned u and reaction (:meth:`velocity`): an IntervalFunction whole
+        on every rank (1D), a :class:`app.adapt.adapt_triangles.TriangleState` (2D)."""
+        v = self.velocity(reaction, t)
         if self.planar:
             return TriangleState(self.system, u, v)
         return IntervalFunction.gather(self.system.V, np.column_stack([u, v]), self.k)
+
+    def probe(self, t: float):
+        """The state that decides whether the mesh still serves at t: :meth:`state`."""
+        return self.state(t)
 
     def transfer(self, state, t: float, transfer: str, alpha: float) -> tuple:
         """Another mesh's state onto this one at t, the Dirichlet DOFs given their data
@@ -259,9 +316,3 @@ class GradedSpace:
         error = state.energy_difference(V, uv) if self.planar else \
             energy_difference(state, IntervalFunction.gather(V, uv, self.k), alpha)
         return uv[:, 0], uv[:, 1], self.mass_times(uv[:, 1]), error
-
-    def destroy(self):
-        self.mass.destroy()
-        if self.constrained is not None:
-            self.constrained.destroy()
-            self.constrained.A.destroy()

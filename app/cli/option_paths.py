@@ -39,6 +39,7 @@ HONOURED_BY = {
     "slab_rebuild": ("slabs", "adapt-spacetime"),
     "adapt_coarse": ADAPT,
     "adapt_threshold": ADAPT,
+    "adapt_margin": ADAPT,
     "adapt_every": ADAPT,
     "adapt_transfer": ADAPT,
     "newmark_beta": ("newmark",),

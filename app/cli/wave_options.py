@@ -150,19 +150,24 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
-    Option("adapt", "flag", "a graded mesh of its own for every slab (the interval, or the "
-                            "rectangle in triangles; the tensor path, or in 1D also "
-                            "--assembly spacetime; with --slabs or --slab-length): --nx (--ny) "
-                            "cells where the wave is, coarse cells elsewhere "
+    Option("adapt", "flag", "graded meshes in x, a new one where the wave needs it (the "
+                            "interval, or the rectangle in triangles; the tensor path, or in "
+                            "1D also --assembly spacetime; with --slabs or --slab-length): "
+                            "--nx (--ny) cells where the wave is, coarse cells elsewhere "
                             "(docs/adaptive-slabs.md)"),
     Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells "
                                    "(in 2D a power of two dividing --nx and --ny)", 8,
            minimum=1, exclusive_minimum=False),
-    Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a at the slab's "
-                                       "start reaches this fraction of its maximum (0: "
-                                       "everywhere), widened by a x the mesh's duration", 1e-4,
+    Option("adapt_threshold", "float", "with --adapt: fine where |u| + |v|/a reaches this "
+                                       "fraction of its maximum (0: everywhere), widened by "
+                                       "--adapt-margin and a slab's travel", 1e-4,
            minimum=0.0, exclusive_minimum=False, maximum=1.0, exclusive_maximum=False),
-    Option("adapt_every", "int", "with --adapt: the slabs one mesh serves", 1, minimum=1,
+    Option("adapt_margin", "float", "with --adapt: a new mesh is fine this many coarse "
+                                    "cells beyond where the wave is, and serves until the "
+                                    "wave would leave it within a slab", 4.0, minimum=0.0,
+           exclusive_minimum=False),
+    Option("adapt_every", "int", "with --adapt: the most slabs one mesh serves (default: as "
+                                 "long as the wave stays in its fine zone)", minimum=1,
            exclusive_minimum=False),
     Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by L2 "
                                        "projection (1D's default, measured the better) or "

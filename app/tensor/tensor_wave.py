@@ -25,8 +25,8 @@ from app.problems.wave_problem import (
 from meshes.grading import refined_levels
 from meshes.spacetime import create_spacetime_mesh
 
-__all__ = ["assembly_keys", "load_degrees", "run_tensor_wave", "serve_tensor_windows",
-           "spacetime_load_degrees", "tensor_report", "tensor_stepper"]
+__all__ = ["assembly_keys", "fine_space_keys", "load_degrees", "run_tensor_wave",
+           "serve_tensor_windows", "spacetime_load_degrees", "tensor_report", "tensor_stepper"]
 
 
 def spacetime_load_degrees(values) -> dict:
@@ -139,22 +139,32 @@ def load_degrees(values) -> dict:
     return {**degrees, "points": (degrees.get("L", 0) + 2) // 2}
 
 
-def tensor_stepper(values, comm, system, degrees):
+def fine_space_keys(values, system, degrees) -> dict:
+    """What a stepper takes of the system's spatial space V: ``v0_load`` (W v0, None
+    without v0), ``error`` (the spatial L2 errors of owned values, None without an exact
+    solution) and ``dimension``."""
+    return {"v0_load": _v0_load(values, system.V, degrees.get("L_penalty")),
+            "error": _spatial_error(values, system.V, wave_exact_solution(values)),
+            "dimension": system.V.mesh.topology.dim}
+
+
+def tensor_stepper(values, comm, system, degrees, given=None):
     """The :class:`app.tensor.tensor.TensorPWR` of the run on a semi-discrete system (not yet
-    started), its loads at ``degrees`` (:func:`load_degrees`)."""
+    started), its loads at ``degrees`` (:func:`load_degrees`); ``given`` the
+    :func:`fine_space_keys` of a system without a space of its own (a nested graded mesh's,
+    app/adapt/nested.py)."""
     # deferred: loads DOLFINx, UFL, PETSc, MPI
     from app.algebra.solver import choose_solver
     from app.tensor.tensor import TensorPWR
 
+    given = fine_space_keys(values, system, degrees) if given is None else given
     return TensorPWR(
         system, values["degree"], values["eps"], values["stabilization"] == "projection",
         damping=values["damping"] or None,
         solver=choose_solver(values["solver"], comm.size, stepping=True,
-                             size=system.M.getSize()[0], dimension=system.V.mesh.topology.dim),
-        rtol=values["solver_rtol"],
-        v0_load=_v0_load(values, system.V, degrees.get("L_penalty")),
-        load_points=degrees["points"],
-        error=_spatial_error(values, system.V, wave_exact_solution(values)))
+                             size=system.M.getSize()[0], dimension=given["dimension"]),
+        rtol=values["solver_rtol"], v0_load=given["v0_load"], load_points=degrees["points"],
+        error=given["error"])
 
 
 def run_tensor_wave(values, axis, comm, stability, series=None, groups=None) -> WaveResult:
@@ -279,7 +289,7 @@ def tensor_report(values, comm, axis, stepper, system) -> dict:
 
     from app.algebra.solver import solver_report
 
-    positions = system.V.dofmap.index_map.size_global
+    positions = system.M.getSize()[0]
     rate, v0 = stepper.initial_rate, np.asarray(system.v0)
     local = float(np.abs(rate - v0).max(initial=0.0)) if rate is not None else None
     report = {"dofs": positions * (axis.elements * values["degree"] + 1),
