@@ -94,7 +94,8 @@ def configurations(scenario, k, nx):
                         {**row, "elements": n + 1, "method": "adaptive", "coarse": coarse,
                          "threshold": threshold, "slabs": slabs},
                         [*args, "--adapt", "--adapt-coarse", coarse, "--adapt-threshold",
-                         threshold, "--slabs", slabs]))
+                         threshold, "--slabs", slabs, "--adapt-every", 1,
+                         "--adapt-margin", 0]))
     return out
 
 

@@ -104,8 +104,19 @@ class ElementBlocks:
     def load_weights(self, points: int) -> tuple[np.ndarray, np.ndarray]:
         """(s_q, B) for the load at ``points`` Gauss points: ``L_i = sum_q B[i, q] F(t_a + s_q
         h)``, ``B[i, q] = h w_q phi_i(s_q)`` (the space-time form's rule in t)."""
-        s, w = time_quadrature(points)
-        return s, self.h * (lagrange_table(self.degree, s) * w[:, None]).T
+        s, table = _load_table(self.degree, points)
+        return s, self.h * table
+
+
+@functools.cache
+def _load_table(degree: int, points: int) -> tuple[np.ndarray, np.ndarray]:
+    """(s_q, w_q phi_i(s_q)) on [0, 1], once a degree and rule (a stepper per mesh of
+    --adapt asks again), read-only."""
+    s, w = time_quadrature(points)
+    table = (lagrange_table(degree, s) * w[:, None]).T
+    s.setflags(write=False)
+    table.setflags(write=False)
+    return s, table
 
 
 class LaterPencil(Pencil):
