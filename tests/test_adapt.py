@@ -219,6 +219,7 @@ def test_two_ranks_give_the_serial_run(tmp_path):
     assert rows[:, 0] == pytest.approx(serial.x_levels, rel=0, abs=1e-12)
     assert np.abs(rows[:, 1] - serial.u_final[0]).max() < 1e-9 * scale
     assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
+    assert report["remesh_times"] == serial.report["remesh_times"]
     assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
     assert report["handoff_error"] == pytest.approx(serial.report["handoff_error"],
                                                     rel=1e-6, abs=1e-9 * scale)

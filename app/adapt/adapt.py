@@ -1,14 +1,17 @@
 """``--adapt``: slabs with graded spatial meshes of their own, fine where the wave is.
 
 The paper's answer to problems too large for one system (Figs. 9-10): cut the (x, t)
-domain into slabs and, in each, use fine elements only where the wave is. Every
-``--adapt-every`` slabs a new interval mesh is cut from the fine grid of ``--nx`` cells
-(app/adapt/adapt_mesh.py): fine in the blocks of ``--adapt-coarse`` cells where the indicator
-``|u| + |v| / a`` of the incoming state reaches ``--adapt-threshold`` of its maximum,
-widened by the distance a wave travels while the mesh serves (a x its duration), one
-coarse cell a block elsewhere. On the rectangle (2D) the blocks are squares of
-``--adapt-coarse`` x ``--adapt-coarse`` fine cells and the graded mesh is of triangles, the
-marked blocks' refined (app/adapt/adapt_triangles.py). A mesh equal to the one before is kept,
+domain into slabs and, in each, use fine elements only where the wave is. A graded
+interval mesh is cut from the fine grid of ``--nx`` cells (app/adapt/adapt_mesh.py): fine in
+the blocks of ``--adapt-coarse`` cells where the indicator ``|u| + |v| / a`` of the state
+reaches ``--adapt-threshold`` of its maximum (hot), widened by ``--adapt-margin`` coarse
+cells and what the wave travels in the slab ahead, one coarse cell a block elsewhere. It
+serves until the hot blocks, widened by a slab's travel, reach a coarse block (or
+``--adapt-every`` slabs): the meshes follow the distance the wave travels, not the slabs.
+On the tensor path in 1D a graded mesh is algebra on the fine grid's matrices
+(app/adapt/nested.py). On the rectangle (2D) the blocks are squares of ``--adapt-coarse`` x
+``--adapt-coarse`` fine cells and the graded mesh is of triangles, the marked blocks'
+refined (app/adapt/adapt_triangles.py). A marking equal to the mesh's own keeps the mesh,
 with its factors.
 
 The slabs are stepped by the tensor engine (app/tensor/tensor.py) with the weak hand-off, or (1D)
@@ -27,12 +30,12 @@ from mpi4py import MPI
 
 from app.adapt.adapt_mesh import GradedSpace, fine_slack, graded_vertices, mark_blocks
 from app.adapt.adapt_slabs import SlabMesh
-from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh
 from app.adapt.adapt_triangles import block_grid, lattice_triangles, mark_blocks_2d, vertex_mask
+from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh
 from app.common.timing import Phases
-from app.problems.spatial_mesh import boundary_data
 from app.problems.exact import wave_exact_solution
 from app.problems.results import WaveResult, add_final_errors, report_header
+from app.problems.spatial_mesh import boundary_data
 from app.tensor.level_grid import LevelOutputs
 from app.tensor.tensor_wave import (
     fine_space_keys,
@@ -43,9 +46,11 @@ from app.tensor.tensor_wave import (
 
 __all__ = ["run_adaptive_wave"]
 
-# The slack is measured from where the indicator reaches this share of the threshold: the
-# threshold is relative to the maximum, and where the maximum falls (a pulse that splits)
-# the threshold's contour moves out faster than a.
+# The slack (how far the wave can go before it reaches a coarse block) is measured from where
+# the indicator reaches this share of the threshold, and trusted for this share of the time
+# it takes at a: the threshold is relative to the maximum, which falls where a pulse splits,
+# and a pulse at rest grows |v|/a beyond |u|, so the hot blocks' front can outrun a
+# (docs/adaptive-slabs.md, "When a new mesh is made").
 SLACK_SHARE = 1e-1
 SLACK_TIME = 0.5
 
