@@ -7,12 +7,17 @@ free end), and ``moving``, the same pulse moving right (v0 = -u0'). Q2, nx = 320
 elements, stabilized, --slabs 241 (one-element slabs), threshold 1e-4, coarse cells of 8.
 Work is bench.common.work_seconds (mesh, compile, assemble, hand-off, solve), the median of
 3 in-process runs after a warm one; the error at T is the max over the final nodes against
-d'Alembert's solution. Writes bench/results/adaptive_margin.csv.
+d'Alembert's solution. Writes bench/results/adaptive_margin.csv and adaptive_margin.png
+(remeshes, DOF-levels and work against the margin, relative to the uniform run);
+``python -m bench.adaptive_margin plot`` draws the figure from the CSV.
 """
+
+import csv
+import sys
 
 import numpy as np
 
-from bench.common import work_seconds, write_rows
+from bench.common import RESULTS, figure, work_seconds, write_rows
 
 PULSE = "exp(-((x - 20)/1.5)**2)"
 CASES = {
@@ -46,7 +51,36 @@ def one(args, exact):
     return float(np.median(found[1:])), report, error
 
 
+def draw(rows):
+    """Remeshes, and DOF-levels and work over the uniform run's, against the margin."""
+    def paint(axes):
+        left, right = axes[0]
+        for case, colour in zip(CASES, ("tab:blue", "tab:red")):
+            uniform = next(r for r in rows if r["case"] == case and r["method"] == "uniform")
+            mine = [r for r in rows if r["case"] == case and r["method"] == "adaptive"]
+            margin = [float(r["margin"]) for r in mine]
+            left.plot(margin, [int(r["remeshes"]) for r in mine], "o-", color=colour,
+                      label=case)
+            for key, style in (("dof_levels", "s--"), ("work_s", "o-")):
+                right.plot(margin, [float(r[key]) / float(uniform[key]) for r in mine], style,
+                           color=colour, label=f"{case}: {key.replace('_', ' ')}")
+        left.set_ylabel("meshes after the first")
+        right.set_ylabel("adaptive / uniform")
+        right.axhline(1.0, color="0.5", lw=0.8)
+        for ax in (left, right):
+            ax.set_xlabel("--adapt-margin (coarse cells)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+
+    figure("adaptive_margin", "--adapt's margin, one-element slabs, 1D L = 80, Q2, nx = 320",
+           paint, shape=(1, 2), size=(10, 4))
+
+
 def main():
+    if sys.argv[1:] == ["plot"]:
+        with open(RESULTS / "adaptive_margin.csv") as stream:
+            draw(list(csv.DictReader(stream)))
+        return
     rows = []
     for name, (data, exact) in CASES.items():
         uniform_s, report, error = one([*BASE, *data], exact)
@@ -62,6 +96,7 @@ def main():
                          "time_ratio_uniform_over": uniform_s / seconds})
             print(rows[-1])
     write_rows("adaptive_margin", rows)
+    draw(rows)
 
 
 if __name__ == "__main__":

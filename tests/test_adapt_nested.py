@@ -124,6 +124,7 @@ def test_remeshes_follow_the_distance_over_the_margin(margin):
     m = margin * 4 * 0.25
     assert 40 / (m + 2.2) <= report["remeshes"] <= 40 / m
     assert len(report["remesh_times"]) == report["remeshes"]
+    assert (report["adapt"]["margin"], report["adapt"]["every"]) == (margin, None)
     travel = np.diff([0.0, *report["remesh_times"]])
     assert np.all(travel >= m) and np.all(travel <= m + 2.2)
     assert report["handoff_error"].count(0.0) == 199 - report["remeshes"]

@@ -44,26 +44,28 @@ class FineGrid:
         self.cells = [values["nx"]]
         spacing = np.array([values["length"] / values["nx"]]) / self.k
         self.lattice = np.rint(points / spacing).astype(np.int64)
+        self.on_vertex = self.lattice[:, 0] % self.k == 0  # the owned DOFs at fine vertices
+        self.vertex_of = self.lattice[self.on_vertex, 0] // self.k
+        self._x, self._y = self.system.M.createVecRight(), self.system.M.createVecLeft()
         with timings("assemble"):  # app.tensor.tensor_wave.fine_space_keys
             self.keys = space_keys(values, self.system, degrees)
 
-    def vector(self, values=None):
-        """A fine Vec (owned values ``values``, or zeros)."""
-        vec = self.system.M.createVecRight()
-        vec.array[:] = 0.0 if values is None else values
-        return vec
+    def times(self, A, values: np.ndarray):
+        """A values of fine owned values, as a fine Vec (a work vector: read it before the
+        next call)."""
+        self._x.array[:] = values
+        A.mult(self._x, self._y)
+        return self._y
 
     def energy(self, du: np.ndarray, dv: np.ndarray) -> float:
         """sqrt(dv' M dv + du' K du) of fine owned differences (K carries a^2)."""
-        total = 0.0
-        for A, x in ((self.system.M, dv), (self.system.K, du)):
-            vec = self.vector(x)
-            total += vec.dot(A * vec)
-            vec.destroy()
+        total = sum(self.times(A, x).dot(self._x)
+                    for A, x in ((self.system.M, dv), (self.system.K, du)))
         return float(np.sqrt(max(total, 0.0)))
 
     def destroy(self):
-        for A in (self.system.M, self.system.K, self.system.C):
+        for A in (self.system.M, self.system.K, self.system.C, self._x, self._y,
+                  self.keys["v0_load"]):
             if A is not None:
                 A.destroy()
 
@@ -78,8 +80,8 @@ class NestedState:
         """|u| + |v| / a at the fine grid's vertices, on every rank."""
         grid = self.grid
         at = np.zeros(grid.cells[0] + 1)
-        vertex = grid.lattice[:, 0] % grid.k == 0
-        at[grid.lattice[vertex, 0] // grid.k] = (np.abs(self.u) + np.abs(self.v) / alpha)[vertex]
+        on = grid.on_vertex
+        at[grid.vertex_of] = np.abs(self.u[on]) + np.abs(self.v[on]) / alpha
         if grid.comm.size > 1:
             grid.comm.Allreduce(MPI.IN_PLACE, at, op=MPI.MAX)
         return at
@@ -136,6 +138,7 @@ class NestedMesh(SteppedMesh, MassSolves):
                 ((n_fine, PETSc.DETERMINE), (owned, PETSc.DETERMINE)), csr=csr,
                 comm=fine.M.getComm())
             self.P.assemble()
+            self._x, self._y = self.P.createVecRight(), self.P.createVecLeft()
             M, K, C = (None if A is None else A.PtAP(self.P) for A in (fine.M, fine.K, fine.C))
             self._force = M.createVecRight() if fine.forced else None
             fine_fixed = fine.fixed - fine.M.getOwnershipRange()[0]  # owned, local
@@ -179,14 +182,11 @@ class NestedMesh(SteppedMesh, MassSolves):
     def prolong(self, columns: np.ndarray) -> np.ndarray:
         """P of owned values (a column per field), the fine owned values."""
         columns = np.asarray(columns).reshape(self.P.getLocalSize()[1], -1)
-        x, y = self.P.createVecRight(), self.P.createVecLeft()
         out = np.empty((self.P.getLocalSize()[0], columns.shape[1]))
         for j in range(columns.shape[1]):
-            x.array[:] = columns[:, j]
-            self.P.mult(x, y)
-            out[:, j] = y.array_r
-        x.destroy()
-        y.destroy()
+            self._x.array[:] = columns[:, j]
+            self.P.mult(self._x, self._y)
+            out[:, j] = self._y.array_r
         return out
 
     def state(self, t: float) -> NestedState:
@@ -209,13 +209,10 @@ class NestedMesh(SteppedMesh, MassSolves):
         if transfer == "interpolate":  # the new nodes are fine nodes
             uv = np.column_stack([state.u[self.mask], state.v[self.mask]])
         else:  # M_new x = P_new^T M_fine (P_old u_old)
-            M = self.grid.system.M
             uv = np.empty((int(self.mask.sum()), 2))
             for j, values in enumerate((state.u, state.v)):
-                vec = self.grid.vector(values)
-                moments = self.restrict(M * vec)
+                moments = self.restrict(self.grid.times(self.grid.system.M, values))
                 uv[:, j] = self.mass_solve(moments.array_r)
-                vec.destroy()
                 moments.destroy()
         if len(self.fixed):
             uv[self.fixed, 0] = self.system.fixed_values(t)
@@ -229,6 +226,7 @@ class NestedMesh(SteppedMesh, MassSolves):
     def destroy(self):
         self.stepper.destroy()
         MassSolves.destroy(self)
-        for A in (self.system.M, self.system.K, self.system.C, self.P, self._force):
+        for A in (self.system.M, self.system.K, self.system.C, self.P, self._force, self._x,
+                  self._y):
             if A is not None:
                 A.destroy()
