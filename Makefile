@@ -99,10 +99,11 @@ bench: setup
 bench-quick: setup
 	PWR_BENCH_QUICK=1 $(PYTHON) -m bench
 
-# adaptive against uniform slabs alone (bench/adaptive.py, docs/adaptive-slabs.md), and the
-# remesh rule's margin (bench/adaptive_margin.py, a few minutes)
+# adaptive against uniform slabs alone (bench/adaptive.py, docs/adaptive-slabs.md), the
+# remesh rule's margin (bench/adaptive_margin.py, a few minutes) and the rectangle's cells
+# (bench/adaptive_cells.py, a few minutes)
 bench-adaptive: setup
-	$(PYTHON) -m bench adaptive adaptive_margin
+	$(PYTHON) -m bench adaptive adaptive_margin adaptive_cells
 # issue 19: both are in `make bench` too (at 6 GB / 3 minutes); rerun the scaling with other
 # caps as `make bench-scaling SCALING_GB=24 SCALING_MINUTES=10` (rows labelled with the caps)
 SCALING_GB ?= 6

@@ -5,7 +5,8 @@ L = 20, T = 16) and ``narrow`` (u0 = exp(-((x - 23)/0.8)^2), L = 60, a = 2.5, T 
 long-domain case, a pulse of width 0.8 in a domain 75 times as long); and ``strip``, the
 2D long-domain case: a plane pulse u0 = exp(-(x - 10)^2) moving right (v0 = -u0') along
 the rectangle [0, 60] x [0, 2], free sides, T = 20, exact u = u0(x - t) (it stays 30 away
-from the right end; a height of 2 so that blocks of 4 divide --ny at every mesh). Both methods run the tensor path, plain PWR at 80 % of its
+from the right end; a height of 2 so that blocks of 4 divide --ny at every mesh). Both
+methods run the tensor path, plain PWR at 80 % of its
 stability limit (the fine cells' limit), the first element h^2/T, degrees 2 and 3 on the
 work-precision meshes:
 - ``uniform``: every element on the uniform mesh of --nx (x --ny) cells (no slabs: on the

@@ -14,6 +14,8 @@ from mpi4py import MPI
 
 from tests.conftest import ADAPT_EVERY_SLAB, serial_and_two_ranks
 
+TRIANGLES = ["--adapt-cells", "triangle"]  # the graded meshes this file is about
+
 # a plane pulse across a strip four times as long as it travels by T
 PULSE = ["--u0", "exp(-(x - 20)**2/2)",
          "--exact", "0.5*(exp(-(x - t - 20)**2/2) + exp(-(x + t - 20)**2/2))",
@@ -114,7 +116,7 @@ def _meshes(marks, degree):
 
     values = execute([*map(str, STRIP), "--length", 8, "--nx", 32, "--ny", 8,
                       "--degree", degree, "--elements", 12, "--adapt", *ADAPT_EVERY_SLAB,
-                      "--stabilization", "projection", "--exact", "none"])[0]
+                      *TRIANGLES, "--stabilization", "projection", "--exact", "none"])[0]
     return values, [_Mesh(values, MPI.COMM_WORLD, 1.0, Phases(MPI.COMM_WORLD),
                           load_degrees(values), np.array(m)) for m in marks]
 
@@ -185,8 +187,8 @@ def test_error_at_the_vertices_of_the_last_graded_mesh():
     from app.wave import execute
 
     values, result = execute([*map(str, STRIP), "--degree", 2, "--nx", 80, "--ny", 4,
-                              "--elements", 60, "--adapt", *ADAPT_EVERY_SLAB,
-"--adapt-threshold", 1e-3])
+                              "--elements", 60, "--adapt", *ADAPT_EVERY_SLAB, *TRIANGLES,
+                              "--adapt-threshold", 1e-3])
     vertices = refined_rectangle(MPI.COMM_SELF, values, result.meshes[-1][2]).geometry.x
     keys = {tuple(p) for p in np.round(vertices[:, :2], 9).tolist()}
     mine = np.array([tuple(p) in keys for p in np.round(result.x_levels, 9).tolist()])
@@ -214,7 +216,7 @@ def test_every_block_marked_is_the_uniform_run_on_those_triangles(tmp_path):
 
     path = gmsh_rectangle_triangles(tmp_path / "strip.msh", 40.0, 2.0, 80, 4)
     args = ["--degree", 2, "--elements", 60]
-    adaptive = run(*args, "--nx", 80, "--ny", 4, "--adapt", *ADAPT_EVERY_SLAB,
+    adaptive = run(*args, "--nx", 80, "--ny", 4, "--adapt", *ADAPT_EVERY_SLAB, *TRIANGLES,
                    "--adapt-threshold", 0)
     uniform = run(*args, "--mesh", path, "--assembly", "tensor", domain=PULSE)
     assert adaptive.x_levels == pytest.approx(uniform.x_levels, rel=0, abs=1e-12)
@@ -234,7 +236,8 @@ def test_refined_together_the_rate_of_the_method():
     found = []
     for nx in (80, 160):
         report = run("--degree", 2, "--nx", nx, "--ny", nx // 20, "--elements", 3 * nx // 4,
-                     "--adapt", *ADAPT_EVERY_SLAB, "--adapt-threshold", 1e-4).report
+                     "--adapt", *ADAPT_EVERY_SLAB, *TRIANGLES, "--adapt-threshold",
+                     1e-4).report
         assert max(report["dofs_per_slab"]) < 0.8 * (2 * nx + 1) * (nx // 10 + 1)
         assert max(report["handoff_error"]) < 1e-3 * report["l2_error"]
         found.append(report["l2_error"])
@@ -244,8 +247,7 @@ def test_refined_together_the_rate_of_the_method():
 @pytest.mark.mpi
 def test_two_ranks_give_the_serial_run(tmp_path):
     argv = [*STRIP, "--degree", 2, "--nx", 80, "--ny", 4, "--elements", 60, "--adapt",
-            *ADAPT_EVERY_SLAB,
-            "--adapt-threshold", 1e-3]
+            *ADAPT_EVERY_SLAB, *TRIANGLES, "--adapt-threshold", 1e-3]
     serial, rows, report = serial_and_two_ranks(argv, tmp_path)
     scale = np.abs(serial.u_final).max()
     assert rows[:, :2] == pytest.approx(serial.x_levels, rel=0, abs=1e-12)
@@ -279,7 +281,7 @@ def test_the_stability_guard_takes_the_triangles_rate():
     args = ["--degree", 1, "--nx", 160, "--ny", 8, "--elements", 38]
     run(*args, domain=UNIFORM)  # uniform Q1: 0.158 < 2 sqrt(3) / 19.6 = 0.177
     with pytest.raises(InputError) as refused:
-        run(*args, "--adapt", *ADAPT_EVERY_SLAB)
+        run(*args, "--adapt", *ADAPT_EVERY_SLAB, *TRIANGLES)
     assert refused.value.key == "elements"
     limit = float(re.search(r"must be at most ([0-9.e-]+)", str(refused.value)).group(1))
     assert limit == pytest.approx(2 * np.sqrt(3) / w_max, rel=1e-3)
@@ -299,8 +301,8 @@ def test_series_and_plot_on_the_graded_triangles(tmp_path):
     from tests.conftest import png_pixels
 
     main([*map(str, STRIP), "--degree", 2, "--nx", 80, "--ny", 4, "--elements", 60,
-          "--adapt", *ADAPT_EVERY_SLAB,
-"--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
+          "--adapt", *ADAPT_EVERY_SLAB, *TRIANGLES,
+          "--xdmf", tmp_path / "u.xdmf", "--final-csv", tmp_path / "u.csv",
           "--plot", tmp_path / "u.png"])
 
     def exact(x, t):

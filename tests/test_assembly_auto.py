@@ -110,7 +110,12 @@ TAKEN = [
      f"{SEPARATES}; 3D, the tetrahedron cells of "),
     (LINE, own_forms, "spacetime", "auto: a script's own space-time forms; 1D"),
     (ADAPT_1D, None, "tensor", "--adapt (the tensor path); 1D, graded meshes in x"),
-    (ADAPT_2D, None, "tensor", "--adapt (the tensor path); 2D, graded triangle meshes in (x, y)"),
+    (ADAPT_2D, None, "tensor",
+     "--adapt (the tensor path); 2D, graded quadrilateral meshes in (x, y)"),
+    (ADAPT_2D + ["--adapt-cells", "triangle"], None, "tensor",
+     "--adapt (the tensor path); 2D, graded triangle meshes in (x, y)"),
+    (BOX + ["--adapt", "--slabs", 2], None, "tensor",
+     "--adapt (the tensor path); 3D, graded hexahedral meshes in (x, y, z)"),
     (LINE + ["--assembly", "tensor"], None, "tensor",
      "asked for (--assembly tensor); 1D, a uniform mesh in x"),
     (BOX + ["--assembly", "tensor"], None, "tensor",
@@ -142,7 +147,7 @@ REFUSED = [
     (LINE + ["--slabs", 2, "--handoff", "residual", "--checkpoint", "{folder}/c.json"],
      None, "handoff", "--checkpoint needs"),
     (LINE + PETSC + ["--solver", "amg"], None, "petsc_option", "--solver amg"),
-    (ADAPT_2D + PETSC, None, "petsc_option", "--adapt's 2D meshes are triangles"),
+    (ADAPT_2D + PETSC, None, "petsc_option", "--adapt beyond 1D is made on the tensor path"),
     # --adapt in 1D: the space-time slabs' own refusals (not the tensor path's, which
     # pointed at --assembly spacetime, where the run is refused as well)
     (ADAPT_1D + ["--handoff", "residual"], None, "adapt", "drop --handoff"),

@@ -209,13 +209,18 @@ WAVE = [  # (argv as a function of the folder, the option the message names)
      "final-csv"),
     # --adapt (issue 20)
     (lambda d: ["--adapt"], "adapt"),  # no slabs
-    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2], "adapt"),  # 8 | 2?
+    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2, "--adapt-cells",
+                "triangle"], "adapt"),  # 8 | 2?
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 12, "--nx", 24,
-                "--adapt-coarse", 6], "adapt"),  # blocks refined in halves
+                "--adapt-coarse", 6, "--adapt-cells", "triangle"], "adapt"),  # in halves
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 8, "--nx", 16,
-                "--adapt-transfer", "project"], "adapt"),  # 2D interpolates
+                "--adapt-transfer", "project", "--adapt-cells", "triangle"],
+     "adapt"),  # triangles interpolate
     (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 2, "--depth", 1, "--nz", 2,
-                "--assembly", "tensor"], "adapt"),
+                "--adapt-cells", "quadrilateral"], "adapt-cells"),  # the box's own cells
+    (lambda d: ["--adapt", "--slabs", 2, "--adapt-cells", "triangle"], "adapt-cells"),
+    (lambda d: ["--adapt", "--slabs", 2, "--height", 1, "--ny", 8, "--nx", 16,
+                "--assembly", "spacetime"], "adapt"),  # 2D: the tensor path only
     (lambda d: ["--adapt", "--slabs", 2, "--method", "newmark"], "adapt"),
     (lambda d: ["--adapt", "--slabs", 2, "--assembly", "spacetime", "--handoff", "residual"],
      "adapt"),  # the space-time variant hands off weakly between meshes

@@ -38,6 +38,7 @@ GIVE = {  # a valid value of each option of the table ({name}: a file of the fix
     "adapt_margin": ["--adapt-margin", 2],
     "adapt_every": ["--adapt-every", 2],
     "adapt_transfer": ["--adapt-transfer", "project"],
+    "adapt_cells": ["--adapt-cells", "quadrilateral", "--height", 1, "--ny", 2],
     "newmark_beta": ["--newmark-beta", 0.3],
     "newmark_gamma": ["--newmark-gamma", 0.5],
     "stages": ["--stages", 2],

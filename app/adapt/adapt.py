@@ -31,7 +31,7 @@ from mpi4py import MPI
 from app.adapt.adapt_mesh import GradedSpace, fine_slack, graded_vertices, mark_blocks
 from app.adapt.adapt_slabs import SlabMesh
 from app.adapt.adapt_triangles import block_grid, lattice_triangles, mark_blocks_2d, vertex_mask
-from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh
+from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh, fine_axes
 from app.common.timing import Phases
 from app.problems.exact import wave_exact_solution
 from app.problems.results import WaveResult, add_final_errors, report_header
@@ -44,7 +44,7 @@ from app.tensor.tensor_wave import (
     tensor_stepper,
 )
 
-__all__ = ["run_adaptive_wave"]
+__all__ = ["on_triangles", "run_adaptive_wave"]
 
 # The slack (how far the wave can go before it reaches a coarse block) is measured from where
 # the indicator reaches this share of the threshold, and trusted for this share of the time
@@ -89,13 +89,40 @@ class _Mesh(SteppedMesh, GradedSpace):
         super().destroy()
 
 
-def _marked(values, state, margin: float) -> np.ndarray:
-    """The blocks fine for a state (None: the initial data) and a margin (a distance): in
-    1D a flag per block of the interval, in 2D per block of the rectangle."""
-    if values["height"] is not None:
-        return _marked_blocks(values, state, margin)
-    return mark_blocks(_indicator(values, state), values["nx"], values["adapt_coarse"],
-                       values["adapt_threshold"], margin, values["length"])
+def on_triangles(values) -> bool:
+    """Whether the run's graded meshes are triangles (the rectangle, ``--adapt-cells
+    triangle``) rather than products of graded point sets nested in the fine grid."""
+    return values["height"] is not None and values.get("depth") is None and \
+        values.get("adapt_cells") == "triangle"
+
+
+def _marked(values, state, band: float, widen: float) -> np.ndarray:
+    """The blocks fine for a state (None: the initial data): those within ``band`` (a
+    distance) plus ``widen`` coarse cells of a hot block. On a product mesh a flag per block
+    of each axis, the axes' one after another (an axis's block is hot where the indicator
+    is anywhere across the other axes); on triangles a flag per block of the rectangle."""
+    coarse = values["adapt_coarse"]
+    if on_triangles(values):
+        return _marked_blocks(values, state,
+                              band + widen * coarse * values["length"] / values["nx"])
+    return np.concatenate([
+        mark_blocks(profile, n, coarse, values["adapt_threshold"],
+                    band + widen * coarse * extent / n, extent)
+        for profile, (extent, n) in zip(_profiles(values, state), fine_axes(values))])
+
+
+def _profiles(values, state) -> list:
+    """The indicator of a state at each axis's fine vertices, its largest value across the
+    other axes (a product mesh's, or the space-time slabs' interval)."""
+    if isinstance(state, NestedState):
+        return state.axis_indicators(values["alpha"])
+    return [_indicator(values, state)]
+
+
+def _axis_parts(values, marked: np.ndarray) -> list:
+    """A product mesh's flags of marked blocks, split into each axis's."""
+    counts = [-(-n // values["adapt_coarse"]) for _, n in fine_axes(values)]
+    return np.split(marked, np.cumsum(counts)[:-1])
 
 
 def _indicator(values, state) -> np.ndarray:
@@ -111,11 +138,15 @@ def _indicator(values, state) -> np.ndarray:
     return np.abs(u) + np.abs(v) / alpha
 
 
-def _layout(values, marked: np.ndarray) -> np.ndarray:
-    """The graded mesh of the marked blocks: its vertices (1D), the blocks themselves (2D)."""
-    if values["height"] is not None:
+def _layout(values, marked: np.ndarray):
+    """The graded mesh of the marked blocks: its vertices (1D), a tuple of each axis's
+    vertices (a product mesh), the blocks themselves (triangles)."""
+    if on_triangles(values):
         return marked
-    return graded_vertices(marked, values["nx"], values["adapt_coarse"], values["length"])
+    vertices = tuple(graded_vertices(part, n, values["adapt_coarse"], extent)
+                     for part, (extent, n) in zip(_axis_parts(values, marked),
+                                                  fine_axes(values)))
+    return vertices[0] if len(vertices) == 1 else vertices
 
 
 def _marked_blocks(values, state, margin: float) -> np.ndarray:
@@ -134,7 +165,8 @@ def _marked_blocks(values, state, margin: float) -> np.ndarray:
 
 
 def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
-    """The PWR wave on graded meshes, on the tensor engine (1D: nested in the fine grid) or
+    """The PWR wave on graded meshes, on the tensor engine (nested in the fine grid, or
+    triangles on the rectangle) or
     (``--assembly spacetime``) in space-time slabs; a new mesh where the wave would leave the
     fine zone within the next slab (:func:`_remesh_needed`). Its WaveResult has ``meshes``
     (each mesh's start and end time and layout) for the plot; ``series`` (an
@@ -145,9 +177,9 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
                 f"{values['nx']} elements, {len(axis.slabs)} slabs, {comm.size} rank(s)")
     exact, t_nodes = wave_exact_solution(values), axis.nodes
     make, fine = _engine(values, comm, timings, exact, series, t_nodes[0])
-    margin = values["adapt_margin"] * values["adapt_coarse"] * values["length"] / values["nx"]
     ends = np.cumsum([0] + [len(nodes) - 1 for nodes in axis.slabs])
-    current, state, record = None, None, _Record(values, comm, exact is not None)
+    state = None if fine is None else fine.initial_state()
+    current, record = None, _Record(values, comm, exact is not None)
     for slab in range(len(axis.slabs)):
         first, end = int(ends[slab]), int(ends[slab + 1])
         t = t_nodes[first]
@@ -156,7 +188,7 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
             remesh = current is None or _remesh_needed(values, current, t, t_nodes[end], band)
             if remesh and current is not None:
                 state = current.state(t)
-            marked = _marked(values, state, band + margin) if remesh else None
+            marked = _marked(values, state, band, values["adapt_margin"]) if remesh else None
         if remesh and (current is None or not np.array_equal(marked, current.marked)):
             made = make(t, _layout(values, marked))
             made.marked, made.served, made.safe_until = marked, 0, -np.inf
@@ -194,21 +226,24 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
 def _remesh_needed(values, current, t: float, t_end: float, band: float) -> bool:
     """Whether the mesh no longer serves the slab [t, t_end]: it has served --adapt-every
     slabs, or the blocks within ``band`` (what the wave travels in the slab) of the hot
-    blocks of its state at t are not all fine. In 1D without a source or side data, where
-    the wave travels at most at a, the distance from the hot blocks to the coarse ones
-    (:func:`fine_slack`) says until when no look is needed (``current.safe_until``)."""
+    blocks of its state at t are not all fine. On a product mesh (and the interval) without
+    a source or side data, where the wave travels at most at a, the distance from the hot
+    blocks to the coarse ones along each axis (:func:`fine_slack`) says until when no look
+    is needed (``current.safe_until``)."""
     most = values["adapt_every"]
     if most is not None and current.served >= most:
         return True
     if t_end < current.safe_until:
         return False
     probe = current.probe(t)
-    if np.any(_marked(values, probe, band) & ~current.marked):
+    if np.any(_marked(values, probe, band, 0.0) & ~current.marked):
         return True
-    if values["height"] is None and not _driven(values):
-        slack = fine_slack(_indicator(values, probe), current.marked, values["nx"],
-                           values["adapt_coarse"], SLACK_SHARE * values["adapt_threshold"],
-                           values["length"])
+    if not on_triangles(values) and not _driven(values):
+        threshold = SLACK_SHARE * values["adapt_threshold"]
+        slack = min(fine_slack(profile, part, n, values["adapt_coarse"], threshold, extent)
+                    for profile, part, (extent, n) in zip(
+                        _profiles(values, probe), _axis_parts(values, current.marked),
+                        fine_axes(values)))
         current.safe_until = t + SLACK_TIME * slack / values["alpha"]
     return False
 
@@ -221,14 +256,14 @@ def _driven(values) -> bool:
 
 def _engine(values, comm, timings, exact, series, t0: float) -> tuple:
     """(the maker of a graded mesh at time t, ``make(t, layout)``; the fine grid it nests in
-    or None): in 1D on the tensor engine a mesh nested in the fine grid
-    (app/adapt/nested.py), in 2D a triangle mesh, with ``--assembly spacetime`` the
-    space-time slabs' (app/adapt/adapt_slabs.py, 1D: ``layout`` its vertices)."""
+    or None): on the tensor engine a mesh nested in the fine grid (app/adapt/nested.py) or
+    a triangle mesh (--adapt-cells triangle), with ``--assembly spacetime`` the space-time
+    slabs' (app/adapt/adapt_slabs.py, 1D: ``layout`` its vertices)."""
     if values["assembly"] == "spacetime":
         return (lambda t, layout: SlabMesh(values, comm, t, timings, layout, exact, series)), \
             None
     degrees = load_degrees(values)
-    if values["height"] is not None:
+    if on_triangles(values):
         return (lambda t, layout: _Mesh(values, comm, t, timings, degrees, layout, series)), \
             None
     fine = FineGrid(values, comm, t0, timings, degrees, fine_space_keys)

@@ -35,10 +35,10 @@ def check_triangle_blocks(values) -> str | None:
     divides --nx and --ny."""
     coarse, nx, ny = values["adapt_coarse"], values["nx"], values["ny"]
     if coarse & (coarse - 1):
-        return f"in 2D a coarse cell is refined in halves: --adapt-coarse {coarse} is no " \
+        return f"on triangles a coarse cell is refined in halves: --adapt-coarse {coarse} is no " \
                "power of two"
     if nx % coarse or ny % coarse:
-        return f"in 2D --adapt-coarse {coarse} must divide --nx {nx} and --ny {ny}"
+        return f"on triangles --adapt-coarse {coarse} must divide --nx {nx} and --ny {ny}"
     return None
 
 

@@ -1,10 +1,13 @@
-"""``--adapt`` on the interval without DOLFINx per mesh: graded meshes nested in the fine grid.
+"""``--adapt`` on the tensor path without DOLFINx per mesh: graded meshes nested in the fine grid.
 
-The fine grid of ``--nx`` cells is assembled once (:class:`FineGrid`: its system, the penalty's
-data, the error measure). A graded mesh keeps some of its vertices (whole blocks fine, one
-cell a block elsewhere, app/adapt/adapt_mesh.py); with equispaced nodes its P_k space is a
-subspace of the fine one, the columns of the prolongation P (app/algebra/prolongation.py).
-So a graded mesh (:class:`NestedMesh`) is algebra on the fine grid's matrices:
+The fine grid (``--nx`` cells on the interval, ``--nx`` x ``--ny`` quadrilaterals on the
+rectangle, ``--nx`` x ``--ny`` x ``--nz`` hexahedra in the box) is assembled once
+(:class:`FineGrid`: its system, the penalty's data, the error measure). A graded mesh keeps
+some of the fine vertices of each axis (whole blocks fine, one cell a block elsewhere,
+app/adapt/adapt_mesh.py): a product of graded point sets, whose cells are unions of fine
+cells. With equispaced nodes its Q_k space is a subspace of the fine one, the columns of the
+prolongation P (app/algebra/prolongation.py). So a graded mesh (:class:`NestedMesh`) is
+algebra on the fine grid's matrices:
 
 - its operators are P^T M P, P^T K P (and P^T C P), PETSc's PtAP, its loads P^T f(t), its
   initial data the fine nodal values at its nodes;
@@ -24,12 +27,19 @@ from petsc4py import PETSc
 
 from app.adapt.adapt_mesh import MassSolves
 from app.algebra.prolongation import prolongation
+from app.io.series import lattice_cells
 from app.problems.semidiscrete import SemiDiscrete, semidiscrete_wave
 from app.problems.stepping import final_state
 from app.tensor.level_grid import LevelOutputs
 from meshes.grading import refined_levels
 
-__all__ = ["FineGrid", "NestedMesh", "NestedState", "SteppedMesh"]
+__all__ = ["FineGrid", "NestedMesh", "NestedState", "SteppedMesh", "fine_axes"]
+
+
+def fine_axes(values) -> list:
+    """(extent, fine cells) of each axis of the run's domain: x, then y and z where given."""
+    return [(values[side], values[cells]) for side, cells in
+            (("length", "nx"), ("height", "ny"), ("depth", "nz")) if values.get(side) is not None]
 
 
 class FineGrid:
@@ -41,14 +51,24 @@ class FineGrid:
         self.values, self.comm, self.k = values, comm, values["degree"]
         self.system = semidiscrete_wave(values, comm, t0, timings, degrees.get("L"))
         points = self.system.coordinates.reshape(len(self.system.coordinates), -1)
-        self.cells = [values["nx"]]
-        spacing = np.array([values["length"] / values["nx"]]) / self.k
-        self.lattice = np.rint(points / spacing).astype(np.int64)
-        self.on_vertex = self.lattice[:, 0] % self.k == 0  # the owned DOFs at fine vertices
-        self.vertex_of = self.lattice[self.on_vertex, 0] // self.k
+        self.extents, self.cells = (list(column) for column in zip(*fine_axes(values)))
+        spacing = np.array(self.extents) / np.array(self.cells) / self.k
+        self.lattice = np.rint(points[:, :len(self.cells)] / spacing).astype(np.int64)
+        # the owned DOFs at fine vertices, and each one's place in the vertex lattice
+        self.on_vertex = np.all(self.lattice % self.k == 0, axis=1)
+        self.vertex_of = np.ravel_multi_index(tuple((self.lattice[self.on_vertex] // self.k).T),
+                                              self.vertex_shape)
         self._x, self._y = self.system.M.createVecRight(), self.system.M.createVecLeft()
         with timings("assemble"):  # app.tensor.tensor_wave.fine_space_keys
             self.keys = space_keys(values, self.system, degrees)
+
+    @property
+    def vertex_shape(self) -> tuple:
+        return tuple(n + 1 for n in self.cells)
+
+    def initial_state(self) -> "NestedState":
+        """The initial data's nodal values, as a state."""
+        return NestedState(self, self.system.u0, self.system.v0)
 
     def times(self, A, values: np.ndarray):
         """A values of fine owned values, as a fine Vec (a work vector: read it before the
@@ -77,14 +97,22 @@ class NestedState:
         self.grid, self.u, self.v = grid, u, v
 
     def vertex_indicator(self, alpha: float) -> np.ndarray:
-        """|u| + |v| / a at the fine grid's vertices, on every rank."""
+        """|u| + |v| / a at the fine grid's vertices (an array of the vertex lattice's
+        shape), on every rank."""
         grid = self.grid
-        at = np.zeros(grid.cells[0] + 1)
+        at = np.zeros(int(np.prod(grid.vertex_shape)))
         on = grid.on_vertex
         at[grid.vertex_of] = np.abs(self.u[on]) + np.abs(self.v[on]) / alpha
         if grid.comm.size > 1:
             grid.comm.Allreduce(MPI.IN_PLACE, at, op=MPI.MAX)
-        return at
+        return at.reshape(grid.vertex_shape)
+
+    def axis_indicators(self, alpha: float) -> list:
+        """The vertex indicator's largest value over each fine vertex of each axis (over
+        the other axes): what marks that axis's blocks."""
+        at = self.vertex_indicator(alpha)
+        return [at.max(axis=tuple(b for b in range(at.ndim) if b != a))
+                for a in range(at.ndim)]
 
 
 class SteppedMesh:
@@ -119,7 +147,8 @@ class SteppedMesh:
 
 
 class NestedMesh(SteppedMesh, MassSolves):
-    """One graded interval mesh nested in the fine grid: its prolongation P, its system
+    """One graded mesh nested in the fine grid (``layout``: its vertices on the interval, a
+    tuple of each axis's vertices on the rectangle and the box): its prolongation P, its system
     P^T (M, K, C) P with the fine loads restricted, its mass solves and tensor stepper
     (``stepper_of(system, fine space keys)``)."""
 
@@ -128,10 +157,12 @@ class NestedMesh(SteppedMesh, MassSolves):
     def __init__(self, grid: FineGrid, t: float, timings, stepper_of, layout, series=None):
         values, fine, comm = grid.values, grid.system, grid.comm
         self.grid, self.values, self.layout, self.k = grid, values, layout, grid.k
-        kept = np.rint(np.asarray(layout) * grid.cells[0] / values["length"]).astype(np.int64)
+        axes = layout if isinstance(layout, tuple) else (layout,)
+        kept = [np.rint(np.asarray(vertices) * n / extent).astype(np.int64)
+                for vertices, extent, n in zip(axes, grid.extents, grid.cells)]
         with timings("assemble"):
-            self.mask, _, (pointer, columns, weights) = prolongation(comm, grid.lattice,
-                                                                     [kept], self.k)
+            self.mask, numbers, (pointer, columns, weights) = prolongation(comm, grid.lattice,
+                                                                           kept, self.k)
             csr = (pointer.astype(PETSc.IntType), columns.astype(PETSc.IntType), weights)
             n_fine, owned = len(grid.lattice), int(self.mask.sum())
             self.P = PETSc.Mat().createAIJ(
@@ -156,7 +187,10 @@ class NestedMesh(SteppedMesh, MassSolves):
         self.outputs = None
         if series is not None:  # the u(x) series, from now on on this mesh's nodes
             self.outputs = LevelOutputs(system.coordinates, comm, series)
-            series.new_mesh(self.outputs.points[:, 0])
+            if len(kept) == 1:
+                series.new_mesh(self.outputs.points[:, 0])
+            else:  # the node lattice's quadrilaterals, points x fastest as the outputs'
+                series.new_mesh(self.outputs.points, lattice_cells(numbers.shape))
 
     def _given(self, keys: dict) -> dict:
         """The fine space's keys of the stepper restricted to this mesh: W v0 as P^T W v0,

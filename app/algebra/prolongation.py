@@ -46,8 +46,9 @@ def axis_prolongation(kept: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]
 
 
 def prolongation(comm, lattice: np.ndarray, axes: list, k: int):
-    """The graded space's P over this rank's fine DOFs (``comm`` the fine grid's): ``lattice`` the fine lattice point
-    of each owned fine DOF (n x d), ``axes`` the kept vertices of each axis.
+    """The graded space's P over this rank's fine DOFs (``comm`` the fine grid's):
+    ``lattice`` the fine lattice point of each owned fine DOF (n x d), ``axes`` the kept
+    vertices of each axis.
 
     Returns (mask of the owned fine DOFs that are graded nodes, the graded index of every
     graded lattice point (a d-dimensional array, -1 nowhere: every graded point is some

@@ -57,8 +57,8 @@ def _tensor_only(values) -> tuple | None:
     if values["mesh"] is None and values["depth"] is not None:
         return "depth", "the box (--depth) has no space-time mesh (DOLFINx has no 4D cells)"
     if values.get("adapt") and values["height"] is not None:
-        return "adapt", "--adapt's 2D meshes are triangles, which the space-time path does " \
-                        "not extrude"
+        return "adapt", "--adapt beyond 1D is made on the tensor path only (its graded " \
+                        "meshes are the fine grid's algebra, or triangles)"
     for key in ("energy", "checkpoint", "restart", "u0_file", "v0_file"):
         if values[key]:
             return key, f"--{key.replace('_', '-')} needs the semi-discrete system"
@@ -77,7 +77,8 @@ def run_shape(values) -> str:
         return f"{dimension}D, the {file_mesh(values).cell} cells of {values['mesh']}"
     names = "x" if dimension == 1 else f"({', '.join('xyz'[:dimension])})"
     if values.get("adapt"):
-        return f"{dimension}D, graded {'triangle ' if dimension == 2 else ''}meshes in {names}"
+        cells = {1: "", 2: f"{values.get('adapt_cells') or 'quadrilateral'} ", 3: "hexahedral "}
+        return f"{dimension}D, graded {cells[dimension]}meshes in {names}"
     return f"{dimension}D, a uniform mesh in {names}"
 
 
@@ -164,27 +165,43 @@ def _refuse_both(hard, only) -> None:
                               "runs both; drop one")
 
 
+# the rectangle's graded meshes unless --adapt-cells says (docs/adaptive-slabs.md,
+# "Quadrilaterals or triangles")
+PLANAR_CELLS = "quadrilateral"
+
+
 def check_adapt(values, custom_forms=False, problem=None) -> None:
-    """Refuse --adapt where it cannot run: in 3D, on a mesh file, without slabs, with
-    another method or VTX; in 2D with blocks that do not refine into the fine grid, an L2
-    transfer or the space-time path; on the space-time path with a script's own forms or
-    problem or a hand-off other than the weak one. Settle the transfer
-    (``--adapt-transfer``: L2 projection in 1D, interpolation in 2D unless asked)."""
+    """Refuse --adapt where it cannot run: on a mesh file, without slabs, with another
+    method or VTX, beyond 1D on the space-time path; --adapt-cells off the rectangle; on
+    triangles blocks that do not refine into the fine grid or an L2 transfer; on the
+    space-time path a script's own forms or problem or a hand-off other than the weak one.
+    Settle the rectangle's cells (``--adapt-cells``, :data:`PLANAR_CELLS` unless asked)
+    and the transfer (``--adapt-transfer``: L2 projection, interpolation on triangles
+    unless asked)."""
     spacetime = values["assembly"] == "spacetime"
     planar = values["height"] is not None and values["depth"] is None and \
         values["mesh"] is None
-    blocks = check_triangle_blocks(values) if planar else None
+    if values.get("adapt_cells") is not None and (not planar or spacetime):
+        raise InputError("adapt_cells", "is for the rectangle (2D) on the tensor path: the "
+                                        "interval's and the box's graded meshes are of their "
+                                        "own cells")
+    if planar and values.get("adapt_cells") is None:
+        values["adapt_cells"] = PLANAR_CELLS
+    triangles = planar and values["adapt_cells"] == "triangle"
+    blocks = check_triangle_blocks(values) if triangles else None
     if values["adapt_transfer"] is None:
-        values["adapt_transfer"] = "interpolate" if planar else "project"
+        values["adapt_transfer"] = "interpolate" if triangles else "project"
     refusals = [
-        (values["depth"] is not None or values["mesh"] is not None,
-         "graded meshes are made on the interval and the rectangle only: drop --depth and "
+        (values["mesh"] is not None,
+         "graded meshes are made on the interval, the rectangle and the box only: drop "
          "--mesh"),
-        (planar and values["adapt_transfer"] == "project",
-         "in 2D u and v move between meshes by interpolation: drop --adapt-transfer project"),
+        (triangles and values["adapt_transfer"] == "project",
+         "on triangles u and v move between meshes by interpolation: drop --adapt-transfer "
+         "project (or use --adapt-cells quadrilateral)"),
         (blocks is not None, blocks),
-        (planar and spacetime, "in 2D the graded meshes are triangles, which the space-time "
-                               "path does not extrude: drop --assembly spacetime"),
+        (values["height"] is not None and spacetime,
+         "beyond 1D the graded meshes run on the tensor path only: drop --assembly "
+         "spacetime"),
         (values["slabs"] is None and values["slab_length"] is None,
          "needs --slabs or --slab-length (a mesh per slab)"),
         (values["method"] != "pwr", f"is for --method pwr, not {values['method']}"),

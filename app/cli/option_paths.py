@@ -42,6 +42,7 @@ HONOURED_BY = {
     "adapt_margin": ADAPT,
     "adapt_every": ADAPT,
     "adapt_transfer": ADAPT,
+    "adapt_cells": ("adapt-tensor",),
     "newmark_beta": ("newmark",),
     "newmark_gamma": ("newmark",),
     "stages": ("gauss",),

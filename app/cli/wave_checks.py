@@ -241,7 +241,7 @@ def spatial_frequency(values, w_max=None) -> tuple[float, str]:
     sizes = element_sizes(values)
     names = "xyz"[:len(sizes)]
     where = ", ".join(f"h_{n} = {h:g}" for n, h in zip(names, sizes))
-    if values.get("adapt") and len(sizes) == 2 and w_max is None:
+    if values.get("adapt") and values.get("adapt_cells") == "triangle" and w_max is None:
         return fine_triangles_frequency(degree, values["alpha"], *sizes), \
             f"P{degree} on the fine grid's triangles with {where}"
     bound = wave_frequency_bound(degree, values["alpha"], *sizes) if w_max is None \

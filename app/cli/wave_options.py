@@ -150,11 +150,11 @@ OPTIONS = [
                                 "derivative (u_t, the paper's)", "weak",
            choices=("weak", "residual", "derivative")),
     Option("slab_rebuild", "flag", "build every slab's system anew instead of reusing it"),
-    Option("adapt", "flag", "graded meshes in x, a new one where the wave needs it (the "
-                            "interval, or the rectangle in triangles; the tensor path, or in "
-                            "1D also --assembly spacetime; with --slabs or --slab-length): "
-                            "--nx (--ny) cells where the wave is, coarse cells elsewhere "
-                            "(docs/adaptive-slabs.md)"),
+    Option("adapt", "flag", "graded meshes, a new one where the wave needs it (the "
+                            "interval, the rectangle or the box; the tensor path, or in 1D "
+                            "also --assembly spacetime; with --slabs or --slab-length): "
+                            "--nx (--ny, --nz) cells where the wave is, coarse cells "
+                            "elsewhere (docs/adaptive-slabs.md)"),
     Option("adapt_coarse", "int", "with --adapt: a coarse cell spans this many --nx cells "
                                    "(in 2D a power of two dividing --nx and --ny)", 8,
            minimum=1, exclusive_minimum=False),
@@ -169,10 +169,15 @@ OPTIONS = [
     Option("adapt_every", "int", "with --adapt: the most slabs one mesh serves (default: as "
                                  "long as the wave stays in its fine zone)", minimum=1,
            exclusive_minimum=False),
+    Option("adapt_cells", "choice", "with --adapt on the rectangle: graded meshes of "
+                                    "quadrilaterals (products of graded point sets in x "
+                                    "and y, nested in the fine grid) or of triangles (the "
+                                    "marked blocks refined)", None,
+           choices=("quadrilateral", "triangle")),
     Option("adapt_transfer", "choice", "with --adapt: u and v onto a new mesh by L2 "
-                                       "projection (1D's default, measured the better) or "
-                                       "interpolation (2D's only); exact either way where "
-                                       "the new mesh is the finer",
+                                       "projection (the default, measured the better in "
+                                       "1D) or interpolation (triangles' only); exact "
+                                       "either way where the new mesh is the finer",
            None, choices=("project", "interpolate")),
     Option("method", "choice", "pwr, or a baseline, P_k in x (2D: Q_k in x, y) and time steps "
                                "through the vertices of the time axis: newmark, or gauss "

@@ -14,7 +14,7 @@ from app.adapt.adapt_triangles import block_grid
 from app.cli.wave_options import output_files, slab_mode
 from app.io.output import write_csv, write_json, write_report
 from app.io.plots import plot_mesh_density, plot_snapshots, plot_spacetime, plot_triangles
-from app.io.series import SeriesWriter
+from app.io.series import SeriesWriter, lattice_cells
 from app.problems.results import WaveResult, exact_at, stability_note
 from app.problems.spatial_mesh import file_mesh
 from app.problems.wave_problem import spatial_extent
@@ -153,10 +153,12 @@ def plot(values, result: WaveResult, path):
     solution, u and the error at T (:func:`snapshot_panels`)."""
     exact, x = result.exact, result.x_levels
     if result.meshes is not None:  # --adapt: the mesh density over (x, t)
-        if x.ndim == 1:
-            label = "cells a unit length (1/h)"
+        if x.ndim == 1 or isinstance(result.meshes[0][2], tuple):
+            # vertices in x: the interval's, a product mesh's first axis
+            label = "cells a unit length in x (1/h_x)"
             bands = [(start, end, vertices, 1.0 / np.diff(vertices))
-                     for start, end, vertices in result.meshes]
+                     for start, end, layout in result.meshes
+                     for vertices in [layout[0] if isinstance(layout, tuple) else layout]]
         else:  # the blocks' columns: how much of the height is fine
             label, edges = "fine share of the height (fine blocks / blocks)", \
                 block_grid(values)[0]
@@ -242,6 +244,4 @@ def series_mesh(values) -> tuple[np.ndarray, np.ndarray]:
         return np.column_stack([x, np.zeros_like(x)]), np.column_stack([first, first + 1])
     x, y = lines
     grid_y, grid_x = np.meshgrid(y, x, indexing="ij")
-    corner = (np.arange(len(y) - 1)[:, None] * len(x) + np.arange(len(x) - 1)[None, :]).ravel()
-    cells = np.column_stack([corner, corner + 1, corner + len(x) + 1, corner + len(x)])
-    return np.column_stack([grid_x.ravel(), grid_y.ravel()]), cells.astype(np.int64)
+    return np.column_stack([grid_x.ravel(), grid_y.ravel()]), lattice_cells((len(x), len(y)))

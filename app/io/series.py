@@ -25,13 +25,21 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FieldWriter", "SeriesWriter"]
+__all__ = ["FieldWriter", "SeriesWriter", "lattice_cells"]
 
 DIGITS = 8             # dataset names 00000000, 00000001, ...: sorted as the times
 CHUNK_VALUES = 1 << 20  # values gathered to rank 0 at once
 TOPOLOGY = {2: "Polyline", 3: "Triangle", 4: "Quadrilateral", 8: "Hexahedron"}  # by vertices
 LEVEL_BYTES = 1024      # HDF5's own bytes a level (its dataset header and link), generously
 SPARE_BYTES = 1 << 20   # room kept for HDF5's metadata flushes and the XDMF text
+
+
+def lattice_cells(shape: tuple) -> np.ndarray:
+    """The counter-clockwise quadrilaterals of a lattice of ``shape`` = (points in x, in y),
+    numbered x fastest: the series' cells of a rectangle's tensor grid."""
+    nx, ny = shape
+    corner = (np.arange(ny - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
+    return np.column_stack([corner, corner + 1, corner + nx + 1, corner + nx]).astype(np.int64)
 
 
 class SeriesWriter:
