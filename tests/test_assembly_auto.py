@@ -109,6 +109,13 @@ TAKEN = [
     (["--mesh", "{cube}", "--elements", 10, "--t-end", 0.5], None, "tensor",
      f"{SEPARATES}; 3D, the tetrahedron cells of "),
     (LINE, own_forms, "spacetime", "auto: a script's own space-time forms; 1D"),
+    # one element a slab: what the tensor path steps anyway (issue 31); an option of the
+    # slabs' own, or longer slabs, keep the space-time slabs
+    (LINE + ["--slabs", 20], None, "tensor",
+     f"{SEPARATES}; one element a slab (--slabs = --elements)"),
+    (LINE + ["--slabs", 20, "--handoff", "weak"], None, "spacetime", "auto: slabs asked"),
+    (LINE + ["--slabs", 20, "--slab-rebuild"], None, "spacetime", "auto: slabs asked"),
+    (LINE + ["--slabs", 10], None, "spacetime", "auto: slabs asked (--slabs)"),
     (ADAPT_1D, None, "tensor", "--adapt (the tensor path); 1D, graded meshes in x"),
     (ADAPT_2D, None, "tensor",
      "--adapt (the tensor path); 2D, graded quadrilateral meshes in (x, y)"),

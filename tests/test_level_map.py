@@ -16,7 +16,9 @@ from tests.test_wave import MANUFACTURED, PULSE, stable_axis
 def one_element_slabs(data, degree, nx=12, t_end=3.0, extra=()):
     args = [*data, "--degree", degree, "--eps", 1e-12, *stable_axis(degree, nx, t_end),
             *extra]
-    return [*args, "--slabs", args[args.index("--elements") + 1], "--quiet"]
+    # the space-time slabs asked for: auto steps one-element slabs on the tensor path
+    return [*args, "--slabs", args[args.index("--elements") + 1], "--assembly", "spacetime",
+            "--quiet"]
 
 
 def solve(args, level_map, monkeypatch):

@@ -46,7 +46,8 @@ def test_weak_handoff_reproduces_the_whole_domain_solution(case, slabs, tmp_path
     args = [*data, "--degree", 2, "--eps", 1e-12, *stable_axis(2, 16, 3.0)]
     count = args[args.index("--elements") + 1] if slabs == "one-element" else slabs
     whole = final_state([*args, "--assembly", "spacetime"], tmp_path)
-    sliced = final_state([*args, "--slabs", count], tmp_path, "slabs.csv")
+    sliced = final_state([*args, "--slabs", count, "--assembly", "spacetime"], tmp_path,
+                         "slabs.csv")
     assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # <= 6.0e-14
     assert_same_figures(report_beside(tmp_path, "final.csv"), report_beside(tmp_path, "slabs.csv"),
                         case, absolute=1e-9 * max(1.0, np.abs(whole).max()), common=True)

@@ -192,7 +192,8 @@ def test_slabs_equal_the_whole_domain(case, tmp_path):
                 "--eps", 1e-12, *axis_2d(1, 4, 2, 2.0, length=4.0, height=2.0)]
         slabs = int(args[args.index("--elements") + 1])
     whole_report, _, whole = run([*args, "--assembly", "spacetime"], tmp_path, "whole")
-    report, _, sliced = run([*args, "--slabs", slabs], tmp_path, "slabs")
+    report, _, sliced = run([*args, "--slabs", slabs, "--assembly", "spacetime"], tmp_path,
+                            "slabs")
     assert report["slabs"] == slabs and report["slabs_on_level_map"] == 0
     assert whole_report["assembly"] == report["assembly"] == "spacetime"
     assert np.abs(whole - sliced).max() < 1e-12 * max(1.0, np.abs(whole).max())  # 1.2e-13

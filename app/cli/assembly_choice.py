@@ -38,10 +38,21 @@ def _conditions(values, custom_forms, problem) -> list:
          "--assembly tensor hands off weakly: drop --handoff or use --assembly spacetime"),
         (bool(values["petsc_option"]), "petsc_option", "--petsc-option",
          "not with --assembly tensor"),
-        (in_slabs is not None and not values.get("adapt"), in_slabs or "slabs",
+        (in_slabs is not None and not values.get("adapt") and not one_element_slabs(values),
+         in_slabs or "slabs",
          f"slabs asked (--{(in_slabs or '').replace('_', '-')}): the space-time slab solve",
          None),
     ]
+
+
+def one_element_slabs(values) -> bool:
+    """Whether --slabs asks for one time element a slab, and no option of the space-time
+    slabs' own (--handoff, --slab-rebuild, --slab-dt-first, --slab-dt-last): what the
+    tensor path steps anyway, to the same numbers, so auto takes it."""
+    own = ("handoff", "slab_rebuild", "slab_dt_first", "slab_dt_last")
+    return values["slabs"] is not None and values["slabs"] == values["elements"] and \
+        not any(key in values.on_command_line or values[key] not in (None, False, "weak")
+                for key in own)
 
 
 def _tensor_only(values) -> tuple | None:
@@ -142,7 +153,9 @@ def _choose_for_auto(values, held, custom_forms, problem) -> None:
             _refuse_both(hard, only)
         return
     if not held:
-        _decide(values, "tensor", f"auto: {SEPARATES}")
+        _decide(values, "tensor", f"auto: {SEPARATES}" + (
+            "; one element a slab (--slabs = --elements), as the tensor path steps anyway"
+            if one_element_slabs(values) else ""))
     elif only is None:
         _decide(values, "spacetime", f"auto: {held[0][1]}")
     elif hard is None:
