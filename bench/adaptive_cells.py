@@ -2,16 +2,18 @@
 docs/adaptive-slabs.md, "Quadrilaterals or triangles"): error, DOF-levels, remeshes, work
 and peak memory against the uniform tensor run on the same fine grid.
 
-Two long-domain cases: ``strip``, issue 31's plane pulse exp(-(x - 10)^2) moving right in a
+Three long-domain cases: ``strip``, issue 31's plane pulse exp(-(x - 10)^2) moving right in a
 50 x 2 strip (nx = 200, ny = 8, T = 30; d'Alembert's solution), and ``off-centre``, a round
 pulse exp(-2((x - 8)^2 + (y - 3)^2)) at rest in a 48 x 8 rectangle (nx = 192, ny = 32,
 T = 8; no closed form: the reference is the uniform Q3 run on the same grid, whose error is
-far below Q2's, at the Q2 nodes by its Lagrange form). Q2, free sides, coarse cells of 4,
+far below Q2's, at the Q2 nodes by its Lagrange form); and ``bar``, the plane pulse
+exp(-(x - 5)^2) moving right along a 40 x 1 x 1 bar of hexahedra (nx = 160, ny = nz = 4,
+T = 12), where the product mesh is the only one. Q2, free sides, coarse cells of 4,
 threshold 1e-4, the default remesh rule; each run at 80 % of its own stability limit (P2
 triangles have a larger w_max than Q2 squares), one-element slabs and 8 slabs.
 ``from_uniform`` is the largest difference from the uniform Q2 run at T over its largest
 |u| (the adaptivity's own error, where the discretizations are the same). Work is
-bench.common.work_seconds (mesh, compile, assemble, hand-off, solve), the median of 3
+bench.common.work_seconds (mesh, compile, assemble, hand-off, solve), the median of 5
 in-process runs after a warm one; the peak RSS that of a fresh interpreter running the
 configuration once (bench.adaptive.peak_rss_mb). Writes bench/results/adaptive_cells.csv
 and .png; ``python -m bench.adaptive_cells plot`` draws the figure from the CSV.
@@ -34,12 +36,17 @@ CASES = {
     "off-centre": {"args": ["--length", 48, "--height", 8, "--nx", 192, "--ny", 32,
                             "--u0", "exp(-2*((x - 8)**2 + (y - 3)**2))", "--t-end", 8],
                    "exact": None, "sizes": (0.25, 0.25), "t_end": 8.0},
+    "bar": {"args": ["--length", 40, "--height", 1, "--depth", 1, "--nx", 160, "--ny", 4,
+                     "--nz", 4, "--u0", "exp(-(x - 5)**2)", "--v0",
+                     "2*(x - 5)*exp(-(x - 5)**2)", "--t-end", 12],
+            "exact": lambda x, t: np.exp(-(x - 5 - t) ** 2), "sizes": (0.25, 0.25, 0.25),
+            "t_end": 12.0, "cells": ("hexahedron",)},
 }
 DEGREE = 2
 COMMON = ["--degree", DEGREE, "--quiet", "--eps", 1e-12, "--exact", "none"]
 ADAPT = ["--adapt", "--adapt-coarse", 4, "--adapt-threshold", 1e-4]
 SLABS = ("elements", 8)
-TIMED = 3
+TIMED = 5
 
 
 def elements(case, triangles: bool, degree: int = DEGREE) -> int:
@@ -75,9 +82,34 @@ def _at(reference, result) -> np.ndarray:
     return np.array([keys[tuple(p)] for p in np.round(result.x_levels, 9).tolist()])
 
 
+def lagrange_at(points, values, h, points_at, k=3) -> np.ndarray:
+    """The Q_k function of nodal ``values`` at ``points`` (rows x, y on a uniform grid of
+    cells ``h``) at the rows ``points_at``: its Lagrange form on each one's cell."""
+    h = np.asarray(h, dtype=float)
+    index = np.rint(np.asarray(points) * k / h).astype(int)  # the Q_k node lattice
+    lattice = np.zeros(index.max(axis=0) + 1)
+    lattice[index[:, 0], index[:, 1]] = values
+    x = np.asarray(points_at) / h  # in cells
+    cell = np.minimum(np.floor(x).astype(int), np.array(lattice.shape) // k - 1)
+    nodes = np.arange(k + 1) / k
+    weights = []
+    for a in range(2):  # the Lagrange basis on the cell's k + 1 nodes, each axis
+        s = x[:, a] - cell[:, a]
+        w = np.ones((len(s), k + 1))
+        for m in range(k + 1):
+            for o in range(k + 1):
+                if o != m:
+                    w[:, m] *= (s - nodes[o]) / (nodes[m] - nodes[o])
+        weights.append(w)
+    rows = k * cell[:, 0, None] + np.arange(k + 1)
+    columns = k * cell[:, 1, None] + np.arange(k + 1)
+    found = lattice[rows[:, :, None], columns[:, None, :]]
+    return np.einsum("pi,pj,pij->p", weights[0], weights[1], found)
+
+
 def _reference(case):
     """The exact solution at T at a result's nodes, or the uniform Q3 run's on the same
-    grid there (its error far below Q2's), evaluated by its Lagrange form in x and y."""
+    grid there (its error far below Q2's), by its Lagrange form (:func:`lagrange_at`)."""
     spec = CASES[case]
     if spec["exact"] is not None:
         return lambda result: spec["exact"](result.x_levels[:, 0], spec["t_end"])
@@ -85,29 +117,8 @@ def _reference(case):
 
     _, fine = wave.execute([str(a) for a in [*spec["args"], *COMMON[2:], "--degree", 3,
                                              "--elements", elements(case, False, 3)]])
-    h = np.array(spec["sizes"])
-    index = np.rint(fine.x_levels * 3 / h).astype(int)  # the Q3 node lattice
-    lattice = np.zeros(index.max(axis=0) + 1)
-    lattice[index[:, 0], index[:, 1]] = fine.u_final[0]
-
-    def at(result):
-        x = result.x_levels / h  # in cells
-        cell = np.minimum(np.floor(x).astype(int), np.array(lattice.shape) // 3 - 1)
-        weights = []
-        for a in range(2):  # the cubic Lagrange basis on the cell's four nodes, each axis
-            s = x[:, a] - cell[:, a]
-            nodes = np.arange(4) / 3
-            w = np.ones((len(s), 4))
-            for m in range(4):
-                for o in range(4):
-                    if o != m:
-                        w[:, m] *= (s - nodes[o]) / (nodes[m] - nodes[o])
-            weights.append(w)
-        rows = 3 * cell[:, 0, None] + np.arange(4)
-        columns = 3 * cell[:, 1, None] + np.arange(4)
-        values = lattice[rows[:, :, None], columns[:, None, :]]
-        return np.einsum("pi,pj,pij->p", weights[0], weights[1], values)
-    return at
+    return lambda result: lagrange_at(fine.x_levels, fine.u_final[0], spec["sizes"],
+                                      result.x_levels)
 
 
 def measure(case) -> list:
@@ -133,16 +144,24 @@ def measure(case) -> list:
 
     rows.append(row("uniform", "", uniform_s, uniform, n, uniform_args))
     print(rows[-1], file=sys.stderr, flush=True)
-    for cells in ("quadrilateral", "triangle"):
+    for cells in spec.get("cells", ("quadrilateral", "triangle")):
         n = elements(case, cells == "triangle")
+        chosen = [] if cells == "hexahedron" else ["--adapt-cells", cells]
         for slabs in SLABS:
             count = n if slabs == "elements" else slabs
-            args = [*spec["args"], *COMMON, "--elements", n, *ADAPT, "--adapt-cells", cells,
-                    "--slabs", count]
+            args = [*spec["args"], *COMMON, "--elements", n, *ADAPT, *chosen, "--slabs", count]
             seconds, result = one(args)
             rows.append(row(cells, count, seconds, result, n, args))
             print(rows[-1], file=sys.stderr, flush=True)
     return rows
+
+
+def with_ratios(rows) -> list:
+    """Each row with its DOF-levels, work and peak RSS over its case's uniform run's."""
+    uniform = {r["case"]: r for r in rows if r["cells"] == "uniform"}
+    return [{**r, **{f"{key}_over_uniform": round(float(r[key]) / float(uniform[r["case"]][key]),
+                                                    4)
+                     for key in ("dof_levels", "work_s", "peak_rss_mb")}} for r in rows]
 
 
 def draw(rows):
@@ -156,18 +175,18 @@ def draw(rows):
                                r["cells"] == "uniform")
                 for r in rows:
                     if r["case"] == case and r["cells"] != "uniform":
-                        names.append(f"{case}\n{r['cells'][:4]}, {r['slabs']} slabs")
+                        names.append(f"{case}, {r['cells'][:4]}., {r['slabs']} slabs")
                         heights.append(float(r[key]) / float(uniform[key]))
-                        colours.append("tab:blue" if r["cells"] == "quadrilateral"
-                                       else "tab:orange")
+                        colours.append("tab:orange" if r["cells"] == "triangle"
+                                       else "tab:blue")
             ax.bar(range(len(names)), heights, color=colours)
-            ax.set_xticks(range(len(names)), names, fontsize=6)
+            ax.set_xticks(range(len(names)), names, fontsize=7, rotation=40, ha="right")
             ax.axhline(1.0, color="0.4", lw=0.8)
             ax.set_ylabel(label)
             ax.grid(alpha=0.3, axis="y")
 
-    figure("adaptive_cells", "--adapt on the rectangle: quadrilaterals (blue) or triangles, "
-                             "Q2/P2, against uniform", paint, shape=(1, 2), size=(11, 4))
+    figure("adaptive_cells", "--adapt: products of graded point sets (blue) or triangles, "
+                             "Q2/P2, against uniform", paint, shape=(1, 2), size=(11, 5))
 
 
 def main():
@@ -175,7 +194,7 @@ def main():
         with open(RESULTS / "adaptive_cells.csv") as stream:
             draw(list(csv.DictReader(stream)))
         return
-    rows = [r for case in CASES for r in measure(case)]
+    rows = with_ratios([r for case in CASES for r in measure(case)])
     write_rows("adaptive_cells", rows)
     draw(rows)
 

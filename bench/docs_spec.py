@@ -197,6 +197,14 @@ TABLES += [
         ("uniform / adaptive: time, fewest DOF-levels",
          "{time_ratio_uniform_over_adaptive:.2f}, {dof_level_ratio_uniform_over_adaptive:.2f}"),
     ), page="adaptive-slabs.md", missing=""),
+    Table("adaptive-cells", "adaptive_cells.csv", (
+        ("case", "{case}"), ("mesh", "{cells}"), ("slabs", "{slabs}"),
+        ("meshes after the first", "{remeshes}"), ("error at T", "{error_at_t:.3e}"),
+        ("DOF-levels / uniform", "{dof_levels_over_uniform:.2f}"),
+        ("work / uniform", "{work_s_over_uniform:.2f}"), ("work (s)", "{work_s:.2f}"),
+        ("peak RSS / uniform", "{peak_rss_mb_over_uniform:.2f}"),
+        ("peak RSS (MB)", "{peak_rss_mb:.0f}"),
+    ), page="adaptive-slabs.md"),
 ]
 
 TABLES += [

@@ -203,3 +203,41 @@ def test_two_ranks_give_the_serial_run(tmp_path):
     assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
     assert report["remesh_times"] == serial.report["remesh_times"]
     assert len(set(report["dofs_per_slab"])) > 1  # the mesh changed on the way
+
+
+@pytest.mark.parametrize("cells, k", [([12], 1), ([12], 3), ([6, 4], 2), ([3, 2, 2], 2)])
+def test_the_fine_grid_count_is_petsc_s(cells, k):
+    """The guard's nonzeros of a fine-grid matrix against PETSc's own count of the
+    assembled mass matrix (Mat.getInfo), in 1D, 2D and 3D."""
+    from app.checks.guards import tensor_grid_entries
+    from app.problems.semidiscrete import semidiscrete_wave
+
+    argv = ["--degree", k, "--quiet"]
+    for key, side, n in zip(("nx", "ny", "nz"), ("length", "height", "depth"), cells):
+        argv += [f"--{key}", n, f"--{side}", n]
+    values = resolve(OPTIONS, [str(a) for a in argv], PROG, "", "wave",
+                     variables=expression_variables)
+    system = semidiscrete_wave(values, MPI.COMM_SELF, 0.0, Phases())
+    assert tensor_grid_entries(cells, k) == int(system.M.getInfo()["nz_used"]) == \
+        int(system.K.getInfo()["nz_used"])
+
+
+def test_a_fine_grid_that_does_not_fit_is_refused_in_one_line(monkeypatch):
+    """--adapt whose fine grid's matrices alone exceed the memory: one line naming --nx and
+    the fine grid, before any work (the plain guard would name the factors)."""
+    import app.checks.guards as guards
+    from app.common.errors import InputError
+
+    argv = [*OFF_CENTRE, *ADAPT]
+    values = resolve(OPTIONS, [str(a) for a in argv], PROG, "", "wave",
+                     variables=expression_variables)
+    values["assembly"], values["adapt_cells"] = "tensor", "quadrilateral"
+    need = guards.BASE_BYTES + guards.fine_grid_bytes(values)
+    monkeypatch.setattr(guards, "available_bytes", lambda: need / 0.9 * 0.99)
+    with pytest.raises(InputError) as refused:
+        guards.check_wave_size(values, 1, 1, 1)
+    assert refused.value.key == "nx" and "fine grid: its matrices alone" in str(refused.value)
+    monkeypatch.setattr(guards, "available_bytes", lambda: need / 0.9 * 1.01)
+    with pytest.raises(InputError) as refused:  # they fit; the factors' guard still holds
+        guards.check_wave_size(values, 1, 1, 1)
+    assert "fine grid" not in str(refused.value)

@@ -123,3 +123,32 @@ def test_watchdog_ends_a_run_at_either_cap():
     status, _, wall, _ = watched([sys.executable, "-c", "import time; time.sleep(20)"],
                                  memory_mb=1000, seconds=0.5)
     assert status == "time cap" and wall < 10
+
+
+def test_the_adaptive_cells_figures_against_hand_values():
+    """bench.adaptive_cells: the Q3 reference's Lagrange form is x^3 y^2 - 2 x y^3 + 1 at
+    any point (exact for Q3 on cells of 0.5 x 0.25) and random nodal values at their
+    nodes, and each ratio to the uniform run is its quotient by hand."""
+    from bench.adaptive_cells import lagrange_at, with_ratios
+
+    h = (0.5, 0.25)
+    X, Y = np.meshgrid(np.arange(13) * h[0] / 3, np.arange(10) * h[1] / 3, indexing="ij")
+    nodes = np.column_stack([X.ravel(), Y.ravel()])
+
+    def f(x, y):
+        return x**3 * y**2 - 2 * x * y**3 + 1
+
+    rng = np.random.default_rng(1)
+    at = rng.uniform([0, 0], [2, 0.75], size=(50, 2))
+    found = lagrange_at(nodes, f(nodes[:, 0], nodes[:, 1]), h, at)
+    assert np.abs(found - f(at[:, 0], at[:, 1])).max() < 1e-12
+    # random nodal values (no polynomial across cells): each node's own value, which only
+    # the node's own cell gives
+    noise = rng.standard_normal(len(nodes))
+    assert np.abs(lagrange_at(nodes, noise, h, nodes) - noise).max() < 1e-12
+    rows = with_ratios([{"case": "a", "cells": "uniform", "dof_levels": 10, "work_s": 2.0,
+                         "peak_rss_mb": 100.0},
+                        {"case": "a", "cells": "triangle", "dof_levels": 4, "work_s": 3.0,
+                         "peak_rss_mb": 80.0}])
+    assert [rows[1][f"{key}_over_uniform"] for key in
+            ("dof_levels", "work_s", "peak_rss_mb")] == [0.4, 1.5, 0.8]

@@ -1,18 +1,19 @@
 """``--adapt``: slabs with graded spatial meshes of their own, fine where the wave is.
 
 The paper's answer to problems too large for one system (Figs. 9-10): cut the (x, t)
-domain into slabs and, in each, use fine elements only where the wave is. A graded
-interval mesh is cut from the fine grid of ``--nx`` cells (app/adapt/adapt_mesh.py): fine in
-the blocks of ``--adapt-coarse`` cells where the indicator ``|u| + |v| / a`` of the state
-reaches ``--adapt-threshold`` of its maximum (hot), widened by ``--adapt-margin`` coarse
-cells and what the wave travels in the slab ahead, one coarse cell a block elsewhere. It
-serves until the hot blocks, widened by a slab's travel, reach a coarse block (or
-``--adapt-every`` slabs): the meshes follow the distance the wave travels, not the slabs.
-On the tensor path in 1D a graded mesh is algebra on the fine grid's matrices
-(app/adapt/nested.py). On the rectangle (2D) the blocks are squares of ``--adapt-coarse`` x
-``--adapt-coarse`` fine cells and the graded mesh is of triangles, the marked blocks'
-refined (app/adapt/adapt_triangles.py). A marking equal to the mesh's own keeps the mesh,
-with its factors.
+domain into slabs and, in each, use fine elements only where the wave is. A graded mesh
+is cut from the fine grid of ``--nx`` (``--ny``, ``--nz``) cells (app/adapt/adapt_mesh.py):
+along each axis fine in the blocks of ``--adapt-coarse`` cells where the indicator
+``|u| + |v| / a`` of the state reaches ``--adapt-threshold`` of its maximum anywhere across
+the other axes (hot), widened by ``--adapt-margin`` coarse cells and what the wave travels
+in the slab ahead, one coarse cell a block elsewhere; the mesh is the product of the axes'
+graded point sets. It serves until the hot blocks, widened by a slab's travel, reach a
+coarse block (or ``--adapt-every`` slabs): the meshes follow the distance the wave
+travels, not the slabs. On the tensor path a graded mesh is algebra on the fine grid's
+matrices (app/adapt/nested.py). With ``--adapt-cells triangle`` on the rectangle the
+blocks are squares of ``--adapt-coarse`` x ``--adapt-coarse`` fine cells and the graded
+mesh is of triangles, the marked blocks' refined (app/adapt/adapt_triangles.py). A marking
+equal to the mesh's own keeps the mesh, with its factors.
 
 The slabs are stepped by the tensor engine (app/tensor/tensor.py) with the weak hand-off, or (1D)
 with ``--assembly spacetime`` solved as space-time slabs (app/adapt/adapt_slabs.py). Its
@@ -20,8 +21,8 @@ state at a slab's end is the displacement u and the reaction r (a dual quantity,
 ``int phi_i u_t dx``). Onto a new mesh: v = M_old^-1 r (a mass solve), u and v
 interpolated (or L2-projected, ``--adapt-transfer``) onto the new mesh, exact where the
 new mesh is the finer, and the reaction rebuilt, r_new = M_new v_new. The energy norm of
-what the transfer changed is reported per hand-off (``handoff_error``). In 2D the transfer
-is interpolation (the meshes are not nested in their transition cells, where an L2
+what the transfer changed is reported per hand-off (``handoff_error``). On triangles the
+transfer is interpolation (the meshes are not nested in their transition cells, where an L2
 projection would need the two meshes' intersections).
 """
 

@@ -29,8 +29,8 @@ from meshes.grading import refined_levels
 from meshes.spacetime import spatial_levels
 
 __all__ = ["check_finite", "check_ode_data", "check_ode_dofs", "check_size", "check_wave_data",
-           "check_wave_size", "gauss_points", "ode_budget", "side_points", "spatial_samples",
-           "wave_budget"]
+           "check_wave_size", "fine_grid_bytes", "gauss_points", "ode_budget", "side_points",
+           "spatial_samples", "tensor_grid_entries", "wave_budget"]
 
 # measured: peak memory of a whole-domain solve (MUMPS, Q1-Q3) is 2.1-2.4 kB a DOF beyond
 # the ~200 MB of the program itself; a slab run keeps two factored shapes
@@ -67,6 +67,7 @@ SECONDS_PER_STEP = 5e-6      # a time step's fixed cost (plus 1e-7 s a DOF)
 SERIES_SECONDS_PER_LEVEL = 1e-4
 SERIES_SECONDS_PER_VALUE = 5e-8
 TIME_LIMIT = 3600.0
+MATRIX_BYTES_PER_ENTRY = 12.0  # an AIJ entry: its value and its column index (32 bits)
 MAX_ODE_DOFS = 20            # FFCx unrolls the n x n matrices: 20 DOFs compile in ~20 s
 CHUNK = 1 << 20              # points evaluated at once
 
@@ -316,11 +317,38 @@ def check_size(budget: tuple, ranks_here: int, ranks: int, allow: bool) -> None:
                               "or pass --allow-large")
 
 
+def tensor_grid_entries(cells: list, k: int) -> int:
+    """The nonzeros of a mass or stiffness matrix of Q_k on a tensor grid of ``cells`` per
+    axis: two nodes couple where they share a cell along every axis, so the count is the
+    product of the axes' P_k counts, the k n + 1 nodes and the k (k + 1) ordered pairs of
+    distinct nodes of each of the n cells."""
+    return int(np.prod([k * n + 1 + n * k * (k + 1) for n in cells]))
+
+
+def fine_grid_bytes(values: dict) -> float:
+    """What --adapt's nested meshes keep of the fine grid for the whole run: its M and K
+    (and the graded mesh's P^T M P, P^T K P, at most as large), and P, (k + 1)^d entries a
+    fine node at most."""
+    cells = [values[key] for key in ("nx", "ny", "nz") if values.get(key) is not None]
+    k = values["degree"]
+    positions = int(np.prod([k * n + 1 for n in cells]))
+    entries = 4 * tensor_grid_entries(cells, k) + positions * (k + 1) ** len(cells)
+    return MATRIX_BYTES_PER_ENTRY * entries
+
+
 def check_wave_size(values: dict, components: int, ranks_here: int, ranks: int) -> None:
     """The size guard of a wave run. It names the spatial option (the largest of --nx, --ny,
-    --nz, or --mesh) and not --elements when one time element alone already does not fit."""
+    --nz, or --mesh) and not --elements when one time element alone already does not fit;
+    with --adapt on the tensor path first the fine grid's matrices alone
+    (:func:`fine_grid_bytes`), which its nested meshes keep for the whole run."""
     counts = [key for key in ("nx", "ny", "nz") if values.get(key) is not None]
     key = "mesh" if values.get("mesh") is not None else max(counts, key=lambda k: values[k])
+    if values.get("adapt") and values.get("assembly") == "tensor" and key != "mesh" and \
+            values.get("adapt_cells") != "triangle":
+        matrices = fine_grid_bytes(values) * components
+        check_size((BASE_BYTES + matrices, 0.0, f"--adapt's fine grid: its matrices alone "
+                    f"({matrices / 1e9:.3g} GB) do not fit; a smaller --{key}", key),
+                   ranks_here, ranks, values["allow_large"])
     one = wave_budget(dict(values, elements=1, slabs=None, slab_length=None), components)
     advice = "a coarser mesh" if key == "mesh" else f"a smaller --{key}"
     check_size((*one[:2], advice, key), ranks_here, ranks, values["allow_large"])
