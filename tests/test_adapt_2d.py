@@ -331,3 +331,21 @@ def test_series_and_plot_on_the_graded_triangles(tmp_path):
         t, data, _ = reader.read_data(reader.num_steps - 1)
     assert t == 6.0 and np.abs(np.sort(data["u"][:, 0]) - np.sort(rows[:, 2])).max() == 0.0
     png_pixels(tmp_path / "u.png", 1100, 572)
+
+
+
+def test_a_mesh_that_reaches_the_corner_takes_over():
+    """A plane pulse that reaches the strip's right end: the old mesh's DOF at the corner
+    lay at (50, -2e-17), outside every new cell's bounding box, and the hand-off failed
+    ("a point of the new mesh lies in no cell of the old one"); now each point is taken on
+    the rectangle. The run ends, its last mesh made after t = 25, with the error at T of
+    the uniform Q2 run to 5 % (measured 1 %: P2 triangles against Q2 squares)."""
+    argv = ["--length", 50, "--height", 2, "--nx", 200, "--ny", 8, "--u0",
+            "exp(-(x - 10)**2)", "--v0", "2*(x - 10)*exp(-(x - 10)**2)", "--t-end", 30,
+            "--degree", 2, "--quiet", "--eps", 1e-12, "--exact", "exp(-(x - 10 - t)**2)",
+            "--elements", 60, "--stabilization", "projection"]
+    adaptive = run(*argv, "--adapt", "--adapt-coarse", 4, *TRIANGLES, "--slabs", 60,
+                   domain=[]).report
+    uniform = run(*argv, domain=[]).report
+    assert adaptive["remesh_times"][-1] > 25 and max(adaptive["handoff_error"]) < 1e-9
+    assert adaptive["max_error_final"] == pytest.approx(uniform["max_error_final"], rel=0.05)

@@ -113,7 +113,13 @@ def evaluate_at(functions, points: np.ndarray) -> np.ndarray:
 
     mesh = functions[0].function_space.mesh
     comm = mesh.comm
-    X = np.column_stack([points, np.zeros(len(points))])
+    # onto the rectangle: a DOF position of another mesh of it may lie outside by round-off
+    # (-2e-17 measured at a corner), where no cell's bounding box holds it
+    corners = mesh.geometry.x[:, :2]
+    low, high = np.empty(2), np.empty(2)
+    comm.Allreduce(corners.min(axis=0, initial=np.inf), low, op=MPI.MIN)
+    comm.Allreduce(corners.max(axis=0, initial=-np.inf), high, op=MPI.MAX)
+    X = np.column_stack([np.clip(points, low, high), np.zeros(len(points))])
     cells = first_colliding_cells(mesh, X)
     found = cells >= 0
     rank = np.where(found, comm.rank, comm.size).astype(np.int64)
