@@ -197,6 +197,13 @@ TABLES += [
         ("uniform / adaptive: time, fewest DOF-levels",
          "{time_ratio_uniform_over_adaptive:.2f}, {dof_level_ratio_uniform_over_adaptive:.2f}"),
     ), page="adaptive-slabs.md", missing=""),
+    Table("adaptive-margin", "adaptive_margin.csv", (
+        ("case", "{case}"), ("run", "{method}"), ("margin B", "{margin}"),
+        ("meshes after the first", "{remeshes}"),
+        ("DOF-levels / uniform", "{dof_levels_over_uniform:.2f}"),
+        ("error at T", "{error_at_t:.5e}"), ("from the uniform u at T", "{from_uniform:.1e}"),
+        ("work / uniform", "{work_over_uniform:.2f}"), ("work (s)", "{work_s:.3f}"),
+    ), page="adaptive-slabs.md"),
     Table("adaptive-cells", "adaptive_cells.csv", (
         ("case", "{case}"), ("mesh", "{cells}"), ("slabs", "{slabs}"),
         ("meshes after the first", "{remeshes}"), ("error at T", "{error_at_t:.3e}"),

@@ -23,7 +23,8 @@ from tests.conftest import serial_and_two_ranks
 PLANE = ["--length", 30, "--u0", "exp(-(x - 8)**2)", "--v0", "2*(x - 8)*exp(-(x - 8)**2)",
          "--exact", "exp(-(x - 8 - t)**2)", "--t-end", 16, "--nx", 120, "--degree", 2,
          "--elements", 80, "--slabs", 80, "--stabilization", "projection", "--quiet",
-         "--eps", 1e-12, "--adapt", "--adapt-coarse", 4, "--adapt-threshold", 1e-3]
+         "--eps", 1e-12, "--adapt", "--adapt-coarse", 4, "--adapt-threshold", 1e-3,
+         "--adapt-margin", 2]
 ACROSS = {2: ["--height", 1, "--ny", 2], 3: ["--height", 1, "--ny", 2, "--depth", 0.5,
                                              "--nz", 1]}
 # an off-centre pulse in a long rectangle: a cross of fine bands, x's and y's
@@ -112,7 +113,7 @@ def test_a_plane_pulse_is_the_interval_run_across(dimension):
     line = run(*PLANE)
     product = run(*PLANE, *ACROSS[dimension])
     across = 5 if dimension == 2 else 5 * 3
-    assert product.report["remeshes"] > 2  # the pulse moves 16 over margins of 4
+    assert product.report["remeshes"] > 2  # the pulse moves 16 over margins of 2
     assert product.report["remesh_times"] == line.report["remesh_times"]
     assert product.report["dofs_per_slab"] == [n * across for n in
                                                line.report["dofs_per_slab"]]

@@ -164,7 +164,7 @@ OPTIONS = [
            minimum=0.0, exclusive_minimum=False, maximum=1.0, exclusive_maximum=False),
     Option("adapt_margin", "float", "with --adapt: a new mesh is fine this many coarse "
                                     "cells beyond where the wave is, and serves until the "
-                                    "wave would leave it within a slab", 4.0, minimum=0.0,
+                                    "wave would leave it within a slab", 8.0, minimum=0.0,
            exclusive_minimum=False),
     Option("adapt_every", "int", "with --adapt: the most slabs one mesh serves (default: as "
                                  "long as the wave stays in its fine zone)", minimum=1,
