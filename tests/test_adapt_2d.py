@@ -334,18 +334,56 @@ def test_series_and_plot_on_the_graded_triangles(tmp_path):
 
 
 
+CORNER = ["--length", 50, "--height", 2, "--nx", 200, "--ny", 8, "--u0", "exp(-(x - 10)**2)",
+          "--v0", "2*(x - 10)*exp(-(x - 10)**2)", "--t-end", 30, "--degree", 2, "--quiet",
+          "--eps", 1e-12, "--exact", "exp(-(x - 10 - t)**2)", "--elements", 60,
+          "--stabilization", "projection"]
+ADAPT_CORNER = ["--adapt", "--adapt-coarse", 4, *TRIANGLES, "--slabs", 60]
+
+
+def test_skipped_looks_on_triangles_are_the_run_that_looks_every_slab(monkeypatch):
+    """The blocks' slack (the larger gap in x and y from a hot block to a coarse one, half
+    of it at a) skips looks on triangles too: the same remeshes, meshes and u at T as a
+    run that looks at every slab boundary, with half the looks."""
+    import app.adapt.adapt as adapt
+
+    looks = []
+    original = adapt._marked
+    monkeypatch.setattr(adapt, "_marked", lambda *a: looks.append(1) or original(*a))
+    skipping = run(*CORNER, *ADAPT_CORNER, domain=[])
+    skipped = len(looks)
+    monkeypatch.setattr(adapt, "block_slack", lambda *args: 0.0)
+    every = run(*CORNER, *ADAPT_CORNER, domain=[])
+    assert skipping.report["remesh_times"] == every.report["remesh_times"]
+    assert skipping.report["dofs_per_slab"] == every.report["dofs_per_slab"]
+    assert np.abs(skipping.u_final - every.u_final).max() == 0.0
+    every_looks = len(looks) - skipped
+    assert every_looks >= 59 and skipped < 0.6 * every_looks  # measured 30 against 63
+
+
+def test_block_slack_by_hand():
+    """Blocks of 1 x 1 in a 6 x 2 strip, the hot one at column 1 of row 0, marked columns
+    0-3 of both rows: the nearest coarse block, column 4, is 2 away in x (0 in y)."""
+    from app.adapt.adapt_triangles import block_slack
+
+    edges = (np.arange(7.0), np.arange(3.0))
+    marked = np.zeros((2, 6), dtype=bool)
+    marked[:, :4] = True
+    points = np.array([[1.5, 0.5], [4.5, 1.5]])
+    assert block_slack(points, np.array([1.0, 0.0]), edges, 0.5, marked) == 2.0
+    marked[1, 1] = False  # a coarse block right above: a gap of 0 in y, 0 in x
+    assert block_slack(points, np.array([1.0, 0.0]), edges, 0.5, marked) == 0.0
+    assert block_slack(points, np.array([1.0, 0.0]), edges, 0.5,
+                       np.ones((2, 6), dtype=bool)) == np.inf
+
+
 def test_a_mesh_that_reaches_the_corner_takes_over():
     """A plane pulse that reaches the strip's right end: the old mesh's DOF at the corner
     lay at (50, -2e-17), outside every new cell's bounding box, and the hand-off failed
     ("a point of the new mesh lies in no cell of the old one"); now each point is taken on
     the rectangle. The run ends, its last mesh made after t = 25, with the error at T of
     the uniform Q2 run to 5 % (measured 1 %: P2 triangles against Q2 squares)."""
-    argv = ["--length", 50, "--height", 2, "--nx", 200, "--ny", 8, "--u0",
-            "exp(-(x - 10)**2)", "--v0", "2*(x - 10)*exp(-(x - 10)**2)", "--t-end", 30,
-            "--degree", 2, "--quiet", "--eps", 1e-12, "--exact", "exp(-(x - 10 - t)**2)",
-            "--elements", 60, "--stabilization", "projection"]
-    adaptive = run(*argv, "--adapt", "--adapt-coarse", 4, *TRIANGLES, "--slabs", 60,
-                   domain=[]).report
-    uniform = run(*argv, domain=[]).report
+    adaptive = run(*CORNER, *ADAPT_CORNER, domain=[]).report
+    uniform = run(*CORNER, domain=[]).report
     assert adaptive["remesh_times"][-1] > 25 and max(adaptive["handoff_error"]) < 1e-9
     assert adaptive["max_error_final"] == pytest.approx(uniform["max_error_final"], rel=0.05)

@@ -31,7 +31,13 @@ from mpi4py import MPI
 
 from app.adapt.adapt_mesh import GradedSpace, fine_slack, graded_vertices, mark_blocks
 from app.adapt.adapt_slabs import SlabMesh
-from app.adapt.adapt_triangles import block_grid, lattice_triangles, mark_blocks_2d, vertex_mask
+from app.adapt.adapt_triangles import (
+    block_grid,
+    block_slack,
+    lattice_triangles,
+    mark_blocks_2d,
+    vertex_mask,
+)
 from app.adapt.nested import FineGrid, NestedMesh, NestedState, SteppedMesh, fine_axes
 from app.common.timing import Phases
 from app.problems.exact import wave_exact_solution
@@ -45,7 +51,7 @@ from app.tensor.tensor_wave import (
     tensor_stepper,
 )
 
-__all__ = ["on_triangles", "run_adaptive_wave"]
+__all__ = ["run_adaptive_wave"]
 
 # The slack (how far the wave can go before it reaches a coarse block) is measured from where
 # the indicator reaches this share of the threshold, and trusted for this share of the time
@@ -167,9 +173,9 @@ def _marked_blocks(values, state, margin: float) -> np.ndarray:
 
 def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
     """The PWR wave on graded meshes, on the tensor engine (nested in the fine grid, or
-    triangles on the rectangle) or
-    (``--assembly spacetime``) in space-time slabs; a new mesh where the wave would leave the
-    fine zone within the next slab (:func:`_remesh_needed`). Its WaveResult has ``meshes``
+    triangles on the rectangle) or (``--assembly spacetime``) in space-time slabs; a new
+    mesh where the wave would leave the fine zone within the next slab
+    (:func:`_remesh_needed`). Its WaveResult has ``meshes``
     (each mesh's start and end time and layout) for the plot; ``series`` (an
     :class:`app.io.series.SeriesWriter`) takes every level on its mesh."""
     timings = Phases(comm, echo=not values["quiet"])
@@ -227,10 +233,10 @@ def run_adaptive_wave(values, axis, comm, stability, series=None) -> WaveResult:
 def _remesh_needed(values, current, t: float, t_end: float, band: float) -> bool:
     """Whether the mesh no longer serves the slab [t, t_end]: it has served --adapt-every
     slabs, or the blocks within ``band`` (what the wave travels in the slab) of the hot
-    blocks of its state at t are not all fine. On a product mesh (and the interval) without
-    a source or side data, where the wave travels at most at a, the distance from the hot
-    blocks to the coarse ones along each axis (:func:`fine_slack`) says until when no look
-    is needed (``current.safe_until``)."""
+    blocks of its state at t are not all fine. Without a source or side data, where the
+    wave travels at most at a, the distance from the hot blocks to the coarse ones (along
+    each axis, :func:`fine_slack`; on triangles the blocks' gap, :func:`block_slack`)
+    says until when no look is needed (``current.safe_until``)."""
     most = values["adapt_every"]
     if most is not None and current.served >= most:
         return True
@@ -239,12 +245,17 @@ def _remesh_needed(values, current, t: float, t_end: float, band: float) -> bool
     probe = current.probe(t)
     if np.any(_marked(values, probe, band, 0.0) & ~current.marked):
         return True
-    if not on_triangles(values) and not _driven(values):
+    if not _driven(values):
         threshold = SLACK_SHARE * values["adapt_threshold"]
-        slack = min(fine_slack(profile, part, n, values["adapt_coarse"], threshold, extent)
-                    for profile, part, (extent, n) in zip(
-                        _profiles(values, probe), _axis_parts(values, current.marked),
-                        fine_axes(values)))
+        if on_triangles(values):
+            slack = block_slack(*probe.indicator(values["alpha"]), block_grid(values),
+                                threshold, current.marked)
+        else:
+            slack = min(fine_slack(profile, part, n, values["adapt_coarse"], threshold,
+                                   extent)
+                        for profile, part, (extent, n) in zip(
+                            _profiles(values, probe), _axis_parts(values, current.marked),
+                            fine_axes(values)))
         current.safe_until = t + SLACK_TIME * slack / values["alpha"]
     return False
 

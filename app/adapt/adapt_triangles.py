@@ -18,7 +18,7 @@ tree, every rank searching its own cells), exact where the new mesh refines the 
 
 import numpy as np
 
-__all__ = ["TriangleState", "block_grid", "check_triangle_blocks", "evaluate_at",
+__all__ = ["TriangleState", "block_grid", "block_slack", "check_triangle_blocks", "evaluate_at",
            "lattice_triangles", "mark_blocks_2d", "node_keys", "refined_rectangle",
            "vertex_mask"]
 
@@ -58,6 +58,26 @@ def mark_blocks_2d(points: np.ndarray, indicator: np.ndarray, edges, threshold: 
         near.append((end[None, :] > start[hot[:, axis], None] - margin) &
                     (start[None, :] < end[hot[:, axis], None] + margin))
     return np.einsum("hy,hx->yx", *near) > 0
+
+
+def block_slack(points: np.ndarray, indicator: np.ndarray, edges, threshold: float,
+                marked: np.ndarray) -> float:
+    """The distance from the hot blocks (the indicator at ``threshold`` of its maximum) to
+    the nearest block not ``marked``, the larger of its gaps in x and in y as the marking's
+    margin is (inf: none; 0: a hot block is not marked): how far the wave can travel
+    before it leaves the fine zone."""
+    hot = np.argwhere(mark_blocks_2d(points, indicator, edges, threshold, 0.0))
+    coarse = np.argwhere(~np.asarray(marked))
+    if not len(hot) or not len(coarse):
+        return np.inf
+    gaps = []
+    for axis, edge in zip((0, 1), (edges[1], edges[0])):  # rows (y), columns (x)
+        start, end = edge[:-1], edge[1:]
+        a, b = start[hot[:, axis]], end[hot[:, axis]]
+        c, d = start[coarse[:, axis]], end[coarse[:, axis]]
+        gaps.append(np.maximum(np.maximum(c[None, :] - b[:, None], a[:, None] - d[None, :]),
+                               0.0))
+    return float(np.maximum(*gaps).min())
 
 
 def refined_rectangle(comm, values, marked: np.ndarray):
