@@ -242,3 +242,32 @@ def test_a_fine_grid_that_does_not_fit_is_refused_in_one_line(monkeypatch):
     with pytest.raises(InputError) as refused:  # they fit; the factors' guard still holds
         guards.check_wave_size(values, 1, 1, 1)
     assert "fine grid" not in str(refused.value)
+
+
+@pytest.mark.parametrize("argv", [["--nx", 40, "--length", 10, "--degree", 2],
+                                  ["--nx", 24, "--ny", 12, "--length", 6, "--height", 3,
+                                   "--degree", 2],
+                                  ["--nx", 8, "--ny", 4, "--nz", 4, "--length", 4, "--height",
+                                   2, "--depth", 2, "--degree", 1]])
+def test_the_guard_s_bytes_bound_what_a_nested_run_holds(argv):
+    """fine_grid_bytes against 12 bytes an entry of the matrices a nested run holds (the
+    fine M and K, P, the graded P^T M P and P^T K P), counted by PETSc: above them for a
+    mesh fine everywhere (the most a run holds; measured 1.09-1.13x) and below 1.25x."""
+    from app.adapt.nested import FineGrid, NestedMesh
+    from app.checks.guards import MATRIX_BYTES_PER_ENTRY, fine_grid_bytes
+    from app.tensor.tensor_wave import fine_space_keys, load_degrees, tensor_stepper
+
+    values = resolve(OPTIONS, [str(a) for a in [*argv, "--quiet", "--u0", "exp(-x**2)"]],
+                     PROG, "", "wave", variables=expression_variables)
+    degrees = load_degrees(values)
+    grid = FineGrid(values, MPI.COMM_SELF, 0.0, Phases(), degrees, fine_space_keys)
+    axes = tuple(np.linspace(0, e, n + 1) for e, n in zip(grid.extents, grid.cells))
+    nested = NestedMesh(grid, 0.0, Phases(), lambda system, given: tensor_stepper(
+        values, MPI.COMM_SELF, system, degrees, given=given),
+        axes[0] if len(axes) == 1 else axes)
+    held = MATRIX_BYTES_PER_ENTRY * sum(
+        A.getInfo()["nz_used"] for A in (grid.system.M, grid.system.K, nested.P,
+                                         nested.system.M, nested.system.K))
+    assert held <= fine_grid_bytes(values) < 1.25 * held
+    nested.destroy()
+    grid.destroy()
