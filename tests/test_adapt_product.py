@@ -271,3 +271,21 @@ def test_the_guard_s_bytes_bound_what_a_nested_run_holds(argv):
     assert held <= fine_grid_bytes(values) < 1.25 * held
     nested.destroy()
     grid.destroy()
+
+
+@pytest.mark.mpi
+def test_two_ranks_give_the_serial_run_in_the_box(tmp_path):
+    """A plane pulse along a bar of 48 x 2 x 2 hexahedra: the serial meshes, remesh times
+    and u at T under mpirun -n 2 (measured 6e-11 of max |u|)."""
+    argv = ["--length", 12, "--height", 1, "--depth", 1, "--nx", 48, "--ny", 2, "--nz", 2,
+            "--u0", "exp(-(x - 4)**2)", "--v0", "2*(x - 4)*exp(-(x - 4)**2)", "--t-end", 4,
+            "--degree", 2, "--elements", 60, "--slabs", 60, "--adapt", "--adapt-coarse", 4,
+            "--adapt-margin", 1, "--quiet", "--exact", "none"]
+    serial, rows, report = serial_and_two_ranks(argv, tmp_path)
+    mine, theirs = _by_position(serial.x_levels), _by_position(rows[:, :3])
+    assert rows[theirs, :3] == pytest.approx(serial.x_levels[mine], rel=0, abs=1e-12)
+    assert np.abs(rows[theirs, 3] - serial.u_final[0][mine]).max() < \
+        1e-9 * np.abs(serial.u_final).max()
+    assert report["remesh_times"] == serial.report["remesh_times"]
+    assert report["dofs_per_slab"] == serial.report["dofs_per_slab"]
+    assert report["remeshes"] >= 1
