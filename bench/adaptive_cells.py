@@ -24,6 +24,7 @@ import sys
 
 import numpy as np
 
+from app.tensor.time_pencil import lagrange_table
 from bench.adaptive import peak_rss_mb
 from bench.common import QUICK, RESULTS, figure, work_seconds, write_rows
 
@@ -76,10 +77,14 @@ def one(args):
     return float(np.median(found[1:])), result
 
 
-def _at(reference, result) -> np.ndarray:
-    """The index of each of the result's nodes among the reference's (the same fine grid)."""
-    keys = {tuple(p): i for i, p in enumerate(np.round(reference.x_levels, 9).tolist())}
-    return np.array([keys[tuple(p)] for p in np.round(result.x_levels, 9).tolist()])
+def nodes_in(reference, result) -> np.ndarray:
+    """The index of each of the result's nodes among the reference's (the same fine grid;
+    positions x, or rows x, y (, z))."""
+    def rows(levels):
+        return np.round(levels.reshape(len(levels), -1), 9).tolist()
+
+    keys = {tuple(p): i for i, p in enumerate(rows(reference.x_levels))}
+    return np.array([keys[tuple(p)] for p in rows(result.x_levels)])
 
 
 def lagrange_at(points, values, h, points_at, k=3) -> np.ndarray:
@@ -91,16 +96,8 @@ def lagrange_at(points, values, h, points_at, k=3) -> np.ndarray:
     lattice[index[:, 0], index[:, 1]] = values
     x = np.asarray(points_at) / h  # in cells
     cell = np.minimum(np.floor(x).astype(int), np.array(lattice.shape) // k - 1)
-    nodes = np.arange(k + 1) / k
-    weights = []
-    for a in range(2):  # the Lagrange basis on the cell's k + 1 nodes, each axis
-        s = x[:, a] - cell[:, a]
-        w = np.ones((len(s), k + 1))
-        for m in range(k + 1):
-            for o in range(k + 1):
-                if o != m:
-                    w[:, m] *= (s - nodes[o]) / (nodes[m] - nodes[o])
-        weights.append(w)
+    # the Lagrange basis on the cell's k + 1 equispaced nodes, each axis
+    weights = [lagrange_table(k, x[:, a] - cell[:, a]) for a in range(2)]
     rows = k * cell[:, 0, None] + np.arange(k + 1)
     columns = k * cell[:, 1, None] + np.arange(k + 1)
     found = lattice[rows[:, :, None], columns[:, None, :]]
@@ -131,7 +128,7 @@ def measure(case) -> list:
 
     def row(cells, slabs, seconds, result, n, args):
         report = result.report
-        at = _at(uniform, result)
+        at = nodes_in(uniform, result)
         error = float(np.abs(result.u_final[0] - reference(result)).max())
         return {"case": case, "cells": cells, "elements": n, "slabs": slabs,
                 "remeshes": report.get("remeshes", 0), "dof_levels": report["dofs"],

@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from bench.adaptive_cells import nodes_in
 from bench.common import RESULTS, figure, work_seconds, write_rows
 
 PULSE = "exp(-((x - 20)/1.5)**2)"
@@ -63,10 +64,7 @@ def one(args, exact):
 
 def from_uniform(uniform, result) -> float:
     """max |u - u_uniform| at T over the result's nodes (the fine grid's), over max |u|."""
-    keys = {tuple(p): i for i, p in enumerate(
-        np.round(uniform.x_levels.reshape(len(uniform.x_levels), -1), 9).tolist())}
-    at = [keys[tuple(p)] for p in
-          np.round(result.x_levels.reshape(len(result.x_levels), -1), 9).tolist()]
+    at = nodes_in(uniform, result)
     return float(np.abs(result.u_final[0] - uniform.u_final[0][at]).max() /
                  np.abs(uniform.u_final).max())
 

@@ -133,10 +133,9 @@ def _axis_parts(values, marked: np.ndarray) -> list:
 
 
 def _indicator(values, state) -> np.ndarray:
-    """|u| + |v| / a of a state (None: the initial data) at the interval's fine vertices."""
+    """|u| + |v| / a of a space-time slab's state (None: the initial data) at the interval's
+    fine vertices."""
     alpha = values["alpha"]
-    if isinstance(state, NestedState):
-        return state.vertex_indicator(alpha)
     fine = np.linspace(0.0, values["length"], values["nx"] + 1)
     if state is None:
         u, v = (values[key].evaluate(x=fine) for key in ("u0", "v0"))

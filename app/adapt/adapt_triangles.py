@@ -167,6 +167,7 @@ class TriangleState:
         from dolfinx import fem
 
         self.system, self.functions = system, []
+        self._gathered = (None, None)  # (alpha, the indicator's points and values)
         for owned in (u, v):
             function = fem.Function(system.V)
             function.x.array[:len(owned)] = owned
@@ -184,10 +185,14 @@ class TriangleState:
         return evaluate_at(self.functions, _gathered_dofs(V))[_own_rows(V)]
 
     def indicator(self, alpha: float) -> tuple[np.ndarray, np.ndarray]:
-        """(points, |u| + |v| / a) at every owned DOF of the old mesh, on every rank."""
-        V, (u, v) = self.system.V, self.owned().T
-        parts = V.mesh.comm.allgather((_owned_points(V), np.abs(u) + np.abs(v) / alpha))
-        return tuple(np.concatenate([p[i] for p in parts]) for i in range(2))
+        """(points, |u| + |v| / a) at every owned DOF of the old mesh, on every rank; gathered
+        once a state (a look marks the blocks and measures the slack from it)."""
+        if self._gathered[0] != alpha:
+            V, (u, v) = self.system.V, self.owned().T
+            parts = V.mesh.comm.allgather((_owned_points(V), np.abs(u) + np.abs(v) / alpha))
+            self._gathered = (alpha, tuple(np.concatenate([p[i] for p in parts])
+                                           for i in range(2)))
+        return self._gathered[1]
 
     def energy_difference(self, V, uv: np.ndarray) -> float:
         """The energy norm sqrt(dv' M dv + du' K du) (K carries a^2) of the old state
