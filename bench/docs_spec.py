@@ -56,6 +56,11 @@ def phases(name, csv):
 TABLES = [
     Table("startup", "startup.csv", (
         ("command", "`{command}`"), ("median (s)", "{median_s:.2f}"), ("runs", "{runs}"))),
+    Table("startup-phases", "startup_phases.csv", (
+        ("run", "{run}"), ("wall (s)", "{wall_s:.3f}"), ("phases (s)", "{phases_s:.3f}"),
+        ("phases / wall", "{phases_share:.2f}"), ("start (s)", "{start_s:.3f}"),
+        ("work (s)", "{work_s:.3f}"), ("after the report (s)", "{after_report_s:.3f}"),
+        ("work / Gauss-Legendre's", "{work_ratio_to_gauss:.2f}"))),
     Table("stability-boundary", "stability_boundary.csv", (
         ("degree", "{degree}"), ("measured blow-up boundary w h", "{measured_boundary:.5f}"),
         ("the guard's limit", "{guard_critical:.5f}"),

@@ -141,3 +141,61 @@ def test_the_json_timings_start_with_the_checks_and_lie_within_the_run(tmp_path)
     timings = json.loads(out.read_text())["timings_s"]
     assert list(timings)[0] == "checks" and timings["checks"] > 0.0
     assert sum(timings.values()) <= wall
+
+
+def test_a_program_times_its_start_and_ends_with_its_outputs(tmp_path):
+    """A program's JSON begins with ``start``, the time from its process's start to its
+    options: a process that waits 0.5 s before it runs app.wave reports at least that, and
+    all phases together at most the wall time around the process. Its exit without Python's
+    teardown leaves the printed total (the sum of the phases) on a pipe and every output
+    complete."""
+    import json
+    import time
+
+    wait = 0.5
+    code = ("import runpy, sys, time\n"
+            f"time.sleep({wait})\n"
+            "sys.argv[0] = 'app.wave'\n"
+            "runpy.run_module('app.wave', run_name='__main__', alter_sys=True)\n")
+    report, final = tmp_path / "r.json", tmp_path / "u.csv"
+    begun = time.perf_counter()
+    done = subprocess.run([PYTHON, "-c", code, "--elements", "8", "--t-end", "2", "--json",
+                           str(report), "--final-csv", str(final)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    wall = time.perf_counter() - begun
+    assert done.returncode == 0, done.stderr
+    timings = json.loads(report.read_text())["timings_s"]
+    assert list(timings)[:2] == ["start", "checks"]
+    assert wait <= timings["start"] and sum(timings.values()) <= wall
+    total = float(done.stdout.splitlines()[-1].split()[1])
+    # the printed total: every phase, start included, and the output phase's end after
+    # the JSON was written (moving the files into place), to its 3 printed decimals
+    assert -5e-4 <= total - sum(timings.values()) <= 0.05
+    assert len(final.read_text().splitlines()) == 20 * 1 + 1 + 1  # header, nx + 1 nodes
+
+
+def test_the_exit_without_teardown_finalizes_and_keeps_the_code(tmp_path):
+    """app.common.launch.exit_program, once PETSc is loaded: the exit code is the one
+    given, the exit functions ran, a print left in the buffer of a pipe (PYTHONUNBUFFERED
+    unset) reaches it, PETSc's finalize ran
+    (``-options_left`` reports there), and Python's teardown did not (a module-level
+    object's finalizer never prints)."""
+    flag = tmp_path / "atexit.txt"
+    code = ("import atexit, sys\n"
+            "import petsc4py.PETSc\n"
+            "from mpi4py import MPI\n"
+            "from app.common.launch import exit_program\n"
+            "class Loud:\n"
+            "    def __del__(self):\n"
+            "        print('torn down', flush=True)\n"
+            "kept = Loud()\n"
+            f"atexit.register(lambda: open({str(flag)!r}, 'w').write('ran'))\n"
+            "print('last line')\n"
+            "exit_program(3)\n")
+    buffered = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    done = subprocess.run([PYTHON, "-c", code], cwd=REPO, capture_output=True, text=True,
+                          timeout=120, env=dict(buffered, PETSC_OPTIONS="-options_left"))
+    assert done.returncode == 3
+    assert flag.read_text() == "ran"
+    assert "last line" in done.stdout and "unused option" in done.stdout.lower()
+    assert "torn down" not in done.stdout

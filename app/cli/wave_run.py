@@ -46,7 +46,7 @@ from app.cli.wave_options import (
 from app.cli.wave_output import series_writer, write_outputs
 from app.common.errors import InputError
 from app.common.launch import ranks_on_this_machine
-from app.common.timing import warn_initial_velocity
+from app.common.timing import program_start, warn_initial_velocity
 from app.inputs.options import resolve
 from app.io.output import RunFiles
 from app.problems.results import WaveResult
@@ -61,7 +61,7 @@ __all__ = ["OPTIONS", "PROG", "Solution", "arguments", "build_time_axis", "check
 def execute(argv, forms=None, w_max=None, problem=None, options=()):
     """Resolve, check and solve; (values, WaveResult). Nothing is written under a final name:
     the slab series goes to the run's staging folder, which main commits with the rest."""
-    started = time.perf_counter()
+    started, process_start = time.perf_counter(), program_start()
     variant = Variant(forms, problem or WaveProblem)
     values = resolve(OPTIONS + list(options), [str(a) for a in argv], PROG, __doc__, "wave",
                      variables=expression_variables)
@@ -105,6 +105,8 @@ def execute(argv, forms=None, w_max=None, problem=None, options=()):
     result = _run_in_groups(values, axis, stability, comm, variant)
     if isinstance(result, WaveResult):  # a worker group's has no timings
         result.timings.before("checks", checks)
+        if process_start is not None:  # the interpreter and the imports, before main
+            result.timings.before("start", started - process_start)
     return values, result
 
 

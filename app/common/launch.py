@@ -1,6 +1,7 @@
 """How to start N ranks of this machine's MPI: the one mpirun prefix of tests and benchmarks;
 and how to end them all when one stops."""
 
+import atexit
 import os
 import shutil
 import sys
@@ -8,8 +9,8 @@ import time
 
 from app.common.interrupts import leave_abort_note
 
-__all__ = ["end_other_ranks", "launch_environment", "leave_after_rank_0", "mpirun_prefix",
-           "ranks_on_this_machine"]
+__all__ = ["end_other_ranks", "exit_program", "launch_environment", "leave_after_rank_0",
+           "mpirun_prefix", "ranks_on_this_machine"]
 
 
 def mpirun_prefix(ranks: int) -> list[str]:
@@ -81,3 +82,22 @@ def leave_after_rank_0(seconds=10.0):
     deadline = time.monotonic() + seconds
     while not arrived.Test() and time.monotonic() < deadline:
         time.sleep(0.002)
+
+
+def exit_program(code):
+    """End a program with ``code`` once its work is done and its outputs are in place: the
+    exit functions run (the sweeper's goodbye), the streams are flushed, PETSc and MPI are
+    finalized as at a normal exit, and then the process ends without Python's teardown of
+    the modules, which after DOLFINx is loaded takes 0.1 s of every run (bench/startup.py).
+    Before MPI is loaded, or where petsc4py lacks its finalizer, the normal exit."""
+    petsc = sys.modules.get("petsc4py.PETSc")
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is None or petsc is None or not hasattr(petsc, "_finalize"):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    petsc._finalize()  # PETSc's own checks and logs at the end of a run, and MPI_Finalize
+    if mpi.Is_initialized() and not mpi.Is_finalized():
+        mpi.Finalize()
+    os._exit(code)

@@ -15,6 +15,7 @@ PAUSE = "PWR_PAUSE_IN"
 # ends a run under mpirun
 FAIL = "PWR_FAIL_IN"
 _paused = set()
+_program_start = []  # a program's start on time.perf_counter()'s scale, until a run takes it
 
 
 class Phases:
@@ -96,6 +97,30 @@ def _pause_if_asked(name):
     with open(flag, "w") as stream:
         stream.write(f"{os.getpid()}\n")
     time.sleep(float(seconds or 60))
+
+
+def process_age():
+    """Seconds since this process started, from Linux's /proc (to a clock tick, 10 ms);
+    None where there is no /proc."""
+    try:
+        with open("/proc/self/stat") as stat:
+            fields = stat.read().rpartition(")")[2].split()  # the name may hold spaces
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # starttime, the 22nd field
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - started)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
+def mark_program_start():
+    """A program's first line: its process started :func:`process_age` seconds ago."""
+    age = process_age()
+    _program_start[:] = [] if age is None else [time.perf_counter() - age]
+
+
+def program_start():
+    """The program's start (perf_counter's scale) for the first run that asks; None in a
+    user's own process, for a later run, or where the process's age is unknown."""
+    return _program_start.pop() if _program_start else None
 
 
 def peak_rss_mb():

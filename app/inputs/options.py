@@ -17,7 +17,8 @@ from pathlib import Path
 
 from app.common.errors import InputError, OutputError, SolveError, shown
 from app.common.interrupts import as_program, farewell
-from app.common.launch import end_other_ranks, leave_after_rank_0
+from app.common.launch import end_other_ranks, exit_program, leave_after_rank_0
+from app.common.timing import mark_program_start
 from app.inputs.option_values import (
     check_characters,
     check_range,
@@ -356,10 +357,14 @@ def run_cli(prog, main, argv):
 
 
 def run_program(prog, main, argv=None):
-    """:func:`run_cli` as the program ``prog`` (a command line's ``__main__``): a signal
-    ends it at once and what it began is removed (app/common/interrupts.py)."""
+    """:func:`run_cli` as the program ``prog`` (a command line's ``__main__``), then its exit
+    with the code: a signal ends it at once and what it began is removed
+    (app/common/interrupts.py); its timings begin at the process's start (the interpreter
+    and the imports, the report's ``start``), and its exit skips Python's teardown
+    (:func:`app.common.launch.exit_program`)."""
+    mark_program_start()
     as_program(prog)
-    return run_cli(prog, main, argv)
+    exit_program(run_cli(prog, main, argv))
 
 
 def one_line(text):
