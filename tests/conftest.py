@@ -87,11 +87,12 @@ def assert_same_to_round_off(a, b, relative=1e-11):
 
 
 # what two runs of one computation may report differently: timings, memory, the rank count,
-# why the path ran (asked for, or auto's condition)
+# why the path ran (asked for, or auto's condition), whether a product grid's solves ran
+# (serial only)
 NOT_FIGURES = {"ranks", "timings_s", "peak_rss_mb", "peak_rss_mb_slab2", "peak_rss_mb_end",
                "slab_first_s", "slab_median_s", "first_element_s", "later_element_median_s",
                "window_setup_s", "window_solve_s", "window_phases_s",
-               "assembly_reason"}
+               "assembly_reason", "separable"}
 
 
 def assert_same_figures(serial, parallel, where="", relative=1e-8, absolute=1e-12,

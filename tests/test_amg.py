@@ -185,7 +185,10 @@ def test_the_default_is_mumps_in_3d_from_the_documented_size():
 
 def test_a_3d_run_takes_mumps_and_a_small_one_petsc(monkeypatch):
     """The rule reaches the runs: the 3D box of 4 x 4 x 4 Q2 cells (729 DOFs) is solved with
-    PETSc's LU, 6 x 6 x 6 (2197) with MUMPS, on the tensor path and by Gauss-Legendre."""
+    PETSc's LU, 6 x 6 x 6 (2197) with MUMPS, on the tensor path and by Gauss-Legendre,
+    where the box's product grid is not used (app/algebra/separable.py, tested there)."""
+    import app.problems.semidiscrete as semidiscrete
+
     used = []
     original = LinearSolver.__init__
 
@@ -194,6 +197,7 @@ def test_a_3d_run_takes_mumps_and_a_small_one_petsc(monkeypatch):
         original(self, A, solver, *args, **kwargs)
 
     monkeypatch.setattr(LinearSolver, "__init__", recording)
+    monkeypatch.setattr(semidiscrete, "product_of", lambda *args: None)
     for n, package in ((4, "petsc"), (6, "mumps")):
         for method in (["--assembly", "tensor", "--stabilization", "projection"],
                        ["--method", "gauss", "--stages", "2"]):

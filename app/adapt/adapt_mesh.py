@@ -219,13 +219,26 @@ class MassSolves:
         solver = "petsc" if comm.size == 1 else "mumps"
         self.fixed = (system.fixed - system.M.getOwnershipRange()[0]).astype(np.int32)
         with timings("assemble"):
-            self.mass = LinearSolver(system.M, solver)
+            fixed_any = comm.allreduce(len(self.fixed))
+            self.mass = LinearSolver(system.M, solver) if fixed_any or system.product is None \
+                else self._separable(system.M)
             self.constrained = None
-            if comm.allreduce(len(self.fixed)):  # M with identity rows and columns there
+            if fixed_any:  # M with identity rows and columns there
                 M = system.M.copy()
                 M.zeroRowsColumns(system.fixed, diag=1.0)
-                self.constrained = LinearSolver(M, solver)
+                self.constrained = LinearSolver(M, solver) if system.product is None else \
+                    self._separable(M)
         self.positions = system.M.getSize()[0]
+
+    def _separable(self, M):
+        """M (identity rows and columns at the fixed DOFs) solved on the system's product
+        grid (app/algebra/separable.py): no factor of M per graded mesh."""
+        # deferred: loads PETSc, MPI
+        from app.algebra.separable import SeparableLines
+        from app.algebra.solver import LinearSolver
+
+        return LinearSolver(M, "petsc", lines=SeparableLines(np.zeros((1, 1)),
+                                                             self.system.product, self.fixed))
 
     def mass_solve(self, rhs: np.ndarray, solver=None) -> np.ndarray:
         """M^-1 rhs of owned values (or ``solver``'s matrix)."""

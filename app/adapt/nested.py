@@ -27,8 +27,9 @@ from petsc4py import PETSc
 
 from app.adapt.adapt_mesh import MassSolves
 from app.algebra.prolongation import prolongation
+from app.algebra.solver import solver_report
 from app.io.series import lattice_cells
-from app.problems.semidiscrete import SemiDiscrete, semidiscrete_wave
+from app.problems.semidiscrete import SemiDiscrete, semidiscrete_wave, with_product
 from app.problems.stepping import final_state
 from app.tensor.level_grid import LevelOutputs
 from meshes.grading import refined_levels
@@ -142,7 +143,8 @@ class SteppedMesh:
         report = record.report(comm, axis, {"eps": self.values["eps"], **stability,
                                             **record.first})
         report.update(later_elements=self.stepper.later_path,
-                      later_element_median_s=record.median_seconds(comm))
+                      later_element_median_s=record.median_seconds(comm),
+                      separable=solver_report(self.stepper.solvers())["separable"])
         return x_levels, u_final, np.zeros(0) if v_final is None else v_final, report
 
 
@@ -181,6 +183,8 @@ class NestedMesh(SteppedMesh, MassSolves):
                 M, K, C, fine.u0[self.mask], fine.v0[self.mask], self._force_at, fixed,
                 lambda time: fine.fixed_values(time)[fixed_here], fine.forced, None,
                 fine.coordinates[self.mask])
+        with timings("assemble"):
+            with_product(system, values, comm)
         MassSolves.__init__(self, system, comm, timings)
         with timings("assemble"):
             self.stepper = stepper_of(system, self._given(grid.keys))

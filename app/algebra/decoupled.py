@@ -13,7 +13,8 @@ from petsc4py import PETSc
 
 from app.algebra.amg import PRESB
 from app.algebra.level_map import shell_matrix
-from app.algebra.solver import LinearSolver
+from app.algebra.separable import SeparableLines, separable_block
+from app.algebra.solver import LinearSolver, row_abs_bound
 from app.common.errors import SolveError
 
 __all__ = ["DecoupledSolve", "eliminate_interleaved", "kron_matrix"]
@@ -164,24 +165,29 @@ class DecoupledSolve:
 
     ``first_try="jacobi"`` (the penalized first element's systems, close to M when it is
     short) solves each system by CG + Jacobi first and sets ``solver`` up only for one
-    that it does not solve within its iterations; ``kinds`` names what solved each."""
+    that it does not solve within its iterations; ``kinds`` names what solved each.
+    ``product`` (app/algebra/separable.py: a product grid's structure, serial) solves each
+    system with a direct ``solver`` by fast diagonalization instead of a sparse factor."""
 
     def __init__(self, pencil, M, K, fixed, solver: str, rtol: float = 1e-10,
-                 first_try: str | None = None):
+                 first_try: str | None = None, product=None):
         self.M, self.K, self.fixed, self.solver, self.rtol = M, K, fixed, solver, rtol
+        self.product = product
         self.groups, self.kinds = [], []
         for group in pencil.blocks:
             size, block = len(group), pencil.block(group)
-            # a pair's block system tried by GMRES + Jacobi is only applied: not laid out
-            A = shell_matrix([(M, np.eye(2)), (K, block)], M, fixed) if first_try and \
-                size == 2 else self._assembled(block)
+            # a pair's block system tried by GMRES + Jacobi is only applied: not laid out;
+            # nor is a system solved on a product grid
+            separable = self._separable(first_try or solver, block)
+            A = shell_matrix([(M, np.eye(size)), (K, block)], M, fixed) if separable or \
+                (first_try and size == 2) else self._assembled(block)
             linear = self._linear(first_try or solver, A, block)
             # z = ((P T)^-1 (x) I) rhs and U = (T (x) I) Y, for this group's columns
             to_group = kron_matrix([(None, pencil.S[list(group)])], M)
             from_group = kron_matrix([(None, pencil.T[:, list(group)])], M)
             self.groups.append([linear, linear.bare(), A.createVecLeft(), A.createVecRight(),
                                 to_group, from_group, block])
-            self.kinds.append(first_try or solver)
+            self.kinds.append(_kind(linear, first_try or solver))
 
     def _assembled(self, block) -> PETSc.Mat:
         """``I (x) M + block (x) K`` with identity rows and columns at the fixed DOFs."""
@@ -189,7 +195,15 @@ class DecoupledSolve:
         eliminate_interleaved(A, self.fixed, len(block))
         return A
 
+    def _separable(self, name, block) -> bool:
+        return self.product is not None and name not in ("amg", "jacobi") and \
+            separable_block(block)
+
     def _linear(self, name, A, block) -> LinearSolver:
+        if self._separable(name, block):
+            fixed = np.asarray(self.fixed) - self.M.getOwnershipRange()[0]
+            return LinearSolver(A, name, checked=False, lines=SeparableLines(
+                block, self.product, fixed), row_abs=row_abs_bound(self.M, self.K, block, fixed))
         presb = PRESB(self.M, self.K, block, self.fixed) if name == "amg" and len(block) == 2 \
             else None
         return LinearSolver(A, name, checked=False, rtol=self.rtol, presb=presb)
@@ -215,7 +229,7 @@ class DecoupledSolve:
                     A.destroy()
                     A = self._assembled(group[6])
                 group[0] = self._linear(self.solver, A, group[6])
-                group[1], self.kinds[i] = group[0].bare(), self.solver
+                group[1], self.kinds[i] = group[0].bare(), _kind(group[0], self.solver)
                 _solve(*group[:2], b, x, checked)
             if i == 0:
                 from_group.mult(x, out)
@@ -227,6 +241,11 @@ class DecoupledSolve:
             solver.destroy(), solver.A.destroy()
             for item in (b, x, to_group, from_group):
                 item.destroy()
+
+
+def _kind(linear, name: str) -> str:
+    """What solves a group's system: ``separable`` (fast diagonalization) or its name."""
+    return "separable" if linear.lines is not None else name
 
 
 def _solve(solver, bare, b, x, checked) -> None:

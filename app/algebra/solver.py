@@ -15,7 +15,8 @@ from petsc4py import PETSc
 from app.algebra.amg import iteration_summary, jacobi_ksp, krylov, relative_residual
 from app.common.errors import InputError, SolveError
 
-__all__ = ["AMG_FROM", "SOLVERS", "Direct", "LinearSolver", "choose_solver", "solver_report"]
+__all__ = ["AMG_FROM", "SOLVERS", "Direct", "LinearSolver", "choose_solver", "row_abs_bound",
+           "solver_report"]
 
 
 class Direct:
@@ -69,9 +70,12 @@ class LinearSolver:
     digits to that, up to ``refinements`` steps of iterative refinement win them back.
     Should MUMPS run out of workspace, the factorization is retried with more.
 
-    ``solver="amg"`` is iterative (app/algebra/amg.py): CG + AMG on A, or with ``presb`` (a pair's
-    block system) FGMRES preconditioned by it, set up once; ``"jacobi"`` CG (GMRES for a
-    nonsymmetric A) + Jacobi, for a system close to the mass matrix. Their answers are
+    ``lines`` (app/algebra/separable.py: a product grid's :class:`SeparableLines`) take the
+    factor's place, with the same checks (``row_abs``: the rows' absolute sums of an A that
+    is only applied). ``solver="amg"`` is iterative (app/algebra/amg.py): CG + AMG on A,
+    or with ``presb`` (a pair's block system) FGMRES preconditioned by it, set up once;
+    ``"jacobi"`` CG (GMRES for a nonsymmetric A) + Jacobi, for a system close to the mass
+    matrix. Their answers are
     accepted on the relative residual ``||b - A x|| / ||b||`` below ``rtol``, through the
     same checks, and ``iterations`` keeps the count of every solve.
     """
@@ -79,7 +83,7 @@ class LinearSolver:
     _count = 0
 
     def __init__(self, A, solver="mumps", options=None, tolerance=1e-8, refinements=3,
-                 checked=True, rtol=1e-10, presb=None):
+                 checked=True, rtol=1e-10, presb=None, lines=None, row_abs=None):
         comm = A.getComm().tompi4py()
         direct = SOLVERS["amg" if solver == "jacobi" else solver]  # jacobi: not a user's choice
         if comm.size > 1 and not direct.parallel:
@@ -88,6 +92,10 @@ class LinearSolver:
         self.A, self.tolerance, self.refinements = A, tolerance, refinements
         self.comm, self.checked, self._residual, self._factored = comm, checked, None, None
         self.iterative, self.iterations, self.presb, self.setup_s = False, [], presb, 0.0
+        self.lines = lines
+        if lines is not None:  # a product grid's lines in place of a factor of A
+            self._row_abs, self.ksp = _row_abs_sums(A) if row_abs is None else row_abs, None
+            return
         if solver in ("amg", "jacobi"):  # answers checked on the relative residual
             self.iterative, self.tolerance = True, rtol
             self.ksp, self.setup_s = krylov(A, rtol, presb) if solver == "amg" else \
@@ -175,7 +183,7 @@ class LinearSolver:
         whose caller checks the end result) only solves.
         """
         if not self.checked:
-            (self._substitute if self.iterative else self.ksp.solve)(b, x)
+            (self._substitute if self.iterative else self.bare())(b, x)
             return None
         residual, correction = b.duplicate(), x.duplicate()
         self._substitute(b, x)
@@ -204,10 +212,10 @@ class LinearSolver:
         """One forward/back substitution with the factor (or one Krylov solve, its
         iterations counted), checked for failure and NaN."""
         try:
-            self.ksp.solve(b, x)
+            (self.ksp or self.lines).solve(b, x)
         except PETSc.Error as err:
             raise SolveError(f"the linear solve failed (PETSc error {err.ierr})") from None
-        reason = self.ksp.getConvergedReason()
+        reason = self.ksp.getConvergedReason() if self.ksp else 0
         if self.iterative:
             self.iterations.append(self.ksp.getIterationNumber())
         if reason < 0:
@@ -223,7 +231,10 @@ class LinearSolver:
     def bare(self):
         """The bare solve ``(b, x) -> x = A^-1 b`` for unchecked inner loops, whose caller
         checks the answers: the factor's own substitution (MatSolve) for a direct solve,
-        which skips KSPSolve's bookkeeping (measured 1-2 us a call), else KSPSolve."""
+        which skips KSPSolve's bookkeeping (measured 1-2 us a call), else KSPSolve; on a
+        product grid its lines' solve (app/algebra/separable.py)."""
+        if self.lines is not None:
+            return self.lines.solve
         pc = self.ksp.getPC()
         if self.ksp.getType() == "preonly" and pc.getType() == "lu":
             self._factored = pc.getFactorMatrix()
@@ -253,7 +264,7 @@ class LinearSolver:
         if self._factored is not None:  # bare()'s reference to the factor: else it stays
             self._factored.destroy()
             self._factored = None
-        self.ksp.destroy()
+        (self.ksp or self.lines).destroy()
         if self.presb is not None:
             self.presb.release()
         if self._residual is not None:
@@ -261,15 +272,18 @@ class LinearSolver:
 
 
 def solver_report(solvers) -> dict:
-    """The JSON keys of a run's iterative solves (none for direct ones): the iterations of
+    """The JSON keys of a run's solves: ``separable``, whether a system was solved on a
+    product grid (app/algebra/separable.py); for iterative ones the iterations of
     every solve (total, max, count; PRESB's inner CG iterations apart) and the set-up
     seconds of the AMG hierarchies, summed over the solvers (the slowest rank's;
     collective)."""
-    iterative = [s for s in solvers if s is not None and s.iterative]
+    made = [s for s in solvers if s is not None]
+    separable = {"separable": any(s.lines is not None for s in made)}
+    iterative = [s for s in made if s.iterative]
     if not iterative:
-        return {}
+        return separable
     counts = [n for s in iterative for n in s.iterations]
-    report = {"solver_iterations": iteration_summary(counts),
+    report = {**separable, "solver_iterations": iteration_summary(counts),
               "solver_setup_s": iterative[0].comm.allreduce(sum(s.setup_s for s in iterative),
                                                             op=MPI.MAX)}
     inner = [s.presb.inner for s in iterative if s.presb is not None]
@@ -313,6 +327,15 @@ def _names_read(prefix, comm, watch):
         caught.close()
         found = set(re.findall(rf"-{re.escape(prefix)}([A-Za-z0-9_]+)", text))
         names.update(comm.bcast(found, root=0))
+
+
+def row_abs_bound(M: PETSc.Mat, K: PETSc.Mat, block: np.ndarray, fixed_local) -> np.ndarray:
+    """An upper bound of the row sums of |I (x) M + block (x) K| (levels interleaved, rows of
+    the fixed DOFs 1): the backward error's scale for an operator that is only applied."""
+    sums = _row_abs_sums(M)[:, None] + _row_abs_sums(K)[:, None] * \
+        np.abs(block).sum(axis=1)[None, :]
+    sums[np.asarray(fixed_local, dtype=np.int64)] = 1.0
+    return sums.reshape(-1)
 
 
 def _row_abs_sums(A):

@@ -30,7 +30,7 @@ from app.algebra.decoupled import DecoupledSolve, eliminate_fixed, kron_matrix
 from app.algebra.pencil import Pencil
 from app.algebra.solver import LinearSolver, choose_solver, solver_report
 from app.problems.results import WaveResult
-from app.problems.semidiscrete import SemiDiscrete, ode_system
+from app.problems.semidiscrete import SemiDiscrete, ode_system, with_product
 from app.problems.stepping import march_ode, run_stepped_wave
 
 __all__ = ["GaussLegendre", "butcher_tableau", "gauss_ode", "run_gauss_wave"]
@@ -102,7 +102,8 @@ class GaussLegendre:
             raise ValueError(f"{stages} stages: Gauss-Legendre here has 1, 2 or 3")
         self.system, self.s, self.solver = system, stages, solver
         self.damping, self.rtol = damping, rtol
-        self.decoupled = solver == "amg" if decoupled is None else decoupled
+        self.decoupled = (solver == "amg" or system.product is not None) if decoupled is None \
+            else decoupled
         A, b, c, D = collocation(stages)
         d = D.T @ b                                    # u_{n+1} = u_n + sum d_i Z_i
         e = D.T @ d                                    # v_{n+1} = r v_n + sum e_i Z_i / h
@@ -157,7 +158,7 @@ class GaussLegendre:
         if self.decoupled and (system.C is None or self.damping is not None):
             P = np.eye(self.s) + h * (self.damping or 0.0) * self.A
             return DecoupledSolve(Pencil(P, h * h * self.A2), system.M, system.K, self.fixed,
-                                  self.solver, self.rtol)
+                                  self.solver, self.rtol, product=system.product)
         comm = system.M.getComm().tompi4py()
         direct = self.solver if self.solver != "amg" else ("mumps" if comm.size > 1 else "petsc")
         return LinearSolver(B, direct, checked=False)
@@ -251,6 +252,7 @@ def run_gauss_wave(values, axis, comm) -> WaveResult:
     steps, made = len(t_nodes) - 1, []
 
     def make_stepper(system):
+        with_product(system, values, comm)
         stepper = GaussLegendre(system, stages,
                                 choose_solver(values["solver"], comm.size, stepping=True,
                                               size=system.M.getSize()[0],

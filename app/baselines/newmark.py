@@ -16,9 +16,10 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from app.algebra.decoupled import eliminate_fixed
+from app.algebra.separable import SeparableLines
 from app.algebra.solver import LinearSolver, choose_solver, solver_report
 from app.problems.results import WaveResult
-from app.problems.semidiscrete import ode_system
+from app.problems.semidiscrete import ode_system, with_product
 from app.problems.stepping import march_ode, run_stepped_wave
 
 __all__ = ["Newmark", "hermite", "newmark_ode", "run_newmark_wave"]
@@ -34,8 +35,9 @@ class Newmark:
     """
 
     def __init__(self, M, K, C=None, beta=0.25, gamma=0.5, solver="petsc", fixed=None,
-                 rtol=1e-10):
+                 rtol=1e-10, product=None):
         self.M, self.K, self.C, self.rtol = M, K, C, rtol
+        self.product = product if C is None else None  # app/algebra/separable.py
         self.beta, self.gamma, self.solver = beta, gamma, solver
         self.fixed = np.zeros(0, dtype=PETSc.IntType) if fixed is None \
             else np.asarray(fixed, dtype=PETSc.IntType)
@@ -65,8 +67,7 @@ class Newmark:
                 E.axpy(self.gamma * dt, self.C,
                        structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
             lift = eliminate_fixed(E, self.fixed)
-            self._effective[key] = (LinearSolver(E, self.solver, checked=False,
-                                                 rtol=self.rtol), lift)
+            self._effective[key] = (self._solver(E, self.beta * dt * dt), lift)
             if lift is not None and self._g is None:
                 self._g, self._lifted = lift.createVecRight(), lift.createVecLeft()
         solver, lift = self._effective[key]
@@ -84,9 +85,18 @@ class Newmark:
             self._rhs.axpy(-1.0, self._work)
         if f0 is not None:
             self._rhs.axpy(1.0, f0)
-        mass = LinearSolver(self.M, self.solver, rtol=self.rtol)
+        mass = LinearSolver(self.M, self.solver, rtol=self.rtol) if len(self.fixed) else \
+            self._solver(self.M, 0.0, checked=True)
         mass.solve(self._rhs, self.a)
         mass.destroy()
+
+    def _solver(self, E, mu: float, checked: bool = False) -> LinearSolver:
+        """The solver of ``E = M + mu K`` (identity rows and columns at the fixed DOFs): on
+        a product grid by fast diagonalization (app/algebra/separable.py), else the run's."""
+        if self.product is None or self.solver in ("amg", "jacobi"):
+            return LinearSolver(E, self.solver, checked=checked, rtol=self.rtol)
+        return LinearSolver(E, self.solver, checked=checked, lines=SeparableLines(
+            np.array([[mu]]), self.product, self._fixed_local))
 
     def solvers(self) -> list:
         """The effective matrices' solvers (for app.algebra.solver.solver_report)."""
@@ -184,7 +194,8 @@ def run_newmark_wave(values, axis, comm) -> WaveResult:
                           solver=choose_solver(values["solver"], comm.size, stepping=True,
                                                size=system.M.getSize()[0],
                                                dimension=system.V.mesh.topology.dim),
-                          fixed=system.fixed, rtol=values["solver_rtol"])
+                          fixed=system.fixed, rtol=values["solver_rtol"],
+                          product=with_product(system, values, comm).product)
         made.append(stepper)
         stepper.start(t_nodes[0], system.u0, system.v0, system.force_at(t_nodes[0]))
         # a step asks for a force and fixed values only where there are some

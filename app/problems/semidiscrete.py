@@ -14,6 +14,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from app.algebra.separable import product_of
 from app.problems.spatial_mesh import (
     BOX_SIDES,
     boundary_data,
@@ -51,6 +52,21 @@ class SemiDiscrete:
     V: object = None
     coordinates: np.ndarray | None = None
     restart: dict | None = None  # a --restart's reaction ``r``
+    product: object = None  # app.algebra.separable.Product where the grid is one (serial)
+
+
+def with_product(system: SemiDiscrete, values, comm) -> SemiDiscrete:
+    """The system with its product structure (:func:`app.algebra.separable.product_of`,
+    checked against its M and K) where its shifted systems may be solved by fast
+    diagonalization: one rank, the rectangle or the box, the run's own solver (no
+    ``--solver`` or ``--petsc-option`` asked for). Elsewhere, or not a product, unchanged."""
+    if comm.size == 1 and values["solver"] is None and not values.get("petsc_option") and \
+            values.get("mesh") is None and values.get("height") is not None and \
+            system.coordinates is not None and system.product is None:
+        system.product = product_of(system.M, system.K, system.coordinates,
+                                    np.asarray(system.fixed) - system.M.getOwnershipRange()[0],
+                                    values["degree"])
+    return system
 
 
 def ode_system(problem) -> SemiDiscrete:

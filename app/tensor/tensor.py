@@ -163,8 +163,8 @@ class TensorPWR:
         if pencil is not None and pencil.condition <= self.max_condition:
             element.path, element.pencil = "diagonalized", pencil
             element.decoupled = DecoupledSolve(  # the first: CG + Jacobi if it converges
-                pencil, M, self.system.K, self.fixed, self.solver,
-                min(self.rtol, FIRST_RTOL) if first else self.rtol, "jacobi" if first else None)
+                pencil, M, self.system.K, self.fixed, self.solver, min(self.rtol, FIRST_RTOL)
+                if first else self.rtol, "jacobi" if first else None, self.system.product)
         else:  # coupled (no pencil, or a bad one): a direct solve
             A = kron_matrix([(X, block[np.ix_(rows, range(1, k + 1))]) for X, block in terms],
                             M)

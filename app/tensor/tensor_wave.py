@@ -155,9 +155,11 @@ def tensor_stepper(values, comm, system, degrees, given=None):
     app/adapt/nested.py)."""
     # deferred: loads DOLFINx, UFL, PETSc, MPI
     from app.algebra.solver import choose_solver
+    from app.problems.semidiscrete import with_product
     from app.tensor.tensor import TensorPWR
 
     given = fine_space_keys(values, system, degrees) if given is None else given
+    with_product(system, values, comm)
     return TensorPWR(
         system, values["degree"], values["eps"], values["stabilization"] == "projection",
         damping=values["damping"] or None,
