@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 
 NAMES = ("startup", "stability", "slabs", "slabs2d", "parallel", "work_precision", "xdmf",
-         "tensor_step", "adaptive", "adaptive_margin", "adaptive_cells", "tensor_precision",
-         "scaling", "time_parallel", "first_element")
+         "tensor_step", "separable", "adaptive", "adaptive_margin", "adaptive_cells",
+         "tensor_precision", "scaling", "time_parallel", "first_element")
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or NAMES:

@@ -1,4 +1,5 @@
 """Which CSV of bench/results/ makes which table of docs/performance.md, docs/parallel.md,
+docs/solvers.md,
 docs/benchmarks-tensor.md, docs/adaptive-slabs.md and docs/time-parallel.md
 (bench/docs_tables.py writes them).
 
@@ -61,6 +62,11 @@ TABLES = [
         ("phases / wall", "{phases_share:.2f}"), ("start (s)", "{start_s:.3f}"),
         ("work (s)", "{work_s:.3f}"), ("after the report (s)", "{after_report_s:.3f}"),
         ("work / Gauss-Legendre's", "{work_ratio_to_gauss:.2f}"))),
+    Table("separable", "separable.csv", (
+        ("case", "{case}"), ("method", "{method}"), ("sparse solver", "{sparse_solver}"),
+        ("work, lines (s)", "{lines_work_s:.3f}"), ("work, sparse (s)", "{sparse_work_s:.3f}"),
+        ("lines / sparse", "{lines_over_sparse:.2f}"), ("u apart", "{u_apart:.1e}")),
+        page="solvers.md"),
     Table("stability-boundary", "stability_boundary.csv", (
         ("degree", "{degree}"), ("measured blow-up boundary w h", "{measured_boundary:.5f}"),
         ("the guard's limit", "{guard_critical:.5f}"),
