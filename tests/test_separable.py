@@ -129,3 +129,17 @@ def test_the_scale_check_reads_the_matrices_it_is_given():
     doubled = system.M.copy()
     doubled.scale(2.0)
     assert product_of(doubled, system.K, system.coordinates, system.fixed, 1) is None
+
+
+def test_a_short_axis_too_long_to_diagonalize_keeps_the_sparse_solver(monkeypatch):
+    """Every axis but the longest is diagonalized densely (n^3 once, n flops a DOF each
+    solve): beyond MAX_TRANSFORMED free nodes the sparse solver stays. The rectangle's
+    short axis has 9 nodes (Q2, 4 cells)."""
+    import app.algebra.separable as separable
+
+    _, system = system_of([*RECTANGLE, "--degree", 2])
+    arguments = (system.M, system.K, system.coordinates, system.fixed, 2)
+    monkeypatch.setattr(separable, "MAX_TRANSFORMED", 7)
+    assert separable.product_of(*arguments) is not None
+    monkeypatch.setattr(separable, "MAX_TRANSFORMED", 6)
+    assert separable.product_of(*arguments) is None

@@ -13,8 +13,9 @@ place of a sparse LU with its fill (the method of Lynch, Rice and Thomas, 1964).
 
 :func:`product_of` finds the structure from the DOF positions and checks it against the
 assembled matrices themselves (two random vectors through M and K); anything else (a mesh
-file, variable coefficients, a user's forms, Dirichlet data on part of a side) is None,
-and the run keeps its sparse solver. One rank only: a line needs all its DOFs.
+file, variable coefficients, a user's forms that are no such products, Dirichlet data on
+part of a side, a short axis beyond :data:`MAX_TRANSFORMED`) is None, and the run keeps its
+sparse solver. One rank only: a line needs all its DOFs.
 """
 
 import numpy as np
@@ -24,6 +25,10 @@ from petsc4py import PETSc
 __all__ = ["Product", "SeparableLines", "product_of", "separable_block"]
 
 MATCH = 1e-11  # relative: the assembled M, K against the Kronecker products (round-off)
+# the most free nodes of an axis that is diagonalized (every one but the longest): its dense
+# eigenproblem costs n^3 once (8 MB, about 1 s at 1024) and each solve n flops a DOF; beyond,
+# the sparse solver's. Chosen, not measured against the sparse factor beyond n = 257
+MAX_TRANSFORMED = 1024
 
 
 def _element_matrices(k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -99,10 +104,8 @@ class Product:
             inverse = np.linalg.inv(lower)
             eigenvalues, vectors = np.linalg.eigh(inverse @ stiffness @ inverse.T)
             self.transforms[axis] = (inverse.T @ vectors, eigenvalues)
-        line = bands[self.line_axis]
-        kept = keep[self.line_axis]
-        self.line_mass = _dense(line[0], kept)
-        self.line_stiffness = scale * _dense(line[1], kept)
+        kept = keep[self.line_axis]  # a contiguous run: only the ends can be fixed
+        self.line_bands = bands[self.line_axis][:, kept] * np.array([1.0, scale])[:, None, None]
         grids = np.meshgrid(*[self.transforms[a][1] if a in self.transforms else [0.0]
                               for a in range(len(shape))], indexing="ij")
         self.line_values = sum(grids).ravel()  # each line's eigenvalue sum (a^2 in it)
@@ -138,7 +141,8 @@ def product_of(M: PETSc.Mat, K: PETSc.Mat, coordinates: np.ndarray, fixed_local,
         return None
     flat = np.ravel_multi_index(tuple(index), shape)
     bands = [_axis_bands(line, k) for line in nodes]
-    if len(np.unique(flat)) != n or any(band is None for band in bands):
+    if len(np.unique(flat)) != n or any(band is None for band in bands) or \
+            sorted(shape)[-2] > MAX_TRANSFORMED + 2:
         return None
     fixed = np.zeros(n, dtype=bool)
     fixed[np.asarray(fixed_local, dtype=np.int64)] = True
@@ -232,11 +236,14 @@ class SeparableLines:
         """Every line's ``I (x) M_x + block (x) (K_x + lambda M_x)``, x nodes and levels
         interleaved, one line after the other, as one sequential AIJ matrix."""
         product, s = self.product, self.s
-        mass, stiffness = product.line_mass, product.line_stiffness
-        rows, columns = np.nonzero(mass != 0.0)
-        m, kx = mass[rows, columns], stiffness[rows, columns]
+        bands = product.line_bands  # (mass, stiffness) x (n, 2k + 1), entry (i, i + o - k)
+        n, width = bands.shape[1:]
+        rows, offsets = np.nonzero(np.ones((n, width), dtype=bool))
+        columns = rows + offsets - width // 2
+        inside = (columns >= 0) & (columns < n)
+        rows, columns, offsets = rows[inside], columns[inside], offsets[inside]
+        m, kx = bands[0, rows, offsets], bands[1, rows, offsets]
         lam = product.line_values
-        n = len(mass)
         # entries (line, x entry, level r, level c)
         values = (np.eye(s)[None, None] * m[None, :, None, None]
                   + block[None, None] * (kx[None, :, None, None]

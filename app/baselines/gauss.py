@@ -150,7 +150,8 @@ class GaussLegendre:
     def _stage_solver(self, B, h):
         """The stage system's solver: decoupled by the eigenvalues of A (the tensor path's
         app.algebra.decoupled.DecoupledSolve on the pencil ``(I + c h A) (x) M + h^2 A^2 (x) K``)
-        where asked (``decoupled``, by default under amg) and the damping is none or
+        where asked (``decoupled``, by default under amg and on a product grid, whose lines
+        solve it: app/algebra/separable.py) and the damping is none or
         ``C = c M``, else B factored coupled (a direct solver). The coupled factor keeps the
         energy of an undamped run to round-off (1e-15 a step); the decoupled solve to the
         eigenbasis's round-off (measured 1e-14 a step for s = 3)."""
