@@ -4,9 +4,9 @@ The structure is found from the DOF positions and checked against DOLFINx's matr
 solves must be the sparse factor's to round-off for a real shift, a complex pair's 2 x 2
 block and the mass matrix, on the rectangle and in the box, with free and fixed sides; it
 must not be taken where M and K are no Kronecker products (a coefficient that varies, data
-on part of a side, positions that do not match); and whole runs (PWR, Gauss-Legendre,
-Newmark, nested --adapt meshes) must give the runs with the sparse solver (``--solver
-petsc``, which keeps it) to round-off.
+on part of a side, positions that do not match, a short axis too long); and whole runs
+(PWR, Gauss-Legendre, Newmark, ParaDiag windows, nested --adapt meshes) must give the runs
+with the sparse solver (``--solver petsc``, which keeps it) to round-off.
 """
 
 import numpy as np
@@ -96,6 +96,8 @@ RUNS = {
     "pwr 3D": [*BOX, "--degree", 2, "--stabilization", "projection"],
     "gauss 2D": [*RECTANGLE, "--degree", 2, "--method", "gauss", "--damping", 0.3],
     "newmark 2D fixed": [*RECTANGLE, *FIXED, "--degree", 2, "--method", "newmark"],
+    "window 2D": [*RECTANGLE, *FIXED, "--degree", 2, "--stabilization", "projection",
+                  "--window", 5],
     "adapt 2D": ["--length", 24, "--height", 2, "--nx", 48, "--ny", 4, "--degree", 2,
                  "--u0", "exp(-(x - 6)**2)", "--v0", "2*(x - 6)*exp(-(x - 6)**2)",
                  "--adapt", "--adapt-coarse", 4, "--adapt-margin", 1, "--slabs", 10,

@@ -104,7 +104,8 @@ class Window:
     def _mode_solve(self, lam, real, pencil, M, K):
         """The factored decoupled solve of a mode, with its right-hand side and answer."""
         k, stepper = self.stepper.k, self.stepper
-        solver = DecoupledSolve(pencil, M, K, stepper.fixed, stepper.solver, stepper.rtol)
+        solver = DecoupledSolve(pencil, M, K, stepper.fixed, stepper.solver, stepper.rtol,
+                                product=stepper.system.product)
         rhs = kron_matrix([(None, np.eye(k if real else 2 * k, 1))], M).createVecLeft()
         return lam, real, solver, rhs, rhs.duplicate()
 
