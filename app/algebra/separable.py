@@ -21,7 +21,6 @@ sparse solver. One rank only: a line needs all its DOFs.
 import numpy as np
 from petsc4py import PETSc
 
-
 __all__ = ["Product", "SeparableLines", "product_of", "separable_block"]
 
 MATCH = 1e-11  # relative: the assembled M, K against the Kronecker products (round-off)
@@ -74,6 +73,7 @@ def _band_apply(band: np.ndarray, U: np.ndarray, axis: int) -> np.ndarray:
 
 
 def _dense(band: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """A band as a dense matrix on the kept nodes (a diagonalized axis's: small)."""
     n, width = band.shape
     k = width // 2
     full = np.zeros((n, n))
