@@ -145,3 +145,29 @@ def test_a_short_axis_too_long_to_diagonalize_keeps_the_sparse_solver(monkeypatc
     assert separable.product_of(*arguments) is not None
     monkeypatch.setattr(separable, "MAX_TRANSFORMED", 6)
     assert separable.product_of(*arguments) is None
+
+
+def test_a_checked_answer_of_the_lines_that_fails_takes_the_sparse_factor(monkeypatch):
+    """Should the lines' answer fail its check (its backward error), the decoupled solve
+    sets up the run's sparse solver for that system and answers with it."""
+    from app.algebra.decoupled import DecoupledSolve
+    from app.algebra.pencil import Pencil
+
+    _, system = system_of([*RECTANGLE, *FIXED, "--degree", 2])
+    product = product_of(system.M, system.K, system.coordinates, system.fixed, 2)
+    block = np.array([[0.37]])
+    solve = DecoupledSolve(Pencil(np.eye(1), block), system.M, system.K, system.fixed,
+                           "petsc", product=product)
+    assert solve.kinds == ["separable"]
+    A = kron_matrix([(system.M, np.eye(1)), (system.K, block)], system.M)
+    eliminate_interleaved(A, system.fixed, 1)
+    rhs = A.createVecLeft()
+    rhs.array[:] = np.random.default_rng(5).standard_normal(rhs.getSize())
+    rhs.array[np.asarray(system.fixed)] = 0.0
+    reference, out = A.createVecRight(), A.createVecRight()
+    LinearSolver(A, "petsc").solve(rhs, reference)
+    monkeypatch.setattr(SeparableLines, "solve", lambda self, b, x: x.set(1.0))
+    solve.solve(rhs, out, checked=True)
+    assert solve.kinds == ["petsc"]
+    assert np.abs(out.array - reference.array).max() < 1e-12 * np.abs(reference.array).max()
+    solve.destroy()

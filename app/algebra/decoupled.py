@@ -199,8 +199,10 @@ class DecoupledSolve:
         return self.product is not None and name not in ("amg", "jacobi") and \
             separable_block(block)
 
-    def _linear(self, name, A, block) -> LinearSolver:
-        if self._separable(name, block):
+    def _linear(self, name, A, block, lines: bool = True) -> LinearSolver:
+        """The solver of one group's system A: the product grid's lines where they apply
+        (and ``lines``), else ``name``'s."""
+        if lines and self._separable(name, block):
             fixed = np.asarray(self.fixed) - self.M.getOwnershipRange()[0]
             return LinearSolver(A, name, checked=False, lines=SeparableLines(
                 block, self.product, fixed), row_abs=row_abs_bound(self.M, self.K, block, fixed))
@@ -228,7 +230,9 @@ class DecoupledSolve:
                 if A.getType() == "python":  # only applied so far: laid out now
                     A.destroy()
                     A = self._assembled(group[6])
-                group[0] = self._linear(self.solver, A, group[6])
+                # a checked answer of the lines that fails: the sparse factor instead
+                group[0] = self._linear(self.solver, A, group[6],
+                                        lines=self.kinds[i] != "separable")
                 group[1], self.kinds[i] = group[0].bare(), _kind(group[0], self.solver)
                 _solve(*group[:2], b, x, checked)
             if i == 0:

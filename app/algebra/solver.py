@@ -75,9 +75,9 @@ class LinearSolver:
     is only applied). ``solver="amg"`` is iterative (app/algebra/amg.py): CG + AMG on A,
     or with ``presb`` (a pair's block system) FGMRES preconditioned by it, set up once;
     ``"jacobi"`` CG (GMRES for a nonsymmetric A) + Jacobi, for a system close to the mass
-    matrix. Their answers are
-    accepted on the relative residual ``||b - A x|| / ||b||`` below ``rtol``, through the
-    same checks, and ``iterations`` keeps the count of every solve.
+    matrix. Their answers are accepted on the relative residual ``||b - A x|| / ||b||``
+    below ``rtol``, through the same checks, and ``iterations`` keeps the count of every
+    solve.
     """
 
     _count = 0
