@@ -53,19 +53,23 @@ class SemiDiscrete:
     coordinates: np.ndarray | None = None
     restart: dict | None = None  # a --restart's reaction ``r``
     product: object = None  # app.algebra.separable.Product where the grid is one (serial)
+    product_checked: bool = False  # with_product looked (a run asks once per system)
 
 
 def with_product(system: SemiDiscrete, values, comm) -> SemiDiscrete:
     """The system with its product structure (:func:`app.algebra.separable.product_of`,
     checked against its M and K) where its shifted systems may be solved by fast
     diagonalization: one rank, the rectangle or the box, the run's own solver (no
-    ``--solver`` or ``--petsc-option`` asked for). Elsewhere, or not a product, unchanged."""
+    ``--solver`` or ``--petsc-option`` asked for). Elsewhere, or not a product, unchanged.
+    A system is looked at once: the graded meshes of --adapt ask for their mass solves and
+    again for their stepper."""
     if comm.size == 1 and values["solver"] is None and not values.get("petsc_option") and \
             values.get("mesh") is None and values.get("height") is not None and \
-            system.coordinates is not None and system.product is None:
+            system.coordinates is not None and not system.product_checked:
         system.product = product_of(system.M, system.K, system.coordinates,
                                     np.asarray(system.fixed) - system.M.getOwnershipRange()[0],
                                     values["degree"])
+    system.product_checked = True
     return system
 
 
